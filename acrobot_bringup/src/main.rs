@@ -1,0 +1,41 @@
+//! `acrobot`: the one user-facing command of the Acrobot control study.
+//!
+//! Every computing subcommand takes `--json` (one JSON object on stdout) and
+//! writes its figures into `--out DIR` (default `out/`). Subcommands live in
+//! `cmd/<name>.rs`, each with an `Args` struct and a `run` function.
+
+use clap::{Parser, Subcommand};
+
+mod cmd;
+mod common;
+
+use common::Common;
+
+#[derive(Parser, Debug)]
+#[command(name = "acrobot", version, about = "Acrobot control study: model-based and RL control as ROS 2 nodes")]
+struct Cli {
+    #[command(flatten)]
+    common: Common,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Task 2.1–2.2: upright equilibrium, linearization, controllability.
+    Model(cmd::model::Args),
+    /// Task 1: passive motion from x0 = [0.3, 0.4, 0, 0], plot and animation.
+    Passive(cmd::passive::Args),
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Model(a) => cmd::model::run(a, &cli.common),
+        Command::Passive(a) => cmd::passive::run(a, &cli.common),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}

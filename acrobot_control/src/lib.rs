@@ -1,0 +1,7 @@
+//! Model-based control of the Acrobot (course Tasks 2–4).
+//!
+//! Each module is owned by one concern; all controllers implement
+//! [`acrobot_sim::Controller`].
+
+pub mod trajectory;
+pub mod linearize;

@@ -1,0 +1,1 @@
+//! acrobot_rl

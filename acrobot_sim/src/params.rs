@@ -1,0 +1,95 @@
+//! Physical parameters of the Acrobot.
+//!
+//! The course model (`AcrobotParams::default()`) is m1 = m2 = 1 kg, l1 = l2 = 1 m,
+//! lc1 = lc2 = 0.5 m, I1 = I2 = 1 kg·m², g = 9.81 m/s². Gymnasium's `Acrobot-v1`
+//! uses the same numbers with g = 9.8 ([`AcrobotParams::gymnasium`]).
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::SimError;
+
+/// Link masses, lengths, centre-of-mass distances, inertias about the centre of
+/// mass and gravity. `l2` only enters the tip position, not the dynamics.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AcrobotParams {
+    pub m1: f64,
+    pub m2: f64,
+    pub l1: f64,
+    pub l2: f64,
+    pub lc1: f64,
+    pub lc2: f64,
+    #[serde(rename = "I1")]
+    pub i1: f64,
+    #[serde(rename = "I2")]
+    pub i2: f64,
+    pub g: f64,
+}
+
+impl Default for AcrobotParams {
+    /// The course notebook's `default_params`.
+    fn default() -> Self {
+        Self { m1: 1.0, m2: 1.0, l1: 1.0, l2: 1.0, lc1: 0.5, lc2: 0.5, i1: 1.0, i2: 1.0, g: 9.81 }
+    }
+}
+
+impl AcrobotParams {
+    /// The course model.
+    pub fn course() -> Self {
+        Self::default()
+    }
+
+    /// Gymnasium `Acrobot-v1` (`LINK_MASS_* = 1`, `LINK_LENGTH_* = 1`,
+    /// `LINK_COM_POS_* = 0.5`, `LINK_MOI = 1`, g = 9.8).
+    pub fn gymnasium() -> Self {
+        Self { g: 9.8, ..Self::default() }
+    }
+
+    /// Parameters named by a preset: `course` or `gymnasium`.
+    pub fn preset(name: &str) -> Result<Self, SimError> {
+        match name {
+            "course" | "default" => Ok(Self::course()),
+            "gymnasium" | "gym" => Ok(Self::gymnasium()),
+            other => Err(SimError::InvalidParams(format!(
+                "unknown parameter preset `{other}` (expected `course` or `gymnasium`)"
+            ))),
+        }
+    }
+
+    /// Every value finite; masses, lengths and inertias strictly positive;
+    /// centre-of-mass distances non-negative; gravity non-negative.
+    pub fn validate(&self) -> Result<(), SimError> {
+        let named = [
+            ("m1", self.m1),
+            ("m2", self.m2),
+            ("l1", self.l1),
+            ("l2", self.l2),
+            ("lc1", self.lc1),
+            ("lc2", self.lc2),
+            ("I1", self.i1),
+            ("I2", self.i2),
+            ("g", self.g),
+        ];
+        for (name, v) in named {
+            if !v.is_finite() {
+                return Err(SimError::InvalidParams(format!("{name} = {v} is not finite")));
+            }
+        }
+        for (name, v) in [("m1", self.m1), ("m2", self.m2), ("l1", self.l1), ("l2", self.l2), ("I1", self.i1), ("I2", self.i2)] {
+            if v <= 0.0 {
+                return Err(SimError::InvalidParams(format!("{name} = {v} must be > 0")));
+            }
+        }
+        for (name, v) in [("lc1", self.lc1), ("lc2", self.lc2), ("g", self.g)] {
+            if v < 0.0 {
+                return Err(SimError::InvalidParams(format!("{name} = {v} must be >= 0")));
+            }
+        }
+        Ok(())
+    }
+
+    /// A copy with `m2` scaled by `factor` (robustness studies: "m2 off by +10 %").
+    pub fn with_m2_scaled(&self, factor: f64) -> Self {
+        Self { m2: self.m2 * factor, ..*self }
+    }
+}
