@@ -36,3 +36,22 @@ impl Common {
         eprintln!("{}", msg.as_ref());
     }
 }
+
+/// Parse "a,b,c,d" into a state; every entry must be a finite number.
+pub fn parse_state(s: &str) -> anyhow::Result<acrobot_sim::State> {
+    let v = parse_list(s, "state")?;
+    anyhow::ensure!(v.len() == 4, "a state needs 4 comma-separated numbers θ1,θ2,ω1,ω2; got {} in `{s}`", v.len());
+    Ok(acrobot_sim::State::new(v[0], v[1], v[2], v[3]))
+}
+
+/// Parse a comma-separated list of finite numbers (`what` names it in errors).
+pub fn parse_list(s: &str, what: &str) -> anyhow::Result<Vec<f64>> {
+    s.split(',')
+        .map(|p| {
+            let p = p.trim();
+            let v: f64 = p.parse().map_err(|_| anyhow::anyhow!("{what}: `{p}` is not a number"))?;
+            anyhow::ensure!(v.is_finite(), "{what}: `{p}` is not finite");
+            Ok(v)
+        })
+        .collect()
+}
