@@ -45,7 +45,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             Panel::new("joint angles", "time [s]", "angle [rad]").with(Series::line("θ1", traj.t.clone(), col(0))).with(Series::line("θ2", traj.t.clone(), col(1))),
             Panel::new("joint velocities", "time [s]", "rate [rad/s]").with(Series::line("ω1", traj.t.clone(), col(2))).with(Series::line("ω2", traj.t.clone(), col(3))),
             Panel::new("tip height", "time [s]", "height [m]").with(Series::line("tip height", traj.t.clone(), height)),
-            Panel::new("total energy (conserved)", "time [s]", "E [J]").with(Series::line("E(t)", traj.t.clone(), e.clone())),
+            Panel::new("energy conservation", "time [s]", "E(t) − E(0) [J]").with(Series::line("E(t) − E(0)", traj.t.clone(), e.iter().map(|v| v - e0).collect())),
         ],
         2,
     )?;
