@@ -1,0 +1,165 @@
+//! The DDS participant, built from ROS 2 Jazzy's environment conventions, and
+//! the network-namespace guard.
+//!
+//! | variable | supported | what we do |
+//! |---|---|---|
+//! | `ROS_DOMAIN_ID` | yes | the DDS domain (0–232, as rmw allows for UDP port arithmetic; default 0). ros2-client's `Context::new()` ignores it, so [`participant`] builds the `DomainParticipant` itself. |
+//! | `ROS_AUTOMATIC_DISCOVERY_RANGE` | `LOCALHOST` (our default), `SUBNET`, `SYSTEM_DEFAULT`; `OFF` is rejected | `LOCALHOST`: rustdds' `with_only_networks([127.0.0.1])` (only loopback is joined for multicast and advertised in SPDP/SEDP locators) plus `same_host_loopback(true)` (SPDP announced to the well-known unicast ports on 127.0.0.1). `SUBNET`/`SYSTEM_DEFAULT`: every interface (rustdds default). `OFF`: rustdds cannot turn multicast discovery off, so it is an error rather than a silent lie. |
+//! | `ROS_STATIC_PEERS` | no (warned about) | rustdds 0.15 has no initial-peers list; a non-empty value is reported on stderr and ignored. With LOCALHOST every same-host peer is found anyway. |
+//!
+//! Note: the default of the range differs from ROS 2 Jazzy's (SUBNET) on
+//! purpose: the demo must not talk to anything beyond this machine.
+//!
+//! The guard ([`check_netns_guard`]): a participant is only opened when
+//! `ACROBOT_NETNS=1` (set by `scripts/netns-run`) or
+//! `ACROBOT_ALLOW_HOST_NETWORK=1`.
+
+use std::net::{IpAddr, Ipv4Addr};
+
+use rustdds::{DomainParticipant, DomainParticipantBuilder};
+
+use crate::error::{Result, RosError};
+
+/// `ROS_AUTOMATIC_DISCOVERY_RANGE`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "SCREAMING_SNAKE_CASE")]
+pub enum DiscoveryRange {
+    Localhost,
+    Subnet,
+    SystemDefault,
+}
+
+/// The DDS-relevant part of the process environment.
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct DdsEnv {
+    pub domain_id: u16,
+    pub discovery_range: DiscoveryRange,
+    /// `ROS_STATIC_PEERS`, parsed (`;`-separated) but not supported by rustdds.
+    pub static_peers: Vec<String>,
+}
+
+impl Default for DdsEnv {
+    fn default() -> Self {
+        Self { domain_id: 0, discovery_range: DiscoveryRange::Localhost, static_peers: Vec::new() }
+    }
+}
+
+impl DdsEnv {
+    /// Read the variables from the process environment.
+    pub fn from_env() -> Result<Self> {
+        Self::from_lookup(|k| std::env::var(k).ok())
+    }
+
+    /// Read the variables through `get` (testable without touching the environment).
+    pub fn from_lookup(get: impl Fn(&str) -> Option<String>) -> Result<Self> {
+        let mut env = DdsEnv::default();
+        if let Some(v) = get("ROS_DOMAIN_ID") {
+            let t = v.trim();
+            if !t.is_empty() {
+                let id: u16 = t.parse().map_err(|_| RosError::BadEnv {
+                    var: "ROS_DOMAIN_ID",
+                    value: v.clone(),
+                    reason: "not an integer".into(),
+                })?;
+                if id > 232 {
+                    return Err(RosError::BadEnv { var: "ROS_DOMAIN_ID", value: v, reason: "must be 0..=232".into() });
+                }
+                env.domain_id = id;
+            }
+        }
+        if let Some(v) = get("ROS_AUTOMATIC_DISCOVERY_RANGE") {
+            env.discovery_range = match v.trim().to_ascii_uppercase().as_str() {
+                "" | "LOCALHOST" => DiscoveryRange::Localhost,
+                "SUBNET" => DiscoveryRange::Subnet,
+                "SYSTEM_DEFAULT" => DiscoveryRange::SystemDefault,
+                "OFF" => {
+                    return Err(RosError::BadEnv {
+                        var: "ROS_AUTOMATIC_DISCOVERY_RANGE",
+                        value: v,
+                        reason: "OFF is not supported by rustdds (multicast discovery cannot be disabled)".into(),
+                    })
+                }
+                _ => {
+                    return Err(RosError::BadEnv {
+                        var: "ROS_AUTOMATIC_DISCOVERY_RANGE",
+                        value: v,
+                        reason: "expected LOCALHOST, SUBNET or SYSTEM_DEFAULT".into(),
+                    })
+                }
+            };
+        }
+        if let Some(v) = get("ROS_STATIC_PEERS") {
+            env.static_peers = v.split(';').map(str::trim).filter(|s| !s.is_empty()).map(String::from).collect();
+        }
+        Ok(env)
+    }
+}
+
+/// Refuse to touch the network unless inside `scripts/netns-run` or explicitly allowed.
+pub fn check_netns_guard() -> Result<()> {
+    netns_guard_with(|k| std::env::var(k).ok())
+}
+
+/// [`check_netns_guard`] with an injectable environment.
+pub fn netns_guard_with(get: impl Fn(&str) -> Option<String>) -> Result<()> {
+    let on = |k: &str| get(k).map(|v| v.trim() == "1").unwrap_or(false);
+    if on("ACROBOT_NETNS") || on("ACROBOT_ALLOW_HOST_NETWORK") {
+        Ok(())
+    } else {
+        Err(RosError::NotInNetns)
+    }
+}
+
+/// Build the DDS participant for `env` (after the netns guard).
+pub fn participant(env: &DdsEnv) -> Result<DomainParticipant> {
+    check_netns_guard()?;
+    if !env.static_peers.is_empty() {
+        eprintln!(
+            "acrobot_ros: ROS_STATIC_PEERS={:?} ignored: rustdds has no static/initial peer list (same-host peers are found via loopback)",
+            env.static_peers
+        );
+    }
+    let mut b = DomainParticipantBuilder::new(env.domain_id).same_host_loopback(true);
+    if env.discovery_range == DiscoveryRange::Localhost {
+        b = b.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
+    }
+    b.build().map_err(|e| RosError::create(format!("DomainParticipant(domain {})", env.domain_id), e))
+}
+
+/// A ros2-client `Context` on the participant from [`participant`].
+pub fn context(env: &DdsEnv) -> Result<ros2_client::Context> {
+    let dp = participant(env)?;
+    ros2_client::Context::from_domain_participant(dp).map_err(|e| RosError::create("ros2 Context", e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::HashMap;
+
+    fn look(m: &[(&str, &str)]) -> impl Fn(&str) -> Option<String> {
+        let m: HashMap<String, String> = m.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+        move |k| m.get(k).cloned()
+    }
+
+    #[test]
+    fn env_parsing() {
+        let e = DdsEnv::from_lookup(look(&[])).unwrap();
+        assert_eq!(e, DdsEnv::default());
+        let e = DdsEnv::from_lookup(look(&[("ROS_DOMAIN_ID", "42"), ("ROS_AUTOMATIC_DISCOVERY_RANGE", "subnet"), ("ROS_STATIC_PEERS", "10.0.0.1; host")])).unwrap();
+        assert_eq!(e.domain_id, 42);
+        assert_eq!(e.discovery_range, DiscoveryRange::Subnet);
+        assert_eq!(e.static_peers, vec!["10.0.0.1".to_string(), "host".to_string()]);
+        assert!(matches!(DdsEnv::from_lookup(look(&[("ROS_DOMAIN_ID", "x")])), Err(RosError::BadEnv { .. })));
+        assert!(matches!(DdsEnv::from_lookup(look(&[("ROS_DOMAIN_ID", "300")])), Err(RosError::BadEnv { .. })));
+        assert!(matches!(DdsEnv::from_lookup(look(&[("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF")])), Err(RosError::BadEnv { .. })));
+    }
+
+    #[test]
+    fn guard() {
+        assert!(matches!(netns_guard_with(look(&[])), Err(RosError::NotInNetns)));
+        assert!(matches!(netns_guard_with(look(&[("ACROBOT_NETNS", "0")])), Err(RosError::NotInNetns)));
+        assert!(netns_guard_with(look(&[("ACROBOT_NETNS", "1")])).is_ok());
+        assert!(netns_guard_with(look(&[("ACROBOT_ALLOW_HOST_NETWORK", "1")])).is_ok());
+    }
+}

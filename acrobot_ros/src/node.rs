@@ -1,0 +1,214 @@
+//! The common part of every node process: the ros2-client `Node` with its
+//! parameters declared, typed publishers/subscriptions with explicit QoS, the
+//! parameter-service spinner, and SIGINT/SIGTERM → a shutdown flag.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+use acrobot_msgs::RosMessage;
+use futures::StreamExt;
+use ros2_client::{Context, NodeName, NodeOptions, ParameterValue, Publisher, QosProfile, Subscription};
+
+use crate::env::{context, DdsEnv};
+use crate::error::{Result, RosError};
+use crate::names;
+
+/// A settings struct turned into ROS parameters (`a.b` for nested tables).
+pub fn parameters_of(settings: &impl serde::Serialize) -> Vec<(String, ParameterValue)> {
+    let v = serde_json::to_value(settings).unwrap_or(serde_json::Value::Null);
+    let mut out = Vec::new();
+    flatten("", &v, &mut out);
+    out
+}
+
+fn flatten(prefix: &str, v: &serde_json::Value, out: &mut Vec<(String, ParameterValue)>) {
+    use serde_json::Value as V;
+    let pv = match v {
+        V::Null => return,
+        V::Bool(b) => ParameterValue::Boolean(*b),
+        V::Number(n) => match n.as_i64() {
+            Some(i) => ParameterValue::Integer(i),
+            None => ParameterValue::Double(n.as_f64().unwrap_or(f64::NAN)),
+        },
+        V::String(s) => ParameterValue::String(s.clone()),
+        V::Array(a) => {
+            if a.iter().all(|x| x.is_number()) {
+                ParameterValue::DoubleArray(a.iter().filter_map(|x| x.as_f64()).collect())
+            } else if a.iter().all(|x| x.is_string()) {
+                ParameterValue::StringArray(a.iter().filter_map(|x| x.as_str().map(String::from)).collect())
+            } else {
+                ParameterValue::String(v.to_string())
+            }
+        }
+        V::Object(m) => {
+            for (k, x) in m {
+                let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                flatten(&key, x, out);
+            }
+            return;
+        }
+    };
+    out.push((prefix.to_string(), pv));
+}
+
+/// One running node.
+pub struct RosNode {
+    pub ctx: Context,
+    pub node: ros2_client::Node,
+    name: String,
+    shutdown: Arc<AtomicBool>,
+}
+
+impl RosNode {
+    /// Open the participant (netns guard, ROS env vars), create node `name` in
+    /// `namespace` with `params` declared, start its spinner (parameter services,
+    /// graph events) on a thread, and install SIGINT/SIGTERM handlers.
+    pub fn new(name: &str, namespace: &str, params: Vec<(String, ParameterValue)>) -> Result<Self> {
+        let env = DdsEnv::from_env()?;
+        let ctx = context(&env)?;
+        let node_name = NodeName::new(namespace, name).map_err(|e| RosError::Settings { node: name.into(), reason: format!("bad node name: {e:?}") })?;
+        let mut opts = NodeOptions::new().enable_rosout(false).start_parameter_services(true);
+        for (k, v) in params {
+            opts = opts.declare_parameter(&k, v);
+        }
+        let mut node = ctx.new_node(node_name, opts).map_err(|e| RosError::create(format!("node {name}"), format!("{e:?}")))?;
+        let spinner = node.spinner().map_err(|e| RosError::create("spinner", e))?;
+        std::thread::Builder::new()
+            .name(format!("{name}-spin"))
+            .spawn(move || {
+                let _ = smol::block_on(spinner.spin());
+            })
+            .map_err(RosError::Io)?;
+        let shutdown = Arc::new(AtomicBool::new(false));
+        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+            signal_hook::flag::register(sig, Arc::clone(&shutdown)).map_err(RosError::Io)?;
+        }
+        Ok(Self { ctx, node, name: name.to_string(), shutdown })
+    }
+
+    /// The node's base name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// True once SIGINT/SIGTERM arrived (or [`Self::request_shutdown`] was called).
+    pub fn shutdown_requested(&self) -> bool {
+        self.shutdown.load(Ordering::SeqCst)
+    }
+
+    /// Ask the node loop to stop.
+    pub fn request_shutdown(&self) {
+        self.shutdown.store(true, Ordering::SeqCst)
+    }
+
+    /// A shared handle to the shutdown flag.
+    pub fn shutdown_flag(&self) -> Arc<AtomicBool> {
+        Arc::clone(&self.shutdown)
+    }
+
+    /// A typed publisher on `topic` with the writer profile `qos`.
+    pub fn publisher<M: RosMessage + std::fmt::Debug>(&mut self, topic: &str, qos: QosProfile) -> Result<TypedPublisher<M>> {
+        let t = self
+            .node
+            .create_topic(&names::topic_name(topic)?, names::message_type_name(M::ROS_TYPE)?, &qos)
+            .map_err(|e| RosError::create(format!("topic {topic}"), e))?;
+        let p = self.node.create_publisher::<M>(&t, Some(qos)).map_err(|e| RosError::create(format!("publisher {topic}"), e))?;
+        Ok(TypedPublisher { topic: topic.to_string(), inner: p })
+    }
+
+    /// A typed subscription on `topic` with the reader profile `qos`.
+    pub fn subscription<M: RosMessage + 'static>(&mut self, topic: &str, qos: QosProfile) -> Result<TypedSubscription<M>> {
+        let t = self
+            .node
+            .create_topic(&names::topic_name(topic)?, names::message_type_name(M::ROS_TYPE)?, &qos)
+            .map_err(|e| RosError::create(format!("topic {topic}"), e))?;
+        let s = self.node.create_subscription::<M>(&t, Some(qos)).map_err(|e| RosError::create(format!("subscription {topic}"), e))?;
+        Ok(TypedSubscription { topic: topic.to_string(), inner: s })
+    }
+
+    /// Remote readers discovered on `topic`.
+    pub fn subscriber_count(&self, topic: &str) -> usize {
+        self.node.subscription_count(topic)
+    }
+
+    /// Remote writers discovered on `topic`.
+    pub fn publisher_count(&self, topic: &str) -> usize {
+        self.node.publisher_count(topic)
+    }
+
+    /// Wait (polling every 20 ms) until `ready()` holds, the shutdown flag is set, or `timeout` passes.
+    pub fn wait_until(&self, timeout: Duration, what: &str, ready: impl Fn(&Self) -> bool) -> Result<bool> {
+        let start = std::time::Instant::now();
+        loop {
+            if ready(self) {
+                return Ok(true);
+            }
+            if self.shutdown_requested() {
+                return Ok(false);
+            }
+            if start.elapsed() >= timeout {
+                return Err(RosError::DiscoveryTimeout { seconds: timeout.as_secs_f64(), what: what.to_string() });
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+/// A publisher that knows its topic (for error messages).
+pub struct TypedPublisher<M: RosMessage + std::fmt::Debug> {
+    topic: String,
+    inner: Publisher<M>,
+}
+
+impl<M: RosMessage + std::fmt::Debug> TypedPublisher<M> {
+    pub fn publish(&self, m: M) -> Result<()> {
+        self.inner.publish(m).map_err(|e| RosError::Write { topic: self.topic.clone(), reason: format!("{e:?}") })
+    }
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+}
+
+/// A subscription that knows its topic.
+pub struct TypedSubscription<M: RosMessage + 'static> {
+    topic: String,
+    inner: Subscription<M>,
+}
+
+impl<M: RosMessage + 'static> TypedSubscription<M> {
+    /// Take one waiting sample (non-blocking). Undecodable samples are an error
+    /// (the caller logs and counts them; it does not stop).
+    pub fn take(&self) -> Result<Option<M>> {
+        match self.inner.take() {
+            Ok(Some((m, _info))) => Ok(Some(m)),
+            Ok(None) => Ok(None),
+            Err(e) => Err(RosError::Read { topic: self.topic.clone(), reason: format!("{e:?}") }),
+        }
+    }
+
+    /// Wait for the next sample at most `timeout` (None on timeout).
+    pub fn recv_timeout(&self, timeout: Duration) -> Result<Option<M>> {
+        if let Some(m) = self.take()? {
+            return Ok(Some(m));
+        }
+        let fut = async {
+            let stream = self.inner.async_stream();
+            futures::pin_mut!(stream);
+            let mut timer = futures::FutureExt::fuse(smol::Timer::after(timeout));
+            futures::select! {
+                r = stream.next() => match r {
+                    Some(Ok((m, _))) => Ok(Some(m)),
+                    Some(Err(e)) => Err(RosError::Read { topic: self.topic.clone(), reason: format!("{e:?}") }),
+                    None => Ok(None),
+                },
+                _ = timer => Ok(None),
+            }
+        };
+        smol::block_on(fut)
+    }
+
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+}
