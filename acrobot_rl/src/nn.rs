@@ -1,0 +1,276 @@
+//! A hand-written batched MLP: forward, backward, Adam, gradient-norm clipping, orthogonal init.
+//!
+//! Layers are `y = W x + b` with `W` stored `[out][in]` row-major (PyTorch's layout, so the
+//! tensors are SB3's as they are) inside one flat parameter vector; hidden layers apply tanh.
+//! For a batch X (B × in) the forward pass is `Y = X Wᵀ + b`; with upstream gradient G = ∂L/∂Y
+//! the backward pass is `∂L/∂W += Gᵀ X`, `∂L/∂b += Σ_rows G`, `∂L/∂X = G W`, and through tanh
+//! `∂L/∂z = ∂L/∂a ⊙ (1 − a²)`. The inner loops are written as 8-lane dot products and axpy
+//! updates so the compiler vectorizes them. Generic over f32 (training) and f64 (gradient
+//! checks against finite differences).
+//!
+//! Adam is PyTorch's: m ← β1 m + (1−β1) g, v ← β2 v + (1−β2) g²,
+//! p ← p − (lr / (1 − β1ᵗ)) · m / (√v / √(1 − β2ᵗ) + ε). Gradient clipping is
+//! `clip_grad_norm_`: g ← g · min(1, max_norm / (‖g‖₂ + 1e-6)).
+
+use std::fmt::Debug;
+use std::iter::Sum;
+use std::ops::AddAssign;
+
+use nalgebra::DMatrix;
+use rand::Rng;
+use rand_distr::StandardNormal;
+
+/// The float types the network runs in.
+pub trait Real: num_traits::Float + AddAssign + Send + Sync + Debug + Sum + Default + 'static {
+    fn of(v: f64) -> Self {
+        <Self as num_traits::NumCast>::from(v).expect("finite cast")
+    }
+    fn f64(self) -> f64 {
+        num_traits::ToPrimitive::to_f64(&self).unwrap_or(f64::NAN)
+    }
+}
+impl Real for f32 {}
+impl Real for f64 {}
+
+/// One dense layer's place in the flat parameter vector.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Layer {
+    pub in_dim: usize,
+    pub out_dim: usize,
+    /// Offset of `W` (`out × in`), then `b` (`out`) follows at `b_off`.
+    pub w_off: usize,
+    pub b_off: usize,
+}
+
+impl Layer {
+    pub fn n_params(&self) -> usize {
+        self.in_dim * self.out_dim + self.out_dim
+    }
+}
+
+/// Layers `sizes[0] → sizes[1] → …`, appended to a parameter count starting at `offset`.
+pub fn layout(sizes: &[usize], offset: &mut usize) -> Vec<Layer> {
+    sizes
+        .windows(2)
+        .map(|w| {
+            let l = Layer { in_dim: w[0], out_dim: w[1], w_off: *offset, b_off: *offset + w[0] * w[1] };
+            *offset += l.n_params();
+            l
+        })
+        .collect()
+}
+
+#[inline]
+pub fn dot<T: Real>(a: &[T], b: &[T]) -> T {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [T::zero(); 8];
+    let ca = a.chunks_exact(8);
+    let cb = b.chunks_exact(8);
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..8 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let mut s = (acc[0] + acc[4]) + (acc[1] + acc[5]) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
+    for (x, y) in ra.iter().zip(rb) {
+        s += *x * *y;
+    }
+    s
+}
+
+#[inline]
+pub fn axpy<T: Real>(alpha: T, x: &[T], y: &mut [T]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += alpha * *xi;
+    }
+}
+
+/// Forward through `layers` (tanh on all but the last). `acts[0]` must hold the input
+/// (B × in); `acts[k + 1]` receives layer k's output (post-tanh for hidden layers).
+pub fn forward<T: Real>(params: &[T], layers: &[Layer], batch: usize, acts: &mut [Vec<T>]) {
+    let n = layers.len();
+    for (k, l) in layers.iter().enumerate() {
+        let (lo, hi) = acts.split_at_mut(k + 1);
+        let x = &lo[k];
+        let y = &mut hi[0];
+        y.resize(batch * l.out_dim, T::zero());
+        let w = &params[l.w_off..l.w_off + l.in_dim * l.out_dim];
+        let b = &params[l.b_off..l.b_off + l.out_dim];
+        for r in 0..batch {
+            let xr = &x[r * l.in_dim..(r + 1) * l.in_dim];
+            let yr = &mut y[r * l.out_dim..(r + 1) * l.out_dim];
+            for o in 0..l.out_dim {
+                yr[o] = b[o] + dot(xr, &w[o * l.in_dim..(o + 1) * l.in_dim]);
+            }
+            if k + 1 < n {
+                for v in yr.iter_mut() {
+                    *v = v.tanh();
+                }
+            }
+        }
+    }
+}
+
+/// Backward: `dout` (B × out of the last layer) is ∂L/∂(last output); accumulates parameter
+/// gradients into `grads`. `scratch` is reused between calls.
+pub fn backward<T: Real>(params: &[T], grads: &mut [T], layers: &[Layer], batch: usize, acts: &[Vec<T>], dout: &[T], scratch: &mut (Vec<T>, Vec<T>)) {
+    let (g, gx) = scratch;
+    g.clear();
+    g.extend_from_slice(&dout[..batch * layers.last().map_or(0, |l| l.out_dim)]);
+    for k in (0..layers.len()).rev() {
+        let l = layers[k];
+        let x = &acts[k];
+        {
+            let (gw, gb) = grads[l.w_off..l.b_off + l.out_dim].split_at_mut(l.in_dim * l.out_dim);
+            for r in 0..batch {
+                let gr = &g[r * l.out_dim..(r + 1) * l.out_dim];
+                let xr = &x[r * l.in_dim..(r + 1) * l.in_dim];
+                for o in 0..l.out_dim {
+                    let go = gr[o];
+                    gb[o] += go;
+                    axpy(go, xr, &mut gw[o * l.in_dim..(o + 1) * l.in_dim]);
+                }
+            }
+        }
+        if k == 0 {
+            break;
+        }
+        let w = &params[l.w_off..l.w_off + l.in_dim * l.out_dim];
+        gx.clear();
+        gx.resize(batch * l.in_dim, T::zero());
+        for r in 0..batch {
+            let gr = &g[r * l.out_dim..(r + 1) * l.out_dim];
+            let gxr = &mut gx[r * l.in_dim..(r + 1) * l.in_dim];
+            for o in 0..l.out_dim {
+                axpy(gr[o], &w[o * l.in_dim..(o + 1) * l.in_dim], gxr);
+            }
+            // through the tanh that produced acts[k]
+            let ar = &x[r * l.in_dim..(r + 1) * l.in_dim];
+            for (gv, a) in gxr.iter_mut().zip(ar) {
+                *gv = *gv * (T::one() - *a * *a);
+            }
+        }
+        std::mem::swap(g, gx);
+    }
+}
+
+/// `torch.nn.init.orthogonal_(W, gain)` semantics (QR of a Gaussian matrix, sign-fixed by
+/// diag(R)), for a `rows × cols` weight, written row-major into `out`; uses our RNG.
+pub fn orthogonal<T: Real, R: Rng>(rng: &mut R, rows: usize, cols: usize, gain: f64, out: &mut [T]) {
+    let (r, c) = if rows < cols { (cols, rows) } else { (rows, cols) };
+    let m = DMatrix::<f64>::from_fn(r, c, |_, _| rng.sample::<f64, _>(StandardNormal));
+    let qr = m.qr();
+    let mut q = qr.q();
+    let rr = qr.r();
+    for j in 0..c {
+        let s = if rr[(j, j)] < 0.0 { -1.0 } else { 1.0 };
+        for i in 0..r {
+            q[(i, j)] *= s;
+        }
+    }
+    for i in 0..rows {
+        for j in 0..cols {
+            let v = if rows < cols { q[(j, i)] } else { q[(i, j)] };
+            out[i * cols + j] = T::of(gain * v);
+        }
+    }
+}
+
+/// PyTorch's Adam.
+#[derive(Clone, Debug)]
+pub struct Adam<T> {
+    pub lr: f64,
+    pub beta1: f64,
+    pub beta2: f64,
+    pub eps: f64,
+    pub t: u64,
+    m: Vec<T>,
+    v: Vec<T>,
+}
+
+impl<T: Real> Adam<T> {
+    pub fn new(n: usize, lr: f64, eps: f64) -> Self {
+        Self { lr, beta1: 0.9, beta2: 0.999, eps, t: 0, m: vec![T::zero(); n], v: vec![T::zero(); n] }
+    }
+    pub fn step(&mut self, params: &mut [T], grads: &[T]) {
+        self.t += 1;
+        let bc1 = 1.0 - self.beta1.powi(self.t as i32);
+        let bc2 = 1.0 - self.beta2.powi(self.t as i32);
+        let step = T::of(self.lr / bc1);
+        let sbc2 = T::of(bc2.sqrt());
+        let (b1, b2) = (T::of(self.beta1), T::of(self.beta2));
+        let (ob1, ob2) = (T::one() - b1, T::one() - b2);
+        let eps = T::of(self.eps);
+        for i in 0..params.len() {
+            let g = grads[i];
+            self.m[i] = b1 * self.m[i] + ob1 * g;
+            self.v[i] = b2 * self.v[i] + ob2 * g * g;
+            let denom = self.v[i].sqrt() / sbc2 + eps;
+            params[i] = params[i] - step * self.m[i] / denom;
+        }
+    }
+}
+
+/// `clip_grad_norm_(max_norm)`; returns the norm before clipping.
+pub fn clip_grad_norm<T: Real>(grads: &mut [T], max_norm: f64) -> f64 {
+    let norm = grads.iter().map(|g| g.f64() * g.f64()).sum::<f64>().sqrt();
+    let coef = max_norm / (norm + 1e-6);
+    if coef < 1.0 {
+        let c = T::of(coef);
+        grads.iter_mut().for_each(|g| *g = *g * c);
+    }
+    norm
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn orthogonal_is_orthogonal() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
+        for (r, c) in [(64, 6), (3, 64), (64, 64)] {
+            let mut w = vec![0f64; r * c];
+            orthogonal(&mut rng, r, c, 2f64.sqrt(), &mut w);
+            let m = DMatrix::from_row_slice(r, c, &w);
+            let g = if r >= c { m.transpose() * &m } else { &m * m.transpose() };
+            let k = r.min(c);
+            assert!((g - DMatrix::identity(k, k) * 2.0).abs().max() < 1e-10);
+        }
+    }
+
+    #[test]
+    fn mlp_gradient_matches_finite_differences() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
+        let mut off = 0;
+        let layers = layout(&[5, 7, 6, 3], &mut off);
+        let mut p: Vec<f64> = (0..off).map(|_| rng.sample::<f64, _>(StandardNormal) * 0.5).collect();
+        let b = 4;
+        let x: Vec<f64> = (0..b * 5).map(|_| rng.sample::<f64, _>(StandardNormal)).collect();
+        let wout: Vec<f64> = (0..b * 3).map(|_| rng.sample::<f64, _>(StandardNormal)).collect();
+        let loss = |p: &[f64]| {
+            let mut acts = vec![x.clone(), vec![], vec![], vec![]];
+            forward(p, &layers, b, &mut acts);
+            acts[3].iter().zip(&wout).map(|(y, w)| y * w + 0.5 * y * y).sum::<f64>()
+        };
+        let mut acts = vec![x.clone(), vec![], vec![], vec![]];
+        forward(&p, &layers, b, &mut acts);
+        let dout: Vec<f64> = acts[3].iter().zip(&wout).map(|(y, w)| w + y).collect();
+        let mut g = vec![0.0; off];
+        backward(&p, &mut g, &layers, b, &acts, &dout, &mut (vec![], vec![]));
+        for i in 0..off {
+            let h = 1e-6;
+            let old = p[i];
+            p[i] = old + h;
+            let lp = loss(&p);
+            p[i] = old - h;
+            let lm = loss(&p);
+            p[i] = old;
+            let fd = (lp - lm) / (2.0 * h);
+            assert!((fd - g[i]).abs() < 1e-6 * (1.0 + fd.abs()), "param {i}: fd {fd} vs {}", g[i]);
+        }
+    }
+}

@@ -1,0 +1,454 @@
+//! PPO with stable-baselines3's semantics and defaults (`stable_baselines3.PPO`, MlpPolicy).
+//!
+//! Rollout (SB3 `collect_rollouts`): n_steps × n_envs transitions; continuous actions are
+//! clipped before the env and stored unclipped; on a time-limit truncation the reward gets
+//! `+ γ V(terminal_obs)` (SB3's bootstrap); episode starts are recorded. Returns and
+//! advantages by GAE (SB3 `compute_returns_and_advantage`):
+//! `δ_t = r_t + γ V_{t+1} (1 − start_{t+1}) − V_t`, `A_t = δ_t + γλ (1 − start_{t+1}) A_{t+1}`,
+//! `R_t = A_t + V_t`. Training: n_epochs passes over a random permutation in minibatches of
+//! `batch_size`, per-minibatch advantage normalization (unbiased std + 1e-8), the clipped
+//! surrogate + value + entropy loss ([`crate::policy`]), `clip_grad_norm_(max_grad_norm)`,
+//! Adam (eps 1e-5). Optional [`VecNormalize`] (rl-zoo3's `normalize: true`).
+//!
+//! Deterministic for a seed: one PCG64 stream for init, sampling and shuffling; envs are
+//! seeded `seed + i`; the minibatch gradient is split in two fixed halves computed on the
+//! two cores (rayon) and summed in a fixed order.
+
+use std::collections::VecDeque;
+use std::time::Instant;
+
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use rand_pcg::Pcg64;
+use serde::{Deserialize, Serialize};
+
+use crate::error::RlError;
+use crate::policy::{ActionDist, ActorCritic, LossCoefs, LossSums, Minibatch, Workspace};
+use crate::task::TaskConfig;
+use crate::vec_env::{EpisodeStats, VecEnv, VecNormalize, VecStep};
+
+/// PPO hyperparameters; [`Default`] is SB3's `PPO("MlpPolicy", env)` with one env.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PpoConfig {
+    pub n_envs: usize,
+    pub learning_rate: f64,
+    pub n_steps: usize,
+    pub batch_size: usize,
+    pub n_epochs: usize,
+    pub gamma: f64,
+    pub gae_lambda: f64,
+    pub clip_range: f64,
+    pub ent_coef: f64,
+    pub vf_coef: f64,
+    pub max_grad_norm: f64,
+    pub normalize_advantage: bool,
+    pub target_kl: Option<f64>,
+    pub adam_eps: f64,
+    pub net_arch_pi: Vec<usize>,
+    pub net_arch_vf: Vec<usize>,
+    pub log_std_init: f64,
+    /// rl-zoo3 `normalize: true` → VecNormalize(norm_obs, norm_reward).
+    pub normalize: bool,
+    pub norm_reward: bool,
+    pub total_timesteps: u64,
+    pub seed: u64,
+}
+
+impl Default for PpoConfig {
+    fn default() -> Self {
+        Self {
+            n_envs: 1,
+            learning_rate: 3e-4,
+            n_steps: 2048,
+            batch_size: 64,
+            n_epochs: 10,
+            gamma: 0.99,
+            gae_lambda: 0.95,
+            clip_range: 0.2,
+            ent_coef: 0.0,
+            vf_coef: 0.5,
+            max_grad_norm: 0.5,
+            normalize_advantage: true,
+            target_kl: None,
+            adam_eps: 1e-5,
+            net_arch_pi: vec![64, 64],
+            net_arch_vf: vec![64, 64],
+            log_std_init: 0.0,
+            normalize: false,
+            norm_reward: true,
+            total_timesteps: 1_000_000,
+            seed: 0,
+        }
+    }
+}
+
+impl PpoConfig {
+    /// rl-zoo3 `hyperparams/ppo.yml` `Acrobot-v1`: normalize true, n_envs 16, MlpPolicy,
+    /// n_timesteps 1e6, n_steps 256, gae_lambda 0.94, gamma 0.99, n_epochs 4, ent_coef 0.
+    pub fn rl_zoo_acrobot() -> Self {
+        Self { normalize: true, n_envs: 16, total_timesteps: 1_000_000, n_steps: 256, gae_lambda: 0.94, gamma: 0.99, n_epochs: 4, ent_coef: 0.0, ..Self::default() }
+    }
+    /// `sb3` (defaults) or `rl-zoo` (the Acrobot-v1 set).
+    pub fn preset(name: &str) -> Result<Self, RlError> {
+        match name {
+            "sb3" | "default" => Ok(Self::default()),
+            "rl-zoo" | "rl-zoo-acrobot" | "zoo" => Ok(Self::rl_zoo_acrobot()),
+            o => Err(RlError::InvalidConfig(format!("unknown PPO preset `{o}` (sb3, rl-zoo)"))),
+        }
+    }
+    pub fn validate(&self) -> Result<(), RlError> {
+        let bad = |m: &str| Err(RlError::InvalidConfig(m.into()));
+        if self.n_envs == 0 || self.n_steps == 0 || self.batch_size == 0 || self.n_epochs == 0 {
+            return bad("n_envs, n_steps, batch_size and n_epochs must be > 0");
+        }
+        if self.n_steps * self.n_envs < 2 {
+            return bad("n_steps * n_envs must be > 1");
+        }
+        let f = [self.learning_rate, self.gamma, self.gae_lambda, self.clip_range, self.ent_coef, self.vf_coef, self.max_grad_norm, self.adam_eps, self.log_std_init];
+        if f.iter().any(|v| !v.is_finite()) {
+            return bad("hyperparameters must be finite");
+        }
+        if !(self.learning_rate > 0.0 && (0.0..=1.0).contains(&self.gamma) && (0.0..=1.0).contains(&self.gae_lambda) && self.clip_range > 0.0 && self.max_grad_norm > 0.0) {
+            return bad("learning_rate > 0, gamma and gae_lambda in [0, 1], clip_range > 0, max_grad_norm > 0");
+        }
+        if self.net_arch_pi.is_empty() || self.net_arch_vf.is_empty() || self.net_arch_pi.contains(&0) || self.net_arch_vf.contains(&0) {
+            return bad("net_arch layers must be non-empty and > 0");
+        }
+        Ok(())
+    }
+    /// Read a TOML or JSON file (by extension), missing keys taking these defaults.
+    pub fn from_file(path: &std::path::Path) -> Result<Self, RlError> {
+        let text = std::fs::read_to_string(path).map_err(|e| RlError::io(path, e))?;
+        let cfg: Self = if path.extension().is_some_and(|e| e == "json") {
+            serde_json::from_str(&text).map_err(|e| RlError::InvalidConfig(format!("{}: {e}", path.display())))?
+        } else {
+            toml::from_str(&text).map_err(|e| RlError::InvalidConfig(format!("{}: {e}", path.display())))?
+        };
+        cfg.validate()?;
+        Ok(cfg)
+    }
+}
+
+/// One row of the training log (SB3's logger keys).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct LogRow {
+    pub timesteps: u64,
+    pub ep_rew_mean: f64,
+    pub ep_len_mean: f64,
+    pub success_rate: f64,
+    pub policy_gradient_loss: f64,
+    pub value_loss: f64,
+    pub entropy_loss: f64,
+    pub loss: f64,
+    pub approx_kl: f64,
+    pub clip_fraction: f64,
+    pub explained_variance: f64,
+    pub fps: f64,
+    pub wall_s: f64,
+}
+
+impl LogRow {
+    pub const CSV_HEADER: &'static str = "timesteps,ep_rew_mean,ep_len_mean,success_rate,policy_gradient_loss,value_loss,entropy_loss,loss,approx_kl,clip_fraction,explained_variance,fps,wall_s";
+    pub fn csv(&self) -> String {
+        format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            self.timesteps, self.ep_rew_mean, self.ep_len_mean, self.success_rate, self.policy_gradient_loss, self.value_loss, self.entropy_loss, self.loss, self.approx_kl, self.clip_fraction, self.explained_variance, self.fps, self.wall_s
+        )
+    }
+}
+
+/// A PPO learner on a task.
+pub struct Ppo {
+    pub cfg: PpoConfig,
+    pub task: TaskConfig,
+    pub policy: ActorCritic<f32>,
+    pub norm: Option<VecNormalize>,
+    pub num_timesteps: u64,
+    pub log: Vec<LogRow>,
+    pub ep_buffer: VecDeque<EpisodeStats>,
+    adam: crate::nn::Adam<f32>,
+    venv: VecEnv,
+    rng: Pcg64,
+    last_obs: Vec<f32>,
+    last_starts: Vec<bool>,
+    ws: [Workspace<f32>; 2],
+    started: Option<Instant>,
+}
+
+struct Buffer {
+    obs: Vec<f32>,
+    actions: Vec<f32>,
+    rewards: Vec<f32>,
+    starts: Vec<bool>,
+    values: Vec<f32>,
+    log_probs: Vec<f32>,
+    advantages: Vec<f32>,
+    returns: Vec<f32>,
+}
+
+impl Ppo {
+    pub fn new(cfg: PpoConfig, task: TaskConfig) -> Result<Self, RlError> {
+        cfg.validate()?;
+        task.validate()?;
+        let mut rng = Pcg64::seed_from_u64(cfg.seed);
+        let mut venv = VecEnv::new(cfg.n_envs, |_| task.build())?;
+        let d = venv.obs_dim();
+        let dist = ActionDist::for_space(&venv.env(0).action_space());
+        if let ActionDist::DiagGaussian { low, .. } = &dist {
+            if low.len() != 1 {
+                return Err(RlError::InvalidConfig("only 1-D continuous actions are supported".into()));
+            }
+        }
+        let policy = ActorCritic::<f32>::new(d, &cfg.net_arch_pi, &cfg.net_arch_vf, dist, cfg.log_std_init, &mut rng)?;
+        let adam = crate::nn::Adam::new(policy.n_params(), cfg.learning_rate, cfg.adam_eps);
+        venv.reset(Some(cfg.seed))?;
+        let mut norm = cfg.normalize.then(|| VecNormalize::new(d, cfg.n_envs, cfg.gamma, true, cfg.norm_reward));
+        let mut last_obs = venv.obs.clone();
+        if let Some(n) = norm.as_mut() {
+            n.on_reset(&venv.obs, true);
+            n.normalize_obs(&venv.obs, &mut last_obs);
+        }
+        let ws = [policy.workspace(), policy.workspace()];
+        Ok(Self { last_starts: vec![true; cfg.n_envs], cfg, task, policy, norm, num_timesteps: 0, log: vec![], ep_buffer: VecDeque::new(), adam, venv, rng, last_obs, ws, started: None })
+    }
+
+    fn values_of(&mut self, obs: &[f32], b: usize) -> Vec<f32> {
+        let ws = &mut self.ws[0];
+        self.policy.forward(obs, b, ws, true);
+        ws.vf_acts.last().expect("forward ran")[..b].to_vec()
+    }
+
+    fn collect(&mut self, buf: &mut Buffer) -> Result<(), RlError> {
+        let (n, d, steps) = (self.cfg.n_envs, self.venv.obs_dim(), self.cfg.n_steps);
+        let mut samples = Vec::with_capacity(n);
+        let mut actions = Vec::with_capacity(n);
+        let mut vs = VecStep::default();
+        let mut new_obs = vec![0f32; n * d];
+        for t in 0..steps {
+            let ws = &mut self.ws[0];
+            self.policy.forward(&self.last_obs, n, ws, true);
+            self.policy.sample(ws, n, false, &mut self.rng, &mut samples);
+            let values = ws.vf_acts.last().expect("forward ran")[..n].to_vec();
+            actions.clear();
+            actions.extend(samples.iter().map(|(a, _)| self.policy.dist.to_env_action(*a as f64)));
+            self.venv.step(&actions, &mut vs)?;
+            self.num_timesteps += n as u64;
+            let mut rewards = match self.norm.as_mut() {
+                Some(nm) => {
+                    let r = nm.on_step(&self.venv.obs, &vs.rewards, &vs.dones, true);
+                    nm.normalize_obs(&self.venv.obs, &mut new_obs);
+                    r
+                }
+                None => {
+                    new_obs.copy_from_slice(&self.venv.obs);
+                    vs.rewards.clone()
+                }
+            };
+            for e in &vs.episodes {
+                if self.ep_buffer.len() == 100 {
+                    self.ep_buffer.pop_front();
+                }
+                self.ep_buffer.push_back(*e);
+            }
+            for (idx, term) in &vs.terminal_obs {
+                if vs.time_limit_truncated[*idx] {
+                    let mut o = term.clone();
+                    if let Some(nm) = &self.norm {
+                        nm.normalize_obs(term, &mut o);
+                    }
+                    let v = self.values_of(&o, 1)[0];
+                    rewards[*idx] += self.cfg.gamma * v as f64;
+                }
+            }
+            let base = t * n;
+            buf.obs[base * d..(base + n) * d].copy_from_slice(&self.last_obs);
+            for i in 0..n {
+                buf.actions[base + i] = samples[i].0;
+                buf.log_probs[base + i] = samples[i].1;
+                buf.values[base + i] = values[i];
+                buf.rewards[base + i] = rewards[i] as f32;
+                buf.starts[base + i] = self.last_starts[i];
+            }
+            self.last_obs.copy_from_slice(&new_obs);
+            self.last_starts.copy_from_slice(&vs.dones);
+        }
+        // GAE
+        let obs = self.last_obs.clone();
+        let last_values = self.values_of(&obs, n);
+        let (g, lam) = (self.cfg.gamma as f32, self.cfg.gae_lambda as f32);
+        let mut last_gae = vec![0f32; n];
+        for t in (0..steps).rev() {
+            for i in 0..n {
+                let (nnt, nv) = if t == steps - 1 {
+                    (if self.last_starts[i] { 0.0 } else { 1.0 }, last_values[i])
+                } else {
+                    (if buf.starts[(t + 1) * n + i] { 0.0 } else { 1.0 }, buf.values[(t + 1) * n + i])
+                };
+                let k = t * n + i;
+                let delta = buf.rewards[k] + g * nv * nnt - buf.values[k];
+                last_gae[i] = delta + g * lam * nnt * last_gae[i];
+                buf.advantages[k] = last_gae[i];
+            }
+        }
+        for k in 0..steps * n {
+            buf.returns[k] = buf.advantages[k] + buf.values[k];
+        }
+        Ok(())
+    }
+
+    fn train(&mut self, buf: &Buffer) -> (LossSums, f64, usize, f64) {
+        let total = self.cfg.n_steps * self.cfg.n_envs;
+        let d = self.venv.obs_dim();
+        let coefs = LossCoefs { clip_range: self.cfg.clip_range, ent_coef: self.cfg.ent_coef, vf_coef: self.cfg.vf_coef, normalize_advantage: self.cfg.normalize_advantage };
+        let np = self.policy.n_params();
+        let mut g0 = vec![0f32; np];
+        let mut g1 = vec![0f32; np];
+        let mut idx: Vec<usize> = (0..total).collect();
+        let (mut mb_obs, mut mb_a, mut mb_lp, mut mb_adv, mut mb_ret) = (vec![], vec![], vec![], vec![], vec![]);
+        let mut sums = LossSums::default();
+        let mut count = 0usize;
+        let mut last_loss = 0.0;
+        let mut n_mb = 0usize;
+        'epochs: for _ in 0..self.cfg.n_epochs {
+            idx.shuffle(&mut self.rng);
+            let mut epoch_kl = Vec::new();
+            for chunk in idx.chunks(self.cfg.batch_size) {
+                let b = chunk.len();
+                mb_obs.clear();
+                mb_a.clear();
+                mb_lp.clear();
+                mb_adv.clear();
+                mb_ret.clear();
+                for &k in chunk {
+                    mb_obs.extend_from_slice(&buf.obs[k * d..(k + 1) * d]);
+                    mb_a.push(buf.actions[k]);
+                    mb_lp.push(buf.log_probs[k]);
+                    mb_adv.push(buf.advantages[k]);
+                    mb_ret.push(buf.returns[k]);
+                }
+                let mean = mb_adv.iter().map(|&v| v as f64).sum::<f64>() / b as f64;
+                let std = if b > 1 { (mb_adv.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / (b as f64 - 1.0)).sqrt() } else { 1.0 };
+                let normalize = coefs.normalize_advantage && b > 1;
+                let c = LossCoefs { normalize_advantage: normalize, ..coefs };
+                let mb = Minibatch { obs: &mb_obs, actions: &mb_a, old_log_prob: &mb_lp, advantages: &mb_adv, returns: &mb_ret };
+                g0.iter_mut().for_each(|v| *v = 0.0);
+                g1.iter_mut().for_each(|v| *v = 0.0);
+                let policy = &self.policy;
+                let [w0, w1] = &mut self.ws;
+                let s = if b >= 32 {
+                    let h = b / 2;
+                    let (mut s0, s1) = rayon::join(|| policy.loss_grad(&mb, 0..h, b, mean, std, &c, w0, &mut g0), || policy.loss_grad(&mb, h..b, b, mean, std, &c, w1, &mut g1));
+                    for (a, bb) in g0.iter_mut().zip(&g1) {
+                        *a += *bb;
+                    }
+                    s0.add(&s1);
+                    s0
+                } else {
+                    policy.loss_grad(&mb, 0..b, b, mean, std, &c, w0, &mut g0)
+                };
+                let bf = b as f64;
+                last_loss = s.policy_loss / bf - self.cfg.ent_coef * s.entropy / bf + self.cfg.vf_coef * s.value_loss / bf;
+                epoch_kl.push(s.approx_kl / bf);
+                // per-minibatch means, averaged like SB3's lists
+                sums.policy_loss += s.policy_loss / bf;
+                sums.value_loss += s.value_loss / bf;
+                sums.entropy += s.entropy / bf;
+                sums.approx_kl += s.approx_kl / bf;
+                sums.clip_fraction += s.clip_fraction / bf;
+                count += 1;
+                if let Some(tk) = self.cfg.target_kl {
+                    if s.approx_kl / bf > 1.5 * tk {
+                        break 'epochs;
+                    }
+                }
+                crate::nn::clip_grad_norm(&mut g0, self.cfg.max_grad_norm);
+                self.adam.step(&mut self.policy.params, &g0);
+                n_mb += 1;
+            }
+        }
+        // explained variance over the buffer
+        let ret: Vec<f64> = buf.returns.iter().map(|&v| v as f64).collect();
+        let val: Vec<f64> = buf.values.iter().map(|&v| v as f64).collect();
+        let var = |x: &[f64]| {
+            let m = x.iter().sum::<f64>() / x.len() as f64;
+            x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / x.len() as f64
+        };
+        let diff: Vec<f64> = ret.iter().zip(&val).map(|(r, v)| r - v).collect();
+        let vr = var(&ret);
+        let ev = if vr == 0.0 { f64::NAN } else { 1.0 - var(&diff) / vr };
+        let c = count.max(1) as f64;
+        let avg = LossSums { policy_loss: sums.policy_loss / c, value_loss: sums.value_loss / c, entropy: sums.entropy / c, approx_kl: sums.approx_kl / c, clip_fraction: sums.clip_fraction / c };
+        (avg, ev, n_mb, last_loss)
+    }
+
+    /// Mean raw episode return / length / success over the last 100 episodes.
+    pub fn ep_stats(&self) -> (f64, f64, f64) {
+        let n = self.ep_buffer.len().max(1) as f64;
+        if self.ep_buffer.is_empty() {
+            return (f64::NAN, f64::NAN, f64::NAN);
+        }
+        (
+            self.ep_buffer.iter().map(|e| e.reward).sum::<f64>() / n,
+            self.ep_buffer.iter().map(|e| e.length as f64).sum::<f64>() / n,
+            self.ep_buffer.iter().filter(|e| e.success).count() as f64 / n,
+        )
+    }
+
+    /// Run PPO iterations until `total_timesteps` env steps; `on_iter` sees each log row and
+    /// may stop training early by returning false.
+    pub fn learn(&mut self, total_timesteps: u64, mut on_iter: impl FnMut(&Ppo, &LogRow) -> bool) -> Result<(), RlError> {
+        let total = self.cfg.n_steps * self.cfg.n_envs;
+        let d = self.venv.obs_dim();
+        let mut buf = Buffer {
+            obs: vec![0.0; total * d],
+            actions: vec![0.0; total],
+            rewards: vec![0.0; total],
+            starts: vec![false; total],
+            values: vec![0.0; total],
+            log_probs: vec![0.0; total],
+            advantages: vec![0.0; total],
+            returns: vec![0.0; total],
+        };
+        let start = *self.started.get_or_insert_with(Instant::now);
+        let t0 = self.num_timesteps;
+        let first = Instant::now();
+        while self.num_timesteps < total_timesteps {
+            self.collect(&mut buf)?;
+            let (l, ev, _, loss) = self.train(&buf);
+            let (r, len, sr) = self.ep_stats();
+            let el = first.elapsed().as_secs_f64();
+            let row = LogRow {
+                timesteps: self.num_timesteps,
+                ep_rew_mean: r,
+                ep_len_mean: len,
+                success_rate: sr,
+                policy_gradient_loss: l.policy_loss,
+                value_loss: l.value_loss,
+                entropy_loss: -l.entropy,
+                loss,
+                approx_kl: l.approx_kl,
+                clip_fraction: l.clip_fraction,
+                explained_variance: ev,
+                fps: (self.num_timesteps - t0) as f64 / el.max(1e-9),
+                wall_s: start.elapsed().as_secs_f64(),
+            };
+            self.log.push(row.clone());
+            if !on_iter(self, &row) {
+                break;
+            }
+        }
+        Ok(())
+    }
+
+    /// Observation normalization (mean, var) if VecNormalize is on.
+    pub fn obs_norm(&self) -> Option<crate::policy_file::ObsNorm> {
+        self.norm.as_ref().map(|n| crate::policy_file::ObsNorm { mean: n.obs_rms.mean.clone(), var: n.obs_rms.var.clone(), count: n.obs_rms.count, epsilon: n.epsilon, clip_obs: n.clip_obs })
+    }
+
+    /// The current policy as a runnable policy.
+    pub fn to_policy(&self) -> crate::policy_file::Policy {
+        crate::policy_file::Policy { net: self.policy.clone(), obs_norm: self.obs_norm(), task: self.task.clone() }
+    }
+}
+
