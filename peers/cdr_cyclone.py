@@ -128,7 +128,7 @@ def main():
         data = obj.serialize(endianness=Endianness.Little, use_version_2=False)
         res = {"type": case["type"], "hex": data.hex()}
         if "rust_hex" in case:
-            back = cls.deserialize(bytes.fromhex(case["rust_hex"]), use_version_2=False)
+            back = cls.deserialize(bytes.fromhex(case["rust_hex"]))  # version from the header
             res["decoded"] = asdict(back)
         out.append(res)
     print(json.dumps({"cases": out, "cyclonedds_version": importlib.metadata.version("cyclonedds")}))
