@@ -9,5 +9,6 @@ pub mod raw;
 pub mod settings;
 pub mod simulator;
 pub mod stamp;
+pub mod switcher_node;
 
 pub use error::{Result, RosError};
