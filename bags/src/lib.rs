@@ -1,1 +1,24 @@
-//! bags
+//! Every run recorded to MCAP, read back, measured and compared (course Task 6).
+//!
+//! * [`writer`]: [`BagWriter`], the ROS 2-profile MCAP writer (raw CDR in, no DDS
+//!   dependency), flushing a chunk at least once a second; [`bagdir`]: the
+//!   rosbag2 `metadata.yaml`; [`qos`]: rosbag2's QoS YAML.
+//! * [`scan`]: offset-aware walk over a file; [`recover`]: salvage after a kill.
+//! * [`recorder`]: the threaded recorder core (queue → writer, SIGINT/SIGTERM).
+//! * [`reader`]: bag → typed time series; [`metrics`]: run metrics.
+
+pub mod bagdir;
+pub mod compare;
+pub mod metrics;
+pub mod error;
+pub mod qos;
+pub mod reader;
+pub mod recorder;
+pub mod recover;
+pub mod scan;
+pub mod synth;
+pub mod writer;
+
+pub use error::{BagError, BagResult};
+pub use qos::QosProfile;
+pub use writer::{BagSummary, BagWriter, TopicId, TopicSpec, WriterSettings};
