@@ -6,3 +6,6 @@
 pub mod trajectory;
 pub mod linearize;
 pub mod lqr;
+pub mod reference;
+pub mod mpc;
+pub mod hybrid;
