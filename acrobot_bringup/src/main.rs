@@ -26,6 +26,8 @@ enum Command {
     Model(cmd::model::Args),
     /// Task 1: passive motion from x0 = [0.3, 0.4, 0, 0], plot and animation.
     Passive(cmd::passive::Args),
+    /// Task 2.3: LQR at upright, closed loops on the nonlinear plant, (Q, R) comparison.
+    Lqr(cmd::lqr::Args),
 }
 
 fn main() {
@@ -33,6 +35,7 @@ fn main() {
     let result = match &cli.command {
         Command::Model(a) => cmd::model::run(a, &cli.common),
         Command::Passive(a) => cmd::passive::run(a, &cli.common),
+        Command::Lqr(a) => cmd::lqr::run(a, &cli.common),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
