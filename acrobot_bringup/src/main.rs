@@ -26,6 +26,10 @@ enum Command {
     Model(cmd::model::Args),
     /// Task 1: passive motion from x0 = [0.3, 0.4, 0, 0], plot and animation.
     Passive(cmd::passive::Args),
+    /// Debug/check the exact Acrobot-v1 port: `gym replay --initial-state .. --actions ..|--torques ..`.
+    Gym(cmd::gym::Args),
+    /// Task 5: PPO `rl train`, `rl eval`, `rl task52`.
+    Rl(cmd::rl::Args),
     /// Task 2.3: LQR at upright, closed loops on the nonlinear plant, (Q, R) comparison.
     Lqr(cmd::lqr::Args),
 }
@@ -35,6 +39,8 @@ fn main() {
     let result = match &cli.command {
         Command::Model(a) => cmd::model::run(a, &cli.common),
         Command::Passive(a) => cmd::passive::run(a, &cli.common),
+        Command::Gym(a) => cmd::gym::run(a, &cli.common),
+        Command::Rl(a) => cmd::rl::run(a, &cli.common),
         Command::Lqr(a) => cmd::lqr::run(a, &cli.common),
     };
     if let Err(e) = result {

@@ -2,4 +2,6 @@
 
 pub mod model;
 pub mod passive;
+pub mod gym;
+pub mod rl;
 pub mod lqr;
