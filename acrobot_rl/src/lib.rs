@@ -10,6 +10,7 @@
 //! * [`policy_file`]: safetensors + JSON policy files, evaluation, [`PolicyController`].
 
 pub mod acrobot;
+pub mod course_task;
 pub mod env;
 pub mod error;
 pub mod nn;

@@ -32,16 +32,19 @@ pub struct TaskConfig {
     /// `ContinuousAcrobotActionWrapper(torque_limit)`; `None`: Acrobot-v1's 3 discrete actions.
     pub torque_limit: Option<f64>,
     pub reward: RewardConfig,
+    /// Course-plant task layer (balance / swing-up, issue 8) on top of the stack.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub course: Option<crate::course_task::CourseTask>,
 }
 
 impl Default for TaskConfig {
     fn default() -> Self {
-        Self { name: "acrobot-v1".into(), acrobot: AcrobotConfig::default(), max_episode_steps: Some(500), torque_limit: None, reward: RewardConfig::Gym }
+        Self { name: "acrobot-v1".into(), acrobot: AcrobotConfig::default(), max_episode_steps: Some(500), torque_limit: None, reward: RewardConfig::Gym, course: None }
     }
 }
 
 /// Names [`TaskConfig::preset`] knows.
-pub const TASKS: &[&str] = &["acrobot-v1", "continuous", "ocp", "ocp-1.5", "ocp-1.7", "ocp-1.85", "swingup"];
+pub const TASKS: &[&str] = &["acrobot-v1", "continuous", "ocp", "ocp-1.5", "ocp-1.7", "ocp-1.85", "swingup", "balance", "swingup-course"];
 
 impl TaskConfig {
     /// Built-in tasks:
@@ -60,6 +63,7 @@ impl TaskConfig {
             "ocp-1.5" => Ok(ocp(name, 1.5)),
             "ocp-1.85" => Ok(ocp(name, 1.85)),
             "swingup" => Ok(continuous(name, RewardConfig::SwingUp(SwingUpRewardConfig::default()))),
+            n if crate::course_task::COURSE_TASKS.contains(&n) => crate::course_task::preset(n).ok_or_else(|| RlError::UnknownTask(n.into(), TASKS.join(", "))),
             other => Err(RlError::UnknownTask(other.into(), TASKS.join(", "))),
         }
     }
@@ -68,6 +72,9 @@ impl TaskConfig {
         self.acrobot.validate()?;
         if self.max_episode_steps == Some(0) {
             return Err(RlError::InvalidConfig("max_episode_steps must be > 0".into()));
+        }
+        if let Some(c) = &self.course {
+            c.validate()?;
         }
         match &self.reward {
             RewardConfig::Gym => Ok(()),
@@ -93,10 +100,14 @@ impl TaskConfig {
             Some(l) => Box::new(ContinuousAction::new(limited, l)?),
             None => limited,
         };
-        Ok(match &self.reward {
+        let rewarded: Box<dyn Env> = match &self.reward {
             RewardConfig::Gym => acted,
             RewardConfig::Ocp(c) => Box::new(OcpReward::new(acted, c.clone())?),
             RewardConfig::SwingUp(c) => Box::new(SwingUpReward::new(acted, c.clone())?),
+        };
+        Ok(match &self.course {
+            Some(c) => Box::new(crate::course_task::CourseWrapper::new(rewarded, c.clone(), self.acrobot.params)?),
+            None => rewarded,
         })
     }
 
