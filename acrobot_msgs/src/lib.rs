@@ -418,3 +418,14 @@ mod tests {
         assert!(ControllerStatus::MSG_TEXT.contains("uint8 SOLVER_INVALID_INPUT=8"));
     }
 }
+
+/// ros2-client glue (feature `ros2`): every type here is a `ros2_client::Message`.
+#[cfg(feature = "ros2")]
+pub mod ros2 {
+    use super::RosMessage;
+
+    /// The `ros2_client::MessageTypeName` of `T` (`pkg/msg/Type`, registered as `pkg::msg::dds_::Type_`).
+    pub fn message_type_name<T: RosMessage>() -> ros2_client::MessageTypeName {
+        ros2_client::MessageTypeName::new(T::PACKAGE, T::NAME)
+    }
+}

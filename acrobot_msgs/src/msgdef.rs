@@ -169,6 +169,7 @@ mod tests {
         assert!(matches!(full_text("no_slash", none), Err(DefinitionError::BadTypeName(_))));
         assert!(matches!(full_text("a/srv/B", none), Err(DefinitionError::BadTypeName(_))));
         let cyclic = |_: &str, _: &str| Some("a/B b\n");
-        assert!(matches!(full_text("a/B", cyclic), Ok(_)), "a self-reference is expanded once (seen set)");
+        // A self-reference is expanded once (the seen set), as rosbag2 does.
+        assert_eq!(full_text("a/B", cyclic), Ok(format!("a/B b\n\n{DELIMITER}\nMSG: a/B\na/B b\n")));
     }
 }
