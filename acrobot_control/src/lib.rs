@@ -8,4 +8,5 @@ pub mod linearize;
 pub mod lqr;
 pub mod reference;
 pub mod mpc;
+pub mod ocp;
 pub mod hybrid;

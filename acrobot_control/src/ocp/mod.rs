@@ -1,0 +1,388 @@
+//! Swing-up trajectory optimization (course Task 3.1): direct multiple shooting + SQP on Clarabel.
+//!
+//! The continuous problem is
+//!
+//! ```text
+//! minimize   ∫₀ᵀ R u(t)² dt
+//! subject to ẋ = f(x, u)           (acrobot_sim::model::dynamics)
+//!            x(0) = x0,  x(T) = x_goal,  |u(t)| ≤ u_max.
+//! ```
+//!
+//! **Transcription** ([`transcription`]): N intervals of length h = T/N, zero-order hold on
+//! the input (u_k on [t_k, t_{k+1})), M RK4 substeps per interval, decision vector
+//! z = [x_0, u_0, x_1, u_1, …, u_{N−1}, x_N]. The discrete cost R h Σ u_k² equals the
+//! continuous cost exactly under the hold.
+//!
+//! **SQP** ([`sqp`]): each iteration solves the QP
+//!
+//! ```text
+//! min_d  ½ dᵀ H d + ∇Jᵀ d + μ Σ (p_i + n_i)
+//! s.t.   c(z) + ∇c(z)ᵀ d = [0; 0; p − n],    |u_k + d_{u,k}| ≤ u_max,   p, n ≥ 0
+//! ```
+//!
+//! with Clarabel (sparse upper-triangular P in CSC, one solver object reused through
+//! `update_data`). The constraint Jacobian is exact. The elastic variables p, n on the
+//! terminal rows keep every QP feasible (the linearized dynamics and the initial condition
+//! can always be met) and make the method an Sℓ1QP: it minimizes the exact penalty
+//! φ(z) = J(z) + μ ‖c(z)‖₁. The Hessian H is block diagonal over the shooting intervals,
+//! H_k = ∇²_{(x_k,u_k)} (R h u_k²) + B_k, where the cost part is exact and B_k is a
+//! Powell-damped BFGS approximation of the constraint curvature Σ λ_kᵀ ∇²F(x_k, u_k) of that
+//! interval (partitioned quasi-Newton). Globalization: backtracking Armijo line search on
+//! φ with a non-monotone reference (max of the last few merit values). If the iteration
+//! becomes stationary with the elastic variables still non-zero, μ is increased; at
+//! `penalty_max` that is reported as [`OcpStatus::Infeasible`] (a local certificate: the
+//! iterate minimizes the terminal violation).
+//!
+//! **Validation** ([`validate`]): the returned input is replayed open-loop with its zero-order
+//! hold on the nonlinear model using acrobot_sim's adaptive RK45 (rtol 1e-10, restarted at
+//! every knot), and the terminal error ‖x(T) − x_goal‖₂ is reported.
+//!
+//! **Shortest horizon** ([`horizon`]): bisection over T with N fixed.
+//!
+//! The optimizer is a library: results are [`ReferenceTrajectory`] values; no files, no CLI.
+
+pub mod horizon;
+pub mod sqp;
+pub mod transcription;
+pub mod validate;
+
+use std::time::Duration;
+
+use acrobot_sim::AcrobotParams;
+use serde::Serialize;
+use thiserror::Error;
+
+use crate::trajectory::{Hold, ReferenceTrajectory, TrajectoryError};
+
+pub use horizon::{min_horizon, HorizonProbe, MinHorizonResult, MinHorizonSettings};
+pub use sqp::solve;
+pub use validate::{resimulate_zoh, Validation};
+
+/// What is wrong with a problem, settings or initial guess.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum OcpError {
+    #[error("non-finite {what}: {value:?}")]
+    NonFinite { what: &'static str, value: Vec<f64> },
+    #[error("{what} has {found} entries, expected {expected}")]
+    SizeMismatch { what: &'static str, expected: usize, found: usize },
+    #[error("invalid problem: {0}")]
+    InvalidProblem(String),
+    #[error("invalid settings: {0}")]
+    InvalidSettings(String),
+    #[error("invalid initial guess: {0}")]
+    InvalidGuess(String),
+    #[error("validation re-simulation failed: {0}")]
+    Validation(String),
+}
+
+impl From<TrajectoryError> for OcpError {
+    fn from(e: TrajectoryError) -> Self {
+        OcpError::InvalidGuess(e.to_string())
+    }
+}
+
+/// A state from a slice of exactly 4 finite numbers.
+pub fn state_from_slice(what: &'static str, v: &[f64]) -> Result<[f64; 4], OcpError> {
+    if v.len() != 4 {
+        return Err(OcpError::SizeMismatch { what, expected: 4, found: v.len() });
+    }
+    if v.iter().any(|a| !a.is_finite()) {
+        return Err(OcpError::NonFinite { what, value: v.to_vec() });
+    }
+    Ok([v[0], v[1], v[2], v[3]])
+}
+
+/// The swing-up problem: horizon, grid, bounds, weight and boundary states.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SwingUpProblem {
+    pub params: AcrobotParams,
+    /// Horizon T [s].
+    pub horizon: f64,
+    /// Number of shooting intervals N.
+    pub intervals: usize,
+    /// Input bound |u| ≤ u_max [N·m].
+    pub u_max: f64,
+    /// R in ∫ R u² dt.
+    pub input_weight: f64,
+    /// x(0).
+    pub x0: [f64; 4],
+    /// x(T).
+    pub goal: [f64; 4],
+}
+
+impl Default for SwingUpProblem {
+    /// The course's Task 3.1: T = 5 s, N = 100, |u| ≤ 5, R = 1, hanging down → upright.
+    fn default() -> Self {
+        Self {
+            params: AcrobotParams::default(),
+            horizon: 5.0,
+            intervals: 100,
+            u_max: 5.0,
+            input_weight: 1.0,
+            x0: [0.0; 4],
+            goal: [std::f64::consts::PI, 0.0, 0.0, 0.0],
+        }
+    }
+}
+
+impl SwingUpProblem {
+    /// Finite positive horizon, 2 ≤ N ≤ 100 000, finite u_max > 0, finite R > 0, finite states, valid parameters.
+    pub fn validate(&self) -> Result<(), OcpError> {
+        self.params.validate().map_err(|e| OcpError::InvalidProblem(e.to_string()))?;
+        if !(self.horizon.is_finite() && self.horizon > 0.0) {
+            return Err(OcpError::InvalidProblem(format!("horizon T = {} must be finite and > 0", self.horizon)));
+        }
+        if !(2..=100_000).contains(&self.intervals) {
+            return Err(OcpError::InvalidProblem(format!("intervals N = {} must be in 2..=100000", self.intervals)));
+        }
+        if !(self.u_max.is_finite() && self.u_max > 0.0) {
+            return Err(OcpError::InvalidProblem(format!("u_max = {} must be finite and > 0", self.u_max)));
+        }
+        if !(self.input_weight.is_finite() && self.input_weight > 0.0) {
+            return Err(OcpError::InvalidProblem(format!("input weight R = {} must be finite and > 0", self.input_weight)));
+        }
+        state_from_slice("x0", &self.x0)?;
+        state_from_slice("goal", &self.goal)?;
+        Ok(())
+    }
+
+    /// Interval length h = T/N.
+    pub fn step(&self) -> f64 {
+        self.horizon / self.intervals as f64
+    }
+
+    /// Knot times t_k = k h, k = 0..=N.
+    pub fn knot_times(&self) -> Vec<f64> {
+        let h = self.step();
+        (0..=self.intervals).map(|k| k as f64 * h).collect()
+    }
+}
+
+/// How the SQP Hessian is built.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HessianApprox {
+    /// Exact cost Hessian + per-interval Powell-damped BFGS for the constraint curvature.
+    BlockBfgs,
+    /// Exact cost Hessian + per-interval Hessian of λ_kᵀF_k from forward differences of the
+    /// analytic Jacobian, convexified by eigenvalue mirroring (|σ|, floored at `regularization`).
+    ExactConvexified,
+    /// Exact cost Hessian only (Gauss–Newton-like; constraint curvature dropped) plus `regularization` on x.
+    CostOnly,
+}
+
+/// SQP settings (defaults via `Default`, checked by [`SqpSettings::validate`]).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SqpSettings {
+    /// RK4 substeps M per shooting interval.
+    pub substeps: usize,
+    pub max_iterations: usize,
+    /// Wall-clock cap for one solve (checked once per iteration and inside Clarabel).
+    pub max_duration: Duration,
+    /// ‖c(z)‖∞ at which the constraints count as met.
+    pub constraint_tol: f64,
+    /// ‖d‖∞ (full QP step) at which the iteration counts as stationary.
+    pub step_tol: f64,
+    pub hessian: HessianApprox,
+    /// Initial diagonal of the BFGS blocks on the state part (and the CostOnly regularization).
+    pub regularization: f64,
+    /// Initial ℓ1 penalty μ (merit function and elastic terminal rows).
+    pub penalty_init: f64,
+    /// Largest μ; stationary with violated terminal constraint there ⇒ Infeasible.
+    pub penalty_max: f64,
+    /// Armijo constant η in φ(z + αd) ≤ φ_ref + η α D.
+    pub armijo: f64,
+    /// Smallest trust radius before giving up.
+    pub min_step: f64,
+    /// Initial ℓ∞ trust radius Δ on the step (‖d‖∞ ≤ Δ).
+    pub initial_trust_radius: f64,
+    pub max_trust_radius: f64,
+    /// Number of past merit values in the non-monotone reference (1 = monotone).
+    pub nonmonotone_memory: usize,
+    /// Clarabel iteration cap per QP.
+    pub qp_max_iterations: u32,
+    /// Re-simulate the result with RK45 and report the terminal error.
+    pub validate: bool,
+    /// RK45 rtol of that re-simulation (atol = rtol/100).
+    pub validate_rtol: f64,
+}
+
+impl Default for SqpSettings {
+    fn default() -> Self {
+        Self {
+            substeps: 4,
+            max_iterations: 300,
+            max_duration: Duration::from_secs(20),
+            constraint_tol: 1e-9,
+            step_tol: 1e-7,
+            hessian: HessianApprox::ExactConvexified,
+            regularization: 1e-2,
+            penalty_init: 1000.0,
+            penalty_max: 1e6,
+            armijo: 1e-4,
+            min_step: 1e-10,
+            initial_trust_radius: 0.5,
+            max_trust_radius: 100.0,
+            nonmonotone_memory: 4,
+            qp_max_iterations: 200,
+            validate: true,
+            validate_rtol: 1e-10,
+        }
+    }
+}
+
+impl SqpSettings {
+    /// Positive, finite, mutually consistent values.
+    pub fn validate(&self) -> Result<(), OcpError> {
+        let bad = |m: String| Err(OcpError::InvalidSettings(m));
+        if !(1..=1000).contains(&self.substeps) {
+            return bad(format!("substeps = {} must be in 1..=1000", self.substeps));
+        }
+        if self.max_iterations == 0 {
+            return bad("max_iterations must be >= 1".into());
+        }
+        if self.max_duration.is_zero() {
+            return bad("max_duration must be > 0".into());
+        }
+        for (name, v) in [
+            ("constraint_tol", self.constraint_tol),
+            ("step_tol", self.step_tol),
+            ("penalty_init", self.penalty_init),
+            ("penalty_max", self.penalty_max),
+            ("min_step", self.min_step),
+            ("initial_trust_radius", self.initial_trust_radius),
+            ("max_trust_radius", self.max_trust_radius),
+            ("validate_rtol", self.validate_rtol),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(format!("{name} = {v} must be finite and > 0"));
+            }
+        }
+        if !(self.regularization.is_finite() && self.regularization >= 0.0) {
+            return bad(format!("regularization = {} must be finite and >= 0", self.regularization));
+        }
+        if self.penalty_max < self.penalty_init {
+            return bad(format!("penalty_max = {} is below penalty_init = {}", self.penalty_max, self.penalty_init));
+        }
+        if !(self.armijo > 0.0 && self.armijo < 0.5) {
+            return bad(format!("armijo = {} must be in (0, 0.5)", self.armijo));
+        }
+        if self.min_step >= self.initial_trust_radius {
+            return bad(format!("min_step = {} must be below initial_trust_radius = {}", self.min_step, self.initial_trust_radius));
+        }
+        if self.max_trust_radius < self.initial_trust_radius {
+            return bad(format!("max_trust_radius = {} is below initial_trust_radius = {}", self.max_trust_radius, self.initial_trust_radius));
+        }
+        if self.nonmonotone_memory == 0 {
+            return bad("nonmonotone_memory must be >= 1".into());
+        }
+        if self.qp_max_iterations == 0 {
+            return bad("qp_max_iterations must be >= 1".into());
+        }
+        if self.validate_rtol < 100.0 * f64::EPSILON {
+            return bad(format!("validate_rtol = {} must be >= 100 eps", self.validate_rtol));
+        }
+        Ok(())
+    }
+}
+
+/// Where the SQP starts.
+#[derive(Clone, Debug, Default)]
+pub enum InitialGuess<'a> {
+    /// x_k linear from x0 to the goal, u_k = 0.
+    #[default]
+    LinearInterpolation,
+    /// States and inputs sampled from a saved trajectory (its time axis scaled to [0, T]).
+    Trajectory(&'a ReferenceTrajectory),
+    /// Explicit knot values: N+1 states and N inputs.
+    Explicit { x: &'a [[f64; 4]], u: &'a [f64] },
+}
+
+/// How a solve ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OcpStatus {
+    /// Constraints met to `constraint_tol` and the step below `step_tol`.
+    Solved,
+    /// Stationary for the ℓ1 penalty at `penalty_max` with the terminal constraint still violated.
+    Infeasible,
+    MaxIterations,
+    MaxTime,
+    /// Clarabel failed or the line search found no decrease.
+    NumericalError,
+}
+
+impl OcpStatus {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            OcpStatus::Solved => "solved",
+            OcpStatus::Infeasible => "infeasible",
+            OcpStatus::MaxIterations => "max_iterations",
+            OcpStatus::MaxTime => "max_time",
+            OcpStatus::NumericalError => "numerical_error",
+        }
+    }
+}
+
+/// The result of one solve.
+#[derive(Clone, Debug)]
+pub struct OcpSolution {
+    pub status: OcpStatus,
+    /// Human-readable reason for the status.
+    pub message: String,
+    pub iterations: usize,
+    /// Clarabel interior-point iterations summed over all QPs.
+    pub qp_iterations: usize,
+    /// ‖c(z)‖∞ over initial, dynamics (defect) and terminal constraints at the returned point.
+    pub constraint_violation: f64,
+    /// ‖x_N − x_goal‖∞ of the transcription (part of `constraint_violation`).
+    pub terminal_violation: f64,
+    /// R h Σ u_k² (= ∫ R u² dt under the hold).
+    pub cost: f64,
+    pub max_abs_u: f64,
+    pub solve_time_s: f64,
+    /// Final ℓ1 penalty μ.
+    pub penalty: f64,
+    /// Knot states and zero-order-hold inputs (the `solver` field holds settings and statistics).
+    pub trajectory: ReferenceTrajectory,
+    /// RK45 replay of the input (when `settings.validate`).
+    pub validation: Option<Validation>,
+}
+
+impl OcpSolution {
+    /// Re-simulated terminal error if validated, else NaN.
+    pub fn terminal_error(&self) -> f64 {
+        self.validation.as_ref().map_or(f64::NAN, |v| v.terminal_error)
+    }
+}
+
+/// The `solver` JSON stored in the trajectory file.
+pub(crate) fn solver_json(problem: &SwingUpProblem, settings: &SqpSettings, stats: serde_json::Value) -> serde_json::Value {
+    serde_json::json!({
+        "method": "direct multiple shooting (RK4 substeps, zero-order hold) + Sl1QP with Clarabel QPs, block damped-BFGS Hessian",
+        "problem": {
+            "horizon": problem.horizon,
+            "intervals": problem.intervals,
+            "u_max": problem.u_max,
+            "input_weight": problem.input_weight,
+            "x0": problem.x0,
+            "goal": problem.goal,
+        },
+        "settings": {
+            "substeps": settings.substeps,
+            "max_iterations": settings.max_iterations,
+            "max_duration_s": settings.max_duration.as_secs_f64(),
+            "constraint_tol": settings.constraint_tol,
+            "step_tol": settings.step_tol,
+            "hessian": settings.hessian,
+            "penalty_init": settings.penalty_init,
+            "penalty_max": settings.penalty_max,
+        },
+        "stats": stats,
+    })
+}
+
+/// Build a zero-order-hold [`ReferenceTrajectory`] from knot values.
+pub fn zoh_trajectory(params: AcrobotParams, t: Vec<f64>, x: Vec<[f64; 4]>, u: Vec<f64>, solver: serde_json::Value) -> ReferenceTrajectory {
+    ReferenceTrajectory { t, x, u, hold: Hold::Zoh, params, solver }
+}

@@ -1,0 +1,618 @@
+//! The Sℓ1QP iteration on the multiple-shooting transcription (see the module docs of
+//! [`crate::ocp`] for the formulation).
+//!
+//! Decision vector z = [x_0, u_0, x_1, u_1, …, x_{N−1}, u_{N−1}, x_N] (5N + 4 entries); the QP
+//! adds elastic variables p, n ∈ ℝ⁴ for the terminal rows. Clarabel's standard form is
+//! min ½ dᵀPd + qᵀd s.t. A d + s = b, s ∈ 𝒦 with 𝒦 = {0}^{4N+8} × ℝ₊^{2N+8}:
+//!
+//! ```text
+//! rows 0..4            d_{x0}                              = x0 − x_0
+//! rows 4+4k..8+4k      G_k [d_{xk}; d_{uk}] − d_{x,k+1}    = x_{k+1} − F(x_k, u_k)
+//! rows 4+4N..8+4N      d_{xN} − p + n                      = x_goal − x_N
+//! bounds               ±d_{uk} ≤ u_max ∓ u_k,   −p ≤ 0,  −n ≤ 0
+//! ```
+//!
+//! With Clarabel's dual sign convention (P d + q + Aᵀy = 0) the equality duals are the
+//! multipliers λ of L = J + λᵀc. The sparsity patterns of P and A never change, so the
+//! solver object built on the first iteration is reused with `update_data` (no new
+//! allocation by this module inside the loop after that).
+//!
+//! Line search: the merit φ_μ(z) = J(z) + μ‖c(z)‖₁ has the directional derivative bound
+//! D = ∇Jᵀd − μ(‖c‖₁ − ‖p − n‖₁); a step α is accepted when
+//! φ_μ(z + αd) ≤ max_{j ≤ m} φ_μ(z_{i−j}) + η α D (non-monotone Armijo, which sidesteps the
+//! Maratos effect of the ℓ1 merit). μ ≥ 1.1 ‖λ‖∞ is kept for the non-elastic rows.
+
+use std::time::Instant;
+
+use acrobot_sim::model::State;
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use nalgebra::SMatrix;
+
+use super::transcription::{interval_map, interval_map_jac, IntervalJacobian};
+use super::validate::resimulate_zoh;
+use super::{
+    solver_json, zoh_trajectory, HessianApprox, InitialGuess, OcpError, OcpSolution, OcpStatus, SqpSettings, SwingUpProblem,
+};
+use crate::trajectory::Hold;
+
+type Mat5 = SMatrix<f64, 5, 5>;
+type Vec5 = SMatrix<f64, 5, 1>;
+
+/// Initial decision vector from a guess (sizes and values checked, inputs clipped to the bounds).
+pub(crate) fn initial_point(problem: &SwingUpProblem, guess: &InitialGuess) -> Result<Vec<f64>, OcpError> {
+    let n = problem.intervals;
+    let mut z = vec![0.0; 5 * n + 4];
+    let (x0, g) = (problem.x0, problem.goal);
+    match guess {
+        InitialGuess::LinearInterpolation => {
+            for k in 0..=n {
+                let s = k as f64 / n as f64;
+                for i in 0..4 {
+                    z[5 * k + i] = x0[i] + s * (g[i] - x0[i]);
+                }
+            }
+        }
+        InitialGuess::Explicit { x, u } => {
+            if x.len() != n + 1 {
+                return Err(OcpError::SizeMismatch { what: "initial-guess states", expected: n + 1, found: x.len() });
+            }
+            if u.len() != n {
+                return Err(OcpError::SizeMismatch { what: "initial-guess inputs", expected: n, found: u.len() });
+            }
+            if x.iter().flatten().chain(u.iter()).any(|v| !v.is_finite()) {
+                return Err(OcpError::InvalidGuess("non-finite value in the initial guess".into()));
+            }
+            for k in 0..=n {
+                z[5 * k..5 * k + 4].copy_from_slice(&x[k]);
+                if k < n {
+                    z[5 * k + 4] = u[k];
+                }
+            }
+        }
+        InitialGuess::Trajectory(traj) => {
+            traj.validate()?;
+            let (t0, dur) = (traj.t[0], traj.duration());
+            let h = problem.step();
+            let sample_x = |s: f64| -> [f64; 4] {
+                let j = traj.t.partition_point(|&tj| tj <= s).clamp(1, traj.t.len() - 1);
+                let (ta, tb) = (traj.t[j - 1], traj.t[j]);
+                let w = ((s - ta) / (tb - ta)).clamp(0.0, 1.0);
+                std::array::from_fn(|i| traj.x[j - 1][i] + w * (traj.x[j][i] - traj.x[j - 1][i]))
+            };
+            let sample_u = |s: f64| -> f64 {
+                let j = traj.t.partition_point(|&tj| tj <= s).clamp(1, traj.t.len() - 1);
+                match traj.hold {
+                    Hold::Zoh => traj.u[j - 1],
+                    Hold::Foh => {
+                        let (ta, tb) = (traj.t[j - 1], traj.t[j]);
+                        let w = ((s - ta) / (tb - ta)).clamp(0.0, 1.0);
+                        traj.u[j - 1] + w * (traj.u[j] - traj.u[j - 1])
+                    }
+                }
+            };
+            let scale = dur / problem.horizon;
+            for k in 0..=n {
+                let s = t0 + k as f64 * h * scale;
+                z[5 * k..5 * k + 4].copy_from_slice(&sample_x(s));
+                if k < n {
+                    z[5 * k + 4] = sample_u(t0 + (k as f64 + 0.5) * h * scale);
+                }
+            }
+        }
+    }
+    z[0..4].copy_from_slice(&x0);
+    for k in 0..n {
+        z[5 * k + 4] = z[5 * k + 4].clamp(-problem.u_max, problem.u_max);
+    }
+    Ok(z)
+}
+
+/// Sparsity patterns and preallocated buffers of the SQP.
+struct Workspace {
+    /// First trust-region row (±d_i ≤ Δ).
+    m_tr: usize,
+    m_eq: usize,
+    nq: usize,
+    a: CscMatrix<f64>,
+    /// Index into a.nzval of G_k[i, j] (k·20 + i·5 + j).
+    a_pos: Vec<usize>,
+    p: CscMatrix<f64>,
+    /// Index into p.nzval of H_k[r, c], r ≤ c (k·15 + running).
+    p_pos: Vec<usize>,
+    q: Vec<f64>,
+    b: Vec<f64>,
+    cones: Vec<SupportedConeT<f64>>,
+}
+
+impl Workspace {
+    fn new(n: usize) -> Self {
+        let m_eq = 4 * n + 8;
+        let nz = 5 * n + 4;
+        let m_tr = m_eq + 2 * n + 2 * m_eq;
+        let m_in = 2 * n + 2 * m_eq + 2 * nz;
+        let nq = nz + 2 * m_eq;
+        let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
+        let mut a_pos = vec![0usize; 20 * n];
+        let push = |rowval: &mut Vec<usize>, nzval: &mut Vec<f64>, r: usize, v: f64| {
+            rowval.push(r);
+            nzval.push(v);
+            rowval.len() - 1
+        };
+        for k in 0..n {
+            for j in 0..5 {
+                if j < 4 {
+                    if k == 0 {
+                        push(&mut rowval, &mut nzval, j, 1.0);
+                    } else {
+                        push(&mut rowval, &mut nzval, 4 + 4 * (k - 1) + j, -1.0);
+                    }
+                }
+                for i in 0..4 {
+                    a_pos[20 * k + 5 * i + j] = push(&mut rowval, &mut nzval, 4 + 4 * k + i, 0.0);
+                }
+                if j == 4 {
+                    push(&mut rowval, &mut nzval, m_eq + 2 * k, 1.0);
+                    push(&mut rowval, &mut nzval, m_eq + 2 * k + 1, -1.0);
+                }
+                let col = 5 * k + j;
+                push(&mut rowval, &mut nzval, m_tr + 2 * col, 1.0);
+                push(&mut rowval, &mut nzval, m_tr + 2 * col + 1, -1.0);
+                colptr.push(rowval.len());
+            }
+        }
+        for j in 0..4 {
+            push(&mut rowval, &mut nzval, 4 + 4 * (n - 1) + j, -1.0);
+            push(&mut rowval, &mut nzval, 4 + 4 * n + j, 1.0);
+            let col = 5 * n + j;
+            push(&mut rowval, &mut nzval, m_tr + 2 * col, 1.0);
+            push(&mut rowval, &mut nzval, m_tr + 2 * col + 1, -1.0);
+            colptr.push(rowval.len());
+        }
+        // Elastic variables: row i gets −p_i + n_i, with p, n ≥ 0.
+        for (sign, off) in [(-1.0, 0usize), (1.0, m_eq)] {
+            for i in 0..m_eq {
+                push(&mut rowval, &mut nzval, i, sign);
+                push(&mut rowval, &mut nzval, m_eq + 2 * n + off + i, -1.0);
+                colptr.push(rowval.len());
+            }
+        }
+        let a = CscMatrix::new(m_eq + m_in, nq, colptr, rowval, nzval);
+
+        let (mut pc, mut pr, mut pv) = (vec![0usize], Vec::new(), Vec::new());
+        let mut p_pos = vec![0usize; 15 * n];
+        for k in 0..n {
+            let mut idx = 0;
+            for c in 0..5 {
+                for r in 0..=c {
+                    pr.push(5 * k + r);
+                    pv.push(0.0);
+                    p_pos[15 * k + idx] = pr.len() - 1;
+                    idx += 1;
+                }
+                pc.push(pr.len());
+            }
+        }
+        for c in 5 * n..nq {
+            pr.push(c);
+            pv.push(0.0);
+            pc.push(pr.len());
+        }
+        let p = CscMatrix::new(nq, nq, pc, pr, pv);
+        let cones = vec![SupportedConeT::ZeroConeT(m_eq), SupportedConeT::NonnegativeConeT(m_in)];
+        Self { m_eq, m_tr, nq, a, a_pos, p, p_pos, q: vec![0.0; nq], b: vec![0.0; m_eq + m_in], cones }
+    }
+}
+
+#[inline]
+fn xk(z: &[f64], k: usize) -> State {
+    State::new(z[5 * k], z[5 * k + 1], z[5 * k + 2], z[5 * k + 3])
+}
+
+/// Evaluate F_k (and optionally G_k) at z into the buffers; returns (cost, ‖c‖₁, ‖c‖∞, ‖c_term‖∞).
+struct Evaluator<'a> {
+    problem: &'a SwingUpProblem,
+    h: f64,
+    m: usize,
+}
+
+impl Evaluator<'_> {
+    fn cost(&self, z: &[f64]) -> f64 {
+        let r = self.problem.input_weight * self.h;
+        (0..self.problem.intervals).map(|k| r * z[5 * k + 4] * z[5 * k + 4]).sum()
+    }
+
+    /// Fills `f` (and `g` if given); writes the constraint vector c into `c`.
+    fn eval(&self, z: &[f64], f: &mut [State], g: Option<&mut [IntervalJacobian]>, c: &mut [f64]) {
+        let pb = self.problem;
+        let n = pb.intervals;
+        match g {
+            Some(g) => {
+                for k in 0..n {
+                    let (fk, gk) = interval_map_jac(&pb.params, &xk(z, k), z[5 * k + 4], self.h, self.m);
+                    f[k] = fk;
+                    g[k] = gk;
+                }
+            }
+            None => {
+                for k in 0..n {
+                    f[k] = interval_map(&pb.params, &xk(z, k), z[5 * k + 4], self.h, self.m);
+                }
+            }
+        }
+        for i in 0..4 {
+            c[i] = z[i] - pb.x0[i];
+            c[4 + 4 * n + i] = z[5 * n + i] - pb.goal[i];
+        }
+        for k in 0..n {
+            for i in 0..4 {
+                c[4 + 4 * k + i] = f[k][i] - z[5 * (k + 1) + i];
+            }
+        }
+    }
+}
+
+fn norms(c: &[f64], n: usize) -> (f64, f64, f64) {
+    let l1 = c.iter().map(|v| v.abs()).sum::<f64>();
+    let linf = c.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    let term = c[4 + 4 * n..].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    (l1, linf, term)
+}
+
+/// Powell-damped BFGS update of one block: B ← B − B s sᵀB / sᵀBs + r rᵀ / sᵀr.
+fn damped_bfgs(b: &mut Mat5, s: &Vec5, y: &Vec5) {
+    let bs = *b * s;
+    let sbs = s.dot(&bs);
+    if !(sbs.is_finite() && sbs > 1e-14 * s.norm_squared().max(1e-300)) || s.norm() < 1e-14 {
+        return;
+    }
+    let sy = s.dot(y);
+    let theta = if sy >= 0.2 * sbs { 1.0 } else { 0.8 * sbs / (sbs - sy) };
+    let r = y * theta + bs * (1.0 - theta);
+    let sr = s.dot(&r);
+    if !(sr.is_finite() && sr > 0.0) {
+        return;
+    }
+    let upd = *b - bs * bs.transpose() / sbs + r * r.transpose() / sr;
+    if upd.iter().all(|v| v.is_finite()) {
+        *b = upd;
+    }
+}
+
+/// ∇²_{(x_k,u_k)} (λ_kᵀ F(x_k, u_k)) by forward differences of the analytic Jacobian
+/// (column j: (G(w + ε e_j) − G(w))ᵀ λ / ε), symmetrized, then made positive definite by
+/// replacing every eigenvalue σ with max(|σ|, δ) (δ = `reg` on the state block).
+#[allow(clippy::too_many_arguments)]
+fn convexified_block(
+    problem: &SwingUpProblem,
+    settings: &SqpSettings,
+    z: &[f64],
+    k: usize,
+    gk: &IntervalJacobian,
+    lam: &[f64],
+    h: f64,
+    reg: f64,
+) -> Mat5 {
+    let l = nalgebra::Vector4::new(lam[0], lam[1], lam[2], lam[3]);
+    let base = gk.transpose() * l;
+    let mut hm = Mat5::zeros();
+    let x = xk(z, k);
+    let u = z[5 * k + 4];
+    for j in 0..5 {
+        let w = if j < 4 { x[j] } else { u };
+        let eps = 1e-6 * (1.0 + w.abs());
+        let (mut xp, mut up) = (x, u);
+        if j < 4 {
+            xp[j] += eps;
+        } else {
+            up += eps;
+        }
+        let (_, gp) = interval_map_jac(&problem.params, &xp, up, h, settings.substeps);
+        let col = (gp.transpose() * l - base) / eps;
+        hm.set_column(j, &col);
+    }
+    let sym = (hm + hm.transpose()) * 0.5;
+    let eig = sym.symmetric_eigen();
+    let floor = reg.max(1e-8);
+    let vals = eig.eigenvalues.map(|v| v.abs().max(floor));
+    let out = eig.eigenvectors * Mat5::from_diagonal(&vals) * eig.eigenvectors.transpose();
+    if out.iter().all(|v| v.is_finite()) {
+        out
+    } else {
+        Mat5::from_diagonal(&Vec5::new(reg, reg, reg, reg, 0.0))
+    }
+}
+
+/// Solve the swing-up problem from `guess`.
+pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGuess) -> Result<OcpSolution, OcpError> {
+    problem.validate()?;
+    settings.validate()?;
+    let start = Instant::now();
+    let mut z = initial_point(problem, guess)?;
+    let n = problem.intervals;
+    let h = problem.step();
+    let ev = Evaluator { problem, h, m: settings.substeps };
+    let mut ws = Workspace::new(n);
+    let nz = 5 * n + 4;
+    let two_rh = 2.0 * problem.input_weight * h;
+
+    let mut f = vec![State::zeros(); n];
+    let mut g = vec![IntervalJacobian::zeros(); n];
+    let mut g_new = vec![IntervalJacobian::zeros(); n];
+    let mut f_trial = vec![State::zeros(); n];
+    let mut c = vec![0.0; ws.m_eq];
+    let mut c_trial = vec![0.0; ws.m_eq];
+    let mut z_trial = vec![0.0; nz];
+    let mut d = vec![0.0; ws.nq];
+    let mut lam = vec![0.0; ws.m_eq];
+    let mut hist: Vec<(f64, f64)> = Vec::with_capacity(settings.nonmonotone_memory);
+    let reg = settings.regularization;
+    let mut blocks = vec![Mat5::from_diagonal(&Vec5::new(reg, reg, reg, reg, 0.0)); n];
+
+    ev.eval(&z, &mut f, Some(&mut g), &mut c);
+    let mut cost = ev.cost(&z);
+    let (mut v1, mut vinf, mut vterm) = norms(&c, n);
+    let mut mu = settings.penalty_init;
+    let mut solver: Option<DefaultSolver<f64>> = None;
+    let mut hk_used = vec![Mat5::zeros(); n];
+    let mut delta = settings.initial_trust_radius;
+    let mut lam_valid = false;
+    let mut iterations = 0usize;
+    let mut qp_iterations = 0usize;
+    let mut last_step = f64::NAN;
+    let mut status = OcpStatus::MaxIterations;
+    let mut message = String::new();
+
+    let qp_settings = DefaultSettings::<f64> {
+        verbose: false,
+        presolve_enable: false,
+        input_sparse_dropzeros: false,
+        max_iter: settings.qp_max_iterations,
+        time_limit: settings.max_duration.as_secs_f64(),
+        ..DefaultSettings::default()
+    };
+
+    while iterations < settings.max_iterations {
+        if start.elapsed() > settings.max_duration {
+            status = OcpStatus::MaxTime;
+            message = format!(
+                "time cap of {:.3} s reached after {} iterations with constraint violation {:.3e}",
+                settings.max_duration.as_secs_f64(),
+                iterations,
+                vinf
+            );
+            break;
+        }
+        iterations += 1;
+        // --- assemble the QP (values only; patterns fixed) ---
+        for k in 0..n {
+            let gk = &g[k];
+            for i in 0..4 {
+                for j in 0..5 {
+                    ws.a.nzval[ws.a_pos[20 * k + 5 * i + j]] = gk[(i, j)];
+                }
+            }
+            let mut hk = match settings.hessian {
+                HessianApprox::BlockBfgs => blocks[k],
+                HessianApprox::CostOnly => Mat5::from_diagonal(&Vec5::new(reg, reg, reg, reg, 0.0)),
+                HessianApprox::ExactConvexified => {
+                    if !lam_valid {
+                        Mat5::from_diagonal(&Vec5::new(reg, reg, reg, reg, 0.0))
+                    } else {
+                        convexified_block(problem, settings, &z, k, &g[k], &lam[4 + 4 * k..8 + 4 * k], h, reg)
+                    }
+                }
+            };
+            hk[(4, 4)] += two_rh;
+            hk_used[k] = hk;
+            let mut idx = 0;
+            for cc in 0..5 {
+                for r in 0..=cc {
+                    ws.p.nzval[ws.p_pos[15 * k + idx]] = hk[(r, cc)];
+                    idx += 1;
+                }
+            }
+            ws.q[5 * k..5 * k + 4].fill(0.0);
+            ws.q[5 * k + 4] = two_rh * z[5 * k + 4];
+            ws.b[ws.m_eq + 2 * k] = problem.u_max - z[5 * k + 4];
+            ws.b[ws.m_eq + 2 * k + 1] = problem.u_max + z[5 * k + 4];
+        }
+        ws.q[5 * n..5 * n + 4].fill(0.0);
+        ws.b[ws.m_tr..].fill(delta);
+        ws.q[nz..].fill(mu);
+        for (bi, ci) in ws.b[..ws.m_eq].iter_mut().zip(c.iter()) {
+            *bi = -ci;
+        }
+        // --- solve it ---
+        let qp = match solver.as_mut() {
+            Some(s) => {
+                if let Err(e) = s.update_data(&ws.p.nzval, &ws.q, &ws.a.nzval, &ws.b) {
+                    status = OcpStatus::NumericalError;
+                    message = format!("Clarabel rejected the data update: {e}");
+                    break;
+                }
+                s
+            }
+            None => match DefaultSolver::new(&ws.p, &ws.q, &ws.a, &ws.b, &ws.cones, qp_settings.clone()) {
+                Ok(s) => solver.insert(s),
+                Err(e) => {
+                    status = OcpStatus::NumericalError;
+                    message = format!("Clarabel setup failed: {e}");
+                    break;
+                }
+            },
+        };
+        qp.solve();
+        qp_iterations += qp.solution.iterations as usize;
+        match qp.solution.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {}
+            other => {
+                status = OcpStatus::NumericalError;
+                message = format!("QP subproblem {iterations} ended with Clarabel status {other:?}");
+                break;
+            }
+        }
+        d.copy_from_slice(&qp.solution.x);
+        lam.copy_from_slice(&qp.solution.z[..ws.m_eq]);
+        if d.iter().chain(lam.iter()).any(|v| !v.is_finite()) {
+            status = OcpStatus::NumericalError;
+            message = format!("QP subproblem {iterations} returned non-finite values");
+            break;
+        }
+        if std::env::var("OCP_DEBUG").is_ok() {
+            // linearized residual c + J d on the dynamics rows
+            let mut rmax = 0.0f64;
+            for k in 0..n {
+                for i in 0..4 {
+                    let mut r = c[4 + 4 * k + i] - d[5 * (k + 1) + i];
+                    for j in 0..5 {
+                        r += g[k][(i, j)] * d[5 * k + j];
+                    }
+                    rmax = rmax.max(r.abs());
+                }
+            }
+            eprintln!("it {iterations}: qp {:?} iters {} dyn-lin-res {rmax:.3e} vinf {vinf:.3e} v1 {v1:.3e} cost {cost:.4} mu {mu:.1e}", qp.solution.status, qp.solution.iterations);
+        }
+        let dmax = d[..nz].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let m_eq = ws.m_eq;
+        // ‖c + ∇cᵀd‖₁ = ‖p − n‖₁: the violation the QP model predicts after the step.
+        let r_lin: f64 = (0..m_eq).map(|i| (d[nz + i] - d[nz + m_eq + i]).abs()).sum();
+        last_step = dmax;
+
+        // --- termination tests ---
+        let tr_active = dmax >= 0.99 * delta;
+        if dmax <= settings.step_tol && vinf <= settings.constraint_tol {
+            status = OcpStatus::Solved;
+            message = format!("converged: constraint violation {vinf:.2e}, step {dmax:.2e} after {iterations} iterations");
+            break;
+        }
+        let no_progress = v1 - r_lin <= 1e-9 * (1.0 + v1);
+        if vinf > settings.constraint_tol && !tr_active && (dmax <= settings.step_tol || no_progress) {
+            if mu >= settings.penalty_max {
+                status = OcpStatus::Infeasible;
+                message = format!(
+                    "infeasible: no input with |u| <= {} reaches the goal in T = {} s from x0; the SQP is stationary for the l1 \
+                     penalty at its cap mu = {:.1e} with constraint violation {:.3e} (terminal ||x_N - goal||_inf = {:.3e}), \
+                     a local minimizer of the violation",
+                    problem.u_max, problem.horizon, mu, vinf, vterm
+                );
+                break;
+            }
+            mu = (mu * 10.0).min(settings.penalty_max);
+            hist.clear();
+            continue;
+        }
+
+        // --- trust-region test on the l1 merit φ = J + μ‖c‖₁ ---
+        // model m(d) = ∇Jᵀd + ½dᵀHd + μ‖c + ∇cᵀd‖₁; predicted reduction m(0) − m(d).
+        let mut gd = 0.0;
+        let mut dhd = 0.0;
+        for k in 0..n {
+            gd += two_rh * z[5 * k + 4] * d[5 * k + 4];
+            let dk = Vec5::from_fn(|i, _| d[5 * k + i]);
+            dhd += dk.dot(&(hk_used[k] * dk));
+        }
+        let pred = mu * (v1 - r_lin) - gd - 0.5 * dhd;
+        let phi = cost + mu * v1;
+        if hist.len() == settings.nonmonotone_memory {
+            hist.remove(0);
+        }
+        hist.push((cost, v1));
+        let phi_ref = hist.iter().map(|(cj, vj)| cj + mu * vj).fold(phi, f64::max);
+        for i in 0..nz {
+            z_trial[i] = z[i] + d[i];
+        }
+        for k in 0..n {
+            z_trial[5 * k + 4] = z_trial[5 * k + 4].clamp(-problem.u_max, problem.u_max);
+        }
+        ev.eval(&z_trial, &mut f_trial, None, &mut c_trial);
+        let cost_t = ev.cost(&z_trial);
+        let (v1_t, _, _) = norms(&c_trial, n);
+        let phi_t = cost_t + mu * v1_t;
+        let ared = phi_ref - phi_t;
+        let rho = if pred > 0.0 { ared / pred } else { -1.0 };
+        if !(phi_t.is_finite() && pred > 0.0 && rho >= 1e-4) {
+            hist.pop();
+            delta = 0.25 * dmax.min(delta);
+            if delta < settings.min_step {
+                status = OcpStatus::NumericalError;
+                message = format!(
+                    "trust region collapsed below {:.1e} at iteration {iterations} (violation {vinf:.3e}, predicted reduction {pred:.3e})",
+                    settings.min_step
+                );
+                break;
+            }
+            continue;
+        }
+        if rho < 0.25 {
+            delta = 0.25 * dmax.min(delta);
+        } else if rho > 0.75 && tr_active {
+            delta = (2.0 * delta).min(settings.max_trust_radius);
+        }
+        let alpha = 1.0;
+        // --- accept, re-linearize, update the Hessian blocks ---
+        ev.eval(&z_trial, &mut f, Some(&mut g_new), &mut c);
+        if settings.hessian == HessianApprox::BlockBfgs {
+            for k in 0..n {
+                let s = Vec5::from_fn(|i, _| z_trial[5 * k + i] - z[5 * k + i]);
+                let lk = nalgebra::Vector4::new(lam[4 + 4 * k], lam[5 + 4 * k], lam[6 + 4 * k], lam[7 + 4 * k]);
+                let y = (g_new[k] - g[k]).transpose() * lk;
+                damped_bfgs(&mut blocks[k], &s, &y);
+            }
+        }
+        std::mem::swap(&mut g, &mut g_new);
+        z.copy_from_slice(&z_trial);
+        cost = ev.cost(&z);
+        (v1, vinf, vterm) = norms(&c, n);
+        last_step = alpha * dmax;
+        lam_valid = true;
+    }
+    if status == OcpStatus::MaxIterations && message.is_empty() {
+        message = format!(
+            "iteration cap of {} reached with constraint violation {:.3e} (terminal {:.3e}){}",
+            settings.max_iterations,
+            vinf,
+            vterm,
+            if vterm > 1e-3 { " — large terminal violation: the horizon is probably too short" } else { "" }
+        );
+    }
+    let solve_time_s = start.elapsed().as_secs_f64();
+
+    let t = problem.knot_times();
+    let xs: Vec<[f64; 4]> = (0..=n).map(|k| [z[5 * k], z[5 * k + 1], z[5 * k + 2], z[5 * k + 3]]).collect();
+    let us: Vec<f64> = (0..n).map(|k| z[5 * k + 4]).collect();
+    let max_abs_u = us.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    let validation = if settings.validate {
+        Some(resimulate_zoh(&problem.params, &t, &us, &problem.x0, &xs, &problem.goal, settings.validate_rtol)?)
+    } else {
+        None
+    };
+    let stats = serde_json::json!({
+        "status": status.as_str(),
+        "message": message,
+        "iterations": iterations,
+        "qp_iterations": qp_iterations,
+        "cost": cost,
+        "constraint_violation": vinf,
+        "terminal_violation": vterm,
+        "last_step": last_step,
+        "penalty": mu,
+        "solve_time_s": solve_time_s,
+        "terminal_error": validation.as_ref().map(|v| v.terminal_error),
+    });
+    let trajectory = zoh_trajectory(problem.params, t, xs, us, solver_json(problem, settings, stats));
+    Ok(OcpSolution {
+        status,
+        message,
+        iterations,
+        qp_iterations,
+        constraint_violation: vinf,
+        terminal_violation: vterm,
+        cost,
+        max_abs_u,
+        solve_time_s,
+        penalty: mu,
+        trajectory,
+        validation,
+    })
+}
