@@ -26,6 +26,8 @@ enum Command {
     Model(cmd::model::Args),
     /// Task 1: passive motion from x0 = [0.3, 0.4, 0, 0], plot and animation.
     Passive(cmd::passive::Args),
+    /// Task 3.1: minimum-effort swing-up trajectory (multiple shooting + SQP on Clarabel), or the shortest feasible horizon.
+    Swingup(cmd::swingup::Args),
     /// Debug/check the exact Acrobot-v1 port: `gym replay --initial-state .. --actions ..|--torques ..`.
     Gym(cmd::gym::Args),
     /// Task 5: PPO `rl train`, `rl eval`, `rl task52`.
@@ -39,6 +41,7 @@ fn main() {
     let result = match &cli.command {
         Command::Model(a) => cmd::model::run(a, &cli.common),
         Command::Passive(a) => cmd::passive::run(a, &cli.common),
+        Command::Swingup(a) => cmd::swingup::run(a, &cli.common),
         Command::Gym(a) => cmd::gym::run(a, &cli.common),
         Command::Rl(a) => cmd::rl::run(a, &cli.common),
         Command::Lqr(a) => cmd::lqr::run(a, &cli.common),

@@ -2,6 +2,7 @@
 
 pub mod model;
 pub mod passive;
+pub mod swingup;
 pub mod gym;
 pub mod rl;
 pub mod lqr;
