@@ -34,6 +34,10 @@ enum Command {
     Rl(cmd::rl::Args),
     /// Task 2.3: LQR at upright, closed loops on the nonlinear plant, (Q, R) comparison.
     Lqr(cmd::lqr::Args),
+    /// Recorded bags: `recover FILE`, `animate FILE --out run.gif`, `info FILE`.
+    Bag(cmd::bag::Args),
+    /// Task 6: compare recorded runs (figures + metrics table).
+    Compare(cmd::compare::Args),
 }
 
 fn main() {
@@ -45,6 +49,8 @@ fn main() {
         Command::Gym(a) => cmd::gym::run(a, &cli.common),
         Command::Rl(a) => cmd::rl::run(a, &cli.common),
         Command::Lqr(a) => cmd::lqr::run(a, &cli.common),
+        Command::Bag(a) => cmd::bag::run(a, &cli.common),
+        Command::Compare(a) => cmd::compare::run(a, &cli.common),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

@@ -6,3 +6,5 @@ pub mod swingup;
 pub mod gym;
 pub mod rl;
 pub mod lqr;
+pub mod bag;
+pub mod compare;
