@@ -105,7 +105,7 @@ pub fn status_message(controller: &str, c: &Control, state_stamp: Time, header_s
         mode: c.mode.to_string(),
         effort: c.u,
         state_stamp,
-        sequence,
+        seq: sequence,
         solve_time: c.solve_time_s,
         solver_status: ControllerStatus::solver_status_code(name).unwrap_or(ControllerStatus::SOLVER_FALLBACK),
         solver_status_name: name.to_string(),

@@ -2,6 +2,7 @@
 pub mod controller_node;
 pub mod env;
 pub mod error;
+pub mod launch;
 pub mod names;
 pub mod node;
 pub mod qos;

@@ -291,7 +291,7 @@ pub fn run_switcher_node(node_name: &str, logic: &mut dyn ModeLogic, settings: &
             mode: decision.mode.to_string(),
             effort: u,
             state_stamp: s,
-            sequence: stats.decisions - 1,
+            seq: stats.decisions - 1,
             solve_time: solver.solve_time,
             solver_status: code,
             solver_status_name: name,

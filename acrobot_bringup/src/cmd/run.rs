@@ -1,0 +1,54 @@
+//! `acrobot run SCENARIO [--duration S] [--out DIR]`: launch a scenario's nodes
+//! as separate processes (`acrobot node <kind>`), run, stop them cleanly and
+//! report every node's exit status (see `acrobot_ros::launch`). Exits non-zero
+//! when any node failed.
+
+use std::path::PathBuf;
+
+use acrobot_ros::launch::{launch, LaunchOptions};
+use anyhow::Context;
+
+use crate::common::Common;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Scenario file, or a name from acrobot_bringup/scenarios/ (e.g. `lqr_balance`).
+    pub scenario: String,
+    /// Override the scenario's simulated duration [s].
+    #[arg(long)]
+    pub duration: Option<f64>,
+}
+
+/// Resolve a scenario name to a file.
+pub fn scenario_path(s: &str) -> PathBuf {
+    let p = PathBuf::from(s);
+    if p.exists() {
+        return p;
+    }
+    let here = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios").join(format!("{s}.toml"));
+    if here.exists() {
+        return here;
+    }
+    PathBuf::from("acrobot_bringup/scenarios").join(format!("{s}.toml"))
+}
+
+pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
+    let file = scenario_path(&args.scenario);
+    let exe = std::env::current_exe().context("cannot locate the acrobot executable")?;
+    // The global `--out DIR` names the run folder (runs go to DIR/<scenario>_<time>/); left at
+    // its default (`out`) the scenario's own `out` (normally `bags`) is used.
+    let out = if common.out == std::path::Path::new("out") { None } else { Some(common.out.clone()) };
+    let report = launch(&file, &LaunchOptions { exe, duration: args.duration, out }).with_context(|| format!("scenario {}", file.display()))?;
+    let value = serde_json::to_value(&report)?;
+    common.emit(&value, || {
+        let mut s = format!("scenario {} → {} ({:.2} s wall): {}\n", report.scenario, report.run_dir, report.wall_s, if report.ok { "ok" } else { "FAILED" });
+        for n in &report.nodes {
+            s.push_str(&format!("  {:<18} {:<10} {}\n", n.name, n.kind, n.problem.as_deref().unwrap_or("ok")));
+        }
+        s
+    });
+    if !report.ok {
+        anyhow::bail!("scenario {} failed: {}", report.scenario, report.nodes.iter().filter(|n| !n.ok).map(|n| format!("{}: {}", n.name, n.problem.as_deref().unwrap_or("?"))).collect::<Vec<_>>().join("; "));
+    }
+    Ok(())
+}

@@ -1,0 +1,443 @@
+//! The launcher: a scenario file → one process per node, discovery, run, clean stop.
+//!
+//! A scenario (TOML, `acrobot_bringup/scenarios/*.toml`):
+//! ```toml
+//! name = "lqr_balance"
+//! duration = 10.0          # simulated seconds
+//! period = 0.02            # control period, injected into every node
+//! timing = "lockstep"      # or "realtime"
+//! out = "bags/runs"        # runs go to <out>/<name>_<unix time>/ (git-ignored)
+//! [[nodes]]
+//! name = "lqr"             # ROS node name
+//! kind = "lqr"             # `acrobot node <kind>`
+//! [nodes.params]           # the node's parameters (see each node's settings struct)
+//! effort_topic = "/acrobot/effort"
+//! ```
+//! [`launch`] writes each node's merged parameters to `<run>/params/<node>.toml`
+//! (scenario `period` and `timing` go into every node, `duration` into the
+//! simulator, `trajectory_out` defaults to `<run>/simulator_run.json`), starts
+//! `acrobot node <kind> --name <name> --params <file> --json` for every node —
+//! the simulator last; it waits for its readers and the command writer, i.e.
+//! until the graph has discovered itself — and waits for the simulator to
+//! finish. Then every other node gets SIGINT, and SIGKILL after `grace`
+//! seconds. Each node's stderr goes to `<run>/logs/<node>.log`, its JSON
+//! summary to `<run>/logs/<node>.json`. The run fails (non-zero exit of
+//! `acrobot run`) when any node exits non-zero, dies by a signal, or has to be
+//! killed.
+//!
+//! **Recorder hook** (bags issue): a node of kind `recorder` is started first
+//! and gets, injected into its parameters, `topics` (every topic of the graph
+//! as `{name, type, qos}` tables, see [`graph_topics`]), `run_dir` and
+//! `scenario_file`; it must subscribe with [`crate::raw::RawSubscription`]
+//! and stop cleanly on SIGINT. `acrobot node recorder` dispatches to it.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Result, RosError};
+use crate::names;
+use crate::settings::Timing;
+
+fn default_out() -> String {
+    "bags/runs".into()
+}
+fn default_grace() -> f64 {
+    3.0
+}
+fn default_startup() -> f64 {
+    30.0
+}
+fn default_period() -> f64 {
+    0.02
+}
+
+/// One node of a scenario.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NodeSpec {
+    pub name: String,
+    pub kind: String,
+    #[serde(default)]
+    pub params: toml::Table,
+}
+
+/// A scenario file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    pub duration: f64,
+    #[serde(default = "default_period")]
+    pub period: f64,
+    #[serde(default)]
+    pub timing: Timing,
+    #[serde(default = "default_out")]
+    pub out: String,
+    /// SIGINT → SIGKILL grace period [s].
+    #[serde(default = "default_grace")]
+    pub grace: f64,
+    /// Extra wall time allowed for start-up and discovery [s].
+    #[serde(default = "default_startup")]
+    pub startup_timeout: f64,
+    pub nodes: Vec<NodeSpec>,
+}
+
+impl Scenario {
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| RosError::File { path: path.display().to_string(), reason: e.to_string() })?;
+        let s: Scenario = toml::from_str(&text).map_err(|e| RosError::File { path: path.display().to_string(), reason: e.to_string() })?;
+        s.validate()?;
+        Ok(s)
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        let bad = |m: String| Err(RosError::Settings { node: format!("scenario {}", self.name), reason: m });
+        if !(self.duration.is_finite() && self.duration > 0.0) {
+            return bad(format!("duration = {} must be > 0", self.duration));
+        }
+        if !(self.period.is_finite() && self.period > 0.0) {
+            return bad(format!("period = {} must be > 0", self.period));
+        }
+        if !(self.grace.is_finite() && self.grace >= 0.0) || !(self.startup_timeout.is_finite() && self.startup_timeout > 0.0) {
+            return bad("grace and startup_timeout must be finite, >= 0 / > 0".into());
+        }
+        let sims = self.nodes.iter().filter(|n| n.kind == "simulator").count();
+        if sims != 1 {
+            return bad(format!("needs exactly one simulator node, has {sims}"));
+        }
+        let mut seen = std::collections::BTreeSet::new();
+        for n in &self.nodes {
+            if n.name.is_empty() || !n.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') || n.name.starts_with(|c: char| c.is_ascii_digit()) {
+                return bad(format!("node name `{}` is not a valid ROS node name", n.name));
+            }
+            if !seen.insert(n.name.clone()) {
+                return bad(format!("node name `{}` used twice", n.name));
+            }
+        }
+        Ok(())
+    }
+
+    /// The parameters node `spec` is started with (scenario values injected).
+    pub fn node_params(&self, spec: &NodeSpec, run_dir: &Path, scenario_file: &Path) -> toml::Table {
+        let mut p = spec.params.clone();
+        let timing = match self.timing {
+            Timing::Lockstep => "lockstep",
+            Timing::Realtime => "realtime",
+        };
+        if spec.kind != "recorder" {
+            p.entry("period").or_insert(toml::Value::Float(self.period));
+            p.entry("timing").or_insert(toml::Value::String(timing.into()));
+        }
+        match spec.kind.as_str() {
+            "simulator" => {
+                p.insert("duration".into(), toml::Value::Float(self.duration));
+                p.entry("trajectory_out").or_insert(toml::Value::String(run_dir.join("simulator_run.json").display().to_string()));
+                let readers = self.nodes.iter().filter(|n| n.kind != "simulator").count();
+                p.entry("wait_subscribers").or_insert(toml::Value::Integer(readers as i64));
+            }
+            "recorder" => {
+                let topics = graph_topics(self)
+                    .into_iter()
+                    .map(|t| {
+                        let mut m = toml::Table::new();
+                        m.insert("name".into(), t.name.into());
+                        m.insert("type".into(), t.ros_type.into());
+                        m.insert("qos".into(), t.qos.into());
+                        toml::Value::Table(m)
+                    })
+                    .collect();
+                p.insert("topics".into(), toml::Value::Array(topics));
+                p.insert("run_dir".into(), toml::Value::String(run_dir.display().to_string()));
+                p.insert("scenario_file".into(), toml::Value::String(scenario_file.display().to_string()));
+            }
+            _ => {}
+        }
+        p
+    }
+}
+
+/// A topic of the graph, for the recorder.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct TopicSpec {
+    pub name: String,
+    pub ros_type: String,
+    /// `state` or `command` (the [`crate::qos`] profile its writer offers).
+    pub qos: String,
+}
+
+fn str_param(spec: &NodeSpec, key: &str) -> Option<String> {
+    spec.params.get(key).and_then(|v| v.as_str()).filter(|s| !s.is_empty()).map(String::from)
+}
+
+/// Every topic the scenario's nodes publish (default names unless overridden in their params).
+pub fn graph_topics(s: &Scenario) -> Vec<TopicSpec> {
+    let mut out: Vec<TopicSpec> = Vec::new();
+    let mut add = |name: String, ty: &str, qos: &str| {
+        if !out.iter().any(|t| t.name == name) {
+            out.push(TopicSpec { name, ros_type: ty.into(), qos: qos.into() });
+        }
+    };
+    for n in &s.nodes {
+        match n.kind.as_str() {
+            "simulator" => {
+                add(str_param(n, "joint_states_topic").unwrap_or(names::JOINT_STATES.into()), "sensor_msgs/msg/JointState", "state");
+                if n.params.get("publish_clock").and_then(|v| v.as_bool()) != Some(false) {
+                    add(str_param(n, "clock_topic").unwrap_or(names::CLOCK.into()), "rosgraph_msgs/msg/Clock", "state");
+                }
+            }
+            "hybrid" => {
+                add(str_param(n, "effort_topic").unwrap_or(names::EFFORT.into()), "std_msgs/msg/Float64", "command");
+                add(str_param(n, "status_topic").unwrap_or(names::EFFORT_STATUS.into()), "acrobot_msgs/msg/ControllerStatus", "command");
+                add(str_param(n, "hybrid_status_topic").unwrap_or(names::HYBRID_STATUS.into()), "acrobot_msgs/msg/HybridStatus", "command");
+            }
+            "recorder" => {}
+            _ => {
+                add(str_param(n, "effort_topic").unwrap_or(format!("/{}/effort", n.name)), "std_msgs/msg/Float64", "command");
+                add(str_param(n, "status_topic").unwrap_or(format!("/{}/status", n.name)), "acrobot_msgs/msg/ControllerStatus", "command");
+            }
+        }
+    }
+    out
+}
+
+/// How one node ended.
+#[derive(Clone, Debug, Serialize)]
+pub struct NodeOutcome {
+    pub name: String,
+    pub kind: String,
+    pub exit_code: Option<i32>,
+    pub signal: Option<i32>,
+    /// Needed SIGKILL after the grace period.
+    pub killed: bool,
+    pub ok: bool,
+    pub log: String,
+    /// The node's `--json` summary, when it printed one.
+    pub summary: Option<serde_json::Value>,
+    /// What went wrong, in words.
+    pub problem: Option<String>,
+}
+
+/// The launcher's result.
+#[derive(Clone, Debug, Serialize)]
+pub struct RunReport {
+    pub scenario: String,
+    pub run_dir: String,
+    pub ok: bool,
+    pub wall_s: f64,
+    pub nodes: Vec<NodeOutcome>,
+}
+
+/// Launcher options.
+#[derive(Clone, Debug)]
+pub struct LaunchOptions {
+    /// The executable that understands `node <kind>` (normally `std::env::current_exe()`).
+    pub exe: PathBuf,
+    pub duration: Option<f64>,
+    pub out: Option<PathBuf>,
+}
+
+struct Running {
+    spec: NodeSpec,
+    child: Child,
+    log: PathBuf,
+    json: PathBuf,
+    killed: bool,
+}
+
+fn send_signal(child: &Child, sig: i32) {
+    // SAFETY: kill(2) on a pid we spawned and have not reaped yet.
+    unsafe {
+        libc::kill(child.id() as libc::pid_t, sig);
+    }
+}
+
+fn wait_deadline(child: &mut Child, deadline: Instant) -> Option<std::process::ExitStatus> {
+    loop {
+        if let Ok(Some(s)) = child.try_wait() {
+            return Some(s);
+        }
+        if Instant::now() >= deadline {
+            return None;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// Run a scenario.
+pub fn launch(scenario_file: &Path, opts: &LaunchOptions) -> Result<RunReport> {
+    let mut sc = Scenario::load(scenario_file)?;
+    if let Some(d) = opts.duration {
+        sc.duration = d;
+    }
+    if let Some(o) = &opts.out {
+        sc.out = o.display().to_string();
+    }
+    sc.validate()?;
+    let stamp = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_millis()).unwrap_or(0);
+    let run_dir = PathBuf::from(&sc.out).join(format!("{}_{}", sc.name, stamp));
+    std::fs::create_dir_all(run_dir.join("params"))?;
+    std::fs::create_dir_all(run_dir.join("logs"))?;
+    std::fs::copy(scenario_file, run_dir.join("scenario.toml"))?;
+    let start = Instant::now();
+    // Recorder first, controllers next, simulator last.
+    let mut order: Vec<&NodeSpec> = sc.nodes.iter().collect();
+    order.sort_by_key(|n| match n.kind.as_str() {
+        "recorder" => 0,
+        "simulator" => 2,
+        _ => 1,
+    });
+    let mut running: Vec<Running> = Vec::new();
+    let mut spawn_err = None;
+    for spec in order {
+        let params = sc.node_params(spec, &run_dir, scenario_file);
+        let pfile = run_dir.join("params").join(format!("{}.toml", spec.name));
+        std::fs::write(&pfile, toml::to_string(&params).map_err(|e| RosError::Launch(e.to_string()))?)?;
+        let log = run_dir.join("logs").join(format!("{}.log", spec.name));
+        let json = run_dir.join("logs").join(format!("{}.json", spec.name));
+        let child = Command::new(&opts.exe)
+            .arg("--json")
+            .arg("node")
+            .arg(&spec.kind)
+            .arg("--name")
+            .arg(&spec.name)
+            .arg("--params")
+            .arg(&pfile)
+            .stdin(Stdio::null())
+            .stdout(std::fs::File::create(&json)?)
+            .stderr(std::fs::File::create(&log)?)
+            .spawn();
+        match child {
+            Ok(child) => {
+                eprintln!("[launch] started {} ({}) pid {}", spec.name, spec.kind, child.id());
+                running.push(Running { spec: spec.clone(), child, log, json, killed: false });
+            }
+            Err(e) => {
+                spawn_err = Some(format!("cannot start {} ({}): {e}", spec.name, spec.kind));
+                break;
+            }
+        }
+    }
+    let mut statuses: Vec<Option<std::process::ExitStatus>> = vec![None; running.len()];
+    if spawn_err.is_none() {
+        // Wait for the simulator (it ends the run) — bounded.
+        let sim_i = running.iter().position(|r| r.spec.kind == "simulator").expect("validated: one simulator");
+        let budget = sc.startup_timeout
+            + match sc.timing {
+                Timing::Realtime => sc.duration * 1.5 + 2.0,
+                Timing::Lockstep => sc.duration * 10.0 + 10.0,
+            };
+        let deadline = start + Duration::from_secs_f64(budget);
+        loop {
+            if let Ok(Some(s)) = running[sim_i].child.try_wait() {
+                statuses[sim_i] = Some(s);
+                break;
+            }
+            for (i, r) in running.iter_mut().enumerate() {
+                if i != sim_i && statuses[i].is_none() {
+                    if let Ok(Some(s)) = r.child.try_wait() {
+                        eprintln!("[launch] {} exited early: {s}", r.spec.name);
+                        statuses[i] = Some(s);
+                    }
+                }
+            }
+            if Instant::now() >= deadline {
+                eprintln!("[launch] simulator did not finish within {budget:.1} s; stopping the run");
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+    // Stop everything still running: SIGINT, then SIGKILL after the grace period.
+    for (i, r) in running.iter().enumerate() {
+        if statuses[i].is_none() {
+            send_signal(&r.child, libc::SIGINT);
+        }
+    }
+    let grace_deadline = Instant::now() + Duration::from_secs_f64(sc.grace);
+    for (i, r) in running.iter_mut().enumerate() {
+        if statuses[i].is_none() {
+            statuses[i] = wait_deadline(&mut r.child, grace_deadline);
+            if statuses[i].is_none() {
+                let _ = r.child.kill();
+                r.killed = true;
+                statuses[i] = r.child.wait().ok();
+            }
+        }
+    }
+    let mut outcomes = Vec::new();
+    for (r, st) in running.iter().zip(statuses) {
+        use std::os::unix::process::ExitStatusExt;
+        let exit_code = st.and_then(|s| s.code());
+        let signal = st.and_then(|s| s.signal());
+        let summary = std::fs::read_to_string(&r.json).ok().and_then(|t| t.lines().last().and_then(|l| serde_json::from_str(l).ok()));
+        let problem = if r.killed {
+            Some(format!("did not stop within {} s of SIGINT; killed", sc.grace))
+        } else if let Some(sig) = signal {
+            Some(format!("died by signal {sig}"))
+        } else if exit_code != Some(0) {
+            let tail = std::fs::read_to_string(&r.log).unwrap_or_default();
+            let last = tail.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or("").to_string();
+            Some(format!("exit code {exit_code:?}: {last}"))
+        } else {
+            None
+        };
+        outcomes.push(NodeOutcome {
+            name: r.spec.name.clone(),
+            kind: r.spec.kind.clone(),
+            exit_code,
+            signal,
+            killed: r.killed,
+            ok: problem.is_none(),
+            log: r.log.display().to_string(),
+            summary,
+            problem,
+        });
+    }
+    let ok = spawn_err.is_none() && outcomes.iter().all(|o| o.ok);
+    if let Some(e) = &spawn_err {
+        eprintln!("[launch] {e}");
+    }
+    for o in &outcomes {
+        eprintln!("[launch] {:<18} {:<10} {}", o.name, o.kind, o.problem.as_deref().unwrap_or("ok"));
+    }
+    Ok(RunReport { scenario: sc.name.clone(), run_dir: run_dir.display().to_string(), ok, wall_s: start.elapsed().as_secs_f64(), nodes: outcomes })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SC: &str = r#"
+name = "t"
+duration = 1.0
+[[nodes]]
+name = "simulator"
+kind = "simulator"
+[[nodes]]
+name = "lqr"
+kind = "lqr"
+[nodes.params]
+effort_topic = "/acrobot/effort"
+"#;
+
+    #[test]
+    fn scenario_parsing_and_params() {
+        let s: Scenario = toml::from_str(SC).unwrap();
+        s.validate().unwrap();
+        let p = s.node_params(&s.nodes[0], Path::new("/tmp/run"), Path::new("sc.toml"));
+        assert_eq!(p["duration"].as_float(), Some(1.0));
+        assert_eq!(p["wait_subscribers"].as_integer(), Some(1));
+        assert_eq!(p["timing"].as_str(), Some("lockstep"));
+        let topics: Vec<String> = graph_topics(&s).into_iter().map(|t| t.name).collect();
+        assert_eq!(topics, vec!["/joint_states", "/clock", "/acrobot/effort", "/lqr/status"]);
+        let mut two = s.clone();
+        two.nodes.push(two.nodes[0].clone());
+        assert!(two.validate().is_err());
+        assert!(toml::from_str::<Scenario>("name='x'\nduration=1\nbogus=2\nnodes=[]").is_err());
+    }
+}
