@@ -64,7 +64,7 @@ class ControllerStatus(IdlStruct, typename="acrobot_msgs::msg::dds_::ControllerS
     mode: str
     effort: float64
     state_stamp: Time
-    sequence: uint64
+    seq: uint64
     solve_time: float64
     solver_status: uint8
     solver_status_name: str
@@ -107,7 +107,7 @@ BUILDERS = {
         effort=[float(x) for x in v["effort"]])),
     "acrobot_msgs/msg/ControllerStatus": (ControllerStatus, lambda v: ControllerStatus(
         header=header(v["header"]), controller=v["controller"], mode=v["mode"], effort=float(v["effort"]),
-        state_stamp=time(v["state_stamp"]), sequence=int(v["sequence"]), solve_time=float(v["solve_time"]),
+        state_stamp=time(v["state_stamp"]), seq=int(v["seq"]), solve_time=float(v["solve_time"]),
         solver_status=int(v["solver_status"]), solver_status_name=v["solver_status_name"])),
     "acrobot_msgs/msg/HybridStatus": (HybridStatus, lambda v: HybridStatus(
         header=header(v["header"]), mode=v["mode"], active_candidate=v["active_candidate"],

@@ -28,7 +28,8 @@ float64 effort
 builtin_interfaces/Time state_stamp
 
 # Number of answers this controller published before this one (0 for the first).
-uint64 sequence
+# (Not named `sequence`: that is a reserved IDL keyword, and rosidl goes through IDL.)
+uint64 seq
 
 # Wall time spent computing this answer [s] (0 for static feedback laws).
 float64 solve_time

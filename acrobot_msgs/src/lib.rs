@@ -236,7 +236,7 @@ pub mod msg {
         pub mode: String,
         pub effort: f64,
         pub state_stamp: Time,
-        pub sequence: u64,
+        pub seq: u64,
         pub solve_time: f64,
         pub solver_status: u8,
         pub solver_status_name: String,

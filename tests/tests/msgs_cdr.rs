@@ -84,7 +84,7 @@ fn cases() -> Vec<Case> {
                 mode: "track".into(),
                 effort: -3.25,
                 state_stamp: stamp(1, 480_000_000),
-                sequence: u64::MAX - 7,
+                seq: u64::MAX - 7,
                 solve_time: 1.5e-3,
                 solver_status: ControllerStatus::SOLVER_ALMOST_SOLVED,
                 solver_status_name: "almost_solved".into(),

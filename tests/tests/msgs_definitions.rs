@@ -61,7 +61,7 @@ fn cases() -> Vec<Case> {
                 mode: "balance".into(),
                 effort: 0.3,
                 state_stamp: t(9, 7),
-                sequence: 42,
+                seq: 42,
                 solve_time: 0.0,
                 solver_status: ControllerStatus::SOLVER_NOT_APPLICABLE,
                 solver_status_name: "not_applicable".into(),
