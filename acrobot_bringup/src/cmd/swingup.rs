@@ -39,7 +39,7 @@ pub struct Args {
     #[arg(long, default_value_t = 4)]
     pub substeps: usize,
     /// SQP iteration cap.
-    #[arg(long, default_value_t = 300)]
+    #[arg(long, default_value_t = 1000)]
     pub max_iterations: usize,
     /// Wall-clock cap per solve [s].
     #[arg(long, default_value_t = 20.0)]

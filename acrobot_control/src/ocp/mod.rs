@@ -183,6 +183,9 @@ pub struct SqpSettings {
     pub constraint_tol: f64,
     /// ‖d‖∞ (full QP step) at which the iteration counts as stationary.
     pub step_tol: f64,
+    /// Also solved when the constraints are met and |∇Jᵀd| + dᵀHd < `optimality_tol`·(1 + |J|)
+    /// (the QP step no longer changes the cost to first or second order).
+    pub optimality_tol: f64,
     pub hessian: HessianApprox,
     /// Initial diagonal of the BFGS blocks on the state part (and the CostOnly regularization).
     pub regularization: f64,
@@ -211,17 +214,18 @@ impl Default for SqpSettings {
     fn default() -> Self {
         Self {
             substeps: 4,
-            max_iterations: 300,
+            max_iterations: 1000,
             max_duration: Duration::from_secs(20),
             constraint_tol: 1e-9,
             step_tol: 1e-7,
+            optimality_tol: 1e-10,
             hessian: HessianApprox::ExactConvexified,
             regularization: 1e-2,
-            penalty_init: 1000.0,
+            penalty_init: 300.0,
             penalty_max: 1e6,
             armijo: 1e-4,
             min_step: 1e-10,
-            initial_trust_radius: 0.5,
+            initial_trust_radius: 0.25,
             max_trust_radius: 100.0,
             nonmonotone_memory: 4,
             qp_max_iterations: 200,
@@ -247,6 +251,7 @@ impl SqpSettings {
         for (name, v) in [
             ("constraint_tol", self.constraint_tol),
             ("step_tol", self.step_tol),
+            ("optimality_tol", self.optimality_tol),
             ("penalty_init", self.penalty_init),
             ("penalty_max", self.penalty_max),
             ("min_step", self.min_step),
@@ -302,7 +307,7 @@ pub enum InitialGuess<'a> {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum OcpStatus {
-    /// Constraints met to `constraint_tol` and the step below `step_tol`.
+    /// Constraints met to `constraint_tol` and the step below `step_tol` (or the predicted decrease below `optimality_tol`).
     Solved,
     /// Stationary for the ℓ1 penalty at `penalty_max` with the terminal constraint still violated.
     Infeasible,

@@ -459,20 +459,6 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
             message = format!("QP subproblem {iterations} returned non-finite values");
             break;
         }
-        if std::env::var("OCP_DEBUG").is_ok() {
-            // linearized residual c + J d on the dynamics rows
-            let mut rmax = 0.0f64;
-            for k in 0..n {
-                for i in 0..4 {
-                    let mut r = c[4 + 4 * k + i] - d[5 * (k + 1) + i];
-                    for j in 0..5 {
-                        r += g[k][(i, j)] * d[5 * k + j];
-                    }
-                    rmax = rmax.max(r.abs());
-                }
-            }
-            eprintln!("it {iterations}: qp {:?} iters {} dyn-lin-res {rmax:.3e} vinf {vinf:.3e} v1 {v1:.3e} cost {cost:.4} mu {mu:.1e}", qp.solution.status, qp.solution.iterations);
-        }
         let dmax = d[..nz].iter().fold(0.0f64, |a, v| a.max(v.abs()));
         let m_eq = ws.m_eq;
         // ‖c + ∇cᵀd‖₁ = ‖p − n‖₁: the violation the QP model predicts after the step.
@@ -513,6 +499,15 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
             dhd += dk.dot(&(hk_used[k] * dk));
         }
         let pred = mu * (v1 - r_lin) - gd - 0.5 * dhd;
+        // Optimality part of the model decrease: |∇Jᵀd| + dᵀHd → 0 at a KKT point.
+        let opt = gd.abs() + dhd;
+        if vinf <= settings.constraint_tol && opt <= settings.optimality_tol * (1.0 + cost.abs()) {
+            status = OcpStatus::Solved;
+            message = format!(
+                "converged: constraint violation {vinf:.2e}, |grad J.d| + d.H.d = {opt:.2e} (step {dmax:.2e}) after {iterations} iterations"
+            );
+            break;
+        }
         let phi = cost + mu * v1;
         if hist.len() == settings.nonmonotone_memory {
             hist.remove(0);

@@ -1,0 +1,90 @@
+//! Swing-up OCP (issue 3) against CasADi + IPOPT on the same transcription
+//! (peers/ocp_casadi.py), plus failure statuses and typed errors.
+
+use std::time::{Duration, Instant};
+
+use acrobot_control::ocp::{self, InitialGuess, OcpError, OcpStatus, SqpSettings, SwingUpProblem};
+use tests::peer::run_peer;
+
+fn check_against_casadi(horizon: f64) {
+    let problem = SwingUpProblem { horizon, intervals: 100, ..SwingUpProblem::default() };
+    let settings = SqpSettings::default();
+    let sol = ocp::solve(&problem, &settings, &InitialGuess::LinearInterpolation).expect("valid problem");
+    let peer = run_peer(
+        "ocp_casadi.py",
+        &["--horizon".into(), horizon.to_string(), "--intervals".into(), "100".into(), "--substeps".into(), settings.substeps.to_string()],
+        None,
+    );
+    let casadi_cost = peer["cost"].as_f64().expect("peer cost");
+    assert!(peer["success"].as_bool().unwrap_or(false), "IPOPT did not solve T = {horizon}: {}", peer["status"]);
+    assert_eq!(sol.status, OcpStatus::Solved, "T = {horizon}: {}", sol.message);
+    assert!(sol.max_abs_u <= problem.u_max + 1e-6, "max |u| = {}", sol.max_abs_u);
+    let term = sol.terminal_error();
+    assert!(term <= 1e-3, "re-simulated terminal error {term} (RK45 rtol 1e-10)");
+    assert!(sol.cost <= casadi_cost * 1.005, "cost {} vs casadi {}", sol.cost, casadi_cost);
+    // The file format round-trips.
+    let tr = &sol.trajectory;
+    tr.validate().expect("valid trajectory");
+    assert_eq!(tr.t.len(), 101);
+    assert_eq!(tr.u.len(), 100);
+    eprintln!(
+        "T = {horizon}: cost {} (casadi {casadi_cost}), terminal error {term:.2e} (casadi {}), {} iterations, {:.3} s",
+        sol.cost, peer["terminal_error"], sol.iterations, sol.solve_time_s
+    );
+}
+
+#[test]
+fn t5_matches_or_beats_casadi_ipopt() {
+    check_against_casadi(5.0);
+}
+
+#[test]
+fn t6_matches_or_beats_casadi_ipopt() {
+    check_against_casadi(6.0);
+}
+
+#[test]
+fn t3_is_reported_infeasible_in_bounded_time() {
+    let problem = SwingUpProblem { horizon: 3.0, ..SwingUpProblem::default() };
+    let settings = SqpSettings { max_duration: Duration::from_secs(10), ..SqpSettings::default() };
+    let start = Instant::now();
+    let sol = ocp::solve(&problem, &settings, &InitialGuess::LinearInterpolation).expect("valid problem");
+    let wall = start.elapsed();
+    let infeasible_type = sol.status == OcpStatus::Infeasible
+        || (sol.status == OcpStatus::MaxIterations && sol.constraint_violation > 1e-3)
+        || (sol.status == OcpStatus::MaxTime && sol.constraint_violation > 1e-3);
+    assert!(infeasible_type, "T = 3 gave {:?}: {}", sol.status, sol.message);
+    assert!(sol.constraint_violation > 1e-3, "violation {}", sol.constraint_violation);
+    assert!(sol.message.contains("infeasible") || sol.message.contains("violation"), "message: {}", sol.message);
+    // The cap plus the RK45 validation replay; generous bound (not a speed assertion).
+    assert!(wall < settings.max_duration + Duration::from_secs(5), "took {wall:?}");
+}
+
+#[test]
+fn bad_inputs_give_typed_errors() {
+    let s = SqpSettings::default();
+    let g = InitialGuess::LinearInterpolation;
+    let nan_x0 = SwingUpProblem { x0: [f64::NAN, 0.0, 0.0, 0.0], ..SwingUpProblem::default() };
+    assert!(matches!(ocp::solve(&nan_x0, &s, &g), Err(OcpError::NonFinite { .. })));
+    let bad_t = SwingUpProblem { horizon: -1.0, ..SwingUpProblem::default() };
+    assert!(matches!(ocp::solve(&bad_t, &s, &g), Err(OcpError::InvalidProblem(_))));
+    let bad_u = SwingUpProblem { u_max: f64::INFINITY, ..SwingUpProblem::default() };
+    assert!(matches!(ocp::solve(&bad_u, &s, &g), Err(OcpError::InvalidProblem(_))));
+    let one_interval = SwingUpProblem { intervals: 1, ..SwingUpProblem::default() };
+    assert!(matches!(ocp::solve(&one_interval, &s, &g), Err(OcpError::InvalidProblem(_))));
+    assert!(matches!(ocp::state_from_slice("x0", &[0.0, 1.0, 2.0]), Err(OcpError::SizeMismatch { expected: 4, found: 3, .. })));
+    let pb = SwingUpProblem::default();
+    let inconsistent = SqpSettings { penalty_max: 1.0, penalty_init: 10.0, ..SqpSettings::default() };
+    assert!(matches!(ocp::solve(&pb, &inconsistent, &g), Err(OcpError::InvalidSettings(_))));
+    let no_time = SqpSettings { max_duration: Duration::ZERO, ..SqpSettings::default() };
+    assert!(matches!(ocp::solve(&pb, &no_time, &g), Err(OcpError::InvalidSettings(_))));
+    let xs = vec![[0.0; 4]; 50];
+    let us = vec![0.0; 100];
+    let short = InitialGuess::Explicit { x: &xs, u: &us };
+    assert!(matches!(ocp::solve(&pb, &s, &short), Err(OcpError::SizeMismatch { .. })));
+    let xs = vec![[0.0; 4]; 101];
+    let mut us = vec![0.0; 100];
+    us[7] = f64::NAN;
+    let nan_guess = InitialGuess::Explicit { x: &xs, u: &us };
+    assert!(matches!(ocp::solve(&pb, &s, &nan_guess), Err(OcpError::InvalidGuess(_))));
+}
