@@ -1,135 +1,104 @@
 #!/usr/bin/env python3
-"""CDR reference: Python cyclonedds (Eclipse Cyclone DDS's own IDL serializer) for the ROS 2 types.
+"""CDR reference: Eclipse Cyclone DDS's serializer (Python ``cyclonedds``) for the ROS 2 types.
 
-The types are declared as Cyclone IDL structs under their DDS names (what rmw_cyclonedds_cpp
-registers, e.g. ``sensor_msgs::msg::dds_::JointState_``), final extensibility, serialized as XCDR1
-little-endian with the 4-byte encapsulation header -- the bytes ROS 2 Jazzy puts on the wire.
+The Cyclone IDL types are *generated here*, not written by hand: each ``.msg`` is parsed with ROS 2
+Jazzy's own ``rosidl_adapter`` -- the standard messages from the Jazzy packages installed in this
+venv (``share/<pkg>/msg/*.msg``, exactly what a ROS install ships), the project's from
+``acrobot_msgs/msg/`` -- and turned into ``IdlStruct`` classes named ``pkg::msg::dds_::Type_`` (what
+rmw_cyclonedds_cpp registers), final extensibility, serialized as XCDR1 little-endian with the
+4-byte encapsulation header: the bytes ROS 2 Jazzy over Cyclone puts on the wire. So field order and
+types come from rosidl, independently of our Rust structs.
 
 stdin: ``{"cases": [{"type": "sensor_msgs/msg/JointState", "value": {...}, "rust_hex": "..."?}]}``
-stdout: ``{"cases": [{"type": ..., "hex": <Cyclone's bytes>, "decoded": <Cyclone's decode of
-rust_hex, when given>}], "cyclonedds_version": ...}``
+stdout: ``{"cases": [{"type", "hex": <Cyclone's bytes>, "decoded": <Cyclone's decode of rust_hex>,
+"fields": [[name, msg type], ...]}], "cyclonedds_version": ...}``
 """
+import dataclasses
 import importlib.metadata
 import json
+import pathlib
 import sys
-from dataclasses import dataclass, asdict
 
 import cyclonedds.idl.annotations as annotate
-from cyclonedds.idl import IdlStruct
+from cyclonedds.idl import make_idl_struct
 from cyclonedds.idl._support import Endianness
-from cyclonedds.idl.types import float64, int32, sequence, uint8, uint32, uint64
+from cyclonedds.idl.types import float32, float64, int8, int16, int32, int64, sequence, uint8, uint16, uint32, uint64
+from rosidl_adapter.parser import parse_message_string
 
-
-@dataclass
-@annotate.final
-class Time(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
-    sec: int32
-    nanosec: uint32
-
-
-@dataclass
-@annotate.final
-class Header(IdlStruct, typename="std_msgs::msg::dds_::Header_"):
-    stamp: Time
-    frame_id: str
-
-
-@dataclass
-@annotate.final
-class Float64(IdlStruct, typename="std_msgs::msg::dds_::Float64_"):
-    data: float64
-
-
-@dataclass
-@annotate.final
-class JointState(IdlStruct, typename="sensor_msgs::msg::dds_::JointState_"):
-    header: Header
-    name: sequence[str]
-    position: sequence[float64]
-    velocity: sequence[float64]
-    effort: sequence[float64]
-
-
-@dataclass
-@annotate.final
-class Clock(IdlStruct, typename="rosgraph_msgs::msg::dds_::Clock_"):
-    clock: Time
-
-
-@dataclass
-@annotate.final
-class ControllerStatus(IdlStruct, typename="acrobot_msgs::msg::dds_::ControllerStatus_"):
-    header: Header
-    controller: str
-    mode: str
-    effort: float64
-    state_stamp: Time
-    seq: uint64
-    solve_time: float64
-    solver_status: uint8
-    solver_status_name: str
-
-
-@dataclass
-@annotate.final
-class HybridStatus(IdlStruct, typename="acrobot_msgs::msg::dds_::HybridStatus_"):
-    header: Header
-    mode: str
-    active_candidate: str
-    effort: float64
-    state_stamp: Time
-    switch_count: uint32
-    last_switch_stamp: Time
-    candidates: sequence[str]
-    candidate_age: sequence[float64]
-    candidate_stale: sequence[bool]
-    fallback: bool
-    fallback_reason: uint8
-    fallback_detail: str
-
-
-def time(v):
-    return Time(sec=int(v["sec"]), nanosec=int(v["nanosec"]))
-
-
-def header(v):
-    return Header(stamp=time(v["stamp"]), frame_id=v["frame_id"])
-
-
-BUILDERS = {
-    "builtin_interfaces/msg/Time": (Time, time),
-    "std_msgs/msg/Header": (Header, header),
-    "std_msgs/msg/Float64": (Float64, lambda v: Float64(data=float(v["data"]))),
-    "rosgraph_msgs/msg/Clock": (Clock, lambda v: Clock(clock=time(v["clock"]))),
-    "sensor_msgs/msg/JointState": (JointState, lambda v: JointState(
-        header=header(v["header"]), name=list(v["name"]),
-        position=[float(x) for x in v["position"]], velocity=[float(x) for x in v["velocity"]],
-        effort=[float(x) for x in v["effort"]])),
-    "acrobot_msgs/msg/ControllerStatus": (ControllerStatus, lambda v: ControllerStatus(
-        header=header(v["header"]), controller=v["controller"], mode=v["mode"], effort=float(v["effort"]),
-        state_stamp=time(v["state_stamp"]), seq=int(v["seq"]), solve_time=float(v["solve_time"]),
-        solver_status=int(v["solver_status"]), solver_status_name=v["solver_status_name"])),
-    "acrobot_msgs/msg/HybridStatus": (HybridStatus, lambda v: HybridStatus(
-        header=header(v["header"]), mode=v["mode"], active_candidate=v["active_candidate"],
-        effort=float(v["effort"]), state_stamp=time(v["state_stamp"]), switch_count=int(v["switch_count"]),
-        last_switch_stamp=time(v["last_switch_stamp"]), candidates=list(v["candidates"]),
-        candidate_age=[float(x) for x in v["candidate_age"]], candidate_stale=[bool(x) for x in v["candidate_stale"]],
-        fallback=bool(v["fallback"]), fallback_reason=int(v["fallback_reason"]),
-        fallback_detail=v["fallback_detail"])),
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+PRIMITIVES = {
+    "bool": bool, "byte": uint8, "char": uint8, "int8": int8, "uint8": uint8, "int16": int16, "uint16": uint16,
+    "int32": int32, "uint32": uint32, "int64": int64, "uint64": uint64, "float32": float32, "float64": float64,
+    "string": str,
 }
+
+
+def msg_path(pkg, name):
+    if pkg == "acrobot_msgs":
+        return ROOT / "acrobot_msgs" / "msg" / f"{name}.msg"
+    return pathlib.Path(sys.prefix) / "share" / pkg / "msg" / f"{name}.msg"
+
+
+class Types:
+    """rosidl spec + generated Cyclone class per `pkg/Type`, built on demand."""
+
+    def __init__(self):
+        self.specs, self.classes = {}, {}
+
+    def get(self, pkg, name):
+        key = f"{pkg}/{name}"
+        if key not in self.classes:
+            spec = parse_message_string(pkg, name, msg_path(pkg, name).read_text(encoding="utf-8"))
+            fields = {}
+            for f in spec.fields:
+                t = f.type
+                base = PRIMITIVES[t.type] if t.is_primitive_type() else self.get(t.pkg_name, t.type)[1]
+                if t.is_array:
+                    if t.array_size is not None and not t.is_upper_bound:
+                        raise NotImplementedError(f"fixed arrays ({key}.{f.name})")
+                    base = sequence[base] if t.array_size is None else sequence[base, t.array_size]
+                fields[f.name] = base
+            cls = make_idl_struct(f"{name}_", f"{pkg}::msg::dds_::{name}_", fields)
+            annotate.final(cls)
+            self.specs[key], self.classes[key] = spec, cls
+        return self.specs[key], self.classes[key]
+
+    def build(self, pkg, name, value):
+        spec, cls = self.get(pkg, name)
+        kw = {}
+        for f in spec.fields:
+            t, v = f.type, value[f.name]
+            if t.is_primitive_type():
+                conv = PRIMITIVES[t.type]
+                conv = {str: str, bool: bool}.get(conv, float if t.type.startswith("float") else int)
+                kw[f.name] = [conv(x) for x in v] if t.is_array else conv(v)
+            else:
+                sub = lambda x: self.build(t.pkg_name, t.type, x)  # noqa: E731
+                kw[f.name] = [sub(x) for x in v] if t.is_array else sub(v)
+        return cls(**kw)
+
+
+def plain(obj):
+    if dataclasses.is_dataclass(obj):
+        return {f.name: plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, list):
+        return [plain(x) for x in obj]
+    return obj
 
 
 def main():
     req = json.load(sys.stdin)
+    types = Types()
     out = []
     for case in req["cases"]:
-        cls, build = BUILDERS[case["type"]]
-        obj = build(case["value"])
+        pkg, _, name = case["type"].split("/")
+        obj = types.build(pkg, name, case["value"])
         data = obj.serialize(endianness=Endianness.Little, use_version_2=False)
-        res = {"type": case["type"], "hex": data.hex()}
+        spec, cls = types.get(pkg, name)
+        res = {"type": case["type"], "hex": data.hex(),
+               "fields": [[f.name, str(f.type)] for f in spec.fields]}
         if "rust_hex" in case:
-            back = cls.deserialize(bytes.fromhex(case["rust_hex"]))  # version from the header
-            res["decoded"] = asdict(back)
+            res["decoded"] = plain(cls.deserialize(bytes.fromhex(case["rust_hex"])))  # XCDR version from the header
         out.append(res)
     print(json.dumps({"cases": out, "cyclonedds_version": importlib.metadata.version("cyclonedds")}))
 
