@@ -348,7 +348,8 @@ fn solve_care(a: &Matrix4<f64>, b: &Vector4<f64>, q: &Matrix4<f64>, r: f64, sett
         let c = q + k.transpose() * k * r;
         let Some(next) = lyapunov(&acl, &c) else { break };
         let next_res = care_residual(a, b, q, r, &next);
-        if !(next_res < res) {
+        // Stop when the step does not help (also when it is NaN).
+        if next_res.is_nan() || next_res >= res {
             break;
         }
         let change = (next - s).norm();
@@ -358,13 +359,13 @@ fn solve_care(a: &Matrix4<f64>, b: &Vector4<f64>, q: &Matrix4<f64>, r: f64, sett
             break;
         }
     }
-    if !(res <= settings.max_residual) {
+    if res.is_nan() || res > settings.max_residual {
         return Err(LqrError::NoConvergence { iterations: settings.max_sign_iterations + iterations, residual: res });
     }
     let k = b.transpose() * s / r;
     let acl = a - b * k;
     let closed_loop_eigenvalues = sorted_eigenvalues(&acl);
-    if let Some(bad) = closed_loop_eigenvalues.iter().find(|e| !(e.re < 0.0)) {
+    if let Some(bad) = closed_loop_eigenvalues.iter().find(|e| e.re.is_nan() || e.re >= 0.0) {
         return Err(LqrError::NoStabilizingSolution {
             reason: format!("the Riccati solution does not stabilize: closed-loop eigenvalue {}{:+}i", bad.re, bad.im),
         });

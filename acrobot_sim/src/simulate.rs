@@ -36,7 +36,7 @@ impl Default for Integrator {
 impl Integrator {
     pub fn validate(&self) -> Result<(), SimError> {
         match *self {
-            Integrator::Rk4 { substeps } if substeps == 0 => Err(SimError::InvalidSettings("rk4 substeps must be >= 1".into())),
+            Integrator::Rk4 { substeps: 0 } => Err(SimError::InvalidSettings("rk4 substeps must be >= 1".into())),
             Integrator::Rk4 { .. } => Ok(()),
             Integrator::Rk45 { rtol, atol, max_step } => Rk45Options { rtol, atol, max_step, ..Default::default() }.validate(),
         }
