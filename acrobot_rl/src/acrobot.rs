@@ -115,19 +115,50 @@ impl AcrobotConfig {
     }
 }
 
-/// Gymnasium's `_dsdt` with the torque `a`, in its operation order.
+/// `x ** 2` as Python/numpy evaluate it: C `pow(x, 2.0)` (glibc), which is not always the
+/// correctly rounded `x * x` (≈ 0.1 % of arguments differ by one ulp — enough to make a chaotic
+/// trajectory drift). Fast path: with the exact residual of `x * x` (Dekker's two-product),
+/// when the exact square is within 0.47 ulp of `x * x`, glibc's pow (error < 0.52 ulp) must
+/// return `x * x`; otherwise call `pow` itself.
+#[inline]
+pub fn py_sq(x: f64) -> f64 {
+    let p = x * x;
+    if !p.is_normal() || p > 1e300 {
+        return x.powf(std::hint::black_box(2.0));
+    }
+    let c = 134_217_729.0 * x;
+    let hi = c - (c - x);
+    let lo = x - hi;
+    let err = ((hi * hi - p) + 2.0 * hi * lo) + lo * lo;
+    let bits = p.to_bits();
+    let ulp = f64::from_bits(bits & 0x7ff0_0000_0000_0000) * f64::EPSILON;
+    if bits & 0x000f_ffff_ffff_ffff != 0 && err.abs() <= 0.47 * ulp {
+        p
+    } else {
+        x.powf(std::hint::black_box(2.0))
+    }
+}
+
+/// `x ** 2` for a numpy float32 scalar: C `powf(x, 2)`.
+#[inline]
+pub fn py_sq_f32(x: f32) -> f32 {
+    x.powf(std::hint::black_box(2.0))
+}
+
+/// Gymnasium's `_dsdt` with the torque `a`, in its operation order (`**2` as [`py_sq`]).
 #[inline]
 pub fn dsdt(p: &AcrobotParams, s: &[f64; 4], a: f64) -> [f64; 4] {
     let AcrobotParams { m1, m2, l1, lc1, lc2, i1, i2, g, .. } = *p;
     let (theta1, theta2, dtheta1, dtheta2) = (s[0], s[1], s[2], s[3]);
     let (s2, c2) = (theta2.sin(), theta2.cos());
-    let d1 = m1 * (lc1 * lc1) + m2 * (l1 * l1 + lc2 * lc2 + 2.0 * l1 * lc2 * c2) + i1 + i2;
-    let d2 = m2 * (lc2 * lc2 + l1 * lc2 * c2) + i2;
+    let (lc1_2, l1_2, lc2_2) = (py_sq(lc1), py_sq(l1), py_sq(lc2));
+    let d1 = m1 * lc1_2 + m2 * (l1_2 + lc2_2 + 2.0 * l1 * lc2 * c2) + i1 + i2;
+    let d2 = m2 * (lc2_2 + l1 * lc2 * c2) + i2;
     let phi2 = m2 * lc2 * g * (theta1 + theta2 - PI / 2.0).cos();
-    let phi1 = -m2 * l1 * lc2 * (dtheta2 * dtheta2) * s2 - 2.0 * m2 * l1 * lc2 * dtheta2 * dtheta1 * s2
+    let phi1 = -m2 * l1 * lc2 * py_sq(dtheta2) * s2 - 2.0 * m2 * l1 * lc2 * dtheta2 * dtheta1 * s2
         + (m1 * lc1 + m2 * l1) * g * (theta1 - PI / 2.0).cos()
         + phi2;
-    let ddtheta2 = (a + d2 / d1 * phi1 - m2 * l1 * lc2 * (dtheta1 * dtheta1) * s2 - phi2) / (m2 * (lc2 * lc2) + i2 - (d2 * d2) / d1);
+    let ddtheta2 = (a + d2 / d1 * phi1 - m2 * l1 * lc2 * py_sq(dtheta1) * s2 - phi2) / (m2 * lc2_2 + i2 - py_sq(d2) / d1);
     let ddtheta1 = -(d2 * ddtheta2 + phi1) / d1;
     [dtheta1, dtheta2, ddtheta1, ddtheta2]
 }
@@ -328,6 +359,15 @@ mod tests {
             }
         }
         assert!(worst < 1e-12, "worst relative difference {worst}");
+    }
+
+    #[test]
+    fn py_sq_is_pow() {
+        let mut x = 0.123_456_789_f64;
+        for _ in 0..100_000 {
+            x = (x * 7.31 + 0.17).rem_euclid(60.0) - 30.0;
+            assert_eq!(py_sq(x).to_bits(), x.powf(std::hint::black_box(2.0)).to_bits(), "x = {x}");
+        }
     }
 
     #[test]

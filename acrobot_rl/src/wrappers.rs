@@ -15,14 +15,15 @@
 //!   `keep_base_termination` is false.
 //!
 //! The notebook evaluates these formulas in numpy with float32 observations and Python-float
-//! weights (NEP 50: a Python float meeting a float32 stays float32, a float64 `u` promotes),
-//! so the height, height reward and velocity penalty are float32 arithmetic here too, and
-//! the threshold comparisons are float32 — that is what makes rewards equal Gymnasium's bit
-//! for bit.
+//! weights (NEP 50: a Python float meeting a float32 is cast to float32,
+//! and `u = float(...)` a Python float too), so every reward is float32 arithmetic here as
+//! well, and the threshold comparisons are float32 — that is what makes rewards equal
+//! Gymnasium's bit for bit.
 
 use acrobot_sim::State;
 use serde::{Deserialize, Serialize};
 
+use crate::acrobot::{py_sq, py_sq_f32};
 use crate::env::{Action, Env, Info, ResetOptions, Space, Transition};
 use crate::error::RlError;
 
@@ -184,21 +185,22 @@ impl<E: Env> Env for OcpReward<E> {
         let u = self.env.last_torque();
         let height = obs_height(obs);
         let height_reward = self.cfg.height_weight as f32 * height;
-        let control_cost = self.cfg.q_u * (u * u);
-        let velocity_penalty = self.cfg.velocity_weight as f32 * (obs[4] * obs[4] + obs[5] * obs[5]);
-        let mut reward = height_reward as f64 - control_cost - velocity_penalty as f64;
+        let control_cost = self.cfg.q_u * py_sq(u);
+        let velocity_penalty = self.cfg.velocity_weight as f32 * (py_sq_f32(obs[4]) + py_sq_f32(obs[5]));
+        // `u` is a Python float in the notebook, so the whole sum stays float32 (NEP 50)
+        let mut reward: f32 = height_reward - control_cost as f32 - velocity_penalty;
         if height >= self.cfg.success_height_threshold as f32 {
             t.terminated = true;
-            reward += self.cfg.terminal_bonus;
+            reward += self.cfg.terminal_bonus as f32;
             t.info.success = true;
         } else {
             t.terminated = false;
             t.info.success = false;
         }
         if t.truncated && self.cfg.failure_penalty != 0.0 {
-            reward -= self.cfg.failure_penalty;
+            reward -= self.cfg.failure_penalty as f32;
         }
-        t.reward = reward;
+        t.reward = reward as f64;
         Ok(t)
     }
     fn state(&self) -> State {
@@ -283,8 +285,8 @@ impl<E: Env> Env for SwingUpReward<E> {
         let height_reward = self.cfg.height_weight as f32 * height;
         let e_down = th1.abs().min((th1 - (2.0 * std::f64::consts::PI) as f32).abs());
         let downward_cost = if e_down < self.cfg.downward_angle as f32 { self.cfg.downward_penalty as f32 } else { 0.0 };
-        let control_penalty = self.cfg.control_cost * (u * u);
-        let mut reward = (height_reward - downward_cost) as f64 - control_penalty;
+        let control_penalty = self.cfg.control_cost * py_sq(u);
+        let mut reward: f32 = height_reward - downward_cost - control_penalty as f32;
         if !self.cfg.keep_base_termination {
             t.terminated = false;
         }
@@ -292,9 +294,9 @@ impl<E: Env> Env for SwingUpReward<E> {
         if height >= self.cfg.success_height as f32 {
             t.terminated = true;
             t.info.success = true;
-            reward += self.cfg.success_bonus;
+            reward += self.cfg.success_bonus as f32;
         }
-        t.reward = reward;
+        t.reward = reward as f64;
         Ok(t)
     }
     fn state(&self) -> State {
