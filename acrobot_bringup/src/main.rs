@@ -38,6 +38,10 @@ enum Command {
     Bag(cmd::bag::Args),
     /// Task 6: compare recorded runs (figures + metrics table).
     Compare(cmd::compare::Args),
+    /// Task 3.2: track the swing-up reference with the LTV-MPC on the nonlinear plant.
+    Track(cmd::track::Args),
+    /// Task 4: hybrid MPC swing-up → saturated LQR, basin estimate, robustness runs.
+    Hybrid(cmd::hybrid::Args),
 }
 
 fn main() {
@@ -51,6 +55,8 @@ fn main() {
         Command::Lqr(a) => cmd::lqr::run(a, &cli.common),
         Command::Bag(a) => cmd::bag::run(a, &cli.common),
         Command::Compare(a) => cmd::compare::run(a, &cli.common),
+        Command::Track(a) => cmd::track::run(a, &cli.common),
+        Command::Hybrid(a) => cmd::hybrid::run(a, &cli.common),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

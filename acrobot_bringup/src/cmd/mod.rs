@@ -8,3 +8,5 @@ pub mod rl;
 pub mod lqr;
 pub mod bag;
 pub mod compare;
+pub mod track;
+pub mod hybrid;
