@@ -19,7 +19,7 @@
 //!   h = −cos θ1 − cos(θ1 + θ2) the tip height, E the total energy
 //!   ([`acrobot_sim::model::energy`], potential zero at the pivot), and when x enters the
 //!   capture box (the balancer's basin: angles *and* low velocities) `+ capture_bonus`
-//!   and the episode terminates.
+//!   (every step inside, or once with termination when `terminate_on_capture`).
 //!
 //! The base env integrates Gymnasium's single RK4 step over dt with `dsdt`, which equals
 //! the course dynamics ([`acrobot_sim::model::dynamics`]) to 1e-12 (tested in
@@ -143,11 +143,14 @@ pub struct CourseSwingUpReward {
     /// The capture box around x* (angles and velocities) that ends the episode with the bonus.
     pub capture: UprightRegion,
     pub capture_bonus: f64,
+    /// End the episode on capture (bonus once); otherwise the bonus is paid every step
+    /// spent in the capture box, so the policy learns to arrive *and* hover there.
+    pub terminate_on_capture: bool,
 }
 
 impl Default for CourseSwingUpReward {
     fn default() -> Self {
-        Self { height_weight: 1.0, energy_weight: 1.0, control_cost: 0.002, capture: UprightRegion { th1: 0.2, th2: 0.4, w1: 0.8, w2: 0.8 }, capture_bonus: 100.0 }
+        Self { height_weight: 1.0, energy_weight: 1.0, control_cost: 0.002, capture: UprightRegion { th1: 0.2, th2: 0.4, w1: 0.8, w2: 0.8 }, capture_bonus: 2.0, terminate_on_capture: false }
     }
 }
 
@@ -281,7 +284,7 @@ impl<E: Env> Env for CourseWrapper<E> {
             Objective::SwingUp(c) => {
                 let (r, captured) = swingup_reward(c, &self.params, &x, u);
                 t.info.success = captured;
-                (r, captured)
+                (r, captured && c.terminate_on_capture)
             }
         };
         t.reward = r;
@@ -317,6 +320,12 @@ pub fn hanging_box(weight: f64) -> StartComponent {
     StartComponent::Box { weight, center: [0.0; 4], half_width: [0.2, 0.2, 0.2, 0.2] }
 }
 
+/// Anywhere: θ1 − π and θ2 uniform in ±π, velocities in ±2 rad/s (the swing-up task's
+/// reverse curriculum: starts near and on the way to upright teach the end of the motion).
+pub fn anywhere_box(weight: f64) -> StartComponent {
+    StartComponent::Box { weight, center: [PI, 0.0, 0.0, 0.0], half_width: [PI, PI, 2.0, 2.0] }
+}
+
 /// The course tasks by name: `balance`, `swingup-course`.
 pub fn preset(name: &str) -> Option<TaskConfig> {
     let base = |n: &str, course: CourseTask, center: [f64; 4]| TaskConfig {
@@ -330,12 +339,21 @@ pub fn preset(name: &str) -> Option<TaskConfig> {
     match name {
         BALANCE => Some(base(
             name,
-            CourseTask { objective: Objective::Balance(BalanceReward::default()), starts: vec![region_box(0.5, 1.0), region_box(0.5, 0.5)] },
+            CourseTask { objective: Objective::Balance(BalanceReward::default()), starts: vec![region_box(0.4, 0.1), region_box(0.3, 0.25), region_box(0.3, 0.5)] },
             [PI, 0.0, 0.0, 0.0],
         )),
-        SWINGUP_COURSE => Some(base(name, CourseTask { objective: Objective::SwingUp(CourseSwingUpReward::default()), starts: vec![hanging_box(1.0)] }, [0.0; 4])),
+        SWINGUP_COURSE => Some(base(name, CourseTask { objective: Objective::SwingUp(CourseSwingUpReward::default()), starts: vec![hanging_box(0.5), region_box(0.25, 1.5), anywhere_box(0.25)] }, [0.0; 4])),
         _ => None,
     }
+}
+
+/// A task from a JSON file (a serialized [`TaskConfig`], e.g. `policies/balance/task.json`
+/// with the recorded swing-up arrival states in its start mixture); validated.
+pub fn load_task_file(path: &std::path::Path) -> Result<TaskConfig, RlError> {
+    let text = std::fs::read_to_string(path).map_err(|e| RlError::io(path, e))?;
+    let t: TaskConfig = serde_json::from_str(&text).map_err(|e| RlError::InvalidConfig(format!("task file {}: {e}", path.display())))?;
+    t.validate()?;
+    Ok(t)
 }
 
 #[cfg(test)]
@@ -374,7 +392,7 @@ mod tests {
         let (r, cap) = swingup_reward(&c, &p, &State::zeros(), 0.0);
         assert!(!cap && (r + 1.0 + 1.0).abs() < 1e-9, "r = {r}");
         let (r, cap) = swingup_reward(&c, &p, &x_star(), 0.0);
-        assert!(cap && (r - 100.0).abs() < 1e-9);
+        assert!(cap && (r - 2.0).abs() < 1e-9);
     }
 
     #[test]

@@ -13,6 +13,7 @@ pub mod acrobot;
 pub mod course_task;
 pub mod env;
 pub mod error;
+pub mod hybrid_rl;
 pub mod nn;
 pub mod policy;
 pub mod policy_file;

@@ -63,6 +63,7 @@ impl TaskConfig {
             "ocp-1.5" => Ok(ocp(name, 1.5)),
             "ocp-1.85" => Ok(ocp(name, 1.85)),
             "swingup" => Ok(continuous(name, RewardConfig::SwingUp(SwingUpRewardConfig::default()))),
+            n if n.ends_with(".json") => crate::course_task::load_task_file(std::path::Path::new(n)),
             n if crate::course_task::COURSE_TASKS.contains(&n) => crate::course_task::preset(n).ok_or_else(|| RlError::UnknownTask(n.into(), TASKS.join(", "))),
             other => Err(RlError::UnknownTask(other.into(), TASKS.join(", "))),
         }

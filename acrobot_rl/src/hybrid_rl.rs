@@ -1,0 +1,333 @@
+//! The RL hybrid (course Task 5.4, issue 8): the course swing-up policy until the switching
+//! condition, then the balancing policy — with the *same* [`Switcher`] /
+//! [`HybridController`] as the model-based hybrid (`acrobot_control::hybrid`), only the
+//! entry level differs and is chosen from the balancing policy's measured basin.
+//!
+//! **Switching condition.** With e = wrap(x − x*) and V(x) = eᵀ S e, S the upright LQR's
+//! Riccati matrix (by default the model-based hybrid's Q = diag(10, 10, 1, 1), R = 1 — used only as the shape of the
+//! level sets): `swingup → stabilize` when x is in the course region **and**
+//! V(x) ≤ c_in. c_in comes from [`estimate_basin`] run on the balancing *policy*: the
+//! largest V-sublevel set holding no failed sample, × the safety factor.
+//!
+//! **Success of a run** ([`run_metrics`], the model-based hybrid's definition): the last
+//! mode change is into `stabilize`, and from it on the state stays inside the course region
+//! for ≥ `hold_s` (10 s) until the end of the run.
+
+use std::f64::consts::PI;
+use std::path::Path;
+
+use acrobot_control::hybrid::{basin_slice, estimate_basin, BasinEstimate, BasinSettings, HybridController, HybridError, Mode, SwitchEvent, Switcher, SwitcherSettings};
+use acrobot_control::lqr::LqrController;
+use acrobot_sim::metrics::{settling_times, UprightRegion};
+use acrobot_sim::simulate::{simulate_sampled, Integrator, Plant, SampledOptions};
+use acrobot_sim::{AcrobotParams, State};
+use nalgebra::{Matrix4, Vector4};
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::error::RlError;
+use crate::policy_file::{Policy, PolicyController};
+
+/// Errors of the RL hybrid.
+#[derive(Debug, Error)]
+pub enum RlHybridError {
+    #[error(transparent)]
+    Policy(#[from] RlError),
+    #[error(transparent)]
+    Hybrid(#[from] HybridError),
+    #[error("LQR design failed: {0}")]
+    Lqr(String),
+    #[error("simulation: {0}")]
+    Sim(#[from] acrobot_sim::SimError),
+    #[error("the policies do not fit together: {0}")]
+    Mismatch(String),
+    #[error("invalid RL hybrid settings: {0}")]
+    InvalidSettings(String),
+}
+
+/// Settings of the RL hybrid runs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RlHybridSettings {
+    /// diag(Q), R of the LQR whose S shapes V.
+    pub lqr_q: [f64; 4],
+    pub lqr_r: f64,
+    /// The inner entry level c_in (from [`balancer_basin`]).
+    pub enter_level: f64,
+    /// Leave `stabilize` when V > exit_factor · c_in or outside exit_region_scale × region.
+    pub exit_factor: f64,
+    pub exit_region_scale: f64,
+    pub min_dwell_s: f64,
+    /// Actuator limit [N·m].
+    pub u_max: f64,
+    /// Run length [s] and required final upright hold [s].
+    pub duration: f64,
+    pub hold_s: f64,
+    /// RK4 substeps of the plant per control period.
+    pub substeps: usize,
+}
+
+impl Default for RlHybridSettings {
+    fn default() -> Self {
+        Self { lqr_q: [10.0, 10.0, 1.0, 1.0], lqr_r: 1.0, enter_level: 1.0, exit_factor: 4.0, exit_region_scale: 1.5, min_dwell_s: 0.5, u_max: 5.0, duration: 30.0, hold_s: 10.0, substeps: 10 }
+    }
+}
+
+impl RlHybridSettings {
+    pub fn validate(&self) -> Result<(), RlHybridError> {
+        let pos = |v: f64| v.is_finite() && v > 0.0;
+        let ok = self.lqr_q.iter().all(|q| q.is_finite() && *q >= 0.0)
+            && pos(self.lqr_r)
+            && pos(self.enter_level)
+            && self.exit_factor.is_finite()
+            && self.exit_factor >= 1.0
+            && self.exit_region_scale.is_finite()
+            && self.exit_region_scale >= 1.0
+            && self.min_dwell_s.is_finite()
+            && self.min_dwell_s >= 0.0
+            && pos(self.u_max)
+            && pos(self.duration)
+            && pos(self.hold_s)
+            && self.hold_s <= self.duration
+            && self.substeps > 0;
+        if ok {
+            Ok(())
+        } else {
+            Err(RlHybridError::InvalidSettings(format!("{self:?}")))
+        }
+    }
+}
+
+/// The upright LQR's Riccati S for `params` (the shape of V).
+pub fn lqr_s(params: &AcrobotParams, q: &[f64; 4], r: f64) -> Result<Matrix4<f64>, RlHybridError> {
+    let qm = Matrix4::from_diagonal(&Vector4::new(q[0], q[1], q[2], q[3]));
+    let (_, sol) = LqrController::upright_with_solution(params, &qm, r, None).map_err(|e| RlHybridError::Lqr(e.to_string()))?;
+    Ok(sol.s)
+}
+
+/// The saturated upright LQR (the model-based balancer) with the same Q, R.
+pub fn lqr_balancer(params: &AcrobotParams, q: &[f64; 4], r: f64, u_max: f64) -> Result<LqrController, RlHybridError> {
+    let qm = Matrix4::from_diagonal(&Vector4::new(q[0], q[1], q[2], q[3]));
+    LqrController::upright(params, &qm, r, Some(u_max)).map_err(|e| RlHybridError::Lqr(e.to_string()))
+}
+
+/// The two loaded policies, checked to share plant and control period.
+pub struct RlPolicies {
+    pub swingup: Policy,
+    pub balance: Policy,
+}
+
+impl RlPolicies {
+    /// Load both policy directories; they must run on the same plant at the same period
+    /// with a continuous torque action.
+    pub fn load(swingup: &Path, balance: &Path) -> Result<Self, RlHybridError> {
+        let (s, _) = Policy::load(swingup)?;
+        let (b, _) = Policy::load(balance)?;
+        Self::new(s, b)
+    }
+    pub fn new(swingup: Policy, balance: Policy) -> Result<Self, RlHybridError> {
+        let (ts, tb) = (&swingup.task, &balance.task);
+        if ts.acrobot.params != tb.acrobot.params {
+            return Err(RlHybridError::Mismatch(format!("plants differ: {:?} vs {:?}", ts.acrobot.params, tb.acrobot.params)));
+        }
+        if (ts.acrobot.dt - tb.acrobot.dt).abs() > 1e-12 {
+            return Err(RlHybridError::Mismatch(format!("control periods differ: {} vs {} s", ts.acrobot.dt, tb.acrobot.dt)));
+        }
+        if !(ts.is_continuous() && tb.is_continuous()) {
+            return Err(RlHybridError::Mismatch("both policies need a continuous torque action".into()));
+        }
+        Ok(Self { swingup, balance })
+    }
+    pub fn params(&self) -> AcrobotParams {
+        self.swingup.task.acrobot.params
+    }
+    /// The common control period [s].
+    pub fn period(&self) -> f64 {
+        self.swingup.task.acrobot.dt
+    }
+    pub fn plant(&self, substeps: usize) -> Result<Plant, RlHybridError> {
+        Ok(Plant::new(self.params(), Integrator::Rk4 { substeps })?)
+    }
+    pub fn balancer(&self) -> PolicyController {
+        PolicyController::new(self.balance.clone(), "stabilize")
+    }
+    pub fn swinger(&self) -> PolicyController {
+        PolicyController::new(self.swingup.clone(), "swingup")
+    }
+
+    /// The hybrid: the same switcher as the model-based one, entry level from `settings`.
+    pub fn hybrid(&self, settings: &RlHybridSettings) -> Result<HybridController<PolicyController, PolicyController>, RlHybridError> {
+        settings.validate()?;
+        let s = lqr_s(&self.params(), &settings.lqr_q, settings.lqr_r)?;
+        let mut sw = SwitcherSettings::new(s, settings.enter_level);
+        sw.exit_level = settings.exit_factor * settings.enter_level;
+        sw.exit_region_scale = settings.exit_region_scale;
+        sw.min_dwell_s = settings.min_dwell_s;
+        let switcher = Switcher::new(sw)?;
+        Ok(HybridController::new(switcher, self.swinger(), self.balancer(), settings.u_max)?)
+    }
+}
+
+/// Basin-estimate settings for a policy at its period: 5 s runs, ±u_max, captured when
+/// ‖wrap(x − x*)‖ < 0.05 at the end (a policy holds with a small offset; the LQR side of
+/// the comparison uses the same settings).
+pub fn basin_settings(period: f64, u_max: f64) -> BasinSettings {
+    BasinSettings { duration: 5.0, period, u_max, tol: 0.05, give_up_th1: 1.5 }
+}
+
+/// The balancing policy's basin (and, with the same samples, S and settings, the
+/// saturated LQR's): `n` uniform samples in the course region and `n` in its quarter.
+pub fn balancer_basin(p: &RlPolicies, s: &Matrix4<f64>, n: usize, seed: u64, u_max: f64) -> Result<BasinEstimate, RlHybridError> {
+    let plant = p.plant(10)?;
+    let mut bal = p.balancer();
+    Ok(estimate_basin(&plant, &mut bal, &UprightRegion::default(), &upright_state(), s, n, seed, &basin_settings(p.period(), u_max))?)
+}
+
+/// θ1–θ2 slice (ω = 0) of a controller's basin at the policies' plant and period.
+pub fn slice(plant: &Plant, controller: &mut dyn acrobot_sim::Controller, period: f64, u_max: f64, grid: usize) -> Result<Vec<(f64, f64, bool)>, RlHybridError> {
+    Ok(basin_slice(plant, controller, &upright_state(), 0.5, 1.0, grid, &basin_settings(period, u_max))?)
+}
+
+fn upright_state() -> State {
+    State::new(PI, 0.0, 0.0, 0.0)
+}
+
+/// Starts from hanging down with uniform perturbations of ±`amp` in every component — the
+/// same draw as `acrobot hybrid --starts N --seed S --perturbation amp`.
+pub fn perturbed_starts(n: usize, seed: u64, amp: f64) -> Vec<State> {
+    let mut rng = Pcg64::seed_from_u64(seed);
+    (0..n).map(|_| State::new(rng.gen_range(-amp..=amp), rng.gen_range(-amp..=amp), rng.gen_range(-amp..=amp), rng.gen_range(-amp..=amp))).collect()
+}
+
+/// Metrics of one hybrid run (the hybrid-controller issue's fields, computed as
+/// `acrobot hybrid` computes them for the model-based hybrid).
+#[derive(Clone, Debug, Serialize)]
+pub struct RunMetrics {
+    pub x0: [f64; 4],
+    pub success: bool,
+    /// First time the state is in the course region.
+    pub region_reached_s: Option<f64>,
+    /// First switch to `stabilize` (the time to upright).
+    pub switch_time_s: Option<f64>,
+    /// Largest 2 % settling time of the four state components toward upright.
+    pub settle_time_s: Option<f64>,
+    /// |u(after) − u(before)| at the first switch.
+    pub switch_du: Option<f64>,
+    /// ∫u² dt.
+    pub energy: f64,
+    pub max_abs_u: f64,
+    /// From the last switch into `stabilize`: time the state stayed in the course region.
+    pub upright_hold_s: f64,
+    pub events: Vec<SwitchEvent>,
+}
+
+/// Metrics of a sampled closed-loop run. Success (as for the model-based hybrid): the last
+/// mode change was into `stabilize`, and from that switch on the state stayed inside the
+/// course region for ≥ `hold_s` until the end of the run.
+pub fn run_metrics(x0: &State, traj: &acrobot_sim::simulate::Trajectory, events: &[SwitchEvent], hold_s: f64) -> RunMetrics {
+    let region = UprightRegion::default();
+    let region_reached_s = traj.t.iter().zip(&traj.x).find(|(_, x)| region.contains(x)).map(|(t, _)| *t);
+    let t_end = traj.t.last().copied().unwrap_or(0.0);
+    let first_switch = events.iter().find(|e| e.mode == Mode::Stabilize).map(|e| e.t);
+    let last_switch = events.last().filter(|e| e.mode == Mode::Stabilize).map(|e| e.t);
+    let upright_hold_s = match last_switch {
+        Some(ts) => {
+            let k0 = traj.t.iter().position(|t| *t >= ts - 1e-12).unwrap_or(traj.t.len());
+            match (k0..traj.x.len()).find(|&k| !region.contains(&traj.x[k])) {
+                Some(k) => traj.t[k] - ts,
+                None => t_end - ts,
+            }
+        }
+        None => 0.0,
+    };
+    let st = settling_times(&traj.t, &traj.x, &upright_state());
+    let settle_time_s = if st.iter().all(Option::is_some) { Some(st.iter().flatten().fold(0.0, |a: f64, b| a.max(*b))) } else { None };
+    let switch_du = first_switch.and_then(|ts| {
+        let k = traj.t.iter().position(|t| (t - ts).abs() < 1e-9)?;
+        if k == 0 || k >= traj.u.len() {
+            return None;
+        }
+        Some((traj.u[k] - traj.u[k - 1]).abs())
+    });
+    RunMetrics {
+        x0: [x0[0], x0[1], x0[2], x0[3]],
+        success: last_switch.is_some() && upright_hold_s >= hold_s - 1e-9,
+        region_reached_s,
+        switch_time_s: first_switch,
+        settle_time_s,
+        switch_du,
+        energy: traj.control_energy(),
+        max_abs_u: traj.peak_abs_u(),
+        upright_hold_s,
+        events: events.to_vec(),
+    }
+}
+
+/// A recorded run with its metrics.
+pub struct Run {
+    pub metrics: RunMetrics,
+    pub traj: acrobot_sim::simulate::Trajectory,
+}
+
+/// One RL hybrid run from x0.
+pub fn run_one(p: &RlPolicies, settings: &RlHybridSettings, x0: &State) -> Result<Run, RlHybridError> {
+    let mut h = p.hybrid(settings)?;
+    let plant = p.plant(settings.substeps)?;
+    let opts = SampledOptions::new(p.period(), settings.duration).with_u_max(settings.u_max);
+    let traj = simulate_sampled(&plant, &mut h, x0, &opts)?;
+    let metrics = run_metrics(x0, &traj, h.events(), settings.hold_s);
+    Ok(Run { metrics, traj })
+}
+
+/// Aggregate of a batch of runs.
+#[derive(Clone, Debug, Serialize)]
+pub struct BatchSummary {
+    pub starts: usize,
+    pub success_rate: f64,
+    /// Over the successful runs: median time to upright (first switch), ∫u² dt, peak |u|.
+    pub median_switch_time_s: Option<f64>,
+    pub median_energy: Option<f64>,
+    pub max_abs_u: Option<f64>,
+}
+
+pub fn summarize(rows: &[RunMetrics]) -> BatchSummary {
+    let ok: Vec<&RunMetrics> = rows.iter().filter(|r| r.success).collect();
+    let median = |mut v: Vec<f64>| -> Option<f64> {
+        if v.is_empty() {
+            return None;
+        }
+        v.sort_by(f64::total_cmp);
+        Some(v[v.len() / 2])
+    };
+    BatchSummary {
+        starts: rows.len(),
+        success_rate: if rows.is_empty() { 0.0 } else { ok.len() as f64 / rows.len() as f64 },
+        median_switch_time_s: median(ok.iter().filter_map(|r| r.switch_time_s).collect()),
+        median_energy: median(ok.iter().map(|r| r.energy).collect()),
+        max_abs_u: ok.iter().map(|r| r.max_abs_u).reduce(f64::max),
+    }
+}
+
+/// Run the RL hybrid from every start (in parallel).
+pub fn run_batch(p: &RlPolicies, settings: &RlHybridSettings, starts: &[State]) -> Result<Vec<RunMetrics>, RlHybridError> {
+    use rayon::prelude::*;
+    starts.par_iter().map(|x0| run_one(p, settings, x0).map(|r| r.metrics)).collect()
+}
+
+/// States the swing-up policy (alone, no switch) passes through inside the course region
+/// from the given starts: the balancer's training starts "where the swing-up arrives".
+pub fn arrival_states(p: &RlPolicies, starts: &[State], duration: f64, per_start: usize) -> Result<Vec<[f64; 4]>, RlHybridError> {
+    let plant = p.plant(10)?;
+    let region = UprightRegion::default();
+    let mut out = vec![];
+    for x0 in starts {
+        let mut c = p.swinger();
+        let opts = SampledOptions::new(p.period(), duration).with_u_max(5.0);
+        let traj = simulate_sampled(&plant, &mut c, x0, &opts)?;
+        let hits: Vec<[f64; 4]> = traj.x.iter().filter(|x| region.scaled(1.5).contains(x)).take(per_start).map(|x| [x[0], x[1], x[2], x[3]]).collect();
+        out.extend(hits);
+    }
+    Ok(out)
+}
