@@ -10,3 +10,4 @@ pub mod bag;
 pub mod compare;
 pub mod track;
 pub mod hybrid;
+pub mod hybrid_rl;
