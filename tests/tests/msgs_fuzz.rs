@@ -15,7 +15,10 @@ fn decode_all(bytes: &[u8]) {
     let _ = from_cdr::<HybridStatus>(bytes);
 }
 
-fn samples() -> Vec<(Vec<u8>, fn(&[u8]) -> bool)> {
+/// A valid encoding and a check that its type decodes given bytes.
+type Sample = (Vec<u8>, fn(&[u8]) -> bool);
+
+fn samples() -> Vec<Sample> {
     fn ok<T: RosMessage>(b: &[u8]) -> bool {
         from_cdr::<T>(b).is_ok()
     }
