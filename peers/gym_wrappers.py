@@ -69,8 +69,10 @@ class AcrobotOCPRewardWrapper(gym.Wrapper):
 
 class AcrobotSwingUpWrapper(gym.Wrapper):
     def __init__(self, env, height_weight=10.0, control_cost=0.1, success_height=1.8,
-                 success_bonus=100.0, downward_penalty=5.0):
+                 success_bonus=100.0, downward_penalty=5.0, keep_base_termination=True):
         super().__init__(env)
+        # Not in the notebook (which always keeps it): False ignores Acrobot-v1's own h > 1 termination.
+        self.keep_base_termination = keep_base_termination
         self.height_weight = height_weight
         self.control_cost = control_cost
         self.success_height = success_height
@@ -97,6 +99,8 @@ class AcrobotSwingUpWrapper(gym.Wrapper):
             downward_cost = self.downward_penalty
         control_penalty = self.control_cost * (u**2)
         reward = height_reward - downward_cost - control_penalty
+        if not self.keep_base_termination:
+            terminated = False
         if height >= self.success_height:
             terminated = True
             reward += self.success_bonus
@@ -118,8 +122,8 @@ def make_env(task: dict):
         env = AcrobotOCPRewardWrapper(env, Q_u=r["q_u"], height_weight=r["height_weight"], terminal_bonus=r["terminal_bonus"],
                                       failure_penalty=r["failure_penalty"], success_height_threshold=r["success_height_threshold"])
     elif r["kind"] == "swing_up":
-        assert r.get("keep_base_termination", True)
         env = AcrobotSwingUpWrapper(env, height_weight=float(r["height_weight"]), control_cost=float(r["control_cost"]),
                                     success_height=float(r["success_height"]), success_bonus=float(r["success_bonus"]),
-                                    downward_penalty=float(r["downward_penalty"]))
+                                    downward_penalty=float(r["downward_penalty"]),
+                                    keep_base_termination=r.get("keep_base_termination", True))
     return env, u

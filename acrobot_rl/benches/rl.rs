@@ -1,2 +1,84 @@
-//! placeholder replaced below
-fn main() {}
+//! Speed of the RL stack, side by side with Gymnasium timed in the same run.
+//!
+//! * `acrobot_v1_step`: one Acrobot-v1 step (TimeLimit included), auto-reset on episode end.
+//! * `ppo_iteration_rl_zoo`: one PPO iteration with rl-zoo3's Acrobot-v1 settings
+//!   (16 envs × 256 steps, 4 epochs of batch 64, VecNormalize) → env steps/s.
+//! * `ppo_iteration_sb3_defaults`: SB3 defaults with 8 envs (n_steps 2048, 10 epochs).
+//!
+//! After criterion, `peers/gym_bench.py` (Gymnasium) is run and the ratio printed.
+
+use std::time::Instant;
+
+use acrobot_rl::{Action, Env, PpoConfig, ResetOptions, TaskConfig};
+use criterion::{criterion_group, Criterion, Throughput};
+
+fn env_steps(env: &mut dyn Env, obs: &mut [f32], n: usize) {
+    for i in 0..n {
+        let t = env.step_into(Action::Discrete((i / 3) % 3), obs).expect("step");
+        if t.terminated || t.truncated {
+            env.reset_into(None, &ResetOptions::default(), obs).expect("reset");
+        }
+    }
+}
+
+fn bench_env(c: &mut Criterion) {
+    let mut env = TaskConfig::preset("acrobot-v1").unwrap().build().unwrap();
+    let mut obs = vec![0f32; 6];
+    env.reset_into(Some(0), &ResetOptions::default(), &mut obs).unwrap();
+    let mut g = c.benchmark_group("env");
+    g.throughput(Throughput::Elements(1000));
+    g.bench_function("acrobot_v1_step_x1000", |b| b.iter(|| env_steps(env.as_mut(), &mut obs, 1000)));
+    g.finish();
+}
+
+fn ppo_iter(cfg: PpoConfig) -> impl FnMut() {
+    let per_iter = (cfg.n_envs * cfg.n_steps) as u64;
+    let mut ppo = acrobot_rl::Ppo::new(cfg, TaskConfig::preset("acrobot-v1").unwrap()).unwrap();
+    move || {
+        let target = ppo.num_timesteps + per_iter;
+        ppo.learn(target, |_, _| true).unwrap();
+    }
+}
+
+fn bench_ppo(c: &mut Criterion) {
+    let mut g = c.benchmark_group("ppo");
+    g.sample_size(10);
+    let zoo = PpoConfig::rl_zoo_acrobot();
+    g.throughput(Throughput::Elements((zoo.n_envs * zoo.n_steps) as u64));
+    let mut f = ppo_iter(zoo);
+    g.bench_function("iteration_rl_zoo_16x256_4ep", |b| b.iter(&mut f));
+    let sb3 = PpoConfig { n_envs: 8, ..PpoConfig::default() };
+    g.throughput(Throughput::Elements((sb3.n_envs * sb3.n_steps) as u64));
+    let mut f = ppo_iter(sb3);
+    g.bench_function("iteration_sb3_defaults_8x2048_10ep", |b| b.iter(&mut f));
+    g.finish();
+}
+
+criterion_group!(benches, bench_env, bench_ppo);
+
+fn ratio_summary() {
+    let mut env = TaskConfig::preset("acrobot-v1").unwrap().build().unwrap();
+    let mut obs = vec![0f32; 6];
+    env.reset_into(Some(0), &ResetOptions::default(), &mut obs).unwrap();
+    let n = 2_000_000;
+    let t0 = Instant::now();
+    env_steps(env.as_mut(), &mut obs, n);
+    let ours = n as f64 / t0.elapsed().as_secs_f64();
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf();
+    let out = std::process::Command::new(root.join(".venv-peers/bin/python")).arg(root.join("peers/gym_bench.py")).arg("50000").output();
+    match out {
+        Ok(o) if o.status.success() => {
+            let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap_or_default();
+            let g = v["gym_make_steps_per_s"].as_f64().unwrap_or(f64::NAN);
+            let raw = v["raw_env_steps_per_s"].as_f64().unwrap_or(f64::NAN);
+            println!("ratio: ours {ours:.0} steps/s (1 core); gymnasium gym.make {g:.0}/s → {:.0}×; raw AcrobotEnv {raw:.0}/s → {:.0}×", ours / g, ours / raw);
+        }
+        _ => println!("ratio: ours {ours:.0} steps/s; gymnasium peer could not run (scripts/setup-peers)"),
+    }
+}
+
+fn main() {
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+    ratio_summary();
+}

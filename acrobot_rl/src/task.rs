@@ -44,7 +44,7 @@ impl Default for TaskConfig {
 }
 
 /// Names [`TaskConfig::preset`] knows.
-pub const TASKS: &[&str] = &["acrobot-v1", "continuous", "ocp", "ocp-1.5", "ocp-1.7", "ocp-1.85", "swingup", "balance", "swingup-course"];
+pub const TASKS: &[&str] = &["acrobot-v1", "continuous", "ocp", "ocp-1.5", "ocp-1.7", "ocp-1.85", "swingup", "swingup-notebook", "balance", "swingup-course"];
 
 impl TaskConfig {
     /// Built-in tasks:
@@ -52,7 +52,10 @@ impl TaskConfig {
     /// * `continuous` — Acrobot-v1 with the continuous ±5 N·m action (reward −1/0).
     /// * `ocp`, `ocp-1.5`, `ocp-1.7`, `ocp-1.85` — Task 5.2: continuous ±5, OCP reward with
     ///   Q_u = 0.1, height weight 5, bonus 200, success height 1.7 (or the suffix).
-    /// * `swingup` — Task 5.3: continuous ±5, swing-up reward (notebook defaults), 500 steps.
+    /// * `swingup` — Task 5.3: continuous ±5, swing-up reward (notebook defaults), 500 steps,
+    ///   ending at the success height 1.8 (or the time limit) as the notebook's text asks.
+    /// * `swingup-notebook` — the notebook's code literally: its wrapper lets Acrobot-v1's own
+    ///   termination at h > 1 through, so episodes end long before h ≥ 1.8 can be reached.
     pub fn preset(name: &str) -> Result<Self, RlError> {
         let continuous = |n: &str, reward| Self { name: n.into(), torque_limit: Some(5.0), reward, ..Self::default() };
         let ocp = |n: &str, h: f64| continuous(n, RewardConfig::Ocp(OcpRewardConfig { q_u: 0.1, height_weight: 5.0, terminal_bonus: 200.0, success_height_threshold: h, ..Default::default() }));
@@ -62,7 +65,8 @@ impl TaskConfig {
             "ocp" | "ocp-1.7" => Ok(ocp(name, 1.7)),
             "ocp-1.5" => Ok(ocp(name, 1.5)),
             "ocp-1.85" => Ok(ocp(name, 1.85)),
-            "swingup" => Ok(continuous(name, RewardConfig::SwingUp(SwingUpRewardConfig::default()))),
+            "swingup" => Ok(continuous(name, RewardConfig::SwingUp(SwingUpRewardConfig { keep_base_termination: false, ..Default::default() }))),
+            "swingup-notebook" => Ok(continuous(name, RewardConfig::SwingUp(SwingUpRewardConfig::default()))),
             n if n.ends_with(".json") => crate::course_task::load_task_file(std::path::Path::new(n)),
             n if crate::course_task::COURSE_TASKS.contains(&n) => crate::course_task::preset(n).ok_or_else(|| RlError::UnknownTask(n.into(), TASKS.join(", "))),
             other => Err(RlError::UnknownTask(other.into(), TASKS.join(", "))),

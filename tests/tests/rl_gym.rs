@@ -38,7 +38,7 @@ fn cases() -> Vec<Case> {
             // a bang-bang energy pump so episodes also terminate
             1 => ("acrobot-v1", (0..520).map(|i| Action::Discrete(if (i / 3) % 2 == 0 { 0 } else { 2 })).collect()),
             2 => ("continuous", (0..520).map(|_| Action::Continuous(rng.gen_range(-7.0..7.0))).collect()),
-            _ => (["ocp-1.5", "ocp-1.85", "swingup"][k / 4 % 3], (0..520).map(|_| Action::Continuous(rng.gen_range(-6.0..6.0))).collect()),
+            _ => (["ocp-1.5", "ocp-1.85", "swingup", "swingup-notebook"][k / 4 % 4], (0..520).map(|_| Action::Continuous(rng.gen_range(-6.0..6.0))).collect()),
         };
         v.push(Case { task: TaskConfig::preset(task).unwrap(), x0, actions });
     }
