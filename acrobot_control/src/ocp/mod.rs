@@ -13,25 +13,30 @@
 //! z = [x_0, u_0, x_1, u_1, …, u_{N−1}, x_N]. The discrete cost R h Σ u_k² equals the
 //! continuous cost exactly under the hold.
 //!
-//! **SQP** ([`sqp`]): each iteration solves the QP
+//! **SQP** ([`sqp`]): Fletcher's Sℓ1QP with an ℓ∞ trust region. Each iteration solves the QP
 //!
 //! ```text
-//! min_d  ½ dᵀ H d + ∇Jᵀ d + μ Σ (p_i + n_i)
-//! s.t.   c(z) + ∇c(z)ᵀ d = [0; 0; p − n],    |u_k + d_{u,k}| ≤ u_max,   p, n ≥ 0
+//! min_{d,p,n}  ½ dᵀ H d + ∇Jᵀ d + μ Σ (p_i + n_i)
+//! s.t.         c(z) + ∇c(z)ᵀ d = p − n,   p, n ≥ 0,   |u_k + d_{u,k}| ≤ u_max,   ‖d‖∞ ≤ Δ
 //! ```
 //!
 //! with Clarabel (sparse upper-triangular P in CSC, one solver object reused through
-//! `update_data`). The constraint Jacobian is exact. The elastic variables p, n on the
-//! terminal rows keep every QP feasible (the linearized dynamics and the initial condition
-//! can always be met) and make the method an Sℓ1QP: it minimizes the exact penalty
-//! φ(z) = J(z) + μ ‖c(z)‖₁. The Hessian H is block diagonal over the shooting intervals,
-//! H_k = ∇²_{(x_k,u_k)} (R h u_k²) + B_k, where the cost part is exact and B_k is a
-//! Powell-damped BFGS approximation of the constraint curvature Σ λ_kᵀ ∇²F(x_k, u_k) of that
-//! interval (partitioned quasi-Newton). Globalization: backtracking Armijo line search on
-//! φ with a non-monotone reference (max of the last few merit values). If the iteration
-//! becomes stationary with the elastic variables still non-zero, μ is increased; at
-//! `penalty_max` that is reported as [`OcpStatus::Infeasible`] (a local certificate: the
-//! iterate minimizes the terminal violation).
+//! `update_data`). c stacks the initial condition, the N shooting defects and the terminal
+//! condition; its Jacobian is exact (analytic RK4 sensitivities). The elastic variables p, n
+//! keep every QP feasible, so the iteration minimizes the exact penalty φ(z) = J(z) + μ‖c(z)‖₁:
+//! a step is accepted when ρ = (φ_ref − φ(z + d)) / (m(0) − m(d)) ≥ 1e-4, with m the QP model
+//! and φ_ref the largest of the last few merit values (non-monotone, against the Maratos
+//! effect); Δ shrinks (ρ < ¼) or grows (ρ > ¾ on the boundary) as usual.
+//!
+//! **Hessian** (default [`HessianApprox::ExactConvexified`]): block diagonal over the shooting
+//! intervals, H_k = ∇²(R h u_k²) + mod(∇²_{(x_k,u_k)} λ_kᵀF(x_k, u_k)). The cost part is exact;
+//! the constraint curvature is the exact Hessian of λ_kᵀF up to forward differences of the
+//! analytic Jacobian (step 1e-6), made positive definite by mirroring negative eigenvalues
+//! (σ → max(|σ|, δ)). A Powell-damped block BFGS and a cost-only variant are selectable.
+//!
+//! **Penalty**: μ grows ×10 when the iteration is stationary (or the multipliers sit at the
+//! elastic bound |λ| = μ) with the constraints still violated; at `penalty_max` that is reported
+//! as [`OcpStatus::Infeasible`] (a local certificate: the iterate minimizes the violation).
 //!
 //! **Validation** ([`validate`]): the returned input is replayed open-loop with its zero-order
 //! hold on the nonlinear model using acrobot_sim's adaptive RK45 (rtol 1e-10, restarted at
@@ -193,8 +198,9 @@ pub struct SqpSettings {
     pub penalty_init: f64,
     /// Largest μ; stationary with violated terminal constraint there ⇒ Infeasible.
     pub penalty_max: f64,
-    /// Armijo constant η in φ(z + αd) ≤ φ_ref + η α D.
-    pub armijo: f64,
+    /// μ ← 10 μ when the constraints are violated, some |λ| ≥ 0.95 μ (multipliers pinned at the
+    /// elastic bound) and the step ‖d‖∞ is below this value.
+    pub penalty_raise_step: f64,
     /// Smallest trust radius before giving up.
     pub min_step: f64,
     /// Initial ℓ∞ trust radius Δ on the step (‖d‖∞ ≤ Δ).
@@ -223,7 +229,7 @@ impl Default for SqpSettings {
             regularization: 1e-2,
             penalty_init: 300.0,
             penalty_max: 1e6,
-            armijo: 1e-4,
+            penalty_raise_step: 0.05,
             min_step: 1e-10,
             initial_trust_radius: 0.25,
             max_trust_radius: 100.0,
@@ -254,6 +260,7 @@ impl SqpSettings {
             ("optimality_tol", self.optimality_tol),
             ("penalty_init", self.penalty_init),
             ("penalty_max", self.penalty_max),
+            ("penalty_raise_step", self.penalty_raise_step),
             ("min_step", self.min_step),
             ("initial_trust_radius", self.initial_trust_radius),
             ("max_trust_radius", self.max_trust_radius),
@@ -268,9 +275,6 @@ impl SqpSettings {
         }
         if self.penalty_max < self.penalty_init {
             return bad(format!("penalty_max = {} is below penalty_init = {}", self.penalty_max, self.penalty_init));
-        }
-        if !(self.armijo > 0.0 && self.armijo < 0.5) {
-            return bad(format!("armijo = {} must be in (0, 0.5)", self.armijo));
         }
         if self.min_step >= self.initial_trust_radius {
             return bad(format!("min_step = {} must be below initial_trust_radius = {}", self.min_step, self.initial_trust_radius));
@@ -313,7 +317,7 @@ pub enum OcpStatus {
     Infeasible,
     MaxIterations,
     MaxTime,
-    /// Clarabel failed or the line search found no decrease.
+    /// Clarabel failed or the trust region collapsed.
     NumericalError,
 }
 
@@ -364,7 +368,7 @@ impl OcpSolution {
 /// The `solver` JSON stored in the trajectory file.
 pub(crate) fn solver_json(problem: &SwingUpProblem, settings: &SqpSettings, stats: serde_json::Value) -> serde_json::Value {
     serde_json::json!({
-        "method": "direct multiple shooting (RK4 substeps, zero-order hold) + Sl1QP with Clarabel QPs, block damped-BFGS Hessian",
+        "method": "direct multiple shooting (RK4 substeps, zero-order hold) + trust-region Sl1QP with Clarabel QPs",
         "problem": {
             "horizon": problem.horizon,
             "intervals": problem.intervals,
@@ -380,6 +384,8 @@ pub(crate) fn solver_json(problem: &SwingUpProblem, settings: &SqpSettings, stat
             "constraint_tol": settings.constraint_tol,
             "step_tol": settings.step_tol,
             "hessian": settings.hessian,
+            "penalty_raise_step": settings.penalty_raise_step,
+            "initial_trust_radius": settings.initial_trust_radius,
             "penalty_init": settings.penalty_init,
             "penalty_max": settings.penalty_max,
         },
@@ -390,4 +396,47 @@ pub(crate) fn solver_json(problem: &SwingUpProblem, settings: &SqpSettings, stat
 /// Build a zero-order-hold [`ReferenceTrajectory`] from knot values.
 pub fn zoh_trajectory(params: AcrobotParams, t: Vec<f64>, x: Vec<[f64; 4]>, u: Vec<f64>, solver: serde_json::Value) -> ReferenceTrajectory {
     ReferenceTrajectory { t, x, u, hold: Hold::Zoh, params, solver }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn warm_start_from_own_solution_converges_immediately() {
+        let pb = SwingUpProblem { intervals: 40, ..SwingUpProblem::default() };
+        let st = SqpSettings::default();
+        let cold = solve(&pb, &st, &InitialGuess::LinearInterpolation).unwrap();
+        assert_eq!(cold.status, OcpStatus::Solved, "{}", cold.message);
+        let warm = solve(&pb, &st, &InitialGuess::Trajectory(&cold.trajectory)).unwrap();
+        assert_eq!(warm.status, OcpStatus::Solved, "{}", warm.message);
+        assert!(warm.iterations < cold.iterations / 2, "warm {} vs cold {}", warm.iterations, cold.iterations);
+        assert!((warm.cost - cold.cost).abs() < 1e-6 * cold.cost);
+        // The knots returned are the RK4 states; the replay agrees with them.
+        let v = warm.validation.as_ref().unwrap();
+        assert!(v.max_knot_deviation < 1e-2, "{v:?}");
+    }
+
+    #[test]
+    fn resimulation_checks_sizes() {
+        let p = AcrobotParams::default();
+        let e = resimulate_zoh(&p, &[0.0, 1.0], &[0.0, 0.0], &[0.0; 4], &[[0.0; 4]; 2], &[0.0; 4], 1e-8).unwrap_err();
+        assert!(matches!(e, OcpError::SizeMismatch { .. }));
+        // Hanging at rest with u = 0 stays at rest: zero terminal error to the start.
+        let v = resimulate_zoh(&p, &[0.0, 0.5, 1.0], &[0.0, 0.0], &[0.0; 4], &[[0.0; 4]; 3], &[0.0; 4], 1e-10).unwrap();
+        assert!(v.terminal_error < 1e-12);
+    }
+
+    #[test]
+    fn settings_validation_catches_inconsistency() {
+        assert!(SqpSettings::default().validate().is_ok());
+        let s = SqpSettings { initial_trust_radius: 10.0, max_trust_radius: 1.0, ..SqpSettings::default() };
+        assert!(matches!(s.validate(), Err(OcpError::InvalidSettings(_))));
+        let s = SqpSettings { min_step: 1.0, ..SqpSettings::default() };
+        assert!(s.validate().is_err());
+        let m = MinHorizonSettings { t_lo: 5.0, t_hi: 4.0, ..MinHorizonSettings::default() };
+        assert!(m.validate().is_err());
+        let p = SwingUpProblem { input_weight: 0.0, ..SwingUpProblem::default() };
+        assert!(matches!(p.validate(), Err(OcpError::InvalidProblem(_))));
+    }
 }

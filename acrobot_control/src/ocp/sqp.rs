@@ -2,14 +2,14 @@
 //! [`crate::ocp`] for the formulation).
 //!
 //! Decision vector z = [x_0, u_0, x_1, u_1, …, x_{N−1}, u_{N−1}, x_N] (5N + 4 entries); the QP
-//! adds elastic variables p, n ∈ ℝ⁴ for the terminal rows. Clarabel's standard form is
-//! min ½ dᵀPd + qᵀd s.t. A d + s = b, s ∈ 𝒦 with 𝒦 = {0}^{4N+8} × ℝ₊^{2N+8}:
+//! adds elastic variables p, n ∈ ℝ^{4N+8} (one pair per equality row). Clarabel's standard form
+//! is min ½ dᵀPd + qᵀd s.t. A d + s = b, s ∈ 𝒦 with 𝒦 = {0}^{4N+8} × ℝ₊^{2N + 2(4N+8) + 2(5N+4)}:
 //!
 //! ```text
-//! rows 0..4            d_{x0}                              = x0 − x_0
-//! rows 4+4k..8+4k      G_k [d_{xk}; d_{uk}] − d_{x,k+1}    = x_{k+1} − F(x_k, u_k)
-//! rows 4+4N..8+4N      d_{xN} − p + n                      = x_goal − x_N
-//! bounds               ±d_{uk} ≤ u_max ∓ u_k,   −p ≤ 0,  −n ≤ 0
+//! rows 0..4            d_{x0} − p + n                            = x0 − x_0
+//! rows 4+4k..8+4k      G_k [d_{xk}; d_{uk}] − d_{x,k+1} − p + n  = x_{k+1} − F(x_k, u_k)
+//! rows 4+4N..8+4N      d_{xN} − p + n                            = x_goal − x_N
+//! bounds               ±d_{uk} ≤ u_max ∓ u_k,   −p ≤ 0,  −n ≤ 0,   ±d_i ≤ Δ
 //! ```
 //!
 //! With Clarabel's dual sign convention (P d + q + Aᵀy = 0) the equality duals are the
@@ -17,10 +17,9 @@
 //! solver object built on the first iteration is reused with `update_data` (no new
 //! allocation by this module inside the loop after that).
 //!
-//! Line search: the merit φ_μ(z) = J(z) + μ‖c(z)‖₁ has the directional derivative bound
-//! D = ∇Jᵀd − μ(‖c‖₁ − ‖p − n‖₁); a step α is accepted when
-//! φ_μ(z + αd) ≤ max_{j ≤ m} φ_μ(z_{i−j}) + η α D (non-monotone Armijo, which sidesteps the
-//! Maratos effect of the ℓ1 merit). μ ≥ 1.1 ‖λ‖∞ is kept for the non-elastic rows.
+//! The model decrease is
+//! pred = μ(‖c‖₁ − ‖p − n‖₁) − ∇Jᵀd − ½dᵀHd and the step is accepted when
+//! (max_{j<m} φ_μ(z_{i−j}) − φ_μ(z + d)) / pred ≥ 1e-4.
 
 use std::time::Instant;
 
@@ -484,6 +483,15 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
                 );
                 break;
             }
+            mu = (mu * 10.0).min(settings.penalty_max);
+            hist.clear();
+            continue;
+        }
+
+        // Multipliers pinned at the elastic bound |λ| = μ near a stationary point of the
+        // penalty mean μ is below the true multipliers: raise it.
+        let lam_max = lam.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        if vinf > settings.constraint_tol && lam_max >= 0.95 * mu && dmax < settings.penalty_raise_step && mu < settings.penalty_max {
             mu = (mu * 10.0).min(settings.penalty_max);
             hist.clear();
             continue;
