@@ -428,4 +428,35 @@ pub mod ros2 {
     pub fn message_type_name<T: RosMessage>() -> ros2_client::MessageTypeName {
         ros2_client::MessageTypeName::new(T::PACKAGE, T::NAME)
     }
+
+    /// ros2-client's `Time` (i64 nanoseconds in memory, the same `{sec, nanosec}` on the wire).
+    impl TryFrom<ros2_client::builtin_interfaces::Time> for super::Time {
+        type Error = super::builtin_interfaces::TimeError;
+        fn try_from(t: ros2_client::builtin_interfaces::Time) -> Result<Self, Self::Error> {
+            super::Time::from_nanos(t.to_nanos())
+        }
+    }
+
+    impl TryFrom<super::Time> for ros2_client::builtin_interfaces::Time {
+        type Error = super::builtin_interfaces::TimeError;
+        fn try_from(t: super::Time) -> Result<Self, Self::Error> {
+            Ok(ros2_client::builtin_interfaces::Time::from_nanos(t.to_nanos()?))
+        }
+    }
+
+    #[cfg(test)]
+    mod tests {
+        use super::super::*;
+
+        #[test]
+        fn time_is_wire_compatible_with_ros2_client() {
+            let ours = Time { sec: -2, nanosec: 300_000_000 };
+            let theirs = ros2_client::builtin_interfaces::Time::try_from(ours).unwrap();
+            assert_eq!(theirs.to_nanos(), -1_700_000_000);
+            let their_bytes = cdr_encoding::to_vec::<_, byteorder::LittleEndian>(&theirs).unwrap();
+            assert_eq!(&to_cdr(&ours).unwrap()[4..], &their_bytes[..]);
+            assert_eq!(Time::try_from(theirs).unwrap(), ours);
+            assert_eq!(ros2::message_type_name::<JointState>().dds_msg_type(), JointState::DDS_TYPE);
+        }
+    }
 }
