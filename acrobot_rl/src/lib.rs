@@ -9,6 +9,9 @@
 //! * [`nn`], [`policy`], [`ppo`]: hand-written batched MLP, SB3's actor-critic, PPO.
 //! * [`policy_file`]: safetensors + JSON policy files, evaluation, [`PolicyController`].
 
+// Index loops are the clearer form for the small fixed-size numeric kernels here.
+#![allow(clippy::needless_range_loop)]
+
 pub mod acrobot;
 pub mod course_task;
 pub mod env;

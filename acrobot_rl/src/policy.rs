@@ -249,6 +249,7 @@ impl<T: Real> ActorCritic<T> {
 
     /// Loss sums and gradients (accumulated into `grads`) for `rows` of a minibatch of size
     /// `batch` whose advantages have mean `adv_mean` and (unbiased) std `adv_std`.
+    #[allow(clippy::too_many_arguments)]
     pub fn loss_grad(&self, mb: &Minibatch<T>, rows: Range<usize>, batch: usize, adv_mean: f64, adv_std: f64, c: &LossCoefs, ws: &mut Workspace<T>, grads: &mut [T]) -> LossSums {
         let b = rows.len();
         let d = self.obs_dim;

@@ -10,8 +10,8 @@
 //!   `r = w_h h − Q_u u² − 0.01 (θ̇1² + θ̇2²)`, `terminated = h ≥ h_s` (overriding the base
 //!   env's termination; + terminal bonus on success), − failure penalty on truncation.
 //! * [`SwingUpReward`]: `AcrobotSwingUpWrapper` — `r = w_h h − p_down·[|θ1| < 0.5] − c u²`,
-//!   + bonus and `terminated` when h ≥ h_s; the base termination passes through (as in the
-//!   notebook, where the base Acrobot-v1 still ends the episode at h > 1) unless
+//!   plus a bonus and `terminated` when h ≥ h_s; the base termination passes through (as in
+//!   the notebook, where the base Acrobot-v1 still ends the episode at h > 1) unless
 //!   `keep_base_termination` is false.
 //!
 //! The notebook evaluates these formulas in numpy with float32 observations and Python-float
