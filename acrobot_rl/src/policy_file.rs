@@ -192,11 +192,6 @@ impl Policy {
         let task: TaskConfig = serde_json::from_value(field("task")?.clone()).map_err(|e| RlError::policy(&spath, format!("task: {e}")))?;
         let obs_norm: Option<ObsNorm> = serde_json::from_value(side.get("obs_normalization").cloned().unwrap_or(Value::Null)).map_err(|e| RlError::policy(&spath, format!("obs_normalization: {e}")))?;
         let training: TrainingInfo = serde_json::from_value(side.get("training").cloned().unwrap_or(Value::Null)).unwrap_or_default();
-        if let Some(n) = &obs_norm {
-            if n.mean.len() != obs_dim || n.var.len() != obs_dim || n.var.iter().any(|v| !(v.is_finite() && *v >= 0.0)) || n.mean.iter().any(|v| !v.is_finite()) {
-                return Err(RlError::policy(&spath, format!("obs_normalization must have {obs_dim} finite means and non-negative variances")));
-            }
-        }
         // the task's env must agree with the network
         let env = task.build().map_err(|e| RlError::policy(&spath, format!("task does not build: {e}")))?;
         if env.obs_dim() != obs_dim {
@@ -204,6 +199,11 @@ impl Policy {
         }
         if ActionDist::for_space(&env.action_space()) != dist {
             return Err(RlError::policy(&spath, format!("policy action space {dist:?} does not match the task's {:?}", env.action_space())));
+        }
+        if let Some(n) = &obs_norm {
+            if n.mean.len() != obs_dim || n.var.len() != obs_dim || n.var.iter().any(|v| !(v.is_finite() && *v >= 0.0)) || n.mean.iter().any(|v| !v.is_finite()) {
+                return Err(RlError::policy(&spath, format!("obs_normalization must have {obs_dim} finite means and non-negative variances")));
+            }
         }
         let mut net = ActorCritic::<f32>::layout(obs_dim, &pi, &vf, dist).map_err(|e| RlError::policy(&spath, e.to_string()))?;
         let bytes = std::fs::read(&wpath).map_err(|e| RlError::policy(&wpath, format!("cannot read weights: {e}")))?;
