@@ -19,7 +19,8 @@
 //!   h = −cos θ1 − cos(θ1 + θ2) the tip height, E the total energy
 //!   ([`acrobot_sim::model::energy`], potential zero at the pivot), and when x enters the
 //!   capture box (the balancer's basin: angles *and* low velocities) `+ capture_bonus`
-//!   (every step inside, or once with termination when `terminate_on_capture`).
+//!   (every step inside, or once with termination when `terminate_on_capture`), plus an
+//!   optional dense near-upright term `near_weight · exp(−Σ (e_i / near_scale_i)²)`.
 //!
 //! The base env integrates Gymnasium's single RK4 step over dt with `dsdt`, which equals
 //! the course dynamics ([`acrobot_sim::model::dynamics`]) to 1e-12 (tested in
@@ -49,8 +50,10 @@ pub const COURSE_TASKS: &[&str] = &[BALANCE, SWINGUP_COURSE];
 pub const COURSE_DT: f64 = 0.05;
 /// Actuator limit [N·m].
 pub const COURSE_U_MAX: f64 = 5.0;
-/// Episode length of both tasks (10 s at [`COURSE_DT`]).
+/// Episode length of the balance task (10 s at [`COURSE_DT`]).
 pub const COURSE_EPISODE_STEPS: usize = 200;
+/// Episode length of the swing-up task (15 s).
+pub const SWINGUP_EPISODE_STEPS: usize = 300;
 
 /// One component of the start mixture.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -146,11 +149,21 @@ pub struct CourseSwingUpReward {
     /// End the episode on capture (bonus once); otherwise the bonus is paid every step
     /// spent in the capture box, so the policy learns to arrive *and* hover there.
     pub terminate_on_capture: bool,
+    /// Dense near-upright term `near_weight · exp(−Σ (e_i / near_scale_i)²)`.
+    pub near_weight: f64,
+    pub near_scale: [f64; 4],
+    /// The switcher's inner condition V(x) = eᵀ S e ≤ v_level as part of the capture set
+    /// (S row-major). When set, the near term is `near_weight · (exp(−V / (4 v_level)) − 1)`
+    /// (≤ 0, so a terminating episode still pays for arriving early).
+    #[serde(default)]
+    pub v_matrix: Option<[[f64; 4]; 4]>,
+    #[serde(default)]
+    pub v_level: f64,
 }
 
 impl Default for CourseSwingUpReward {
     fn default() -> Self {
-        Self { height_weight: 1.0, energy_weight: 1.0, control_cost: 0.002, capture: UprightRegion { th1: 0.2, th2: 0.4, w1: 0.8, w2: 0.8 }, capture_bonus: 2.0, terminate_on_capture: false }
+        Self { height_weight: 1.0, energy_weight: 1.0, control_cost: 0.002, capture: UprightRegion { th1: 0.2, th2: 0.4, w1: 0.8, w2: 0.8 }, capture_bonus: 2.0, terminate_on_capture: false, near_weight: 0.0, near_scale: [0.3, 0.6, 1.5, 1.5], v_matrix: None, v_level: 0.0 }
     }
 }
 
@@ -183,7 +196,7 @@ impl CourseTask {
             }
             Objective::SwingUp(s) => {
                 let c = &s.capture;
-                if !fin(&[s.height_weight, s.energy_weight, s.control_cost, s.capture_bonus, c.th1, c.th2, c.w1, c.w2]) || s.control_cost < 0.0 || [c.th1, c.th2, c.w1, c.w2].iter().any(|v| *v <= 0.0) {
+                if !fin(&[s.height_weight, s.energy_weight, s.control_cost, s.capture_bonus, s.near_weight, c.th1, c.th2, c.w1, c.w2]) || s.near_scale.iter().any(|v| !(v.is_finite() && *v > 0.0)) || s.v_matrix.is_some_and(|m| m.iter().flatten().any(|v| !v.is_finite()) || !(s.v_level.is_finite() && s.v_level > 0.0)) || s.control_cost < 0.0 || [c.th1, c.th2, c.w1, c.w2].iter().any(|v| *v <= 0.0) {
                     return Err(RlError::InvalidConfig(format!("swing-up reward: finite, control_cost >= 0, capture box > 0: {s:?}")));
                 }
             }
@@ -232,8 +245,18 @@ pub fn swingup_reward(cfg: &CourseSwingUpReward, params: &AcrobotParams, x: &Sta
     let h = -x[0].cos() - (x[0] + x[1]).cos();
     let e_top = acrobot_sim::model::energy(params, &x_star());
     let de = (acrobot_sim::model::energy(params, x) - e_top).abs() / (2.0 * e_top.abs().max(1e-9));
-    let captured = cfg.capture.contains(x);
-    let r = -cfg.height_weight * (2.0 - h) / 4.0 - cfg.energy_weight * de - cfg.control_cost * u * u + if captured { cfg.capture_bonus } else { 0.0 };
+    let e = state_error(x, &x_star());
+    let (captured, near_term) = match &cfg.v_matrix {
+        Some(m) => {
+            let v: f64 = (0..4).map(|i| (0..4).map(|j| e[i] * m[i][j] * e[j]).sum::<f64>()).sum();
+            (cfg.capture.contains(x) && v <= cfg.v_level, cfg.near_weight * ((-v / (4.0 * cfg.v_level)).exp() - 1.0))
+        }
+        None => {
+            let near: f64 = (0..4).map(|i| (e[i] / cfg.near_scale[i]).powi(2)).sum();
+            (cfg.capture.contains(x), cfg.near_weight * (-near).exp())
+        }
+    };
+    let r = near_term - cfg.height_weight * (2.0 - h) / 4.0 - cfg.energy_weight * de - cfg.control_cost * u * u + if captured { cfg.capture_bonus } else { 0.0 };
     (r, captured)
 }
 
@@ -342,7 +365,14 @@ pub fn preset(name: &str) -> Option<TaskConfig> {
             CourseTask { objective: Objective::Balance(BalanceReward::default()), starts: vec![region_box(0.4, 0.1), region_box(0.3, 0.25), region_box(0.3, 0.5)] },
             [PI, 0.0, 0.0, 0.0],
         )),
-        SWINGUP_COURSE => Some(base(name, CourseTask { objective: Objective::SwingUp(CourseSwingUpReward::default()), starts: vec![hanging_box(0.5), region_box(0.25, 1.5), anywhere_box(0.25)] }, [0.0; 4])),
+        SWINGUP_COURSE => {
+            // Capture = the course region (the switcher's outer gate); episode ends there
+            // with the bonus. Starts: hanging down (the task) and anywhere (reverse curriculum).
+            let reward = CourseSwingUpReward { capture: UprightRegion::default(), capture_bonus: 100.0, terminate_on_capture: true, ..Default::default() };
+            let mut t = base(name, CourseTask { objective: Objective::SwingUp(reward), starts: vec![hanging_box(0.7), anywhere_box(0.3)] }, [0.0; 4]);
+            t.max_episode_steps = Some(SWINGUP_EPISODE_STEPS);
+            Some(t)
+        }
         _ => None,
     }
 }

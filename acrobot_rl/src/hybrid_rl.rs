@@ -316,9 +316,9 @@ pub fn run_batch(p: &RlPolicies, settings: &RlHybridSettings, starts: &[State]) 
     starts.par_iter().map(|x0| run_one(p, settings, x0).map(|r| r.metrics)).collect()
 }
 
-/// States the swing-up policy (alone, no switch) passes through inside the course region
-/// from the given starts: the balancer's training starts "where the swing-up arrives".
-pub fn arrival_states(p: &RlPolicies, starts: &[State], duration: f64, per_start: usize) -> Result<Vec<[f64; 4]>, RlHybridError> {
+/// The first `per_start` states the swing-up policy (alone, no switch) passes through inside
+/// `scale` × the course region from each start: the balancer's training starts "where the swing-up arrives".
+pub fn arrival_states(p: &RlPolicies, starts: &[State], duration: f64, per_start: usize, scale: f64) -> Result<Vec<[f64; 4]>, RlHybridError> {
     let plant = p.plant(10)?;
     let region = UprightRegion::default();
     let mut out = vec![];
@@ -326,8 +326,43 @@ pub fn arrival_states(p: &RlPolicies, starts: &[State], duration: f64, per_start
         let mut c = p.swinger();
         let opts = SampledOptions::new(p.period(), duration).with_u_max(5.0);
         let traj = simulate_sampled(&plant, &mut c, x0, &opts)?;
-        let hits: Vec<[f64; 4]> = traj.x.iter().filter(|x| region.scaled(1.5).contains(x)).take(per_start).map(|x| [x[0], x[1], x[2], x[3]]).collect();
+        let hits: Vec<[f64; 4]> = traj.x.iter().filter(|x| region.scaled(scale).contains(x)).take(per_start).map(|x| [x[0], x[1], x[2], x[3]]).collect();
         out.extend(hits);
     }
     Ok(out)
+}
+
+/// The balancer's basin measured on the states where the switch can happen: swing-up
+/// arrival states inside the course region. Returns (level, captured fraction, samples):
+/// level = safety · min V over the arrivals the balancer does not capture (max V over the
+/// arrivals when it captures all), with the same basin settings as [`balancer_basin`].
+pub fn arrival_level(p: &RlPolicies, s: &Matrix4<f64>, arrivals: &[[f64; 4]], u_max: f64, safety: f64) -> Result<(f64, f64, usize), RlHybridError> {
+    let plant = p.plant(10)?;
+    let region = UprightRegion::default();
+    let x_eq = upright_state();
+    let bs = basin_settings(p.period(), u_max);
+    let mut bal = p.balancer();
+    let mut min_failed = f64::INFINITY;
+    let mut max_v: f64 = 0.0;
+    let (mut n, mut ok) = (0usize, 0usize);
+    for a in arrivals {
+        let x0 = State::from(*a);
+        if !region.contains(&x0) {
+            continue;
+        }
+        let e = acrobot_sim::metrics::state_error(&x0, &x_eq);
+        let v = e.dot(&(s * e));
+        n += 1;
+        if acrobot_control::hybrid::is_captured(&plant, &mut bal, &x0, &x_eq, &bs) {
+            ok += 1;
+            max_v = max_v.max(v);
+        } else {
+            min_failed = min_failed.min(v);
+        }
+    }
+    if n == 0 {
+        return Err(RlHybridError::InvalidSettings("no arrival state inside the course region".into()));
+    }
+    let level = if min_failed.is_finite() { safety * min_failed } else { max_v };
+    Ok((level, ok as f64 / n as f64, n))
 }

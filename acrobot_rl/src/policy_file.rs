@@ -169,7 +169,7 @@ impl Policy {
     /// Load a policy directory (or a `.safetensors` / `.json` path inside one), checking
     /// the sidecar against the weights and against the task's env.
     pub fn load(path: &Path) -> Result<(Self, TrainingInfo), RlError> {
-        let dir: PathBuf = if path.is_dir() { path.to_path_buf() } else { path.parent().map(Path::to_path_buf).unwrap_or_default() };
+        let dir: PathBuf = if path.is_dir() || path.extension().is_none() { path.to_path_buf() } else { path.parent().map(Path::to_path_buf).unwrap_or_default() };
         let spath = dir.join(SIDECAR_FILE);
         let wpath = dir.join(WEIGHTS_FILE);
         let side_text = std::fs::read_to_string(&spath).map_err(|e| RlError::policy(&spath, format!("cannot read sidecar: {e}")))?;

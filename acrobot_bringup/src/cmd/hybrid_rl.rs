@@ -42,6 +42,11 @@ pub struct RlArgs {
     /// Override the entry level c_in (default: from the balancing policy's basin estimate).
     #[arg(long)]
     pub rl_level: Option<f64>,
+    /// Where c_in comes from: `region` (uniform samples of the course region, as the
+    /// model-based hybrid) or `arrivals` (the larger of that and the level measured on the
+    /// states where the swing-up policy enters the region, from 50 starts of another seed).
+    #[arg(long, default_value = "arrivals")]
+    pub rl_level_from: String,
     /// Write the balance task with the swing-up arrival states to this JSON file and exit.
     #[arg(long)]
     pub write_balance_task: Option<PathBuf>,
@@ -125,8 +130,8 @@ fn load(rl: &RlArgs) -> anyhow::Result<RlPolicies> {
 
 /// Write the balance task with the swing-up policy's arrival states.
 fn write_balance_task(args: &Args, p: &RlPolicies, path: &std::path::Path, common: &Common) -> anyhow::Result<()> {
-    let starts = hybrid_rl::perturbed_starts(200, args.seed, 0.2);
-    let states = hybrid_rl::arrival_states(p, &starts, args.duration, 40)?;
+    let starts = hybrid_rl::perturbed_starts(200, args.seed.wrapping_add(10_000), 0.2);
+    let states = hybrid_rl::arrival_states(p, &starts, args.duration, 40, 1.5)?;
     anyhow::ensure!(!states.is_empty(), "the swing-up policy never reached 1.5× the course region from 200 starts");
     let mut task = course_task::preset(course_task::BALANCE).context("balance preset")?;
     if let Some(c) = task.course.as_mut() {
@@ -154,7 +159,18 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     // The balancing policy's basin, and the saturated LQR's (at the model-based hybrid's period).
     let n = args.basin_samples.max(1);
     let basin = hybrid_rl::balancer_basin(&p, &s, n, args.seed, u_max)?;
-    let level = rl.rl_level.unwrap_or(basin.level);
+    let arrival = if rl.rl_level_from == "arrivals" {
+        let st = hybrid_rl::perturbed_starts(50, args.seed.wrapping_add(20_000), args.perturbation.max(0.01));
+        let arr = hybrid_rl::arrival_states(&p, &st, args.duration, 5, 1.0)?;
+        Some(hybrid_rl::arrival_level(&p, &s, &arr, u_max, basin.safety)?)
+    } else {
+        anyhow::ensure!(rl.rl_level_from == "region", "--rl-level-from `{}`: expected region or arrivals", rl.rl_level_from);
+        None
+    };
+    let level = rl.rl_level.unwrap_or(match arrival {
+        Some((l, _, _)) => l.max(basin.level),
+        None => basin.level,
+    });
     let settings = RlHybridSettings { lqr_q: q4, lqr_r: args.lqr_r, enter_level: level, u_max, duration: args.duration, ..Default::default() };
     settings.validate()?;
     common.note(format!(
@@ -236,6 +252,8 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         "lqr": basin_json(&lqr_basin, &lqr_bs, slice_fraction(&lqr_slice)),
         "samples_per_set": n,
         "switch_level": level,
+        "level_from": if rl.rl_level.is_some() { "--rl-level".to_string() } else { rl.rl_level_from.clone() },
+        "arrivals": arrival.map(|(l, f, m)| json!({"level": l, "captured_fraction": f, "samples": m})),
     });
     value["controller"] = json!("rl");
     value["period"] = json!(period);

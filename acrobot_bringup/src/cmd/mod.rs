@@ -11,3 +11,4 @@ pub mod compare;
 pub mod track;
 pub mod hybrid;
 pub mod hybrid_rl;
+pub mod rl_node;

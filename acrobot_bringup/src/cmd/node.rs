@@ -223,7 +223,8 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             let r = bags::recorder_node::run_recorder_node(&name, &p)?;
             json!({"node": name, "kind": kind, "report": r})
         }
-        other => anyhow::bail!("unknown node kind `{other}` (expected simulator, lqr, mpc, hybrid, constant)"),
+        "rl" => super::rl_node::run(&name, table)?,
+        other => anyhow::bail!("unknown node kind `{other}` (expected simulator, lqr, mpc, hybrid, constant, rl, recorder)"),
     };
     common.emit(&out, || format!("node {name} ({kind}) stopped: {out}"));
     Ok(())
