@@ -270,7 +270,11 @@ impl MpcTracker {
                 grid
             }
         };
-        let qp = CondensedQp::new(n, settings.max_iter, settings.max_time_s)?;
+        let mut qp = CondensedQp::new(n, settings.max_iter, settings.max_time_s)?;
+        // One throw-away solve of the placeholder problem: Clarabel's first solve pays
+        // one-off costs (lazily built timer tables, first-touch pages) that would
+        // otherwise land on the first control step (measured: ~25 ms, hitting the cap).
+        qp.solve()?;
         Ok(Self {
             reference,
             model,

@@ -1,0 +1,128 @@
+//! MPC step speed (issue 4 goal: N = 20, median ≤ 1 ms, p99 ≤ 3 ms) against the
+//! CasADi + IPOPT nonlinear MPC peer (`peers/mpc_casadi.py track`, same reference,
+//! horizon, weights and period) timed in the same run.
+//!
+//! The step is timed on the states of a real closed-loop tracking run (so the QP sees
+//! the active bounds of the swing-up), cycling through them with consecutive times.
+//! Criterion gives the median; a self-timed pass over every step gives median / p99 /
+//! max per step. Results: stdout and `target/bench-results/mpc.json`.
+
+use std::hint::black_box;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use acrobot_control::mpc::{MpcSettings, MpcTracker};
+use acrobot_control::reference::Reference;
+use acrobot_control::trajectory::ReferenceTrajectory;
+use acrobot_sim::{simulate_sampled, Integrator, Plant, SampledOptions, State};
+use criterion::Criterion;
+use serde_json::{json, Value};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).parent().expect("crate in workspace").to_path_buf()
+}
+
+fn run_peer(script: &str, args: &[&str], input: &Value) -> Value {
+    use std::io::Write;
+    let py = root().join(".venv-peers/bin/python");
+    assert!(py.exists(), "peer venv missing at {} — run scripts/setup-peers", py.display());
+    let mut child = std::process::Command::new(&py)
+        .arg(root().join("peers").join(script))
+        .args(args)
+        .env("OPENBLAS_NUM_THREADS", "1")
+        .env("OMP_NUM_THREADS", "1")
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .expect("start peer");
+    child.stdin.take().expect("stdin").write_all(input.to_string().as_bytes()).expect("write stdin");
+    let out = child.wait_with_output().expect("peer runs");
+    assert!(out.status.success(), "peer {script} failed");
+    serde_json::from_slice(&out.stdout).expect("peer JSON")
+}
+
+fn pct(sorted: &[f64], p: f64) -> f64 {
+    sorted[((p * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1]
+}
+
+fn criterion_median_s(dir_name: &str) -> Option<f64> {
+    let path = root().join("target/criterion").join(dir_name).join("new/estimates.json");
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()?;
+    v["median"]["point_estimate"].as_f64().map(|ns| ns * 1e-9)
+}
+
+fn main() {
+    let path = root().join("trajectories/swingup_T5_N100.json");
+    let traj = ReferenceTrajectory::load(&path).expect("reference trajectory (acrobot swingup)");
+    let reference = Reference::new(&traj).expect("reference");
+    let settings = MpcSettings::default();
+    assert_eq!(settings.horizon, 20);
+    let plant = Plant::new(traj.params, Integrator::Rk4 { substeps: 10 }).expect("plant");
+    // The closed-loop states the tracker really sees.
+    let mut mpc = MpcTracker::new(reference.clone(), settings.clone()).expect("mpc");
+    let duration = reference.t_end() - reference.t_start();
+    let run = simulate_sampled(&plant, &mut mpc, &reference.x(0.0), &SampledOptions::new(settings.period, duration).with_u_max(settings.u_max)).expect("run");
+    let states: Vec<(f64, State)> = run.t[..run.u.len()].iter().copied().zip(run.x.iter().copied()).collect();
+
+    let mut c = Criterion::default()
+        .warm_up_time(std::time::Duration::from_secs(1))
+        .measurement_time(std::time::Duration::from_secs(3))
+        .sample_size(50)
+        .configure_from_args();
+    let mut k = 0usize;
+    c.bench_function("mpc/step_N20", |b| {
+        b.iter(|| {
+            let (t, x) = states[k % states.len()];
+            k += 1;
+            black_box(mpc.step(black_box(t), black_box(&x)))
+        })
+    });
+    c.final_summary();
+
+    // Self-timed: every step of the run, 4 passes.
+    let mut per = Vec::with_capacity(states.len() * 4);
+    let mut not_ok = 0usize;
+    for _ in 0..4 {
+        mpc = MpcTracker::new(reference.clone(), settings.clone()).expect("mpc");
+        for (t, x) in &states {
+            let t0 = Instant::now();
+            let ctl = black_box(mpc.step(*t, x));
+            per.push(t0.elapsed().as_secs_f64());
+            not_ok += (!ctl.status.is_ok()) as usize;
+        }
+    }
+    per.sort_by(f64::total_cmp);
+    let (median, p99, max) = (pct(&per, 0.5), pct(&per, 0.99), per[per.len() - 1]);
+    let crit = criterion_median_s("mpc_step_N20");
+
+    // The peer: first 1 s (50 steps) of the same tracking problem.
+    let q_rows: Vec<Vec<f64>> = (0..4).map(|i| (0..4).map(|j| settings.q[(i, j)]).collect()).collect();
+    let req = json!({
+        "reference": serde_json::from_str::<Value>(&std::fs::read_to_string(&path).expect("read")).expect("json"),
+        "horizon": settings.horizon, "period": settings.period, "q": q_rows, "r": settings.r,
+        "u_max": settings.u_max, "duration": duration, "max_steps": 50,
+    });
+    let peer = run_peer("mpc_casadi.py", &["track"], &req);
+    let peer_median = peer["solve_time_s"]["median"].as_f64().expect("peer median");
+    let peer_cpu = peer["cpu_time_s"]["median"].as_f64().expect("peer cpu");
+    let ours_median = crit.map_or(median, |c| c.max(median));
+    let result = json!({
+        "benchmark": "one LTV-MPC step (linearize + ZOH + condensed Clarabel QP), N = 20, h = 0.02 s, on the swing-up closed-loop states",
+        "ours_median_s": ours_median,
+        "ours_criterion_median_s": crit,
+        "ours_self_timed": {"median_s": median, "p99_s": p99, "max_s": max, "steps": per.len(), "non_ok_steps": not_ok},
+        "goal": {"median_s": 1e-3, "p99_s": 3e-3},
+        "casadi_ipopt_nmpc_step": {"median_wall_s": peer_median, "median_cpu_s": peer_cpu, "steps": peer["steps"]},
+        "ratio_vs_casadi_wall": peer_median / ours_median,
+        "ratio_vs_casadi_cpu": peer_cpu / ours_median,
+    });
+    println!(
+        "mpc step N=20: median {:.3} ms (criterion {:?}), p99 {:.3} ms, max {:.3} ms over {} steps ({} non-ok); CasADi/IPOPT NMPC median {:.2} ms wall, {:.2} ms CPU → {:.0}× / {:.0}×",
+        median * 1e3, crit.map(|c| c * 1e3), p99 * 1e3, max * 1e3, per.len(), not_ok, peer_median * 1e3, peer_cpu * 1e3, peer_median / ours_median, peer_cpu / ours_median
+    );
+    let dir = root().join("target/bench-results");
+    std::fs::create_dir_all(&dir).expect("results dir");
+    let out = dir.join("mpc.json");
+    std::fs::write(&out, serde_json::to_string_pretty(&result).expect("json")).expect("write");
+    println!("mpc: results in {}", out.display());
+}
