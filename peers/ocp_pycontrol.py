@@ -49,7 +49,8 @@ def main():
     constraints = [opt.input_range_constraint(sys_, [-a.u_max], [a.u_max])]
     terminal = [opt.state_range_constraint(sys_, xf, xf)]
     t0 = time.perf_counter()
-    res = opt.solve_ocp(sys_, timepts, x0, cost, constraints, terminal_constraints=terminal, initial_guess=(x0, np.zeros(1)))
+    res = opt.solve_ocp(sys_, timepts, x0, cost, constraints, terminal_constraints=terminal, initial_guess=(x0, np.zeros(1)),
+                        print_summary=False)
     dt = time.perf_counter() - t0
     u = np.asarray(res.inputs).reshape(-1)
     ufun = lambda t: np.interp(t, timepts, u)

@@ -1,0 +1,71 @@
+//! Issue 3: no heap allocation by our code inside the SQP iteration loop after the first
+//! iteration. A counting global allocator compares whole solves capped at 3 and at 8 iterations
+//! from the same start: every allocation outside the loop (setup, Clarabel construction on
+//! iteration 1, result assembly) is common to both, so the difference is what iterations 4..8
+//! allocate. Clarabel's own `solve()` on a reused solver is measured separately (its timer
+//! bookkeeping allocates a little); the SQP loop may allocate no more than that.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use acrobot_control::ocp::{self, InitialGuess, OcpStatus, SqpSettings, SwingUpProblem};
+
+struct Counting;
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static A: Counting = Counting;
+
+fn allocations(max_iterations: usize) -> (usize, usize) {
+    let problem = SwingUpProblem::default();
+    let settings = SqpSettings { max_iterations, validate: false, ..SqpSettings::default() };
+    let before = ALLOCS.load(Ordering::Relaxed);
+    let sol = ocp::solve(&problem, &settings, &InitialGuess::LinearInterpolation).expect("valid");
+    let after = ALLOCS.load(Ordering::Relaxed);
+    assert_eq!(sol.status, OcpStatus::MaxIterations, "{}", sol.message);
+    assert_eq!(sol.iterations, max_iterations);
+    (after - before, sol.iterations)
+}
+
+/// Allocations of one Clarabel re-solve after `update_data` on a small QP of the same kind
+/// (equality + nonnegative rows), the per-QP floor the SQP loop inherits.
+fn clarabel_resolve_allocations() -> usize {
+    use clarabel::algebra::CscMatrix;
+    use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SupportedConeT};
+    let p = CscMatrix::new(2, 2, vec![0, 1, 2], vec![0, 1], vec![1.0, 1.0]);
+    let a = CscMatrix::new(3, 2, vec![0, 2, 3], vec![0, 1, 2], vec![1.0, 1.0, 1.0]);
+    let settings = DefaultSettings::<f64> { verbose: false, presolve_enable: false, input_sparse_dropzeros: false, ..DefaultSettings::default() };
+    let cones = [SupportedConeT::ZeroConeT(1), SupportedConeT::NonnegativeConeT(2)];
+    let mut s = DefaultSolver::new(&p, &[1.0, -1.0], &a, &[1.0, 2.0, 2.0], &cones, settings).expect("qp");
+    s.solve();
+    s.solve();
+    let q = vec![0.5, -0.5];
+    let before = ALLOCS.load(Ordering::Relaxed);
+    s.update_q(&q).expect("update");
+    s.solve();
+    ALLOCS.load(Ordering::Relaxed) - before
+}
+
+#[test]
+fn sqp_iterations_do_not_allocate_beyond_clarabel() {
+    let per_qp = clarabel_resolve_allocations();
+    let (a3, _) = allocations(3);
+    let (a8, _) = allocations(8);
+    let extra = a8 as i64 - a3 as i64;
+    eprintln!("allocations: 3 iterations {a3}, 8 iterations {a8}; Clarabel re-solve alone {per_qp}");
+    assert!(extra <= 5 * per_qp as i64, "iterations 4..8 allocated {extra} times, Clarabel accounts for {}", 5 * per_qp);
+}
