@@ -14,6 +14,7 @@ pub mod error;
 pub mod qos;
 pub mod reader;
 pub mod recorder;
+pub mod recorder_node;
 pub mod recover;
 pub mod scan;
 pub mod synth;

@@ -8,6 +8,7 @@
 //!   relative to the first sample), state x = [θ1, θ2, ω1, ω2] (joints
 //!   `shoulder`, `elbow`; positions then velocities) and the applied torque
 //!   (the `elbow` effort, which the simulator sets to the torque it applied);
+//!   repeated stamps (a lockstep simulator re-sending a pending state) count once;
 //! * `/acrobot/effort` (`std_msgs/Float64`): the commanded torque, at log time;
 //! * `acrobot_msgs/ControllerStatus` topics: controller, mode, solve time, solver status;
 //! * `acrobot_msgs/HybridStatus` topics: hybrid mode and switch count;
@@ -177,6 +178,8 @@ impl RunSeries {
         }
         // Keep stamp order (arrival order can differ by a sample under load).
         js.sort_by(|a, b| a.0.total_cmp(&b.0));
+        // Lockstep simulators re-send a pending state until it is answered: keep one sample per stamp.
+        js.dedup_by(|b, a| a.0 == b.0);
         let t0 = js.first().map(|s| s.0).unwrap_or(0.0);
         let log0 = scan.messages.iter().map(|m| m.log_time).min().unwrap_or(0);
         let status = status_raw.into_iter().map(|(ts, mut s)| {
