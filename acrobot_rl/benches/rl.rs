@@ -54,7 +54,35 @@ fn bench_ppo(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_env, bench_ppo);
+/// One PPO minibatch update (batch 64, two 6-64-64 tanh nets, 3-way categorical head):
+/// forward + backward + grad clip + Adam — the unit the candle comparison measures.
+fn bench_minibatch(c: &mut Criterion) {
+    use acrobot_rl::policy::{ActionDist, ActorCritic, LossCoefs, Minibatch};
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(0);
+    let mut ac = ActorCritic::<f32>::new(6, &[64, 64], &[64, 64], ActionDist::Categorical { n: 3 }, 0.0, &mut rng).unwrap();
+    let b = 64;
+    let obs: Vec<f32> = (0..b * 6).map(|_| rng.gen_range(-1.0..1.0)).collect();
+    let actions: Vec<f32> = (0..b).map(|i| (i % 3) as f32).collect();
+    let old: Vec<f32> = vec![-1.1; b];
+    let adv: Vec<f32> = (0..b).map(|_| rng.gen_range(-1.0..1.0)).collect();
+    let ret: Vec<f32> = (0..b).map(|_| rng.gen_range(-1.0..1.0)).collect();
+    let coefs = LossCoefs { clip_range: 0.2, ent_coef: 0.0, vf_coef: 0.5, normalize_advantage: true };
+    let mut ws = ac.workspace();
+    let mut g = vec![0f32; ac.n_params()];
+    let mut adam = acrobot_rl::nn::Adam::new(ac.n_params(), 3e-4, 1e-5);
+    c.bench_function("ppo/minibatch_update_b64_1thread", |bch| {
+        bch.iter(|| {
+            g.iter_mut().for_each(|v| *v = 0.0);
+            let mb = Minibatch { obs: &obs, actions: &actions, old_log_prob: &old, advantages: &adv, returns: &ret };
+            ac.loss_grad(&mb, 0..b, b, 0.0, 1.0, &coefs, &mut ws, &mut g);
+            acrobot_rl::nn::clip_grad_norm(&mut g, 0.5);
+            adam.step(&mut ac.params, &g);
+        })
+    });
+}
+
+criterion_group!(benches, bench_env, bench_minibatch, bench_ppo);
 
 fn ratio_summary() {
     let mut env = TaskConfig::preset("acrobot-v1").unwrap().build().unwrap();
@@ -72,6 +100,10 @@ fn ratio_summary() {
             let g = v["gym_make_steps_per_s"].as_f64().unwrap_or(f64::NAN);
             let raw = v["raw_env_steps_per_s"].as_f64().unwrap_or(f64::NAN);
             println!("ratio: ours {ours:.0} steps/s (1 core); gymnasium gym.make {g:.0}/s → {:.0}×; raw AcrobotEnv {raw:.0}/s → {:.0}×", ours / g, ours / raw);
+            let dir = root.join("target/bench-results");
+            let _ = std::fs::create_dir_all(&dir);
+            let j = serde_json::json!({"ours_env_steps_per_s": ours, "gym_make_steps_per_s": g, "raw_env_steps_per_s": raw, "ratio_env_vs_gym_make": ours / g, "ratio_env_vs_raw_env": ours / raw});
+            let _ = std::fs::write(dir.join("acrobot_rl.json"), j.to_string());
         }
         _ => println!("ratio: ours {ours:.0} steps/s; gymnasium peer could not run (scripts/setup-peers)"),
     }

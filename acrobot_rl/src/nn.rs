@@ -28,9 +28,57 @@ pub trait Real: num_traits::Float + AddAssign + Send + Sync + Debug + Sum + Defa
     fn f64(self) -> f64 {
         num_traits::ToPrimitive::to_f64(&self).unwrap_or(f64::NAN)
     }
+    /// The hidden-layer activation (exact `tanh` unless specialised).
+    #[inline]
+    fn act_tanh(self) -> Self {
+        self.tanh()
+    }
 }
-impl Real for f32 {}
+impl Real for f32 {
+    /// Eigen's rational tanh approximation (`generic_fast_tanh_float`, a 13/6 odd/even
+    /// polynomial ratio on [−7.905, 7.905]), a few float32 ulps from `tanhf` and
+    /// vectorizable; the accuracy loss is below float32 training noise.
+    #[inline]
+    fn act_tanh(self) -> Self {
+        fast_tanh_f32(self)
+    }
+}
 impl Real for f64 {}
+
+/// Eigen's `generic_fast_tanh_float`.
+#[inline]
+pub fn fast_tanh_f32(x: f32) -> f32 {
+    const A1: f32 = 4.893_524_558_917_86e-3;
+    const A3: f32 = 6.372_619_288_754_36e-4;
+    const A5: f32 = 1.485_722_357_179_79e-5;
+    const A7: f32 = 5.122_297_090_371_14e-8;
+    const A9: f32 = -8.604_671_522_137_35e-11;
+    const A11: f32 = 2.000_187_904_824_77e-13;
+    const A13: f32 = -2.760_768_477_423_55e-16;
+    const B0: f32 = 4.893_525_185_543_85e-3;
+    const B2: f32 = 2.268_434_632_439_00e-3;
+    const B4: f32 = 1.185_347_056_866_54e-4;
+    const B6: f32 = 1.198_258_394_667_02e-6;
+    let xc = x.clamp(-7.905_311, 7.905_311);
+    let x2 = xc * xc;
+    let mut p = A13;
+    p = p * x2 + A11;
+    p = p * x2 + A9;
+    p = p * x2 + A7;
+    p = p * x2 + A5;
+    p = p * x2 + A3;
+    p = p * x2 + A1;
+    p *= xc;
+    let mut q = B6;
+    q = q * x2 + B4;
+    q = q * x2 + B2;
+    q = q * x2 + B0;
+    if x.abs() < 4e-4 {
+        x
+    } else {
+        p / q
+    }
+}
 
 /// One dense layer's place in the flat parameter vector.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -106,7 +154,7 @@ pub fn forward<T: Real>(params: &[T], layers: &[Layer], batch: usize, acts: &mut
             }
             if k + 1 < n {
                 for v in yr.iter_mut() {
-                    *v = v.tanh();
+                    *v = v.act_tanh();
                 }
             }
         }
@@ -228,6 +276,16 @@ pub fn clip_grad_norm<T: Real>(grads: &mut [T], max_norm: f64) -> f64 {
 mod tests {
     use super::*;
     use rand::SeedableRng;
+
+    #[test]
+    fn fast_tanh_is_close() {
+        let mut worst = 0f64;
+        for i in -200_000..=200_000 {
+            let x = i as f32 * 1e-4;
+            worst = worst.max((fast_tanh_f32(x) as f64 - (x as f64).tanh()).abs());
+        }
+        assert!(worst < 5e-7, "max error {worst}");
+    }
 
     #[test]
     fn orthogonal_is_orthogonal() {

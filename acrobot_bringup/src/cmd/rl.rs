@@ -217,7 +217,7 @@ fn eval(a: &EvalArgs, common: &Common) -> anyhow::Result<()> {
     let dir = a.policy.clone().unwrap_or_else(|| shipped_policy_dir(&a.task));
     let (policy, training) = Policy::load(&dir).with_context(|| format!("loading policy {}", dir.display()))?;
     let want = TaskConfig::preset(&a.task)?;
-    if a.policy.is_none() || policy.task != want {
+    if policy.task != want {
         common.note(format!("policy task `{}` (evaluating in the policy's own task stack)", policy.task.name));
     }
     let r = evaluate(&policy, a.episodes, a.seed, a.deterministic)?;
