@@ -8,6 +8,7 @@ use clap::{Parser, Subcommand};
 
 mod cmd;
 mod common;
+mod netns;
 
 use common::Common;
 
@@ -26,14 +27,14 @@ enum Command {
     Model(cmd::model::Args),
     /// Task 1: passive motion from x0 = [0.3, 0.4, 0, 0], plot and animation.
     Passive(cmd::passive::Args),
-    /// Task 3.1: minimum-effort swing-up trajectory (multiple shooting + SQP on Clarabel), or the shortest feasible horizon.
-    Swingup(cmd::swingup::Args),
+    /// Task 2.3: LQR at upright, closed loops on the nonlinear plant, (Q, R) comparison.
+    Lqr(cmd::lqr::Args),
     /// Debug/check the exact Acrobot-v1 port: `gym replay --initial-state .. --actions ..|--torques ..`.
     Gym(cmd::gym::Args),
     /// Task 5: PPO `rl train`, `rl eval`, `rl task52`.
     Rl(cmd::rl::Args),
-    /// Task 2.3: LQR at upright, closed loops on the nonlinear plant, (Q, R) comparison.
-    Lqr(cmd::lqr::Args),
+    /// Task 3.1: minimum-effort swing-up trajectory (multiple shooting + SQP on Clarabel), or the shortest feasible horizon.
+    Swingup(cmd::swingup::Args),
     /// Recorded bags: `recover FILE`, `animate FILE --out run.gif`, `info FILE`.
     Bag(cmd::bag::Args),
     /// Task 6: compare recorded runs (figures + metrics table).
@@ -42,6 +43,12 @@ enum Command {
     Track(cmd::track::Args),
     /// Task 4: hybrid MPC swing-up → saturated LQR, basin estimate, robustness runs.
     Hybrid(cmd::hybrid::Args),
+    /// Run one ROS 2 node: `node simulator|lqr|mpc|hybrid|constant --params FILE --set k=v`.
+    Node(cmd::node::Args),
+    /// The main job: model-based and RL hybrids over DDS, recorded, compared, reported.
+    Demo(cmd::demo::Args),
+    /// Launch a scenario (`lqr_balance`, `mpc_track`, `hybrid_mpc_lqr`, or a TOML file) as separate node processes.
+    Run(cmd::run::Args),
 }
 
 fn main() {
@@ -49,14 +56,17 @@ fn main() {
     let result = match &cli.command {
         Command::Model(a) => cmd::model::run(a, &cli.common),
         Command::Passive(a) => cmd::passive::run(a, &cli.common),
-        Command::Swingup(a) => cmd::swingup::run(a, &cli.common),
+        Command::Lqr(a) => cmd::lqr::run(a, &cli.common),
         Command::Gym(a) => cmd::gym::run(a, &cli.common),
         Command::Rl(a) => cmd::rl::run(a, &cli.common),
-        Command::Lqr(a) => cmd::lqr::run(a, &cli.common),
+        Command::Swingup(a) => cmd::swingup::run(a, &cli.common),
         Command::Bag(a) => cmd::bag::run(a, &cli.common),
         Command::Compare(a) => cmd::compare::run(a, &cli.common),
         Command::Track(a) => cmd::track::run(a, &cli.common),
         Command::Hybrid(a) => cmd::hybrid::run(a, &cli.common),
+        Command::Node(a) => cmd::node::run(a, &cli.common),
+        Command::Demo(a) => cmd::demo::run(a, &cli.common),
+        Command::Run(a) => cmd::run::run(a, &cli.common),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

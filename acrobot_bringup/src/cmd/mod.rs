@@ -2,13 +2,16 @@
 
 pub mod model;
 pub mod passive;
-pub mod swingup;
+pub mod lqr;
 pub mod gym;
 pub mod rl;
-pub mod lqr;
+pub mod swingup;
 pub mod bag;
 pub mod compare;
+pub mod node;
 pub mod track;
+pub mod run;
 pub mod hybrid;
 pub mod hybrid_rl;
 pub mod rl_node;
+pub mod demo;

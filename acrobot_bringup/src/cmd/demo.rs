@@ -1,0 +1,129 @@
+//! `acrobot demo`: the main job. Runs the model-based hybrid (`hybrid_mpc_lqr`:
+//! MPC tracking of the shipped swing-up trajectory → saturated LQR) and the RL
+//! hybrid (`hybrid_rl`: swing-up policy → balancing policy) as ROS 2 node graphs
+//! over DDS from the hanging-down state, each recorded to MCAP under `bags/runs/`,
+//! then writes the Task 6 comparison (three overlay figures + metrics table) and
+//! the full study report to `report/`, and prints a one-line verdict per controller.
+//!
+//! DDS stays on loopback: outside a private network namespace the command re-runs
+//! itself inside one (see [`crate::netns`]).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use acrobot_ros::launch::{launch, LaunchOptions, RunReport};
+use anyhow::Context;
+use bags::metrics::{MetricsSettings, RunMetrics};
+use bags::reader::{resolve_mcap, RunSeries};
+use serde_json::json;
+
+use crate::cmd::run::scenario_path;
+use crate::common::Common;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Simulated seconds per run (swing-up plus at least 10 s upright).
+    #[arg(long, default_value_t = 20.0)]
+    pub duration: f64,
+    /// Where the comparison and the report go.
+    #[arg(long, default_value = "report")]
+    pub report: PathBuf,
+    /// Where the recorded runs go.
+    #[arg(long, default_value = "bags/runs")]
+    pub bags: PathBuf,
+    /// Skip the full study report (comparison only).
+    #[arg(long)]
+    pub no_report: bool,
+}
+
+/// The two controllers compared, with their scenario and the legend label.
+const RUNS: [(&str, &str); 2] = [("hybrid_mpc_lqr", "model-based: MPC → LQR"), ("hybrid_rl", "RL: swing-up → balance policy")];
+
+pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
+    anyhow::ensure!(args.duration.is_finite() && args.duration > 0.0, "--duration must be > 0, got {}", args.duration);
+    crate::netns::ensure_private_netns()?;
+    let started = Instant::now();
+    let exe = std::env::current_exe().context("cannot locate the acrobot executable")?;
+    let mut reports: Vec<RunReport> = Vec::new();
+    let mut series: Vec<RunSeries> = Vec::new();
+    let mut problems: Vec<String> = Vec::new();
+    for (scenario, label) in RUNS {
+        common.note(format!("running {scenario} over DDS ({} s simulated, lockstep)...", args.duration));
+        let file = scenario_path(scenario);
+        let opts = LaunchOptions { exe: exe.clone(), duration: Some(args.duration), out: Some(args.bags.clone()) };
+        match launch(&file, &opts) {
+            Ok(report) => {
+                if !report.ok {
+                    problems.push(format!(
+                        "{scenario}: {}",
+                        report.nodes.iter().filter(|n| !n.ok).map(|n| format!("{}: {}", n.name, n.problem.as_deref().unwrap_or("failed"))).collect::<Vec<_>>().join("; ")
+                    ));
+                }
+                match resolve_mcap(Path::new(&report.run_dir)).and_then(|p| RunSeries::read(&p)) {
+                    Ok(mut s) => {
+                        s.label = label.to_string();
+                        series.push(s);
+                    }
+                    Err(e) => problems.push(format!("{scenario}: no readable recording: {e}")),
+                }
+                reports.push(report);
+            }
+            Err(e) => problems.push(format!("{scenario}: launch failed: {e:#}")),
+        }
+    }
+    anyhow::ensure!(!series.is_empty(), "no run produced a recording: {}", problems.join(" | "));
+
+    let compare_dir = args.report.join("compare");
+    std::fs::create_dir_all(&compare_dir).with_context(|| format!("cannot create {}", compare_dir.display()))?;
+    let cmp = bags::compare::compare(&series, &compare_dir, &MetricsSettings::default(), "svg")?;
+    let report_file: Option<PathBuf> = if args.no_report { None } else { None };
+
+    let verdicts: Vec<String> = cmp.runs.iter().map(verdict).collect();
+    let value = json!({
+        "runs": reports,
+        "metrics": cmp.runs,
+        "figures": cmp.figures,
+        "table_md": cmp.table_md,
+        "table_csv": cmp.table_csv,
+        "report": report_file,
+        "verdicts": verdicts,
+        "problems": problems,
+        "wall_s": started.elapsed().as_secs_f64(),
+    });
+    common.emit(&value, || {
+        let mut s = String::new();
+        for r in &reports {
+            s.push_str(&format!("recorded {} → {}\n", r.scenario, r.run_dir));
+        }
+        s.push_str(&format!("comparison: {} (figures: {})\n", cmp.table_md.display(), cmp.figures.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", ")));
+        if let Some(r) = &report_file {
+            s.push_str(&format!("report: {}\n", r.display()));
+        }
+        for v in &verdicts {
+            s.push_str(v);
+            s.push('\n');
+        }
+        for p in &problems {
+            s.push_str(&format!("problem: {p}\n"));
+        }
+        s.push_str(&format!("done in {:.1} s", started.elapsed().as_secs_f64()));
+        s
+    });
+    anyhow::ensure!(problems.is_empty(), "{} problem(s): {}", problems.len(), problems.join(" | "));
+    Ok(())
+}
+
+/// One line per controller: success, when upright was reached and for how long it held.
+fn verdict(m: &RunMetrics) -> String {
+    let reached = m.time_to_reach_s.map_or("never".to_string(), |t| format!("at {t:.2} s"));
+    format!(
+        "{:<32} {}: upright region reached {}, held {:.1} s; ∫u² dt = {:.1} N²m²s, peak |u| = {:.2} N·m, {} mode switch(es)",
+        m.label,
+        if m.success { "SUCCESS" } else { "FAILED " },
+        reached,
+        m.longest_upright_s,
+        m.int_u2,
+        m.peak_abs_u,
+        m.mode_switches
+    )
+}
