@@ -32,7 +32,9 @@
 //! intervals, H_k = ∇²(R h u_k²) + mod(∇²_{(x_k,u_k)} λ_kᵀF(x_k, u_k)). The cost part is exact;
 //! the constraint curvature is the exact Hessian of λ_kᵀF up to forward differences of the
 //! analytic Jacobian (step 1e-6), made positive definite by mirroring negative eigenvalues
-//! (σ → max(|σ|, δ)). A Powell-damped block BFGS and a cost-only variant are selectable.
+//! (σ → max(|σ|, δ)); once ‖c‖∞ < `clip_below_violation` they are clipped instead
+//! (σ → max(σ, δ)), which converges faster near the solution. A Powell-damped block BFGS and a
+//! cost-only variant are selectable.
 //!
 //! **Penalty**: μ grows ×10 when the iteration is stationary (or the multipliers sit at the
 //! elastic bound |λ| = μ) with the constraints still violated; at `penalty_max` that is reported
@@ -192,6 +194,9 @@ pub struct SqpSettings {
     /// (the QP step no longer changes the cost to first or second order).
     pub optimality_tol: f64,
     pub hessian: HessianApprox,
+    /// ExactConvexified: negative eigenvalues are mirrored (σ → |σ|) while ‖c‖∞ is above this
+    /// and clipped (σ → δ) below it (fewer iterations near the solution).
+    pub clip_below_violation: f64,
     /// Initial diagonal of the BFGS blocks on the state part (and the CostOnly regularization).
     pub regularization: f64,
     /// Initial ℓ1 penalty μ (merit function and elastic terminal rows).
@@ -226,6 +231,7 @@ impl Default for SqpSettings {
             step_tol: 1e-7,
             optimality_tol: 1e-10,
             hessian: HessianApprox::ExactConvexified,
+            clip_below_violation: 1e-2,
             regularization: 1e-2,
             penalty_init: 300.0,
             penalty_max: 1e6,
@@ -269,6 +275,9 @@ impl SqpSettings {
             if !(v.is_finite() && v > 0.0) {
                 return bad(format!("{name} = {v} must be finite and > 0"));
             }
+        }
+        if !(self.clip_below_violation.is_finite() && self.clip_below_violation >= 0.0) {
+            return bad(format!("clip_below_violation = {} must be finite and >= 0", self.clip_below_violation));
         }
         if !(self.regularization.is_finite() && self.regularization >= 0.0) {
             return bad(format!("regularization = {} must be finite and >= 0", self.regularization));

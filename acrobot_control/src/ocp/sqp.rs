@@ -280,7 +280,8 @@ fn damped_bfgs(b: &mut Mat5, s: &Vec5, y: &Vec5) {
 
 /// ∇²_{(x_k,u_k)} (λ_kᵀ F(x_k, u_k)) by forward differences of the analytic Jacobian
 /// (column j: (G(w + ε e_j) − G(w))ᵀ λ / ε), symmetrized, then made positive definite by
-/// replacing every eigenvalue σ with max(|σ|, δ) (δ = `reg` on the state block).
+/// replacing every eigenvalue σ with max(|σ|, δ) (mirroring), or with max(σ, δ) (clipping)
+/// once the constraint violation is below `clip_below_violation`.
 #[allow(clippy::too_many_arguments)]
 fn convexified_block(
     problem: &SwingUpProblem,
@@ -291,6 +292,7 @@ fn convexified_block(
     lam: &[f64],
     h: f64,
     reg: f64,
+    clip: bool,
 ) -> Mat5 {
     let l = nalgebra::Vector4::new(lam[0], lam[1], lam[2], lam[3]);
     let base = gk.transpose() * l;
@@ -313,7 +315,7 @@ fn convexified_block(
     let sym = (hm + hm.transpose()) * 0.5;
     let eig = sym.symmetric_eigen();
     let floor = reg.max(1e-8);
-    let vals = eig.eigenvalues.map(|v| v.abs().max(floor));
+    let vals = if clip { eig.eigenvalues.map(|v| v.max(floor)) } else { eig.eigenvalues.map(|v| v.abs().max(floor)) };
     let out = eig.eigenvectors * Mat5::from_diagonal(&vals) * eig.eigenvectors.transpose();
     if out.iter().all(|v| v.is_finite()) {
         out
@@ -398,7 +400,7 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
                     if !lam_valid {
                         Mat5::from_diagonal(&Vec5::new(reg, reg, reg, reg, 0.0))
                     } else {
-                        convexified_block(problem, settings, &z, k, &g[k], &lam[4 + 4 * k..8 + 4 * k], h, reg)
+                        convexified_block(problem, settings, &z, k, &g[k], &lam[4 + 4 * k..8 + 4 * k], h, reg, vinf < settings.clip_below_violation)
                     }
                 }
             };
