@@ -366,10 +366,10 @@ pub fn preset(name: &str) -> Option<TaskConfig> {
             [PI, 0.0, 0.0, 0.0],
         )),
         SWINGUP_COURSE => {
-            // Capture = the course region (the switcher's outer gate); episode ends there
-            // with the bonus. Starts: hanging down (the task) and anywhere (reverse curriculum).
+            // Capture = the course region (the switcher's outer gate); the episode ends there
+            // with the bonus. Starts: hanging down with small perturbations (the task).
             let reward = CourseSwingUpReward { capture: UprightRegion::default(), capture_bonus: 100.0, terminate_on_capture: true, ..Default::default() };
-            let mut t = base(name, CourseTask { objective: Objective::SwingUp(reward), starts: vec![hanging_box(0.7), anywhere_box(0.3)] }, [0.0; 4]);
+            let mut t = base(name, CourseTask { objective: Objective::SwingUp(reward), starts: vec![hanging_box(1.0)] }, [0.0; 4]);
             t.max_episode_steps = Some(SWINGUP_EPISODE_STEPS);
             Some(t)
         }

@@ -131,7 +131,7 @@ fn load(rl: &RlArgs) -> anyhow::Result<RlPolicies> {
 /// Write the balance task with the swing-up policy's arrival states.
 fn write_balance_task(args: &Args, p: &RlPolicies, path: &std::path::Path, common: &Common) -> anyhow::Result<()> {
     let starts = hybrid_rl::perturbed_starts(200, args.seed.wrapping_add(10_000), 0.2);
-    let states = hybrid_rl::arrival_states(p, &starts, args.duration, 40, 1.5)?;
+    let states = hybrid_rl::arrival_states(p, &starts, args.duration, 10, 1.5)?;
     anyhow::ensure!(!states.is_empty(), "the swing-up policy never reached 1.5× the course region from 200 starts");
     let mut task = course_task::preset(course_task::BALANCE).context("balance preset")?;
     if let Some(c) = task.course.as_mut() {
