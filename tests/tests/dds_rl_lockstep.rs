@@ -1,0 +1,233 @@
+//! The RL policy executor node over DDS (issue 8; run inside `scripts/netns-run`).
+//!
+//! * `lockstep_rl_hybrid_over_dds_equals_in_process`: simulator + two RL
+//!   executors (`acrobot node rl`, swing-up and balance policies) + the hybrid
+//!   switcher node, in lockstep, as separate processes — every state equals the
+//!   in-process RL hybrid (`acrobot_rl::hybrid_rl::RlPolicies::hybrid` on
+//!   `simulate_sampled`, same policies, plant, period and c_in) to 1e-9, the
+//!   torques too, and the switch events happen at the same steps.
+//! * `broken_policies_fail_at_start`: a missing directory, truncated weights,
+//!   an unknown activation, a wrong observation size, and a node period that
+//!   disagrees with the sidecar each make `acrobot node rl` exit non-zero at
+//!   start with a message naming the problem (no panic, no DDS traffic needed).
+//! * `launcher_reports_a_broken_policy`: the same failure inside `acrobot run`
+//!   fails the run, and the launcher's report names the node and the cause.
+
+mod dds_common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Duration;
+
+use acrobot_rl::hybrid_rl::{RlHybridSettings, RlPolicies};
+use acrobot_sim::{simulate_sampled, SampledOptions, State};
+use dds_common::*;
+
+/// The policies the lockstep test runs. Until the course balance / swing-up policies
+/// (policies/balance, policies/swingup_course) are shipped these are two shipped
+/// continuous-torque policies on one plant and period (the Task 5.3 swing-up and an
+/// OCP-reward policy); the run starts inside the course region so the switcher enters
+/// `stabilize` (and may leave it again) — both directions of the same `Switcher`.
+const SWINGUP: &str = "policies/swingup";
+const BALANCE: &str = "policies/ocp-1.5";
+const X0: [f64; 4] = [std::f64::consts::PI - 0.1, 0.1, 0.0, 0.0];
+const ENTER_LEVEL: f64 = 1.0e4;
+const DURATION: f64 = 10.0;
+
+fn root() -> PathBuf {
+    tests::peer::workspace_root()
+}
+
+fn toml_list(x: &[f64]) -> String {
+    format!("[{}]", x.iter().map(|v| format!("{v:?}")).collect::<Vec<_>>().join(", "))
+}
+
+#[test]
+fn lockstep_rl_hybrid_over_dds_equals_in_process() {
+    require_netns();
+    let (sw, ba) = (root().join(SWINGUP), root().join(BALANCE));
+    let pols = RlPolicies::load(&sw, &ba).expect("the shipped policies load and fit together");
+    let params = pols.params();
+    let period = pols.period();
+    // `key = value` lines of the plant parameters (f64 Debug formatting round-trips exactly).
+    let params_toml: String = match serde_json::to_value(params).expect("params as JSON") {
+        serde_json::Value::Object(m) => m.iter().map(|(k, v)| format!("{k} = {:?}\n", v.as_f64().expect("numeric parameter"))).collect(),
+        other => panic!("params serialize as {other}"),
+    };
+    let sc = format!(
+        r#"
+name = "lockstep_rl_hybrid_test"
+duration = {DURATION:?}
+period = {period:?}
+timing = "lockstep"
+[[nodes]]
+name = "rl_swingup"
+kind = "rl"
+[nodes.params]
+policy = "{sw}"
+mode = "swingup"
+effort_topic = "/rl/swingup/effort"
+status_topic = "/rl/swingup/status"
+[[nodes]]
+name = "rl_balance"
+kind = "rl"
+[nodes.params]
+policy = "{ba}"
+mode = "stabilize"
+effort_topic = "/rl/balance/effort"
+status_topic = "/rl/balance/status"
+[[nodes]]
+name = "hybrid_switcher"
+kind = "hybrid"
+[nodes.params]
+candidates = ["rl_swingup", "rl_balance"]
+candidate_status_topics = ["/rl/swingup/status", "/rl/balance/status"]
+lqr_q = [10.0, 10.0, 1.0, 1.0]
+lqr_r = 1.0
+enter_level = {ENTER_LEVEL:?}
+u_max = 5.0
+[nodes.params.params]
+{params_toml}
+[[nodes]]
+name = "simulator"
+kind = "simulator"
+[nodes.params]
+x0 = {x0}
+u_max = 5.0
+[nodes.params.params]
+{params_toml}
+"#,
+        sw = sw.display(),
+        ba = ba.display(),
+        x0 = toml_list(&X0),
+    );
+    let dir = scratch("dds_rl_lockstep");
+    let (status, report, log) = run_scenario(&dir, 41, &sc, Duration::from_secs(60));
+    assert!(status.success(), "acrobot run failed ({status}):\n{log}\n{report}");
+    assert_eq!(report["ok"], true, "{report}");
+    let run_dir = PathBuf::from(report["run_dir"].as_str().expect("run_dir"));
+    let dds = load_run(&run_dir.join("simulator_run.json"));
+
+    // In process: the RL hybrid as acrobot_rl builds it.
+    let settings = RlHybridSettings { enter_level: ENTER_LEVEL, u_max: 5.0, duration: DURATION, hold_s: DURATION, ..Default::default() };
+    let mut hybrid = pols.hybrid(&settings).expect("RL hybrid");
+    let plant = pols.plant(settings.substeps).expect("plant");
+    let reference = simulate_sampled(&plant, &mut hybrid, &State::from(X0), &SampledOptions::new(period, DURATION).with_u_max(5.0)).expect("in-process run");
+
+    assert_eq!(dds.t.len(), reference.t.len(), "same number of samples");
+    for (k, (a, b)) in dds.t.iter().zip(&reference.t).enumerate() {
+        assert_eq!(a.to_bits(), b.to_bits(), "t_{k}");
+    }
+    let dx = max_state_diff(&dds.x, &reference.x);
+    assert!(dx <= 1e-9, "max state difference DDS vs in-process RL hybrid = {dx:e}");
+    let du = dds.u.iter().zip(&reference.u).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(du <= 1e-9, "max torque difference = {du:e}");
+    // The run exercised both policies through the switcher.
+    let events = hybrid.events();
+    assert!(!events.is_empty(), "the in-process hybrid never switched: the test would not exercise the switcher");
+    let modes: Vec<&str> = reference.controls.iter().map(|c| c.mode).collect();
+    assert!(modes.contains(&"stabilize"), "balance policy never applied");
+    assert!(dds.u.iter().any(|u| u.abs() > 0.1), "torques all ~0?");
+    let node = |n: &str| report["nodes"].as_array().unwrap().iter().find(|x| x["name"] == n).unwrap_or_else(|| panic!("node {n} in {report}")).clone();
+    let swn = node("hybrid_switcher");
+    assert_eq!(swn["summary"]["stats"]["fallbacks"], 0, "{swn}");
+    // One decision per published state (the final state is published and answered too).
+    assert_eq!(swn["summary"]["stats"]["decisions"].as_u64(), Some(reference.x.len() as u64), "{swn}");
+    for n in ["rl_swingup", "rl_balance"] {
+        let e = node(n);
+        assert_eq!(e["ok"], true, "{e}");
+        assert_eq!(e["summary"]["stats"]["answered"].as_u64(), Some(reference.x.len() as u64), "{n} answered every state once: {e}");
+        assert_eq!(e["summary"]["stats"]["invalid_states"], 0, "{e}");
+    }
+    eprintln!("lockstep RL hybrid: max |dx| = {dx:e}, max |du| = {du:e}, {} switch event(s), wall {} s", events.len(), report["wall_s"]);
+}
+
+/// A copy of a shipped policy directory in `dir/name`, with `edit` applied to its sidecar JSON.
+fn policy_copy(dir: &Path, name: &str, edit: impl Fn(&mut serde_json::Value)) -> PathBuf {
+    let src = root().join(BALANCE);
+    let dst = dir.join(name);
+    std::fs::create_dir_all(&dst).unwrap();
+    std::fs::copy(src.join("policy.safetensors"), dst.join("policy.safetensors")).unwrap();
+    let mut side: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(src.join("policy.json")).unwrap()).unwrap();
+    edit(&mut side);
+    std::fs::write(dst.join("policy.json"), serde_json::to_string_pretty(&side).unwrap()).unwrap();
+    dst
+}
+
+/// Broken variants of a shipped policy: (label, policy path, node period, expected message part).
+fn broken_policies(dir: &Path) -> Vec<(&'static str, PathBuf, f64, &'static str)> {
+    let good_period = RlPolicies::load(&root().join(SWINGUP), &root().join(BALANCE)).unwrap().period();
+    let truncated = policy_copy(dir, "truncated", |_| {});
+    let w = std::fs::read(truncated.join("policy.safetensors")).unwrap();
+    std::fs::write(truncated.join("policy.safetensors"), &w[..w.len() / 2]).unwrap();
+    vec![
+        ("missing", dir.join("no_such_policy"), good_period, "cannot read sidecar"),
+        ("truncated", truncated, good_period, "corrupt safetensors"),
+        ("activation", policy_copy(dir, "relu", |s| s["activation"] = "relu".into()), good_period, "unknown activation"),
+        ("obs_size", policy_copy(dir, "obs5", |s| s["obs_dim"] = 5.into()), good_period, "observation size 5"),
+        ("period", root().join(BALANCE), good_period / 4.0, "control period"),
+    ]
+}
+
+#[test]
+fn broken_policies_fail_at_start() {
+    require_netns();
+    let dir = scratch("dds_rl_broken");
+    for (label, policy, period, expect) in broken_policies(&dir) {
+        let out = Command::new(acrobot_exe())
+            .env("ROS_DOMAIN_ID", "42")
+            .args(["--json", "node", "rl", "--name", "rl_bad", "--set"])
+            .arg(format!("policy=\"{}\"", policy.display()))
+            .arg("--set")
+            .arg(format!("period={period:?}"))
+            .arg("--set")
+            .arg("idle_exit=2.0")
+            .output()
+            .expect("start acrobot node rl");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{label}: a broken policy must fail the node at start; stderr:\n{err}");
+        assert_eq!(out.status.code(), Some(1), "{label}: exit status {} (a panic or signal is not a clear error): {err}", out.status);
+        assert!(!err.contains("panicked"), "{label}: panicked: {err}");
+        assert!(err.contains(expect), "{label}: the error should say `{expect}`:\n{err}");
+        assert!(!err.contains("controller `"), "{label}: the node started its DDS loop before failing:\n{err}");
+        eprintln!("{label}: {}", err.lines().last().unwrap_or(""));
+    }
+}
+
+#[test]
+fn launcher_reports_a_broken_policy() {
+    require_netns();
+    let dir = scratch("dds_rl_launch_broken");
+    let (_, relu, period, _) = broken_policies(&dir).into_iter().find(|b| b.0 == "activation").unwrap();
+    let sc = format!(
+        r#"
+name = "rl_broken_test"
+duration = 1.0
+period = {period:?}
+timing = "lockstep"
+[[nodes]]
+name = "rl_bad"
+kind = "rl"
+[nodes.params]
+policy = "{}"
+effort_topic = "/acrobot/effort"
+status_topic = "/acrobot/status"
+[[nodes]]
+name = "simulator"
+kind = "simulator"
+[nodes.params]
+discovery_timeout = 3.0
+"#,
+        relu.display()
+    );
+    let (status, report, log) = run_scenario(&dir, 43, &sc, Duration::from_secs(60));
+    assert!(!status.success(), "the run must fail:\n{log}\n{report}");
+    assert_eq!(report["ok"], false, "{report}");
+    let bad = report["nodes"].as_array().expect("nodes").iter().find(|n| n["name"] == "rl_bad").expect("rl_bad in the report").clone();
+    assert_eq!(bad["ok"], false, "{bad}");
+    assert_eq!(bad["exit_code"], 1, "{bad}");
+    let problem = bad["problem"].as_str().unwrap_or("");
+    assert!(problem.contains("unknown activation"), "the launcher's report names the cause: {bad}");
+    let node_log = std::fs::read_to_string(bad["log"].as_str().unwrap()).unwrap_or_default();
+    assert!(node_log.contains("unknown activation") && !node_log.contains("panicked"), "node log: {node_log}");
+}
