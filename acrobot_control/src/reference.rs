@@ -5,20 +5,24 @@
 //! * `zoh`: u_ref(t) = u_k on [t_k, t_{k+1});
 //! * `foh`: u_ref(t) = u_k + (u_{k+1} − u_k)(t − t_k)/(t_{k+1} − t_k).
 //!
-//! **State.** Cubic Hermite interpolation on every knot interval, with the knot
-//! slopes taken from the model, ẋ = f(x, u), evaluated with the input that acts
-//! on that interval (for `zoh` both ends use u_k, so the slopes are the true
-//! one-sided derivatives of the trajectory the file describes). With
-//! s = (t − t_k)/h, h = t_{k+1} − t_k:
+//! **State.** Two interpolants ([`StateInterp`]):
+//! * `Flow` (default): the model's own flow from the left knot with the file's input,
+//!   x_ref(t) = Φ(t; t_k, x_k, u_ref), integrated by RK4 with steps of at most
+//!   (t_{k+1} − t_k)/16. It is exact up to the integration error (≈1e-10 here), so
+//!   the tracker's error e = x − x_ref(t) has no interpolation bias between knots.
+//!   Cost: ≤ 16 RK4 steps per evaluation, no allocation.
+//! * `Hermite`: cubic Hermite on every knot interval with the knot slopes from the
+//!   model, ẋ = f(x, u) with the input that acts on that interval. With
+//!   s = (t − t_k)/h, h = t_{k+1} − t_k:
 //!
 //! ```text
 //! x(t) = h00(s) x_k + h10(s) h f_k + h01(s) x_{k+1} + h11(s) h f_{k+1}
 //! h00 = 2s³ − 3s² + 1, h10 = s³ − 2s² + s, h01 = −2s³ + 3s², h11 = s³ − s²
 //! ```
 //!
-//! The interpolation error is O(h⁴) for a smooth trajectory (vs O(h²) for
-//! linear interpolation), which matters because the tracker's error state is
-//! e = x − x_ref(t).
+//!   O(h⁴) accurate and cheaper, but on the T = 5 s, N = 100 swing-up its error
+//!   between knots reaches 2e-4 (median 1.5e-6) against a scipy integration — a bias
+//!   of the same order as the tracking errors we care about, hence not the default.
 //!
 //! **Outside the grid.** Before t_0 the first knot is held; after t_N the goal
 //! x_N is held with the input that keeps it at rest, the equilibrium input
@@ -26,15 +30,28 @@
 //!
 //! All slopes are precomputed at construction; evaluation does not allocate.
 
+use acrobot_sim::integrate::rk4_integrate;
 use acrobot_sim::model::{dynamics, State};
 use acrobot_sim::AcrobotParams;
 
 use crate::linearize::equilibrium;
 use crate::trajectory::{Hold, ReferenceTrajectory, TrajectoryError};
 
+/// How x_ref(t) is evaluated between knots.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StateInterp {
+    /// The model's flow from the left knot (RK4, ≤ h/16 steps).
+    #[default]
+    Flow,
+    /// Cubic Hermite with model slopes.
+    Hermite,
+}
+
 /// Interpolants of a reference trajectory.
 #[derive(Clone, Debug)]
 pub struct Reference {
+    interp: StateInterp,
     t: Vec<f64>,
     x: Vec<State>,
     u: Vec<f64>,
@@ -70,7 +87,16 @@ impl Reference {
         }
         let goal = x[n];
         let u_goal = equilibrium(&p, goal[0], goal[1]).u;
-        Ok(Self { t, x, u: traj.u.clone(), hold: traj.hold, slope_left, slope_right, goal, u_goal, params: p })
+        Ok(Self { interp: StateInterp::Flow, t, x, u: traj.u.clone(), hold: traj.hold, slope_left, slope_right, goal, u_goal, params: p })
+    }
+
+    /// The same reference with another state interpolant.
+    pub fn with_interp(mut self, interp: StateInterp) -> Self {
+        self.interp = interp;
+        self
+    }
+    pub fn interp(&self) -> StateInterp {
+        self.interp
     }
 
     /// The model parameters the reference was computed for.
@@ -118,6 +144,16 @@ impl Reference {
         }
         let k = self.interval(t);
         let h = self.t[k + 1] - self.t[k];
+        if self.interp == StateInterp::Flow {
+            let span = t - self.t[k];
+            if span <= 0.0 {
+                return self.x[k];
+            }
+            let steps = ((span / (h / 16.0)).ceil() as usize).max(1);
+            let dt = span / steps as f64;
+            let p = self.params;
+            return rk4_integrate(&mut |tau, y: &State| dynamics(&p, y, self.u(tau)), self.t[k], &self.x[k], dt, steps);
+        }
         let s = (t - self.t[k]) / h;
         let (s2, s3) = (s * s, s * s * s);
         let h00 = 2.0 * s3 - 3.0 * s2 + 1.0;
@@ -192,7 +228,6 @@ impl Reference {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use acrobot_sim::integrate::rk4_integrate;
 
     /// A reference produced by integrating the model with a known zoh input.
     fn simulated(hold: Hold) -> ReferenceTrajectory {
@@ -228,10 +263,11 @@ mod tests {
     }
 
     #[test]
-    fn hermite_matches_the_integrated_trajectory_between_knots() {
+    fn interpolants_match_the_integrated_trajectory_between_knots() {
         for hold in [Hold::Zoh, Hold::Foh] {
             let traj = simulated(hold);
-            let r = Reference::new(&traj).unwrap();
+            for interp in [StateInterp::Flow, StateInterp::Hermite] {
+            let r = Reference::new(&traj).unwrap().with_interp(interp);
             // Knots are reproduced exactly.
             for (k, tk) in traj.t.iter().enumerate() {
                 let xk = State::from_row_slice(&traj.x[k]);
@@ -243,7 +279,9 @@ mod tests {
             let (tk, h) = (traj.t[k], traj.t[k + 1] - traj.t[k]);
             let x_mid = rk4_integrate(&mut |tau, y: &State| dynamics(&p, y, r.u(tau)), tk, &State::from_row_slice(&traj.x[k]), h / 100.0, 50);
             let err = (r.x(tk + 0.5 * h) - x_mid).norm();
-            assert!(err < 1e-4, "{hold:?}: mid-interval error {err}");
+            let tol = if interp == StateInterp::Flow { 1e-8 } else { 1e-4 };
+            assert!(err < tol, "{hold:?} {interp:?}: mid-interval error {err}");
+            }
         }
     }
 

@@ -73,10 +73,16 @@ fn swings_up_switches_where_the_basin_estimate_says_and_stays_upright() {
     // At the switch the state satisfied both the gate and the inner level.
     assert!(region.contains(&run.x[k0]));
 
-    // reset() forgets modes and events: a second run reproduces the first exactly.
+    // reset() forgets modes and events: a second run reproduces the first (bit for bit
+    // when no QP hit the wall-clock time cap in either run; the cap makes it timing-dependent).
     hybrid.reset();
+    assert!(hybrid.events().is_empty());
     let again = simulate_sampled(&plant, &mut hybrid, &State::zeros(), &SampledOptions::new(0.02, 16.0).with_u_max(5.0)).unwrap();
-    assert_eq!(again.u, run.u);
+    assert_eq!(hybrid.events(), &events[..]);
+    let all_ok = |r: &acrobot_sim::Trajectory| r.controls.iter().all(|c| c.status.is_ok());
+    if all_ok(&run) && all_ok(&again) {
+        assert_eq!(again.u, run.u);
+    }
 }
 
 #[test]

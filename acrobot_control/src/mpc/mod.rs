@@ -16,6 +16,13 @@
 //!    midpoint, (A_k, B_k) = ∂f/∂(x, u) at (x_ref(τ_k + h/2), ū_k), so ė ≈ A_k e + B_k du.
 //! 3. **Discretize exactly** (zero-order hold): [`discretize::zoh`] via the matrix
 //!    exponential of [[A_k, B_k], [0, 0]] h.
+//! 3b. **Reference defect.** The reference is not exactly reproduced by a constant
+//!    torque over a period that straddles one of its `zoh` switches (or under `foh`):
+//!    d_k = Φ_h(x_ref(τ_k), ū_k) − x_ref(τ_k + h), the model's one-period flow with the
+//!    held input (RK4, 4 steps) minus the reference's next point, enters the prediction
+//!    as the affine term e_{k+1} = A_k e_k + B_k du_k + d_k. Without it the tracker
+//!    only reacts to this known drift (measured: final error 1.0e-3 instead of the
+//!    CasADi NMPC's 4e-4 on the T = 5 s, N = 100 swing-up at h = 0.02 s).
 //! 4. **QP** ([`qp`]): minimize Σ_{k<N} h (e_kᵀ Q e_k + R du_k²) + e_Nᵀ P e_N subject to
 //!    the prediction and the time-varying bounds −u_max − ū_k ≤ du_k ≤ u_max − ū_k
 //!    (so |ū_k + du_k| ≤ u_max), solved by Clarabel. The stage weights are multiplied
@@ -50,7 +57,8 @@ use std::time::Instant;
 
 use acrobot_sim::controller::{Control, Controller, SolverStatus};
 use acrobot_sim::metrics::state_error;
-use acrobot_sim::model::{jacobians, State};
+use acrobot_sim::integrate::rk4_integrate;
+use acrobot_sim::model::{dynamics, jacobians, State};
 use acrobot_sim::AcrobotParams;
 use clarabel::solver::SolverStatus as ClStatus;
 use nalgebra::{Matrix4, Vector4};
@@ -208,6 +216,7 @@ pub struct MpcTracker {
     stage_r: f64,
     ad: Vec<Matrix4<f64>>,
     bd: Vec<Vector4<f64>>,
+    defect: Vec<Vector4<f64>>,
     uff: Vec<f64>,
     lb: Vec<f64>,
     ub: Vec<f64>,
@@ -284,6 +293,7 @@ impl MpcTracker {
             stage_r,
             ad: vec![Matrix4::zeros(); n],
             bd: vec![Vector4::zeros(); n],
+            defect: vec![Vector4::zeros(); n],
             uff: vec![0.0; n],
             lb: vec![0.0; n],
             ub: vec![0.0; n],
@@ -368,6 +378,10 @@ impl MpcTracker {
             let xm = self.reference.x(tau + 0.5 * h);
             let (a, b) = jacobians(&self.model, &xm, u_bar);
             let (ad, bd) = zoh(&a, &b, h);
+            let model = self.model;
+            let x0r = self.reference.x(tau);
+            let flow = rk4_integrate(&mut |_s, y: &State| dynamics(&model, y, u_bar), tau, &x0r, 0.25 * h, 4);
+            self.defect[k] = flow - self.reference.x(tau + h);
             self.ad[k] = ad;
             self.bd[k] = bd;
             self.uff[k] = u_bar;
@@ -376,7 +390,7 @@ impl MpcTracker {
         }
         let e0 = state_error(x, &self.reference.x(t));
         let terminal = *self.terminal_at(t + n as f64 * h);
-        self.qp.build(&self.ad, &self.bd, &e0, &self.stage_q, self.stage_r, &terminal, &self.lb, &self.ub);
+        self.qp.build(&self.ad, &self.bd, &self.defect, &e0, &self.stage_q, self.stage_r, &terminal, &self.lb, &self.ub);
         let outcome = self.qp.solve();
         let (status, iterations, objective) = match outcome {
             Ok(o) => (map_status(o.status), o.iterations, o.objective),

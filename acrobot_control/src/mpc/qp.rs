@@ -3,8 +3,10 @@
 //! Prediction over the horizon (e_0 measured, du_k held on period k):
 //!
 //! ```text
-//! e_{k+1} = A_k e_k + B_k du_k          ⇒   e_k = c_k + G_k z,   z = [du_0 … du_{N−1}]
-//! c_0 = e_0,  c_{k+1} = A_k c_k;        G_{k+1} = A_k G_k + B_k ⊗ (column k)
+//! e_{k+1} = A_k e_k + B_k du_k + d_k     ⇒   e_k = c_k + G_k z,   z = [du_0 … du_{N−1}]
+//! c_0 = e_0,  c_{k+1} = A_k c_k + d_k;   G_{k+1} = A_k G_k + B_k ⊗ (column k)
+//!
+//! d_k is the reference's one-period defect under the held input (see the module above).
 //! ```
 //!
 //! Cost (the k = 0 state term is constant and dropped):
@@ -104,6 +106,7 @@ impl CondensedQp {
         &mut self,
         ad: &[Matrix4<f64>],
         bd: &[Vector4<f64>],
+        defect: &[Vector4<f64>],
         e0: &Vector4<f64>,
         stage_q: &Matrix4<f64>,
         stage_r: f64,
@@ -117,13 +120,13 @@ impl CondensedQp {
         self.g_cols.iter_mut().for_each(|c| *c = Vector4::zeros());
         let mut c = *e0;
         for k in 1..=n {
-            // Propagate: G_k = A_{k−1} G_{k−1} + B_{k−1} in column k−1; c_k = A_{k−1} c_{k−1}.
+            // Propagate: G_k = A_{k−1} G_{k−1} + B_{k−1} in column k−1; c_k = A_{k−1} c_{k−1} + d_{k−1}.
             let a = &ad[k - 1];
             for j in 0..k - 1 {
                 self.g_cols[j] = a * self.g_cols[j];
             }
             self.g_cols[k - 1] = bd[k - 1];
-            c = a * c;
+            c = a * c + defect[k - 1];
             let w = if k == n { terminal } else { stage_q };
             for j in 0..k {
                 self.wg_cols[j] = w * self.g_cols[j];
