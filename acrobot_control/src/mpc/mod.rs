@@ -16,19 +16,19 @@
 //!    midpoint, (A_k, B_k) = ∂f/∂(x, u) at (x_ref(τ_k + h/2), ū_k), so ė ≈ A_k e + B_k du.
 //! 3. **Discretize exactly** (zero-order hold): [`discretize::zoh`] via the matrix
 //!    exponential of [[A_k, B_k], [0, 0]] h.
-//! 3b. **Reference defect.** The reference is not exactly reproduced by a constant
+//! 4. **Reference defect.** The reference is not exactly reproduced by a constant
 //!    torque over a period that straddles one of its `zoh` switches (or under `foh`):
 //!    d_k = Φ_h(x_ref(τ_k), ū_k) − x_ref(τ_k + h), the model's one-period flow with the
 //!    held input (RK4, 4 steps) minus the reference's next point, enters the prediction
 //!    as the affine term e_{k+1} = A_k e_k + B_k du_k + d_k. Without it the tracker
 //!    only reacts to this known drift (measured: final error 1.0e-3 instead of the
 //!    CasADi NMPC's 4e-4 on the T = 5 s, N = 100 swing-up at h = 0.02 s).
-//! 4. **QP** ([`qp`]): minimize Σ_{k<N} h (e_kᵀ Q e_k + R du_k²) + e_Nᵀ P e_N subject to
+//! 5. **QP** ([`qp`]): minimize Σ_{k<N} h (e_kᵀ Q e_k + R du_k²) + e_Nᵀ P e_N subject to
 //!    the prediction and the time-varying bounds −u_max − ū_k ≤ du_k ≤ u_max − ū_k
 //!    (so |ū_k + du_k| ≤ u_max), solved by Clarabel. The stage weights are multiplied
 //!    by h so the sum approximates the continuous cost ∫ eᵀQe + R du² dt and a
 //!    continuous-time Riccati matrix (the LQR's S) is a consistent terminal weight.
-//! 5. **Apply** u = sat(ū_0 + du_0, u_max).
+//! 6. **Apply** u = sat(ū_0 + du_0, u_max).
 //!
 //! **Terminal weight P** ([`Terminal`]): either a fixed matrix (e.g. the LQR's S at
 //! upright) or, by default, a backward discrete Riccati sweep along the reference
