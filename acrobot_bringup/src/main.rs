@@ -39,6 +39,8 @@ enum Command {
     Bag(cmd::bag::Args),
     /// Task 6: compare recorded runs (figures + metrics table).
     Compare(cmd::compare::Args),
+    /// The completed course notebook as one Markdown report (`--out DIR`, `--bags` for Task 6).
+    Report(cmd::report::Args),
     /// Task 3.2: track the swing-up reference with the LTV-MPC on the nonlinear plant.
     Track(cmd::track::Args),
     /// Task 4: hybrid MPC swing-up → saturated LQR, basin estimate, robustness runs.
@@ -62,6 +64,7 @@ fn main() {
         Command::Swingup(a) => cmd::swingup::run(a, &cli.common),
         Command::Bag(a) => cmd::bag::run(a, &cli.common),
         Command::Compare(a) => cmd::compare::run(a, &cli.common),
+        Command::Report(a) => cmd::report::run(a, &cli.common),
         Command::Track(a) => cmd::track::run(a, &cli.common),
         Command::Hybrid(a) => cmd::hybrid::run(a, &cli.common),
         Command::Node(a) => cmd::node::run(a, &cli.common),

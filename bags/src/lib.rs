@@ -13,6 +13,7 @@ pub mod metrics;
 pub mod error;
 pub mod qos;
 pub mod reader;
+pub mod report;
 pub mod recorder;
 pub mod recorder_node;
 pub mod recover;

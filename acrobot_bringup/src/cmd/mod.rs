@@ -8,6 +8,7 @@ pub mod rl;
 pub mod swingup;
 pub mod bag;
 pub mod compare;
+pub mod report;
 pub mod node;
 pub mod track;
 pub mod run;

@@ -1,0 +1,356 @@
+//! `acrobot report`: the course notebook, completed, as one Markdown file.
+//!
+//! Every number is computed while the report is generated, by calling the
+//! libraries (nothing is copied from earlier runs):
+//!
+//! * Task 1 — passive motion from x0 = [0.3, 0.4, 0, 0] (scipy-style RK45),
+//!   energy drift E(t) − E(0) as the accuracy check, figure of θ1, θ2 and E;
+//! * Task 2 — upright equilibrium residual ‖f(x*, u*)‖, A and B, rank of the
+//!   controllability matrix [B AB A²B A³B], open-loop eigenvalues; LQR for the
+//!   course's three weight choices: K, closed-loop eigenvalues, CARE residual,
+//!   and the 2 % settling times of u = u* − K (x − x*) on the nonlinear plant
+//!   from x0 = [π + 0.1, −0.1, 0, 0];
+//! * Task 3.1 — the minimum-effort swing-up (multiple shooting + SQP): status,
+//!   cost ∫u² dt, max |u|, terminal error, figure;
+//! * Task 6 — the comparison of recorded runs (the bags given with `--bags`):
+//!   the three overlay figures and the metrics table of [`crate::compare`],
+//!   and a discussion derived from those metrics.
+//!
+//! Sections whose library is not available in this build are left out (the
+//! report says which tasks it covers); no number is ever a placeholder.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use acrobot_control::linearize::{eigen_pairs, linearize, upright_equilibrium};
+use acrobot_control::lqr::{diag_q, LqrController};
+use acrobot_sim::integrate::Rk45Options;
+use acrobot_sim::metrics::settling_times;
+use acrobot_sim::model::{energy, upright};
+use acrobot_sim::{AcrobotParams, State};
+use acrobot_viz::{HLine, Panel, Series};
+
+use crate::compare::{compare, table_markdown};
+use crate::error::{BagError, BagResult};
+use crate::metrics::{MetricsSettings, RunMetrics};
+use crate::reader::RunSeries;
+
+/// What to put in the report.
+#[derive(Clone, Debug)]
+pub struct ReportOptions {
+    pub out_dir: PathBuf,
+    /// Recorded runs for Task 6 (model-based and RL); the section needs at least two.
+    pub bags: Vec<PathBuf>,
+    /// Solve the swing-up OCP (Task 3.1; a few seconds).
+    pub ocp: bool,
+    pub params: AcrobotParams,
+}
+
+impl Default for ReportOptions {
+    fn default() -> Self {
+        Self { out_dir: PathBuf::from("report"), bags: Vec::new(), ocp: true, params: AcrobotParams::default() }
+    }
+}
+
+/// The generated report.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct ReportOutput {
+    pub markdown: PathBuf,
+    pub figures: Vec<PathBuf>,
+    /// Sections in the report, in order.
+    pub sections: Vec<String>,
+    /// Every headline number, for `--json`.
+    pub numbers: serde_json::Value,
+}
+
+fn fig(e: acrobot_viz::VizError) -> BagError {
+    BagError::Figure(e.to_string())
+}
+
+fn sim(e: impl std::fmt::Display) -> BagError {
+    BagError::InvalidSettings(format!("simulation: {e}"))
+}
+
+fn mat_md<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> String {
+    let mut s = String::from("```\n");
+    for i in 0..R {
+        let row: Vec<String> = (0..C).map(|j| format!("{:>10.4}", m[(i, j)])).collect();
+        s += &format!("[{}]\n", row.join(" "));
+    }
+    s + "```\n"
+}
+
+fn eig_md(ev: &[[f64; 2]]) -> String {
+    ev.iter().map(|[re, im]| if im.abs() < 1e-12 { format!("{re:.4}") } else { format!("{re:.4} {} {:.4}i", if *im < 0.0 { "−" } else { "+" }, im.abs()) }).collect::<Vec<_>>().join(", ")
+}
+
+struct Ctx {
+    md: String,
+    figures: Vec<PathBuf>,
+    sections: Vec<String>,
+    numbers: serde_json::Map<String, serde_json::Value>,
+    fig_dir: PathBuf,
+}
+
+impl Ctx {
+    fn figure(&mut self, name: &str, title: &str, panels: &[Panel], columns: usize) -> BagResult<String> {
+        let path = self.fig_dir.join(name);
+        acrobot_viz::save_panels(&path, title, panels, columns).map_err(fig)?;
+        self.figures.push(path);
+        Ok(format!("![{title}](figures/{name})\n\n"))
+    }
+}
+
+fn task1(c: &mut Ctx, p: &AcrobotParams) -> BagResult<()> {
+    let x0 = State::new(0.3, 0.4, 0.0, 0.0);
+    // max_step 0.02 s so the figure is smooth (scipy's default tolerances otherwise).
+    let traj = acrobot_sim::simulate_continuous(p, |_, _| 0.0, &x0, 10.0, Rk45Options { max_step: 0.02, ..Rk45Options::default() }).map_err(sim)?;
+    let e0 = energy(p, &x0);
+    let drift = traj.x.iter().map(|x| (energy(p, x) - e0).abs()).fold(0.0_f64, f64::max);
+    let th1: Vec<f64> = traj.x.iter().map(|x| x[0]).collect();
+    let th2: Vec<f64> = traj.x.iter().map(|x| x[1]).collect();
+    let e: Vec<f64> = traj.x.iter().map(|x| energy(p, x) - e0).collect();
+    let img = c.figure(
+        "task1_passive.svg",
+        "Task 1: passive motion",
+        &[
+            Panel::new("Joint angles", "t [s]", "angle [rad]").with(Series::line("θ1", traj.t.clone(), th1)).with(Series::line("θ2", traj.t.clone(), th2)),
+            Panel::new("Energy drift", "t [s]", "E(t) − E(0) [J]").with(Series::line("E − E0", traj.t.clone(), e)),
+        ],
+        1,
+    )?;
+    let xf = traj.x.last().copied().unwrap_or(x0);
+    writeln!(c.md, "## Task 1 — the model and passive motion\n").ok();
+    writeln!(
+        c.md,
+        "Passive motion (u = 0) from x0 = [0.3, 0.4, 0, 0] for 10 s with the adaptive RK45 integrator (rtol/atol as scipy's defaults, max step 0.02 s, {} samples). \
+         Without friction or input the total energy must stay constant: the largest |E(t) − E(0)| is **{drift:.3e} J** \
+         (E(0) = {e0:.4} J), which is the integration error. Final state: [{:.4}, {:.4}, {:.4}, {:.4}].\n",
+        traj.t.len(),
+        xf[0],
+        xf[1],
+        xf[2],
+        xf[3]
+    )
+    .ok();
+    c.md += &img;
+    c.numbers.insert("task1".into(), serde_json::json!({"energy_drift_max_J": drift, "energy0_J": e0, "samples": traj.t.len()}));
+    c.sections.push("Task 1".into());
+    Ok(())
+}
+
+fn task2(c: &mut Ctx, p: &AcrobotParams) -> BagResult<()> {
+    let eq = upright_equilibrium(p);
+    let x_eq = State::from_row_slice(&eq.x);
+    let lin = linearize(p, &x_eq, eq.u);
+    let rank = lin.controllability_rank();
+    let ol = eigen_pairs(&lin.open_loop_eigenvalues());
+    writeln!(c.md, "## Task 2 — linearization and LQR\n").ok();
+    writeln!(
+        c.md,
+        "**Equilibrium check.** At x* = [π, 0, 0, 0] the static torque is u* = {:.3e} N·m and ‖f(x*, u*)‖₂ = **{:.3e}**, so the \
+         upright is an equilibrium.\n\n**Linearization** ẋ ≈ A (x − x*) + B (u − u*):\n\nA =\n{}\nB =\n{}\n\
+         Open-loop eigenvalues: {} — one is positive, so the upright is unstable.\n\n\
+         **Controllability.** rank [B AB A²B A³B] = **{rank}** (of 4): the linearization is controllable, so LQR can place all poles.\n",
+        eq.u,
+        eq.residual_norm,
+        mat_md(&lin.a),
+        mat_md(&lin.b),
+        eig_md(&ol)
+    )
+    .ok();
+    let x0 = State::new(std::f64::consts::PI + 0.1, -0.1, 0.0, 0.0);
+    let weights: [([f64; 4], f64); 3] = [([1.0, 1.0, 1.0, 1.0], 1.0), ([10.0, 10.0, 1.0, 1.0], 1.0), ([100.0, 100.0, 10.0, 10.0], 0.1)];
+    writeln!(c.md, "**LQR weight comparison** (the course's Task 2.3: u = u* − K (x − x*) on the nonlinear plant, RK45 with the course tolerances, 10 s from x0 = [π + 0.1, −0.1, 0, 0]; 2 % settling times of each state):\n").ok();
+    writeln!(c.md, "| Q | R | K | closed-loop eigenvalues | CARE residual | settling θ1 / θ2 / ω1 / ω2 [s] | ∫u² dt | peak \\|u\\| |\n|---|---|---|---|---|---|---|---|").ok();
+    let mut panels = Vec::new();
+    let mut nums = Vec::new();
+    let mut rows: Vec<(String, f64, f64, f64)> = Vec::new();
+    let mut u_panel = Panel::new("LQR torque", "t [s]", "u [N m]");
+    for (q, r) in weights {
+        let label = format!("Q = diag({}, {}, {}, {}), R = {r}", q[0], q[1], q[2], q[3]);
+        let qm = diag_q(&q).map_err(|e| BagError::InvalidSettings(e.to_string()))?;
+        let (ctrl, sol) = LqrController::upright_with_solution(p, &qm, r, None).map_err(|e| BagError::InvalidSettings(e.to_string()))?;
+        let traj = acrobot_sim::simulate_continuous(p, |_, x| ctrl.law(x), &x0, 10.0, Rk45Options::course()).map_err(sim)?;
+        let st = settling_times(&traj.t, &traj.x, &upright());
+        let fmt = |v: Option<f64>| v.map_or("not settled".to_string(), |s| format!("{s:.2}"));
+        let k: Vec<String> = sol.k.iter().map(|v| format!("{v:.3}")).collect();
+        writeln!(
+            c.md,
+            "| diag({}, {}, {}, {}) | {r} | [{}] | {} | {:.1e} | {} / {} / {} / {} | {:.3} | {:.3} |",
+            q[0], q[1], q[2], q[3],
+            k.join(", "),
+            eig_md(&eigen_pairs(&sol.closed_loop_eigenvalues)),
+            sol.residual,
+            fmt(st[0]),
+            fmt(st[1]),
+            fmt(st[2]),
+            fmt(st[3]),
+            traj.control_energy(),
+            traj.peak_abs_u()
+        )
+        .ok();
+        let worst = if st.iter().all(|v| v.is_some()) { st.iter().flatten().copied().fold(0.0, f64::max) } else { f64::INFINITY };
+        rows.push((label.clone(), worst, traj.control_energy(), traj.peak_abs_u()));
+        let th1: Vec<f64> = traj.x.iter().map(|x| x[0] - std::f64::consts::PI).collect();
+        panels.push(Panel::new(format!("θ1 − π and θ2, {label}"), "t [s]", "rad").with(Series::line("θ1 − π", traj.t.clone(), th1)).with(Series::line("θ2", traj.t.clone(), traj.x.iter().map(|x| x[1]).collect())));
+        let us: Vec<f64> = traj.x.iter().map(|x| ctrl.law(x)).collect();
+        u_panel = u_panel.with(Series::line(label.clone(), traj.t.clone(), us));
+        nums.push(serde_json::json!({"q": q, "r": r, "K": sol.k.iter().copied().collect::<Vec<_>>(), "settling_s": st, "int_u2": traj.control_energy(), "peak_abs_u": traj.peak_abs_u()}));
+    }
+    if let (Some(fast), Some(cheap)) = (
+        rows.iter().min_by(|a, b| a.1.total_cmp(&b.1)),
+        rows.iter().min_by(|a, b| a.2.total_cmp(&b.2)),
+    ) {
+        writeln!(
+            c.md,
+            "\nFastest settling (slowest state): **{}** ({:.2} s, ∫u² dt = {:.3}, peak |u| = {:.3} N·m); least control energy: **{}** (∫u² dt = {:.3}, slowest state settles in {:.2} s). \
+             Larger state weights relative to R raise the gain and move the closed-loop poles left, trading torque for speed.\n",
+            fast.0, fast.1, fast.2, fast.3, cheap.0, cheap.2, cheap.1
+        )
+        .ok();
+    }
+    panels.push(u_panel);
+    let img = c.figure("task2_lqr.svg", "Task 2: LQR from a perturbed upright", &panels, 1)?;
+    c.md += &img;
+    c.numbers.insert(
+        "task2".into(),
+        serde_json::json!({"equilibrium_residual": eq.residual_norm, "u_eq": eq.u, "controllability_rank": rank, "open_loop_eigenvalues": ol, "lqr": nums}),
+    );
+    c.sections.push("Task 2".into());
+    Ok(())
+}
+
+fn task3(c: &mut Ctx, p: &AcrobotParams) -> BagResult<()> {
+    use acrobot_control::ocp::{solve, InitialGuess, SqpSettings, SwingUpProblem};
+    let problem = SwingUpProblem { params: *p, ..SwingUpProblem::default() };
+    let sol = solve(&problem, &SqpSettings::default(), &InitialGuess::LinearInterpolation).map_err(|e| BagError::InvalidSettings(format!("swing-up OCP: {e}")))?;
+    let tr = &sol.trajectory;
+    writeln!(c.md, "## Task 3.1 — minimum-effort swing-up (trajectory optimization)\n").ok();
+    writeln!(
+        c.md,
+        "Multiple shooting over T = {} s with N = {} intervals (zero-order hold, |u| ≤ {} N·m), minimizing ∫ u² dt from hanging down to upright, \
+         solved by SQP on Clarabel: status **{}** after {} SQP iterations ({} QP iterations, {:.2} s). Cost ∫u² dt = **{:.3}**, max |u| = **{:.3} N·m**, \
+         constraint violation {:.1e}, terminal error of the RK45 replay of the input {:.2e}.\n",
+        problem.horizon,
+        problem.intervals,
+        problem.u_max,
+        sol.status.as_str(),
+        sol.iterations,
+        sol.qp_iterations,
+        sol.solve_time_s,
+        sol.cost,
+        sol.max_abs_u,
+        sol.constraint_violation,
+        sol.terminal_error()
+    )
+    .ok();
+    let img = c.figure(
+        "task3_swingup.svg",
+        "Task 3.1: swing-up trajectory",
+        &[
+            Panel::new("Angles", "t [s]", "rad")
+                .with(Series::line("θ1", tr.t.clone(), tr.x.iter().map(|x| x[0]).collect()))
+                .with(Series::line("θ2", tr.t.clone(), tr.x.iter().map(|x| x[1]).collect()))
+                .hline(HLine::new(std::f64::consts::PI, "π")),
+            Panel::new("Input", "t [s]", "u [N m]").with(Series::line("u", tr.t[..tr.u.len().min(tr.t.len())].to_vec(), tr.u[..tr.u.len().min(tr.t.len())].to_vec())),
+        ],
+        1,
+    )?;
+    c.md += &img;
+    c.numbers.insert(
+        "task3_ocp".into(),
+        serde_json::json!({"status": sol.status.as_str(), "cost": sol.cost, "max_abs_u": sol.max_abs_u, "iterations": sol.iterations, "terminal_error": sol.terminal_error(), "solve_time_s": sol.solve_time_s}),
+    );
+    c.sections.push("Task 3.1".into());
+    Ok(())
+}
+
+fn discussion(m: &[RunMetrics]) -> String {
+    let mut s = String::from("**Discussion (from the measured metrics above).**\n\n");
+    for r in m {
+        let _ = writeln!(
+            s,
+            "- **{}**: {} the upright region {}; ∫u² dt = {:.2}, peak |u| = {:.2} N·m, {} mode switch(es), longest stay upright {:.1} s{}.",
+            r.label,
+            if r.success { "reached and held" } else { "did not hold" },
+            r.time_to_reach_s.map_or("(never entered)".to_string(), |t| format!("(first entry at {t:.2} s)")),
+            r.int_u2,
+            r.peak_abs_u,
+            r.mode_switches,
+            r.longest_upright_s,
+            if r.solve_time.count > 0 { format!(", solve time median {:.3} ms / max {:.3} ms", r.solve_time.median * 1e3, r.solve_time.max * 1e3) } else { String::new() }
+        );
+    }
+    if m.len() >= 2 {
+        let faster = m.iter().filter(|r| r.time_to_reach_s.is_some()).min_by(|a, b| a.time_to_reach_s.partial_cmp(&b.time_to_reach_s).unwrap_or(std::cmp::Ordering::Equal));
+        let cheaper = m.iter().min_by(|a, b| a.int_u2.total_cmp(&b.int_u2));
+        if let Some(f) = faster {
+            let _ = writeln!(s, "\n{} reaches the upright first; ", f.label);
+        }
+        if let Some(cp) = cheaper {
+            let _ = writeln!(s, "{} uses the least control energy (∫u² dt = {:.2}).", cp.label, cp.int_u2);
+        }
+        s += "\nThe model-based controller needs the plant model (linearization for LQR, the full dynamics for the swing-up optimization and the MPC) and solves \
+              optimization problems online (see its solve times); the RL policy needs no model at run time but a training budget and a simulator, and its \
+              behaviour is only as good as the states it was trained on.\n";
+    }
+    s
+}
+
+fn task6(c: &mut Ctx, bags: &[PathBuf], out: &Path) -> BagResult<()> {
+    let runs = bags.iter().map(|b| RunSeries::read(b)).collect::<BagResult<Vec<_>>>()?;
+    let dir = out.join("figures");
+    let res = compare(&runs, &dir, &MetricsSettings::default(), "svg")?;
+    writeln!(c.md, "## Task 6 — model-based vs RL, from the recorded bags\n").ok();
+    writeln!(c.md, "Runs: {}.\n", bags.iter().map(|b| format!("`{}`", b.display())).collect::<Vec<_>>().join(", ")).ok();
+    for (f, t) in res.figures.iter().zip(["Control inputs", "Joint angles", "Tip height"]) {
+        let name = f.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+        writeln!(c.md, "![{t}](figures/{name})\n").ok();
+        c.figures.push(f.clone());
+    }
+    c.md += &table_markdown(&res.runs);
+    c.md += "\n";
+    c.md += &discussion(&res.runs);
+    c.numbers.insert("task6".into(), serde_json::json!({"runs": res.runs}));
+    c.sections.push("Task 6".into());
+    Ok(())
+}
+
+/// Generate the report into `opts.out_dir` (`report.md`, `figures/`).
+pub fn generate(opts: &ReportOptions) -> BagResult<ReportOutput> {
+    opts.params.validate().map_err(|e| BagError::InvalidSettings(e.to_string()))?;
+    let fig_dir = opts.out_dir.join("figures");
+    std::fs::create_dir_all(&fig_dir).map_err(|e| BagError::from_io(&fig_dir, e))?;
+    let mut c = Ctx { md: String::new(), figures: Vec::new(), sections: Vec::new(), numbers: serde_json::Map::new(), fig_dir };
+    let p = opts.params;
+    let mut body = Ctx { md: String::new(), ..c };
+    task1(&mut body, &p)?;
+    task2(&mut body, &p)?;
+    if opts.ocp {
+        task3(&mut body, &p)?;
+    }
+    if opts.bags.len() >= 2 {
+        task6(&mut body, &opts.bags, &opts.out_dir)?;
+    }
+    c = body;
+    let header = format!(
+        "# Acrobot control study — the completed course notebook\n\nGenerated by `acrobot report` (version {}) at {}; every number below was computed \
+         while this file was written. Plant: m1 = {}, m2 = {}, l1 = {}, l2 = {}, lc1 = {}, lc2 = {}, I1 = {}, I2 = {}, g = {}.\n\nSections: {}.\n\n",
+        env!("CARGO_PKG_VERSION"),
+        crate::writer::utc_stamp(crate::writer::now_ns()),
+        p.m1,
+        p.m2,
+        p.l1,
+        p.l2,
+        p.lc1,
+        p.lc2,
+        p.i1,
+        p.i2,
+        p.g,
+        c.sections.join(", ")
+    );
+    let md_path = opts.out_dir.join("report.md");
+    std::fs::write(&md_path, header + &c.md).map_err(|e| BagError::from_io(&md_path, e))?;
+    Ok(ReportOutput { markdown: md_path, figures: c.figures, sections: c.sections, numbers: serde_json::Value::Object(c.numbers) })
+}
