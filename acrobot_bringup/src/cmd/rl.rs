@@ -40,7 +40,7 @@ pub struct TrainArgs {
     pub timesteps: Option<u64>,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// PPO hyperparameters (TOML or JSON, PpoConfig fields; missing keys from --preset).
+    /// PPO hyperparameters (TOML or JSON with PpoConfig fields; missing keys take SB3 defaults; replaces --preset).
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Base hyperparameters: `rl-zoo` (rl-zoo3's Acrobot-v1 set), `sb3` (SB3 defaults) or `task` (per-task default).
