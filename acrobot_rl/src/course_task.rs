@@ -44,8 +44,10 @@ use crate::task::{RewardConfig, TaskConfig};
 pub const BALANCE: &str = "balance";
 /// The course-plant swing-up task's name.
 pub const SWINGUP_COURSE: &str = "swingup-course";
+/// The course swing-up whose captures count only when the shipped balancer holds them.
+pub const SWINGUP_HELD: &str = "swingup-held";
 /// Names [`preset`] knows.
-pub const COURSE_TASKS: &[&str] = &[BALANCE, SWINGUP_COURSE];
+pub const COURSE_TASKS: &[&str] = &[BALANCE, SWINGUP_COURSE, SWINGUP_HELD];
 /// Control period of both tasks [s].
 pub const COURSE_DT: f64 = 0.05;
 /// Actuator limit [N·m].
@@ -159,11 +161,19 @@ pub struct CourseSwingUpReward {
     pub v_matrix: Option<[[f64; 4]; 4]>,
     #[serde(default)]
     pub v_level: f64,
+    /// A balancing policy directory: a capture only counts (full `capture_bonus`) when that
+    /// policy, started from the state, holds the upright (`hybrid::is_captured`, 5 s, ±5 N·m,
+    /// the plant with RK4 substeps); entering the capture box otherwise ends the episode with
+    /// `uncaught_bonus` — the swing-up is trained to deliver states the balancer can hold.
+    #[serde(default)]
+    pub capture_policy: Option<String>,
+    #[serde(default)]
+    pub uncaught_bonus: f64,
 }
 
 impl Default for CourseSwingUpReward {
     fn default() -> Self {
-        Self { height_weight: 1.0, energy_weight: 1.0, control_cost: 0.002, capture: UprightRegion { th1: 0.2, th2: 0.4, w1: 0.8, w2: 0.8 }, capture_bonus: 2.0, terminate_on_capture: false, near_weight: 0.0, near_scale: [0.3, 0.6, 1.5, 1.5], v_matrix: None, v_level: 0.0 }
+        Self { height_weight: 1.0, energy_weight: 1.0, control_cost: 0.002, capture: UprightRegion { th1: 0.2, th2: 0.4, w1: 0.8, w2: 0.8 }, capture_bonus: 2.0, terminate_on_capture: false, near_weight: 0.0, near_scale: [0.3, 0.6, 1.5, 1.5], v_matrix: None, v_level: 0.0, capture_policy: None, uncaught_bonus: 0.0 }
     }
 }
 
@@ -260,18 +270,42 @@ pub fn swingup_reward(cfg: &CourseSwingUpReward, params: &AcrobotParams, x: &Sta
     (r, captured)
 }
 
+/// The balancer that judges captures ([`CourseSwingUpReward::capture_policy`]).
+struct CaptureJudge {
+    controller: crate::policy_file::PolicyController,
+    plant: acrobot_sim::Plant,
+    settings: acrobot_control::hybrid::BasinSettings,
+}
+
+impl CaptureJudge {
+    fn holds(&mut self, x: &State) -> bool {
+        acrobot_control::hybrid::is_captured(&self.plant, &mut self.controller, x, &x_star(), &self.settings)
+    }
+}
+
 /// The wrapper applying a [`CourseTask`] on top of an env stack.
 pub struct CourseWrapper<E> {
     env: E,
     task: CourseTask,
     params: AcrobotParams,
     rng: Pcg64,
+    judge: Option<CaptureJudge>,
 }
 
 impl<E: Env> CourseWrapper<E> {
     pub fn new(env: E, task: CourseTask, params: AcrobotParams) -> Result<Self, RlError> {
         task.validate()?;
-        Ok(Self { env, task, params, rng: Pcg64::seed_from_u64(0) })
+        let judge = match &task.objective {
+            Objective::SwingUp(CourseSwingUpReward { capture_policy: Some(dir), .. }) => {
+                let (policy, _) = crate::policy_file::Policy::load(std::path::Path::new(dir))?;
+                let period = policy.task.acrobot.dt;
+                let plant = acrobot_sim::Plant::new(params, acrobot_sim::Integrator::Rk4 { substeps: 10 })?;
+                let settings = crate::hybrid_rl::basin_settings(period, COURSE_U_MAX);
+                Some(CaptureJudge { controller: crate::policy_file::PolicyController::new(policy, "stabilize"), plant, settings })
+            }
+            _ => None,
+        };
+        Ok(Self { env, task, params, rng: Pcg64::seed_from_u64(0), judge })
     }
 }
 
@@ -305,8 +339,15 @@ impl<E: Env> Env for CourseWrapper<E> {
                 (r, fallen)
             }
             Objective::SwingUp(c) => {
-                let (r, captured) = swingup_reward(c, &self.params, &x, u);
-                t.info.success = captured;
+                let (mut r, captured) = swingup_reward(c, &self.params, &x, u);
+                let mut held = captured;
+                if let (true, Some(j)) = (captured, self.judge.as_mut()) {
+                    held = j.holds(&x);
+                    if !held {
+                        r += c.uncaught_bonus - c.capture_bonus;
+                    }
+                }
+                t.info.success = held;
                 (r, captured && c.terminate_on_capture)
             }
         };
@@ -371,6 +412,17 @@ pub fn preset(name: &str) -> Option<TaskConfig> {
             let reward = CourseSwingUpReward { capture: UprightRegion::default(), capture_bonus: 100.0, terminate_on_capture: true, ..Default::default() };
             let mut t = base(name, CourseTask { objective: Objective::SwingUp(reward), starts: vec![hanging_box(1.0)] }, [0.0; 4]);
             t.max_episode_steps = Some(SWINGUP_EPISODE_STEPS);
+            Some(t)
+        }
+        SWINGUP_HELD => {
+            // swingup-course, but a capture pays the full bonus only when the shipped
+            // balancing policy (policies/balance) holds the state; otherwise 20.
+            let mut t = preset(SWINGUP_COURSE)?;
+            t.name = name.into();
+            if let Some(CourseTask { objective: Objective::SwingUp(r), .. }) = t.course.as_mut() {
+                r.capture_policy = Some("policies/balance".into());
+                r.uncaught_bonus = 20.0;
+            }
             Some(t)
         }
         _ => None,

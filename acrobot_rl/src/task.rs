@@ -44,7 +44,7 @@ impl Default for TaskConfig {
 }
 
 /// Names [`TaskConfig::preset`] knows.
-pub const TASKS: &[&str] = &["acrobot-v1", "continuous", "ocp", "ocp-1.5", "ocp-1.7", "ocp-1.85", "swingup", "swingup-notebook", "balance", "swingup-course"];
+pub const TASKS: &[&str] = &["acrobot-v1", "continuous", "ocp", "ocp-1.5", "ocp-1.7", "ocp-1.85", "swingup", "swingup-notebook", "balance", "swingup-course", "swingup-held"];
 
 impl TaskConfig {
     /// Built-in tasks:
