@@ -372,23 +372,26 @@ impl MpcTracker {
             return Control::new(u, "swingup").with_status(SolverStatus::InvalidInput, dt);
         }
         let n = self.settings.horizon;
+        let model = self.model;
+        let x_start = self.reference.x(t);
+        let mut x0r = x_start;
         for k in 0..n {
             let tau = t + k as f64 * h;
             let u_bar = self.reference.u_mean(tau, tau + h);
             let xm = self.reference.x(tau + 0.5 * h);
-            let (a, b) = jacobians(&self.model, &xm, u_bar);
+            let (a, b) = jacobians(&model, &xm, u_bar);
             let (ad, bd) = zoh(&a, &b, h);
-            let model = self.model;
-            let x0r = self.reference.x(tau);
+            let x1r = self.reference.x(tau + h);
             let flow = rk4_integrate(&mut |_s, y: &State| dynamics(&model, y, u_bar), tau, &x0r, 0.25 * h, 4);
-            self.defect[k] = flow - self.reference.x(tau + h);
+            self.defect[k] = flow - x1r;
+            x0r = x1r;
             self.ad[k] = ad;
             self.bd[k] = bd;
             self.uff[k] = u_bar;
             self.lb[k] = -u_max - u_bar;
             self.ub[k] = u_max - u_bar;
         }
-        let e0 = state_error(x, &self.reference.x(t));
+        let e0 = state_error(x, &x_start);
         let terminal = *self.terminal_at(t + n as f64 * h);
         self.qp.build(&self.ad, &self.bd, &self.defect, &e0, &self.stage_q, self.stage_r, &terminal, &self.lb, &self.ub);
         let outcome = self.qp.solve();
