@@ -60,6 +60,14 @@ pub struct TrainingInfo {
     pub final_ep_rew_mean: Option<f64>,
 }
 
+/// Reusable buffers for [`Policy::act_in`].
+#[derive(Clone, Debug, Default)]
+pub struct ActScratch {
+    ws: crate::policy::Workspace<f32>,
+    obs: Vec<f32>,
+    samples: Vec<(f32, f32)>,
+}
+
 /// A runnable policy: network, observation normalization, and the task it acts in.
 #[derive(Clone, Debug)]
 pub struct Policy {
@@ -83,21 +91,28 @@ fn tensor_names(net: &ActorCritic<f32>) -> Vec<(String, Layer, bool)> {
 impl Policy {
     /// Deterministic (or sampled) action for one raw observation.
     pub fn act(&self, obs: &[f32], deterministic: bool, rng: &mut Pcg64) -> Result<Action, RlError> {
+        self.act_in(obs, deterministic, rng, &mut ActScratch::default())
+    }
+
+    /// [`Policy::act`] reusing buffers (no allocation after the first call).
+    pub fn act_in(&self, obs: &[f32], deterministic: bool, rng: &mut Pcg64, s: &mut ActScratch) -> Result<Action, RlError> {
         if obs.len() != self.net.obs_dim {
             return Err(RlError::InvalidInput(format!("observation has {} values, policy expects {}", obs.len(), self.net.obs_dim)));
         }
         if obs.iter().any(|v| !v.is_finite()) {
             return Err(RlError::InvalidInput("observation is not finite".into()));
         }
-        let mut o = obs.to_vec();
-        if let Some(n) = &self.obs_norm {
-            normalize_with(&n.mean, &n.var, n.epsilon, n.clip_obs, obs, &mut o);
+        if s.ws.pi_acts.len() != self.net.pi.len() + 1 {
+            s.ws = self.net.workspace();
         }
-        let mut ws = self.net.workspace();
-        self.net.forward(&o, 1, &mut ws, false);
-        let mut s = Vec::with_capacity(1);
-        self.net.sample(&ws, 1, deterministic, rng, &mut s);
-        Ok(self.net.dist.to_env_action(s[0].0 as f64))
+        s.obs.clear();
+        s.obs.extend_from_slice(obs);
+        if let Some(n) = &self.obs_norm {
+            normalize_with(&n.mean, &n.var, n.epsilon, n.clip_obs, obs, &mut s.obs);
+        }
+        self.net.forward(&s.obs, 1, &mut s.ws, false);
+        self.net.sample(&s.ws, 1, deterministic, rng, &mut s.samples);
+        Ok(self.net.dist.to_env_action(s.samples[0].0 as f64))
     }
 
     /// Torque an action means in this task.
@@ -268,8 +283,9 @@ pub fn run_episode(policy: &Policy, seed: u64, start: Option<[f64; 4]>, determin
         ep.states.push(info.state);
     }
     let dt = policy.task.acrobot.dt;
+    let mut scratch = ActScratch::default();
     loop {
-        let a = policy.act(&obs, deterministic, &mut rng)?;
+        let a = policy.act_in(&obs, deterministic, &mut rng, &mut scratch)?;
         let t = env.step_into(a, &mut obs)?;
         ep.reward += t.reward;
         ep.length += 1;
@@ -331,12 +347,13 @@ pub struct PolicyController {
     name: String,
     rng: Pcg64,
     obs: Vec<f32>,
+    scratch: ActScratch,
 }
 
 impl PolicyController {
     pub fn new(policy: Policy, mode: &'static str) -> Self {
         let name = format!("rl:{}", policy.task.name);
-        Self { policy, mode, name, rng: Pcg64::seed_from_u64(0), obs: vec![0.0; 6] }
+        Self { policy, mode, name, rng: Pcg64::seed_from_u64(0), obs: vec![0.0; 6], scratch: ActScratch::default() }
     }
     pub fn load(path: &Path, mode: &'static str) -> Result<Self, RlError> {
         Ok(Self::new(Policy::load(path)?.0, mode))
@@ -350,7 +367,7 @@ impl PolicyController {
             return Err(RlError::InvalidInput("state is not finite".into()));
         }
         acrobot::observation(&[x[0], x[1], x[2], x[3]], &mut self.obs);
-        let a = self.policy.act(&self.obs, true, &mut self.rng)?;
+        let a = self.policy.act_in(&self.obs, true, &mut self.rng, &mut self.scratch)?;
         Ok(self.policy.torque(a))
     }
 }
