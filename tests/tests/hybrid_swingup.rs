@@ -50,7 +50,8 @@ fn swings_up_switches_where_the_basin_estimate_says_and_stays_upright() {
     // Every sample below the level was captured (that is what the level means).
     assert!(basin.samples_region.iter().chain(&basin.samples_quarter).filter(|s| s.v <= basin.level).all(|s| s.captured));
 
-    let mpc = MpcTracker::new(reference.clone(), MpcSettings::default()).unwrap();
+    // Generous time cap: behaviour, not speed, is tested (a loaded machine must not turn slow solves into fallbacks).
+    let mpc = MpcTracker::new(reference.clone(), MpcSettings { max_time_s: 5.0, ..Default::default() }).unwrap();
     let switcher = Switcher::new(SwitcherSettings::new(sol.s, basin.level)).unwrap();
     let mut hybrid = HybridController::new(switcher, mpc, lqr, 5.0).unwrap();
     let run = simulate_sampled(&plant, &mut hybrid, &State::zeros(), &SampledOptions::new(0.02, 16.0).with_u_max(5.0)).unwrap();

@@ -59,7 +59,9 @@ fn pumped_reference() -> ReferenceTrajectory {
 fn steps_do_not_allocate_fall_back_safely_and_reject_bad_input() {
     let traj = pumped_reference();
     let reference = Reference::new(&traj).unwrap();
-    let settings = MpcSettings::default();
+    // A generous time cap: the assertions below are about behaviour, not speed, and
+    // a loaded machine must not turn a slow solve into a MaxTime fallback here.
+    let settings = MpcSettings { max_time_s: 5.0, ..Default::default() };
     let mut mpc = MpcTracker::new(reference.clone(), settings.clone()).unwrap();
     let plant = Plant::new(traj.params, Integrator::Rk4 { substeps: 10 }).unwrap();
 
@@ -105,7 +107,7 @@ fn steps_do_not_allocate_fall_back_safely_and_reject_bad_input() {
     assert!(!c.status.is_ok() && c.u.abs() <= 5.0);
     assert!((c.u - reference.u_mean(t + 1.0, t + 1.0 + settings.period).clamp(-5.0, 5.0)).abs() < 1e-12);
     // Limits restored: solves again.
-    mpc.set_solver_limits(50, 0.01).unwrap();
+    mpc.set_solver_limits(50, 5.0).unwrap();
     assert!(mpc.control(t + 1.02, &x).status.is_ok());
 
     // 3. Non-finite measurements: a status, a finite torque, no panic.

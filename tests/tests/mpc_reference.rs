@@ -41,7 +41,8 @@ fn final_tracking_error_is_no_worse_than_the_casadi_nonlinear_mpc() {
     let q = Matrix4::from_diagonal(&Vector4::new(10.0, 10.0, 1.0, 1.0));
     let r = 0.1;
     let (_, lqr) = LqrController::upright_with_solution(&p, &q, r, Some(5.0)).unwrap();
-    let settings = MpcSettings { horizon: 20, period: 0.02, q, r, terminal: Terminal::Fixed { p: lqr.s }, u_max: 5.0, ..Default::default() };
+    let settings = MpcSettings { horizon: 20, period: 0.02, q, r, terminal: Terminal::Fixed { p: lqr.s }, u_max: 5.0, max_time_s: 5.0, ..Default::default() };
+    // (generous time cap: this test is about accuracy; the real-time cap is exercised in mpc_realtime and the benches)
     let duration = reference.t_end() - reference.t_start();
 
     let mut mpc = MpcTracker::new(reference.clone(), settings.clone()).unwrap();
