@@ -59,7 +59,11 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
                         report.nodes.iter().filter(|n| !n.ok).map(|n| format!("{}: {}", n.name, n.problem.as_deref().unwrap_or("failed"))).collect::<Vec<_>>().join("; ")
                     ));
                 }
-                match resolve_mcap(Path::new(&report.run_dir)).and_then(|p| RunSeries::read(&p)) {
+                // The recorder writes the rosbag2 directory <run_dir>/<scenario>/.
+                let run_dir = Path::new(&report.run_dir);
+                let bag_dir = run_dir.join(&report.scenario);
+                let bag = if bag_dir.is_dir() { bag_dir } else { run_dir.to_path_buf() };
+                match resolve_mcap(&bag).and_then(|p| RunSeries::read(&p)) {
                     Ok(mut s) => {
                         s.label = label.to_string();
                         series.push(s);
@@ -76,7 +80,13 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let compare_dir = args.report.join("compare");
     std::fs::create_dir_all(&compare_dir).with_context(|| format!("cannot create {}", compare_dir.display()))?;
     let cmp = bags::compare::compare(&series, &compare_dir, &MetricsSettings::default(), "svg")?;
-    let report_file: Option<PathBuf> = if args.no_report { None } else { None };
+    let report_file: Option<PathBuf> = if args.no_report {
+        None
+    } else {
+        common.note("writing the study report (Tasks 1-6, every number computed now)...");
+        let opts = bags::report::ReportOptions { out_dir: args.report.clone(), bags: series.iter().map(|s| s.path.clone()).collect(), ..Default::default() };
+        Some(bags::report::generate(&opts)?.markdown)
+    };
 
     let verdicts: Vec<String> = cmp.runs.iter().map(verdict).collect();
     let value = json!({
