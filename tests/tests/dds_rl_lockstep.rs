@@ -23,16 +23,16 @@ use acrobot_rl::hybrid_rl::{RlHybridSettings, RlPolicies};
 use acrobot_sim::{simulate_sampled, SampledOptions, State};
 use dds_common::*;
 
-/// The policies the lockstep test runs. Until the course balance / swing-up policies
-/// (policies/balance, policies/swingup_course) are shipped these are two shipped
-/// continuous-torque policies on one plant and period (the Task 5.3 swing-up and an
-/// OCP-reward policy); the run starts inside the course region so the switcher enters
-/// `stabilize` (and may leave it again) — both directions of the same `Switcher`.
-const SWINGUP: &str = "policies/swingup";
-const BALANCE: &str = "policies/ocp-1.5";
-const X0: [f64; 4] = [std::f64::consts::PI - 0.1, 0.1, 0.0, 0.0];
+/// The shipped course policies (issue 8): swing-up and balance, course plant, one period.
+/// The explicit-level test starts from a perturbed hanging-down state with a generous c_in,
+/// so the switcher enters `stabilize` as soon as the swing-up reaches the course region
+/// (and may leave it again): both directions of the same `Switcher`, whatever the shipped
+/// scenario's c_in does.
+const SWINGUP: &str = "policies/swingup_course";
+const BALANCE: &str = "policies/balance";
+const X0: [f64; 4] = [0.03, -0.02, 0.01, 0.0];
 const ENTER_LEVEL: f64 = 1.0e4;
-const DURATION: f64 = 10.0;
+const DURATION: f64 = 12.0;
 
 fn root() -> PathBuf {
     tests::peer::workspace_root()
@@ -230,4 +230,88 @@ discovery_timeout = 3.0
     assert!(problem.contains("unknown activation"), "the launcher's report names the cause: {bad}");
     let node_log = std::fs::read_to_string(bad["log"].as_str().unwrap()).unwrap_or_default();
     assert!(node_log.contains("unknown activation") && !node_log.contains("panicked"), "node log: {node_log}");
+}
+
+/// The shipped scenario `acrobot_bringup/scenarios/hybrid_rl.toml` as it is (recorder
+/// included, run from the workspace root like `acrobot run hybrid_rl`): its plant agrees
+/// with the policies', and its lockstep run equals the in-process RL hybrid built from the
+/// scenario's own parameters (policies, c_in, LQR shape, x0, period, duration) to 1e-9.
+#[test]
+fn shipped_hybrid_rl_scenario_over_dds_equals_in_process() {
+    use acrobot_ros::launch::Scenario;
+    require_netns();
+    let file = root().join("acrobot_bringup/scenarios/hybrid_rl.toml");
+    let sc = Scenario::load(&file).expect("shipped scenario parses");
+    let node = |kind: &str, mode: Option<&str>| {
+        sc.nodes
+            .iter()
+            .find(|n| n.kind == kind && mode.is_none_or(|m| n.params.get("mode").and_then(|v| v.as_str()) == Some(m)))
+            .unwrap_or_else(|| panic!("hybrid_rl.toml has no {kind} node {mode:?}"))
+    };
+    let f = |n: &acrobot_ros::launch::NodeSpec, k: &str, default: f64| n.params.get(k).map(|v| v.as_float().or(v.as_integer().map(|i| i as f64)).expect("number")).unwrap_or(default);
+    let list = |n: &acrobot_ros::launch::NodeSpec, k: &str, default: [f64; 4]| -> [f64; 4] {
+        match n.params.get(k).and_then(|v| v.as_array()) {
+            Some(a) => {
+                let v: Vec<f64> = a.iter().map(|x| x.as_float().or(x.as_integer().map(|i| i as f64)).expect("number")).collect();
+                [v[0], v[1], v[2], v[3]]
+            }
+            None => default,
+        }
+    };
+    let (swn, ban, hyb, sim) = (node("rl", Some("swingup")), node("rl", Some("stabilize")), node("hybrid", None), node("simulator", None));
+    assert!(sc.nodes.iter().any(|n| n.kind == "recorder"), "the scenario is recorded");
+    let policy = |n: &acrobot_ros::launch::NodeSpec| root().join(n.params["policy"].as_str().expect("policy path"));
+    let pols = RlPolicies::load(&policy(swn), &policy(ban)).expect("the scenario's policies load and fit together");
+    assert!((pols.period() - sc.period).abs() < 1e-12, "scenario period {} vs the policies' {}", sc.period, pols.period());
+    // The hybrid node's and the simulator's plant (course defaults unless given) must be the policies'.
+    for n in [hyb, sim] {
+        let p: acrobot_sim::AcrobotParams = match n.params.get("params") {
+            Some(v) => v.clone().try_into().expect("params table"),
+            None => Default::default(),
+        };
+        assert_eq!(p, pols.params(), "node {} plant differs from the policies' plant", n.name);
+    }
+    assert!(sim.params.get("integrator").is_none(), "the comparison assumes the simulator's default RK4 (10 substeps)");
+    let level = f(hyb, "enter_level", 0.0);
+    assert!(level > 0.0, "hybrid_rl.toml should state c_in (enter_level > 0; 0 would estimate it from the LQR's basin, not the policy's)");
+    let q = list(hyb, "lqr_q", [10.0, 10.0, 1.0, 1.0]);
+    let u_max = f(hyb, "u_max", 5.0);
+    assert_eq!(f(sim, "u_max", 5.0), u_max, "simulator and switcher clamp alike");
+    let x0 = list(sim, "x0", [0.0; 4]);
+
+    let dir = scratch("dds_rl_shipped");
+    let out = Command::new(acrobot_exe())
+        .current_dir(root())
+        .env("ROS_DOMAIN_ID", "44")
+        .arg("--json")
+        .arg("--out")
+        .arg(dir.join("runs"))
+        .arg("run")
+        .arg(&file)
+        .output()
+        .expect("start acrobot run");
+    let log = String::from_utf8_lossy(&out.stderr);
+    let report: serde_json::Value = serde_json::from_str(String::from_utf8_lossy(&out.stdout).lines().last().unwrap_or("null")).unwrap_or_default();
+    assert!(out.status.success(), "acrobot run hybrid_rl failed ({}):\n{log}\n{report}", out.status);
+    let run_dir = PathBuf::from(report["run_dir"].as_str().expect("run_dir"));
+    let dds = load_run(&run_dir.join("simulator_run.json"));
+
+    let settings = RlHybridSettings { lqr_q: q, lqr_r: f(hyb, "lqr_r", 1.0), enter_level: level, u_max, duration: sc.duration, hold_s: sc.duration.min(10.0), ..Default::default() };
+    let mut hybrid = pols.hybrid(&settings).expect("RL hybrid");
+    let plant = pols.plant(settings.substeps).expect("plant");
+    let reference = simulate_sampled(&plant, &mut hybrid, &State::from(x0), &SampledOptions::new(sc.period, sc.duration).with_u_max(u_max)).expect("in-process run");
+    let dx = max_state_diff(&dds.x, &reference.x);
+    assert!(dx <= 1e-9, "shipped hybrid_rl over DDS vs in process: max state difference {dx:e}");
+    let du = dds.u.iter().zip(&reference.u).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(du <= 1e-9, "max torque difference = {du:e}");
+    let rec = report["nodes"].as_array().unwrap().iter().find(|n| n["kind"] == "recorder").expect("recorder in the report");
+    assert_eq!(rec["ok"], true, "{rec}");
+    assert_eq!(rec["summary"]["report"]["bag"]["counts"]["/joint_states"].as_u64(), Some(reference.x.len() as u64), "every state recorded: {rec}");
+    eprintln!(
+        "shipped hybrid_rl: {} steps, max |dx| = {dx:e}, {} switch event(s), final state {:?}, wall {} s",
+        reference.u.len(),
+        hybrid.events().len(),
+        reference.x.last().unwrap().as_slice(),
+        report["wall_s"]
+    );
 }
