@@ -88,3 +88,17 @@ fn bad_inputs_give_typed_errors() {
     let nan_guess = InitialGuess::Explicit { x: &xs, u: &us };
     assert!(matches!(ocp::solve(&pb, &s, &nan_guess), Err(OcpError::InvalidGuess(_))));
 }
+
+#[test]
+fn just_below_the_shortest_horizon_both_solvers_report_infeasible() {
+    // `acrobot swingup --min-horizon` brackets T_min in (4.5625, 4.578] s; at T = 4.5 IPOPT's own
+    // infeasibility detection must agree with our Infeasible status.
+    let problem = SwingUpProblem { horizon: 4.5, ..SwingUpProblem::default() };
+    let settings = SqpSettings { max_duration: Duration::from_secs(10), ..SqpSettings::default() };
+    let sol = ocp::solve(&problem, &settings, &InitialGuess::LinearInterpolation).expect("valid problem");
+    let infeasible_type = matches!(sol.status, OcpStatus::Infeasible | OcpStatus::MaxIterations | OcpStatus::MaxTime);
+    assert!(infeasible_type && sol.constraint_violation > 1e-3, "T = 4.5 gave {:?}: {}", sol.status, sol.message);
+    let peer = run_peer("ocp_casadi.py", &["--horizon".into(), "4.5".into()], None);
+    assert_eq!(peer["status"].as_str(), Some("Infeasible_Problem_Detected"), "IPOPT at T = 4.5: {}", peer["status"]);
+    assert!(!peer["success"].as_bool().unwrap_or(true));
+}
