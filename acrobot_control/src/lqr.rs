@@ -11,6 +11,12 @@
 //!
 //! # Method
 //!
+//! 0. **Single-input spectral start** (tried first, [`LqrSettings::spectral_start`]):
+//!    the optimal closed-loop polynomial from the Chang–Letov spectral factorization
+//!    Δc(s)Δc(−s) = Δ(s)Δ(−s) + R⁻¹ n(−s)ᵀ Q n(s), n(s) = adj(sI − A) B (a quartic in
+//!    s², roots by Aberth–Ehrlich), the gain placing its stable roots by Ackermann's
+//!    formula, then S by a Lyapunov solve and Newton–Kleinman polishing (step 2) and
+//!    the checks of step 3. Any ill-posed step hands over to steps 1–3.
 //! 1. **Matrix sign function** of the Hamiltonian
 //!    `H = [[A, −G], [−Q, −Aᵀ]]`, G = B R⁻¹ Bᵀ, by the scaled Newton iteration
 //!    `Z₀ = H, Z_{k+1} = ½ (c_k Z_k + (c_k Z_k)⁻¹)`, `c_k = |det Z_k|^(−1/8)`
@@ -89,11 +95,14 @@ pub struct LqrSettings {
     pub max_newton_steps: usize,
     /// Largest accepted relative CARE residual.
     pub max_residual: f64,
+    /// Try the single-input spectral-factorization start (Chang–Letov + Ackermann)
+    /// before the Hamiltonian sign function; the sign function remains the fallback.
+    pub spectral_start: bool,
 }
 
 impl Default for LqrSettings {
     fn default() -> Self {
-        Self { max_sign_iterations: 100, sign_tolerance: 1e-10, max_newton_steps: 8, max_residual: 1e-9 }
+        Self { max_sign_iterations: 100, sign_tolerance: 1e-10, max_newton_steps: 8, max_residual: 1e-9, spectral_start: true }
     }
 }
 
@@ -288,6 +297,11 @@ pub fn lqr_with(a: &Matrix4<f64>, b: &Vector4<f64>, q: &Matrix4<f64>, r: f64, se
     settings.validate()?;
     check_inputs(a, b, q, r)?;
     let q = 0.5 * (q + q.transpose());
+    if settings.spectral_start {
+        if let Some(sol) = solve_spectral(a, b, &q, r, settings) {
+            return Ok(sol);
+        }
+    }
     match solve_care(a, b, &q, r, settings) {
         Ok(sol) => Ok(sol),
         Err(e) => Err(diagnose(a, b).unwrap_or(e)),
@@ -335,11 +349,15 @@ fn solve_care(a: &Matrix4<f64>, b: &Vector4<f64>, q: &Matrix4<f64>, r: f64, sett
         return Err(LqrError::NoStabilizingSolution { reason: "non-finite sign-function solution".into() });
     }
 
-    // Newton–Kleinman refinement, keeping the best residual.
+    // Newton–Kleinman refinement, keeping the best residual. (NK makes S_j decrease
+    // monotonically, not the residual, so a step that does not lower it is kept as
+    // the next iterate; the loop ends after 3 such steps in a row.)
     let mut res = care_residual(a, b, q, r, &s);
+    let (mut best, mut best_res) = (s, res);
     let mut iterations = 0;
+    let mut stalled = 0;
     for _ in 0..settings.max_newton_steps {
-        if res <= 4.0 * f64::EPSILON {
+        if best_res <= 4.0 * f64::EPSILON {
             break;
         }
         iterations += 1;
@@ -348,17 +366,26 @@ fn solve_care(a: &Matrix4<f64>, b: &Vector4<f64>, q: &Matrix4<f64>, r: f64, sett
         let c = q + k.transpose() * k * r;
         let Some(next) = lyapunov(&acl, &c) else { break };
         let next_res = care_residual(a, b, q, r, &next);
-        // Stop when the step does not help (also when it is NaN).
-        if next_res.is_nan() || next_res >= res {
+        if next_res.is_nan() {
             break;
         }
         let change = (next - s).norm();
         s = next;
         res = next_res;
+        if res < best_res {
+            (best, best_res) = (s, res);
+            stalled = 0;
+        } else {
+            stalled += 1;
+            if stalled >= 3 {
+                break;
+            }
+        }
         if change <= 1e-15 * s.norm() {
             break;
         }
     }
+    let (s, res) = (best, best_res);
     if res.is_nan() || res > settings.max_residual {
         return Err(LqrError::NoConvergence { iterations: settings.max_sign_iterations + iterations, residual: res });
     }
@@ -371,6 +398,194 @@ fn solve_care(a: &Matrix4<f64>, b: &Vector4<f64>, q: &Matrix4<f64>, r: f64, sett
         });
     }
     Ok(LqrSolution { k, s, closed_loop_eigenvalues, residual: res })
+}
+
+/// Characteristic polynomial det(sI − M) = s⁴ + c[3] s³ + c[2] s² + c[1] s + c[0]
+/// from the power sums p_k = tr(Mᵏ) by Newton's identities.
+fn char_poly(m: &Matrix4<f64>) -> [f64; 4] {
+    let m2 = m * m;
+    let p1 = m.trace();
+    let p2 = m2.trace();
+    let p3 = m2.component_mul(&m.transpose()).sum();
+    let p4 = m2.component_mul(&m2.transpose()).sum();
+    let e1 = p1;
+    let e2 = (e1 * p1 - p2) / 2.0;
+    let e3 = (e2 * p1 - e1 * p2 + p3) / 3.0;
+    let e4 = (e3 * p1 - e2 * p2 + e1 * p3 - p4) / 4.0;
+    [e4, -e3, e2, -e1]
+}
+
+/// Roots of the monic quartic z⁴ + c[3] z³ + c[2] z² + c[1] z + c[0] by the
+/// Aberth–Ehrlich iteration (cubically convergent, all roots at once).
+fn quartic_roots(c: &[f64; 4]) -> Option<[Complex<f64>; 4]> {
+    let eval = |z: Complex<f64>| {
+        let p = (((z + c[3]) * z + c[2]) * z + c[1]) * z + c[0];
+        let dp = ((z * 4.0 + 3.0 * c[3]) * z + 2.0 * c[2]) * z + c[1];
+        (p, dp)
+    };
+    // Start on a circle of radius |c0|^(1/4) (the geometric mean of the root moduli),
+    // off the real axis.
+    let radius = if c[0] != 0.0 { c[0].abs().powf(0.25) } else { 1.0 };
+    let mut z: [Complex<f64>; 4] = std::array::from_fn(|k| Complex::from_polar(radius, 0.4 + k as f64 * std::f64::consts::FRAC_PI_2));
+    // Stop one sweep after the relative corrections drop below 1e-12 (cubic
+    // convergence: that sweep lands at rounding level; waiting for exact zero
+    // corrections can cycle at the last bits).
+    let mut settled = false;
+    for _ in 0..100 {
+        let mut biggest = 0.0_f64;
+        for i in 0..4 {
+            let (p, dp) = eval(z[i]);
+            if p.norm() == 0.0 {
+                continue;
+            }
+            let ratio = p / dp;
+            let mut rep = Complex::new(0.0, 0.0);
+            for j in 0..4 {
+                if j != i {
+                    rep += Complex::new(1.0, 0.0) / (z[i] - z[j]);
+                }
+            }
+            let w = ratio / (Complex::new(1.0, 0.0) - ratio * rep);
+            if !(w.re.is_finite() && w.im.is_finite()) {
+                return None;
+            }
+            z[i] -= w;
+            biggest = biggest.max(w.norm() / z[i].norm().max(1e-300));
+        }
+        if settled {
+            return Some(z);
+        }
+        settled = biggest <= 1e-12;
+    }
+    // Not settled to the last bit: accept if every residual is at rounding level.
+    let scale = 1.0 + c.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    z.iter().all(|&zi| eval(zi).0.norm() <= 1e-10 * scale * zi.norm().max(1.0).powi(4)).then_some(z)
+}
+
+/// Routh–Hurwitz for s⁴ + a3 s³ + a2 s² + a1 s + a0: every root in Re s < 0.
+fn hurwitz(c: &[f64; 4]) -> bool {
+    let [a0, a1, a2, a3] = *c;
+    a0 > 0.0 && a1 > 0.0 && a2 > 0.0 && a3 > 0.0 && a3 * a2 > a1 && a3 * a2 * a1 > a1 * a1 + a3 * a3 * a0
+}
+
+/// Single-input fast path. The optimal closed-loop polynomial Δc follows from the
+/// spectral factorization (Chang–Letov / return-difference equality)
+///
+/// ```text
+/// Δc(s) Δc(−s) = Δ(s) Δ(−s) + R⁻¹ n(−s)ᵀ Q n(s),   n(s) = adj(sI − A) B,
+/// ```
+///
+/// an even polynomial, i.e. a quartic in w = s²; its stable factor has the roots
+/// s_i = −√w_i. Ackermann's formula K = e₄ᵀ 𝒞⁻¹ Δc(A) gives the gain placing them,
+/// the Lyapunov equation of A − BK gives S, and Newton–Kleinman steps polish (K, S)
+/// to the CARE's rounding level (the closed-loop check is Routh–Hurwitz on
+/// det(sI − A + BK) plus the eigenvalues of A − BK). `None` (→ the sign-function path) whenever a step is
+/// ill-posed: repeated or imaginary-axis roots, a singular 𝒞, a residual that does
+/// not reach [`LqrSettings::max_residual`], or a closed loop that fails Routh–Hurwitz.
+fn solve_spectral(a: &Matrix4<f64>, b: &Vector4<f64>, q: &Matrix4<f64>, r: f64, settings: &LqrSettings) -> Option<LqrSolution> {
+    let d = char_poly(a); // Δ(s) = s⁴ + d3 s³ + d2 s² + d1 s + d0
+    // n(s) = v1 s³ + v2 s² + v3 s + v4 with v1 = B, v_{k+1} = A v_k + d_{4−k} B.
+    let v1 = *b;
+    let v2 = a * v1 + b * d[3];
+    let v3 = a * v2 + b * d[2];
+    let v4 = a * v3 + b * d[1];
+    let w = Matrix4::from_columns(&[v4, v3, v2, v1]); // column p multiplies s^p
+    let g = w.transpose() * q * w; // g[(p, q)] = w_pᵀ Q w_q
+    let dfull = [d[0], d[1], d[2], d[3], 1.0];
+    // Coefficients of the even polynomial in w = s²: P(w) = Σ_j c_j w^j, c_4 = 1.
+    let mut pc = [0.0_f64; 5];
+    for (i, di) in dfull.iter().enumerate() {
+        for (j, dj) in dfull.iter().enumerate() {
+            if (i + j) % 2 == 0 {
+                let sign = if j % 2 == 0 { 1.0 } else { -1.0 };
+                pc[(i + j) / 2] += di * dj * sign;
+            }
+        }
+    }
+    for p in 0..4 {
+        for qq in 0..4 {
+            if (p + qq) % 2 == 0 {
+                let sign = if p % 2 == 0 { 1.0 } else { -1.0 };
+                pc[(p + qq) / 2] += sign * g[(p, qq)] / r;
+            }
+        }
+    }
+    if (pc[4] - 1.0).abs() > 1e-12 || pc.iter().any(|v| !v.is_finite()) {
+        return None;
+    }
+    let roots_w = quartic_roots(&[pc[0], pc[1], pc[2], pc[3]])?;
+    let poles: [Complex<f64>; 4] = std::array::from_fn(|i| -roots_w[i].sqrt());
+    let scale = poles.iter().fold(0.0_f64, |m, p| m.max(p.norm())).max(1e-300);
+    if poles.iter().any(|p| p.re >= -1e-8 * scale) {
+        return None;
+    }
+    // Δc(s) = Π (s − s_i), real coefficients.
+    let mut dc = [Complex::new(1.0, 0.0), Complex::new(0.0, 0.0), Complex::new(0.0, 0.0), Complex::new(0.0, 0.0), Complex::new(0.0, 0.0)];
+    // dc holds coefficients from the highest power down: dc[0] s^k + dc[1] s^(k−1) + …
+    for (k, p) in poles.iter().enumerate() {
+        for i in (1..=k + 1).rev() {
+            let prev = dc[i - 1];
+            dc[i] -= prev * *p;
+        }
+    }
+    let alpha = [dc[4].re, dc[3].re, dc[2].re, dc[1].re]; // α0..α3
+    // Ackermann: y = 𝒞⁻ᵀ e₄, K = yᵀ Δc(A).
+    let ctrb = Matrix4::from_columns(&[v1, a * v1, a * (a * v1), a * (a * (a * v1))]);
+    let y = ctrb.transpose().lu().solve(&Vector4::new(0.0, 0.0, 0.0, 1.0))?;
+    let r0 = y.transpose();
+    let r1 = r0 * a;
+    let r2 = r1 * a;
+    let r3 = r2 * a;
+    let r4 = r3 * a;
+    let mut k = r4 + r3 * alpha[3] + r2 * alpha[2] + r1 * alpha[1] + r0 * alpha[0];
+    if !all_finite(&k) {
+        return None;
+    }
+    // S from the Lyapunov equation of this gain, then Newton–Kleinman steps (best kept).
+    let mut best: Option<(Matrix4<f64>, f64)> = None;
+    let mut stalled = 0;
+    for _ in 0..settings.max_newton_steps.max(1) + 1 {
+        let acl = a - b * k;
+        let Some(next) = lyapunov(&acl, &(q + k.transpose() * k * r)) else { break };
+        let next_res = care_residual(a, b, q, r, &next);
+        if next_res.is_nan() {
+            break;
+        }
+        k = b.transpose() * next / r;
+        match best {
+            Some((_, br)) if next_res >= br => {
+                stalled += 1;
+                if stalled >= 3 {
+                    break;
+                }
+            }
+            _ => {
+                best = Some((next, next_res));
+                stalled = 0;
+            }
+        }
+        if next_res <= 8.0 * f64::EPSILON {
+            break;
+        }
+    }
+    let (s, res) = best?;
+    if res.is_nan() || res > settings.max_residual {
+        return None;
+    }
+    let s = 0.5 * (s + s.transpose());
+    let k = b.transpose() * s / r;
+    let acl = a - b * k;
+    let cl = char_poly(&acl);
+    if !hurwitz(&cl) {
+        return None;
+    }
+    // Closed-loop eigenvalues from A − BK by the (backward-stable) Schur method: the
+    // polynomial roots lose relative accuracy on small poles next to large ones.
+    let ev = sorted_eigenvalues(&acl);
+    if ev.iter().any(|e| e.re.is_nan() || e.re >= 0.0) {
+        return None;
+    }
+    Some(LqrSolution { k, s, closed_loop_eigenvalues: ev, residual: res })
 }
 
 /// [`lqr`] for dynamically sized input (A 4×4, B 4×1, Q 4×4, R 1×1), e.g. parsed from files.
