@@ -45,8 +45,9 @@ impl Real for f32 {
 }
 impl Real for f64 {}
 
-/// Eigen's `generic_fast_tanh_float`.
+/// Eigen's `generic_fast_tanh_float` (its published constants, kept digit for digit).
 #[inline]
+#[allow(clippy::excessive_precision)]
 pub fn fast_tanh_f32(x: f32) -> f32 {
     const A1: f32 = 4.893_524_558_917_86e-3;
     const A3: f32 = 6.372_619_288_754_36e-4;
@@ -146,11 +147,31 @@ pub fn forward<T: Real>(params: &[T], layers: &[Layer], batch: usize, acts: &mut
         y.resize(batch * l.out_dim, T::zero());
         let w = &params[l.w_off..l.w_off + l.in_dim * l.out_dim];
         let b = &params[l.b_off..l.b_off + l.out_dim];
+        // For batches, Wᵀ (in × out) turns each row into `in` axpy updates over the outputs,
+        // which vectorize without horizontal reductions; single rows use dot products.
+        let wt: Vec<T> = if batch >= 4 {
+            let mut t = vec![T::zero(); l.in_dim * l.out_dim];
+            for o in 0..l.out_dim {
+                for i in 0..l.in_dim {
+                    t[i * l.out_dim + o] = w[o * l.in_dim + i];
+                }
+            }
+            t
+        } else {
+            Vec::new()
+        };
         for r in 0..batch {
             let xr = &x[r * l.in_dim..(r + 1) * l.in_dim];
             let yr = &mut y[r * l.out_dim..(r + 1) * l.out_dim];
-            for o in 0..l.out_dim {
-                yr[o] = b[o] + dot(xr, &w[o * l.in_dim..(o + 1) * l.in_dim]);
+            if wt.is_empty() {
+                for o in 0..l.out_dim {
+                    yr[o] = b[o] + dot(xr, &w[o * l.in_dim..(o + 1) * l.in_dim]);
+                }
+            } else {
+                yr.copy_from_slice(b);
+                for i in 0..l.in_dim {
+                    axpy(xr[i], &wt[i * l.out_dim..(i + 1) * l.out_dim], yr);
+                }
             }
             if k + 1 < n {
                 for v in yr.iter_mut() {
@@ -276,6 +297,25 @@ pub fn clip_grad_norm<T: Real>(grads: &mut [T], max_norm: f64) -> f64 {
 mod tests {
     use super::*;
     use rand::SeedableRng;
+
+    #[test]
+    fn batched_and_single_row_forward_agree() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(9);
+        let mut off = 0;
+        let layers = layout(&[6, 64, 64, 3], &mut off);
+        let p: Vec<f64> = (0..off).map(|_| rng.sample::<f64, _>(StandardNormal) * 0.2).collect();
+        let b = 8;
+        let x: Vec<f64> = (0..b * 6).map(|_| rng.sample::<f64, _>(StandardNormal)).collect();
+        let mut acts = vec![x.clone(), vec![], vec![], vec![]];
+        forward(&p, &layers, b, &mut acts);
+        for r in 0..b {
+            let mut one = vec![x[r * 6..(r + 1) * 6].to_vec(), vec![], vec![], vec![]];
+            forward(&p, &layers, 1, &mut one);
+            for k in 0..3 {
+                assert!((one[3][k] - acts[3][r * 3 + k]).abs() < 1e-12);
+            }
+        }
+    }
 
     #[test]
     fn fast_tanh_is_close() {
