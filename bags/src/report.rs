@@ -44,11 +44,25 @@ pub struct ReportOptions {
     /// Solve the swing-up OCP (Task 3.1; a few seconds).
     pub ocp: bool,
     pub params: AcrobotParams,
+    /// Sections computed by the caller (e.g. the CLI's hybrid runs), placed after Task 3.1
+    /// and before Task 6; their figures must already be in `out_dir/figures/`.
+    pub extra: Vec<ExtraSection>,
+}
+
+/// A section computed outside this module.
+#[derive(Clone, Debug, Default)]
+pub struct ExtraSection {
+    /// Short name for the section list, e.g. `Task 4`.
+    pub name: String,
+    /// Markdown, starting with its `##` heading.
+    pub markdown: String,
+    pub figures: Vec<PathBuf>,
+    pub numbers: serde_json::Value,
 }
 
 impl Default for ReportOptions {
     fn default() -> Self {
-        Self { out_dir: PathBuf::from("report"), bags: Vec::new(), ocp: true, params: AcrobotParams::default() }
+        Self { out_dir: PathBuf::from("report"), bags: Vec::new(), ocp: true, params: AcrobotParams::default(), extra: Vec::new() }
     }
 }
 
@@ -329,6 +343,13 @@ pub fn generate(opts: &ReportOptions) -> BagResult<ReportOutput> {
     task2(&mut body, &p)?;
     if opts.ocp {
         task3(&mut body, &p)?;
+    }
+    for e in &opts.extra {
+        body.md += &e.markdown;
+        body.md += "\n";
+        body.figures.extend(e.figures.iter().cloned());
+        body.numbers.insert(e.name.clone(), e.numbers.clone());
+        body.sections.push(e.name.clone());
     }
     if opts.bags.len() >= 2 {
         task6(&mut body, &opts.bags, &opts.out_dir)?;
