@@ -478,9 +478,9 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
             if mu >= settings.penalty_max {
                 status = OcpStatus::Infeasible;
                 message = format!(
-                    "infeasible: no input with |u| <= {} reaches the goal in T = {} s from x0; the SQP is stationary for the l1 \
-                     penalty at its cap mu = {:.1e} with constraint violation {:.3e} (terminal ||x_N - goal||_inf = {:.3e}), \
-                     a local minimizer of the violation",
+                    "infeasible: no input with |u| <= {} found that reaches the goal in T = {} s from x0; the SQP is stationary for \
+                     the l1 penalty at its cap mu = {:.1e} with constraint violation {:.3e} (terminal ||x_N - goal||_inf = {:.3e}), \
+                     a local minimizer of the violation (a local method cannot rule out a distant feasible solution)",
                     problem.u_max, problem.horizon, mu, vinf, vterm
                 );
                 break;
