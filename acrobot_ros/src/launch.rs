@@ -103,7 +103,7 @@ impl Scenario {
         if !(self.period.is_finite() && self.period > 0.0) {
             return bad(format!("period = {} must be > 0", self.period));
         }
-        if !(self.grace.is_finite() && self.grace >= 0.0) || !(self.startup_timeout.is_finite() && self.startup_timeout > 0.0) {
+        if !(self.grace.is_finite() && self.grace >= 0.0 && self.startup_timeout.is_finite() && self.startup_timeout > 0.0) {
             return bad("grace and startup_timeout must be finite, >= 0 / > 0".into());
         }
         let sims = self.nodes.iter().filter(|n| n.kind == "simulator").count();
