@@ -16,8 +16,12 @@
 //!   the three overlay figures and the metrics table of [`crate::compare`],
 //!   and a discussion derived from those metrics.
 //!
-//! Sections whose library is not available in this build are left out (the
-//! report says which tasks it covers); no number is ever a placeholder.
+//! The CLI (`acrobot_bringup/src/cmd/report.rs`) adds, through
+//! [`ReportOptions::extra`], Tasks 3.2 and 4 (the MPC-tracked swing-up and the
+//! hybrid MPC → LQR run, with the `acrobot hybrid` implementation) and Task 5
+//! (the shipped PPO policies evaluated with `acrobot_rl::evaluate`). A section
+//! whose inputs are missing (Task 6 without two bags) is left out — the report
+//! lists the sections it has; no number is ever a placeholder.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

@@ -2,7 +2,8 @@
 //! notebook as one Markdown report (`DIR/report.md`, figures in `DIR/figures/`), every number
 //! computed while it is generated (see `bags::report`). Tasks 3.2 and 4 (MPC tracking of the
 //! swing-up reference and the hybrid MPC → LQR controller) are run here with the `acrobot
-//! hybrid` implementation and its defaults; Task 6 needs at least two recorded bags.
+//! hybrid` implementation and its defaults; Task 5 evaluates the shipped policies with
+//! `acrobot_rl::evaluate`; Task 6 needs at least two recorded bags.
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -24,6 +25,12 @@ pub struct Args {
     /// Skip the MPC / hybrid section (Tasks 3.2 and 4).
     #[arg(long)]
     pub no_hybrid: bool,
+    /// Skip the RL evaluation (Task 5).
+    #[arg(long)]
+    pub no_rl: bool,
+    /// Episodes per shipped policy in Task 5.
+    #[arg(long, default_value_t = 100)]
+    pub rl_episodes: usize,
 }
 
 /// `acrobot hybrid`'s arguments with their defaults.
@@ -90,6 +97,30 @@ fn hybrid_section(fig_dir: &std::path::Path) -> anyhow::Result<bags::report::Ext
     Ok(bags::report::ExtraSection { name: "Tasks 3.2 and 4".into(), markdown: md, figures: vec![fig], numbers: v.clone() })
 }
 
+/// Task 5: the shipped policies evaluated now (deterministic, episodes reset with seeds 1000…).
+fn rl_section(episodes: usize) -> anyhow::Result<bags::report::ExtraSection> {
+    let mut md = String::new();
+    writeln!(md, "## Task 5 — reinforcement learning (the shipped PPO policies, evaluated now)\n")?;
+    writeln!(md, "Each policy in `policies/<task>/` is loaded (safetensors + JSON sidecar) and run deterministically for {episodes} episodes, episode i reset with seed 1000 + i, in its own task stack (plant, period, torque limit, reward, time limit).\n")?;
+    writeln!(md, "| task | what | mean return ± std | success rate | mean episode length [steps] |\n|---|---|---|---|---|")?;
+    let mut nums = serde_json::Map::new();
+    for (task, what) in [
+        ("acrobot-v1", "Task 5.1: Gymnasium Acrobot-v1 (discrete torque {−1, 0, 1})"),
+        ("ocp-1.5", "Task 5.2: ±5 N·m, OCP-like reward, success height 1.5 m"),
+        ("ocp-1.7", "Task 5.2: success height 1.7 m"),
+        ("ocp-1.85", "Task 5.2: success height 1.85 m"),
+        ("swingup", "Task 5.3: ±5 N·m swing-up reward, ends at h ≥ 1.8 m"),
+    ] {
+        let dir = super::rl::shipped_policy_dir(task);
+        let (policy, _) = acrobot_rl::Policy::load(&dir).map_err(|e| anyhow::anyhow!("policy {}: {e}", dir.display()))?;
+        let r = acrobot_rl::evaluate(&policy, episodes, 1000, true)?;
+        writeln!(md, "| `{task}` | {what} | {:.1} ± {:.1} | {:.0} % | {:.1} |", r.mean_reward, r.std_reward, 100.0 * r.success_rate, r.mean_length)?;
+        nums.insert(task.into(), json!({"mean_reward": r.mean_reward, "std_reward": r.std_reward, "success_rate": r.success_rate, "mean_length": r.mean_length, "episodes": r.episodes}));
+    }
+    writeln!(md)?;
+    Ok(bags::report::ExtraSection { name: "Task 5".into(), markdown: md, figures: vec![], numbers: serde_json::Value::Object(nums) })
+}
+
 pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let out = common.out_dir()?.to_path_buf();
     let fig_dir = out.join("figures");
@@ -97,6 +128,9 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let mut extra = Vec::new();
     if !args.no_hybrid {
         extra.push(hybrid_section(&fig_dir)?);
+    }
+    if !args.no_rl {
+        extra.push(rl_section(args.rl_episodes)?);
     }
     let opts = bags::report::ReportOptions { out_dir: out, bags: args.bags.clone(), ocp: !args.no_ocp, extra, ..Default::default() };
     let rep = bags::report::generate(&opts)?;
