@@ -1,4 +1,52 @@
-//! DDS glue for the Acrobot nodes (ros2-client 0.12 on rustdds 0.15).
+//! DDS glue for the Acrobot nodes: ros2-client 0.12 on rustdds 0.15, no ROS install.
+//!
+//! * [`env`]: the `DomainParticipant` from `ROS_DOMAIN_ID` / `ROS_AUTOMATIC_DISCOVERY_RANGE`
+//!   (LOCALHOST default) / `ROS_STATIC_PEERS` (not supported by rustdds: warned), and the guard
+//!   that refuses to open a participant unless `ACROBOT_NETNS=1` (`scripts/netns-run`) or
+//!   `ACROBOT_ALLOW_HOST_NETWORK=1`.
+//! * [`qos`]: the explicit profiles (Reliable, KeepLast 10; state topics TransientLocal for late
+//!   joiners, command/status topics Volatile) used on both ends.
+//! * [`node`]: a ros2-client `Node` with its settings declared as ROS parameters, typed
+//!   publishers/subscriptions, SIGINT/SIGTERM → clean stop.
+//! * [`raw`]: **for the recorder** — [`raw::RawSubscription`] hands over each sample's serialized
+//!   bytes (CDR encapsulation header + payload, exactly as on the wire, no re-serialization) with
+//!   the writer's sequence number and timestamps.
+//! * [`simulator`], [`controller_node`], [`switcher_node`]: the node loops; the `acrobot node
+//!   <kind>` subcommand wires them to the libraries (LQR, MPC, `hybrid::Switcher`, policies).
+//! * [`launch`]: scenario TOML → one process per node, discovery, run, SIGINT/SIGKILL, per-node
+//!   exit report; the recorder hook is documented there.
+//!
+//! # The node graph (defaults)
+//! | node | subscribes | publishes |
+//! |---|---|---|
+//! | simulator | `/acrobot/effort` (real time), `/acrobot/status` (lockstep) | `/joint_states`, `/clock` |
+//! | controller `<c>` (lqr, mpc, rl/…) | `/joint_states` | `/<c>/effort` (Float64), `/<c>/status` (ControllerStatus) |
+//! | hybrid switcher | `/joint_states`, `/<c>/status` of each candidate | `/acrobot/effort`, `/acrobot/status`, `/hybrid/status` |
+//!
+//! A controller that drives the plant alone publishes on `/acrobot/effort` and `/acrobot/status`.
+//!
+//! # The lockstep protocol (DDS run == in-process `simulate_sampled`, bit for bit)
+//! 1. The simulator waits until it has discovered its readers and the writer of its status topic.
+//! 2. Step k: it publishes `JointState` stamped t_k = k·h (computed, not accumulated) with x_k.
+//! 3. Every controller node answers each *new* stamp once: it recovers t = round(stamp/h)·h — the
+//!    in-process t_k exactly — calls `Controller::control(t, x_k)`, publishes the Float64 and a
+//!    `ControllerStatus` with `state_stamp` = the stamp answered and `effort` = the Float64 value.
+//!    A repeated stamp is answered from a cache (no second `control` call).
+//! 4. The switcher waits for every candidate's status for that stamp, decides with the same
+//!    `Switcher` as the in-process `HybridController`, clamps to ±u_max, and publishes its own
+//!    Float64 + `ControllerStatus` (+ `HybridStatus`) for the stamp.
+//! 5. The simulator takes the status whose `state_stamp` is t_k's stamp (others are ignored),
+//!    rejects non-finite (zero torque, counted) and clamps (counted) exactly like
+//!    `simulate_sampled`, and steps `Plant::step(t_k, x_k, u_k, h)`. No answer within
+//!    `resend_interval` → the same state is published again; within `answer_timeout` → the run fails.
+//!
+//! f64 values travel unchanged through CDR, so every x_k, u_k equals the in-process value
+//! (`tests/tests/dds_lockstep.rs` checks ≤ 1e-9; the difference measured is 0).
+//!
+//! # Real time
+//! The simulator steps at wall-clock period h, applies the latest valid `/acrobot/effort`, and
+//! zero torque when none arrived for `command_timeout` (counted, logged); states keep flowing.
+
 pub mod controller_node;
 pub mod env;
 pub mod error;
