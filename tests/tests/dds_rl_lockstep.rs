@@ -5,11 +5,16 @@
 //!   switcher node, in lockstep, as separate processes — every state equals the
 //!   in-process RL hybrid (`acrobot_rl::hybrid_rl::RlPolicies::hybrid` on
 //!   `simulate_sampled`, same policies, plant, period and c_in) to 1e-9, the
-//!   torques too, and the switch events happen at the same steps.
+//!   torques too (so the switcher picked the same policy at every step), and the
+//!   in-process run switched at least once.
 //! * `broken_policies_fail_at_start`: a missing directory, truncated weights,
 //!   an unknown activation, a wrong observation size, and a node period that
 //!   disagrees with the sidecar each make `acrobot node rl` exit non-zero at
 //!   start with a message naming the problem (no panic, no DDS traffic needed).
+//! * `shipped_hybrid_rl_scenario_over_dds_equals_in_process`: the shipped
+//!   `hybrid_rl.toml` as it is (recorder included) equals the in-process RL hybrid
+//!   built from its own parameters.
+//! * `standalone_executor_over_dds_equals_in_process`: the balancing policy alone.
 //! * `launcher_reports_a_broken_policy`: the same failure inside `acrobot run`
 //!   fails the run, and the launcher's report names the node and the cause.
 
@@ -314,4 +319,62 @@ fn shipped_hybrid_rl_scenario_over_dds_equals_in_process() {
         reference.x.last().unwrap().as_slice(),
         report["wall_s"]
     );
+}
+
+/// The executor stand-alone (no switcher): `acrobot node rl` with the balancing policy
+/// publishing straight to `/acrobot/effort` + `/acrobot/status`, from a state near upright,
+/// equals `simulate_sampled` with the same `PolicyController` to 1e-9.
+#[test]
+fn standalone_executor_over_dds_equals_in_process() {
+    use acrobot_rl::PolicyController;
+    require_netns();
+    let ba = root().join(BALANCE);
+    let mut ctl = PolicyController::load(&ba, "stabilize").expect("balance policy");
+    let params = ctl.policy().task.acrobot.params;
+    let period = ctl.policy().task.acrobot.dt;
+    let x0 = [std::f64::consts::PI - 0.05, 0.05, 0.0, 0.0];
+    let duration = 5.0;
+    let params_toml: String = match serde_json::to_value(params).expect("params as JSON") {
+        serde_json::Value::Object(m) => m.iter().map(|(k, v)| format!("{k} = {:?}\n", v.as_f64().expect("numeric parameter"))).collect(),
+        other => panic!("params serialize as {other}"),
+    };
+    let sc = format!(
+        r#"
+name = "rl_standalone_test"
+duration = {duration:?}
+period = {period:?}
+timing = "lockstep"
+[[nodes]]
+name = "rl_balance"
+kind = "rl"
+[nodes.params]
+policy = "{}"
+mode = "stabilize"
+effort_topic = "/acrobot/effort"
+status_topic = "/acrobot/status"
+[[nodes]]
+name = "simulator"
+kind = "simulator"
+[nodes.params]
+x0 = {}
+u_max = 5.0
+[nodes.params.params]
+{params_toml}
+"#,
+        ba.display(),
+        toml_list(&x0)
+    );
+    let dir = scratch("dds_rl_standalone");
+    let (status, report, log) = run_scenario(&dir, 45, &sc, Duration::from_secs(60));
+    assert!(status.success(), "acrobot run failed ({status}):\n{log}\n{report}");
+    let run_dir = PathBuf::from(report["run_dir"].as_str().expect("run_dir"));
+    let dds = load_run(&run_dir.join("simulator_run.json"));
+    let plant = acrobot_sim::Plant::new(params, acrobot_sim::Integrator::default()).unwrap();
+    let reference = simulate_sampled(&plant, &mut ctl, &State::from(x0), &SampledOptions::new(period, duration).with_u_max(5.0)).unwrap();
+    let dx = max_state_diff(&dds.x, &reference.x);
+    assert!(dx <= 1e-9, "stand-alone executor over DDS vs in process: max state difference {dx:e}");
+    assert!(dds.u.iter().any(|u| u.abs() > 0.05), "the policy did something");
+    let ex = report["nodes"].as_array().unwrap().iter().find(|n| n["name"] == "rl_balance").unwrap();
+    assert_eq!(ex["summary"]["stats"]["answered"].as_u64(), Some(reference.x.len() as u64), "{ex}");
+    eprintln!("stand-alone executor: max |dx| = {dx:e}, final {:?}", dds.x.last().unwrap());
 }
