@@ -41,6 +41,14 @@ fn run_peer(script: &str, args: &[&str], input: &Value) -> Value {
     serde_json::from_slice(&out.stdout).expect("peer JSON")
 }
 
+/// CPU time of this thread [s] (excludes time the scheduler gave to other processes).
+fn thread_cpu_s() -> f64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime writes into the timespec we own.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+}
+
 fn pct(sorted: &[f64], p: f64) -> f64 {
     sorted[((p * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1]
 }
@@ -81,18 +89,23 @@ fn main() {
 
     // Self-timed: every step of the run, 4 passes.
     let mut per = Vec::with_capacity(states.len() * 4);
+    let mut cpu = Vec::with_capacity(states.len() * 4);
     let mut not_ok = 0usize;
     for _ in 0..4 {
         mpc = MpcTracker::new(reference.clone(), settings.clone()).expect("mpc");
         for (t, x) in &states {
+            let c0 = thread_cpu_s();
             let t0 = Instant::now();
             let ctl = black_box(mpc.step(*t, x));
             per.push(t0.elapsed().as_secs_f64());
+            cpu.push(thread_cpu_s() - c0);
             not_ok += (!ctl.status.is_ok()) as usize;
         }
     }
     per.sort_by(f64::total_cmp);
+    cpu.sort_by(f64::total_cmp);
     let (median, p99, max) = (pct(&per, 0.5), pct(&per, 0.99), per[per.len() - 1]);
+    let (cpu_median, cpu_p99, cpu_max) = (pct(&cpu, 0.5), pct(&cpu, 0.99), cpu[cpu.len() - 1]);
     let crit = criterion_median_s("mpc_step_N20");
 
     // The peer: first 1 s (50 steps) of the same tracking problem.
@@ -111,11 +124,13 @@ fn main() {
         "ours_median_s": ours_median,
         "ours_criterion_median_s": crit,
         "ours_self_timed": {"median_s": median, "p99_s": p99, "max_s": max, "steps": per.len(), "non_ok_steps": not_ok},
+        "ours_thread_cpu": {"median_s": cpu_median, "p99_s": cpu_p99, "max_s": cpu_max},
         "goal": {"median_s": 1e-3, "p99_s": 3e-3},
         "casadi_ipopt_nmpc_step": {"median_wall_s": peer_median, "median_cpu_s": peer_cpu, "steps": peer["steps"]},
         "ratio_vs_casadi_wall": peer_median / ours_median,
         "ratio_vs_casadi_cpu": peer_cpu / ours_median,
     });
+    println!("mpc step N=20, thread CPU time: median {:.3} ms, p99 {:.3} ms, max {:.3} ms", cpu_median * 1e3, cpu_p99 * 1e3, cpu_max * 1e3);
     println!(
         "mpc step N=20: median {:.3} ms (criterion {:?}), p99 {:.3} ms, max {:.3} ms over {} steps ({} non-ok); CasADi/IPOPT NMPC median {:.2} ms wall, {:.2} ms CPU → {:.0}× / {:.0}×",
         median * 1e3, crit.map(|c| c * 1e3), p99 * 1e3, max * 1e3, per.len(), not_ok, peer_median * 1e3, peer_cpu * 1e3, peer_median / ours_median, peer_cpu / ours_median
