@@ -110,7 +110,9 @@ fn recorded_lqr_run_matches_the_simulator() {
     let src = tests::peer::workspace_root().join("acrobot_bringup/scenarios/lqr_balance.toml");
     let mut text = std::fs::read_to_string(&src).unwrap();
     text = text.replace("duration = 10.0", "duration = 2.0");
-    text.push_str("\n[[nodes]]\nname = \"recorder\"\nkind = \"recorder\"\n");
+    if !text.contains("kind = \"recorder\"") {
+        text.push_str("\n[[nodes]]\nname = \"recorder\"\nkind = \"recorder\"\n");
+    }
     let scen = dir.join("lqr_balance.toml");
     std::fs::write(&scen, &text).unwrap();
     // A domain of its own, so nothing else on loopback can reach this run.
