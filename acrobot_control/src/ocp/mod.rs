@@ -215,6 +215,9 @@ pub struct SqpSettings {
     pub nonmonotone_memory: usize,
     /// Clarabel iteration cap per QP.
     pub qp_max_iterations: u32,
+    /// Clarabel's iterative refinement of each KKT solve. Off by default: on this problem it
+    /// changes neither the iterates' count nor the answer (to 1e-13) and costs ~35 % of the time.
+    pub qp_iterative_refinement: bool,
     /// Re-simulate the result with RK45 and report the terminal error.
     pub validate: bool,
     /// RK45 rtol of that re-simulation (atol = rtol/100).
@@ -241,6 +244,7 @@ impl Default for SqpSettings {
             max_trust_radius: 100.0,
             nonmonotone_memory: 4,
             qp_max_iterations: 200,
+            qp_iterative_refinement: false,
             validate: true,
             validate_rtol: 1e-10,
         }

@@ -370,6 +370,7 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
         input_sparse_dropzeros: false,
         max_iter: settings.qp_max_iterations,
         time_limit: settings.max_duration.as_secs_f64(),
+        iterative_refinement_enable: settings.qp_iterative_refinement,
         ..DefaultSettings::default()
     };
 
