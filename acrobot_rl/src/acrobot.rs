@@ -67,6 +67,14 @@ pub struct AcrobotConfig {
     /// Base termination: tip height strictly above this (Gymnasium 1.0). `None` disables it.
     pub terminate_height: Option<f64>,
     pub start: StartDistribution,
+    /// RK4 steps per control period (Gymnasium: 1). The course tasks use the in-process
+    /// plant's 10 ([`acrobot_sim::Plant`] default), so policies train on the plant they run on.
+    #[serde(default = "one")]
+    pub substeps: usize,
+}
+
+fn one() -> usize {
+    1
 }
 
 impl Default for AcrobotConfig {
@@ -79,6 +87,7 @@ impl Default for AcrobotConfig {
             avail_torque: vec![-1.0, 0.0, 1.0],
             terminate_height: Some(1.0),
             start: StartDistribution::default(),
+            substeps: 1,
         }
     }
 }
@@ -92,6 +101,9 @@ impl AcrobotConfig {
         }
         if !(self.max_vel_1 > 0.0 && self.max_vel_2 > 0.0) {
             return bad("velocity bounds must be > 0".into());
+        }
+        if self.substeps == 0 {
+            return bad("substeps must be >= 1".into());
         }
         if self.avail_torque.is_empty() || self.avail_torque.iter().any(|u| !u.is_finite()) {
             return bad("avail_torque must be non-empty and finite".into());
@@ -317,7 +329,10 @@ impl Env for AcrobotEnv {
             }
             Action::Continuous(u) => return Err(RlError::InvalidAction(format!("torque {u} is not finite"))),
         };
-        let mut ns = rk4(&self.cfg.params, &s, torque, self.cfg.dt);
+        let mut ns = rk4(&self.cfg.params, &s, torque, self.cfg.dt / self.cfg.substeps as f64);
+        for _ in 1..self.cfg.substeps {
+            ns = rk4(&self.cfg.params, &ns, torque, self.cfg.dt / self.cfg.substeps as f64);
+        }
         ns[0] = wrap(ns[0], -PI, PI);
         ns[1] = wrap(ns[1], -PI, PI);
         ns[2] = bound(ns[2], -self.cfg.max_vel_1, self.cfg.max_vel_1);

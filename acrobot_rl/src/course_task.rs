@@ -162,8 +162,9 @@ pub struct CourseSwingUpReward {
     #[serde(default)]
     pub v_level: f64,
     /// A balancing policy directory: a capture only counts (full `capture_bonus`) when that
-    /// policy, started from the state, holds the upright (`hybrid::is_captured`, 5 s, ±5 N·m,
-    /// the plant with RK4 substeps); entering the capture box otherwise ends the episode with
+    /// policy, started from the state, keeps it inside the course region for 5 s and ends
+    /// within 0.05 of upright (±5 N·m, the plant with 10 RK4 substeps); entering the capture
+    /// box otherwise ends the episode with
     /// `uncaught_bonus` — the swing-up is trained to deliver states the balancer can hold.
     #[serde(default)]
     pub capture_policy: Option<String>,
@@ -278,8 +279,11 @@ struct CaptureJudge {
 }
 
 impl CaptureJudge {
+    /// The balancer, started at x, keeps the state inside the course region for the whole
+    /// run and ends within `tol` of upright — what the hybrid's success needs after a switch
+    /// (no excursion out of the region).
     fn holds(&mut self, x: &State) -> bool {
-        acrobot_control::hybrid::is_captured(&self.plant, &mut self.controller, x, &x_star(), &self.settings)
+        crate::hybrid_rl::holds_in_region(&self.plant, &mut self.controller, x, &self.settings)
     }
 }
 
@@ -370,7 +374,7 @@ impl<E: Env> Env for CourseWrapper<E> {
 /// The course base env: course plant, [`COURSE_DT`], no base termination, velocity bounds
 /// far beyond reach (the plant has none).
 pub fn course_acrobot(start: StartDistribution) -> AcrobotConfig {
-    AcrobotConfig { params: AcrobotParams::course(), dt: COURSE_DT, max_vel_1: 100.0, max_vel_2: 100.0, terminate_height: None, start, ..AcrobotConfig::default() }
+    AcrobotConfig { params: AcrobotParams::course(), dt: COURSE_DT, max_vel_1: 100.0, max_vel_2: 100.0, terminate_height: None, start, substeps: 10, ..AcrobotConfig::default() }
 }
 
 /// The course region as a start box around x*, scaled.

@@ -332,6 +332,29 @@ pub fn arrival_states(p: &RlPolicies, starts: &[State], duration: f64, per_start
     Ok(out)
 }
 
+/// Strict capture (what the hybrid's success needs after a switch): the controller,
+/// started at x0, keeps the state inside the course region for the whole run
+/// (`settings.duration`) and ends within `settings.tol` of upright.
+pub fn holds_in_region(plant: &Plant, controller: &mut dyn acrobot_sim::Controller, x0: &State, settings: &BasinSettings) -> bool {
+    let region = UprightRegion::default();
+    controller.reset();
+    let n = (settings.duration / settings.period).round() as usize;
+    let mut x = *x0;
+    for k in 0..n {
+        let t = k as f64 * settings.period;
+        let c = controller.control(t, &x);
+        let u = if c.u.is_finite() { c.u.clamp(-settings.u_max, settings.u_max) } else { 0.0 };
+        x = match plant.step(t, &x, u, settings.period) {
+            Ok(v) => v,
+            Err(_) => return false,
+        };
+        if !region.contains(&x) {
+            return false;
+        }
+    }
+    acrobot_sim::metrics::state_error(&x, &upright_state()).norm() < settings.tol
+}
+
 /// The balancer's basin measured on the states where the switch can happen: swing-up
 /// arrival states inside the course region. Returns (level, captured fraction, samples):
 /// level = safety · min V over the arrivals the balancer does not capture (max V over the
@@ -353,7 +376,7 @@ pub fn arrival_level(p: &RlPolicies, s: &Matrix4<f64>, arrivals: &[[f64; 4]], u_
         let e = acrobot_sim::metrics::state_error(&x0, &x_eq);
         let v = e.dot(&(s * e));
         n += 1;
-        if acrobot_control::hybrid::is_captured(&plant, &mut bal, &x0, &x_eq, &bs) {
+        if holds_in_region(&plant, &mut bal, &x0, &bs) {
             ok += 1;
             max_v = max_v.max(v);
         } else {

@@ -47,6 +47,9 @@ pub struct RlArgs {
     /// states where the swing-up policy enters the region, from 50 starts of another seed).
     #[arg(long, default_value = "arrivals")]
     pub rl_level_from: String,
+    /// RK4 substeps of the plant per control period (the model-based hybrid's plant: 10).
+    #[arg(long, default_value_t = 10)]
+    pub rl_substeps: usize,
     /// Write the balance task with the swing-up arrival states to this JSON file and exit.
     #[arg(long)]
     pub write_balance_task: Option<PathBuf>,
@@ -167,18 +170,42 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         anyhow::ensure!(rl.rl_level_from == "region", "--rl-level-from `{}`: expected region or arrivals", rl.rl_level_from);
         None
     };
-    let level = rl.rl_level.unwrap_or(match arrival {
-        Some((l, _, _)) => l.max(basin.level),
-        None => basin.level,
-    });
-    let settings = RlHybridSettings { lqr_q: q4, lqr_r: args.lqr_r, enter_level: level, u_max, duration: args.duration, ..Default::default() };
+    let plant = Plant::new(params, Integrator::Rk4 { substeps: rl.rl_substeps })?;
+    // Candidate levels: the uniform-basin level, the arrival level, and the gate alone
+    // (c_in = ∞ in effect); with `arrivals` the one with the best success rate on 30
+    // validation starts of another seed (never the evaluated starts) is used.
+    let mut validation = vec![];
+    let level = match (rl.rl_level, arrival) {
+        (Some(l), _) => l,
+        (None, None) => basin.level,
+        (None, Some((la, _, _))) => {
+            let vs = hybrid_rl::perturbed_starts(30, args.seed.wrapping_add(30_000), args.perturbation);
+            let vopts = SampledOptions::new(period, args.duration).with_u_max(u_max);
+            let mut best = (f64::NEG_INFINITY, basin.level);
+            for cand in [basin.level, la.max(basin.level), 1e12] {
+                let st = RlHybridSettings { lqr_q: q4, lqr_r: args.lqr_r, enter_level: cand, u_max, duration: args.duration, substeps: rl.rl_substeps, exit_factor: 4.0, ..Default::default() };
+                let mut ok = 0usize;
+                for x0 in &vs {
+                    let mut h = p.hybrid(&st)?;
+                    let traj = simulate_sampled(&plant, &mut h, x0, &vopts)?;
+                    ok += analyse(traj, period).success as usize;
+                }
+                let rate = ok as f64 / vs.len() as f64;
+                validation.push(json!({"level": cand, "validation_success_rate": rate}));
+                if rate > best.0 {
+                    best = (rate, cand);
+                }
+            }
+            best.1
+        }
+    };
+    let settings = RlHybridSettings { lqr_q: q4, lqr_r: args.lqr_r, enter_level: level, u_max, duration: args.duration, substeps: rl.rl_substeps, ..Default::default() };
     settings.validate()?;
     common.note(format!(
         "balancing policy basin: {:.1} % of the course region, {:.1} % of its quarter; switching level V ≤ {level:.4}",
         100.0 * basin.fraction_region,
         100.0 * basin.fraction_quarter
     ));
-    let plant = Plant::new(params, Integrator::Rk4 { substeps: settings.substeps })?;
     let mut lqr = hybrid_rl::lqr_balancer(&params, &q4, args.lqr_r, u_max)?;
     let lqr_bs = BasinSettings { period: args.mpc.period, u_max, ..Default::default() };
     let lqr_basin = acrobot_control::hybrid::estimate_basin(&plant, &mut lqr, &UprightRegion::default(), &upright(), &s, n, args.seed, &lqr_bs)?;
@@ -254,6 +281,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         "switch_level": level,
         "level_from": if rl.rl_level.is_some() { "--rl-level".to_string() } else { rl.rl_level_from.clone() },
         "arrivals": arrival.map(|(l, f, m)| json!({"level": l, "captured_fraction": f, "samples": m})),
+        "level_validation": validation,
     });
     value["controller"] = json!("rl");
     value["period"] = json!(period);
