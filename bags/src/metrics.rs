@@ -14,7 +14,9 @@
 //! * **tip height** y_tip = −l1 cos θ1 − l2 cos(θ1 + θ2): min, max, mean, final;
 //! * **mode switches**: changes of the hybrid mode between consecutive
 //!   `HybridStatus` samples (else of the controller mode in `ControllerStatus`);
-//! * **solve time**: count, mean, median, p95 and max of `ControllerStatus.solve_time`.
+//! * **solve time**: count, mean, median, p95 and max of `ControllerStatus.solve_time`
+//!   over the answers of solvers (status other than `not_applicable`), or over all
+//!   answers when no controller reports a solver status.
 
 use acrobot_sim::metrics::{settling_times, UprightRegion};
 use acrobot_sim::model::{tip_height, upright};
@@ -172,7 +174,16 @@ pub fn compute(run: &RunSeries, settings: &MetricsSettings) -> BagResult<RunMetr
         peak_abs_u,
         tip_height: TipStats { min: ts.min, max: ts.max, mean: ts.mean, final_value: *tips.last().unwrap_or(&f64::NAN) },
         mode_switches,
-        solve_time: Stats::of(run.status.iter().map(|s| s.solve_time_s)),
+        solve_time: {
+            // Solver answers only (MPC, OCP-based), when there are any: static laws report
+            // `not_applicable` with zero time and would drown the statistics.
+            let solver = run.status.iter().filter(|s| s.solver_status != "not_applicable");
+            if solver.clone().next().is_some() {
+                Stats::of(solver.map(|s| s.solve_time_s))
+            } else {
+                Stats::of(run.status.iter().map(|s| s.solve_time_s))
+            }
+        },
     })
 }
 
