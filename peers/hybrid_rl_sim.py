@@ -5,7 +5,7 @@ Reads one JSON object on stdin:
    "starts": [[4], ...], "duration": T, "hold": 10, "probe_states": [[4], ...]}
 and prints one JSON object:
   {"probe_torques": {"swingup": [...], "balance": [...]}, "s_matrix": [[4]x4],
-   "runs": [{"success", "switch_time_s", "upright_hold_s"}], "success_rate": f}
+   "runs": [{"success", "switch_time_s", "upright_hold_s", "region_reached_s"}], "success_rate": f}
 
 Nothing here comes from the Rust code: the policies run in numpy straight from the
 safetensors file and the sidecar's documented formula; the plant is the course notebook's
@@ -123,8 +123,10 @@ def run(x0, sw, ba, s, level, duration, hold, u_max=5.0):
         k0 = next(i for i, tt in enumerate(ts) if tt >= ts0 - 1e-12)
         leave = next((i for i in range(k0, len(xs)) if not in_region(xs[i])), None)
         hold_s = (ts[leave] if leave is not None else ts[-1]) - ts0
+    reached = next((tt for tt, xx in zip(ts, xs) if in_region(xx)), None)
     return {"success": bool(events and events[-1][1] == "stabilize" and hold_s >= hold - 1e-9),
-            "switch_time_s": switches[0] if switches else None, "upright_hold_s": hold_s}
+            "switch_time_s": switches[0] if switches else None, "upright_hold_s": hold_s,
+            "region_reached_s": reached}
 
 
 def main():

@@ -301,7 +301,14 @@ impl<E: Env> CourseWrapper<E> {
         task.validate()?;
         let judge = match &task.objective {
             Objective::SwingUp(CourseSwingUpReward { capture_policy: Some(dir), .. }) => {
-                let (policy, _) = crate::policy_file::Policy::load(std::path::Path::new(dir))?;
+                // Relative paths: from the working directory, else from the workspace root.
+                let mut path = std::path::PathBuf::from(dir);
+                if path.is_relative() && !path.exists() {
+                    if let Some(root) = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent() {
+                        path = root.join(dir);
+                    }
+                }
+                let (policy, _) = crate::policy_file::Policy::load(&path)?;
                 let period = policy.task.acrobot.dt;
                 let plant = acrobot_sim::Plant::new(params, acrobot_sim::Integrator::Rk4 { substeps: 10 })?;
                 let settings = crate::hybrid_rl::basin_settings(period, COURSE_U_MAX);
