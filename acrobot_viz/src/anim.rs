@@ -28,7 +28,7 @@ pub struct AnimOptions {
 
 impl Default for AnimOptions {
     fn default() -> Self {
-        Self { fps: 20, trail_s: 2.0, size: (800, 360), title: "Acrobot".into(), labels: None, max_frames: 400 }
+        Self { fps: 20, trail_s: 2.0, size: (720, 320), title: "Acrobot".into(), labels: None, max_frames: 240 }
     }
 }
 
@@ -128,9 +128,12 @@ fn draw_frame<DB: DrawingBackend>(
         .x_label_area_size(30)
         .y_label_area_size(44)
         .build_cartesian_2d(t[0]..t_end, angle_range.0..angle_range.1)?;
-    ch.configure_mesh().x_desc("time [s]").y_desc("angle [rad]").label_style(("sans-serif", 12)).draw()?;
-    let th1: Vec<(f64, f64)> = (0..=k).map(|i| (t[i], x[i][0])).collect();
-    let th2: Vec<(f64, f64)> = (0..=k).map(|i| (t[i], x[i][1])).collect();
+    ch.configure_mesh().light_line_style(WHITE).x_desc("time [s]").y_desc("angle [rad]").label_style(("sans-serif", 12)).draw()?;
+    // At most ~400 points per curve: the history is thinned, the current sample kept.
+    let stride = (k / 400).max(1);
+    let idx = || (0..=k).step_by(stride).chain(std::iter::once(k));
+    let th1: Vec<(f64, f64)> = idx().map(|i| (t[i], x[i][0])).collect();
+    let th2: Vec<(f64, f64)> = idx().map(|i| (t[i], x[i][1])).collect();
     ch.draw_series(LineSeries::new(th1, ShapeStyle::from(&RGBColor(0, 114, 178)).stroke_width(2)))?
         .label("θ1")
         .legend(|(a, b)| PathElement::new(vec![(a, b), (a + 16, b)], RGBColor(0, 114, 178)));
