@@ -75,7 +75,19 @@ pub struct HybridDesign {
     pub lqr: LqrController,
     pub s: Matrix4<f64>,
     pub basin: BasinEstimate,
+    /// The θ1–θ2 slice (ω = 0) of the basin: (θ1 − π, θ2, captured).
+    pub slice: Vec<(f64, f64, bool)>,
+    /// The inner level c_in actually used (≤ the sampled estimate's level).
+    pub level: f64,
+    /// Which estimate set c_in: `samples` or `slice`.
+    pub level_from: &'static str,
     pub switcher: SwitcherSettings,
+}
+
+/// V = eᵀ S e at a slice point (ω = 0).
+fn v_slice(s: &Matrix4<f64>, e1: f64, e2: f64) -> f64 {
+    let e = nalgebra::Vector4::new(e1, e2, 0.0, 0.0);
+    e.dot(&(s * e))
 }
 
 /// Build the LQR, estimate its saturated basin, and choose the switching level.
@@ -88,10 +100,21 @@ pub fn design(args: &Args) -> anyhow::Result<HybridDesign> {
     let (mut lqr, sol) = LqrController::upright_with_solution(&p, &qm, args.lqr_r, Some(args.mpc.u_max))?;
     let plant = Plant::new(p, Integrator::Rk4 { substeps: 10 })?;
     let bs = BasinSettings { period: args.mpc.period, u_max: args.mpc.u_max, ..Default::default() };
-    let basin = estimate_basin(&plant, &mut lqr, &UprightRegion::default(), &upright(), &sol.s, args.basin_samples.max(1), args.seed, &bs)?;
-    let switcher = SwitcherSettings::new(sol.s, basin.level);
+    let region = UprightRegion::default();
+    let basin = estimate_basin(&plant, &mut lqr, &region, &upright(), &sol.s, args.basin_samples.max(1), args.seed, &bs)?;
+    // The ω = 0 slice is a second, denser look at the same basin: a failed slice point
+    // inside the course region lowers c_in too (the random samples can miss the edge).
+    let slice = basin_slice(&plant, &mut lqr, &upright(), 2.0 * region.th1, 2.0 * region.th2, args.basin_grid.max(2), &bs)?;
+    let min_failed_slice = slice
+        .iter()
+        .filter(|(a, b, c)| !*c && a.abs() < region.th1 && b.abs() < region.th2)
+        .map(|(a, b, _)| v_slice(&sol.s, *a, *b))
+        .fold(f64::INFINITY, f64::min);
+    let (level, level_from) =
+        if basin.safety * min_failed_slice < basin.level { (basin.safety * min_failed_slice, "slice") } else { (basin.level, "samples") };
+    let switcher = SwitcherSettings::new(sol.s, level);
     switcher.validate()?;
-    Ok(HybridDesign { reference, lqr, s: sol.s, basin, switcher })
+    Ok(HybridDesign { reference, lqr, s: sol.s, basin, slice, level, level_from, switcher })
 }
 
 /// The hybrid controller named by `--controller`.
@@ -218,7 +241,25 @@ fn plot_run(path: &std::path::Path, title: &str, r: &RunReport, p: &AcrobotParam
     Ok(())
 }
 
-fn plot_basin(path: &std::path::Path, slice: &[(f64, f64, bool)], basin: &BasinEstimate) -> anyhow::Result<()> {
+/// The ω = 0 section of the switching set {eᵀ S e ≤ c}: the ellipse e_θᵀ S_θθ e_θ = c,
+/// e_θ(φ) = √c · V Λ^{−1/2} [cos φ, sin φ] with S_θθ = V Λ Vᵀ.
+fn level_ellipse(s: &Matrix4<f64>, c: f64) -> (Vec<f64>, Vec<f64>) {
+    let m = nalgebra::Matrix2::new(s[(0, 0)], s[(0, 1)], s[(1, 0)], s[(1, 1)]);
+    let eig = m.symmetric_eigen();
+    let (mut xs, mut ys) = (Vec::with_capacity(121), Vec::with_capacity(121));
+    if eig.eigenvalues.iter().all(|l| *l > 0.0) && c.is_finite() && c > 0.0 {
+        for i in 0..=120 {
+            let phi = 2.0 * PI * i as f64 / 120.0;
+            let z = nalgebra::Vector2::new(phi.cos() / eig.eigenvalues[0].sqrt(), phi.sin() / eig.eigenvalues[1].sqrt()) * c.sqrt();
+            let e = eig.eigenvectors * z;
+            xs.push(e[0]);
+            ys.push(e[1]);
+        }
+    }
+    (xs, ys)
+}
+
+fn plot_basin(path: &std::path::Path, slice: &[(f64, f64, bool)], basin: &BasinEstimate, s: &Matrix4<f64>, level: f64) -> anyhow::Result<()> {
     let (mut cx, mut cy, mut fx, mut fy) = (vec![], vec![], vec![], vec![]);
     for (a, b, c) in slice {
         if *c {
@@ -236,7 +277,7 @@ fn plot_basin(path: &std::path::Path, slice: &[(f64, f64, bool)], basin: &BasinE
     let qy: Vec<f64> = box_y.iter().map(|v| v * basin.quarter_scale).collect();
     let panel = Panel::new(
         format!(
-            "saturated LQR basin, ω = 0 slice (captured {:.0} % of the course region, {:.0} % of its quarter)",
+            "ω = 0 slice; sampled: {:.0} % of region, {:.0} % of quarter captured",
             100.0 * basin.fraction_region,
             100.0 * basin.fraction_quarter
         ),
@@ -247,7 +288,9 @@ fn plot_basin(path: &std::path::Path, slice: &[(f64, f64, bool)], basin: &BasinE
     .with(Series::points("not captured", fx, fy).with_color((200, 40, 40)))
     .with(Series::line("course region", box_x, box_y).with_color((0, 0, 0)))
     .with(Series::dashed("quarter region", qx, qy).with_color((60, 60, 200)));
-    save_panels(path, "Region of attraction of the saturated LQR (|u| ≤ 5 N·m)", &[panel], 1)?;
+    let (ex, ey) = level_ellipse(s, level);
+    let panel = panel.with(Series::line("switch set V ≤ c_in (ω = 0)", ex, ey).with_color((230, 140, 0)));
+    save_panels(path, "Saturated LQR basin (|u| ≤ 5 N·m)", &[panel], 1)?;
     Ok(())
 }
 
@@ -265,7 +308,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         "saturated LQR basin: {:.1} % of the course region, {:.1} % of its quarter captured; switching level V ≤ {:.4}",
         100.0 * d.basin.fraction_region,
         100.0 * d.basin.fraction_quarter,
-        d.basin.level
+        d.level
     ));
     let out = common.out_dir()?;
     let mut figures = Vec::new();
@@ -333,13 +376,10 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     }
 
     // Basin slice figure.
-    let mut lqr = d.lqr;
-    let plant = Plant::new(p, Integrator::Rk4 { substeps: 10 })?;
-    let bs = BasinSettings { period: args.mpc.period, u_max: args.mpc.u_max, ..Default::default() };
     let r = UprightRegion::default();
-    let slice = basin_slice(&plant, &mut lqr, &upright(), 2.0 * r.th1, 2.0 * r.th2, args.basin_grid.max(2), &bs)?;
+    let slice = &d.slice;
     let fb = out.join("hybrid_basin.svg");
-    plot_basin(&fb, &slice, &d.basin)?;
+    plot_basin(&fb, slice, &d.basin, &d.s, d.level)?;
     figures.push(fb.display().to_string());
     let slice_frac = slice.iter().filter(|(a, b, c)| *c && a.abs() < r.th1 && b.abs() < r.th2).count() as f64
         / slice.iter().filter(|(a, b, _)| a.abs() < r.th1 && b.abs() < r.th2).count().max(1) as f64;
@@ -350,7 +390,10 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         "quarter_scale": d.basin.quarter_scale,
         "samples_per_set": args.basin_samples,
         "min_failed_v": if d.basin.min_failed_v.is_finite() { json!(d.basin.min_failed_v) } else { Value::Null },
-        "switch_level": d.basin.level,
+        "switch_level": d.level,
+        "switch_level_from": d.level_from,
+        "samples_level": d.basin.level,
+        "slice_failures_inside_switch_set": slice.iter().filter(|(a, b, c)| !*c && a.abs() < r.th1 && b.abs() < r.th2 && v_slice(&d.s, *a, *b) <= d.level).count(),
         "slice_fraction_in_region_at_zero_velocity": slice_frac,
     });
     let s_rows: Vec<Vec<f64>> = (0..4).map(|i| (0..4).map(|j| d.s[(i, j)]).collect()).collect();
