@@ -106,11 +106,11 @@ fn linearization_equilibrium_and_lqr_match_python_control_and_scipy() {
         // ∂G/∂q at θ1 = π, θ2 = 0 (cos π = −1).
         let (g11, g12, g22) = (-(m1lc1_m2l1 + m2lc2) * g, -m2lc2 * g, -m2lc2 * g);
         let minv = [[d22 / det, -d2 / det], [-d2 / det, d1 / det]];
-        for i in 0..2 {
-            let e1 = -(minv[i][0] * g11 + minv[i][1] * g12);
-            let e2 = -(minv[i][0] * g12 + minv[i][1] * g22);
+        for (i, row) in minv.iter().enumerate() {
+            let e1 = -(row[0] * g11 + row[1] * g12);
+            let e2 = -(row[0] * g12 + row[1] * g22);
             assert!((lin.a[(2 + i, 0)] - e1).abs() < 1e-13 && (lin.a[(2 + i, 1)] - e2).abs() < 1e-13);
-            assert!((lin.b[2 + i] - minv[i][1]).abs() < 1e-15);
+            assert!((lin.b[2 + i] - row[1]).abs() < 1e-15);
         }
     }
     assert_eq!(lin.controllability_rank() as u64, peer["ctrb_rank"].as_u64().unwrap());
