@@ -174,6 +174,17 @@ fn str_param(spec: &NodeSpec, key: &str) -> Option<String> {
     spec.params.get(key).and_then(|v| v.as_str()).filter(|s| !s.is_empty()).map(String::from)
 }
 
+/// Default policy of an `rl` node (`acrobot node rl`) when its `policy` parameter is absent.
+pub const DEFAULT_RL_POLICY: &str = "policies/balance";
+
+/// The `<policy>` of an RL executor's default topics `/rl/<policy>/effort|status`: the
+/// policy directory's name (`policies/balance` and `policies/balance/policy.json` → `balance`).
+pub fn rl_policy_label(policy: &str) -> String {
+    let p = Path::new(policy);
+    let dir = if p.extension().is_some() && !p.is_dir() { p.parent().unwrap_or(p) } else { p };
+    dir.file_name().map(|s| s.to_string_lossy().into_owned()).filter(|s| !s.is_empty()).unwrap_or_else(|| "policy".into())
+}
+
 /// Every topic the scenario's nodes publish (default names unless overridden in their params).
 pub fn graph_topics(s: &Scenario) -> Vec<TopicSpec> {
     let mut out: Vec<TopicSpec> = Vec::new();
@@ -194,6 +205,11 @@ pub fn graph_topics(s: &Scenario) -> Vec<TopicSpec> {
                 add(str_param(n, "effort_topic").unwrap_or(names::EFFORT.into()), "std_msgs/msg/Float64", "command");
                 add(str_param(n, "status_topic").unwrap_or(names::EFFORT_STATUS.into()), "acrobot_msgs/msg/ControllerStatus", "command");
                 add(str_param(n, "hybrid_status_topic").unwrap_or(names::HYBRID_STATUS.into()), "acrobot_msgs/msg/HybridStatus", "command");
+            }
+            "rl" => {
+                let label = rl_policy_label(&str_param(n, "policy").unwrap_or(DEFAULT_RL_POLICY.into()));
+                add(str_param(n, "effort_topic").unwrap_or(format!("/rl/{label}/effort")), "std_msgs/msg/Float64", "command");
+                add(str_param(n, "status_topic").unwrap_or(format!("/rl/{label}/status")), "acrobot_msgs/msg/ControllerStatus", "command");
             }
             "recorder" => {}
             _ => {

@@ -15,6 +15,8 @@
 //!   `hybrid_rl.toml` as it is (recorder included) equals the in-process RL hybrid
 //!   built from its own parameters.
 //! * `standalone_executor_over_dds_equals_in_process`: the balancing policy alone.
+//! * `executor_default_topics`: `/rl/<policy>/effort|status` when no topic is given,
+//!   and the launcher's recorder topic list agrees.
 //! * `launcher_reports_a_broken_policy`: the same failure inside `acrobot run`
 //!   fails the run, and the launcher's report names the node and the cause.
 
@@ -377,4 +379,27 @@ u_max = 5.0
     let ex = report["nodes"].as_array().unwrap().iter().find(|n| n["name"] == "rl_balance").unwrap();
     assert_eq!(ex["summary"]["stats"]["answered"].as_u64(), Some(reference.x.len() as u64), "{ex}");
     eprintln!("stand-alone executor: max |dx| = {dx:e}, final {:?}", dds.x.last().unwrap());
+}
+
+/// Without topic parameters an executor publishes on `/rl/<policy>/effort|status`, and the
+/// launcher lists the same topics for the recorder.
+#[test]
+fn executor_default_topics() {
+    use acrobot_ros::launch::{graph_topics, Scenario};
+    require_netns();
+    let ba = root().join(BALANCE);
+    let period = acrobot_rl::Policy::load(&ba).expect("policy").0.task.acrobot.dt;
+    let dir = scratch("dds_rl_default_topics");
+    let mut child = spawn_node(&dir, 46, "rl", "rl_default", &[format!("policy=\"{}\"", ba.display()), format!("period={period:?}"), "idle_exit=1.0".into()]);
+    let status = wait_child(&mut child, Duration::from_secs(30), "acrobot node rl (idle exit)");
+    let log = read_log(&dir, "rl_default");
+    assert!(status.success(), "{status}: {log}");
+    assert!(log.contains("-> /rl/balance/effort, /rl/balance/status"), "default topics: {log}");
+    let summary = read_json(&dir.join("rl_default.json"));
+    assert_eq!(summary["kind"], "rl", "{summary}");
+
+    let file = dir.join("sc.toml");
+    std::fs::write(&file, format!("name = \"t\"\nduration = 1.0\n[[nodes]]\nname = \"rl_default\"\nkind = \"rl\"\n[nodes.params]\npolicy = \"{}\"\n[[nodes]]\nname = \"simulator\"\nkind = \"simulator\"\n", ba.display())).unwrap();
+    let topics: Vec<String> = graph_topics(&Scenario::load(&file).unwrap()).into_iter().map(|t| t.name).collect();
+    assert!(topics.contains(&"/rl/balance/effort".to_string()) && topics.contains(&"/rl/balance/status".to_string()), "{topics:?}");
 }

@@ -1,7 +1,8 @@
 //! `acrobot node rl`: the RL policy executor — acrobot_ros's generic controller node running
 //! a [`PolicyController`] loaded from a policy file (`policies/<name>/`). It subscribes to
-//! `/joint_states` and publishes the policy's torque on its effort topic (by convention
-//! `/rl/<policy>/effort`) at its control period, stand-alone or under the hybrid switcher.
+//! `/joint_states` and publishes the policy's torque on its effort topic (default
+//! `/rl/<policy>/effort` and `/rl/<policy>/status`, `<policy>` = the policy directory's name)
+//! at its control period, stand-alone or under the hybrid switcher.
 //!
 //! Everything that can be wrong with the policy is checked before the node starts: a
 //! missing, corrupt or mismatched file (wrong observation size, unknown activation, tensor
@@ -29,7 +30,7 @@ pub struct RlNodeParams {
 
 impl Default for RlNodeParams {
     fn default() -> Self {
-        Self { policy: "policies/balance".into(), mode: "rl".into() }
+        Self { policy: acrobot_ros::launch::DEFAULT_RL_POLICY.into(), mode: "rl".into() }
     }
 }
 
@@ -51,8 +52,16 @@ pub fn load_policy(p: &RlNodeParams, period: f64) -> anyhow::Result<PolicyContro
 
 /// Run the node (blocks until it stops); returns its JSON report.
 pub fn run(name: &str, mut table: toml::Table) -> anyhow::Result<Value> {
-    let node: ControllerNodeSettings = from_table(name, split_keys::<ControllerNodeSettings>(&mut table))?;
+    let mut node: ControllerNodeSettings = from_table(name, split_keys::<ControllerNodeSettings>(&mut table))?;
     let p: RlNodeParams = from_table(name, table)?;
+    // Default topics /rl/<policy>/effort|status (the launcher's graph_topics names the same for the recorder).
+    let label = acrobot_ros::launch::rl_policy_label(&p.policy);
+    if node.effort_topic.is_empty() {
+        node.effort_topic = format!("/rl/{label}/effort");
+    }
+    if node.status_topic.is_empty() {
+        node.status_topic = format!("/rl/{label}/status");
+    }
     let mut c = load_policy(&p, node.period)?;
     let st = run_controller_node(name, &mut c, &node)?;
     Ok(json!({"node": name, "kind": "rl", "policy": p.policy, "stats": st}))
