@@ -147,36 +147,89 @@ pub fn forward<T: Real>(params: &[T], layers: &[Layer], batch: usize, acts: &mut
         y.resize(batch * l.out_dim, T::zero());
         let w = &params[l.w_off..l.w_off + l.in_dim * l.out_dim];
         let b = &params[l.b_off..l.b_off + l.out_dim];
-        // For batches, Wᵀ (in × out) turns each row into `in` axpy updates over the outputs,
-        // which vectorize without horizontal reductions; single rows use dot products.
-        let wt: Vec<T> = if batch >= 4 {
+        if batch >= 4 {
+            // Y = 1 bᵀ + X Wᵀ with Wᵀ (in × out): per output element the same sequence
+            // y ← b; y ← y + x_i · w_i (i = 0, 1, …) as row-by-row axpy updates, register-blocked.
             let mut t = vec![T::zero(); l.in_dim * l.out_dim];
             for o in 0..l.out_dim {
                 for i in 0..l.in_dim {
                     t[i * l.out_dim + o] = w[o * l.in_dim + i];
                 }
             }
-            t
-        } else {
-            Vec::new()
-        };
+            for r in 0..batch {
+                y[r * l.out_dim..(r + 1) * l.out_dim].copy_from_slice(b);
+            }
+            gemm_acc(y, batch, l.out_dim, l.in_dim, |r, i| x[r * l.in_dim + i], &t);
+            if k + 1 < n {
+                for v in y.iter_mut() {
+                    *v = v.act_tanh();
+                }
+            }
+            continue;
+        }
+        // Single rows (rollout steps with few envs): per-output dot products.
         for r in 0..batch {
             let xr = &x[r * l.in_dim..(r + 1) * l.in_dim];
             let yr = &mut y[r * l.out_dim..(r + 1) * l.out_dim];
-            if wt.is_empty() {
-                for o in 0..l.out_dim {
-                    yr[o] = b[o] + dot(xr, &w[o * l.in_dim..(o + 1) * l.in_dim]);
-                }
-            } else {
-                yr.copy_from_slice(b);
-                for i in 0..l.in_dim {
-                    axpy(xr[i], &wt[i * l.out_dim..(i + 1) * l.out_dim], yr);
-                }
+            for o in 0..l.out_dim {
+                yr[o] = b[o] + dot(xr, &w[o * l.in_dim..(o + 1) * l.in_dim]);
             }
             if k + 1 < n {
                 for v in yr.iter_mut() {
                     *v = v.act_tanh();
                 }
+            }
+        }
+    }
+}
+
+/// Rows of C handled together by [`gemm_acc`] (each B row chunk is loaded once for all of them).
+const MR: usize = 4;
+/// Columns of C per register tile of [`gemm_acc`].
+const NR: usize = 8;
+
+/// `C += A Bᵀ`-style accumulation `C[m][n] += Σ_k a(m, k) · B[k][n]` (C: `rows × cols`,
+/// B: `depth × cols`, both row-major), summed **sequentially in k** with separate multiply and add,
+/// exactly as `for k { axpy(a(m, k), B[k], C[m]) }` does — so the result is bit-identical to the
+/// plain axpy loops — but in MR × NR register tiles, so C is loaded and stored once per tile
+/// instead of once per k, and each B chunk once per MR rows.
+#[inline]
+pub fn gemm_acc<T: Real>(c: &mut [T], rows: usize, cols: usize, depth: usize, a: impl Fn(usize, usize) -> T, bm: &[T]) {
+    let (m_full, n_full) = (rows - rows % MR, cols - cols % NR);
+    let mut m0 = 0;
+    while m0 < m_full {
+        let mut n0 = 0;
+        while n0 < n_full {
+            let mut acc = [[T::zero(); NR]; MR];
+            for (ri, row) in acc.iter_mut().enumerate() {
+                row.copy_from_slice(&c[(m0 + ri) * cols + n0..(m0 + ri) * cols + n0 + NR]);
+            }
+            for kk in 0..depth {
+                let bk = &bm[kk * cols + n0..kk * cols + n0 + NR];
+                for (ri, row) in acc.iter_mut().enumerate() {
+                    let av = a(m0 + ri, kk);
+                    for j in 0..NR {
+                        row[j] += av * bk[j];
+                    }
+                }
+            }
+            for (ri, row) in acc.iter().enumerate() {
+                c[(m0 + ri) * cols + n0..(m0 + ri) * cols + n0 + NR].copy_from_slice(row);
+            }
+            n0 += NR;
+        }
+        m0 += MR;
+    }
+    // remainders: rows m_full.. (all columns) and columns n_full.. (rows ..m_full), same k order
+    for m in 0..rows {
+        let ncols = if m < m_full { n_full..cols } else { 0..cols };
+        if ncols.is_empty() {
+            continue;
+        }
+        for kk in 0..depth {
+            let av = a(m, kk);
+            for j in ncols.clone() {
+                c[m * cols + j] += av * bm[kk * cols + j];
             }
         }
     }
@@ -193,15 +246,13 @@ pub fn backward<T: Real>(params: &[T], grads: &mut [T], layers: &[Layer], batch:
         let x = &acts[k];
         {
             let (gw, gb) = grads[l.w_off..l.b_off + l.out_dim].split_at_mut(l.in_dim * l.out_dim);
+            // ∂L/∂b += Σ_rows G (row order), ∂L/∂W += Gᵀ X (row order, register-blocked)
             for r in 0..batch {
-                let gr = &g[r * l.out_dim..(r + 1) * l.out_dim];
-                let xr = &x[r * l.in_dim..(r + 1) * l.in_dim];
-                for o in 0..l.out_dim {
-                    let go = gr[o];
-                    gb[o] += go;
-                    axpy(go, xr, &mut gw[o * l.in_dim..(o + 1) * l.in_dim]);
+                for (gbo, go) in gb.iter_mut().zip(&g[r * l.out_dim..(r + 1) * l.out_dim]) {
+                    *gbo += *go;
                 }
             }
+            gemm_acc(gw, l.out_dim, l.in_dim, batch, |o, r| g[r * l.out_dim + o], x);
         }
         if k == 0 {
             break;
@@ -209,17 +260,10 @@ pub fn backward<T: Real>(params: &[T], grads: &mut [T], layers: &[Layer], batch:
         let w = &params[l.w_off..l.w_off + l.in_dim * l.out_dim];
         gx.clear();
         gx.resize(batch * l.in_dim, T::zero());
-        for r in 0..batch {
-            let gr = &g[r * l.out_dim..(r + 1) * l.out_dim];
-            let gxr = &mut gx[r * l.in_dim..(r + 1) * l.in_dim];
-            for o in 0..l.out_dim {
-                axpy(gr[o], &w[o * l.in_dim..(o + 1) * l.in_dim], gxr);
-            }
-            // through the tanh that produced acts[k]
-            let ar = &x[r * l.in_dim..(r + 1) * l.in_dim];
-            for (gv, a) in gxr.iter_mut().zip(ar) {
-                *gv = *gv * (T::one() - *a * *a);
-            }
+        // ∂L/∂X = G W, then through the tanh that produced acts[k]
+        gemm_acc(gx, batch, l.in_dim, l.out_dim, |r, o| g[r * l.out_dim + o], w);
+        for (gv, a) in gx.iter_mut().zip(x.iter()) {
+            *gv = *gv * (T::one() - *a * *a);
         }
         std::mem::swap(g, gx);
     }
@@ -314,6 +358,26 @@ mod tests {
             for k in 0..3 {
                 assert!((one[3][k] - acts[3][r * 3 + k]).abs() < 1e-12);
             }
+        }
+    }
+
+    #[test]
+    fn gemm_acc_is_bit_identical_to_axpy_loops() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
+        for (rows, cols, depth) in [(32, 64, 64), (33, 6, 64), (3, 64, 32), (64, 1, 64), (5, 13, 7), (1, 3, 1), (4, 8, 0)] {
+            let a: Vec<f32> = (0..rows * depth).map(|_| rng.sample::<f32, _>(StandardNormal)).collect();
+            let bm: Vec<f32> = (0..depth * cols).map(|_| rng.sample::<f32, _>(StandardNormal)).collect();
+            let c0: Vec<f32> = (0..rows * cols).map(|_| rng.sample::<f32, _>(StandardNormal)).collect();
+            let mut naive = c0.clone();
+            for m in 0..rows {
+                for k in 0..depth {
+                    axpy(a[m * depth + k], &bm[k * cols..(k + 1) * cols], &mut naive[m * cols..(m + 1) * cols]);
+                }
+            }
+            let mut c = c0.clone();
+            gemm_acc(&mut c, rows, cols, depth, |m, k| a[m * depth + k], &bm);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&c), bits(&naive), "{rows}x{cols}x{depth}");
         }
     }
 
