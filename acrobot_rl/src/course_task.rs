@@ -178,9 +178,11 @@ impl Default for CourseSwingUpReward {
     }
 }
 
-/// The task's objective.
+/// The task's objective (a settings value built once per env, so the size difference
+/// between the variants does not matter).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
+#[allow(clippy::large_enum_variant)]
 pub enum Objective {
     Balance(BalanceReward),
     SwingUp(CourseSwingUpReward),

@@ -43,8 +43,9 @@ pub struct RlArgs {
     #[arg(long)]
     pub rl_level: Option<f64>,
     /// Where c_in comes from: `region` (uniform samples of the course region, as the
-    /// model-based hybrid) or `arrivals` (the larger of that and the level measured on the
-    /// states where the swing-up policy enters the region, from 50 starts of another seed).
+    /// model-based hybrid) or `arrivals`: the best, on 30 validation starts of another seed,
+    /// of that level, the level measured on the states where the swing-up policy enters the
+    /// region (50 starts of a third seed, strict hold), and the course-region gate alone.
     #[arg(long, default_value = "arrivals")]
     pub rl_level_from: String,
     /// RK4 substeps of the plant per control period (the model-based hybrid's plant: 10).
