@@ -180,6 +180,30 @@ pub struct SimRun {
     pub loop_wall_s: f64,
     /// Wall time spent waiting for discovery [s].
     pub discovery_wall_s: f64,
+    /// Lockstep: per-step round trip, state published → answering command received [µs].
+    pub roundtrip_us: Option<RoundTrip>,
+}
+
+/// Distribution of the lockstep round trips (simulator → controller(s) → simulator).
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct RoundTrip {
+    pub n: usize,
+    pub median: f64,
+    pub p99: f64,
+    pub max: f64,
+}
+
+impl RoundTrip {
+    /// Median, 99th percentile (nearest rank) and maximum of `v` [µs].
+    pub fn of(mut v: Vec<f64>) -> Option<Self> {
+        if v.is_empty() {
+            return None;
+        }
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        let rank = ((0.99 * n as f64).ceil() as usize).clamp(1, n) - 1;
+        Some(Self { n, median: v[n / 2], p99: v[rank], max: v[n - 1] })
+    }
 }
 
 /// Validate a command: (torque to apply, rejected?, clamped?).
@@ -250,6 +274,7 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
     let mut last_cmd: Option<(f64, Instant)> = None;
     let mut in_timeout = true;
     let mut k = 0usize;
+    let mut trips: Vec<f64> = Vec::new();
     loop {
         if settings.steps().is_some_and(|n| k >= n) {
             break;
@@ -273,6 +298,7 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
                 match status_sub.recv_timeout(wait.min(Duration::from_millis(100))) {
                     Ok(Some(st)) => {
                         if st.state_stamp == want {
+                            trips.push(sent.elapsed().as_secs_f64() * 1e6);
                             run.stats.commands_received += 1;
                             answer = Some(st.effort);
                         }
@@ -369,6 +395,7 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
     run.x.push([x[0], x[1], x[2], x[3]]);
     run.stats.steps = k;
     run.loop_wall_s = loop_start.elapsed().as_secs_f64();
+    run.roundtrip_us = RoundTrip::of(trips);
     publish(&x, t_end, u_prev)?;
     if settings.linger > 0.0 {
         std::thread::sleep(Duration::from_secs_f64(settings.linger));
@@ -384,6 +411,13 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn roundtrip_percentiles() {
+        let r = RoundTrip::of((1..=100).map(f64::from).collect()).unwrap();
+        assert_eq!((r.n, r.median, r.p99, r.max), (100, 51.0, 99.0, 100.0));
+        assert!(RoundTrip::of(Vec::new()).is_none());
+    }
 
     #[test]
     fn sanitize_rejects_and_clamps() {

@@ -182,7 +182,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         "simulator" => {
             let s: SimulatorSettings = from_table(&name, table)?;
             let r = run_simulator(&name, &s)?;
-            json!({"node": name, "kind": kind, "steps": r.stats.steps, "stats": r.stats, "loop_wall_s": r.loop_wall_s, "discovery_wall_s": r.discovery_wall_s,
+            json!({"node": name, "kind": kind, "steps": r.stats.steps, "stats": r.stats, "loop_wall_s": r.loop_wall_s, "discovery_wall_s": r.discovery_wall_s, "roundtrip_us": r.roundtrip_us,
                    "final_state": r.x.last()})
         }
         "lqr" => {
