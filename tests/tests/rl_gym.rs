@@ -13,7 +13,10 @@ struct Case {
     actions: Vec<Action>,
 }
 
-fn ours(c: &Case) -> Vec<(Vec<f32>, f64, bool, bool, [f64; 4])> {
+/// One step as compared: (observation, reward, terminated, truncated, state).
+type Step = (Vec<f32>, f64, bool, bool, [f64; 4]);
+
+fn ours(c: &Case) -> Vec<Step> {
     let mut env = c.task.build().unwrap();
     env.reset(Some(0), &ResetOptions::at(c.x0)).unwrap();
     let mut out = vec![];

@@ -2,7 +2,7 @@
 //! (`peers/gym_policy_eval.py`) gets the same mean reward as our evaluation; broken,
 //! missing or mismatched files are clear errors; the policy works as a Controller.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use acrobot_rl::{evaluate, Policy, PolicyController, RlError};
 use acrobot_sim::{Controller, SolverStatus, State};
@@ -47,14 +47,14 @@ fn scratch_copy(name: &str) -> PathBuf {
     d
 }
 
-fn edit_sidecar(d: &PathBuf, f: impl Fn(&mut serde_json::Value)) {
+fn edit_sidecar(d: &Path, f: impl Fn(&mut serde_json::Value)) {
     let p = d.join("policy.json");
     let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
     f(&mut v);
     std::fs::write(&p, v.to_string()).unwrap();
 }
 
-fn err_of(d: &PathBuf) -> String {
+fn err_of(d: &Path) -> String {
     match Policy::load(d) {
         Err(e @ RlError::PolicyFile { .. }) => e.to_string(),
         Err(e) => panic!("expected a PolicyFile error, got {e}"),
