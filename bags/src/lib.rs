@@ -6,9 +6,11 @@
 //! * [`scan`]: offset-aware walk over a file; [`recover`]: salvage after a kill.
 //! * [`recorder`]: the threaded recorder core (queue → writer, SIGINT/SIGTERM).
 //! * [`reader`]: bag → typed time series; [`metrics`]: run metrics.
+//! * [`compare`]: overlay figures + metrics table; [`report`] and [`discussion`]: the study report.
 
 pub mod bagdir;
 pub mod compare;
+pub mod discussion;
 pub mod metrics;
 pub mod error;
 pub mod qos;

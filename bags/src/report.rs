@@ -14,7 +14,8 @@
 //!   cost ∫u² dt, max |u|, terminal error, figure;
 //! * Task 6 — the comparison of recorded runs (the bags given with `--bags`):
 //!   the three overlay figures and the metrics table of [`crate::compare`],
-//!   and a discussion derived from those metrics.
+//!   and a discussion generated from those metrics, the bags' torque smoothness
+//!   and the caller's [`StudyFacts`] ([`crate::discussion`]).
 //!
 //! The CLI (`acrobot_bringup/src/cmd/report.rs`) adds, through
 //! [`ReportOptions::extra`], Tasks 3.2 and 4 (the MPC-tracked swing-up and the
@@ -36,7 +37,8 @@ use acrobot_viz::{HLine, Panel, Series};
 
 use crate::compare::{compare, table_markdown};
 use crate::error::{BagError, BagResult};
-use crate::metrics::{MetricsSettings, RunMetrics};
+use crate::discussion::{discussion, smoothness, StudyFacts};
+use crate::metrics::MetricsSettings;
 use crate::reader::RunSeries;
 
 /// What to put in the report.
@@ -51,6 +53,10 @@ pub struct ReportOptions {
     /// Sections computed by the caller (e.g. the CLI's hybrid runs), placed after Task 3.1
     /// and before Task 6; their figures must already be in `out_dir/figures/`.
     pub extra: Vec<ExtraSection>,
+    /// Numbers measured by the caller for the Task 6 discussion (success rates on seeded
+    /// starts, robustness, basins, what each controller needed); without them the
+    /// discussion uses the bags alone.
+    pub facts: Option<StudyFacts>,
 }
 
 /// A section computed outside this module.
@@ -66,7 +72,7 @@ pub struct ExtraSection {
 
 impl Default for ReportOptions {
     fn default() -> Self {
-        Self { out_dir: PathBuf::from("report"), bags: Vec::new(), ocp: true, params: AcrobotParams::default(), extra: Vec::new() }
+        Self { out_dir: PathBuf::from("report"), bags: Vec::new(), ocp: true, params: AcrobotParams::default(), extra: Vec::new(), facts: None }
     }
 }
 
@@ -284,39 +290,7 @@ fn task3(c: &mut Ctx, p: &AcrobotParams) -> BagResult<()> {
     Ok(())
 }
 
-fn discussion(m: &[RunMetrics]) -> String {
-    let mut s = String::from("**Discussion (from the measured metrics above).**\n\n");
-    for r in m {
-        let _ = writeln!(
-            s,
-            "- **{}**: {} the upright region {}; ∫u² dt = {:.2}, peak |u| = {:.2} N·m, {} mode switch(es), longest stay upright {:.1} s{}.",
-            r.label,
-            if r.success { "reached and held" } else { "did not hold" },
-            r.time_to_reach_s.map_or("(never entered)".to_string(), |t| format!("(first entry at {t:.2} s)")),
-            r.int_u2,
-            r.peak_abs_u,
-            r.mode_switches,
-            r.longest_upright_s,
-            if r.solve_time.count > 0 { format!(", solve time median {:.3} ms / max {:.3} ms", r.solve_time.median * 1e3, r.solve_time.max * 1e3) } else { String::new() }
-        );
-    }
-    if m.len() >= 2 {
-        let faster = m.iter().filter(|r| r.time_to_reach_s.is_some()).min_by(|a, b| a.time_to_reach_s.partial_cmp(&b.time_to_reach_s).unwrap_or(std::cmp::Ordering::Equal));
-        let cheaper = m.iter().min_by(|a, b| a.int_u2.total_cmp(&b.int_u2));
-        if let Some(f) = faster {
-            let _ = writeln!(s, "\n{} reaches the upright first; ", f.label);
-        }
-        if let Some(cp) = cheaper {
-            let _ = writeln!(s, "{} uses the least control energy (∫u² dt = {:.2}).", cp.label, cp.int_u2);
-        }
-        s += "\nThe model-based controller needs the plant model (linearization for LQR, the full dynamics for the swing-up optimization and the MPC) and solves \
-              optimization problems online (see its solve times); the RL policy needs no model at run time but a training budget and a simulator, and its \
-              behaviour is only as good as the states it was trained on.\n";
-    }
-    s
-}
-
-fn task6(c: &mut Ctx, bags: &[PathBuf], out: &Path) -> BagResult<()> {
+fn task6(c: &mut Ctx, bags: &[PathBuf], out: &Path, facts: Option<&StudyFacts>) -> BagResult<()> {
     let runs = bags.iter().map(|b| RunSeries::read(b)).collect::<BagResult<Vec<_>>>()?;
     let dir = out.join("figures");
     let res = compare(&runs, &dir, &MetricsSettings::default(), "svg")?;
@@ -329,8 +303,9 @@ fn task6(c: &mut Ctx, bags: &[PathBuf], out: &Path) -> BagResult<()> {
     }
     c.md += &table_markdown(&res.runs);
     c.md += "\n";
-    c.md += &discussion(&res.runs);
-    c.numbers.insert("task6".into(), serde_json::json!({"runs": res.runs}));
+    let smooth: Vec<_> = runs.iter().map(smoothness).collect();
+    c.md += &discussion(&res.runs, &smooth, facts);
+    c.numbers.insert("task6".into(), serde_json::json!({"runs": res.runs, "smoothness": smooth, "facts": facts}));
     c.sections.push("Task 6".into());
     Ok(())
 }
@@ -356,7 +331,7 @@ pub fn generate(opts: &ReportOptions) -> BagResult<ReportOutput> {
         body.sections.push(e.name.clone());
     }
     if opts.bags.len() >= 2 {
-        task6(&mut body, &opts.bags, &opts.out_dir)?;
+        task6(&mut body, &opts.bags, &opts.out_dir, opts.facts.as_ref())?;
     }
     c = body;
     let header = format!(
