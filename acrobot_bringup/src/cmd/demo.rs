@@ -84,7 +84,8 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         None
     } else {
         common.note("writing the study report (Tasks 1-6, every number computed now)...");
-        let opts = bags::report::ReportOptions { out_dir: args.report.clone(), bags: series.iter().map(|s| s.path.clone()).collect(), ..Default::default() };
+        let (extra, facts) = crate::cmd::report::study_sections(&args.report.join("figures"), &Default::default())?;
+        let opts = bags::report::ReportOptions { out_dir: args.report.clone(), bags: series.iter().map(|s| s.path.clone()).collect(), extra, facts, ..Default::default() };
         Some(bags::report::generate(&opts)?.markdown)
     };
 

@@ -207,6 +207,31 @@ pub fn run_once(args: &Args, d: &HybridDesign, plant_params: AcrobotParams, x0: 
     Ok(analyse(traj, args.mpc.period))
 }
 
+/// The robustness runs of the hybrid-controller issue, each a full closed-loop run with the
+/// nominal design `d` (the controller keeps the nominal model): the initial state perturbed
+/// to [0.1, −0.1, 0, 0]; the plant's m2 scaled by 1.1 (+10 %); torque noise of standard
+/// deviation `--noise` (seed `--seed` + 1). Returns `{case: metrics}` (the fields of
+/// [`analyse`], plus `noise_std` for the noise case); `note` gets one line per case.
+pub fn robustness(args: &Args, d: &HybridDesign, p: AcrobotParams, note: &dyn Fn(String)) -> anyhow::Result<Value> {
+    type Case = (&'static str, AcrobotParams, State, Option<(f64, u64)>);
+    let cases: [Case; 3] = [
+        ("x0_perturbed_[0.1,-0.1,0,0]", p, State::new(0.1, -0.1, 0.0, 0.0), None),
+        ("plant_m2_plus_10pct", p.with_m2_scaled(1.1), State::zeros(), None),
+        ("torque_noise", p, State::zeros(), Some((args.noise, args.seed.wrapping_add(1)))),
+    ];
+    let mut rob = serde_json::Map::new();
+    for (name, pp, x0, noise) in cases {
+        let r = run_once(args, d, pp, x0, noise)?;
+        note(format!("robustness {name}: success = {}", r.success));
+        let mut v = r.value;
+        if let Some((s, _)) = noise {
+            v["noise_std"] = json!(s);
+        }
+        rob.insert(name.to_string(), v);
+    }
+    Ok(Value::Object(rob))
+}
+
 fn mode_shades(traj: &Trajectory) -> Vec<Shade> {
     let m = modes(traj);
     let mut out = Vec::new();
@@ -356,23 +381,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     };
 
     if !args.no_robustness {
-        type Case = (&'static str, AcrobotParams, State, Option<(f64, u64)>);
-        let cases: [Case; 3] = [
-            ("x0_perturbed_[0.1,-0.1,0,0]", p, State::new(0.1, -0.1, 0.0, 0.0), None),
-            ("plant_m2_plus_10pct", p.with_m2_scaled(1.1), State::zeros(), None),
-            ("torque_noise", p, State::zeros(), Some((args.noise, args.seed.wrapping_add(1)))),
-        ];
-        let mut rob = serde_json::Map::new();
-        for (name, pp, x0, noise) in cases {
-            let r = run_once(args, &d, pp, x0, noise)?;
-            common.note(format!("robustness {name}: success = {}", r.success));
-            let mut v = r.value;
-            if let Some((s, _)) = noise {
-                v["noise_std"] = json!(s);
-            }
-            rob.insert(name.to_string(), v);
-        }
-        value["robustness"] = Value::Object(rob);
+        value["robustness"] = robustness(args, &d, p, &|m| common.note(m))?;
     }
 
     // Basin slice figure.
