@@ -183,18 +183,35 @@ pub fn forward<T: Real>(params: &[T], layers: &[Layer], batch: usize, acts: &mut
     }
 }
 
-/// Rows of C handled together by [`gemm_acc`] (each B row chunk is loaded once for all of them).
-const MR: usize = 4;
-/// Columns of C per register tile of [`gemm_acc`].
-const NR: usize = 8;
-
 /// `C += A Bᵀ`-style accumulation `C[m][n] += Σ_k a(m, k) · B[k][n]` (C: `rows × cols`,
 /// B: `depth × cols`, both row-major), summed **sequentially in k** with separate multiply and add,
 /// exactly as `for k { axpy(a(m, k), B[k], C[m]) }` does — so the result is bit-identical to the
 /// plain axpy loops — but in MR × NR register tiles, so C is loaded and stored once per tile
-/// instead of once per k, and each B chunk once per MR rows.
+/// instead of once per k, and each B chunk once per MR rows. On x86-64 CPUs with AVX2 (checked at
+/// run time) the tiles are 4 × 16 in 256-bit registers, else 4 × 8; the lane width changes only
+/// how many independent elements are computed at once, never the order of any element's sum.
 #[inline]
 pub fn gemm_acc<T: Real>(c: &mut [T], rows: usize, cols: usize, depth: usize, a: impl Fn(usize, usize) -> T, bm: &[T]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (detected just above).
+            unsafe { gemm_acc_avx2(c, rows, cols, depth, &a, bm) };
+            return;
+        }
+    }
+    gemm_tiles::<T, 4, 8>(c, rows, cols, depth, &a, bm);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn gemm_acc_avx2<T: Real>(c: &mut [T], rows: usize, cols: usize, depth: usize, a: &impl Fn(usize, usize) -> T, bm: &[T]) {
+    gemm_tiles::<T, 4, 16>(c, rows, cols, depth, a, bm);
+}
+
+#[inline(always)]
+fn gemm_tiles<T: Real, const MR: usize, const NR: usize>(c: &mut [T], rows: usize, cols: usize, depth: usize, a: &impl Fn(usize, usize) -> T, bm: &[T]) {
+    assert!(c.len() >= rows * cols && bm.len() >= depth * cols, "gemm_acc: buffers too small");
     let (m_full, n_full) = (rows - rows % MR, cols - cols % NR);
     let mut m0 = 0;
     while m0 < m_full {
@@ -222,15 +239,13 @@ pub fn gemm_acc<T: Real>(c: &mut [T], rows: usize, cols: usize, depth: usize, a:
     }
     // remainders: rows m_full.. (all columns) and columns n_full.. (rows ..m_full), same k order
     for m in 0..rows {
-        let ncols = if m < m_full { n_full..cols } else { 0..cols };
-        if ncols.is_empty() {
+        let j0 = if m < m_full { n_full } else { 0 };
+        if j0 == cols {
             continue;
         }
+        let cm = &mut c[m * cols + j0..(m + 1) * cols];
         for kk in 0..depth {
-            let av = a(m, kk);
-            for j in ncols.clone() {
-                c[m * cols + j] += av * bm[kk * cols + j];
-            }
+            axpy(a(m, kk), &bm[kk * cols + j0..(kk + 1) * cols], cm);
         }
     }
 }
