@@ -28,10 +28,10 @@ pub struct Args {
     #[arg(long, default_value = "10,10,1,1")]
     pub q: String,
     /// Input weight R (> 0).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
     pub r: f64,
     /// Torque limit |u| ≤ u_max [N·m] (none by default).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub u_max: Option<f64>,
     /// Simulated time per run [s].
     #[arg(long, default_value_t = 10.0)]
