@@ -164,3 +164,39 @@ fn nodes_refuse_to_open_a_participant_outside_the_netns() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("scripts/netns-run"), "{err}");
 }
+
+#[test]
+fn switcher_falls_back_to_zero_when_its_candidate_is_missing_and_says_so() {
+    require_netns();
+    let dir = scratch("dds_fault_missing_candidate");
+    // The swing-up candidate "mpc" is never started: from hanging down the switcher is in
+    // swing-up mode, so every step must be the safe fallback (zero torque), counted.
+    let sc = r#"
+name = "missing_candidate"
+duration = 1.0
+[[nodes]]
+name = "lqr"
+kind = "lqr"
+[[nodes]]
+name = "hybrid_switcher"
+kind = "hybrid"
+[nodes.params]
+candidates = ["mpc", "lqr"]
+candidate_wait = 0.05
+enter_level = 1.0
+[[nodes]]
+name = "simulator"
+kind = "simulator"
+[nodes.params]
+x0 = [0.2, 0.0, 0.0, 0.0]
+"#;
+    let (status, report, log) = run_scenario(&dir, 25, sc, Duration::from_secs(60));
+    assert!(status.success(), "{log}\n{report}");
+    let run = load_run(&run_dir(&report).join("simulator_run.json"));
+    assert!(run.u.iter().all(|u| *u == 0.0), "{:?}", run.u);
+    let sw = report["nodes"].as_array().unwrap().iter().find(|n| n["name"] == "hybrid_switcher").unwrap();
+    // 50 control steps + the final state the simulator publishes at t = 1 s.
+    assert_eq!(sw["summary"]["stats"]["fallbacks"], 51, "{sw}");
+    let sw_log = std::fs::read_to_string(run_dir(&report).join("logs/hybrid_switcher.log")).unwrap();
+    assert!(sw_log.contains("fallback to zero torque (no answer yet)"), "{sw_log}");
+}
