@@ -195,7 +195,9 @@ pub struct SqpSettings {
     pub optimality_tol: f64,
     pub hessian: HessianApprox,
     /// ExactConvexified: negative eigenvalues are mirrored (σ → |σ|) while ‖c‖∞ is above this
-    /// and clipped (σ → δ) below it (fewer iterations near the solution).
+    /// and clipped (σ → δ) below it (fewer iterations near the solution). Default 1.0: on
+    /// T = 5 clipping from ‖c‖∞ < 1 takes 82 SQP iterations instead of 107 with 1e-2 (same
+    /// solution, same T = 3 / T = 4.5 infeasible verdicts).
     pub clip_below_violation: f64,
     /// Initial diagonal of the BFGS blocks on the state part (and the CostOnly regularization).
     pub regularization: f64,
@@ -218,6 +220,11 @@ pub struct SqpSettings {
     /// Clarabel's iterative refinement of each KKT solve. Off by default: on this problem it
     /// changes neither the iterates' count nor the answer (to 1e-13) and costs ~35 % of the time.
     pub qp_iterative_refinement: bool,
+    /// Clarabel's gap (absolute and relative) and feasibility tolerances per QP. 1e-6 (Clarabel's
+    /// default is 1e-8) saves ~8 % of the interior-point iterations on T = 5; the SQP's own
+    /// tests (constraint_tol 1e-9 on the nonlinear constraints) decide convergence, and the
+    /// cost moves by ~1e-11 relative.
+    pub qp_tolerance: f64,
     /// Re-simulate the result with RK45 and report the terminal error.
     pub validate: bool,
     /// RK45 rtol of that re-simulation (atol = rtol/100).
@@ -234,7 +241,7 @@ impl Default for SqpSettings {
             step_tol: 1e-7,
             optimality_tol: 1e-10,
             hessian: HessianApprox::ExactConvexified,
-            clip_below_violation: 1e-2,
+            clip_below_violation: 1.0,
             regularization: 1e-2,
             penalty_init: 300.0,
             penalty_max: 1e6,
@@ -245,6 +252,7 @@ impl Default for SqpSettings {
             nonmonotone_memory: 4,
             qp_max_iterations: 200,
             qp_iterative_refinement: false,
+            qp_tolerance: 1e-6,
             validate: true,
             validate_rtol: 1e-10,
         }
@@ -275,6 +283,7 @@ impl SqpSettings {
             ("initial_trust_radius", self.initial_trust_radius),
             ("max_trust_radius", self.max_trust_radius),
             ("validate_rtol", self.validate_rtol),
+            ("qp_tolerance", self.qp_tolerance),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return bad(format!("{name} = {v} must be finite and > 0"));
@@ -401,6 +410,8 @@ pub(crate) fn solver_json(problem: &SwingUpProblem, settings: &SqpSettings, stat
             "initial_trust_radius": settings.initial_trust_radius,
             "penalty_init": settings.penalty_init,
             "penalty_max": settings.penalty_max,
+            "clip_below_violation": settings.clip_below_violation,
+            "qp_tolerance": settings.qp_tolerance,
         },
         "stats": stats,
     })

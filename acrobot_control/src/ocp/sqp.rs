@@ -371,8 +371,12 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
         max_iter: settings.qp_max_iterations,
         time_limit: settings.max_duration.as_secs_f64(),
         iterative_refinement_enable: settings.qp_iterative_refinement,
+        tol_gap_abs: settings.qp_tolerance,
+        tol_gap_rel: settings.qp_tolerance,
+        tol_feas: settings.qp_tolerance,
         ..DefaultSettings::default()
     };
+
 
     while iterations < settings.max_iterations {
         if start.elapsed() > settings.max_duration {
