@@ -1,9 +1,23 @@
-//! `acrobot report --out DIR [--bags A.mcap B.mcap ...] [--no-ocp]`: the course's completed
-//! notebook as one Markdown report (`DIR/report.md`, figures in `DIR/figures/`), every number
-//! computed while it is generated (see `bags::report`). Tasks 3.2 and 4 (MPC tracking of the
-//! swing-up reference and the hybrid MPC → LQR controller) are run here with the `acrobot
-//! hybrid` implementation and its defaults; Task 5 evaluates the shipped policies with
-//! `acrobot_rl::evaluate`; Task 6 needs at least two recorded bags.
+//! `acrobot report --out DIR [--bags A.mcap B.mcap ...] [--no-ocp] [--starts N --seed S]`: the
+//! course's completed notebook as one Markdown report (`DIR/report.md`, figures in
+//! `DIR/figures/`), every number computed while it is generated (see `bags::report`).
+//!
+//! Computed here (also for `acrobot demo`, through [`study_sections`]):
+//! * Tasks 3.2 and 4 — the MPC-tracked swing-up and the hybrid MPC → LQR run with the
+//!   `acrobot hybrid` implementation and its defaults, its three robustness runs
+//!   ([`super::hybrid::robustness`]: x0 = [0.1, −0.1, 0, 0], plant m2 + 10 %, torque noise)
+//!   with which it survives, and its success rate on N seeded perturbed starts;
+//! * Task 5 — the shipped policies evaluated with `acrobot_rl::evaluate`;
+//! * Task 5.4 — the RL hybrid: `acrobot hybrid --controller rl --starts N --seed S` (run as a
+//!   child process of this executable, so the switching level is chosen exactly as the CLI
+//!   does), beside the model-based hybrid on the same starts, both basins (same samples and
+//!   settings), the basin figure, and the same three robustness runs in-process with the
+//!   CLI's switching level;
+//! * the [`bags::discussion::StudyFacts`] for the Task 6 discussion (success rates,
+//!   robustness, basins, what each controller needed: model/OCP/MPC/LQR vs reward design and
+//!   the training steps and wall time from the policy sidecars).
+//!
+//! Task 6 needs at least two recorded bags.
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
