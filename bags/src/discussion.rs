@@ -117,7 +117,7 @@ fn ratio(a: f64, b: f64) -> Option<f64> {
 /// The discussion in Markdown.
 pub fn discussion(m: &[RunMetrics], smooth: &[Smoothness], facts: Option<&StudyFacts>) -> String {
     let mut s = String::from("### Discussion (generated from the numbers above)\n\n");
-    s += "**The recorded runs** (one run each from hanging down, over DDS):\n\n";
+    s += "**The recorded runs** (the bags above):\n\n";
     for (r, sm) in m.iter().zip(smooth) {
         let _ = writeln!(
             s,
@@ -225,15 +225,17 @@ pub fn discussion(m: &[RunMetrics], smooth: &[Smoothness], facts: Option<&StudyF
             for c in [a, b] {
                 let fl = failed(c);
                 if !c.robustness.is_empty() {
-                    let _ = write!(s, "**Robustness ({}):** {}. ", c.label, if fl.is_empty() { "survives every perturbation run".to_string() } else { format!("fails {}", fl.join(", ")) });
+                    let _ = write!(s, "**Robustness ({}):** {}", c.label, if fl.is_empty() { "survives every perturbation run".to_string() } else { format!("fails {}", fl.join(", ")) });
+                    s += if c.success_rate == Some(0.0) { " — it fails the unperturbed-model starts too, so these runs show no robustness margin to lose. " } else { ". " };
                 }
             }
-            if let (Some(qa), Some(qb)) = (a.basin_fraction_quarter, b.basin_fraction_quarter) {
+            if let (Some(qa), Some(qb), Some(ra), Some(rb)) = (a.basin_fraction_quarter, b.basin_fraction_quarter, a.basin_fraction_region, b.basin_fraction_region) {
+                let most = if ra.max(rb) < 0.5 { "neither holds most of the course region" } else { "the course region is largely held" };
                 let _ = write!(
                     s,
-                    "**Basins** (same samples and settings for both stabilizers): with |u| ≤ 5 N·m neither holds most of the course region ({:.1} % and {:.1} % of it); in the quarter-size region {} captures {:.1} % and {} {:.1} %, which is why both switches wait for a small V = eᵀSe.",
-                    100.0 * a.basin_fraction_region.unwrap_or(f64::NAN),
-                    100.0 * b.basin_fraction_region.unwrap_or(f64::NAN),
+                    "**Basins** (same samples and settings for both stabilizers): with |u| ≤ 5 N·m {most} ({:.1} % and {:.1} % of it); in the quarter-size region {} captures {:.1} % and {} {:.1} %, which is why both switches wait for a small V = eᵀSe.",
+                    100.0 * ra,
+                    100.0 * rb,
                     a.label,
                     100.0 * qa,
                     b.label,
