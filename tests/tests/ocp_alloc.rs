@@ -12,6 +12,8 @@ use acrobot_control::ocp::{self, InitialGuess, OcpStatus, SqpSettings, SwingUpPr
 
 struct Counting;
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+/// The counter is global: the tests of this file take turns.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
@@ -62,10 +64,35 @@ fn clarabel_resolve_allocations() -> usize {
 
 #[test]
 fn sqp_iterations_do_not_allocate_beyond_clarabel() {
+    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let per_qp = clarabel_resolve_allocations();
     let (a3, _) = allocations(3);
     let (a8, _) = allocations(8);
     let extra = a8 as i64 - a3 as i64;
     eprintln!("allocations: 3 iterations {a3}, 8 iterations {a8}; Clarabel re-solve alone {per_qp}");
     assert!(extra <= 5 * per_qp as i64, "iterations 4..8 allocated {extra} times, Clarabel accounts for {}", 5 * per_qp);
+}
+
+/// Later iterations, where the plain (non-elastic) QP is tried first: at most two Clarabel
+/// solves per iteration (plain attempt + elastic fallback), nothing else; and the plain QP is
+/// really in use there (its solve count grows).
+#[test]
+fn plain_qp_iterations_do_not_allocate_beyond_clarabel() {
+    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let per_qp = clarabel_resolve_allocations();
+    let plain = |it: usize| -> (usize, u64) {
+        let problem = SwingUpProblem::default();
+        let settings = SqpSettings { max_iterations: it, validate: false, ..SqpSettings::default() };
+        let before = ALLOCS.load(Ordering::Relaxed);
+        let sol = ocp::solve(&problem, &settings, &InitialGuess::LinearInterpolation).expect("valid");
+        let after = ALLOCS.load(Ordering::Relaxed);
+        assert_eq!(sol.status, OcpStatus::MaxIterations, "{}", sol.message);
+        (after - before, sol.trajectory.solver["stats"]["plain_qp_solves"].as_u64().expect("plain_qp_solves"))
+    };
+    let (a60, p60) = plain(60);
+    let (a70, p70) = plain(70);
+    eprintln!("allocations: 60 iterations {a60} ({p60} plain QPs), 70 iterations {a70} ({p70} plain QPs); Clarabel re-solve alone {per_qp}");
+    assert!(p70 > p60, "no plain QP solved in iterations 61..70 ({p60} -> {p70})");
+    let extra = a70 as i64 - a60 as i64;
+    assert!(extra <= 2 * 10 * per_qp as i64, "iterations 61..70 allocated {extra} times, Clarabel accounts for {}", 20 * per_qp);
 }

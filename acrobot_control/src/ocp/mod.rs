@@ -27,6 +27,11 @@
 //! a step is accepted when ρ = (φ_ref − φ(z + d)) / (m(0) − m(d)) ≥ 1e-4, with m the QP model
 //! and φ_ref the largest of the last few merit values (non-monotone, against the Maratos
 //! effect); Δ shrinks (ρ < ¼) or grows (ρ > ¾ on the boundary) as usual.
+//! While the previous QP step was linearly consistent (p = n = 0), the same QP without the
+//! elastic variables (5N + 4 instead of 13N + 20 variables) is solved first and kept when it is
+//! feasible with ‖λ‖∞ < 0.95 μ: then (λ, d) with p = n = 0 satisfies the elastic QP's KKT
+//! conditions too (exact-penalty property), so the iterates do not change; otherwise the
+//! elastic QP is solved ([`SqpSettings::plain_qp_first`]).
 //!
 //! **Hessian** (default [`HessianApprox::ExactConvexified`]): block diagonal over the shooting
 //! intervals, H_k = ∇²(R h u_k²) + mod(∇²_{(x_k,u_k)} λ_kᵀF(x_k, u_k)). The cost part is exact;
@@ -225,6 +230,10 @@ pub struct SqpSettings {
     /// tests (constraint_tol 1e-9 on the nonlinear constraints) decide convergence, and the
     /// cost moves by ~1e-11 relative.
     pub qp_tolerance: f64,
+    /// While the last QP step was linearly consistent (p = n = 0), first solve the QP without
+    /// the elastic variables (504 instead of 1320 variables for N = 100); it is kept only when
+    /// feasible with |λ| < 0.95 μ, where it equals the elastic QP's solution.
+    pub plain_qp_first: bool,
     /// Re-simulate the result with RK45 and report the terminal error.
     pub validate: bool,
     /// RK45 rtol of that re-simulation (atol = rtol/100).
@@ -253,6 +262,7 @@ impl Default for SqpSettings {
             qp_max_iterations: 200,
             qp_iterative_refinement: false,
             qp_tolerance: 1e-6,
+            plain_qp_first: true,
             validate: true,
             validate_rtol: 1e-10,
         }

@@ -125,12 +125,16 @@ struct Workspace {
 }
 
 impl Workspace {
-    fn new(n: usize) -> Self {
+    /// `elastic`: with the p, n columns and their sign rows (the Sℓ1QP); without them the plain
+    /// QP (same z columns with the same entry counts, so `a_pos`, `p_pos` and the first
+    /// `colptr[nz]` entries of A and P coincide between the two).
+    fn new(n: usize, elastic: bool) -> Self {
         let m_eq = 4 * n + 8;
         let nz = 5 * n + 4;
-        let m_tr = m_eq + 2 * n + 2 * m_eq;
-        let m_in = 2 * n + 2 * m_eq + 2 * nz;
-        let nq = nz + 2 * m_eq;
+        let m_el = if elastic { 2 * m_eq } else { 0 };
+        let m_tr = m_eq + 2 * n + m_el;
+        let m_in = 2 * n + m_el + 2 * nz;
+        let nq = nz + m_el;
         let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
         let mut a_pos = vec![0usize; 20 * n];
         let push = |rowval: &mut Vec<usize>, nzval: &mut Vec<f64>, r: usize, v: f64| {
@@ -169,7 +173,7 @@ impl Workspace {
             colptr.push(rowval.len());
         }
         // Elastic variables: row i gets −p_i + n_i, with p, n ≥ 0.
-        for (sign, off) in [(-1.0, 0usize), (1.0, m_eq)] {
+        for (sign, off) in [(-1.0, 0usize), (1.0, m_eq)].into_iter().filter(|_| elastic) {
             for i in 0..m_eq {
                 push(&mut rowval, &mut nzval, i, sign);
                 push(&mut rowval, &mut nzval, m_eq + 2 * n + off + i, -1.0);
@@ -333,7 +337,14 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
     let n = problem.intervals;
     let h = problem.step();
     let ev = Evaluator { problem, h, m: settings.substeps };
-    let mut ws = Workspace::new(n);
+    let mut ws = Workspace::new(n, true);
+    let mut wp = Workspace::new(n, false);
+    let nnz_a = wp.a.nzval.len();
+    let nnz_p = wp.p.nzval.len();
+    let mut plain_solver: Option<DefaultSolver<f64>> = None;
+    // Try the plain QP (no elastic variables) while the last QP step was linearly feasible.
+    let mut try_plain = false;
+    let mut plain_solves = 0usize;
     let nz = 5 * n + 4;
     let two_rh = 2.0 * problem.input_weight * h;
 
@@ -430,45 +441,80 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
             *bi = -ci;
         }
         // --- solve it ---
-        let qp = match solver.as_mut() {
-            Some(s) => {
-                if let Err(e) = s.update_data(&ws.p.nzval, &ws.q, &ws.a.nzval, &ws.b) {
-                    status = OcpStatus::NumericalError;
-                    message = format!("Clarabel rejected the data update: {e}");
-                    break;
+        // The plain QP first (when the last step was linearly consistent): if it is feasible
+        // with multipliers |λ| < 0.95 μ, its solution with p = n = 0 is also the solution of
+        // the elastic QP (exact ℓ1 penalty), so the iterates are the Sℓ1QP's at about half the
+        // QP size. Otherwise (infeasible, failed, or multipliers at the penalty) the elastic QP.
+        let mut solved_plain = false;
+        if try_plain || plain_solver.is_none() {
+            wp.a.nzval.copy_from_slice(&ws.a.nzval[..nnz_a]);
+            wp.p.nzval.copy_from_slice(&ws.p.nzval[..nnz_p]);
+            wp.q.copy_from_slice(&ws.q[..nz]);
+            wp.b[..wp.m_tr].copy_from_slice(&ws.b[..wp.m_tr]);
+            wp.b[wp.m_tr..].fill(delta);
+            let pq = match plain_solver.as_mut() {
+                Some(s) => s.update_data(&wp.p.nzval, &wp.q, &wp.a.nzval, &wp.b).ok().map(|_| s),
+                None => DefaultSolver::new(&wp.p, &wp.q, &wp.a, &wp.b, &wp.cones, qp_settings.clone())
+                    .ok()
+                    .map(|s| plain_solver.insert(s)),
+            };
+            if let (Some(pq), true) = (pq, try_plain) {
+                pq.solve();
+                qp_iterations += pq.solution.iterations as usize;
+                if matches!(pq.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
+                    let lmax = pq.solution.z[..ws.m_eq].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                    if lmax < 0.95 * mu && pq.solution.x.iter().chain(pq.solution.z.iter()).all(|v| v.is_finite()) {
+                        d[..nz].copy_from_slice(&pq.solution.x);
+                        d[nz..].fill(0.0);
+                        lam.copy_from_slice(&pq.solution.z[..ws.m_eq]);
+                        solved_plain = true;
+                        plain_solves += 1;
+                    }
                 }
-                s
-            }
-            None => match DefaultSolver::new(&ws.p, &ws.q, &ws.a, &ws.b, &ws.cones, qp_settings.clone()) {
-                Ok(s) => solver.insert(s),
-                Err(e) => {
-                    status = OcpStatus::NumericalError;
-                    message = format!("Clarabel setup failed: {e}");
-                    break;
-                }
-            },
-        };
-        qp.solve();
-        qp_iterations += qp.solution.iterations as usize;
-        match qp.solution.status {
-            SolverStatus::Solved | SolverStatus::AlmostSolved => {}
-            other => {
-                status = OcpStatus::NumericalError;
-                message = format!("QP subproblem {iterations} ended with Clarabel status {other:?}");
-                break;
             }
         }
-        d.copy_from_slice(&qp.solution.x);
-        lam.copy_from_slice(&qp.solution.z[..ws.m_eq]);
-        if d.iter().chain(lam.iter()).any(|v| !v.is_finite()) {
-            status = OcpStatus::NumericalError;
-            message = format!("QP subproblem {iterations} returned non-finite values");
-            break;
+        if !solved_plain {
+            let qp = match solver.as_mut() {
+                Some(s) => {
+                    if let Err(e) = s.update_data(&ws.p.nzval, &ws.q, &ws.a.nzval, &ws.b) {
+                        status = OcpStatus::NumericalError;
+                        message = format!("Clarabel rejected the data update: {e}");
+                        break;
+                    }
+                    s
+                }
+                None => match DefaultSolver::new(&ws.p, &ws.q, &ws.a, &ws.b, &ws.cones, qp_settings.clone()) {
+                    Ok(s) => solver.insert(s),
+                    Err(e) => {
+                        status = OcpStatus::NumericalError;
+                        message = format!("Clarabel setup failed: {e}");
+                        break;
+                    }
+                },
+            };
+            qp.solve();
+            qp_iterations += qp.solution.iterations as usize;
+            match qp.solution.status {
+                SolverStatus::Solved | SolverStatus::AlmostSolved => {}
+                other => {
+                    status = OcpStatus::NumericalError;
+                    message = format!("QP subproblem {iterations} ended with Clarabel status {other:?}");
+                    break;
+                }
+            }
+            d.copy_from_slice(&qp.solution.x);
+            lam.copy_from_slice(&qp.solution.z[..ws.m_eq]);
+            if d.iter().chain(lam.iter()).any(|v| !v.is_finite()) {
+                status = OcpStatus::NumericalError;
+                message = format!("QP subproblem {iterations} returned non-finite values");
+                break;
+            }
         }
         let dmax = d[..nz].iter().fold(0.0f64, |a, v| a.max(v.abs()));
         let m_eq = ws.m_eq;
         // ‖c + ∇cᵀd‖₁ = ‖p − n‖₁: the violation the QP model predicts after the step.
         let r_lin: f64 = (0..m_eq).map(|i| (d[nz + i] - d[nz + m_eq + i]).abs()).sum();
+        try_plain = settings.plain_qp_first && r_lin <= 1e-9 * (1.0 + v1);
         last_step = dmax;
 
         // --- termination tests ---
@@ -602,6 +648,7 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
         "message": message,
         "iterations": iterations,
         "qp_iterations": qp_iterations,
+        "plain_qp_solves": plain_solves,
         "cost": cost,
         "constraint_violation": vinf,
         "terminal_violation": vterm,
