@@ -212,6 +212,35 @@ unsafe fn gemm_acc_avx2<T: Real>(c: &mut [T], rows: usize, cols: usize, depth: u
 #[inline(always)]
 fn gemm_tiles<T: Real, const MR: usize, const NR: usize>(c: &mut [T], rows: usize, cols: usize, depth: usize, a: &impl Fn(usize, usize) -> T, bm: &[T]) {
     assert!(c.len() >= rows * cols && bm.len() >= depth * cols, "gemm_acc: buffers too small");
+    if cols < NR && rows >= NR {
+        // Narrow C (the 3- or 1-wide heads, the 6-wide first-layer dW): accumulate Cᵀ instead,
+        // Cᵀ[n][m] += Σ_k B[k][n] · Aᵀ[k][m], so the long side is the vector side; each element
+        // still gets the same products added in the same k order.
+        let mut at = vec![T::zero(); depth * rows];
+        for kk in 0..depth {
+            for m in 0..rows {
+                at[kk * rows + m] = a(m, kk);
+            }
+        }
+        let mut ct = vec![T::zero(); cols * rows];
+        for m in 0..rows {
+            for n in 0..cols {
+                ct[n * rows + m] = c[m * cols + n];
+            }
+        }
+        tiles_core::<T, MR, NR>(&mut ct, cols, rows, depth, &|n: usize, kk: usize| bm[kk * cols + n], &at);
+        for m in 0..rows {
+            for n in 0..cols {
+                c[m * cols + n] = ct[n * rows + m];
+            }
+        }
+        return;
+    }
+    tiles_core::<T, MR, NR>(c, rows, cols, depth, a, bm);
+}
+
+#[inline(always)]
+fn tiles_core<T: Real, const MR: usize, const NR: usize>(c: &mut [T], rows: usize, cols: usize, depth: usize, a: &impl Fn(usize, usize) -> T, bm: &[T]) {
     let (m_full, n_full) = (rows - rows % MR, cols - cols % NR);
     let mut m0 = 0;
     while m0 < m_full {
@@ -379,7 +408,7 @@ mod tests {
     #[test]
     fn gemm_acc_is_bit_identical_to_axpy_loops() {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
-        for (rows, cols, depth) in [(32, 64, 64), (33, 6, 64), (3, 64, 32), (64, 1, 64), (5, 13, 7), (1, 3, 1), (4, 8, 0)] {
+        for (rows, cols, depth) in [(32, 64, 64), (33, 6, 64), (3, 64, 32), (64, 1, 64), (32, 3, 64), (64, 6, 32), (17, 5, 9), (5, 13, 7), (1, 3, 1), (4, 8, 0)] {
             let a: Vec<f32> = (0..rows * depth).map(|_| rng.sample::<f32, _>(StandardNormal)).collect();
             let bm: Vec<f32> = (0..depth * cols).map(|_| rng.sample::<f32, _>(StandardNormal)).collect();
             let c0: Vec<f32> = (0..rows * cols).map(|_| rng.sample::<f32, _>(StandardNormal)).collect();
@@ -393,6 +422,10 @@ mod tests {
             gemm_acc(&mut c, rows, cols, depth, |m, k| a[m * depth + k], &bm);
             let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&c), bits(&naive), "{rows}x{cols}x{depth}");
+            // the portable 4 x 8 tiling too (the dispatcher picks 4 x 16 on AVX2 machines)
+            let mut c8 = c0.clone();
+            gemm_tiles::<f32, 4, 8>(&mut c8, rows, cols, depth, &|m, k| a[m * depth + k], &bm);
+            assert_eq!(bits(&c8), bits(&naive), "4x8 {rows}x{cols}x{depth}");
         }
     }
 
