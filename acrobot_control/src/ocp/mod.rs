@@ -30,7 +30,8 @@
 //! While the previous QP step was linearly consistent (p = n = 0), the same QP without the
 //! elastic variables (5N + 4 instead of 13N + 20 variables) is solved first and kept when it is
 //! feasible with ‖λ‖∞ < 0.95 μ: then (λ, d) with p = n = 0 satisfies the elastic QP's KKT
-//! conditions too (exact-penalty property), so the iterates do not change; otherwise the
+//! conditions too (exact-penalty property), so the iterates are the same up to the QP
+//! tolerance (the T = 5 cost moves by 2e-9 relative); otherwise the
 //! elastic QP is solved ([`SqpSettings::plain_qp_first`]).
 //!
 //! **Hessian** (default [`HessianApprox::ExactConvexified`]): block diagonal over the shooting
