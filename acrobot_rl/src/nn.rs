@@ -150,20 +150,13 @@ pub fn forward<T: Real>(params: &[T], layers: &[Layer], batch: usize, acts: &mut
         if batch >= 4 {
             // Y = 1 bᵀ + X Wᵀ with Wᵀ (in × out): per output element the same sequence
             // y ← b; y ← y + x_i · w_i (i = 0, 1, …) as row-by-row axpy updates, register-blocked.
-            let mut t = vec![T::zero(); l.in_dim * l.out_dim];
-            for o in 0..l.out_dim {
-                for i in 0..l.in_dim {
-                    t[i * l.out_dim + o] = w[o * l.in_dim + i];
-                }
-            }
+            let t = transpose(w, l.out_dim, l.in_dim);
             for r in 0..batch {
                 y[r * l.out_dim..(r + 1) * l.out_dim].copy_from_slice(b);
             }
             gemm_acc(y, batch, l.out_dim, l.in_dim, |r, i| x[r * l.in_dim + i], &t);
             if k + 1 < n {
-                for v in y.iter_mut() {
-                    *v = v.act_tanh();
-                }
+                tanh_inplace(y);
             }
             continue;
         }
@@ -181,6 +174,48 @@ pub fn forward<T: Real>(params: &[T], layers: &[Layer], batch: usize, acts: &mut
             }
         }
     }
+}
+
+/// `v ← act_tanh(v)` elementwise, 256 bits at a time under runtime-detected AVX2 (the same IEEE
+/// operations per element as the scalar loop, so the same bits).
+fn tanh_inplace<T: Real>(y: &mut [T]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (detected just above).
+            unsafe { tanh_avx2(y) };
+            return;
+        }
+    }
+    y.iter_mut().for_each(|v| *v = v.act_tanh());
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn tanh_avx2<T: Real>(y: &mut [T]) {
+    y.iter_mut().for_each(|v| *v = v.act_tanh());
+}
+
+/// `rows × cols` row-major `w` → its `cols × rows` transpose, 8 source rows at a time (contiguous
+/// 8-wide writes, 8 sequential read streams).
+fn transpose<T: Real>(w: &[T], rows: usize, cols: usize) -> Vec<T> {
+    let mut t = vec![T::zero(); rows * cols];
+    let r8 = rows - rows % 8;
+    for o0 in (0..r8).step_by(8) {
+        let src: [&[T]; 8] = std::array::from_fn(|j| &w[(o0 + j) * cols..(o0 + j + 1) * cols]);
+        for (i, dst) in t.chunks_exact_mut(rows).enumerate() {
+            let d = &mut dst[o0..o0 + 8];
+            for j in 0..8 {
+                d[j] = src[j][i];
+            }
+        }
+    }
+    for o in r8..rows {
+        for i in 0..cols {
+            t[i * rows + o] = w[o * cols + i];
+        }
+    }
+    t
 }
 
 /// `C += A Bᵀ`-style accumulation `C[m][n] += Σ_k a(m, k) · B[k][n]` (C: `rows × cols`,
@@ -426,6 +461,29 @@ mod tests {
             let mut c8 = c0.clone();
             gemm_tiles::<f32, 4, 8>(&mut c8, rows, cols, depth, &|m, k| a[m * depth + k], &bm);
             assert_eq!(bits(&c8), bits(&naive), "4x8 {rows}x{cols}x{depth}");
+        }
+    }
+
+    #[test]
+    fn tanh_inplace_matches_scalar_bits() {
+        let x: Vec<f32> = (-4000..4000).map(|i| i as f32 * 2.7e-3).chain([0.0, -0.0, 1e-5, 9.0, -9.0, f32::NAN]).collect();
+        let mut y = x.clone();
+        tanh_inplace(&mut y);
+        for (a, b) in x.iter().zip(&y) {
+            assert_eq!(fast_tanh_f32(*a).to_bits(), b.to_bits(), "x = {a}");
+        }
+    }
+
+    #[test]
+    fn transpose_is_exact() {
+        for (r, c) in [(64, 64), (64, 6), (3, 64), (13, 5), (1, 1)] {
+            let w: Vec<f32> = (0..r * c).map(|i| i as f32 * 0.5 - 3.0).collect();
+            let t = transpose(&w, r, c);
+            for o in 0..r {
+                for i in 0..c {
+                    assert_eq!(t[i * r + o].to_bits(), w[o * c + i].to_bits());
+                }
+            }
         }
     }
 
