@@ -58,6 +58,17 @@ pub struct TrainingInfo {
     pub wall_s: f64,
     pub ppo: Option<crate::ppo::PpoConfig>,
     pub final_ep_rew_mean: Option<f64>,
+    /// Warm start (`acrobot rl train --init-policy DIR`): the directory and how that policy was
+    /// trained, so a fine-tuned policy still records its whole lineage.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init_policy: Option<InitPolicy>,
+}
+
+/// The policy a training run started from.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct InitPolicy {
+    pub dir: String,
+    pub training: Box<TrainingInfo>,
 }
 
 /// Reusable buffers for [`Policy::act_in`].
@@ -382,5 +393,30 @@ impl Controller for PolicyController {
     }
     fn name(&self) -> &str {
         &self.name
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sidecar_keeps_the_warm_start_lineage() {
+        let p = crate::Ppo::new(crate::PpoConfig { n_envs: 1, n_steps: 8, batch_size: 8, normalize: true, ..Default::default() }, TaskConfig::preset("continuous").expect("preset")).expect("learner").to_policy();
+        let parent = TrainingInfo { command: "acrobot rl train --task continuous".into(), seed: 1, timesteps: 1000, ..Default::default() };
+        let info = TrainingInfo { command: "acrobot rl train --init-policy /tmp/x".into(), seed: 2, timesteps: 500, init_policy: Some(InitPolicy { dir: "/tmp/x".into(), training: Box::new(parent) }), ..Default::default() };
+        let dir = std::env::temp_dir().join(format!("acrobot_rl_lineage_{}", std::process::id()));
+        p.save(&dir, &info).expect("save");
+        let (q, back) = Policy::load(&dir).expect("load");
+        assert_eq!(back, info);
+        assert_eq!(q.net.params, p.net.params);
+        // a sidecar without the field (written before the flag existed) still loads
+        let mut side: Value = serde_json::from_str(&std::fs::read_to_string(dir.join(SIDECAR_FILE)).expect("read")).expect("json");
+        side["training"].as_object_mut().expect("training").remove("init_policy");
+        std::fs::write(dir.join(SIDECAR_FILE), side.to_string()).expect("write");
+        let (_, plain) = Policy::load(&dir).expect("load");
+        assert_eq!(plain.init_policy, None);
+        assert_eq!(plain.command, info.command);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

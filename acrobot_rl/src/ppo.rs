@@ -441,6 +441,44 @@ impl Ppo {
         Ok(())
     }
 
+    /// Warm start from a saved policy: copies its parameters (both networks and, for a Gaussian
+    /// head, `log_std`) and its VecNormalize observation statistics (mean, var, count), then
+    /// re-normalizes the current observations with them. The Adam moments and the reward
+    /// normalizer's return statistics start fresh (they are not stored in a policy file).
+    ///
+    /// Errors (typed, nothing is changed) when the policy's network layout (observation size,
+    /// hidden sizes, action distribution) differs from this learner's, or when exactly one of the
+    /// two uses observation normalization.
+    pub fn warm_start(&mut self, p: &crate::policy_file::Policy) -> Result<(), RlError> {
+        let (a, b) = (&self.policy, &p.net);
+        if a.obs_dim != b.obs_dim || a.pi_arch != b.pi_arch || a.vf_arch != b.vf_arch || a.dist != b.dist || a.params.len() != b.params.len() {
+            return Err(RlError::InvalidConfig(format!(
+                "init policy network (obs {}, pi {:?}, vf {:?}, {:?}) does not match the learner's (obs {}, pi {:?}, vf {:?}, {:?})",
+                b.obs_dim, b.pi_arch, b.vf_arch, b.dist, a.obs_dim, a.pi_arch, a.vf_arch, a.dist
+            )));
+        }
+        if b.params.iter().any(|v| !v.is_finite()) {
+            return Err(RlError::InvalidConfig("init policy has non-finite parameters".into()));
+        }
+        match (self.norm.as_mut(), &p.obs_norm) {
+            (Some(n), Some(o)) => {
+                if o.mean.len() != n.obs_rms.mean.len() || o.var.len() != n.obs_rms.var.len() || !(o.count.is_finite() && o.count > 0.0) {
+                    return Err(RlError::InvalidConfig("init policy obs_normalization has the wrong size or count".into()));
+                }
+                n.obs_rms.mean.clone_from(&o.mean);
+                n.obs_rms.var.clone_from(&o.var);
+                n.obs_rms.count = o.count;
+                n.normalize_obs(&self.venv.obs, &mut self.last_obs);
+            }
+            (None, None) => {}
+            (mine, _) => {
+                return Err(RlError::InvalidConfig(format!("init policy {} observation normalization but this config {}", if p.obs_norm.is_some() { "uses" } else { "lacks" }, if mine.is_some() { "enables it" } else { "disables it" })));
+            }
+        }
+        self.policy.params.clone_from(&p.net.params);
+        Ok(())
+    }
+
     /// Observation normalization (mean, var) if VecNormalize is on.
     pub fn obs_norm(&self) -> Option<crate::policy_file::ObsNorm> {
         self.norm.as_ref().map(|n| crate::policy_file::ObsNorm { mean: n.obs_rms.mean.clone(), var: n.obs_rms.var.clone(), count: n.obs_rms.count, epsilon: n.epsilon, clip_obs: n.clip_obs })
@@ -452,3 +490,53 @@ impl Ppo {
     }
 }
 
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn small(seed: u64, normalize: bool) -> PpoConfig {
+        PpoConfig { n_envs: 2, n_steps: 64, batch_size: 64, n_epochs: 2, normalize, total_timesteps: 256, seed, ..PpoConfig::default() }
+    }
+
+    #[test]
+    fn warm_start_copies_weights_log_std_and_obs_statistics() {
+        let task = TaskConfig::preset("continuous").expect("preset");
+        let mut a = Ppo::new(small(1, true), task.clone()).expect("learner");
+        a.learn(256, |_, _| true).expect("learn");
+        let saved = a.to_policy();
+        let mut b = Ppo::new(small(7, true), task).expect("learner");
+        assert_ne!(b.policy.params, saved.net.params, "different seeds must start from different weights");
+        b.warm_start(&saved).expect("warm start");
+        assert_eq!(b.policy.params, saved.net.params);
+        assert_eq!(b.policy.log_std(), saved.net.log_std());
+        let (n, o) = (b.obs_norm().expect("norm"), saved.obs_norm.clone().expect("norm"));
+        assert_eq!((n.mean, n.var, n.count), (o.mean, o.var, o.count));
+        // the warm-started learner acts like the saved policy on the same observation
+        let obs = [0.9f32, 0.1, 0.8, -0.2, 0.3, -0.5];
+        let mut rng = Pcg64::seed_from_u64(0);
+        let before = saved.act(&obs, true, &mut rng).expect("act");
+        assert_eq!(b.to_policy().act(&obs, true, &mut rng).expect("act"), before);
+        // and keeps training from there
+        b.learn(256, |_, _| true).expect("learn after warm start");
+        assert_ne!(b.policy.params, saved.net.params);
+    }
+
+    #[test]
+    fn warm_start_rejects_mismatched_networks_and_normalization() {
+        let task = TaskConfig::preset("continuous").expect("preset");
+        let saved = Ppo::new(small(1, true), task.clone()).expect("learner").to_policy();
+        let mut wide = Ppo::new(PpoConfig { net_arch_pi: vec![32, 32], ..small(2, true) }, task.clone()).expect("learner");
+        let p0 = wide.policy.params.clone();
+        assert!(matches!(wide.warm_start(&saved), Err(RlError::InvalidConfig(_))));
+        assert_eq!(wide.policy.params, p0, "a failed warm start changes nothing");
+        let mut plain = Ppo::new(small(2, false), task.clone()).expect("learner");
+        assert!(matches!(plain.warm_start(&saved), Err(RlError::InvalidConfig(_))));
+        let discrete = Ppo::new(small(1, false), TaskConfig::preset("acrobot-v1").expect("preset")).expect("learner").to_policy();
+        assert!(plain.warm_start(&discrete).is_err());
+        let mut nan = saved.clone();
+        nan.net.params[0] = f32::NAN;
+        let mut c = Ppo::new(small(3, true), task).expect("learner");
+        assert!(c.warm_start(&nan).is_err());
+    }
+}

@@ -6,7 +6,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use acrobot_rl::policy_file::{run_episode, Episode};
+use acrobot_rl::policy_file::{run_episode, Episode, InitPolicy};
 use acrobot_rl::{evaluate, Policy, Ppo, PpoConfig, TaskConfig, TrainingInfo};
 use acrobot_sim::State;
 use acrobot_viz::{animate_acrobot, palette, save_panels, AnimOptions, HLine, Panel, Series};
@@ -52,6 +52,10 @@ pub struct TrainArgs {
     /// Evaluation episodes after training (deterministic).
     #[arg(long, default_value_t = 100)]
     pub eval_episodes: usize,
+    /// Warm start: load this policy directory's weights, log_std and VecNormalize observation
+    /// statistics before training (the network and normalization settings must match).
+    #[arg(long)]
+    pub init_policy: Option<PathBuf>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -121,6 +125,18 @@ fn train(a: &TrainArgs, common: &Common) -> anyhow::Result<()> {
     let command = format!("acrobot {}", std::env::args().skip(1).collect::<Vec<_>>().join(" "));
     let t0 = Instant::now();
     let mut ppo = Ppo::new(cfg.clone(), task.clone())?;
+    let init_policy = match &a.init_policy {
+        Some(dir) => {
+            let (p, training) = Policy::load(dir).with_context(|| format!("loading init policy {}", dir.display()))?;
+            if p.task != task {
+                common.note(format!("init policy was trained on task `{}`; fine-tuning on `{}`", p.task.name, task.name));
+            }
+            ppo.warm_start(&p).with_context(|| format!("warm start from {}", dir.display()))?;
+            common.note(format!("warm start from {} ({} steps: {})", dir.display(), training.timesteps, training.command));
+            Some(InitPolicy { dir: dir.display().to_string(), training: Box::new(training) })
+        }
+        None => None,
+    };
     let pb = indicatif::ProgressBar::new(cfg.total_timesteps);
     pb.set_style(indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} steps {msg}").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()));
     let log_path = out.join("train_log.csv");
@@ -148,7 +164,7 @@ fn train(a: &TrainArgs, common: &Common) -> anyhow::Result<()> {
     let wall = t0.elapsed().as_secs_f64();
     let last = ppo.log.last().cloned().unwrap_or_default();
     let policy = ppo.to_policy();
-    let info = TrainingInfo { command, seed: a.seed, timesteps: ppo.num_timesteps, wall_s: wall, ppo: Some(cfg.clone()), final_ep_rew_mean: Some(last.ep_rew_mean) };
+    let info = TrainingInfo { command, seed: a.seed, timesteps: ppo.num_timesteps, wall_s: wall, ppo: Some(cfg.clone()), final_ep_rew_mean: Some(last.ep_rew_mean), init_policy: init_policy.clone() };
     policy.save(&out, &info)?;
     // learning curve
     let x: Vec<f64> = ppo.log.iter().map(|r| r.timesteps as f64).collect();
@@ -182,6 +198,7 @@ fn train(a: &TrainArgs, common: &Common) -> anyhow::Result<()> {
         "timesteps_to_solve": time_to_solve.map(|t| t.1),
         "eval": ev.as_ref().map(|e| json!({"mean_reward": e.mean_reward, "std_reward": e.std_reward, "success_rate": e.success_rate, "mean_length": e.mean_length, "episodes": e.episodes})),
         "policy_dir": out.display().to_string(),
+        "init_policy": a.init_policy.as_ref().map(|d| d.display().to_string()),
         "figures": [fig.display().to_string()],
     });
     common.emit(&v, || format!("trained {} for {} steps in {:.1} s; final ep_rew_mean {:.1}; eval {:?}", task.name, ppo.num_timesteps, wall, last.ep_rew_mean, ev.map(|e| (e.mean_reward, e.std_reward, e.success_rate))));
