@@ -7,7 +7,6 @@
 //! are printed and written to `target/bench-results/lqr.json`.
 
 use std::hint::black_box;
-use std::path::PathBuf;
 use std::time::Instant;
 
 use acrobot_control::linearize::{linearize, upright_equilibrium};
@@ -15,32 +14,9 @@ use acrobot_control::lqr::{diag_q, lqr};
 use acrobot_sim::model::upright;
 use acrobot_sim::AcrobotParams;
 use criterion::Criterion;
-use serde_json::{json, Value};
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).parent().expect("crate in workspace").to_path_buf()
-}
-
-fn run_peer(script: &str, input: &Value) -> Value {
-    use std::io::Write;
-    let py = root().join(".venv-peers/bin/python");
-    assert!(py.exists(), "peer venv missing at {} — run scripts/setup-peers", py.display());
-    let mut child = std::process::Command::new(&py)
-        .arg(root().join("peers").join(script))
-        // One BLAS thread: our solver is single-threaded, and on a shared machine
-        // threaded BLAS on 4×4 matrices only adds contention.
-        .env("OPENBLAS_NUM_THREADS", "1")
-        .env("OMP_NUM_THREADS", "1")
-        .env("MKL_NUM_THREADS", "1")
-        .stdin(std::process::Stdio::piped())
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-        .expect("start peer");
-    child.stdin.take().expect("stdin").write_all(input.to_string().as_bytes()).expect("write stdin");
-    let out = child.wait_with_output().expect("peer runs");
-    assert!(out.status.success(), "peer {script} failed");
-    serde_json::from_slice(&out.stdout).expect("peer JSON")
-}
+use serde_json::json;
+use tests::bench::{criterion_median_s, run_peer_json};
+use tests::peer::workspace_root as root;
 
 /// Median seconds per call over `batches` batches of ~50 ms each.
 fn median_per_call(mut f: impl FnMut(), batches: usize) -> f64 {
@@ -61,13 +37,6 @@ fn median_per_call(mut f: impl FnMut(), batches: usize) -> f64 {
         .collect();
     per.sort_by(f64::total_cmp);
     per[per.len() / 2]
-}
-
-/// Criterion's median estimate [s] for a benchmark id (its report directory name).
-fn criterion_median_s(dir_name: &str) -> Option<f64> {
-    let path = root().join("target/criterion").join(dir_name).join("new/estimates.json");
-    let v: Value = serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()?;
-    v["median"]["point_estimate"].as_f64().map(|ns| ns * 1e-9)
 }
 
 fn main() {
@@ -94,7 +63,7 @@ fn main() {
     let ours = crit.map_or(ours, |c| c.max(ours));
     let qrows: Vec<Vec<f64>> = (0..4).map(|i| (0..4).map(|j| q[(i, j)]).collect()).collect();
     let params = json!({"m1": p.m1, "m2": p.m2, "l1": p.l1, "l2": p.l2, "lc1": p.lc1, "lc2": p.lc2, "I1": p.i1, "I2": p.i2, "g": p.g});
-    let peer = run_peer("lqr_bench.py", &json!({"params": params, "q": qrows, "r": r}));
+    let peer = run_peer_json("lqr_bench.py", &[], &json!({"params": params, "q": qrows, "r": r}));
     let t_ctl = peer["control_lqr_s"].as_f64().expect("control_lqr_s");
     let t_sp = peer["scipy_care_s"].as_f64().expect("scipy_care_s");
     let result = json!({

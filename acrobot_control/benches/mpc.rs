@@ -8,7 +8,6 @@
 //! max per step. Results: stdout and `target/bench-results/mpc.json`.
 
 use std::hint::black_box;
-use std::path::PathBuf;
 use std::time::Instant;
 
 use acrobot_control::mpc::{MpcSettings, MpcTracker};
@@ -17,29 +16,8 @@ use acrobot_control::trajectory::ReferenceTrajectory;
 use acrobot_sim::{simulate_sampled, Integrator, Plant, SampledOptions, State};
 use criterion::Criterion;
 use serde_json::{json, Value};
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).parent().expect("crate in workspace").to_path_buf()
-}
-
-fn run_peer(script: &str, args: &[&str], input: &Value) -> Value {
-    use std::io::Write;
-    let py = root().join(".venv-peers/bin/python");
-    assert!(py.exists(), "peer venv missing at {} — run scripts/setup-peers", py.display());
-    let mut child = std::process::Command::new(&py)
-        .arg(root().join("peers").join(script))
-        .args(args)
-        .env("OPENBLAS_NUM_THREADS", "1")
-        .env("OMP_NUM_THREADS", "1")
-        .stdin(std::process::Stdio::piped())
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-        .expect("start peer");
-    child.stdin.take().expect("stdin").write_all(input.to_string().as_bytes()).expect("write stdin");
-    let out = child.wait_with_output().expect("peer runs");
-    assert!(out.status.success(), "peer {script} failed");
-    serde_json::from_slice(&out.stdout).expect("peer JSON")
-}
+use tests::bench::{criterion_median_s, run_peer_json};
+use tests::peer::workspace_root as root;
 
 /// CPU time of this thread [s] (excludes time the scheduler gave to other processes).
 fn thread_cpu_s() -> f64 {
@@ -51,12 +29,6 @@ fn thread_cpu_s() -> f64 {
 
 fn pct(sorted: &[f64], p: f64) -> f64 {
     sorted[((p * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1]
-}
-
-fn criterion_median_s(dir_name: &str) -> Option<f64> {
-    let path = root().join("target/criterion").join(dir_name).join("new/estimates.json");
-    let v: Value = serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()?;
-    v["median"]["point_estimate"].as_f64().map(|ns| ns * 1e-9)
 }
 
 fn main() {
@@ -115,7 +87,7 @@ fn main() {
         "horizon": settings.horizon, "period": settings.period, "q": q_rows, "r": settings.r,
         "u_max": settings.u_max, "duration": duration, "max_steps": 50,
     });
-    let peer = run_peer("mpc_casadi.py", &["track"], &req);
+    let peer = run_peer_json("mpc_casadi.py", &["track"], &req);
     let peer_median = peer["solve_time_s"]["median"].as_f64().expect("peer median");
     let peer_cpu = peer["cpu_time_s"]["median"].as_f64().expect("peer cpu");
     let ours_median = crit.map_or(median, |c| c.max(median));

@@ -9,7 +9,6 @@
 //! `target/bench-results/closed_loop.json`.
 
 use std::hint::black_box;
-use std::path::PathBuf;
 use std::time::Instant;
 
 use acrobot_sim::integrate::Rk45Options;
@@ -18,39 +17,9 @@ use acrobot_sim::model::upright;
 use acrobot_sim::{simulate_continuous, AcrobotParams, State};
 use criterion::Criterion;
 use nalgebra::RowVector4;
-use serde_json::{json, Value};
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).parent().expect("crate in workspace").to_path_buf()
-}
-
-fn run_peer(script: &str, input: &Value) -> Value {
-    use std::io::Write;
-    let py = root().join(".venv-peers/bin/python");
-    assert!(py.exists(), "peer venv missing at {} — run scripts/setup-peers", py.display());
-    let mut child = std::process::Command::new(&py)
-        .arg(root().join("peers").join(script))
-        // One BLAS thread: our solver is single-threaded, and on a shared machine
-        // threaded BLAS on 4×4 matrices only adds contention.
-        .env("OPENBLAS_NUM_THREADS", "1")
-        .env("OMP_NUM_THREADS", "1")
-        .env("MKL_NUM_THREADS", "1")
-        .stdin(std::process::Stdio::piped())
-        .stdout(std::process::Stdio::piped())
-        .spawn()
-        .expect("start peer");
-    child.stdin.take().expect("stdin").write_all(input.to_string().as_bytes()).expect("write stdin");
-    let out = child.wait_with_output().expect("peer runs");
-    assert!(out.status.success(), "peer {script} failed");
-    serde_json::from_slice(&out.stdout).expect("peer JSON")
-}
-
-/// Criterion's median estimate [s] for a benchmark id (its report directory name).
-fn criterion_median_s(dir_name: &str) -> Option<f64> {
-    let path = root().join("target/criterion").join(dir_name).join("new/estimates.json");
-    let v: Value = serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()?;
-    v["median"]["point_estimate"].as_f64().map(|ns| ns * 1e-9)
-}
+use serde_json::json;
+use tests::bench::{criterion_median_s, run_peer_json};
+use tests::peer::workspace_root as root;
 
 fn main() {
     let p = AcrobotParams::default();
@@ -58,7 +27,7 @@ fn main() {
     let t_end = 10.0;
     let params = json!({"m1": p.m1, "m2": p.m2, "l1": p.l1, "l2": p.l2, "lc1": p.lc1, "lc2": p.lc2, "I1": p.i1, "I2": p.i2, "g": p.g});
     let q = [[10.0, 0.0, 0.0, 0.0], [0.0, 10.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]];
-    let peer = run_peer("ivp_bench.py", &json!({"params": params, "q": q, "r": 1.0, "x0": x0.as_slice(), "T": t_end, "repeats": 7}));
+    let peer = run_peer_json("ivp_bench.py", &[], &json!({"params": params, "q": q, "r": 1.0, "x0": x0.as_slice(), "T": t_end, "repeats": 7}));
     let kv: Vec<f64> = serde_json::from_value(peer["K"].clone()).expect("K");
     let k = RowVector4::from_column_slice(&kv);
     let x_eq = upright();

@@ -22,6 +22,11 @@ pub mod peer {
     /// stdout as one JSON value. Panics (fails the test) with a clear message when
     /// the venv is missing or the script fails.
     pub fn run_peer(script: &str, args: &[String], stdin: Option<&str>) -> serde_json::Value {
+        run_peer_with_env(script, args, stdin, &[])
+    }
+
+    /// [`run_peer`] with extra environment variables for the peer process.
+    pub fn run_peer_with_env(script: &str, args: &[String], stdin: Option<&str>, env: &[(&str, &str)]) -> serde_json::Value {
         let py = python();
         assert!(
             py.exists(),
@@ -30,7 +35,7 @@ pub mod peer {
         );
         let path = workspace_root().join("peers").join(script);
         let mut cmd = Command::new(&py);
-        cmd.arg(&path).args(args);
+        cmd.arg(&path).args(args).envs(env.iter().copied());
         cmd.stdin(std::process::Stdio::piped()).stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped());
         let mut child = cmd.spawn().unwrap_or_else(|e| panic!("cannot start {}: {e}", py.display()));
         if let Some(input) = stdin {
@@ -49,5 +54,27 @@ pub mod peer {
         );
         serde_json::from_slice(&out.stdout)
             .unwrap_or_else(|e| panic!("peer {} printed no JSON ({e}):\n{}", path.display(), String::from_utf8_lossy(&out.stdout)))
+    }
+}
+
+/// Helpers shared by the criterion benchmarks that time a Python peer in the same run.
+pub mod bench {
+    use serde_json::Value;
+
+    /// One BLAS/OpenMP thread for the peer: our solvers are single-threaded, and on a
+    /// shared machine threaded BLAS on 4×4 matrices only adds contention.
+    pub const SINGLE_THREAD_BLAS: [(&str, &str); 3] = [("OPENBLAS_NUM_THREADS", "1"), ("OMP_NUM_THREADS", "1"), ("MKL_NUM_THREADS", "1")];
+
+    /// Run `peers/<script> args...` with `input` as JSON on stdin and single-threaded BLAS.
+    pub fn run_peer_json(script: &str, args: &[&str], input: &Value) -> Value {
+        let args: Vec<String> = args.iter().map(|a| a.to_string()).collect();
+        crate::peer::run_peer_with_env(script, &args, Some(&input.to_string()), &SINGLE_THREAD_BLAS)
+    }
+
+    /// Criterion's median estimate [s] for a benchmark id (its report directory name).
+    pub fn criterion_median_s(dir_name: &str) -> Option<f64> {
+        let path = crate::peer::workspace_root().join("target/criterion").join(dir_name).join("new/estimates.json");
+        let v: Value = serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()?;
+        v["median"]["point_estimate"].as_f64().map(|ns| ns * 1e-9)
     }
 }
