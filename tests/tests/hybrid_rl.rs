@@ -2,8 +2,7 @@
 //! hybrid agrees run by run with an independent Python re-implementation (numpy policy from
 //! the safetensors file, the course notebook's dynamics under scipy's solve_ivp, S from
 //! python-control), the policy actions agree with numpy's; broken or mismatched policy
-//! files are clear errors. The issue's ≥ 90 % criterion is a test too, ignored by default
-//! because the shipped policies do not meet it (measured ~2 %).
+//! files are clear errors. The issue's ≥ 90 % criterion is a test too (20 seeded starts).
 
 use std::path::{Path, PathBuf};
 
@@ -55,10 +54,9 @@ fn shipped_policies_load_and_fit_together() {
 }
 
 /// The issue's criterion on a seeded batch: ≥ 90 % of starts swing up and hold ≥ 10 s.
-/// The shipped RL hybrid does NOT meet it (measured: 2 % of 100 starts, see BENCHMARKS.md
-/// "Issue 8" and the report), so this test is ignored by default; run it with `--ignored`.
+/// The shipped policies (swing-up fine-tuned with `--init-policy`) meet it: 100 of 100 starts
+/// with `acrobot hybrid --controller rl --starts 100 --seed 1 --duration 30` (BENCHMARKS.md "Issue 8").
 #[test]
-#[ignore = "the shipped RL hybrid reaches ~2 %, not 90 % (issue 8 open): run with --ignored"]
 fn seeded_batch_meets_the_success_criterion() {
     let p = RlPolicies::load(&swingup_dir(), &balance_dir()).unwrap();
     let st = RlHybridSettings { enter_level: 1e12, ..settings(&p, 30.0) };
