@@ -10,6 +10,21 @@ pub mod peer {
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).parent().expect("tests crate sits in the workspace").to_path_buf()
     }
 
+    /// The shipped T = 5 s, N = 100 swing-up (`trajectories/swingup_T5_N100.json`); if it is
+    /// missing, a reference made by the CasADi peer (`mpc_casadi.py make-reference 5 100`), cached in `target/`.
+    pub fn swingup_reference_file() -> PathBuf {
+        let committed = workspace_root().join("trajectories/swingup_T5_N100.json");
+        if committed.exists() {
+            return committed;
+        }
+        let cached = workspace_root().join("target/mpc_peer_reference_T5_N100.json");
+        if !cached.exists() {
+            let v = run_peer("mpc_casadi.py", &["make-reference".into(), "5".into(), "100".into()], None);
+            std::fs::write(&cached, serde_json::to_string(&v).expect("JSON value serializes")).expect("write cached reference");
+        }
+        cached
+    }
+
     /// The Python interpreter of the peer venv (`ACROBOT_PEER_PYTHON` overrides).
     pub fn python() -> PathBuf {
         if let Ok(p) = std::env::var("ACROBOT_PEER_PYTHON") {

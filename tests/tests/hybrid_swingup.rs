@@ -6,7 +6,6 @@
 //! The LQR's gain is checked against python-control elsewhere (tests/tests/lqr_*);
 //! here the reference is the physical outcome on the nonlinear plant.
 
-use std::path::PathBuf;
 
 use acrobot_control::hybrid::{estimate_basin, BasinSettings, HybridController, Mode, Switcher, SwitcherSettings};
 use acrobot_control::lqr::LqrController;
@@ -17,20 +16,7 @@ use acrobot_sim::metrics::{state_error, UprightRegion};
 use acrobot_sim::model::upright;
 use acrobot_sim::{simulate_sampled, Controller, Integrator, Plant, SampledOptions, State};
 use nalgebra::{Matrix4, Vector4};
-use tests::peer::{run_peer, workspace_root};
-
-fn reference_file() -> PathBuf {
-    let committed = workspace_root().join("trajectories/swingup_T5_N100.json");
-    if committed.exists() {
-        return committed;
-    }
-    let cached = workspace_root().join("target/mpc_peer_reference_T5_N100.json");
-    if !cached.exists() {
-        let v = run_peer("mpc_casadi.py", &["make-reference".into(), "5".into(), "100".into()], None);
-        std::fs::write(&cached, serde_json::to_string(&v).unwrap()).unwrap();
-    }
-    cached
-}
+use tests::peer::swingup_reference_file as reference_file;
 
 #[test]
 fn swings_up_switches_where_the_basin_estimate_says_and_stays_upright() {

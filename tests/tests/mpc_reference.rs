@@ -6,7 +6,6 @@
 //! `trajectories/swingup_T5_N100.json`; when that file is absent the peer's own
 //! CasADi swing-up OCP is used (generated once and cached under `target/`).
 
-use std::path::PathBuf;
 
 use acrobot_control::lqr::LqrController;
 use acrobot_control::mpc::{MpcSettings, MpcTracker, Terminal};
@@ -17,20 +16,7 @@ use acrobot_sim::metrics::state_error;
 use acrobot_sim::{simulate_sampled, Integrator, Plant, SampledOptions};
 use nalgebra::{Matrix4, Vector4};
 use serde_json::json;
-use tests::peer::{run_peer, workspace_root};
-
-fn reference_file() -> PathBuf {
-    let committed = workspace_root().join("trajectories/swingup_T5_N100.json");
-    if committed.exists() {
-        return committed;
-    }
-    let cached = workspace_root().join("target/mpc_peer_reference_T5_N100.json");
-    if !cached.exists() {
-        let v = run_peer("mpc_casadi.py", &["make-reference".into(), "5".into(), "100".into()], None);
-        std::fs::write(&cached, serde_json::to_string(&v).unwrap()).unwrap();
-    }
-    cached
-}
+use tests::peer::{run_peer, swingup_reference_file as reference_file};
 
 #[test]
 fn final_tracking_error_is_no_worse_than_the_casadi_nonlinear_mpc() {
