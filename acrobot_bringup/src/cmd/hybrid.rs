@@ -284,7 +284,9 @@ fn level_ellipse(s: &Matrix4<f64>, c: f64) -> (Vec<f64>, Vec<f64>) {
     (xs, ys)
 }
 
-fn plot_basin(path: &std::path::Path, slice: &[(f64, f64, bool)], basin: &BasinEstimate, s: &Matrix4<f64>, level: f64) -> anyhow::Result<()> {
+/// The ω = 0 slice of a basin estimate: captured / not captured samples, the course
+/// region and its `quarter_scale` copy (shared with the RL hybrid's basin figure).
+pub fn basin_panel(title: String, slice: &[(f64, f64, bool)], quarter_scale: f64) -> Panel {
     let (mut cx, mut cy, mut fx, mut fy) = (vec![], vec![], vec![], vec![]);
     for (a, b, c) in slice {
         if *c {
@@ -298,23 +300,23 @@ fn plot_basin(path: &std::path::Path, slice: &[(f64, f64, bool)], basin: &BasinE
     let r = UprightRegion::default();
     let box_x = vec![-r.th1, r.th1, r.th1, -r.th1, -r.th1];
     let box_y = vec![-r.th2, -r.th2, r.th2, r.th2, -r.th2];
-    let qx: Vec<f64> = box_x.iter().map(|v| v * basin.quarter_scale).collect();
-    let qy: Vec<f64> = box_y.iter().map(|v| v * basin.quarter_scale).collect();
-    let panel = Panel::new(
-        format!(
-            "ω = 0 slice; sampled: {:.0} % of region, {:.0} % of quarter captured",
-            100.0 * basin.fraction_region,
-            100.0 * basin.fraction_quarter
-        ),
-        "θ1 − π [rad]",
-        "θ2 [rad]",
-    )
-    .with(Series::points("captured", cx, cy).with_color((30, 150, 30)))
-    .with(Series::points("not captured", fx, fy).with_color((200, 40, 40)))
-    .with(Series::line("course region", box_x, box_y).with_color((0, 0, 0)))
-    .with(Series::dashed("quarter region", qx, qy).with_color((60, 60, 200)));
+    let qx: Vec<f64> = box_x.iter().map(|v| v * quarter_scale).collect();
+    let qy: Vec<f64> = box_y.iter().map(|v| v * quarter_scale).collect();
+    Panel::new(title, "θ1 − π [rad]", "θ2 [rad]")
+        .with(Series::points("captured", cx, cy).with_color((30, 150, 30)))
+        .with(Series::points("not captured", fx, fy).with_color((200, 40, 40)))
+        .with(Series::line("course region", box_x, box_y).with_color((0, 0, 0)))
+        .with(Series::dashed("quarter region", qx, qy).with_color((60, 60, 200)))
+}
+
+fn plot_basin(path: &std::path::Path, slice: &[(f64, f64, bool)], basin: &BasinEstimate, s: &Matrix4<f64>, level: f64) -> anyhow::Result<()> {
+    let title = format!(
+        "ω = 0 slice; sampled: {:.0} % of region, {:.0} % of quarter captured",
+        100.0 * basin.fraction_region,
+        100.0 * basin.fraction_quarter
+    );
     let (ex, ey) = level_ellipse(s, level);
-    let panel = panel.with(Series::line("switch set V ≤ c_in (ω = 0)", ex, ey).with_color((230, 140, 0)));
+    let panel = basin_panel(title, slice, basin.quarter_scale).with(Series::line("switch set V ≤ c_in (ω = 0)", ex, ey).with_color((230, 140, 0)));
     save_panels(path, "Saturated LQR basin (|u| ≤ 5 N·m)", &[panel], 1)?;
     Ok(())
 }

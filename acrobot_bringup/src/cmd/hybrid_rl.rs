@@ -76,27 +76,6 @@ fn slice_fraction(slice: &[(f64, f64, bool)]) -> f64 {
     slice.iter().filter(|(a, b, c)| *c && inside(a, b)).count() as f64 / slice.iter().filter(|(a, b, _)| inside(a, b)).count().max(1) as f64
 }
 
-fn basin_panel(title: String, slice: &[(f64, f64, bool)]) -> Panel {
-    let (mut cx, mut cy, mut fx, mut fy) = (vec![], vec![], vec![], vec![]);
-    for (a, b, c) in slice {
-        if *c {
-            cx.push(*a);
-            cy.push(*b);
-        } else {
-            fx.push(*a);
-            fy.push(*b);
-        }
-    }
-    let r = UprightRegion::default();
-    let bx = vec![-r.th1, r.th1, r.th1, -r.th1, -r.th1];
-    let by = vec![-r.th2, -r.th2, r.th2, r.th2, -r.th2];
-    Panel::new(title, "θ1 − π [rad]", "θ2 [rad]")
-        .with(Series::points("captured", cx, cy).with_color((30, 150, 30)))
-        .with(Series::points("not captured", fx, fy).with_color((200, 40, 40)))
-        .with(Series::line("course region", bx.clone(), by.clone()).with_color((0, 0, 0)))
-        .with(Series::dashed("quarter region", bx.iter().map(|v| v * 0.25).collect(), by.iter().map(|v| v * 0.25).collect()).with_color((60, 60, 200)))
-}
-
 fn plot_run(path: &std::path::Path, title: &str, p: &acrobot_sim::AcrobotParams, traj: &acrobot_sim::Trajectory) -> anyhow::Result<()> {
     let mut shades = vec![];
     let mut k0: Option<usize> = None;
@@ -223,8 +202,8 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         &fb,
         "Basins (ω = 0 slice): saturated LQR vs balancing policy, |u| ≤ 5 N·m",
         &[
-            basin_panel(format!("saturated LQR, period {} s: {:.0} % of the region, {:.0} % of its quarter", lqr_bs.period, 100.0 * lqr_basin.fraction_region, 100.0 * lqr_basin.fraction_quarter), &lqr_slice),
-            basin_panel(format!("balancing policy, period {period} s: {:.0} % of the region, {:.0} % of its quarter", 100.0 * basin.fraction_region, 100.0 * basin.fraction_quarter), &pol_slice),
+            super::hybrid::basin_panel(format!("saturated LQR, period {} s: {:.0} % of the region, {:.0} % of its quarter", lqr_bs.period, 100.0 * lqr_basin.fraction_region, 100.0 * lqr_basin.fraction_quarter), &lqr_slice, lqr_basin.quarter_scale),
+            super::hybrid::basin_panel(format!("balancing policy, period {period} s: {:.0} % of the region, {:.0} % of its quarter", 100.0 * basin.fraction_region, 100.0 * basin.fraction_quarter), &pol_slice, basin.quarter_scale),
         ],
         2,
     )?;
