@@ -89,10 +89,11 @@ fn plain_qp_iterations_do_not_allocate_beyond_clarabel() {
         assert_eq!(sol.status, OcpStatus::MaxIterations, "{}", sol.message);
         (after - before, sol.trajectory.solver["stats"]["plain_qp_solves"].as_u64().expect("plain_qp_solves"))
     };
-    let (a60, p60) = plain(60);
-    let (a70, p70) = plain(70);
-    eprintln!("allocations: 60 iterations {a60} ({p60} plain QPs), 70 iterations {a70} ({p70} plain QPs); Clarabel re-solve alone {per_qp}");
-    assert!(p70 > p60, "no plain QP solved in iterations 61..70 ({p60} -> {p70})");
-    let extra = a70 as i64 - a60 as i64;
-    assert!(extra <= 2 * 10 * per_qp as i64, "iterations 61..70 allocated {extra} times, Clarabel accounts for {}", 20 * per_qp);
+    let (a35, p35) = plain(35);
+    let (a45, p45) = plain(45);
+    eprintln!("allocations: 35 iterations {a35} ({p35} plain QPs), 45 iterations {a45} ({p45} plain QPs); Clarabel re-solve alone {per_qp}");
+    assert!(p45 > p35, "no plain QP solved in iterations 36..45 ({p35} -> {p45})");
+    let extra = a45 as i64 - a35 as i64;
+    // At most three Clarabel solves per iteration: plain QP, its second-order correction, elastic QP.
+    assert!(extra <= 3 * 10 * per_qp as i64, "iterations 36..45 allocated {extra} times, Clarabel accounts for {}", 30 * per_qp);
 }

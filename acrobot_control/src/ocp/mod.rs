@@ -34,13 +34,32 @@
 //! tolerance (the T = 5 cost moves by 2e-9 relative); otherwise the
 //! elastic QP is solved ([`SqpSettings::plain_qp_first`]).
 //!
-//! **Hessian** (default [`HessianApprox::ExactConvexified`]): block diagonal over the shooting
-//! intervals, H_k = ∇²(R h u_k²) + mod(∇²_{(x_k,u_k)} λ_kᵀF(x_k, u_k)). The cost part is exact;
-//! the constraint curvature is the exact Hessian of λ_kᵀF up to forward differences of the
-//! analytic Jacobian (step 1e-6), made positive definite by mirroring negative eigenvalues
-//! (σ → max(|σ|, δ)); once ‖c‖∞ < `clip_below_violation` they are clipped instead
-//! (σ → max(σ, δ)), which converges faster near the solution. A Powell-damped block BFGS and a
-//! cost-only variant are selectable.
+//! **Hessian** (default [`HessianApprox::ExactReduced`]): the exact Lagrangian Hessian is block
+//! diagonal over the shooting intervals, W_k = ∇²(R h u_k²) + ∇²_{(x_k,u_k)} λ_kᵀF(x_k, u_k). The
+//! cost part is exact; the constraint curvature is the exact Hessian of λ_kᵀF up to forward
+//! differences of the analytic Jacobian (step 1e-6). Clarabel needs a convex QP, and W_k is
+//! indefinite, so:
+//! - while ‖c‖∞ ≥ `reduced_below_violation` each block is made positive definite on its own by
+//!   mirroring negative eigenvalues (σ → max(|σ|, δ)), clipped instead (σ → max(σ, δ)) once
+//!   ‖c‖∞ < `clip_below_violation`. Robust far from a solution, but it changes the reduced
+//!   Hessian, so the iteration converges only linearly;
+//! - below it, the sparsity-preserving convexification of Verschueren et al. (2017)
+//!   (`convexify`): a backward Riccati sweep over the linearized dynamics builds positive
+//!   semidefinite blocks M_k with the *same reduced Hessian* on the null space of the active
+//!   constraints (terminal rows through an augmented-Lagrangian start P_N = ρI, inputs at their
+//!   bounds held fixed), with the gradient and the multipliers corrected to match. Near the
+//!   solution the QP model is then the exact second-order model and the SQP converges
+//!   superlinearly (T = 5: 82 → 58 iterations; T = 6: 252 → 69 together with the
+//!   second-order correction below).
+//!
+//! A Powell-damped block BFGS, the block-convexified exact Hessian alone
+//! ([`HessianApprox::ExactConvexified`]) and a cost-only variant are selectable.
+//!
+//! **Second-order correction**: a rejected plain-QP step is retried once with the QP's
+//! constraint constant replaced by c(z + d) − ∇c(z)ᵀd (Nocedal & Wright §18.3), which removes
+//! the curvature part of the violation that otherwise makes the ℓ1 merit reject good steps near
+//! the solution (Maratos effect). Once ‖c‖∞ < `tight_qp_below` the plain QP is solved with
+//! the tighter `qp_tolerance_tight`, so the last steps are accurate well below `constraint_tol`.
 //!
 //! **Penalty**: μ grows ×10 when the iteration is stationary (or the multipliers sit at the
 //! elastic bound |λ| = μ) with the constraints still violated; at `penalty_max` that is reported
@@ -54,6 +73,7 @@
 //!
 //! The optimizer is a library: results are [`ReferenceTrajectory`] values; no files, no CLI.
 
+mod convexify;
 pub mod horizon;
 pub mod sqp;
 pub mod transcription;
@@ -178,8 +198,13 @@ pub enum HessianApprox {
     /// Exact cost Hessian + per-interval Powell-damped BFGS for the constraint curvature.
     BlockBfgs,
     /// Exact cost Hessian + per-interval Hessian of λ_kᵀF_k from forward differences of the
-    /// analytic Jacobian, convexified by eigenvalue mirroring (|σ|, floored at `regularization`).
+    /// analytic Jacobian, convexified block by block by eigenvalue mirroring (|σ|, floored at
+    /// `regularization`; clipped below `clip_below_violation`).
     ExactConvexified,
+    /// As `ExactConvexified` while ‖c‖∞ ≥ `reduced_below_violation`; below it the exact blocks
+    /// convexified without changing the reduced Hessian (Verschueren et al. 2017; see the
+    /// module docs).
+    ExactReduced,
     /// Exact cost Hessian only (Gauss–Newton-like; constraint curvature dropped) plus `regularization` on x.
     CostOnly,
 }
@@ -205,6 +230,12 @@ pub struct SqpSettings {
     /// T = 5 clipping from ‖c‖∞ < 1 takes 82 SQP iterations instead of 107 with 1e-2 (same
     /// solution, same T = 3 / T = 4.5 infeasible verdicts).
     pub clip_below_violation: f64,
+    /// ExactReduced: below this ‖c‖∞ the reduced-Hessian convexification replaces the per-block
+    /// one. Default 1e-4 (T = 5: 58 iterations; 1e-3: 68; 1e-2: 85 — far from feasibility
+    /// the exact reduced model asks for steps the trust region keeps rejecting).
+    pub reduced_below_violation: f64,
+    /// ExactReduced: the augmented-Lagrangian weight ρ on the terminal rows (Riccati start P_N = ρI).
+    pub terminal_weight: f64,
     /// Initial diagonal of the BFGS blocks on the state part (and the CostOnly regularization).
     pub regularization: f64,
     /// Initial ℓ1 penalty μ (merit function and elastic terminal rows).
@@ -231,10 +262,17 @@ pub struct SqpSettings {
     /// tests (constraint_tol 1e-9 on the nonlinear constraints) decide convergence, and the
     /// cost moves by ~1e-11 relative.
     pub qp_tolerance: f64,
+    /// Tolerance of the plain QP once ‖c‖∞ < `tight_qp_below` (the last steps must be accurate
+    /// well below `constraint_tol`).
+    pub qp_tolerance_tight: f64,
+    pub tight_qp_below: f64,
     /// While the last QP step was linearly consistent (p = n = 0), first solve the QP without
     /// the elastic variables (504 instead of 1320 variables for N = 100); it is kept only when
     /// feasible with |λ| < 0.95 μ, where it equals the elastic QP's solution.
     pub plain_qp_first: bool,
+    /// On a rejected plain-QP step, retry once with a second-order correction (the same QP with
+    /// the constraint constant c(z + d) − ∇c(z)ᵀd), against the Maratos effect.
+    pub second_order_correction: bool,
     /// Re-simulate the result with RK45 and report the terminal error.
     pub validate: bool,
     /// RK45 rtol of that re-simulation (atol = rtol/100).
@@ -250,9 +288,11 @@ impl Default for SqpSettings {
             constraint_tol: 1e-9,
             step_tol: 1e-7,
             optimality_tol: 1e-10,
-            hessian: HessianApprox::ExactConvexified,
+            hessian: HessianApprox::ExactReduced,
             clip_below_violation: 1.0,
             regularization: 1e-2,
+            reduced_below_violation: 1e-4,
+            terminal_weight: 1e3,
             penalty_init: 300.0,
             penalty_max: 1e6,
             penalty_raise_step: 0.05,
@@ -264,6 +304,9 @@ impl Default for SqpSettings {
             qp_iterative_refinement: false,
             qp_tolerance: 1e-6,
             plain_qp_first: true,
+            qp_tolerance_tight: 1e-10,
+            second_order_correction: true,
+            tight_qp_below: 1e-5,
             validate: true,
             validate_rtol: 1e-10,
         }
@@ -295,6 +338,8 @@ impl SqpSettings {
             ("max_trust_radius", self.max_trust_radius),
             ("validate_rtol", self.validate_rtol),
             ("qp_tolerance", self.qp_tolerance),
+            ("qp_tolerance_tight", self.qp_tolerance_tight),
+            ("tight_qp_below", self.tight_qp_below),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return bad(format!("{name} = {v} must be finite and > 0"));
@@ -302,6 +347,12 @@ impl SqpSettings {
         }
         if !(self.clip_below_violation.is_finite() && self.clip_below_violation >= 0.0) {
             return bad(format!("clip_below_violation = {} must be finite and >= 0", self.clip_below_violation));
+        }
+        if !(self.reduced_below_violation.is_finite() && self.reduced_below_violation >= 0.0) {
+            return bad(format!("reduced_below_violation = {} must be finite and >= 0", self.reduced_below_violation));
+        }
+        if !(self.terminal_weight.is_finite() && self.terminal_weight >= 0.0) {
+            return bad(format!("terminal_weight = {} must be finite and >= 0", self.terminal_weight));
         }
         if !(self.regularization.is_finite() && self.regularization >= 0.0) {
             return bad(format!("regularization = {} must be finite and >= 0", self.regularization));

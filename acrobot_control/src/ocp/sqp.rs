@@ -28,6 +28,7 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use nalgebra::SMatrix;
 
+use super::convexify::{convexify, Mat5};
 use super::transcription::{interval_map, interval_map_jac, IntervalJacobian};
 use super::validate::resimulate_zoh;
 use super::{
@@ -35,7 +36,7 @@ use super::{
 };
 use crate::trajectory::Hold;
 
-type Mat5 = SMatrix<f64, 5, 5>;
+type Vec4 = nalgebra::Vector4<f64>;
 type Vec5 = SMatrix<f64, 5, 1>;
 
 /// Initial decision vector from a guess (sizes and values checked, inputs clipped to the bounds).
@@ -282,22 +283,9 @@ fn damped_bfgs(b: &mut Mat5, s: &Vec5, y: &Vec5) {
     }
 }
 
-/// ∇²_{(x_k,u_k)} (λ_kᵀ F(x_k, u_k)) by forward differences of the analytic Jacobian
-/// (column j: (G(w + ε e_j) − G(w))ᵀ λ / ε), symmetrized, then made positive definite by
-/// replacing every eigenvalue σ with max(|σ|, δ) (mirroring), or with max(σ, δ) (clipping)
-/// once the constraint violation is below `clip_below_violation`.
-#[allow(clippy::too_many_arguments)]
-fn convexified_block(
-    problem: &SwingUpProblem,
-    settings: &SqpSettings,
-    z: &[f64],
-    k: usize,
-    gk: &IntervalJacobian,
-    lam: &[f64],
-    h: f64,
-    reg: f64,
-    clip: bool,
-) -> Mat5 {
+/// ∇²_{(x_k,u_k)} (λ_kᵀF(x_k, u_k)) by forward differences of the analytic Jacobian
+/// (column j: (G(w + ε e_j) − G(w))ᵀ λ / ε), symmetrized.
+fn constraint_curvature(problem: &SwingUpProblem, settings: &SqpSettings, z: &[f64], k: usize, gk: &IntervalJacobian, lam: &[f64], h: f64) -> Mat5 {
     let l = nalgebra::Vector4::new(lam[0], lam[1], lam[2], lam[3]);
     let base = gk.transpose() * l;
     let mut hm = Mat5::zeros();
@@ -316,7 +304,12 @@ fn convexified_block(
         let col = (gp.transpose() * l - base) / eps;
         hm.set_column(j, &col);
     }
-    let sym = (hm + hm.transpose()) * 0.5;
+    (hm + hm.transpose()) * 0.5
+}
+
+/// [`constraint_curvature`] made positive definite by replacing every eigenvalue σ with
+/// max(|σ|, δ) (mirroring), or with max(σ, δ) (clipping) when `clip`.
+fn convexified_block(sym: &Mat5, reg: f64, clip: bool) -> Mat5 {
     let eig = sym.symmetric_eigen();
     let floor = reg.max(1e-8);
     let vals = if clip { eig.eigenvalues.map(|v| v.max(floor)) } else { eig.eigenvalues.map(|v| v.abs().max(floor)) };
@@ -342,6 +335,7 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
     let nnz_a = wp.a.nzval.len();
     let nnz_p = wp.p.nzval.len();
     let mut plain_solver: Option<DefaultSolver<f64>> = None;
+    let mut plain_tight: Option<DefaultSolver<f64>> = None;
     // Try the plain QP (no elastic variables) while the last QP step was linearly feasible.
     let mut try_plain = false;
     let mut plain_solves = 0usize;
@@ -355,6 +349,9 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
     let mut c = vec![0.0; ws.m_eq];
     let mut c_trial = vec![0.0; ws.m_eq];
     let mut z_trial = vec![0.0; nz];
+    let mut z_soc = vec![0.0; nz];
+    let mut c_soc = vec![0.0; ws.m_eq];
+    let (mut soc_tries, mut soc_accepted) = (0usize, 0usize);
     let mut d = vec![0.0; ws.nq];
     let mut lam = vec![0.0; ws.m_eq];
     let mut hist: Vec<(f64, f64)> = Vec::with_capacity(settings.nonmonotone_memory);
@@ -367,6 +364,12 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
     let mut mu = settings.penalty_init;
     let mut solver: Option<DefaultSolver<f64>> = None;
     let mut hk_used = vec![Mat5::zeros(); n];
+    let mut w_exact = vec![Mat5::zeros(); n];
+    let mut m_blk = vec![Mat5::zeros(); n];
+    let mut at_bound = vec![false; n];
+    let mut dp = vec![Vec4::zeros(); n];
+    let mut dp_n = Vec4::zeros();
+    let rho_term = settings.terminal_weight;
     let mut delta = settings.initial_trust_radius;
     let mut lam_valid = false;
     let mut iterations = 0usize;
@@ -387,6 +390,12 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
         tol_feas: settings.qp_tolerance,
         ..DefaultSettings::default()
     };
+    let tight_settings = DefaultSettings::<f64> {
+        tol_gap_abs: settings.qp_tolerance_tight,
+        tol_gap_rel: settings.qp_tolerance_tight,
+        tol_feas: settings.qp_tolerance_tight,
+        ..qp_settings.clone()
+    };
 
 
     while iterations < settings.max_iterations {
@@ -402,6 +411,7 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
         }
         iterations += 1;
         // --- assemble the QP (values only; patterns fixed) ---
+        let mut reduced = settings.hessian == HessianApprox::ExactReduced && lam_valid && vinf < settings.reduced_below_violation;
         for k in 0..n {
             let gk = &g[k];
             for i in 0..4 {
@@ -409,19 +419,60 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
                     ws.a.nzval[ws.a_pos[20 * k + 5 * i + j]] = gk[(i, j)];
                 }
             }
+            let reg_diag = || Mat5::from_diagonal(&Vec5::new(reg, reg, reg, reg, 0.0));
+            let lam_k = &lam[4 + 4 * k..8 + 4 * k];
             let mut hk = match settings.hessian {
+                _ if !lam_valid => reg_diag(),
                 HessianApprox::BlockBfgs => blocks[k],
-                HessianApprox::CostOnly => Mat5::from_diagonal(&Vec5::new(reg, reg, reg, reg, 0.0)),
-                HessianApprox::ExactConvexified => {
-                    if !lam_valid {
-                        Mat5::from_diagonal(&Vec5::new(reg, reg, reg, reg, 0.0))
-                    } else {
-                        convexified_block(problem, settings, &z, k, &g[k], &lam[4 + 4 * k..8 + 4 * k], h, reg, vinf < settings.clip_below_violation)
-                    }
-                }
+                HessianApprox::CostOnly => reg_diag(),
+                HessianApprox::ExactConvexified | HessianApprox::ExactReduced => constraint_curvature(problem, settings, &z, k, gk, lam_k, h),
             };
+            if settings.hessian != HessianApprox::BlockBfgs && settings.hessian != HessianApprox::CostOnly && lam_valid && !reduced {
+                hk = convexified_block(&hk, reg, vinf < settings.clip_below_violation);
+            }
             hk[(4, 4)] += two_rh;
             hk_used[k] = hk;
+            ws.q[5 * k..5 * k + 4].fill(0.0);
+            ws.q[5 * k + 4] = two_rh * z[5 * k + 4];
+            ws.b[ws.m_eq + 2 * k] = problem.u_max - z[5 * k + 4];
+            ws.b[ws.m_eq + 2 * k + 1] = problem.u_max + z[5 * k + 4];
+        }
+        if reduced {
+            w_exact.copy_from_slice(&hk_used);
+            for (k, ab) in at_bound.iter_mut().enumerate() {
+                *ab = z[5 * k + 4].abs() >= problem.u_max * (1.0 - 1e-9);
+            }
+            let rep = convexify(&mut w_exact, &g, &at_bound, reg.max(1e-8), rho_term, &mut m_blk);
+            let mmax = rep.max_entry;
+            if !(mmax.is_finite() && mmax < 1e12) {
+                // Reduced Hessian not positive definite here: per-block eigenvalue mirroring.
+                reduced = false;
+                for hk in hk_used.iter_mut() {
+                    hk[(4, 4)] -= two_rh;
+                    *hk = convexified_block(hk, reg, vinf < settings.clip_below_violation);
+                    hk[(4, 4)] += two_rh;
+                }
+            } else {
+                hk_used.copy_from_slice(&m_blk);
+            }
+        }
+        if reduced {
+            // Particular solution of the linearized dynamics (δu = 0) and the gradient
+            // correction q += (W' − M) δw_p.
+            let mut dx = Vec4::new(-c[0], -c[1], -c[2], -c[3]);
+            for k in 0..n {
+                dp[k] = dx;
+                let wp = Vec5::new(dx[0], dx[1], dx[2], dx[3], 0.0);
+                let corr = (w_exact[k] - hk_used[k]) * wp;
+                for i in 0..5 {
+                    ws.q[5 * k + i] += corr[i];
+                }
+                let ck = Vec4::new(c[4 + 4 * k], c[5 + 4 * k], c[6 + 4 * k], c[7 + 4 * k]);
+                dx = g[k].fixed_view::<4, 4>(0, 0) * dx + ck;
+            }
+            dp_n = dx;
+        }
+        for (k, hk) in hk_used.iter().enumerate() {
             let mut idx = 0;
             for cc in 0..5 {
                 for r in 0..=cc {
@@ -429,12 +480,14 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
                     idx += 1;
                 }
             }
-            ws.q[5 * k..5 * k + 4].fill(0.0);
-            ws.q[5 * k + 4] = two_rh * z[5 * k + 4];
-            ws.b[ws.m_eq + 2 * k] = problem.u_max - z[5 * k + 4];
-            ws.b[ws.m_eq + 2 * k + 1] = problem.u_max + z[5 * k + 4];
         }
         ws.q[5 * n..5 * n + 4].fill(0.0);
+        if reduced {
+            // ½ρ‖δx_N − t‖² (t = x_goal − x_N = −c_T) with the correction ρ δx_{p,N}.
+            for i in 0..4 {
+                ws.q[5 * n + i] = rho_term * (dp_n[i] + c[4 + 4 * n + i]);
+            }
+        }
         ws.b[ws.m_tr..].fill(delta);
         ws.q[nz..].fill(mu);
         for (bi, ci) in ws.b[..ws.m_eq].iter_mut().zip(c.iter()) {
@@ -446,18 +499,21 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
         // the elastic QP (exact ℓ1 penalty), so the iterates are the Sℓ1QP's at about half the
         // QP size. Otherwise (infeasible, failed, or multipliers at the penalty) the elastic QP.
         let mut solved_plain = false;
+        let use_tight = vinf < settings.tight_qp_below;
         if try_plain || plain_solver.is_none() {
             wp.a.nzval.copy_from_slice(&ws.a.nzval[..nnz_a]);
             wp.p.nzval.copy_from_slice(&ws.p.nzval[..nnz_p]);
             wp.q.copy_from_slice(&ws.q[..nz]);
             wp.b[..wp.m_tr].copy_from_slice(&ws.b[..wp.m_tr]);
             wp.b[wp.m_tr..].fill(delta);
-            let pq = match plain_solver.as_mut() {
-                Some(s) => s.update_data(&wp.p.nzval, &wp.q, &wp.a.nzval, &wp.b).ok().map(|_| s),
-                None => DefaultSolver::new(&wp.p, &wp.q, &wp.a, &wp.b, &wp.cones, qp_settings.clone())
-                    .ok()
-                    .map(|s| plain_solver.insert(s)),
-            };
+            if plain_solver.is_none() {
+                // Both plain solvers are set up on the first iteration (no allocation later).
+                plain_solver = DefaultSolver::new(&wp.p, &wp.q, &wp.a, &wp.b, &wp.cones, qp_settings.clone()).ok();
+                plain_tight = DefaultSolver::new(&wp.p, &wp.q, &wp.a, &wp.b, &wp.cones, tight_settings.clone()).ok();
+            }
+            // Near the solution the QP must be accurate to well below constraint_tol.
+            let chosen = if use_tight { plain_tight.as_mut() } else { plain_solver.as_mut() };
+            let pq = chosen.and_then(|s| s.update_data(&wp.p.nzval, &wp.q, &wp.a.nzval, &wp.b).ok().map(|_| s));
             if let (Some(pq), true) = (pq, try_plain) {
                 pq.solve();
                 qp_iterations += pq.solution.iterations as usize;
@@ -510,6 +566,30 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
                 break;
             }
         }
+        // The QP's own multipliers are bounded by the penalty (|y| ≤ μ): the penalty test uses them.
+        let lam_max = lam.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        if reduced {
+            // Map the convexified QP's dynamics multipliers to the exact model's:
+            // Aᵀ(λ − y) = −(W' − M)(d − d_p), swept backward over the −I blocks on x_{k+1}.
+            let mut delta_next = Vec4::from_fn(|i, _| rho_term * (d[5 * n + i] - dp_n[i]));
+            for k in (0..n).rev() {
+                let rk = (w_exact[k] - hk_used[k])
+                    * Vec5::new(d[5 * k] - dp[k][0], d[5 * k + 1] - dp[k][1], d[5 * k + 2] - dp[k][2], d[5 * k + 3] - dp[k][3], d[5 * k + 4]);
+                let a_k = g[k].fixed_view::<4, 4>(0, 0);
+                let rx = Vec4::new(rk[0], rk[1], rk[2], rk[3]);
+                // δ_k is the correction of row block k (delta_next); δ_{k-1} = r_{x,k} + A_kᵀ δ_k.
+                let prev = rx + a_k.transpose() * delta_next;
+                for i in 0..4 {
+                    lam[4 + 4 * k + i] += delta_next[i];
+                }
+                if k == 0 {
+                    for i in 0..4 {
+                        lam[i] -= prev[i];
+                    }
+                }
+                delta_next = prev;
+            }
+        }
         let dmax = d[..nz].iter().fold(0.0f64, |a, v| a.max(v.abs()));
         let m_eq = ws.m_eq;
         // ‖c + ∇cᵀd‖₁ = ‖p − n‖₁: the violation the QP model predicts after the step.
@@ -525,7 +605,7 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
             break;
         }
         let no_progress = v1 - r_lin <= 1e-9 * (1.0 + v1);
-        if vinf > settings.constraint_tol && !tr_active && (dmax <= settings.step_tol || no_progress) {
+        if vinf > settings.constraint_tol && !tr_active && no_progress {
             if mu >= settings.penalty_max {
                 status = OcpStatus::Infeasible;
                 message = format!(
@@ -543,7 +623,6 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
 
         // Multipliers pinned at the elastic bound |λ| = μ near a stationary point of the
         // penalty mean μ is below the true multipliers: raise it.
-        let lam_max = lam.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         if vinf > settings.constraint_tol && lam_max >= 0.95 * mu && dmax < settings.penalty_raise_step && mu < settings.penalty_max {
             mu = (mu * 10.0).min(settings.penalty_max);
             hist.clear();
@@ -555,7 +634,7 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
         let mut gd = 0.0;
         let mut dhd = 0.0;
         for k in 0..n {
-            gd += two_rh * z[5 * k + 4] * d[5 * k + 4];
+            gd += (0..5).map(|i| ws.q[5 * k + i] * d[5 * k + i]).sum::<f64>();
             let dk = Vec5::from_fn(|i, _| d[5 * k + i]);
             dhd += dk.dot(&(hk_used[k] * dk));
         }
@@ -586,8 +665,53 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
         let (v1_t, _, _) = norms(&c_trial, n);
         let phi_t = cost_t + mu * v1_t;
         let ared = phi_ref - phi_t;
-        let rho = if pred > 0.0 { ared / pred } else { -1.0 };
-        if !(phi_t.is_finite() && pred > 0.0 && rho >= 1e-4) {
+        let mut rho = if pred > 0.0 { ared / pred } else { -1.0 };
+        let mut dmax = dmax;
+        if !(phi_t.is_finite() && pred > 0.0 && rho >= 1e-4) && solved_plain && settings.second_order_correction {
+            // Second-order correction (against the Maratos effect): the same QP with the
+            // constraint constant c(z + d) − ∇c d, i.e. the step also removes the curvature
+            // part of the violation; accepted on the original model decrease.
+            for i in 0..4 {
+                wp.b[i] = -(c_trial[i] - d[i]);
+                wp.b[4 + 4 * n + i] = -(c_trial[4 + 4 * n + i] - d[5 * n + i]);
+            }
+            for k in 0..n {
+                let dk = Vec5::from_fn(|i, _| d[5 * k + i]);
+                let jd = g[k] * dk;
+                for i in 0..4 {
+                    wp.b[4 + 4 * k + i] = -(c_trial[4 + 4 * k + i] - (jd[i] - d[5 * (k + 1) + i]));
+                }
+            }
+            let chosen = if use_tight { plain_tight.as_mut() } else { plain_solver.as_mut() };
+            if let Some(pq) = chosen.and_then(|s| s.update_b(&wp.b).ok().map(|_| s)) {
+                pq.solve();
+                qp_iterations += pq.solution.iterations as usize;
+                soc_tries += 1;
+                if matches!(pq.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
+                    && pq.solution.x.iter().all(|v| v.is_finite())
+                {
+                    for i in 0..nz {
+                        z_soc[i] = z[i] + pq.solution.x[i];
+                    }
+                    for k in 0..n {
+                        z_soc[5 * k + 4] = z_soc[5 * k + 4].clamp(-problem.u_max, problem.u_max);
+                    }
+                    ev.eval(&z_soc, &mut f_trial, None, &mut c_soc);
+                    let (v1_s, _, _) = norms(&c_soc, n);
+                    let phi_s = ev.cost(&z_soc) + mu * v1_s;
+                    let rho_s = (phi_ref - phi_s) / pred;
+                    if phi_s.is_finite() && rho_s >= 1e-4 {
+                        soc_accepted += 1;
+                        d[..nz].copy_from_slice(&pq.solution.x);
+                        z_trial.copy_from_slice(&z_soc);
+                        rho = rho_s;
+                        dmax = d[..nz].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                    }
+                }
+            }
+        }
+        // (NaN-safe: a non-finite trial merit makes ρ NaN, which is rejected too.)
+        if rho.is_nan() || rho < 1e-4 {
             hist.pop();
             delta = 0.25 * dmax.min(delta);
             if delta < settings.min_step {
@@ -649,6 +773,7 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
         "iterations": iterations,
         "qp_iterations": qp_iterations,
         "plain_qp_solves": plain_solves,
+        "second_order_corrections": {"tried": soc_tries, "accepted": soc_accepted},
         "cost": cost,
         "constraint_violation": vinf,
         "terminal_violation": vterm,
