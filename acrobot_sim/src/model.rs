@@ -19,6 +19,8 @@
 //! [`dynamics`] evaluates the notebook's closed form (θ̈2 first, then θ̈1) with the
 //! same operation order; [`jacobians`] differentiates q̈ = M⁻¹([0, u] − h) analytically:
 //! ∂q̈/∂z = −M⁻¹ (∂h/∂z + (∂M/∂z) q̈) and ∂q̈/∂u = M⁻¹ [0, 1]ᵀ.
+//! [`dynamics_and_jacobians`] returns all three at once (for the optimizer's
+//! sensitivities), sharing the trigonometry, M⁻¹ and q̈.
 //! The energy E = ½ q̇ᵀ M q̇ − (m1 lc1 + m2 l1) g cos θ1 − m2 lc2 g cos(θ1 + θ2)
 //! is conserved by the passive motion.
 
@@ -153,10 +155,229 @@ pub fn jacobians(p: &AcrobotParams, x: &State, u: f64) -> (Matrix4<f64>, Vector4
     (a, b)
 }
 
+/// f, A = ∂f/∂x and B = ∂f/∂u at (x, u) in one pass: what [`dynamics`] and
+/// [`jacobians`] return, with the shared work done once.
+///
+/// One `sin_cos` per distinct angle, taken with the −π/2 shift [`dynamics`] uses so
+/// that f is bit-identical to it. The cosines the Jacobian needs are read off the same
+/// pair, corrected by the exact rounding error r of the shifted argument
+/// (t = fl(a − π/2), t + r = a − π/2 exactly, TwoSum), so that they stay as accurate
+/// as `cos a` for many-turn angles:
+///
+/// ```text
+/// (s2, c2)   = sin_cos θ2
+/// (σ1, γ1)   = sin_cos t1,   t1 = θ1 − π/2:          sin θ1 = γ1,    cos θ1 = −(σ1 + r1 γ1)
+/// (σ12, γ12) = sin_cos t12,  t12 = θ1 + θ2 − π/2:    sin(θ1 + θ2) = γ12,   cos(θ1 + θ2) = −(σ12 + r12 γ12)
+/// ```
+///
+/// The mass matrix M = [[d1, d2], [d2, d22]] and its inverse
+/// M⁻¹ = [[d22, −d2], [−d2, d1]] / det, det = d1 d22 − d2², are formed once. f is the
+/// closed form of [`dynamics`] (same operation order), k = m2 l1 lc2:
+///
+/// ```text
+/// φ2 = m2 lc2 g γ12,   φ1 = −k ω2² s2 − 2 k ω1 ω2 s2 + (m1 lc1 + m2 l1) g γ1 + φ2
+/// θ̈2 = (u + (d2/d1) φ1 − k ω1² s2 − φ2) / (d22 − d2²/d1),   θ̈1 = −(d2 θ̈2 + φ1) / d1
+/// f  = [ω1, ω2, θ̈1, θ̈2]
+/// ```
+///
+/// and its q̈ = [θ̈1, θ̈2] is reused in the Jacobian of [`jacobians`],
+/// ∂q̈/∂z = −M⁻¹ (∂h/∂z + (∂M/∂z) q̈), ∂q̈/∂u = M⁻¹ [0, 1]ᵀ:
+///
+/// ```text
+/// g1 = (m1 lc1 + m2 l1) g cos θ1,   g12 = m2 lc2 g cos(θ1 + θ2)
+/// ∂h/∂θ1 = [g1 + g12, g12]
+/// ∂h/∂θ2 = [−k (ω2² + 2 ω1 ω2) c2 + g12, k ω1² c2 + g12],   (∂M/∂θ2) q̈ = [−k s2 (2 θ̈1 + θ̈2), −k s2 θ̈1]
+/// ∂h/∂ω1 = [−2 k ω2 s2, 2 k ω1 s2],   ∂h/∂ω2 = [−2 k (ω2 + ω1) s2, 0]
+/// A = [[0, 0, 1, 0], [0, 0, 0, 1], −M⁻¹ [∂h/∂θ1, ∂h/∂θ2 + (∂M/∂θ2) q̈, ∂h/∂ω1, ∂h/∂ω2]],
+/// B = [0, 0, M⁻¹ [0, 1]ᵀ]
+/// ```
+///
+/// B equals [`jacobians`]' bit for bit; A agrees to rounding (normwise ~1e-14), the
+/// difference being q̈ from the closed form rather than M⁻¹([0, u] − h) (the two q̈
+/// differ by the ½ ulp(θ1) rounding of the shifted argument, which only matters for
+/// hundreds of turns: up to ~2e-13 normwise at |θ| ~ 1000 rad).
+#[inline]
+pub fn dynamics_and_jacobians(p: &AcrobotParams, x: &State, u: f64) -> (State, Matrix4<f64>, Vector4<f64>) {
+    let (th1, th2, omega1, omega2) = (x[0], x[1], x[2], x[3]);
+    let AcrobotParams { m1, m2, l1, lc1, lc2, i1, i2, g, .. } = *p;
+    let (s2, c2) = th2.sin_cos();
+    let (t1, t12) = (th1 - FRAC_PI_2, th1 + th2 - FRAC_PI_2);
+    let (s1_shift, c1_shift) = t1.sin_cos();
+    let (s12_shift, c12_shift) = t12.sin_cos();
+
+    // f, exactly as `dynamics` computes it.
+    let d1 = m1 * lc1 * lc1 + m2 * (l1 * l1 + lc2 * lc2 + 2.0 * l1 * lc2 * c2) + i1 + i2;
+    let d2 = m2 * (lc2 * lc2 + l1 * lc2 * c2) + i2;
+    let phi2 = m2 * lc2 * g * c12_shift;
+    let phi1 = -m2 * l1 * lc2 * omega2 * omega2 * s2 - 2.0 * m2 * l1 * lc2 * omega1 * omega2 * s2
+        + (m1 * lc1 + m2 * l1) * g * c1_shift
+        + phi2;
+    let denominator = m2 * lc2 * lc2 + i2 - d2 * d2 / d1;
+    let th2_dd = (u + (d2 / d1) * phi1 - m2 * l1 * lc2 * omega1 * omega1 * s2 - phi2) / denominator;
+    let th1_dd = -(d2 * th2_dd + phi1) / d1;
+    let f = State::new(omega1, omega2, th1_dd, th2_dd);
+
+    // M⁻¹ as `jacobians` forms it (M symmetric positive definite for valid parameters).
+    let d22 = m2 * lc2 * lc2 + i2;
+    let det = d1 * d22 - d2 * d2;
+    let (n00, n01, n11) = (d22 / det, -d2 / det, d1 / det);
+
+    let k = m2 * l1 * lc2;
+    // cos θ1 = −sin(t1 + r1) ≈ −(sin t1 + r1 cos t1), r1 the rounding error of the shift.
+    let cos1 = -(s1_shift + shift_residual(th1, t1) * c1_shift);
+    let cos12 = -(s12_shift + shift_residual(th1 + th2, t12) * c12_shift);
+    let g12 = m2 * lc2 * g * cos12;
+    let g1 = (m1 * lc1 + m2 * l1) * g * cos1;
+    let (w1, w2) = (omega1, omega2);
+    // Columns of ∂h/∂z (+ (∂M/∂θ2) q̈ for θ2), z = θ1, θ2, ω1, ω2.
+    let ks2 = k * s2;
+    let cols = [
+        (g1 + g12, g12),
+        (
+            -k * (w2 * w2 + 2.0 * w1 * w2) * c2 + g12 + (-2.0 * ks2 * th1_dd + -ks2 * th2_dd),
+            k * w1 * w1 * c2 + g12 + -ks2 * th1_dd,
+        ),
+        (-2.0 * k * w2 * s2, 2.0 * k * w1 * s2),
+        (-2.0 * k * (w2 + w1) * s2, 0.0),
+    ];
+
+    let mut a = Matrix4::zeros();
+    a[(0, 2)] = 1.0;
+    a[(1, 3)] = 1.0;
+    for (j, &(c0, c1)) in cols.iter().enumerate() {
+        a[(2, j)] = -(n00 * c0 + n01 * c1);
+        a[(3, j)] = -(n01 * c0 + n11 * c1);
+    }
+    let b = Vector4::new(0.0, 0.0, n01, n11);
+    (f, a, b)
+}
+
+/// The rounding error r = (a − π/2) − t of t = fl(a − π/2) (Knuth's TwoSum, exact).
+#[inline]
+fn shift_residual(a: f64, t: f64) -> f64 {
+    let b = -FRAC_PI_2;
+    let bb = t - a;
+    (a - (t - bb)) + (b - bb)
+}
+
 /// Torque that holds configuration (θ1, θ2) at rest, if one exists: the second row
 /// of M q̈ + h = [0, u] at q̈ = 0, q̇ = 0 gives u = gravity₂, and the first row requires
 /// gravity₁ = 0. Returns (u, residual of the unactuated row).
 pub fn static_torque(p: &AcrobotParams, th1: f64, th2: f64) -> (f64, f64) {
     let gq = gravity(p, &State::new(th1, th2, 0.0, 0.0));
     (gq[1], gq[0])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_pcg::Pcg64;
+
+    /// Pseudo-random (params, x, u): wrapped and many-turn angles (up to ±1000 rad),
+    /// slow and fast motion (up to ±1000 rad/s), the course and random parameters.
+    fn samples() -> Vec<(AcrobotParams, State, f64)> {
+        let mut rng = Pcg64::seed_from_u64(0x5eed_acb0);
+        let mut out = Vec::new();
+        let ranges =
+            [(PI, 1.0, 1.0), (PI, 20.0, 10.0), (100.0, 50.0, 50.0), (1.0e3, 10.0, 10.0), (1.0e3, 1.0e3, 1.0e3)];
+        for (ang, vel, tau) in ranges {
+            for i in 0..5_000 {
+                let p = if i % 4 == 3 {
+                    AcrobotParams {
+                        m1: rng.gen_range(0.2..3.0),
+                        m2: rng.gen_range(0.2..3.0),
+                        l1: rng.gen_range(0.3..2.0),
+                        lc1: rng.gen_range(0.1..1.0),
+                        lc2: rng.gen_range(0.1..1.0),
+                        i1: rng.gen_range(0.05..2.0),
+                        i2: rng.gen_range(0.05..2.0),
+                        g: rng.gen_range(0.0..20.0),
+                        ..AcrobotParams::default()
+                    }
+                } else {
+                    AcrobotParams::default()
+                };
+                let x = State::new(
+                    rng.gen_range(-ang..ang),
+                    rng.gen_range(-ang..ang),
+                    rng.gen_range(-vel..vel),
+                    rng.gen_range(-vel..vel),
+                );
+                out.push((p, x, rng.gen_range(-tau..tau)));
+            }
+        }
+        // Equilibria and exact multiples of π, where the sines vanish.
+        for x in [upright(), hanging_down(), State::new(-PI, 0.0, 0.0, 0.0), State::new(3.0 * PI, -2.0 * PI, 0.0, 0.0)]
+        {
+            out.push((AcrobotParams::default(), x, 0.0));
+        }
+        out
+    }
+
+    #[test]
+    fn fused_f_is_bit_identical_to_dynamics() {
+        for (p, x, u) in samples() {
+            let (f, _, _) = dynamics_and_jacobians(&p, &x, u);
+            let fr = dynamics(&p, &x, u);
+            for i in 0..4 {
+                assert_eq!(f[i].to_bits(), fr[i].to_bits(), "f[{i}] at x = {x:?}, u = {u}: {} vs {}", f[i], fr[i]);
+            }
+        }
+    }
+
+    /// A and B agree with `jacobians` to 1e-13 relative, normwise (max-abs entry of the
+    /// difference over max-abs entry of the reference): single entries of A are sums
+    /// that can cancel to ~0, so entrywise relative error measures nothing there.
+    ///
+    /// Beyond ±100 rad the bound is 1e-12: A reuses the q̈ of `dynamics`, whose
+    /// cos(θ − π/2) carries the rounding of the shifted argument (½ ulp(θ), 5.7e-14 at
+    /// 1000 rad), while `jacobians` takes q̈ = M⁻¹([0, u] − h) with sin θ; the two
+    /// references themselves differ in q̈ by up to ~8e-13 relative at |θ| ≤ 1000 rad.
+    #[test]
+    fn fused_jacobians_match_jacobians() {
+        let (mut worst_a, mut worst_far, mut worst_b) = (0.0_f64, 0.0_f64, 0.0_f64);
+        for (p, x, u) in samples() {
+            let (_, a, b) = dynamics_and_jacobians(&p, &x, u);
+            let (ar, br) = jacobians(&p, &x, u);
+            assert_eq!(a.fixed_rows::<2>(0), ar.fixed_rows::<2>(0));
+            let rel_a = (a - ar).amax() / ar.amax();
+            let rel_b = (b - br).amax() / br.amax();
+            let tol_a = if x[0].abs().max(x[1].abs()) <= 100.0 { 1e-13 } else { 1e-12 };
+            assert!(rel_a <= tol_a, "A at x = {x:?}, u = {u}: rel {rel_a:e}\n{a}\nvs\n{ar}");
+            assert!(rel_b <= 1e-13, "B at x = {x:?}, u = {u}: rel {rel_b:e}\n{b}\nvs\n{br}");
+            if tol_a == 1e-13 {
+                worst_a = worst_a.max(rel_a);
+            } else {
+                worst_far = worst_far.max(rel_a);
+            }
+            worst_b = worst_b.max(rel_b);
+        }
+        eprintln!(
+            "worst normwise relative difference: A {worst_a:e} (|θ| <= 100 rad), {worst_far:e} (beyond), B {worst_b:e}"
+        );
+    }
+
+    /// (mantissa, exponent) with value = mantissa · 2^exponent, exactly.
+    fn exact(v: f64) -> (i128, i32) {
+        let bits = v.to_bits();
+        let e = ((bits >> 52) & 0x7ff) as i32;
+        let frac = (bits & ((1 << 52) - 1)) as i128;
+        let (m, e) = if e == 0 { (frac, -1074) } else { (frac | (1 << 52), e - 1075) };
+        (if v.is_sign_negative() { -m } else { m }, e)
+    }
+
+    #[test]
+    fn shift_residual_is_the_exact_rounding_error() {
+        // a − FRAC_PI_2 = t + r exactly, checked in integer arithmetic.
+        for a in [0.0, 1.0, PI, -PI, 0.3, 1.0e3 + 0.1, -659.9572553023028, -12345.678, 1.0e-10] {
+            let t = a - FRAC_PI_2;
+            let r = shift_residual(a, t);
+            let terms = [exact(a), exact(-FRAC_PI_2), exact(-t), exact(-r)];
+            let e0 = terms.iter().filter(|(m, _)| *m != 0).map(|&(_, e)| e).min().unwrap();
+            let sum: i128 = terms.iter().map(|&(m, e)| if m == 0 { 0 } else { m << (e - e0) }).sum();
+            assert_eq!(sum, 0, "a = {a}: t = {t}, r = {r:e}");
+            assert!(r.abs() <= 0.5 * f64::EPSILON * t.abs(), "a = {a}: r = {r:e}");
+        }
+    }
 }

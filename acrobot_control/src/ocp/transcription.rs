@@ -19,7 +19,7 @@
 //!
 //! With the hold exact, the running cost ∫₀ᵀ R u² dt = R h Σ_k u_k² is exact too.
 
-use acrobot_sim::model::{dynamics, jacobians, State};
+use acrobot_sim::model::{dynamics, dynamics_and_jacobians, State};
 use acrobot_sim::AcrobotParams;
 use nalgebra::{Matrix4, SMatrix, Vector4};
 
@@ -28,8 +28,7 @@ pub type IntervalJacobian = SMatrix<f64, 4, 5>;
 
 #[inline]
 fn stage_sens(p: &AcrobotParams, y: &State, u: f64, s: &IntervalJacobian) -> (State, IntervalJacobian) {
-    let k = dynamics(p, y, u);
-    let (a, b): (Matrix4<f64>, Vector4<f64>) = jacobians(p, y, u);
+    let (k, a, b): (State, Matrix4<f64>, Vector4<f64>) = dynamics_and_jacobians(p, y, u);
     let mut dk = a * s;
     for i in 0..4 {
         dk[(i, 4)] += b[i];
