@@ -36,6 +36,9 @@ fn main() {
     if std::env::var_os("NOSOC").is_some() {
         settings.second_order_correction = false;
     }
+    if let Ok(v) = std::env::var("QPTOL") {
+        settings.qp_tolerance = v.parse().expect("QPTOL");
+    }
     if let Ok(v) = std::env::var("MU0") {
         settings.penalty_init = v.parse().expect("MU0");
     }

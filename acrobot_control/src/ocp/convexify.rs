@@ -47,6 +47,9 @@ pub(crate) type Mat5 = SMatrix<f64, 5, 5>;
 pub(crate) struct ConvexifyReport {
     /// Stages whose input was decoupled (K_k = 0): at a bound, or Q_uu < floor.
     pub decoupled: usize,
+    /// Of those, the stages with Q_uu < floor off the bounds: there the model was changed
+    /// (the reduced Hessian is not positive definite on the free inputs).
+    pub indefinite: usize,
     /// Largest |entry| of the M blocks.
     pub max_entry: f64,
 }
@@ -91,6 +94,9 @@ pub(crate) fn convexify(
             qxx - outer
         } else {
             report.decoupled += 1;
+            if !at_bound[k] {
+                report.indefinite += 1;
+            }
             let beta = if quu.is_finite() { quu.abs().max(floor) } else { floor };
             mk.fill(0.0);
             mk[(4, 4)] = beta;

@@ -231,8 +231,10 @@ pub struct SqpSettings {
     /// solution, same T = 3 / T = 4.5 infeasible verdicts).
     pub clip_below_violation: f64,
     /// ExactReduced: below this ‖c‖∞ the reduced-Hessian convexification replaces the per-block
-    /// one. Default 1e-4 (T = 5: 58 iterations; 1e-3: 68; 1e-2: 85 — far from feasibility
-    /// the exact reduced model asks for steps the trust region keeps rejecting).
+    /// one, on iterations where the reduced Hessian is positive definite on the free inputs
+    /// (otherwise the per-block one is kept for that iteration). Default 1e-4 (T = 5: 58
+    /// iterations; 1e-3: 68; 1e-2: 85 — far from feasibility the exact reduced model asks for
+    /// steps the trust region keeps rejecting).
     pub reduced_below_violation: f64,
     /// ExactReduced: the augmented-Lagrangian weight ρ on the terminal rows (Riccati start P_N = ρI).
     pub terminal_weight: f64,

@@ -3,13 +3,13 @@
 //!
 //! Decision vector z = [x_0, u_0, x_1, u_1, …, x_{N−1}, u_{N−1}, x_N] (5N + 4 entries); the QP
 //! adds elastic variables p, n ∈ ℝ^{4N+8} (one pair per equality row). Clarabel's standard form
-//! is min ½ dᵀPd + qᵀd s.t. A d + s = b, s ∈ 𝒦 with 𝒦 = {0}^{4N+8} × ℝ₊^{2N + 2(4N+8) + 2(5N+4)}:
+//! is min ½ dᵀPd + qᵀd s.t. A d + s = b, s ∈ 𝒦 with 𝒦 = {0}^{4N+8} × ℝ₊^{2N + 2(4N+8) + 2(4N+4)}:
 //!
 //! ```text
 //! rows 0..4            d_{x0} − p + n                            = x0 − x_0
 //! rows 4+4k..8+4k      G_k [d_{xk}; d_{uk}] − d_{x,k+1} − p + n  = x_{k+1} − F(x_k, u_k)
 //! rows 4+4N..8+4N      d_{xN} − p + n                            = x_goal − x_N
-//! bounds               ±d_{uk} ≤ u_max ∓ u_k,   −p ≤ 0,  −n ≤ 0,   ±d_i ≤ Δ
+//! bounds               ±d_{uk} ≤ min(u_max ∓ u_k, Δ),   −p ≤ 0,  −n ≤ 0,   ±d_{x,i} ≤ Δ
 //! ```
 //!
 //! With Clarabel's dual sign convention (P d + q + Aᵀy = 0) the equality duals are the
@@ -110,7 +110,7 @@ pub(crate) fn initial_point(problem: &SwingUpProblem, guess: &InitialGuess) -> R
 
 /// Sparsity patterns and preallocated buffers of the SQP.
 struct Workspace {
-    /// First trust-region row (±d_i ≤ Δ).
+    /// First trust-region row (±d_{x,i} ≤ Δ; on the inputs the bound rows carry Δ).
     m_tr: usize,
     m_eq: usize,
     nq: usize,
@@ -134,7 +134,9 @@ impl Workspace {
         let nz = 5 * n + 4;
         let m_el = if elastic { 2 * m_eq } else { 0 };
         let m_tr = m_eq + 2 * n + m_el;
-        let m_in = 2 * n + m_el + 2 * nz;
+        // Trust-region rows for the 4N + 4 state entries only: on the inputs the bound rows
+        // carry it (±d_u ≤ min(u_max ∓ u, Δ)), the same feasible set with 2N fewer rows.
+        let m_in = 2 * n + m_el + 2 * (nz - n);
         let nq = nz + m_el;
         let (mut colptr, mut rowval, mut nzval) = (vec![0usize], Vec::new(), Vec::new());
         let mut a_pos = vec![0usize; 20 * n];
@@ -159,18 +161,20 @@ impl Workspace {
                     push(&mut rowval, &mut nzval, m_eq + 2 * k, 1.0);
                     push(&mut rowval, &mut nzval, m_eq + 2 * k + 1, -1.0);
                 }
-                let col = 5 * k + j;
-                push(&mut rowval, &mut nzval, m_tr + 2 * col, 1.0);
-                push(&mut rowval, &mut nzval, m_tr + 2 * col + 1, -1.0);
+                if j < 4 {
+                    let s = 4 * k + j;
+                    push(&mut rowval, &mut nzval, m_tr + 2 * s, 1.0);
+                    push(&mut rowval, &mut nzval, m_tr + 2 * s + 1, -1.0);
+                }
                 colptr.push(rowval.len());
             }
         }
         for j in 0..4 {
             push(&mut rowval, &mut nzval, 4 + 4 * (n - 1) + j, -1.0);
             push(&mut rowval, &mut nzval, 4 + 4 * n + j, 1.0);
-            let col = 5 * n + j;
-            push(&mut rowval, &mut nzval, m_tr + 2 * col, 1.0);
-            push(&mut rowval, &mut nzval, m_tr + 2 * col + 1, -1.0);
+            let s = 4 * n + j;
+            push(&mut rowval, &mut nzval, m_tr + 2 * s, 1.0);
+            push(&mut rowval, &mut nzval, m_tr + 2 * s + 1, -1.0);
             colptr.push(rowval.len());
         }
         // Elastic variables: row i gets −p_i + n_i, with p, n ≥ 0.
@@ -434,8 +438,8 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
             hk_used[k] = hk;
             ws.q[5 * k..5 * k + 4].fill(0.0);
             ws.q[5 * k + 4] = two_rh * z[5 * k + 4];
-            ws.b[ws.m_eq + 2 * k] = problem.u_max - z[5 * k + 4];
-            ws.b[ws.m_eq + 2 * k + 1] = problem.u_max + z[5 * k + 4];
+            ws.b[ws.m_eq + 2 * k] = (problem.u_max - z[5 * k + 4]).min(delta);
+            ws.b[ws.m_eq + 2 * k + 1] = (problem.u_max + z[5 * k + 4]).min(delta);
         }
         if reduced {
             w_exact.copy_from_slice(&hk_used);
@@ -444,8 +448,9 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
             }
             let rep = convexify(&mut w_exact, &g, &at_bound, reg.max(1e-8), rho_term, &mut m_blk);
             let mmax = rep.max_entry;
-            if !(mmax.is_finite() && mmax < 1e12) {
-                // Reduced Hessian not positive definite here: per-block eigenvalue mirroring.
+            if rep.indefinite > 0 || !(mmax.is_finite() && mmax < 1e12) {
+                // Reduced Hessian not positive definite on the free inputs (still far from a
+                // local minimizer) or badly scaled: per-block eigenvalue mirroring this time.
                 reduced = false;
                 for hk in hk_used.iter_mut() {
                     hk[(4, 4)] -= two_rh;
