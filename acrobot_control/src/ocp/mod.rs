@@ -64,6 +64,9 @@
 //! **Penalty**: μ grows ×10 when the iteration is stationary (or the multipliers sit at the
 //! elastic bound |λ| = μ) with the constraints still violated; at `penalty_max` that is reported
 //! as [`OcpStatus::Infeasible`] (a local certificate: the iterate minimizes the violation).
+//! When the plain QP is consistent but its multipliers reach 0.95 μ, μ is steered to 2‖λ‖∞
+//! (the exact-penalty threshold is known there) instead of falling back to the elastic QP
+//! (T = 5: 58 → 56 iterations, 592 → 546 QP iterations).
 //!
 //! **Validation** ([`validate`]): the returned input is replayed open-loop with its zero-order
 //! hold on the nonlinear model using acrobot_sim's adaptive RK45 (rtol 1e-10, restarted at

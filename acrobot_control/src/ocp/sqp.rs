@@ -524,6 +524,12 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
                 qp_iterations += pq.solution.iterations as usize;
                 if matches!(pq.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
                     let lmax = pq.solution.z[..ws.m_eq].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                    if lmax >= 0.95 * mu && 2.0 * lmax <= settings.penalty_max && lmax.is_finite() {
+                        // Steering: the linearization is consistent and its multipliers are known,
+                        // so raise μ above them (exact-penalty threshold) instead of going elastic.
+                        mu = 2.0 * lmax;
+                        hist.clear();
+                    }
                     if lmax < 0.95 * mu && pq.solution.x.iter().chain(pq.solution.z.iter()).all(|v| v.is_finite()) {
                         d[..nz].copy_from_slice(&pq.solution.x);
                         d[nz..].fill(0.0);
