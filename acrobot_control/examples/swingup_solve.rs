@@ -3,7 +3,8 @@
 //!
 //! Knobs for experiments (environment variables): `HORIZON`, `INTERVALS`, `WARM` (a saved
 //! trajectory as the initial guess), `HESS=block|bfgs` (Hessian variant), `RED_BELOW`, `RHO`,
-//! `TIGHT`, `PRS`, `MU0`, `TR0` (the [`SqpSettings`] fields of those names) and `NOSOC=1`.
+//! `TIGHT`, `PRS`, `MU0`, `TR0`, `QPTOL` (the [`SqpSettings`] fields of those names), `NOSOC=1` and
+//! `NOCHEAP=1` (no cost-only globalization phase).
 use acrobot_control::ocp::{solve, HessianApprox, InitialGuess, SqpSettings, SwingUpProblem};
 
 fn main() {
@@ -38,6 +39,9 @@ fn main() {
     }
     if let Ok(v) = std::env::var("QPTOL") {
         settings.qp_tolerance = v.parse().expect("QPTOL");
+    }
+    if std::env::var_os("NOCHEAP").is_some() {
+        settings.cost_only_phase = false;
     }
     if let Ok(v) = std::env::var("MU0") {
         settings.penalty_init = v.parse().expect("MU0");

@@ -89,11 +89,12 @@ fn plain_qp_iterations_do_not_allocate_beyond_clarabel() {
         assert_eq!(sol.status, OcpStatus::MaxIterations, "{}", sol.message);
         (after - before, sol.trajectory.solver["stats"]["plain_qp_solves"].as_u64().expect("plain_qp_solves"))
     };
-    let (a35, p35) = plain(35);
-    let (a45, p45) = plain(45);
-    eprintln!("allocations: 35 iterations {a35} ({p35} plain QPs), 45 iterations {a45} ({p45} plain QPs); Clarabel re-solve alone {per_qp}");
-    assert!(p45 > p35, "no plain QP solved in iterations 36..45 ({p35} -> {p45})");
-    let extra = a45 as i64 - a35 as i64;
+    // T = 5 solves the plain QP from iteration 17 on and converges at 31.
+    let (a18, p18) = plain(18);
+    let (a26, p26) = plain(26);
+    eprintln!("allocations: 18 iterations {a18} ({p18} plain QPs), 26 iterations {a26} ({p26} plain QPs); Clarabel re-solve alone {per_qp}");
+    assert!(p26 > p18, "no plain QP solved in iterations 19..26 ({p18} -> {p26})");
+    let extra = a26 as i64 - a18 as i64;
     // At most three Clarabel solves per iteration: plain QP, its second-order correction, elastic QP.
-    assert!(extra <= 3 * 10 * per_qp as i64, "iterations 36..45 allocated {extra} times, Clarabel accounts for {}", 30 * per_qp);
+    assert!(extra <= 3 * 8 * per_qp as i64, "iterations 19..26 allocated {extra} times, Clarabel accounts for {}", 24 * per_qp);
 }

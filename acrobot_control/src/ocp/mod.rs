@@ -239,6 +239,14 @@ pub struct SqpSettings {
     /// iterations; 1e-3: 68; 1e-2: 85 — far from feasibility the exact reduced model asks for
     /// steps the trust region keeps rejecting).
     pub reduced_below_violation: f64,
+    /// While ‖c‖∞ ≥ `reduced_below_violation` and μ is still `penalty_init`, use the cost-only
+    /// Hessian (exact ∇²J plus `regularization` on the diagonal; no constraint curvature). The
+    /// multipliers are not meaningful that far from feasibility and their curvature, convexified,
+    /// mostly stiffens the model: T = 5 takes 31 SQP iterations with it and 56 without.
+    pub cost_only_phase: bool,
+    /// With `cost_only_phase`: when the run ends Infeasible, repeat it once from the same guess
+    /// with the exact Hessian throughout (same time cap).
+    pub restart_on_infeasible: bool,
     /// ExactReduced: the augmented-Lagrangian weight ρ on the terminal rows (Riccati start P_N = ρI).
     pub terminal_weight: f64,
     /// Initial diagonal of the BFGS blocks on the state part (and the CostOnly regularization).
@@ -297,6 +305,8 @@ impl Default for SqpSettings {
             clip_below_violation: 1.0,
             regularization: 1e-2,
             reduced_below_violation: 1e-4,
+            cost_only_phase: true,
+            restart_on_infeasible: true,
             terminal_weight: 1e3,
             penalty_init: 300.0,
             penalty_max: 1e6,

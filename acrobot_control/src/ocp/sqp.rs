@@ -326,11 +326,48 @@ fn convexified_block(sym: &Mat5, reg: f64, clip: bool) -> Mat5 {
 }
 
 /// Solve the swing-up problem from `guess`.
+///
+/// With [`SqpSettings::cost_only_phase`] the iteration first globalizes with the cost-only
+/// Hessian; if that run ends [`OcpStatus::Infeasible`] and
+/// [`SqpSettings::restart_on_infeasible`] is set, it is repeated once from the same guess with
+/// the exact (convexified) Hessian throughout, within the same time cap, so Infeasible is only
+/// reported when both strategies end at a stationary point of the violation.
 pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGuess) -> Result<OcpSolution, OcpError> {
     problem.validate()?;
     settings.validate()?;
     let start = Instant::now();
-    let mut z = initial_point(problem, guess)?;
+    let z0 = initial_point(problem, guess)?;
+    let first = solve_from(problem, settings, z0.clone(), settings.cost_only_phase, start)?;
+    let restart = first.status == OcpStatus::Infeasible
+        && settings.cost_only_phase
+        && settings.restart_on_infeasible
+        && settings.hessian != HessianApprox::CostOnly
+        && start.elapsed() < settings.max_duration;
+    if !restart {
+        return Ok(first);
+    }
+    let mut second = solve_from(problem, settings, z0, false, start)?;
+    second.iterations += first.iterations;
+    second.qp_iterations += first.qp_iterations;
+    second.message = format!(
+        "{} (after a restart: the cost-only globalization ended infeasible after {} iterations with violation {:.3e})",
+        second.message, first.iterations, first.constraint_violation
+    );
+    let stats = &mut second.trajectory.solver["stats"];
+    stats["iterations"] = serde_json::json!(second.iterations);
+    stats["qp_iterations"] = serde_json::json!(second.qp_iterations);
+    stats["message"] = serde_json::json!(second.message);
+    stats["restart"] = serde_json::json!({
+        "reason": "cost-only globalization ended infeasible",
+        "first_pass_iterations": first.iterations,
+        "first_pass_violation": first.constraint_violation,
+    });
+    Ok(second)
+}
+
+/// One SQP run from z; `cost_only_phase` as [`SqpSettings::cost_only_phase`]; the time cap
+/// counts from `start`.
+fn solve_from(problem: &SwingUpProblem, settings: &SqpSettings, mut z: Vec<f64>, cost_only_phase: bool, start: Instant) -> Result<OcpSolution, OcpError> {
     let n = problem.intervals;
     let h = problem.step();
     let ev = Evaluator { problem, h, m: settings.substeps };
@@ -415,7 +452,11 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
         }
         iterations += 1;
         // --- assemble the QP (values only; patterns fixed) ---
-        let mut reduced = settings.hessian == HessianApprox::ExactReduced && lam_valid && vinf < settings.reduced_below_violation;
+        // Far from feasibility (and before the penalty had to be raised) the constraint
+        // curvature is weighted by multipliers that mean little yet: cost-only model.
+        let cheap = cost_only_phase && vinf >= settings.reduced_below_violation && mu <= settings.penalty_init;
+        let mut reduced =
+            settings.hessian == HessianApprox::ExactReduced && lam_valid && !cheap && vinf < settings.reduced_below_violation;
         for k in 0..n {
             let gk = &g[k];
             for i in 0..4 {
@@ -427,11 +468,12 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
             let lam_k = &lam[4 + 4 * k..8 + 4 * k];
             let mut hk = match settings.hessian {
                 _ if !lam_valid => reg_diag(),
+                _ if cheap => Mat5::from_diagonal(&Vec5::new(reg, reg, reg, reg, reg)),
                 HessianApprox::BlockBfgs => blocks[k],
                 HessianApprox::CostOnly => reg_diag(),
                 HessianApprox::ExactConvexified | HessianApprox::ExactReduced => constraint_curvature(problem, settings, &z, k, gk, lam_k, h),
             };
-            if settings.hessian != HessianApprox::BlockBfgs && settings.hessian != HessianApprox::CostOnly && lam_valid && !reduced {
+            if settings.hessian != HessianApprox::BlockBfgs && settings.hessian != HessianApprox::CostOnly && lam_valid && !cheap && !reduced {
                 hk = convexified_block(&hk, reg, vinf < settings.clip_below_violation);
             }
             hk[(4, 4)] += two_rh;
