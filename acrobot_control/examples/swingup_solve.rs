@@ -3,7 +3,7 @@
 //!
 //! Knobs for experiments (environment variables): `HORIZON`, `INTERVALS`, `WARM` (a saved
 //! trajectory as the initial guess), `HESS=block|bfgs` (Hessian variant), `RED_BELOW`, `RHO`,
-//! `TIGHT`, `PRS`, `MU0`, `TR0`, `QPTOL` (the [`SqpSettings`] fields of those names), `NOSOC=1` and
+//! `TIGHT`, `PRS`, `MU0`, `TR0`, `QPTOL`, `CHEAP_BELOW` (the [`SqpSettings`] fields of those names), `NOSOC=1` and
 //! `NOCHEAP=1` (no cost-only globalization phase).
 use acrobot_control::ocp::{solve, HessianApprox, InitialGuess, SqpSettings, SwingUpProblem};
 
@@ -39,6 +39,9 @@ fn main() {
     }
     if let Ok(v) = std::env::var("QPTOL") {
         settings.qp_tolerance = v.parse().expect("QPTOL");
+    }
+    if let Ok(v) = std::env::var("CHEAP_BELOW") {
+        settings.cost_only_above_violation = v.parse().expect("CHEAP_BELOW");
     }
     if std::env::var_os("NOCHEAP").is_some() {
         settings.cost_only_phase = false;

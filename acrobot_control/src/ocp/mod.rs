@@ -38,19 +38,30 @@
 //! diagonal over the shooting intervals, W_k = ∇²(R h u_k²) + ∇²_{(x_k,u_k)} λ_kᵀF(x_k, u_k). The
 //! cost part is exact; the constraint curvature is the exact Hessian of λ_kᵀF up to forward
 //! differences of the analytic Jacobian (step 1e-6). Clarabel needs a convex QP, and W_k is
-//! indefinite, so:
-//! - while ‖c‖∞ ≥ `reduced_below_violation` each block is made positive definite on its own by
-//!   mirroring negative eigenvalues (σ → max(|σ|, δ)), clipped instead (σ → max(σ, δ)) once
-//!   ‖c‖∞ < `clip_below_violation`. Robust far from a solution, but it changes the reduced
-//!   Hessian, so the iteration converges only linearly;
-//! - below it, the sparsity-preserving convexification of Verschueren et al. (2017)
-//!   (`convexify`): a backward Riccati sweep over the linearized dynamics builds positive
-//!   semidefinite blocks M_k with the *same reduced Hessian* on the null space of the active
-//!   constraints (terminal rows through an augmented-Lagrangian start P_N = ρI, inputs at their
-//!   bounds held fixed), with the gradient and the multipliers corrected to match. Near the
-//!   solution the QP model is then the exact second-order model and the SQP converges
-//!   superlinearly (T = 5: 82 → 58 iterations; T = 6: 252 → 69 together with the
-//!   second-order correction below).
+//! indefinite. The iteration goes through three models:
+//! 1. **Cost-only** while ‖c‖∞ ≥ `cost_only_above_violation` (1e-4) and μ is still
+//!    `penalty_init`: ∇²J plus `regularization`·I, no constraint curvature. So far from
+//!    feasibility the multipliers mean little, and their convexified curvature mostly
+//!    stiffens the model. T = 5 takes 26 iterations with this phase and 56 without it.
+//! 2. **Per-block convexification:** each block is made positive definite on its own, by
+//!    mirroring negative eigenvalues (σ → max(|σ|, δ)) or, once ‖c‖∞ < `clip_below_violation`,
+//!    by clipping them (σ → max(σ, δ)). It is robust but changes the reduced Hessian, so it
+//!    converges only linearly.
+//! 3. **Reduced-Hessian convexification** (Verschueren et al. 2017; `convexify`), once
+//!    ‖c‖∞ < `reduced_below_violation` (1e-2) after the cost-only phase.
+//!    - A backward Riccati sweep over the linearized dynamics builds positive semidefinite
+//!      blocks M_k with the *same reduced Hessian* on the null space of the active
+//!      constraints. The terminal rows enter through an augmented-Lagrangian start P_N = ρI,
+//!      and inputs at their bounds are held fixed.
+//!    - The gradient and the multipliers are corrected to match.
+//!    - On iterations where the reduced Hessian has negative curvature on a free input,
+//!      model 2 is used instead.
+//!    - Near the solution the QP model is then the exact second-order model, and the SQP
+//!      converges superlinearly.
+//!
+//! If the run with the cost-only phase ends Infeasible, it is repeated once from the same guess
+//! with models 2 and 3 only (`restart_on_infeasible`), so Infeasible means that both strategies
+//! stopped at a stationary point of the violation.
 //!
 //! A Powell-damped block BFGS, the block-convexified exact Hessian alone
 //! ([`HessianApprox::ExactConvexified`]) and a cost-only variant are selectable.
@@ -205,8 +216,8 @@ pub enum HessianApprox {
     /// `regularization`; clipped below `clip_below_violation`).
     ExactConvexified,
     /// As `ExactConvexified` while ‖c‖∞ ≥ `reduced_below_violation`; below it the exact blocks
-    /// convexified without changing the reduced Hessian (Verschueren et al. 2017; see the
-    /// module docs).
+    /// convexified without changing the reduced Hessian (Verschueren et al. 2017). The module
+    /// docs describe all three phases, including the cost-only one.
     ExactReduced,
     /// Exact cost Hessian only (Gauss–Newton-like; constraint curvature dropped) plus `regularization` on x.
     CostOnly,
@@ -233,17 +244,19 @@ pub struct SqpSettings {
     /// T = 5 clipping from ‖c‖∞ < 1 takes 82 SQP iterations instead of 107 with 1e-2 (same
     /// solution, same T = 3 / T = 4.5 infeasible verdicts).
     pub clip_below_violation: f64,
-    /// ExactReduced: below this ‖c‖∞ the reduced-Hessian convexification replaces the per-block
-    /// one, on iterations where the reduced Hessian is positive definite on the free inputs
-    /// (otherwise the per-block one is kept for that iteration). Default 1e-4 (T = 5: 58
-    /// iterations; 1e-3: 68; 1e-2: 85 — far from feasibility the exact reduced model asks for
-    /// steps the trust region keeps rejecting).
+    /// ExactReduced: below this ‖c‖∞ (and after the cost-only phase) the reduced-Hessian
+    /// convexification replaces the per-block one, on iterations where the reduced Hessian is
+    /// positive definite on the free inputs (otherwise the per-block one is kept for that
+    /// iteration). Default 1e-2: T = 5 takes 26 iterations (1e-4: 31); 1e-1 starts to hurt
+    /// (N = 50: 902 iterations instead of 187).
     pub reduced_below_violation: f64,
-    /// While ‖c‖∞ ≥ `reduced_below_violation` and μ is still `penalty_init`, use the cost-only
+    /// While ‖c‖∞ ≥ `cost_only_above_violation` and μ is still `penalty_init`, use the cost-only
     /// Hessian (exact ∇²J plus `regularization` on the diagonal; no constraint curvature). The
     /// multipliers are not meaningful that far from feasibility and their curvature, convexified,
-    /// mostly stiffens the model: T = 5 takes 31 SQP iterations with it and 56 without.
+    /// mostly stiffens the model: T = 5 takes 26 SQP iterations with it and 56 without.
     pub cost_only_phase: bool,
+    /// Where the cost-only phase ends (default 1e-4; see `cost_only_phase`).
+    pub cost_only_above_violation: f64,
     /// With `cost_only_phase`: when the run ends Infeasible, repeat it once from the same guess
     /// with the exact Hessian throughout (same time cap).
     pub restart_on_infeasible: bool,
@@ -304,8 +317,9 @@ impl Default for SqpSettings {
             hessian: HessianApprox::ExactReduced,
             clip_below_violation: 1.0,
             regularization: 1e-2,
-            reduced_below_violation: 1e-4,
+            reduced_below_violation: 1e-2,
             cost_only_phase: true,
+            cost_only_above_violation: 1e-4,
             restart_on_infeasible: true,
             terminal_weight: 1e3,
             penalty_init: 300.0,
@@ -354,6 +368,7 @@ impl SqpSettings {
             ("validate_rtol", self.validate_rtol),
             ("qp_tolerance", self.qp_tolerance),
             ("qp_tolerance_tight", self.qp_tolerance_tight),
+            ("cost_only_above_violation", self.cost_only_above_violation),
             ("tight_qp_below", self.tight_qp_below),
         ] {
             if !(v.is_finite() && v > 0.0) {

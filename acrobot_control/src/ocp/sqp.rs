@@ -454,7 +454,7 @@ fn solve_from(problem: &SwingUpProblem, settings: &SqpSettings, mut z: Vec<f64>,
         // --- assemble the QP (values only; patterns fixed) ---
         // Far from feasibility (and before the penalty had to be raised) the constraint
         // curvature is weighted by multipliers that mean little yet: cost-only model.
-        let cheap = cost_only_phase && vinf >= settings.reduced_below_violation && mu <= settings.penalty_init;
+        let cheap = cost_only_phase && vinf >= settings.cost_only_above_violation && mu <= settings.penalty_init;
         let mut reduced =
             settings.hessian == HessianApprox::ExactReduced && lam_valid && !cheap && vinf < settings.reduced_below_violation;
         for k in 0..n {
