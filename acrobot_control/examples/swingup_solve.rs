@@ -43,6 +43,12 @@ fn main() {
     if let Ok(v) = std::env::var("CHEAP_BELOW") {
         settings.cost_only_above_violation = v.parse().expect("CHEAP_BELOW");
     }
+    if let Ok(v) = std::env::var("COARSE") {
+        settings.coarse_intervals = v.parse().expect("COARSE");
+    }
+    if let Ok(v) = std::env::var("RTR") {
+        settings.refine_trust_radius = v.parse().expect("RTR");
+    }
     if std::env::var_os("NOCHEAP").is_some() {
         settings.cost_only_phase = false;
     }

@@ -3,7 +3,9 @@
 //! from the same start: every allocation outside the loop (setup, Clarabel construction on
 //! iteration 1, result assembly) is common to both, so the difference is what iterations 4..8
 //! allocate. Clarabel's own `solve()` on a reused solver is measured separately (its timer
-//! bookkeeping allocates a little); the SQP loop may allocate no more than that.
+//! bookkeeping allocates a little); the SQP loop may allocate no more than that. The
+//! coarse-grid stage is switched off here: with it, each of the two stages is such a loop,
+//! with its own setup between them.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -34,7 +36,8 @@ static A: Counting = Counting;
 
 fn allocations(max_iterations: usize) -> (usize, usize) {
     let problem = SwingUpProblem::default();
-    let settings = SqpSettings { max_iterations, validate: false, ..SqpSettings::default() };
+    // One SQP run (no coarse-grid stage: each stage is its own loop with its own first iteration).
+    let settings = SqpSettings { max_iterations, validate: false, coarse_intervals: 0, ..SqpSettings::default() };
     let before = ALLOCS.load(Ordering::Relaxed);
     let sol = ocp::solve(&problem, &settings, &InitialGuess::LinearInterpolation).expect("valid");
     let after = ALLOCS.load(Ordering::Relaxed);
@@ -82,19 +85,19 @@ fn plain_qp_iterations_do_not_allocate_beyond_clarabel() {
     let per_qp = clarabel_resolve_allocations();
     let plain = |it: usize| -> (usize, u64) {
         let problem = SwingUpProblem::default();
-        let settings = SqpSettings { max_iterations: it, validate: false, ..SqpSettings::default() };
+        let settings = SqpSettings { max_iterations: it, validate: false, coarse_intervals: 0, ..SqpSettings::default() };
         let before = ALLOCS.load(Ordering::Relaxed);
         let sol = ocp::solve(&problem, &settings, &InitialGuess::LinearInterpolation).expect("valid");
         let after = ALLOCS.load(Ordering::Relaxed);
         assert_eq!(sol.status, OcpStatus::MaxIterations, "{}", sol.message);
         (after - before, sol.trajectory.solver["stats"]["plain_qp_solves"].as_u64().expect("plain_qp_solves"))
     };
-    // T = 5 solves the plain QP from iteration 17 on and converges at 31.
+    // Directly on N = 100, T = 5 solves the plain QP from iteration 17 on and converges at 26.
     let (a18, p18) = plain(18);
-    let (a26, p26) = plain(26);
-    eprintln!("allocations: 18 iterations {a18} ({p18} plain QPs), 26 iterations {a26} ({p26} plain QPs); Clarabel re-solve alone {per_qp}");
-    assert!(p26 > p18, "no plain QP solved in iterations 19..26 ({p18} -> {p26})");
-    let extra = a26 as i64 - a18 as i64;
+    let (a24, p24) = plain(24);
+    eprintln!("allocations: 18 iterations {a18} ({p18} plain QPs), 24 iterations {a24} ({p24} plain QPs); Clarabel re-solve alone {per_qp}");
+    assert!(p24 > p18, "no plain QP solved in iterations 19..24 ({p18} -> {p24})");
+    let extra = a24 as i64 - a18 as i64;
     // At most three Clarabel solves per iteration: plain QP, its second-order correction, elastic QP.
-    assert!(extra <= 3 * 8 * per_qp as i64, "iterations 19..26 allocated {extra} times, Clarabel accounts for {}", 24 * per_qp);
+    assert!(extra <= 3 * 6 * per_qp as i64, "iterations 19..24 allocated {extra} times, Clarabel accounts for {}", 18 * per_qp);
 }

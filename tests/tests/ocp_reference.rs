@@ -102,3 +102,25 @@ fn just_below_the_shortest_horizon_both_solvers_report_infeasible() {
     assert_eq!(peer["status"].as_str(), Some("Infeasible_Problem_Detected"), "IPOPT at T = 4.5: {}", peer["status"]);
     assert!(!peer["success"].as_bool().unwrap_or(true));
 }
+
+/// The coarse-grid stage (N = 20, then refined to 100) reaches the same local solution as the
+/// direct solve on N = 100; where the coarse problem is infeasible (T = 4.8 with 0.24 s input
+/// holds) the fine grid is solved directly and the result says so.
+#[test]
+fn coarse_grid_refinement_matches_the_direct_solve_and_falls_back() {
+    let direct = SqpSettings { coarse_intervals: 0, validate: false, ..SqpSettings::default() };
+    let refined = SqpSettings { validate: false, ..SqpSettings::default() };
+    for horizon in [5.0, 6.0] {
+        let problem = SwingUpProblem { horizon, ..SwingUpProblem::default() };
+        let a = ocp::solve(&problem, &direct, &InitialGuess::LinearInterpolation).expect("valid");
+        let b = ocp::solve(&problem, &refined, &InitialGuess::LinearInterpolation).expect("valid");
+        assert_eq!((a.status, b.status), (OcpStatus::Solved, OcpStatus::Solved), "{} / {}", a.message, b.message);
+        assert!(b.trajectory.solver["stats"]["coarse"]["intervals"] == 20, "T = {horizon}: no refinement: {}", b.trajectory.solver["stats"]);
+        assert!((a.cost - b.cost).abs() <= 1e-8 * a.cost, "T = {horizon}: direct {} vs refined {}", a.cost, b.cost);
+    }
+    let problem = SwingUpProblem { horizon: 4.8, ..SwingUpProblem::default() };
+    let b = ocp::solve(&problem, &refined, &InitialGuess::LinearInterpolation).expect("valid");
+    assert_eq!(b.status, OcpStatus::Solved, "{}", b.message);
+    assert!(b.message.contains("on the fine grid directly"), "{}", b.message);
+    assert!(b.trajectory.solver["stats"]["coarse"].is_string(), "{}", b.trajectory.solver["stats"]);
+}

@@ -66,6 +66,15 @@
 //! A Powell-damped block BFGS, the block-convexified exact Hessian alone
 //! ([`HessianApprox::ExactConvexified`]) and a cost-only variant are selectable.
 //!
+//! **Grid refinement** (default guess only, `coarse_intervals` = 20 when it divides N at least
+//! twice): the same problem is first solved on the coarse grid, which is 5× cheaper per
+//! iteration and takes most of the globalization. Each coarse input is then held over its fine
+//! intervals, the fine states are simulated from the coarse knots, and the coarse multipliers,
+//! read as the costate, are interpolated onto the fine rows. The fine grid then starts with the
+//! exact Hessian and converges in a few iterations: T = 5 takes 20 coarse + 5 fine iterations,
+//! ≈ 32 ms, against 26 iterations and ≈ 85 ms directly. If either stage does not end Solved
+//! (e.g. T = 4.8, where 0.24 s holds are too coarse to swing up), N is solved directly.
+//!
 //! **Second-order correction**: a rejected plain-QP step is retried once with the QP's
 //! constraint constant replaced by c(z + d) − ∇c(z)ᵀd (Nocedal & Wright §18.3), which removes
 //! the curvature part of the violation that otherwise makes the ℓ1 merit reject good steps near
@@ -260,6 +269,12 @@ pub struct SqpSettings {
     /// With `cost_only_phase`: when the run ends Infeasible, repeat it once from the same guess
     /// with the exact Hessian throughout (same time cap).
     pub restart_on_infeasible: bool,
+    /// Grid refinement for the default guess: solve first on this many intervals (when it
+    /// divides N at least twice; 0 = off), then on N from the refined coarse solution and its
+    /// multipliers; if either stage does not end Solved, N is solved directly from the guess.
+    pub coarse_intervals: usize,
+    /// Initial trust radius of the fine stage of the refinement.
+    pub refine_trust_radius: f64,
     /// ExactReduced: the augmented-Lagrangian weight ρ on the terminal rows (Riccati start P_N = ρI).
     pub terminal_weight: f64,
     /// Initial diagonal of the BFGS blocks on the state part (and the CostOnly regularization).
@@ -320,6 +335,8 @@ impl Default for SqpSettings {
             reduced_below_violation: 1e-2,
             cost_only_phase: true,
             cost_only_above_violation: 1e-4,
+            coarse_intervals: 20,
+            refine_trust_radius: 1.0,
             restart_on_infeasible: true,
             terminal_weight: 1e3,
             penalty_init: 300.0,
@@ -369,6 +386,7 @@ impl SqpSettings {
             ("qp_tolerance", self.qp_tolerance),
             ("qp_tolerance_tight", self.qp_tolerance_tight),
             ("cost_only_above_violation", self.cost_only_above_violation),
+            ("refine_trust_radius", self.refine_trust_radius),
             ("tight_qp_below", self.tight_qp_below),
         ] {
             if !(v.is_finite() && v > 0.0) {

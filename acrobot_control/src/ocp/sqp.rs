@@ -327,6 +327,12 @@ fn convexified_block(sym: &Mat5, reg: f64, clip: bool) -> Mat5 {
 
 /// Solve the swing-up problem from `guess`.
 ///
+/// From the default guess the problem is first solved on [`SqpSettings::coarse_intervals`]
+/// intervals and the result refined to N (coarse inputs held, fine states simulated, costate
+/// interpolated as the multipliers); when either stage does not end
+/// Solved, the fine grid is solved directly from the guess (the refinement's iterations are
+/// counted in the result).
+///
 /// With [`SqpSettings::cost_only_phase`] the iteration first globalizes with the cost-only
 /// Hessian; if that run ends [`OcpStatus::Infeasible`] and
 /// [`SqpSettings::restart_on_infeasible`] is set, it is repeated once from the same guess with
@@ -336,8 +342,60 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
     problem.validate()?;
     settings.validate()?;
     let start = Instant::now();
+    let mut coarse_note = None;
+    if let Some(nc) = coarse_grid(problem, settings, guess) {
+        let coarse_problem = SwingUpProblem { intervals: nc, ..problem.clone() };
+        let coarse_settings = SqpSettings { validate: false, restart_on_infeasible: false, ..settings.clone() };
+        let zc = initial_point(&coarse_problem, guess)?;
+        let (coarse, coarse_warm) = solve_from(&coarse_problem, &coarse_settings, zc, settings.cost_only_phase, start, None)?;
+        if coarse.status == OcpStatus::Solved {
+            let (zf, lamf) = refine(problem, settings, &coarse, &coarse_warm.lam, nc);
+            let warm = WarmStart { lam: lamf, mu: coarse_warm.mu, delta: settings.refine_trust_radius };
+            let (mut fine, _) = solve_from(problem, settings, zf, false, start, Some(warm))?;
+            if fine.status == OcpStatus::Solved {
+                fine.iterations += coarse.iterations;
+                fine.qp_iterations += coarse.qp_iterations;
+                let stats = &mut fine.trajectory.solver["stats"];
+                stats["fine_iterations"] = stats["iterations"].clone();
+                stats["iterations"] = serde_json::json!(fine.iterations);
+                stats["qp_iterations"] = serde_json::json!(fine.qp_iterations);
+                stats["coarse"] = serde_json::json!({
+                    "intervals": nc,
+                    "iterations": coarse.iterations,
+                    "qp_iterations": coarse.qp_iterations,
+                    "cost": coarse.cost,
+                });
+                return Ok(fine);
+            }
+            coarse_note = Some((
+                format!("refinement from N = {nc} ended {}", fine.status.as_str()),
+                coarse.iterations + fine.iterations,
+                coarse.qp_iterations + fine.qp_iterations,
+            ));
+        } else {
+            coarse_note =
+                Some((format!("coarse N = {nc} solve ended {}", coarse.status.as_str()), coarse.iterations, coarse.qp_iterations));
+        }
+    }
+    let mut sol = solve_direct(problem, settings, guess, start)?;
+    if let Some((note, its, qp_its)) = coarse_note {
+        // The failed refinement's work counts too.
+        sol.iterations += its;
+        sol.qp_iterations += qp_its;
+        sol.message = format!("{} (on the fine grid directly after {its} iterations of refinement: {note})", sol.message);
+        let stats = &mut sol.trajectory.solver["stats"];
+        stats["message"] = serde_json::json!(sol.message);
+        stats["iterations"] = serde_json::json!(sol.iterations);
+        stats["qp_iterations"] = serde_json::json!(sol.qp_iterations);
+        stats["coarse"] = serde_json::json!(note);
+    }
+    Ok(sol)
+}
+
+/// The fine grid from `guess`, with the restart of [`solve`].
+fn solve_direct(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGuess, start: Instant) -> Result<OcpSolution, OcpError> {
     let z0 = initial_point(problem, guess)?;
-    let first = solve_from(problem, settings, z0.clone(), settings.cost_only_phase, start)?;
+    let (first, _) = solve_from(problem, settings, z0.clone(), settings.cost_only_phase, start, None)?;
     let restart = first.status == OcpStatus::Infeasible
         && settings.cost_only_phase
         && settings.restart_on_infeasible
@@ -346,7 +404,7 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
     if !restart {
         return Ok(first);
     }
-    let mut second = solve_from(problem, settings, z0, false, start)?;
+    let (mut second, _) = solve_from(problem, settings, z0, false, start, None)?;
     second.iterations += first.iterations;
     second.qp_iterations += first.qp_iterations;
     second.message = format!(
@@ -365,9 +423,23 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
     Ok(second)
 }
 
+/// Multipliers, penalty and trust radius carried into a run (grid refinement).
+struct WarmStart {
+    lam: Vec<f64>,
+    mu: f64,
+    delta: f64,
+}
+
 /// One SQP run from z; `cost_only_phase` as [`SqpSettings::cost_only_phase`]; the time cap
-/// counts from `start`.
-fn solve_from(problem: &SwingUpProblem, settings: &SqpSettings, mut z: Vec<f64>, cost_only_phase: bool, start: Instant) -> Result<OcpSolution, OcpError> {
+/// counts from `start`. Returns the solution and the final multipliers and penalty.
+fn solve_from(
+    problem: &SwingUpProblem,
+    settings: &SqpSettings,
+    mut z: Vec<f64>,
+    cost_only_phase: bool,
+    start: Instant,
+    warm: Option<WarmStart>,
+) -> Result<(OcpSolution, WarmStart), OcpError> {
     let n = problem.intervals;
     let h = problem.step();
     let ev = Evaluator { problem, h, m: settings.substeps };
@@ -413,6 +485,13 @@ fn solve_from(problem: &SwingUpProblem, settings: &SqpSettings, mut z: Vec<f64>,
     let rho_term = settings.terminal_weight;
     let mut delta = settings.initial_trust_radius;
     let mut lam_valid = false;
+    if let Some(w) = &warm {
+        lam.copy_from_slice(&w.lam);
+        mu = w.mu;
+        delta = w.delta;
+        lam_valid = true;
+        try_plain = settings.plain_qp_first;
+    }
     let mut iterations = 0usize;
     let mut qp_iterations = 0usize;
     let mut last_step = f64::NAN;
@@ -836,7 +915,7 @@ fn solve_from(problem: &SwingUpProblem, settings: &SqpSettings, mut z: Vec<f64>,
         "terminal_error": validation.as_ref().map(|v| v.terminal_error),
     });
     let trajectory = zoh_trajectory(problem.params, t, xs, us, solver_json(problem, settings, stats));
-    Ok(OcpSolution {
+    let sol = OcpSolution {
         status,
         message,
         iterations,
@@ -849,5 +928,53 @@ fn solve_from(problem: &SwingUpProblem, settings: &SqpSettings, mut z: Vec<f64>,
         penalty: mu,
         trajectory,
         validation,
-    })
+    };
+    Ok((sol, WarmStart { lam, mu, delta }))
+}
+
+/// The coarse grid of the refinement: [`SqpSettings::coarse_intervals`] if it divides N into
+/// at least 2 fine intervals per coarse one, for the default guess only.
+fn coarse_grid(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGuess) -> Option<usize> {
+    let nc = settings.coarse_intervals;
+    let n = problem.intervals;
+    (matches!(guess, InitialGuess::LinearInterpolation) && nc >= 2 && n >= 2 * nc && n.is_multiple_of(nc)).then_some(nc)
+}
+
+/// Fine-grid start from a coarse solution: every coarse input is held over its r = N/N_c fine
+/// intervals and the fine knot states are simulated from the coarse knot states with the fine
+/// interval map (so the only defects are at the coarse knots, the difference of the two RK4
+/// discretizations). The dynamics multipliers are the coarse ones read as the costate
+/// p(t) ≈ λ_k at t_{k+1}, interpolated linearly in time; the initial- and terminal-row
+/// multipliers are carried over.
+fn refine(problem: &SwingUpProblem, settings: &SqpSettings, coarse: &OcpSolution, coarse_lam: &[f64], nc: usize) -> (Vec<f64>, Vec<f64>) {
+    let n = problem.intervals;
+    let r = n / nc;
+    let h = problem.step();
+    let tr = &coarse.trajectory;
+    let mut z = vec![0.0; 5 * n + 4];
+    for i in 0..nc {
+        let mut x = State::from_column_slice(&tr.x[i]);
+        for m in 0..r {
+            let j = i * r + m;
+            z[5 * j..5 * j + 4].copy_from_slice(x.as_slice());
+            z[5 * j + 4] = tr.u[i];
+            x = interval_map(&problem.params, &x, tr.u[i], h, settings.substeps);
+        }
+    }
+    z[5 * n..5 * n + 4].copy_from_slice(&tr.x[nc]);
+    let mut lam = vec![0.0; 4 * n + 8];
+    lam[..4].copy_from_slice(&coarse_lam[..4]);
+    lam[4 + 4 * n..].copy_from_slice(&coarse_lam[4 + 4 * nc..4 + 4 * nc + 4]);
+    // Costate samples p(t_c,i+1) = λ_c,i (i = 0..nc−1) and p(0) = −λ_c,x0.
+    let p_at = |i: usize, comp: usize| -> f64 { if i == 0 { -coarse_lam[comp] } else { coarse_lam[4 + 4 * (i - 1) + comp] } };
+    for j in 0..n {
+        // fine row j ↔ time t_{j+1} = (j + 1) h = ((j + 1) / r) coarse steps
+        let s = (j + 1) as f64 / r as f64;
+        let i0 = (s.floor() as usize).min(nc - 1);
+        let w = s - i0 as f64;
+        for comp in 0..4 {
+            lam[4 + 4 * j + comp] = (1.0 - w) * p_at(i0, comp) + w * p_at((i0 + 1).min(nc), comp);
+        }
+    }
+    (z, lam)
 }
