@@ -342,54 +342,57 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
     problem.validate()?;
     settings.validate()?;
     let start = Instant::now();
-    let mut coarse_note = None;
+    let mut earlier: Option<(usize, usize, String)> = None;
     if let Some(nc) = coarse_grid(problem, settings, guess) {
         let coarse_problem = SwingUpProblem { intervals: nc, ..problem.clone() };
         let coarse_settings = SqpSettings { validate: false, restart_on_infeasible: false, ..settings.clone() };
         let zc = initial_point(&coarse_problem, guess)?;
         let (coarse, coarse_warm) = solve_from(&coarse_problem, &coarse_settings, zc, settings.cost_only_phase, start, None)?;
-        if coarse.status == OcpStatus::Solved {
+        let coarse_stats = serde_json::json!({
+            "intervals": nc,
+            "status": coarse.status.as_str(),
+            "iterations": coarse.iterations,
+            "qp_iterations": coarse.qp_iterations,
+            "cost": coarse.cost,
+        });
+        if coarse.status != OcpStatus::Solved {
+            earlier = Some((coarse.iterations, coarse.qp_iterations, format!("coarse N = {nc} solve ended {}", coarse.status.as_str())));
+        } else {
             let (zf, lamf) = refine(problem, settings, &coarse, &coarse_warm.lam, nc);
             let warm = WarmStart { lam: lamf, mu: coarse_warm.mu, delta: settings.refine_trust_radius };
             let (mut fine, _) = solve_from(problem, settings, zf, false, start, Some(warm))?;
             if fine.status == OcpStatus::Solved {
-                fine.iterations += coarse.iterations;
-                fine.qp_iterations += coarse.qp_iterations;
-                let stats = &mut fine.trajectory.solver["stats"];
-                stats["fine_iterations"] = stats["iterations"].clone();
-                stats["iterations"] = serde_json::json!(fine.iterations);
-                stats["qp_iterations"] = serde_json::json!(fine.qp_iterations);
-                stats["coarse"] = serde_json::json!({
-                    "intervals": nc,
-                    "iterations": coarse.iterations,
-                    "qp_iterations": coarse.qp_iterations,
-                    "cost": coarse.cost,
-                });
+                let fine_iterations = fine.iterations;
+                absorb(&mut fine, coarse.iterations, coarse.qp_iterations, None, "coarse", coarse_stats);
+                fine.trajectory.solver["stats"]["fine_iterations"] = serde_json::json!(fine_iterations);
                 return Ok(fine);
             }
-            coarse_note = Some((
-                format!("refinement from N = {nc} ended {}", fine.status.as_str()),
-                coarse.iterations + fine.iterations,
-                coarse.qp_iterations + fine.qp_iterations,
-            ));
-        } else {
-            coarse_note =
-                Some((format!("coarse N = {nc} solve ended {}", coarse.status.as_str()), coarse.iterations, coarse.qp_iterations));
+            let note = format!("refinement from N = {nc} ended {}", fine.status.as_str());
+            earlier = Some((coarse.iterations + fine.iterations, coarse.qp_iterations + fine.qp_iterations, note));
         }
     }
     let mut sol = solve_direct(problem, settings, guess, start)?;
-    if let Some((note, its, qp_its)) = coarse_note {
+    if let Some((its, qp_its, note)) = earlier {
         // The failed refinement's work counts too.
-        sol.iterations += its;
-        sol.qp_iterations += qp_its;
-        sol.message = format!("{} (on the fine grid directly after {its} iterations of refinement: {note})", sol.message);
-        let stats = &mut sol.trajectory.solver["stats"];
-        stats["message"] = serde_json::json!(sol.message);
-        stats["iterations"] = serde_json::json!(sol.iterations);
-        stats["qp_iterations"] = serde_json::json!(sol.qp_iterations);
-        stats["coarse"] = serde_json::json!(note);
+        let message = format!("on the fine grid directly after {its} iterations of refinement: {note}");
+        absorb(&mut sol, its, qp_its, Some(message), "coarse", serde_json::json!(note));
     }
     Ok(sol)
+}
+
+/// Add an earlier stage's iterations to `sol` (fields and the stats JSON), append `message`
+/// in parentheses and record `value` under `key` in the stats.
+fn absorb(sol: &mut OcpSolution, iterations: usize, qp_iterations: usize, message: Option<String>, key: &str, value: serde_json::Value) {
+    sol.iterations += iterations;
+    sol.qp_iterations += qp_iterations;
+    if let Some(m) = message {
+        sol.message = format!("{} ({m})", sol.message);
+    }
+    let stats = &mut sol.trajectory.solver["stats"];
+    stats["iterations"] = serde_json::json!(sol.iterations);
+    stats["qp_iterations"] = serde_json::json!(sol.qp_iterations);
+    stats["message"] = serde_json::json!(sol.message);
+    stats[key] = value;
 }
 
 /// The fine grid from `guess`, with the restart of [`solve`].
@@ -405,21 +408,16 @@ fn solve_direct(problem: &SwingUpProblem, settings: &SqpSettings, guess: &Initia
         return Ok(first);
     }
     let (mut second, _) = solve_from(problem, settings, z0, false, start, None)?;
-    second.iterations += first.iterations;
-    second.qp_iterations += first.qp_iterations;
-    second.message = format!(
-        "{} (after a restart: the cost-only globalization ended infeasible after {} iterations with violation {:.3e})",
-        second.message, first.iterations, first.constraint_violation
+    let message = format!(
+        "after a restart: the cost-only globalization ended infeasible after {} iterations with violation {:.3e}",
+        first.iterations, first.constraint_violation
     );
-    let stats = &mut second.trajectory.solver["stats"];
-    stats["iterations"] = serde_json::json!(second.iterations);
-    stats["qp_iterations"] = serde_json::json!(second.qp_iterations);
-    stats["message"] = serde_json::json!(second.message);
-    stats["restart"] = serde_json::json!({
+    let restart = serde_json::json!({
         "reason": "cost-only globalization ended infeasible",
         "first_pass_iterations": first.iterations,
         "first_pass_violation": first.constraint_violation,
     });
+    absorb(&mut second, first.iterations, first.qp_iterations, Some(message), "restart", restart);
     Ok(second)
 }
 
