@@ -42,7 +42,8 @@
 //! 1. **Cost-only** while ‖c‖∞ ≥ `cost_only_above_violation` (1e-4) and μ is still
 //!    `penalty_init`: ∇²J plus `regularization`·I, no constraint curvature. So far from
 //!    feasibility the multipliers mean little, and their convexified curvature mostly
-//!    stiffens the model. T = 5 takes 26 iterations with this phase and 56 without it.
+//!    stiffens the model. Solved directly on N = 100, T = 5 takes 26 iterations with this phase and
+//!    51 without it.
 //! 2. **Per-block convexification:** each block is made positive definite on its own, by
 //!    mirroring negative eigenvalues (σ → max(|σ|, δ)) or, once ‖c‖∞ < `clip_below_violation`,
 //!    by clipping them (σ → max(σ, δ)). It is robust but changes the reduced Hessian, so it
@@ -250,7 +251,8 @@ pub struct SqpSettings {
     pub hessian: HessianApprox,
     /// ExactConvexified: negative eigenvalues are mirrored (σ → |σ|) while ‖c‖∞ is above this
     /// and clipped (σ → δ) below it (fewer iterations near the solution). Default 1.0: on
-    /// T = 5 clipping from ‖c‖∞ < 1 takes 82 SQP iterations instead of 107 with 1e-2 (same
+    /// T = 5 (measured with the session-1 solver, per-block Hessian throughout) clipping from
+    /// ‖c‖∞ < 1 took 82 SQP iterations instead of 107 with 1e-2 (same
     /// solution, same T = 3 / T = 4.5 infeasible verdicts).
     pub clip_below_violation: f64,
     /// ExactReduced: below this ‖c‖∞ (and after the cost-only phase) the reduced-Hessian
@@ -262,7 +264,8 @@ pub struct SqpSettings {
     /// While ‖c‖∞ ≥ `cost_only_above_violation` and μ is still `penalty_init`, use the cost-only
     /// Hessian (exact ∇²J plus `regularization` on the diagonal; no constraint curvature). The
     /// multipliers are not meaningful that far from feasibility and their curvature, convexified,
-    /// mostly stiffens the model: T = 5 takes 26 SQP iterations with it and 56 without.
+    /// mostly stiffens the model: directly on N = 100, T = 5 takes 26 SQP iterations with it and 51
+    /// without.
     pub cost_only_phase: bool,
     /// Where the cost-only phase ends (default 1e-4; see `cost_only_phase`).
     pub cost_only_above_violation: f64,
