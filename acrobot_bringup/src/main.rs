@@ -45,6 +45,8 @@ enum Command {
     Track(cmd::track::Args),
     /// Task 4: hybrid MPC swing-up → saturated LQR, basin estimate, robustness runs.
     Hybrid(cmd::hybrid::Args),
+    /// The RealAIGym robustness protocol: scores per criterion and overall, success-vs-level plots.
+    Robustness(cmd::robustness::Args),
     /// Run one ROS 2 node: `node simulator|lqr|mpc|hybrid|constant --params FILE --set k=v`.
     Node(cmd::node::Args),
     /// The main job: model-based and RL hybrids over DDS, recorded, compared, reported.
@@ -67,12 +69,15 @@ fn main() {
         Command::Report(a) => cmd::report::run(a, &cli.common),
         Command::Track(a) => cmd::track::run(a, &cli.common),
         Command::Hybrid(a) => cmd::hybrid::run(a, &cli.common),
+        Command::Robustness(a) => cmd::robustness::run(a, &cli.common),
         Command::Node(a) => cmd::node::run(a, &cli.common),
         Command::Demo(a) => cmd::demo::run(a, &cli.common),
         Command::Run(a) => cmd::run::run(a, &cli.common),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
-        std::process::exit(1);
+        // Bad input (a field out of range, an unknown name) exits 2, like a usage error.
+        let bad_input = e.chain().any(|c| matches!(c.downcast_ref::<acrobot_study::StudyError>(), Some(acrobot_study::StudyError::BadField { .. })));
+        std::process::exit(if bad_input { 2 } else { 1 });
     }
 }

@@ -46,7 +46,7 @@ fn main() {
     };
     let (run0, events) = whole_run();
     assert!(!events.is_empty(), "the hybrid did not switch");
-    let swingup_steps = run0.controls.iter().filter(|c| c.mode == "swingup").count();
+    let swingup_steps = run0.controls.iter().filter(|c| c.mode == acrobot_sim::Mode::Swingup).count();
 
     let mut c = Criterion::default()
         .warm_up_time(std::time::Duration::from_secs(1))

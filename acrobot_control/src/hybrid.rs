@@ -26,6 +26,7 @@
 
 use std::f64::consts::PI;
 
+pub use acrobot_sim::controller::Mode;
 use acrobot_sim::controller::{Control, Controller, SolverStatus};
 use acrobot_sim::metrics::{state_error, UprightRegion};
 use acrobot_sim::model::State;
@@ -35,23 +36,6 @@ use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
-
-/// The hybrid's modes.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Mode {
-    Swingup,
-    Stabilize,
-}
-
-impl Mode {
-    pub fn as_str(&self) -> &'static str {
-        match self {
-            Mode::Swingup => "swingup",
-            Mode::Stabilize => "stabilize",
-        }
-    }
-}
 
 /// A recorded mode change: from time `t` on, the hybrid is in `mode`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -252,11 +236,12 @@ impl<A: Controller, B: Controller> Controller for HybridController<A, B> {
     fn control(&mut self, t: f64, x: &State) -> Control {
         let mode = self.switcher.decide(t, x);
         let c = match mode {
-            Mode::Swingup => self.swingup.control(t, x),
             Mode::Stabilize => self.stabilize.control(t, x),
+            // The switcher only decides between the two; anything else swings up.
+            _ => self.swingup.control(t, x),
         };
         let (u, status) = if c.u.is_finite() { (c.u, c.status) } else { (0.0, SolverStatus::Fallback) };
-        Control { u: u.clamp(-self.u_max, self.u_max), mode: mode.as_str(), status, solve_time_s: c.solve_time_s }
+        Control { u: u.clamp(-self.u_max, self.u_max), mode, status, solve_time_s: c.solve_time_s }
     }
     fn reset(&mut self) {
         self.switcher.reset();

@@ -49,7 +49,7 @@
 
 use acrobot_sim::metrics::state_error;
 use acrobot_sim::model::{upright, State};
-use acrobot_sim::{AcrobotParams, Control, Controller, SolverStatus};
+use acrobot_sim::{AcrobotParams, Control, Controller, Mode, SolverStatus};
 use nalgebra::{Complex, DMatrix, Matrix4, RowVector4, SMatrix, SVector, Vector4};
 use serde_json::json;
 use thiserror::Error;
@@ -660,9 +660,9 @@ impl Controller for LqrController {
     fn control(&mut self, _t: f64, x: &State) -> Control {
         let u = self.law(x);
         if all_finite(x) {
-            Control::new(u, "lqr")
+            Control::new(u, Mode::Stabilize)
         } else {
-            Control::new(u, "lqr").with_status(SolverStatus::InvalidInput, 0.0)
+            Control::new(u, Mode::Stabilize).with_status(SolverStatus::InvalidInput, 0.0)
         }
     }
 

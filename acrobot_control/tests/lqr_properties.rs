@@ -29,7 +29,7 @@ fn params() -> impl Strategy<Value = AcrobotParams> {
     // with Q = 0 — the CARE gets ill-conditioned enough that both solver paths may
     // end in a typed NoConvergence error instead of an answer.)
     (0.5..2.0f64, 0.5..2.0f64, 0.7..1.5f64, 0.3..0.7f64, 0.3..0.7f64, 0.3..2.0f64, 0.3..2.0f64, 5.0..15.0f64).prop_map(
-        |(m1, m2, l1, f1, f2, i1, i2, g)| AcrobotParams { m1, m2, l1, l2: 1.0, lc1: f1 * l1, lc2: f2, i1, i2, g },
+        |(m1, m2, l1, f1, f2, i1, i2, g)| AcrobotParams { m1, m2, l1, l2: 1.0, lc1: f1 * l1, lc2: f2, i1, i2, g, ..AcrobotParams::default() },
     )
 }
 
@@ -162,7 +162,7 @@ proptest! {
         let x = State::from_column_slice(&x);
         let out = c.control(0.0, &x);
         prop_assert!(out.u.is_finite() && out.u.abs() <= u_max);
-        prop_assert_eq!(out.mode, "lqr");
+        prop_assert_eq!(out.mode, acrobot_sim::Mode::Stabilize);
         prop_assert_eq!(out.status == SolverStatus::InvalidInput, x.iter().any(|v| !v.is_finite()));
     }
 }

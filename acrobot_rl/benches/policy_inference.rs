@@ -24,7 +24,7 @@ fn numpy_us(dir: &Path) -> Option<f64> {
 fn bench(c: &mut Criterion) {
     for name in ["balance", "swingup_course"] {
         let dir = root().join("policies").join(name);
-        let mut ctl = match PolicyController::load(&dir, "bench") {
+        let mut ctl = match PolicyController::load(&dir, acrobot_sim::Mode::Other) {
             Ok(p) => p,
             Err(e) => panic!("shipped policy {}: {e}", dir.display()),
         };

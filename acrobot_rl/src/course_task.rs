@@ -314,7 +314,7 @@ impl<E: Env> CourseWrapper<E> {
                 let period = policy.task.acrobot.dt;
                 let plant = acrobot_sim::Plant::new(params, acrobot_sim::Integrator::Rk4 { substeps: 10 })?;
                 let settings = crate::hybrid_rl::basin_settings(period, COURSE_U_MAX);
-                Some(CaptureJudge { controller: crate::policy_file::PolicyController::new(policy, "stabilize"), plant, settings })
+                Some(CaptureJudge { controller: crate::policy_file::PolicyController::new(policy, acrobot_sim::Mode::Stabilize), plant, settings })
             }
             _ => None,
         };

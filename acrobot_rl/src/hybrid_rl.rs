@@ -151,10 +151,10 @@ impl RlPolicies {
         Ok(Plant::new(self.params(), Integrator::Rk4 { substeps })?)
     }
     pub fn balancer(&self) -> PolicyController {
-        PolicyController::new(self.balance.clone(), "stabilize")
+        PolicyController::new(self.balance.clone(), Mode::Stabilize)
     }
     pub fn swinger(&self) -> PolicyController {
-        PolicyController::new(self.swingup.clone(), "swingup")
+        PolicyController::new(self.swingup.clone(), Mode::Swingup)
     }
 
     /// The hybrid: the same switcher as the model-based one, entry level from `settings`.

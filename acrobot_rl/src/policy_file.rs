@@ -18,7 +18,7 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use acrobot_sim::{Control, Controller, SolverStatus, State};
+use acrobot_sim::{Control, Controller, Mode, SolverStatus, State};
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
 use rayon::prelude::*;
@@ -354,7 +354,7 @@ pub fn evaluate(policy: &Policy, episodes: usize, seed: u64, deterministic: bool
 /// (e.g. `"swingup"`, `"stabilize"`).
 pub struct PolicyController {
     policy: Policy,
-    mode: &'static str,
+    mode: Mode,
     name: String,
     rng: Pcg64,
     obs: Vec<f32>,
@@ -362,11 +362,11 @@ pub struct PolicyController {
 }
 
 impl PolicyController {
-    pub fn new(policy: Policy, mode: &'static str) -> Self {
+    pub fn new(policy: Policy, mode: Mode) -> Self {
         let name = format!("rl:{}", policy.task.name);
         Self { policy, mode, name, rng: Pcg64::seed_from_u64(0), obs: vec![0.0; 6], scratch: ActScratch::default() }
     }
-    pub fn load(path: &Path, mode: &'static str) -> Result<Self, RlError> {
+    pub fn load(path: &Path, mode: Mode) -> Result<Self, RlError> {
         Ok(Self::new(Policy::load(path)?.0, mode))
     }
     pub fn policy(&self) -> &Policy {

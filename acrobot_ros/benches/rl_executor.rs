@@ -73,7 +73,7 @@ fn main() {
             eprintln!("rl_executor: {} not shipped yet, skipped", dir.display());
             continue;
         }
-        let mut ctl = match PolicyController::load(&dir, "bench") {
+        let mut ctl = match PolicyController::load(&dir, acrobot_sim::Mode::Other) {
             Ok(p) => p,
             Err(e) => {
                 eprintln!("rl_executor: {}: {e}", dir.display());

@@ -157,7 +157,7 @@ pub fn run_controller_node(node_name: &str, controller: &mut dyn Controller, set
                     Err(e) => {
                         stats.invalid_states += 1;
                         eprintln!("[{node_name}] invalid state at t = {t}: {e}");
-                        Control::new(0.0, "invalid_state").with_status(SolverStatus::InvalidInput, 0.0)
+                        Control::new(0.0, acrobot_sim::Mode::Other).with_status(SolverStatus::InvalidInput, 0.0)
                     }
                 };
                 cache = Some((s, c));

@@ -41,7 +41,7 @@ use crate::stamp::lockstep_time;
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Decision {
     /// Hybrid mode name, e.g. `swingup`.
-    pub mode: &'static str,
+    pub mode: acrobot_sim::Mode,
     /// Index of the candidate whose effort applies.
     pub candidate: usize,
 }
@@ -248,7 +248,7 @@ pub fn run_switcher_node(node_name: &str, logic: &mut dyn ModeLogic, settings: &
             }
             Err(e) => {
                 stats.invalid_states += 1;
-                (Decision { mode: "invalid_state", candidate: 0 }, Some((HybridStatus::REASON_INVALID_STATE, e.clone())))
+                (Decision { mode: acrobot_sim::Mode::Other, candidate: 0 }, Some((HybridStatus::REASON_INVALID_STATE, e.clone())))
             }
         };
         let chosen = latest[decision.candidate].clone();

@@ -52,13 +52,63 @@ impl SolverStatus {
     }
 }
 
+/// What a controller is doing: the mode of a hybrid, or the role of a single controller.
+///
+/// A hybrid is in [`Mode::Swingup`] until its switcher hands over to the stabilizing
+/// controller ([`Mode::Stabilize`]); a controller used alone reports the role it plays
+/// (the upright LQR stabilizes, the swing-up tracker swings up). The success definition of
+/// the study requires a hybrid to be in `Stabilize` during its final hold.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    #[default]
+    Swingup,
+    Stabilize,
+    /// No torque on purpose (the passive plant).
+    Passive,
+    /// Anything else: a constant torque, a closure, an unclassified policy.
+    Other,
+}
+
+impl Mode {
+    /// Snake-case name, as it appears in JSON, status messages and bags.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Mode::Swingup => "swingup",
+            Mode::Stabilize => "stabilize",
+            Mode::Passive => "passive",
+            Mode::Other => "other",
+        }
+    }
+
+    /// Parse a mode name (as written by [`Mode::as_str`]); `None` for an unknown name.
+    pub fn parse(s: &str) -> Option<Mode> {
+        match s {
+            "swingup" => Some(Mode::Swingup),
+            "stabilize" => Some(Mode::Stabilize),
+            "passive" => Some(Mode::Passive),
+            "other" => Some(Mode::Other),
+            _ => None,
+        }
+    }
+
+    /// Every mode, in declaration order.
+    pub const ALL: [Mode; 4] = [Mode::Swingup, Mode::Stabilize, Mode::Passive, Mode::Other];
+}
+
+impl std::fmt::Display for Mode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
 /// One controller answer.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Control {
     /// Elbow torque [N·m].
     pub u: f64,
-    /// The controller's mode, e.g. `"lqr"`, `"swingup"`, `"stabilize"`.
-    pub mode: &'static str,
+    /// The controller's mode.
+    pub mode: Mode,
     pub status: SolverStatus,
     /// Wall time spent in the solver for this call [s] (0 for static laws).
     pub solve_time_s: f64,
@@ -66,7 +116,7 @@ pub struct Control {
 
 impl Control {
     /// A torque from a static law (no solver).
-    pub fn new(u: f64, mode: &'static str) -> Self {
+    pub fn new(u: f64, mode: Mode) -> Self {
         Self { u, mode, status: SolverStatus::NotApplicable, solve_time_s: 0.0 }
     }
 
@@ -112,7 +162,7 @@ impl<C: Controller + ?Sized> Controller for Box<C> {
     }
 }
 
-/// A closure `u(t, x)` as a controller (mode `"fn"`).
+/// A closure `u(t, x)` as a controller (mode [`Mode::Other`]).
 pub struct FnController<F> {
     f: F,
     name: String,
@@ -128,9 +178,9 @@ impl<F: FnMut(f64, &State) -> f64 + Send> Controller for FnController<F> {
     fn control(&mut self, t: f64, x: &State) -> Control {
         let u = (self.f)(t, x);
         if u.is_finite() {
-            Control::new(u, "fn")
+            Control::new(u, Mode::Other)
         } else {
-            Control::new(0.0, "fn").with_status(SolverStatus::InvalidInput, 0.0)
+            Control::new(0.0, Mode::Other).with_status(SolverStatus::InvalidInput, 0.0)
         }
     }
     fn name(&self) -> &str {
@@ -144,7 +194,7 @@ pub struct ZeroTorque;
 
 impl Controller for ZeroTorque {
     fn control(&mut self, _t: f64, _x: &State) -> Control {
-        Control::new(0.0, "passive")
+        Control::new(0.0, Mode::Passive)
     }
     fn name(&self) -> &str {
         "passive"

@@ -22,8 +22,8 @@ pub mod model;
 pub mod params;
 pub mod simulate;
 
-pub use controller::{Control, Controller, FnController, SolverStatus, ZeroTorque};
+pub use controller::{Control, Controller, FnController, Mode, SolverStatus, ZeroTorque};
 pub use error::SimError;
 pub use model::State;
 pub use params::AcrobotParams;
-pub use simulate::{simulate_continuous, simulate_sampled, Integrator, Plant, SampledOptions, Trajectory};
+pub use simulate::{simulate_continuous, simulate_sampled, simulate_sampled_until, Integrator, Plant, SampledOptions, Trajectory};

@@ -60,10 +60,24 @@ pub fn dynamics(p: &AcrobotParams, x: &State, u: f64) -> State {
     let phi1 = -m2 * l1 * lc2 * omega2 * omega2 * s2 - 2.0 * m2 * l1 * lc2 * omega1 * omega2 * s2
         + (m1 * lc1 + m2 * l1) * g * (th1 - FRAC_PI_2).cos()
         + phi2;
+    let (phi1, u) = with_friction(p, phi1, u, omega1, omega2);
     let denominator = m2 * lc2 * lc2 + i2 - d2 * d2 / d1;
     let th2_dd = (u + (d2 / d1) * phi1 - m2 * l1 * lc2 * omega1 * omega1 * s2 - phi2) / denominator;
     let th1_dd = -(d2 * th2_dd + phi1) / d1;
     State::new(omega1, omega2, th1_dd, th2_dd)
+}
+
+/// Joint friction in the closed form: M q̈ + h + F(ω) = [0, u] is the frictionless form
+/// with φ1 → φ1 + F1 and u → u − F2. Without friction the values pass through untouched,
+/// so the course model's f stays bit-identical to the notebook's.
+#[inline]
+fn with_friction(p: &AcrobotParams, phi1: f64, u: f64, w1: f64, w2: f64) -> (f64, f64) {
+    if p.has_friction() {
+        let (f1, f2) = p.friction(w1, w2);
+        (phi1 + f1, u - f2)
+    } else {
+        (phi1, u)
+    }
 }
 
 /// The mass (inertia) matrix M(θ2).
@@ -129,15 +143,22 @@ pub fn jacobians(p: &AcrobotParams, x: &State, u: f64) -> (Matrix4<f64>, Vector4
     // M is symmetric positive definite for valid parameters.
     let det = m[(0, 0)] * m[(1, 1)] - m[(0, 1)] * m[(1, 0)];
     let minv = Matrix2::new(m[(1, 1)], -m[(0, 1)], -m[(1, 0)], m[(0, 0)]) / det;
-    let qdd = minv * (Vector2::new(0.0, u) - bias(p, x));
+    let (f1, f2) = p.friction(w1, w2);
+    let qdd = if p.has_friction() {
+        minv * (Vector2::new(-f1, u - f2) - bias(p, x))
+    } else {
+        minv * (Vector2::new(0.0, u) - bias(p, x))
+    };
 
     let g12 = p.m2 * p.lc2 * p.g * (th1 + th2).cos();
     let g1 = (p.m1 * p.lc1 + p.m2 * p.l1) * p.g * th1.cos();
     // ∂h/∂z for z = θ1, θ2, ω1, ω2 (columns).
     let dh_dth1 = Vector2::new(g1 + g12, g12);
     let dh_dth2 = Vector2::new(-k * (w2 * w2 + 2.0 * w1 * w2) * c2 + g12, k * w1 * w1 * c2 + g12);
-    let dh_dw1 = Vector2::new(-2.0 * k * w2 * s2, 2.0 * k * w1 * s2);
-    let dh_dw2 = Vector2::new(-2.0 * k * (w2 + w1) * s2, 0.0);
+    // Friction adds ∂F/∂ω (diagonal) to the velocity columns.
+    let (df1, df2) = p.friction_slope(w1, w2);
+    let dh_dw1 = Vector2::new(-2.0 * k * w2 * s2 + df1, 2.0 * k * w1 * s2);
+    let dh_dw2 = Vector2::new(-2.0 * k * (w2 + w1) * s2, df2);
     // ∂M/∂θ2 q̈ (M depends on θ2 only).
     let dm_dth2 = Matrix2::new(-2.0 * k * s2, -k * s2, -k * s2, 0.0);
     let cols = [dh_dth1, dh_dth2 + dm_dth2 * qdd, dh_dw1, dh_dw2];
@@ -212,6 +233,7 @@ pub fn dynamics_and_jacobians(p: &AcrobotParams, x: &State, u: f64) -> (State, M
     let phi1 = -m2 * l1 * lc2 * omega2 * omega2 * s2 - 2.0 * m2 * l1 * lc2 * omega1 * omega2 * s2
         + (m1 * lc1 + m2 * l1) * g * c1_shift
         + phi2;
+    let (phi1, u) = with_friction(p, phi1, u, omega1, omega2);
     let denominator = m2 * lc2 * lc2 + i2 - d2 * d2 / d1;
     let th2_dd = (u + (d2 / d1) * phi1 - m2 * l1 * lc2 * omega1 * omega1 * s2 - phi2) / denominator;
     let th1_dd = -(d2 * th2_dd + phi1) / d1;
@@ -231,14 +253,15 @@ pub fn dynamics_and_jacobians(p: &AcrobotParams, x: &State, u: f64) -> (State, M
     let (w1, w2) = (omega1, omega2);
     // Columns of ∂h/∂z (+ (∂M/∂θ2) q̈ for θ2), z = θ1, θ2, ω1, ω2.
     let ks2 = k * s2;
+    let (df1, df2) = p.friction_slope(w1, w2);
     let cols = [
         (g1 + g12, g12),
         (
             -k * (w2 * w2 + 2.0 * w1 * w2) * c2 + g12 + (-2.0 * ks2 * th1_dd + -ks2 * th2_dd),
             k * w1 * w1 * c2 + g12 + -ks2 * th1_dd,
         ),
-        (-2.0 * k * w2 * s2, 2.0 * k * w1 * s2),
-        (-2.0 * k * (w2 + w1) * s2, 0.0),
+        (-2.0 * k * w2 * s2 + df1, 2.0 * k * w1 * s2),
+        (-2.0 * k * (w2 + w1) * s2, df2),
     ];
 
     let mut a = Matrix4::zeros();

@@ -10,6 +10,12 @@ use crate::error::SimError;
 
 /// Link masses, lengths, centre-of-mass distances, inertias about the centre of
 /// mass and gravity. `l2` only enters the tip position, not the dynamics.
+///
+/// Joint friction (default 0, the course model has none): viscous damping `b1`, `b2`
+/// [N·m·s] and Coulomb friction `cf1`, `cf2` [N·m], entering as the generalized force
+/// −(bᵢ ωᵢ + cfᵢ · atan(100 ωᵢ)) on joint i (the RealAIGym `double_pendulum` plant's
+/// smooth Coulomb model). Zero values are not serialized, so files written before the
+/// fields existed and files written now with a frictionless plant are the same.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AcrobotParams {
@@ -24,12 +30,24 @@ pub struct AcrobotParams {
     #[serde(rename = "I2")]
     pub i2: f64,
     pub g: f64,
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub b1: f64,
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub b2: f64,
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub cf1: f64,
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub cf2: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 impl Default for AcrobotParams {
     /// The course notebook's `default_params`.
     fn default() -> Self {
-        Self { m1: 1.0, m2: 1.0, l1: 1.0, l2: 1.0, lc1: 0.5, lc2: 0.5, i1: 1.0, i2: 1.0, g: 9.81 }
+        Self { m1: 1.0, m2: 1.0, l1: 1.0, l2: 1.0, lc1: 0.5, lc2: 0.5, i1: 1.0, i2: 1.0, g: 9.81, b1: 0.0, b2: 0.0, cf1: 0.0, cf2: 0.0 }
     }
 }
 
@@ -69,6 +87,10 @@ impl AcrobotParams {
             ("I1", self.i1),
             ("I2", self.i2),
             ("g", self.g),
+            ("b1", self.b1),
+            ("b2", self.b2),
+            ("cf1", self.cf1),
+            ("cf2", self.cf2),
         ];
         for (name, v) in named {
             if !v.is_finite() {
@@ -91,5 +113,22 @@ impl AcrobotParams {
     /// A copy with `m2` scaled by `factor` (robustness studies: "m2 off by +10 %").
     pub fn with_m2_scaled(&self, factor: f64) -> Self {
         Self { m2: self.m2 * factor, ..*self }
+    }
+
+    /// True when any friction coefficient is non-zero.
+    pub fn has_friction(&self) -> bool {
+        self.b1 != 0.0 || self.b2 != 0.0 || self.cf1 != 0.0 || self.cf2 != 0.0
+    }
+
+    /// The friction generalized forces F(ω) = [b1 ω1 + cf1 atan(100 ω1), b2 ω2 + cf2 atan(100 ω2)]
+    /// (they enter as M q̈ + h + F = [0, u]).
+    pub fn friction(&self, w1: f64, w2: f64) -> (f64, f64) {
+        (self.b1 * w1 + self.cf1 * (100.0 * w1).atan(), self.b2 * w2 + self.cf2 * (100.0 * w2).atan())
+    }
+
+    /// ∂F/∂ω (diagonal): bᵢ + 100 cfᵢ / (1 + (100 ωᵢ)²).
+    pub fn friction_slope(&self, w1: f64, w2: f64) -> (f64, f64) {
+        let s = |b: f64, cf: f64, w: f64| b + 100.0 * cf / (1.0 + (100.0 * w) * (100.0 * w));
+        (s(self.b1, self.cf1, w1), s(self.b2, self.cf2, w2))
     }
 }

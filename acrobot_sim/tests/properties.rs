@@ -15,7 +15,7 @@ fn state() -> impl Strategy<Value = State> {
 /// Physically valid parameter sets around the course values.
 fn params() -> impl Strategy<Value = AcrobotParams> {
     (0.3..3.0f64, 0.3..3.0f64, 0.5..2.0f64, 0.5..2.0f64, 0.1..0.9f64, 0.1..0.9f64, 0.05..2.0f64, 0.05..2.0f64).prop_map(
-        |(m1, m2, l1, l2, f1, f2, i1, i2)| AcrobotParams { m1, m2, l1, l2, lc1: f1 * l1, lc2: f2 * l2, i1, i2, g: 9.81 },
+        |(m1, m2, l1, l2, f1, f2, i1, i2)| AcrobotParams { m1, m2, l1, l2, lc1: f1 * l1, lc2: f2 * l2, i1, i2, g: 9.81, ..AcrobotParams::default() },
     )
 }
 

@@ -32,9 +32,9 @@ struct Pump;
 impl Controller for Pump {
     fn control(&mut self, t: f64, x: &State) -> Control {
         if t < 30.0 {
-            Control::new((2.0 * x[2]).clamp(-3.0, 3.0), "swingup")
+            Control::new((2.0 * x[2]).clamp(-3.0, 3.0), acrobot_sim::Mode::Swingup)
         } else {
-            Control::new((-5.0 * x[1] - 1.0 * x[3]).clamp(-3.0, 3.0), "balance")
+            Control::new((-5.0 * x[1] - 1.0 * x[3]).clamp(-3.0, 3.0), acrobot_sim::Mode::Stabilize)
         }
     }
 }

@@ -306,6 +306,8 @@ mod tests {
             samples: 10,
             duration_s: 20.0,
             success: ok,
+            failure: None,
+            stayed_from_s: reach,
             time_to_reach_s: reach,
             time_to_settle_s: None,
             longest_upright_s: if ok { 15.0 } else { 1.0 },

@@ -2,11 +2,11 @@
 //!
 //! With joint-state samples (t_k, x_k, u_k), k = 0…N−1:
 //!
-//! * **success**: some uninterrupted stay in the upright region
-//!   ([`acrobot_sim::metrics::UprightRegion`]) lasts ≥ `hold_s` (10 s), the
-//!   stay measured from its first sample to the first sample outside (or the
-//!   last sample);
-//! * **time to reach**: t of the first sample in the region;
+//! * **success**: the study's one success definition ([`acrobot_study::success::judge`]):
+//!   the run ends within ε of upright, stays in the course's capture region for the last
+//!   10 s, and a hybrid (a bag with `HybridStatus` samples) is in `stabilize` meanwhile;
+//! * **time to reach**: t of the first sample in the region; **stayed from**: the start of
+//!   the final stay; the longest uninterrupted stay is reported too;
 //! * **time to settle**: the 2 % settling time toward upright, the largest of
 //!   the four components' ([`acrobot_sim::metrics::settling_times`], angles wrapped);
 //! * **∫u² dt** = Σ u_k² (t_{k+1} − t_k) (the torque is held over each step) and
@@ -18,36 +18,24 @@
 //!   over the answers of solvers (status other than `not_applicable`), or over all
 //!   answers when no controller reports a solver status.
 
-use acrobot_sim::metrics::{settling_times, UprightRegion};
+use acrobot_sim::metrics::settling_times;
 use acrobot_sim::model::{tip_height, upright};
+use acrobot_sim::Mode;
+use acrobot_study::success::{judge, Failure, SuccessCriterion};
 
 use crate::error::{BagError, BagResult};
 use crate::reader::RunSeries;
 
-/// Metric settings.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+/// Metric settings: the study's success criterion.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct MetricsSettings {
-    pub region: UprightRegion,
-    /// Required uninterrupted stay in the region for success (s).
-    pub hold_s: f64,
-}
-
-impl Default for MetricsSettings {
-    fn default() -> Self {
-        Self { region: UprightRegion::default(), hold_s: 10.0 }
-    }
+    pub criterion: SuccessCriterion,
 }
 
 impl MetricsSettings {
     /// Region bounds and hold time finite and positive.
     pub fn validate(&self) -> BagResult<()> {
-        let r = &self.region;
-        for (n, v) in [("th1", r.th1), ("th2", r.th2), ("w1", r.w1), ("w2", r.w2), ("hold_s", self.hold_s)] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(BagError::InvalidSettings(format!("{n} = {v} must be finite and > 0")));
-            }
-        }
-        Ok(())
+        self.criterion.validate().map_err(|e| BagError::InvalidSettings(e.to_string()))
     }
 }
 
@@ -98,7 +86,11 @@ pub struct RunMetrics {
     pub samples: usize,
     pub duration_s: f64,
     pub success: bool,
+    /// Why the run failed (the first unmet condition of the success definition).
+    pub failure: Option<Failure>,
     pub time_to_reach_s: Option<f64>,
+    /// Start of the final uninterrupted stay in the region.
+    pub stayed_from_s: Option<f64>,
     pub time_to_settle_s: Option<f64>,
     /// Longest uninterrupted stay in the upright region (s).
     pub longest_upright_s: f64,
@@ -128,7 +120,11 @@ pub fn compute(run: &RunSeries, settings: &MetricsSettings) -> BagResult<RunMetr
     run.require_states()?;
     let n = run.t.len();
     let t = &run.t;
-    let inside: Vec<bool> = run.x.iter().map(|x| settings.region.contains(x)).collect();
+    let c = &settings.criterion;
+    let inside: Vec<bool> = run.x.iter().map(|x| c.region.contains(x)).collect();
+    // A hybrid's decisions (else none: the success definition then has no mode condition).
+    let modes: Vec<(f64, Mode)> = run.hybrid.iter().map(|h| (h.t, Mode::parse(&h.mode).unwrap_or(Mode::Other))).collect();
+    let verdict = judge(t, &run.x, (!modes.is_empty()).then_some(modes.as_slice()), c);
     let time_to_reach_s = inside.iter().position(|&b| b).map(|k| t[k]);
     let mut longest = 0.0_f64;
     let mut k = 0;
@@ -166,8 +162,10 @@ pub fn compute(run: &RunSeries, settings: &MetricsSettings) -> BagResult<RunMetr
         file: run.path.display().to_string(),
         samples: n,
         duration_s: t[n - 1] - t[0],
-        success: longest >= settings.hold_s,
+        success: verdict.success,
+        failure: verdict.failure,
         time_to_reach_s,
+        stayed_from_s: verdict.stayed_from_s,
         time_to_settle_s,
         longest_upright_s: longest,
         int_u2,

@@ -96,6 +96,10 @@ fn params_from(meta: &BTreeMap<String, BTreeMap<String, String>>) -> AcrobotPara
             i1: get("I1", p.i1),
             i2: get("I2", p.i2),
             g: get("g", p.g),
+            b1: get("b1", p.b1),
+            b2: get("b2", p.b2),
+            cf1: get("cf1", p.cf1),
+            cf2: get("cf2", p.cf2),
         };
         if cand.validate().is_ok() {
             p = cand;
@@ -108,6 +112,7 @@ fn params_from(meta: &BTreeMap<String, BTreeMap<String, String>>) -> AcrobotPara
 pub fn params_metadata(p: &AcrobotParams) -> BTreeMap<String, String> {
     [("m1", p.m1), ("m2", p.m2), ("l1", p.l1), ("l2", p.l2), ("lc1", p.lc1), ("lc2", p.lc2), ("I1", p.i1), ("I2", p.i2), ("g", p.g)]
         .into_iter()
+        .chain([("b1", p.b1), ("b2", p.b2), ("cf1", p.cf1), ("cf2", p.cf2)].into_iter().filter(|(_, v)| *v != 0.0))
         .map(|(k, v)| (k.to_string(), format!("{v:?}")))
         .collect()
 }

@@ -95,7 +95,7 @@ pub fn record_trajectory(mut w: BagWriter, traj: &Trajectory, controller: &str, 
         w.write(js, ns(t), ns(t), &cdr(&joint_state(t, &traj.x[k], u_applied))?)?;
         if k < traj.u.len() {
             let c = traj.controls.get(k);
-            let mode = c.map_or("unknown", |c| c.mode);
+            let mode = c.map_or(acrobot_sim::Mode::Other, |c| c.mode);
             let tc = ns(t) + 100_000;
             let status_name = c.map_or("not_applicable", |c| c.status.as_str());
             let s = ControllerStatus {

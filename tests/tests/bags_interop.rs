@@ -21,7 +21,7 @@ struct TwoMode {
 impl Controller for TwoMode {
     fn control(&mut self, t: f64, x: &State) -> Control {
         self.k += 1;
-        let (u, mode) = if t < 1.0 { (2.0 * (3.0 * t).sin(), "pump") } else { (-3.0 * x[1] - 0.5 * x[3], "hold") };
+        let (u, mode) = if t < 1.0 { (2.0 * (3.0 * t).sin(), acrobot_sim::Mode::Swingup) } else { (-3.0 * x[1] - 0.5 * x[3], acrobot_sim::Mode::Stabilize) };
         Control::new(u, mode).with_status(SolverStatus::Solved, 1e-4 * (self.k % 7) as f64)
     }
     fn name(&self) -> &str {
@@ -115,7 +115,7 @@ fn python_readers_decode_every_message_with_written_values() {
         }
         let status = reader["/twomode/status"].as_array().unwrap();
         for (k, msg) in status.iter().enumerate() {
-            assert_eq!(msg["mode"], traj.controls[k].mode);
+            assert_eq!(msg["mode"], traj.controls[k].mode.as_str());
             assert_eq!(msg["solve_time"].as_f64().unwrap(), traj.controls[k].solve_time_s);
             assert_eq!(msg["solver_status_name"], "solved");
             assert_eq!(msg["solver_status"].as_u64(), Some(ControllerStatus::SOLVER_SOLVED as u64));

@@ -14,9 +14,9 @@ struct Pump;
 impl Controller for Pump {
     fn control(&mut self, t: f64, x: &State) -> Control {
         if t < 8.0 {
-            Control::new((2.0 * x[2]).clamp(-4.0, 4.0), "swingup")
+            Control::new((2.0 * x[2]).clamp(-4.0, 4.0), acrobot_sim::Mode::Swingup)
         } else {
-            Control::new((-5.0 * x[1] - x[3]).clamp(-4.0, 4.0), "balance")
+            Control::new((-5.0 * x[1] - x[3]).clamp(-4.0, 4.0), acrobot_sim::Mode::Stabilize)
         }
     }
 }

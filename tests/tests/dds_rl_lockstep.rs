@@ -132,7 +132,7 @@ u_max = 5.0
     // The run exercised both policies through the switcher.
     let events = hybrid.events();
     assert!(!events.is_empty(), "the in-process hybrid never switched: the test would not exercise the switcher");
-    let modes: Vec<&str> = reference.controls.iter().map(|c| c.mode).collect();
+    let modes: Vec<&str> = reference.controls.iter().map(|c| c.mode.as_str()).collect();
     assert!(modes.contains(&"stabilize"), "balance policy never applied");
     assert!(dds.u.iter().any(|u| u.abs() > 0.1), "torques all ~0?");
     let node = |n: &str| report["nodes"].as_array().unwrap().iter().find(|x| x["name"] == n).unwrap_or_else(|| panic!("node {n} in {report}")).clone();
@@ -331,7 +331,7 @@ fn standalone_executor_over_dds_equals_in_process() {
     use acrobot_rl::PolicyController;
     require_netns();
     let ba = root().join(BALANCE);
-    let mut ctl = PolicyController::load(&ba, "stabilize").expect("balance policy");
+    let mut ctl = PolicyController::load(&ba, acrobot_sim::Mode::Stabilize).expect("balance policy");
     let params = ctl.policy().task.acrobot.params;
     let period = ctl.policy().task.acrobot.dt;
     let x0 = [std::f64::consts::PI - 0.05, 0.05, 0.0, 0.0];

@@ -106,8 +106,8 @@ fn rl_hybrid_agrees_with_the_python_reimplementation() {
         }
     }
     // Actions: numpy from the files vs PolicyController (float32 rounding only).
-    let mut sw = PolicyController::new(p.swingup.clone(), "swingup");
-    let mut ba = PolicyController::new(p.balance.clone(), "stabilize");
+    let mut sw = PolicyController::new(p.swingup.clone(), acrobot_sim::Mode::Swingup);
+    let mut ba = PolicyController::new(p.balance.clone(), acrobot_sim::Mode::Stabilize);
     for (k, x) in probes.iter().enumerate() {
         let xs = State::from(*x);
         let (us, ub) = (sw.torque(&xs).unwrap(), ba.torque(&xs).unwrap());

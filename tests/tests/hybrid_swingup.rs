@@ -54,8 +54,8 @@ fn swings_up_switches_where_the_basin_estimate_says_and_stays_upright() {
     assert!(run.t.last().unwrap() - ts >= 10.0);
     assert!(state_error(run.final_state().unwrap(), &upright()).norm() < 1e-3);
     // Modes reported per step match the events; torque saturated at ±5.
-    assert!(run.controls[..k0].iter().all(|c| c.mode == "swingup"));
-    assert!(run.controls[k0..].iter().all(|c| c.mode == "stabilize"));
+    assert!(run.controls[..k0].iter().all(|c| c.mode == acrobot_sim::Mode::Swingup));
+    assert!(run.controls[k0..].iter().all(|c| c.mode == acrobot_sim::Mode::Stabilize));
     assert!(run.u.iter().all(|u| u.abs() <= 5.0));
     // At the switch the state satisfied both the gate and the inner level.
     assert!(region.contains(&run.x[k0]));

@@ -21,9 +21,9 @@ struct Pump {
 impl Controller for Pump {
     fn control(&mut self, t: f64, x: &State) -> Control {
         if t < self.t_switch {
-            Control::new((self.gain * x[2]).clamp(-4.0, 4.0), "swingup")
+            Control::new((self.gain * x[2]).clamp(-4.0, 4.0), acrobot_sim::Mode::Swingup)
         } else {
-            Control::new((-5.0 * x[1] - x[3] + 1.0).clamp(-4.0, 4.0), "stabilize")
+            Control::new((-5.0 * x[1] - x[3] + 1.0).clamp(-4.0, 4.0), acrobot_sim::Mode::Stabilize)
         }
     }
 }

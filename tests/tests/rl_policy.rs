@@ -96,11 +96,11 @@ fn broken_policy_files_are_clear_errors() {
 
 #[test]
 fn policy_controller_gives_torques_and_rejects_nan() {
-    let mut c = PolicyController::load(&shipped("acrobot-v1"), "swingup").unwrap();
+    let mut c = PolicyController::load(&shipped("acrobot-v1"), acrobot_sim::Mode::Swingup).unwrap();
     for x in [State::new(0.05, -0.02, 0.0, 0.1), State::new(2.0, 1.0, -3.0, 4.0)] {
         let out = c.control(0.0, &x);
         assert!([-1.0, 0.0, 1.0].contains(&out.u), "torque {}", out.u);
-        assert_eq!(out.mode, "swingup");
+        assert_eq!(out.mode, acrobot_sim::Mode::Swingup);
         assert_eq!(out.status, SolverStatus::NotApplicable);
     }
     let out = c.control(0.0, &State::new(f64::NAN, 0.0, 0.0, 0.0));

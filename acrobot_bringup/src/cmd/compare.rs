@@ -26,7 +26,8 @@ pub struct Args {
 pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
     let runs = args.bags.iter().map(|b| bags::reader::RunSeries::read(b)).collect::<Result<Vec<_>, _>>()?;
-    let settings = bags::metrics::MetricsSettings { hold_s: args.hold, ..Default::default() };
+    let mut settings = bags::metrics::MetricsSettings::default();
+    settings.criterion.hold_s = args.hold;
     let out = common.out_dir()?;
     let res = bags::compare::compare(&runs, out, &settings, if args.png { "png" } else { "svg" })?;
     for f in res.figures.iter().chain([&res.table_md, &res.table_csv]) {

@@ -22,8 +22,8 @@ use crate::common::Common;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Simulated seconds per run (swing-up plus at least 10 s upright).
-    #[arg(long, default_value_t = 20.0)]
+    /// Simulated seconds per run (the study's default: the swing-up plus the 10 s final hold).
+    #[arg(long, default_value_t = acrobot_study::DEFAULT_DURATION_S)]
     pub duration: f64,
     /// Where the comparison and the report go.
     #[arg(long, default_value = "report")]
@@ -84,7 +84,9 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         None
     } else {
         common.note("writing the study report (Tasks 1-6, every number computed now)...");
-        let (extra, facts) = crate::cmd::report::study_sections(&args.report.join("figures"), &Default::default())?;
+        // The robustness protocol takes about a minute: `acrobot report` has it, the demo does not.
+        let so = crate::cmd::report::StudyOptions { robustness: false, duration: args.duration, ..Default::default() };
+        let (extra, facts) = crate::cmd::report::study_sections(&args.report.join("figures"), &so)?;
         let opts = bags::report::ReportOptions { out_dir: args.report.clone(), bags: series.iter().map(|s| s.path.clone()).collect(), extra, facts, ..Default::default() };
         Some(bags::report::generate(&opts)?.markdown)
     };
@@ -124,15 +126,20 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// One line per controller: success, when upright was reached and for how long it held.
-fn verdict(m: &RunMetrics) -> String {
-    let reached = m.time_to_reach_s.map_or("never".to_string(), |t| format!("at {t:.2} s"));
+/// One line per controller: the verdict of the study's success definition, when upright was
+/// first reached and from when it stayed.
+pub fn verdict(m: &RunMetrics) -> String {
+    let at = |v: Option<f64>| v.map_or("never".to_string(), |t| format!("at {t:.2} s"));
+    let outcome = match m.failure {
+        None => "SUCCESS".to_string(),
+        Some(f) => format!("FAILED ({})", f.as_str()),
+    };
     format!(
-        "{:<32} {}: upright region reached {}, held {:.1} s; ∫u² dt = {:.1} N²m²s, peak |u| = {:.2} N·m, {} mode switch(es)",
+        "{:<32} {}: upright region reached {}, stayed from {}; ∫u² dt = {:.1} N²m²s, peak |u| = {:.2} N·m, {} mode switch(es)",
         m.label,
-        if m.success { "SUCCESS" } else { "FAILED " },
-        reached,
-        m.longest_upright_s,
+        outcome,
+        at(m.time_to_reach_s),
+        m.stayed_from_s.map_or("—".to_string(), |t| format!("{t:.2} s")),
         m.int_u2,
         m.peak_abs_u,
         m.mode_switches

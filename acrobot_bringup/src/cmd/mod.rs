@@ -13,6 +13,6 @@ pub mod node;
 pub mod track;
 pub mod run;
 pub mod hybrid;
-pub mod hybrid_rl;
+pub mod robustness;
 pub mod rl_node;
 pub mod demo;

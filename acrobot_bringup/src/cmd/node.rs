@@ -13,7 +13,7 @@
 use std::path::PathBuf;
 
 use acrobot_ros::controller_node::{run_controller_node, ControllerNodeSettings};
-use acrobot_control::hybrid::{estimate_basin, BasinSettings, Mode, Switcher, SwitcherSettings};
+use acrobot_control::hybrid::{Mode, Switcher, SwitcherSettings};
 use acrobot_control::lqr::{diag_q, LqrController};
 use acrobot_control::mpc::{MpcSettings, MpcTracker, Terminal};
 use acrobot_control::reference::Reference;
@@ -21,9 +21,7 @@ use acrobot_control::trajectory::ReferenceTrajectory;
 use acrobot_ros::settings::{from_table, load_table, split_keys};
 use acrobot_ros::simulator::{run_simulator, SimulatorSettings};
 use acrobot_ros::switcher_node::{run_switcher_node, Decision, ModeLogic, SwitcherNodeSettings};
-use acrobot_sim::metrics::UprightRegion;
-use acrobot_sim::model::upright;
-use acrobot_sim::{AcrobotParams, Integrator, Plant, State};
+use acrobot_sim::{AcrobotParams, State};
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
@@ -127,27 +125,23 @@ pub struct HybridNodeParams {
     pub enter_level: f64,
     pub basin_samples: usize,
     pub seed: u64,
+    /// Grid of the basin's ω = 0 slice that can lower c_in.
+    pub basin_grid: usize,
 }
 
 impl Default for HybridNodeParams {
     fn default() -> Self {
-        Self { params: AcrobotParams::default(), lqr_q: [10.0, 10.0, 1.0, 1.0], lqr_r: 1.0, enter_level: 0.0, basin_samples: 400, seed: 0 }
+        Self { params: AcrobotParams::default(), lqr_q: [10.0, 10.0, 1.0, 1.0], lqr_r: 1.0, enter_level: 0.0, basin_samples: 400, seed: 0, basin_grid: 41 }
     }
 }
 
 impl HybridNodeParams {
-    /// The switching rule: S from the LQR design, c_in given or estimated like `acrobot hybrid`.
+    /// The switching rule: S from the LQR design, c_in given or estimated with the study's
+    /// [`acrobot_study::design::switch_level`] (what `acrobot hybrid` uses).
     pub fn switcher(&self, period: f64, u_max: f64) -> anyhow::Result<SwitcherSettings> {
-        let q = diag_q(&self.lqr_q)?;
-        let (mut lqr, sol) = LqrController::upright_with_solution(&self.params, &q, self.lqr_r, Some(u_max))?;
-        let level = if self.enter_level > 0.0 {
-            self.enter_level
-        } else {
-            let plant = Plant::new(self.params, Integrator::Rk4 { substeps: 10 })?;
-            let bs = BasinSettings { period, u_max, ..Default::default() };
-            estimate_basin(&plant, &mut lqr, &UprightRegion::default(), &upright(), &sol.s, self.basin_samples.max(1), self.seed, &bs)?.level
-        };
-        let s = SwitcherSettings::new(sol.s, level);
+        let fixed = (self.enter_level > 0.0).then_some(self.enter_level);
+        let sl = acrobot_study::design::switch_level(&self.params, &self.lqr_q, self.lqr_r, period, u_max, self.basin_samples, self.seed, self.basin_grid, fixed)?;
+        let s = SwitcherSettings::new(sl.s, sl.level);
         s.validate()?;
         Ok(s)
     }
@@ -160,7 +154,7 @@ pub struct HybridLogic(pub Switcher);
 impl ModeLogic for HybridLogic {
     fn decide(&mut self, t: f64, x: &State, available: &[bool]) -> Decision {
         let m = self.0.decide_with(t, x, available.get(1).copied().unwrap_or(false));
-        Decision { mode: m.as_str(), candidate: if m == Mode::Stabilize { 1 } else { 0 } }
+        Decision { mode: m, candidate: if m == Mode::Stabilize { 1 } else { 0 } }
     }
     fn switches(&self) -> (u32, Option<f64>) {
         (self.0.events().len() as u32, self.0.events().last().map(|e| e.t))
@@ -237,7 +231,7 @@ struct RawConstant {
 
 impl acrobot_sim::Controller for RawConstant {
     fn control(&mut self, _t: f64, _x: &acrobot_sim::State) -> acrobot_sim::Control {
-        acrobot_sim::Control::new(self.u, "constant")
+        acrobot_sim::Control::new(self.u, acrobot_sim::Mode::Other)
     }
     fn name(&self) -> &str {
         "constant"

@@ -24,7 +24,7 @@ use serde_json::{json, Value};
 pub struct RlNodeParams {
     /// Policy directory (policy.safetensors + policy.json).
     pub policy: String,
-    /// Mode string the node reports (`swingup`, `stabilize` or `rl`).
+    /// Mode the node reports (`swingup`, `stabilize` or `other`; `rl` is read as `other`).
     pub mode: String,
 }
 
@@ -36,11 +36,12 @@ impl Default for RlNodeParams {
 
 /// Load and check the policy for a node running at `period`.
 pub fn load_policy(p: &RlNodeParams, period: f64) -> anyhow::Result<PolicyController> {
-    let mode: &'static str = match p.mode.as_str() {
-        "swingup" => "swingup",
-        "stabilize" => "stabilize",
-        "rl" => "rl",
-        other => anyhow::bail!("rl node: mode `{other}` (expected swingup, stabilize or rl)"),
+    let mode = match p.mode.as_str() {
+        "rl" => acrobot_sim::Mode::Other,
+        m => match acrobot_sim::Mode::parse(m) {
+            Some(mode) => mode,
+            None => anyhow::bail!("rl node: mode `{m}` (expected swingup, stabilize, other or rl)"),
+        },
     };
     let c = PolicyController::load(Path::new(&p.policy), mode).with_context(|| format!("rl node: policy {}", p.policy))?;
     let task = &c.policy().task;

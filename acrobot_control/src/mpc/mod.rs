@@ -55,7 +55,7 @@ pub mod qp;
 
 use std::time::Instant;
 
-use acrobot_sim::controller::{Control, Controller, SolverStatus};
+use acrobot_sim::controller::{Control, Controller, Mode, SolverStatus};
 use acrobot_sim::metrics::state_error;
 use acrobot_sim::integrate::rk4_integrate;
 use acrobot_sim::model::{dynamics, jacobians, State};
@@ -369,7 +369,7 @@ impl MpcTracker {
                 error_norm: f64::NAN,
             });
             self.plan_t = None;
-            return Control::new(u, "swingup").with_status(SolverStatus::InvalidInput, dt);
+            return Control::new(u, Mode::Swingup).with_status(SolverStatus::InvalidInput, dt);
         }
         let n = self.settings.horizon;
         let model = self.model;
@@ -430,7 +430,7 @@ impl MpcTracker {
             objective,
             error_norm: e0.norm(),
         });
-        Control::new(u, "swingup").with_status(status, dt)
+        Control::new(u, Mode::Swingup).with_status(status, dt)
     }
 }
 

@@ -1,0 +1,376 @@
+//! The study's controllers, each designed once from its options and then built afresh for
+//! every run ([`Design::build`]), so that a batch, the robustness protocol, the report, the
+//! demo and the DDS nodes all run the same controller:
+//!
+//! * [`ControllerKind::MpcLqr`] — the model-based hybrid: LTV-MPC tracking of the shipped
+//!   swing-up trajectory, then the saturated upright LQR once V = eᵀ S e ≤ c_in inside the
+//!   course region. c_in comes from the saturated LQR's sampled basin and its ω = 0 slice
+//!   ([`switch_level`], the function the DDS switcher node calls too). The basin samples
+//!   have their own seed (`basin_seed`, default 0): the design does not change with the
+//!   seed of the evaluated starts.
+//! * [`ControllerKind::Rl`] — the RL hybrid: the course swing-up policy, then the
+//!   balancing policy, through the same switcher (same S); the shipped entry level is the
+//!   course region alone (c_in = 10¹², chosen on validation starts when the policies were
+//!   shipped, see the scenario `hybrid_rl`).
+//! * [`ControllerKind::Lqr`] — the saturated upright LQR alone, started from a perturbed
+//!   upright ([`LQR_START`]).
+//!
+//! Shipped artifacts (the trajectory and the policies) are found through [`artifact`].
+
+use std::f64::consts::PI;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+use acrobot_control::hybrid::{basin_slice, estimate_basin, BasinEstimate, BasinSettings, HybridController, Switcher, SwitcherSettings};
+use acrobot_control::lqr::{diag_q, LqrController};
+use acrobot_control::mpc::{MpcSettings, MpcTracker, Terminal};
+use acrobot_control::reference::Reference;
+use acrobot_control::trajectory::ReferenceTrajectory;
+use acrobot_rl::hybrid_rl::{RlHybridSettings, RlPolicies};
+use acrobot_sim::metrics::UprightRegion;
+use acrobot_sim::model::upright;
+use acrobot_sim::{AcrobotParams, Controller, Integrator, Plant, State};
+use nalgebra::Matrix4;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{positive, Result, StudyError};
+
+/// The shipped swing-up reference.
+pub const DEFAULT_TRAJECTORY: &str = "trajectories/swingup_T5_N100.json";
+/// The shipped RL hybrid policies.
+pub const DEFAULT_SWINGUP_POLICY: &str = "policies/swingup_course";
+pub const DEFAULT_BALANCE_POLICY: &str = "policies/balance";
+/// The RL hybrid's shipped entry level: the course region alone.
+pub const RL_GATE_ONLY_LEVEL: f64 = 1e12;
+/// The perturbed upright the LQR is evaluated from (inside its saturated basin).
+pub const LQR_START: [f64; 4] = [PI - 0.05, 0.05, 0.0, 0.0];
+
+/// A shipped file or folder: relative paths are taken from the current directory when they
+/// exist there, else from the workspace root this crate was built in.
+pub fn artifact(path: &Path) -> PathBuf {
+    if path.is_absolute() || path.exists() {
+        return path.to_path_buf();
+    }
+    match Path::new(env!("CARGO_MANIFEST_DIR")).parent() {
+        Some(root) if root.join(path).exists() => root.join(path),
+        _ => path.to_path_buf(),
+    }
+}
+
+/// Which controller of the study.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum ControllerKind {
+    #[serde(rename = "mpc-lqr")]
+    MpcLqr,
+    #[serde(rename = "rl")]
+    Rl,
+    #[serde(rename = "lqr")]
+    Lqr,
+}
+
+impl ControllerKind {
+    pub const ALL: [ControllerKind; 3] = [ControllerKind::MpcLqr, ControllerKind::Rl, ControllerKind::Lqr];
+
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            ControllerKind::MpcLqr => "mpc-lqr",
+            ControllerKind::Rl => "rl",
+            ControllerKind::Lqr => "lqr",
+        }
+    }
+
+    /// The label used in tables and figures.
+    pub fn label(&self) -> &'static str {
+        match self {
+            ControllerKind::MpcLqr => "model-based: MPC → LQR",
+            ControllerKind::Rl => "RL: swing-up → balance policy",
+            ControllerKind::Lqr => "saturated LQR (from a perturbed upright)",
+        }
+    }
+}
+
+impl FromStr for ControllerKind {
+    type Err = StudyError;
+    fn from_str(s: &str) -> Result<Self> {
+        Self::ALL.into_iter().find(|k| k.as_str() == s).ok_or_else(|| StudyError::bad("controller", format!("unknown controller `{s}` (expected mpc-lqr, rl or lqr)")))
+    }
+}
+
+/// Options of the model-based hybrid (the `acrobot hybrid` defaults).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MpcLqrOptions {
+    pub trajectory: PathBuf,
+    pub horizon: usize,
+    pub period: f64,
+    pub q: [f64; 4],
+    pub r: f64,
+    /// `sweep` (Riccati sweep along the reference) or `lqr` (the upright LQR's S).
+    pub terminal: String,
+    pub u_max: f64,
+    /// Time cap of one QP [s]. The study's default (1 s) leaves the iteration cap in charge,
+    /// so that a run does not depend on the machine's load; a real-time run sets its budget.
+    pub max_time_s: f64,
+    pub lqr_q: [f64; 4],
+    pub lqr_r: f64,
+    /// Samples per set of the basin estimate, and the seed of those samples.
+    pub basin_samples: usize,
+    pub basin_seed: u64,
+    /// Grid of the θ1–θ2 basin slice that can lower c_in.
+    pub basin_grid: usize,
+    /// A fixed c_in instead of the basin estimate.
+    pub enter_level: Option<f64>,
+}
+
+impl Default for MpcLqrOptions {
+    fn default() -> Self {
+        Self {
+            trajectory: PathBuf::from(DEFAULT_TRAJECTORY),
+            horizon: 20,
+            period: 0.02,
+            q: [10.0, 10.0, 1.0, 1.0],
+            r: 0.1,
+            terminal: "sweep".into(),
+            u_max: 5.0,
+            max_time_s: 1.0,
+            lqr_q: [10.0, 10.0, 1.0, 1.0],
+            lqr_r: 1.0,
+            basin_samples: 400,
+            basin_seed: 0,
+            basin_grid: 41,
+            enter_level: None,
+        }
+    }
+}
+
+/// Options of the RL hybrid.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RlOptions {
+    pub swingup_policy: PathBuf,
+    pub balance_policy: PathBuf,
+    pub lqr_q: [f64; 4],
+    pub lqr_r: f64,
+    pub enter_level: f64,
+    pub u_max: f64,
+}
+
+impl Default for RlOptions {
+    fn default() -> Self {
+        Self {
+            swingup_policy: PathBuf::from(DEFAULT_SWINGUP_POLICY),
+            balance_policy: PathBuf::from(DEFAULT_BALANCE_POLICY),
+            lqr_q: [10.0, 10.0, 1.0, 1.0],
+            lqr_r: 1.0,
+            enter_level: RL_GATE_ONLY_LEVEL,
+            u_max: 5.0,
+        }
+    }
+}
+
+/// Options of the saturated LQR.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LqrOptions {
+    pub q: [f64; 4],
+    pub r: f64,
+    pub u_max: f64,
+    pub period: f64,
+}
+
+impl Default for LqrOptions {
+    fn default() -> Self {
+        Self { q: [10.0, 10.0, 1.0, 1.0], r: 1.0, u_max: 5.0, period: 0.02 }
+    }
+}
+
+/// The switching level of the model-based hybrid and how it was found.
+#[derive(Clone, Debug)]
+pub struct SwitchLevel {
+    pub s: Matrix4<f64>,
+    pub lqr: LqrController,
+    pub basin: BasinEstimate,
+    /// The ω = 0 slice: (θ1 − π, θ2, captured).
+    pub slice: Vec<(f64, f64, bool)>,
+    pub level: f64,
+    /// `samples`, `slice` or `fixed`.
+    pub level_from: &'static str,
+}
+
+/// V = eᵀ S e at a slice point (ω = 0).
+pub fn v_slice(s: &Matrix4<f64>, e1: f64, e2: f64) -> f64 {
+    let e = nalgebra::Vector4::new(e1, e2, 0.0, 0.0);
+    e.dot(&(s * e))
+}
+
+/// The saturated LQR at upright and the hybrid's entry level c_in: `safety` · the lowest V
+/// of a failed basin sample (course region and its quarter, `samples` each), lowered further
+/// when a point of the ω = 0 slice inside the course region fails below it.
+#[allow(clippy::too_many_arguments)]
+pub fn switch_level(
+    params: &AcrobotParams,
+    q: &[f64; 4],
+    r: f64,
+    period: f64,
+    u_max: f64,
+    samples: usize,
+    seed: u64,
+    grid: usize,
+    fixed: Option<f64>,
+) -> Result<SwitchLevel> {
+    let err = |e: &dyn std::fmt::Display| StudyError::design("mpc-lqr", e);
+    let qm = diag_q(q).map_err(|e| err(&e))?;
+    let (mut lqr, sol) = LqrController::upright_with_solution(params, &qm, r, Some(u_max)).map_err(|e| err(&e))?;
+    let plant = Plant::new(*params, Integrator::Rk4 { substeps: 10 })?;
+    let bs = BasinSettings { period, u_max, ..Default::default() };
+    let region = UprightRegion::default();
+    let basin = estimate_basin(&plant, &mut lqr, &region, &upright(), &sol.s, samples.max(1), seed, &bs).map_err(|e| err(&e))?;
+    let slice = basin_slice(&plant, &mut lqr, &upright(), 2.0 * region.th1, 2.0 * region.th2, grid.max(2), &bs).map_err(|e| err(&e))?;
+    let min_failed_slice = slice
+        .iter()
+        .filter(|(a, b, c)| !*c && a.abs() < region.th1 && b.abs() < region.th2)
+        .map(|(a, b, _)| v_slice(&sol.s, *a, *b))
+        .fold(f64::INFINITY, f64::min);
+    let (level, level_from) = match fixed {
+        Some(l) => (positive("enter_level", l)?, "fixed"),
+        None if basin.safety * min_failed_slice < basin.level => (basin.safety * min_failed_slice, "slice"),
+        None => (basin.level, "samples"),
+    };
+    lqr.reset();
+    Ok(SwitchLevel { s: sol.s, lqr, basin, slice, level, level_from })
+}
+
+/// The model-based hybrid, designed.
+pub struct MpcLqrDesign {
+    pub options: MpcLqrOptions,
+    pub reference: Reference,
+    pub mpc: MpcSettings,
+    pub switch: SwitchLevel,
+    pub switcher: SwitcherSettings,
+}
+
+impl MpcLqrDesign {
+    pub fn new(options: MpcLqrOptions) -> Result<Self> {
+        let err = |e: &dyn std::fmt::Display| StudyError::design("mpc-lqr", e);
+        let path = artifact(&options.trajectory);
+        let traj = ReferenceTrajectory::load(&path).map_err(|e| StudyError::io(&path, e))?;
+        let reference = Reference::new(&traj).map_err(|e| err(&e))?;
+        let p = *reference.params();
+        let q = diag_q(&options.q).map_err(|e| err(&e))?;
+        let terminal = match options.terminal.as_str() {
+            "sweep" => Terminal::RiccatiSweep { extension_s: 10.0 },
+            "lqr" => Terminal::Fixed { p: LqrController::upright_with_solution(&p, &q, options.r, Some(options.u_max)).map_err(|e| err(&e))?.1.s },
+            other => return Err(StudyError::bad("terminal", format!("`{other}`: expected sweep or lqr"))),
+        };
+        let mpc = MpcSettings { horizon: options.horizon, period: options.period, q, r: options.r, terminal, u_max: options.u_max, max_time_s: options.max_time_s, ..Default::default() };
+        mpc.validate().map_err(|e| err(&e))?;
+        let o = &options;
+        let switch = switch_level(&p, &o.lqr_q, o.lqr_r, o.period, o.u_max, o.basin_samples, o.basin_seed, o.basin_grid, o.enter_level)?;
+        let switcher = SwitcherSettings::new(switch.s, switch.level);
+        switcher.validate().map_err(|e| err(&e))?;
+        Ok(Self { options, reference, mpc, switch, switcher })
+    }
+}
+
+/// The RL hybrid, designed.
+pub struct RlDesign {
+    pub options: RlOptions,
+    pub policies: RlPolicies,
+    pub settings: RlHybridSettings,
+}
+
+impl RlDesign {
+    pub fn new(options: RlOptions) -> Result<Self> {
+        let (sw, ba) = (artifact(&options.swingup_policy), artifact(&options.balance_policy));
+        let policies = RlPolicies::load(&sw, &ba).map_err(|e| StudyError::design("rl", format!("{} and {}: {e}", sw.display(), ba.display())))?;
+        let settings = RlHybridSettings { lqr_q: options.lqr_q, lqr_r: options.lqr_r, enter_level: options.enter_level, u_max: options.u_max, ..Default::default() };
+        settings.validate().map_err(|e| StudyError::design("rl", e))?;
+        Ok(Self { options, policies, settings })
+    }
+}
+
+/// A designed controller of the study.
+pub enum Design {
+    MpcLqr(Box<MpcLqrDesign>),
+    Rl(Box<RlDesign>),
+    Lqr { options: LqrOptions, lqr: LqrController, params: AcrobotParams },
+}
+
+impl Design {
+    /// The controller `kind` with its default options.
+    pub fn default_for(kind: ControllerKind) -> Result<Self> {
+        match kind {
+            ControllerKind::MpcLqr => Ok(Design::MpcLqr(Box::new(MpcLqrDesign::new(MpcLqrOptions::default())?))),
+            ControllerKind::Rl => Ok(Design::Rl(Box::new(RlDesign::new(RlOptions::default())?))),
+            ControllerKind::Lqr => Self::lqr(LqrOptions::default(), AcrobotParams::default()),
+        }
+    }
+
+    pub fn lqr(options: LqrOptions, params: AcrobotParams) -> Result<Self> {
+        let q = diag_q(&options.q).map_err(|e| StudyError::design("lqr", e))?;
+        positive("period", options.period)?;
+        let lqr = LqrController::upright(&params, &q, options.r, Some(options.u_max)).map_err(|e| StudyError::design("lqr", e))?;
+        Ok(Design::Lqr { options, lqr, params })
+    }
+
+    pub fn kind(&self) -> ControllerKind {
+        match self {
+            Design::MpcLqr(_) => ControllerKind::MpcLqr,
+            Design::Rl(_) => ControllerKind::Rl,
+            Design::Lqr { .. } => ControllerKind::Lqr,
+        }
+    }
+
+    /// A fresh controller (no state carried over from an earlier run).
+    pub fn build(&self) -> Result<Box<dyn Controller>> {
+        match self {
+            Design::MpcLqr(d) => {
+                let err = |e: &dyn std::fmt::Display| StudyError::design("mpc-lqr", e);
+                let mpc = MpcTracker::new(d.reference.clone(), d.mpc.clone()).map_err(|e| err(&e))?;
+                let switcher = Switcher::new(d.switcher.clone()).map_err(|e| err(&e))?;
+                Ok(Box::new(HybridController::new(switcher, mpc, d.switch.lqr, d.options.u_max).map_err(|e| err(&e))?))
+            }
+            Design::Rl(d) => Ok(Box::new(d.policies.hybrid(&d.settings).map_err(|e| StudyError::design("rl", e))?)),
+            Design::Lqr { lqr, .. } => Ok(Box::new(*lqr)),
+        }
+    }
+
+    /// The controller's model of the plant (what it was designed on).
+    pub fn model(&self) -> AcrobotParams {
+        match self {
+            Design::MpcLqr(d) => *d.reference.params(),
+            Design::Rl(d) => d.policies.params(),
+            Design::Lqr { params, .. } => *params,
+        }
+    }
+
+    /// Control period [s].
+    pub fn period(&self) -> f64 {
+        match self {
+            Design::MpcLqr(d) => d.options.period,
+            Design::Rl(d) => d.policies.period(),
+            Design::Lqr { options, .. } => options.period,
+        }
+    }
+
+    pub fn u_max(&self) -> f64 {
+        match self {
+            Design::MpcLqr(d) => d.options.u_max,
+            Design::Rl(d) => d.options.u_max,
+            Design::Lqr { options, .. } => options.u_max,
+        }
+    }
+
+    /// A hybrid (its modes count in the success definition).
+    pub fn is_hybrid(&self) -> bool {
+        !matches!(self, Design::Lqr { .. })
+    }
+
+    /// Where the controller's runs start by default.
+    pub fn nominal_start(&self) -> State {
+        match self {
+            Design::Lqr { .. } => State::from(LQR_START),
+            _ => State::zeros(),
+        }
+    }
+}
