@@ -10,3 +10,5 @@ pub mod reference;
 pub mod mpc;
 pub mod ocp;
 pub mod hybrid;
+pub mod tvlqr;
+pub mod energy;

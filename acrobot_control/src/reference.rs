@@ -142,25 +142,52 @@ impl Reference {
         if t <= self.t_start() {
             return self.x[0];
         }
-        let k = self.interval(t);
-        let h = self.t[k + 1] - self.t[k];
+        self.x_on_interval(self.interval(t), t)
+    }
+
+    /// Number of knot intervals N.
+    pub fn intervals(&self) -> usize {
+        self.t.len() - 1
+    }
+
+    /// x_ref(t) on knot interval k (clamped to 0..N−1), t clamped to [t_k, t_{k+1}]:
+    /// the one-sided values at the ends, so x_on_interval(k, t_{k+1}) is the flow's left
+    /// limit at the next knot (not the knot x_{k+1}, which may differ by the reference's
+    /// defect). Inside the interval it equals [`Reference::x`].
+    pub fn x_on_interval(&self, k: usize, t: f64) -> State {
+        let k = k.min(self.t.len() - 2);
+        let (tk, h) = (self.t[k], self.t[k + 1] - self.t[k]);
+        let t = if t.is_finite() { t.clamp(tk, self.t[k + 1]) } else { tk };
         if self.interp == StateInterp::Flow {
-            let span = t - self.t[k];
+            let span = t - tk;
             if span <= 0.0 {
                 return self.x[k];
             }
             let steps = ((span / (h / 16.0)).ceil() as usize).max(1);
             let dt = span / steps as f64;
             let p = self.params;
-            return rk4_integrate(&mut |tau, y: &State| dynamics(&p, y, self.u(tau)), self.t[k], &self.x[k], dt, steps);
+            return rk4_integrate(&mut |tau, y: &State| dynamics(&p, y, self.u_on_interval(k, tau)), tk, &self.x[k], dt, steps);
         }
-        let s = (t - self.t[k]) / h;
+        let s = (t - tk) / h;
         let (s2, s3) = (s * s, s * s * s);
         let h00 = 2.0 * s3 - 3.0 * s2 + 1.0;
         let h10 = s3 - 2.0 * s2 + s;
         let h01 = -2.0 * s3 + 3.0 * s2;
         let h11 = s3 - s2;
         self.x[k] * h00 + self.slope_left[k] * (h10 * h) + self.x[k + 1] * h01 + self.slope_right[k] * (h11 * h)
+    }
+
+    /// u_ref(t) on knot interval k (clamped to 0..N−1), t clamped to [t_k, t_{k+1}]:
+    /// u_k under `zoh` (also at t_{k+1}), the linear segment under `foh`.
+    pub fn u_on_interval(&self, k: usize, t: f64) -> f64 {
+        let k = k.min(self.t.len() - 2);
+        match self.hold {
+            Hold::Zoh => self.u[k],
+            Hold::Foh => {
+                let s = if t.is_finite() { ((t - self.t[k]) / (self.t[k + 1] - self.t[k])).clamp(0.0, 1.0) } else { 0.0 };
+                self.u[k] + s * (self.u[k + 1] - self.u[k])
+            }
+        }
     }
 
     /// u_ref(t). Non-finite t gives the goal input.
@@ -171,14 +198,7 @@ impl Reference {
         if t <= self.t_start() {
             return self.u[0];
         }
-        let k = self.interval(t);
-        match self.hold {
-            Hold::Zoh => self.u[k],
-            Hold::Foh => {
-                let s = (t - self.t[k]) / (self.t[k + 1] - self.t[k]);
-                self.u[k] + s * (self.u[k + 1] - self.u[k])
-            }
-        }
+        self.u_on_interval(self.interval(t), t)
     }
 
     /// ∫ u_ref(τ) dτ from t_start to t (exact for both holds; the goal input after the end).
