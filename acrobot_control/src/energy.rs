@@ -32,7 +32,17 @@
 //! Here, when the energy is within [`EnergySettings::kick_energy`] of the hanging-rest
 //! minimum E_min = −(m1 lc1 + m2 l1 + m2 lc2) g, the constant
 //! [`EnergySettings::kick_torque`] is added (before saturation), which moves the
-//! state off the equilibrium; set it to 0 for Drake's exact law.
+//! state off the equilibrium; set it to 0 for Drake's exact law. (On the simulated
+//! plant even the unkicked law leaves rest, by rounding alone: the notebook dynamics
+//! evaluate cos(−π/2) ≈ 6.1e-17 ≠ 0, which the negative damping amplifies to 1e-3 in
+//! ≈ 1.3 s; the kick does not rely on that.)
+//!
+//! **Gains.** With Drake's gains and |u| ≤ 5 on the course model (I1 = I2 = 1, much
+//! heavier than Drake's Acrobot) the energy error stalls near 4 J and the state never
+//! comes closer than 3.0 to x* in 30 s (`tests/energy_swingup.rs`). The defaults
+//! k_e = 0.5, k_p = 15, k_d = 1.5 come from a grid scan (k_e ∈ 0.2…10, k_p ∈ 5…50,
+//! k_d ∈ 0.5…5, five starts near hanging down, 30 s, period 0.02 s): they are among
+//! the few that reached the course capture region from all five starts.
 //!
 //! A non-finite state returns u = 0 with [`SolverStatus::InvalidInput`]; it never
 //! panics and never returns NaN.
@@ -54,7 +64,7 @@ pub enum EnergyError {
 /// Gains and limits of [`EnergySwingUp`].
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EnergySettings {
-    /// Energy-shaping gain k_e ≥ 0 [1/(J·s)·N·m].
+    /// Energy-shaping gain k_e ≥ 0 [N·m·s/J].
     pub k_e: f64,
     /// Elbow PFL stiffness k_p ≥ 0 [1/s²].
     pub k_p: f64,
@@ -70,7 +80,7 @@ pub struct EnergySettings {
 
 impl Default for EnergySettings {
     fn default() -> Self {
-        Self { k_e: 5.0, k_p: 50.0, k_d: 5.0, u_max: 5.0, kick_torque: 1.0, kick_energy: 1e-6 }
+        Self { k_e: 0.5, k_p: 15.0, k_d: 1.5, u_max: 5.0, kick_torque: 1.0, kick_energy: 1e-6 }
     }
 }
 
