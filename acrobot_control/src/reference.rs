@@ -166,7 +166,8 @@ impl Reference {
             let steps = ((span / (h / 16.0)).ceil() as usize).max(1);
             let dt = span / steps as f64;
             let p = self.params;
-            return rk4_integrate(&mut |tau, y: &State| dynamics(&p, y, self.u_on_interval(k, tau)), tk, &self.x[k], dt, steps);
+            let mut f = |tau, y: &State| dynamics(&p, y, self.u_on_interval(k, tau));
+            return rk4_integrate(&mut f, tk, &self.x[k], dt, steps);
         }
         let s = (t - tk) / h;
         let (s2, s3) = (s * s, s * s * s);
@@ -184,7 +185,8 @@ impl Reference {
         match self.hold {
             Hold::Zoh => self.u[k],
             Hold::Foh => {
-                let s = if t.is_finite() { ((t - self.t[k]) / (self.t[k + 1] - self.t[k])).clamp(0.0, 1.0) } else { 0.0 };
+                let s = (t - self.t[k]) / (self.t[k + 1] - self.t[k]);
+                let s = if s.is_finite() { s.clamp(0.0, 1.0) } else { 0.0 };
                 self.u[k] + s * (self.u[k + 1] - self.u[k])
             }
         }

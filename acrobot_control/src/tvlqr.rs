@@ -204,7 +204,9 @@ pub fn solve_tvlqr(reference: &Reference, settings: &TvlqrSettings) -> Result<(T
     let mut t = vec![0.0; len];
     let mut s_grid = vec![Matrix4::zeros(); len];
     let mut k_grid = vec![RowVector4::zeros(); len];
-    let jac = |k: usize, tau: f64| jacobians(&params, &reference.x_on_interval(k, tau), reference.u_on_interval(k, tau));
+    let jac = |k: usize, tau: f64| {
+        jacobians(&params, &reference.x_on_interval(k, tau), reference.u_on_interval(k, tau))
+    };
     let mut s = s_final;
     t[len - 1] = knots[n];
     s_grid[len - 1] = s;
@@ -336,7 +338,8 @@ mod tests {
         let n = 10;
         let t: Vec<f64> = (0..=n).map(|k| k as f64 * 0.1).collect();
         let x = vec![[std::f64::consts::PI, 0.0, 0.0, 0.0]; n + 1];
-        let traj = ReferenceTrajectory { t, x, u: vec![0.0; n], hold: Hold::Zoh, params: AcrobotParams::default(), solver: serde_json::Value::Null };
+        let (hold, params, solver) = (Hold::Zoh, AcrobotParams::default(), serde_json::Value::Null);
+        let traj = ReferenceTrajectory { t, x, u: vec![0.0; n], hold, params, solver };
         Reference::new(&traj).unwrap()
     }
 
@@ -372,7 +375,7 @@ mod tests {
         let gains = TvlqrGains {
             t: vec![0.0, 1.0, 3.0],
             s: vec![Matrix4::zeros(); 3],
-            k: vec![RowVector4::new(0.0, 0.0, 0.0, 0.0), RowVector4::new(1.0, 2.0, 3.0, 4.0), RowVector4::new(3.0, 2.0, 1.0, 0.0)],
+            k: vec![RowVector4::zeros(), RowVector4::new(1.0, 2.0, 3.0, 4.0), RowVector4::new(3.0, 2.0, 1.0, 0.0)],
         };
         assert_eq!(gains.gain(-1.0), gains.k[0]);
         assert_eq!(gains.gain(0.5), RowVector4::new(0.5, 1.0, 1.5, 2.0));
@@ -396,7 +399,8 @@ mod tests {
         let mut asym = Matrix4::identity();
         asym[(0, 1)] = 1.0;
         bad(TvlqrSettings { q: asym, ..d.clone() }, "q is not symmetric");
-        bad(TvlqrSettings { terminal: TvlqrTerminal::Fixed { s: Matrix4::from_element(f64::NAN) }, ..d.clone() }, "terminal.s");
+        let terminal = TvlqrTerminal::Fixed { s: Matrix4::from_element(f64::NAN) };
+        bad(TvlqrSettings { terminal, ..d.clone() }, "terminal.s");
         assert!(d.validate().is_ok());
     }
 

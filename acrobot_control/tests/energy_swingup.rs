@@ -37,7 +37,8 @@ fn run(settings: EnergySettings, x0: &State) -> (Trajectory, Summary) {
         .fold((f64::INFINITY, 0.0), |m, d| if d.0 < m.0 { d } else { m });
     let e: Vec<f64> = run.x.iter().map(|x| c.energy_error(x).abs()).collect();
     let late = &e[e.len() - 500..];
-    let summary = Summary { first_in_region, min_distance, e_start: e[0], e_mean_late: late.iter().sum::<f64>() / late.len() as f64 };
+    let e_mean_late = late.iter().sum::<f64>() / late.len() as f64;
+    let summary = Summary { first_in_region, min_distance, e_start: e[0], e_mean_late };
     eprintln!(
         "x0 = {:?}, k_e {} k_p {} k_d {}: first in region {:?} s, min ‖wrap(x − x*)‖ {:.3} at t = {:.2} s, \
          |E − E*| {:.2} J at start, mean over the last 10 s {:.3} J",

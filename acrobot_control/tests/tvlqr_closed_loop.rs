@@ -35,7 +35,8 @@ fn report(label: &str, run: &Trajectory, ctrl: &TvlqrController) -> bool {
     let track = (0..=k_end).map(|k| state_error(&run.x[k], &reference.x(run.t[k])).norm()).fold(0.0, f64::max);
     let e_end = state_error(&run.x[k_end], &upright());
     eprintln!(
-        "{label}: max ‖x − x_ref‖ on [0, T] {track:.3e}; at T = {t_end}: wrap(x − x*) = [{:.2e}, {:.2e}, {:.2e}, {:.2e}]; \
+        "{label}: max ‖x − x_ref‖ on [0, T] {track:.3e}; \
+         at T = {t_end}: wrap(x − x*) = [{:.2e}, {:.2e}, {:.2e}, {:.2e}]; \
          after 30 s: [{:.2e}, {:.2e}, {:.2e}, {:.2e}] -> within (0.1, 0.1, 0.5, 0.5): {}; peak |u| {:.2}",
         e_end[0],
         e_end[1],

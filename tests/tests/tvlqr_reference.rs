@@ -30,14 +30,18 @@ fn tvlqr_gains_match_scipy_riccati_integration() {
     let path = swingup_reference_file();
     let traj = ReferenceTrajectory::load(&path).expect("swing-up reference loads");
     let reference = Reference::new(&traj).expect("reference interpolants");
-    for settings in [TvlqrSettings::default(), TvlqrSettings { r: 0.1, ..TvlqrSettings::default() }] {
+    let d = TvlqrSettings::default();
+    // The default (R = 1, 20 RK4 steps per knot interval), R = 0.1, and 80 steps (RK4 convergence).
+    for settings in [d.clone(), TvlqrSettings { r: 0.1, ..d.clone() }, TvlqrSettings { steps_per_interval: 80, ..d.clone() }] {
         let ctrl = TvlqrController::new(reference.clone(), settings.clone()).expect("TVLQR solves");
         let gains = ctrl.gains();
         // Grid points: every 5th knot, and interior grid points (7 of 20 steps into an interval).
         let m = settings.steps_per_interval;
-        let on_grid: Vec<f64> = (0..gains.t.len()).filter(|j| j % (5 * m) == 0 || j % (5 * m) == 3 * m + 7).map(|j| gains.t[j]).collect();
+        let picked = |j: &usize| j % (5 * m) == 0 || j % (5 * m) == 3 * m + 7;
+        let on_grid: Vec<f64> = (0..gains.t.len()).filter(picked).map(|j| gains.t[j]).collect();
         // Off the grid (linear interpolation of K between grid points): mid-step times.
-        let off_grid: Vec<f64> = (0..gains.t.len() - 1).step_by(97).map(|j| 0.5 * (gains.t[j] + gains.t[j + 1])).collect();
+        let mid = |j: usize| 0.5 * (gains.t[j] + gains.t[j + 1]);
+        let off_grid: Vec<f64> = (0..gains.t.len() - 1).step_by(97).map(mid).collect();
         let times: Vec<f64> = on_grid.iter().chain(&off_grid).copied().collect();
         let req = json!({"trajectory": path, "q": rows(&settings.q), "r": settings.r, "times": times});
         let peer = run_peer("tvlqr_scipy.py", &[], Some(&req.to_string()));
@@ -61,7 +65,8 @@ fn tvlqr_gains_match_scipy_riccati_integration() {
             }
         }
         eprintln!(
-            "R = {}, M = {m}: worst relative |K - K_scipy| on the grid {:.2e} (t = {:.4}), between grid points {:.2e} (t = {:.4}); \
+            "R = {}, M = {m}: worst relative |K - K_scipy| on the grid {:.2e} (t = {:.4}), \
+             between grid points {:.2e} (t = {:.4}); \
              ‖K(0)‖ = {:.3}, max ‖K‖ = {:.1}",
             settings.r,
             worst_on.0,
