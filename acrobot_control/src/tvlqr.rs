@@ -41,6 +41,12 @@
 //! points τ_j (at a knot t_k with the knot state x_k; at T with the last interval's
 //! left limit) and interpolated linearly between them.
 //!
+//! Measured on the shipped T = 5 s, N = 100 swing-up against scipy's DOP853
+//! integration of the same ODE (`tests/tests/tvlqr_reference.rs`): with the default
+//! M = 20 the grid gains agree to 1.5e-7 relative (R = 1; 2.0e-8 with R = 0.1), with
+//! M = 80 to 6.3e-10 (the 4th-order RK4 rate); linear interpolation at mid-step
+//! times adds up to 1e-4.
+//!
 //! # Controller
 //!
 //! [`TvlqrController`] applies, with angles of the error wrapped to [−π, π)
@@ -54,6 +60,13 @@
 //! (before t_0 the first grid gain and x_ref(t_0), u_ref(t_0) are used). A non-finite
 //! state or time returns the finite fallback sat(u_ref(t)) (sat(u*) after T, 0 for a
 //! non-finite t) with [`SolverStatus::InvalidInput`]; it never panics.
+//!
+//! **Robustness.** The shipped reference uses the full ±5 N·m for most of the swing,
+//! so the feedback has no torque margin there: in the sampled loop (period 0.02 s,
+//! RK4 plant) the nominal plant ends at upright to ~1e-12, but with m2 scaled by 0.9,
+//! 1.05 or 1.1 the swing-up fails (final state far from upright) for each of
+//! (Q, R) = (diag(10, 10, 1, 1), 0.1 | 1 | 10) and (diag(100, 100, 10, 10), 0.1);
+//! `tests/tvlqr_closed_loop.rs` records the m2 ×1.1 case.
 
 use acrobot_sim::metrics::state_error;
 use acrobot_sim::model::{jacobians, upright, State};
