@@ -37,7 +37,7 @@ fn tvlqr_gains_match_scipy_riccati_integration() {
         let gains = ctrl.gains();
         // Grid points: every 5th knot, and interior grid points (7 of 20 steps into an interval).
         let m = settings.steps_per_interval;
-        let picked = |j: &usize| j % (5 * m) == 0 || j % (5 * m) == 3 * m + 7;
+        let picked = |j: &usize| j.is_multiple_of(5 * m) || j % (5 * m) == 3 * m + 7;
         let on_grid: Vec<f64> = (0..gains.t.len()).filter(picked).map(|j| gains.t[j]).collect();
         // Off the grid (linear interpolation of K between grid points): mid-step times.
         let mid = |j: usize| 0.5 * (gains.t[j] + gains.t[j + 1]);
