@@ -40,9 +40,11 @@
 //! **Gains.** With Drake's gains and |u| ≤ 5 on the course model (I1 = I2 = 1, much
 //! heavier than Drake's Acrobot) the energy error stalls near 4 J and the state never
 //! comes closer than 3.0 to x* in 30 s (`tests/energy_swingup.rs`). The defaults
-//! k_e = 0.5, k_p = 15, k_d = 1.5 come from a grid scan (k_e ∈ 0.2…10, k_p ∈ 5…50,
-//! k_d ∈ 0.5…5, five starts near hanging down, 30 s, period 0.02 s): they are among
-//! the few that reached the course capture region from all five starts.
+//! k_e = 0.5, k_p = 15, k_d = 1.5 come from a grid scan (`examples/energy_gain_scan.rs`:
+//! k_e ∈ 0.2…5, k_p ∈ 5…50, k_d ∈ 0.5…5, five starts near hanging down, 30 s sampled
+//! runs at 0.02 s): they are one of the 15 of 336 triples that reach the capture region from
+//! all five starts (first entry after 5–13 s). The motion is irregular: entry times
+//! jump between neighbouring gains, so this is an empirical choice, not a design.
 //!
 //! A non-finite state returns u = 0 with [`SolverStatus::InvalidInput`]; it never
 //! panics and never returns NaN.
