@@ -7,6 +7,8 @@
 //! * [`RosMessage`]: each type's ROS name (`sensor_msgs/msg/JointState`), DDS name
 //!   (`sensor_msgs::msg::dds_::JointState_`), `.msg` text and complete definition with dependencies
 //!   exactly as rosbag2 writes it into MCAP `ros2msg` schemas (see [`msgdef`]);
+//! * [`type_hash`]: each type's REP-2011 type description and RIHS01 hash (`RIHS01_<sha256 hex>`),
+//!   what rmw announces in USER_DATA and rosbag2 stores per topic (see [`type_hash`]);
 //! * [`to_cdr`] / [`from_cdr`]: CDR_LE with the encapsulation header, the bytes ros2-client/rustdds
 //!   put on the wire (see [`cdr`]).
 //!
@@ -16,8 +18,10 @@
 
 pub mod cdr;
 pub mod msgdef;
+pub mod type_hash;
 
 pub use cdr::{from_cdr, to_cdr, to_cdr_into, CdrError};
+pub use type_hash::{type_description, type_hash, TypeDescription, TypeHashError};
 
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
 
@@ -40,6 +44,11 @@ pub trait RosMessage: Serialize + DeserializeOwned {
     /// [`Self::DEFINITION`] as a function.
     fn definition() -> &'static str {
         Self::DEFINITION
+    }
+
+    /// The RIHS01 type hash (see [`type_hash`]).
+    fn type_hash() -> Result<String, TypeHashError> {
+        type_hash::type_hash(Self::ROS_TYPE)
     }
 }
 
@@ -329,6 +338,14 @@ pub fn all_types() -> [TypeInfo; 7] {
         info::<ControllerStatus>(),
         info::<HybridStatus>(),
     ]
+}
+
+/// `(package, Type, .msg text)` of every embedded type (the inputs of [`type_hash`]).
+pub fn all_msg_texts() -> [(&'static str, &'static str, &'static str); 7] {
+    fn t<T: RosMessage>() -> (&'static str, &'static str, &'static str) {
+        (T::PACKAGE, T::NAME, T::MSG_TEXT)
+    }
+    [t::<Time>(), t::<Header>(), t::<Float64>(), t::<JointState>(), t::<Clock>(), t::<ControllerStatus>(), t::<HybridStatus>()]
 }
 
 /// Look a type up by ROS name (`pkg/msg/Type` or `pkg/Type`) or DDS name (`pkg::msg::dds_::Type_`).
