@@ -3,11 +3,15 @@
 usage: mcap_read.py FILE.mcap [BAG_DIR]
 
 Prints one JSON object:
-  mcap:          header profile/library, schemas, channels (with parsed offered_qos_profiles),
-                 metadata records, per-topic counts, sequences, log/publish times and every
+  mcap:          header profile/library, schemas, channels (with parsed offered_qos_profiles and
+                 topic_type_hash), metadata records, the type_description_hash per topic in the
+                 rosbag2 / serialized_metadata record, per-topic counts, sequences, log/publish times and every
                  message decoded by mcap_ros2's read_ros2_messages (as plain dicts)
   rosbags_mcap:  rosbags AnyReader on the bare .mcap: per-topic counts, types, QoS, decoded messages
-  rosbags_dir:   the same on the bag directory (when given)
+  rosbags_dir:   the same on the bag directory (when given), with each connection's digest (the
+                 metadata.yaml type_description_hash, which AnyReader itself checks against its own
+                 hash_rihs01 of the schema: a wrong hash makes it raise), and metadata_yaml: the
+                 type_description_hash per topic as parsed from metadata.yaml
 """
 import json
 import sys
@@ -67,10 +71,18 @@ def read_mcap(path):
                     "schema": summary.schemas[c.schema_id].name if c.schema_id in summary.schemas else None,
                     "metadata_keys": sorted(md.keys()),
                     "qos": qos,
+                    "topic_type_hash": md.get("topic_type_hash"),
                 }
             )
         out["channels"] = chans
         out["metadata"] = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        serialized = out["metadata"].get("rosbag2", {}).get("serialized_metadata")
+        if serialized:
+            info = YAML(typ="safe").load(serialized)
+            out["serialized_type_hashes"] = {
+                t["topic_metadata"]["name"]: t["topic_metadata"].get("type_description_hash")
+                for t in info.get("topics_with_message_count") or []
+            }
         out["statistics_message_count"] = summary.statistics.message_count if summary.statistics else None
     with open(path, "rb") as f:
         for m in read_ros2_messages(f):
@@ -86,11 +98,12 @@ def read_mcap(path):
 def read_rosbags(path):
     from rosbags.highlevel import AnyReader
 
-    out = {"counts": {}, "types": {}, "messages": {}, "qos": {}}
+    out = {"counts": {}, "types": {}, "messages": {}, "qos": {}, "digests": {}}
     with AnyReader([Path(path)]) as reader:
         out["message_count"] = reader.message_count
         for c in reader.connections:
             out["types"][c.topic] = c.msgtype
+            out["digests"][c.topic] = c.digest
             ext = getattr(c, "ext", None)
             q = getattr(ext, "offered_qos_profiles", None) or []
             out["qos"][c.topic] = [
@@ -112,6 +125,11 @@ def main():
     res = {"mcap": read_mcap(sys.argv[1]), "rosbags_mcap": read_rosbags(sys.argv[1])}
     if len(sys.argv) > 2:
         res["rosbags_dir"] = read_rosbags(sys.argv[2])
+        meta = YAML(typ="safe").load((Path(sys.argv[2]) / "metadata.yaml").read_text())
+        res["metadata_yaml"] = {
+            t["topic_metadata"]["name"]: t["topic_metadata"].get("type_description_hash")
+            for t in meta["rosbag2_bagfile_information"]["topics_with_message_count"]
+        }
     print(json.dumps(res))
 
 

@@ -213,7 +213,15 @@ pub fn run_recorder_node(node_name: &str, p: &RecorderNodeParams) -> BagResult<R
         .iter()
         .map(|t| {
             let info = acrobot_msgs::type_info(&t.ros_type).ok_or_else(|| BagError::InvalidSettings(format!("unknown type {}", t.ros_type)))?;
-            Ok(TopicSpec { topic: t.name.clone(), ros_type: info.ros_type.to_string(), definition: info.definition.to_string(), qos: vec![offered(&t.qos)], type_hash: String::new() })
+            let type_hash = acrobot_msgs::type_hash(info.ros_type)
+                .map_err(|e| BagError::InvalidSettings(format!("type hash of {}: {e}", info.ros_type)))?;
+            Ok(TopicSpec {
+                topic: t.name.clone(),
+                ros_type: info.ros_type.to_string(),
+                definition: info.definition.to_string(),
+                qos: vec![offered(&t.qos)],
+                type_hash,
+            })
         })
         .collect::<BagResult<_>>()?;
     let dds = |e: acrobot_ros::error::RosError| BagError::Io { path: dir.clone(), source: std::io::Error::other(format!("DDS: {e}")) };

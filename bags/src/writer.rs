@@ -9,7 +9,10 @@
 //! * one schema per type, named `pkg/msg/Type`, encoding `ros2msg`, data = the
 //!   full definition text (dependencies separated by `=====…` / `MSG: pkg/Type`);
 //! * one channel per topic, message encoding `cdr`, metadata
-//!   `offered_qos_profiles` (rosbag2 YAML) and `topic_type_hash`;
+//!   `offered_qos_profiles` (rosbag2 YAML) and `topic_type_hash` (the type's RIHS01 hash,
+//!   `RIHS01_<sha256 hex>` of its REP-2011 type description, [`acrobot_msgs::type_hash`]; the
+//!   keys rosbag2_storage_mcap's `write` puts on a channel and `read_metadata` reads back into
+//!   `topic_metadata.type_description_hash`), the same hash in `metadata.yaml`;
 //! * message records with `log_time` (reception) and `publish_time` (source
 //!   stamp), a per-channel `sequence` counting from 0;
 //! * MCAP metadata records for the run, and at the end rosbag2's own
@@ -81,14 +84,21 @@ pub struct TopicSpec {
     pub definition: String,
     /// Offered QoS of the publisher(s).
     pub qos: Vec<QosProfile>,
-    /// RIHS01 type hash if known (empty otherwise).
+    /// RIHS01 type hash (`RIHS01_<hex>`; empty when unknown, as rosbag2 writes for types without one).
     pub type_hash: String,
 }
 
 impl TopicSpec {
-    /// A spec with the project's default QoS (Reliable, KeepLast 10) and no type hash.
+    /// A spec with the project's default QoS (Reliable, KeepLast 10) and the RIHS01 hash of
+    /// `ros_type` when it is one of the embedded types ([`acrobot_msgs::type_hash`]), else none.
     pub fn new(topic: &str, ros_type: &str, definition: &str) -> Self {
-        Self { topic: topic.to_string(), ros_type: ros_type.to_string(), definition: definition.to_string(), qos: vec![QosProfile::default()], type_hash: String::new() }
+        Self {
+            topic: topic.to_string(),
+            ros_type: ros_type.to_string(),
+            definition: definition.to_string(),
+            qos: vec![QosProfile::default()],
+            type_hash: acrobot_msgs::type_hash(ros_type).unwrap_or_default(),
+        }
     }
 
     /// Topic names start with `/`, types look like `pkg/msg/Type`.
@@ -466,7 +476,10 @@ mod tests {
         let mut w = BagWriter::create(&dir.join("t.mcap"), WriterSettings::default()).unwrap();
         assert!(w.add_topic(&TopicSpec::new("nope", "std_msgs/msg/Float64", "")).is_err());
         assert!(w.add_topic(&TopicSpec::new("/a", "Float64", "")).is_err());
-        let a = w.add_topic(&TopicSpec::new("/a", "std_msgs/msg/Float64", "float64 data\n")).unwrap();
+        let spec = TopicSpec::new("/a", "std_msgs/msg/Float64", "float64 data\n");
+        assert_eq!(spec.type_hash, acrobot_msgs::type_hash("std_msgs/msg/Float64").unwrap());
+        assert_eq!(TopicSpec::new("/b", "std_msgs/msg/String", "string data\n").type_hash, "", "not embedded");
+        let a = w.add_topic(&spec).unwrap();
         assert_eq!(w.add_topic(&TopicSpec::new("/a", "std_msgs/msg/Float64", "float64 data\n")).unwrap(), a);
         assert!(w.add_topic(&TopicSpec::new("/a", "std_msgs/msg/String", "string data\n")).is_err());
         assert!(w.write(TopicId(9), 0, 0, &[]).is_err());

@@ -4,7 +4,10 @@
 //! recorded as the node graph publishes it; every decoded message must carry
 //! the values that were written, counts must match on all readers, and the
 //! ROS 2 profile details (schemas, encodings, QoS metadata, metadata records)
-//! must be what rosbag2 writes.
+//! must be what rosbag2 writes. Each topic's RIHS01 type hash (channel metadata `topic_type_hash`,
+//! `metadata.yaml` / `serialized_metadata` `type_description_hash`) must equal the hash rosbags and
+//! rosidl compute independently (`peers/type_hash_rosbags.py`); rosbags' `AnyReader` on the bag
+//! directory also re-hashes every schema itself and refuses a bag whose hash differs.
 
 use acrobot_msgs::{ControllerStatus, Float64, HybridStatus, JointState, RosMessage};
 use acrobot_sim::{AcrobotParams, Control, Controller, Integrator, Plant, SampledOptions, SolverStatus, State};
@@ -94,6 +97,32 @@ fn python_readers_decode_every_message_with_written_values() {
     assert_eq!(out["rosbags_dir"]["types"]["/joint_states"], JointState::ROS_TYPE);
     assert_eq!(out["rosbags_dir"]["qos"]["/joint_states"][0]["reliability"], "reliable");
     assert_eq!(out["rosbags_mcap"]["qos"]["/joint_states"][0]["reliability"], "reliable");
+
+    // Type hashes: channel metadata, the serialized_metadata record, metadata.yaml and rosbags'
+    // connection digests all carry the independently computed RIHS01 hash of the topic's type.
+    let channels = m["channels"].as_array().unwrap();
+    let types: Vec<&str> = channels.iter().map(|c| c["schema"].as_str().unwrap()).collect();
+    let peer = run_peer("type_hash_rosbags.py", &[], Some(&serde_json::json!({ "types": types }).to_string()));
+    let mut hash_failures = Vec::new();
+    for c in channels {
+        let (topic, ty) = (c["topic"].as_str().unwrap(), c["schema"].as_str().unwrap());
+        let independent = &peer["types"][ty]["rosbags"];
+        assert_eq!(independent, &peer["types"][ty]["rosidl"], "{ty}: the two peers agree");
+        let ours = acrobot_msgs::type_hash(ty).unwrap();
+        let found = [
+            ("ours", Value::from(ours)),
+            ("channel topic_type_hash", c["topic_type_hash"].clone()),
+            ("serialized_metadata", m["serialized_type_hashes"][topic].clone()),
+            ("metadata.yaml", out["metadata_yaml"][topic].clone()),
+            ("rosbags dir digest", out["rosbags_dir"]["digests"][topic].clone()),
+        ];
+        for (what, h) in found {
+            if &h != independent {
+                hash_failures.push(format!("{topic} ({ty}): {what} {h}, rosbags/rosidl {independent}"));
+            }
+        }
+    }
+    assert!(hash_failures.is_empty(), "{}", hash_failures.join("\n"));
 
     // Values: every joint state, command and status as written.
     for reader in [&m["messages"], &out["rosbags_mcap"]["messages"], &out["rosbags_dir"]["messages"]] {
