@@ -215,7 +215,8 @@ pub fn parse_fields(type_name: &str, text: &str, package: &str) -> Result<Vec<Fi
         fields.push(Field { name: name.to_string(), field_type });
     }
     if fields.is_empty() {
-        let placeholder = FieldType { type_id: field_type::UINT8, capacity: 0, string_capacity: 0, nested_type_name: String::new() };
+        let placeholder =
+            FieldType { type_id: field_type::UINT8, capacity: 0, string_capacity: 0, nested_type_name: String::new() };
         fields.push(Field { name: "structure_needs_at_least_one_member".into(), field_type: placeholder });
     }
     Ok(fields)

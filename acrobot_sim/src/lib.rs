@@ -6,6 +6,7 @@
 //! * [`controller`]: the [`Controller`] trait every controller implements.
 //! * [`simulate`]: the plant stepper and the closed-loop runners.
 //! * [`metrics`]: settling times and other run metrics.
+//! * [`urdf`]: the acrobot as a URDF robot and its forward kinematics (the `/tf` frames).
 //!
 //! ```
 //! use acrobot_sim::{model, AcrobotParams};
@@ -21,6 +22,7 @@ pub mod metrics;
 pub mod model;
 pub mod params;
 pub mod simulate;
+pub mod urdf;
 
 pub use controller::{Control, Controller, FnController, SolverStatus, ZeroTorque};
 pub use error::SimError;
