@@ -147,6 +147,19 @@ fn recorded_lqr_run_matches_the_simulator() {
         assert_eq!(py["rosbags_mcap"]["counts"][topic].as_u64(), Some(c));
     }
     assert!(py["mcap"]["metadata"]["scenario"]["toml"].as_str().unwrap().contains("lqr_balance"));
+    // The recorder node stores each topic's RIHS01 type hash (channel metadata and metadata.yaml),
+    // equal to the hash rosbags computes independently (rosbags' AnyReader re-checks the dir's).
+    let channels = py["mcap"]["channels"].as_array().unwrap();
+    let types: Vec<&str> = channels.iter().map(|c| c["schema"].as_str().unwrap()).collect();
+    let req = serde_json::json!({ "types": types }).to_string();
+    let hashes = tests::peer::run_peer("type_hash_rosbags.py", &[], Some(&req));
+    for c in channels {
+        let (topic, ty) = (c["topic"].as_str().unwrap(), c["schema"].as_str().unwrap());
+        let independent = &hashes["types"][ty]["rosbags"];
+        assert!(independent.as_str().is_some_and(|h| h.starts_with("RIHS01_")), "{ty}: {independent}");
+        assert_eq!(&c["topic_type_hash"], independent, "{topic}: channel topic_type_hash");
+        assert_eq!(&py["metadata_yaml"][topic], independent, "{topic}: metadata.yaml type_description_hash");
+    }
     // Our reader gives one sample per simulator step.
     let run = bags::reader::RunSeries::read(&bag_dir).unwrap();
     assert_eq!(run.t.len(), ts.len());
