@@ -10,10 +10,15 @@ types registered under their DDS names (`sensor_msgs::msg::dds_::JointState_`, .
   and records every node (namespace, name) announced in it;
 * with `--effort U`, publishes std_msgs/Float64 U on `rt/acrobot/effort` every `--every` seconds
   (Reliable, Volatile, KeepLast 10);
-* runs `--seconds` seconds (or until `--min-samples` states arrived and then `--after` more seconds).
+* runs `--seconds` seconds (or until `--min-samples` states arrived and then `--after` more seconds);
+* reads the builtin topics DCPSPublication / DCPSSubscription and reports every remote endpoint on
+  an `rt/` topic with its type name and USER_DATA (where rmw_cyclonedds / rmw_fastrtps put
+  `typehash=RIHS01_<hex>;`).
 
 stdout: {"joint_states": [{"sec", "nanosec", "name", "position", "velocity", "effort"}...],
-         "nodes": [[ns, name]...], "published": n, "cyclonedds_version": ...}
+         "nodes": [[ns, name]...], "published": n,
+         "endpoints": [{"kind": "publication"|"subscription", "topic", "type", "user_data", "participant"}],
+         "cyclonedds_version": ...}
 """
 import argparse
 import importlib.metadata
@@ -24,6 +29,7 @@ import time
 from dataclasses import dataclass
 
 import cyclonedds.idl.annotations as annotate
+from cyclonedds.builtin import BuiltinDataReader, BuiltinTopicDcpsPublication, BuiltinTopicDcpsSubscription
 from cyclonedds.core import Qos, Policy
 from cyclonedds.domain import DomainParticipant
 from cyclonedds.idl import IdlStruct
@@ -113,6 +119,9 @@ def main():
     if a.effort is not None:
         ef_topic = Topic(dp, "rt/acrobot/effort", Float64)
         writer = DataWriter(dp, ef_topic, qos=Qos(reliable, Policy.Durability.Volatile, Policy.History.KeepLast(10)))
+    builtin = {"publication": BuiltinDataReader(dp, BuiltinTopicDcpsPublication),
+               "subscription": BuiltinDataReader(dp, BuiltinTopicDcpsSubscription)}
+    endpoints, own = {}, str(dp.guid)
     states, nodes, published = [], set(), 0
     start = time.monotonic()
     enough_at = None
@@ -139,6 +148,16 @@ def main():
             if isinstance(p, ParticipantEntitiesInfo):
                 for n in p.node_entities_info_seq:
                     nodes.add((n.node_namespace, n.node_name))
+        for kind, reader in builtin.items():
+            for e in reader.take(N=100):
+                if not e.topic_name or str(e.participant_key) == own or not e.topic_name.startswith("rt/"):
+                    continue
+                ud = e.qos[Policy.Userdata]  # None when the endpoint announced no USER_DATA
+                user_data = ud.data if ud is not None else b""
+                endpoints[(kind, str(e.key))] = {
+                    "kind": kind, "topic": e.topic_name, "type": e.type_name,
+                    "user_data": user_data.decode("utf-8", "replace"), "participant": str(e.participant_key),
+                }
         if enough_at is None and a.min_samples and len(states) >= a.min_samples:
             enough_at = now
         time.sleep(0.002)
@@ -146,6 +165,7 @@ def main():
         "joint_states": states,
         "nodes": sorted(nodes),
         "published": published,
+        "endpoints": sorted(endpoints.values(), key=lambda e: (e["topic"], e["kind"], e["participant"])),
         "cyclonedds_version": importlib.metadata.version("cyclonedds"),
     }))
 
