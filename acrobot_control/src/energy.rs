@@ -50,7 +50,7 @@
 //! panics and never returns NaN.
 
 use acrobot_sim::model::{bias, energy, mass_matrix, wrap_angle, State};
-use acrobot_sim::{AcrobotParams, Control, Controller, SolverStatus};
+use acrobot_sim::{AcrobotParams, Control, Controller, Mode, SolverStatus};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -109,7 +109,7 @@ impl EnergySettings {
     }
 }
 
-/// The energy-shaping + PFL swing-up law (mode `"swingup"`).
+/// The energy-shaping + PFL swing-up law (mode `Swingup`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EnergySwingUp {
     params: AcrobotParams,
@@ -174,8 +174,8 @@ impl EnergySwingUp {
 impl Controller for EnergySwingUp {
     fn control(&mut self, _t: f64, x: &State) -> Control {
         match self.unsaturated(x) {
-            Some(u) => Control::new(u, "swingup").saturated(self.settings.u_max),
-            None => Control::new(0.0, "swingup").with_status(SolverStatus::InvalidInput, 0.0),
+            Some(u) => Control::new(u, Mode::Swingup).saturated(self.settings.u_max),
+            None => Control::new(0.0, Mode::Swingup).with_status(SolverStatus::InvalidInput, 0.0),
         }
     }
 

@@ -53,8 +53,8 @@
 //! ([`acrobot_sim::metrics::state_error`]) and the result clamped to ±u_max,
 //!
 //! ```text
-//! t < T:  u = u_ref(t) − K(t) wrap(x − x_ref(t))          mode "swingup"
-//! t ≥ T:  u = u* − K_lqr wrap(x − x*),  x* = [π, 0, 0, 0]   mode "stabilize"
+//! t < T:  u = u_ref(t) − K(t) wrap(x − x_ref(t))          mode `Swingup`
+//! t ≥ T:  u = u* − K_lqr wrap(x − x*),  x* = [π, 0, 0, 0]   mode `Stabilize`
 //! ```
 //!
 //! (before t_0 the first grid gain and x_ref(t_0), u_ref(t_0) are used). A non-finite
@@ -70,7 +70,7 @@
 
 use acrobot_sim::metrics::state_error;
 use acrobot_sim::model::{jacobians, upright, State};
-use acrobot_sim::{Control, Controller, SolverStatus};
+use acrobot_sim::{Control, Controller, Mode, SolverStatus};
 use nalgebra::{Matrix4, RowVector4, Vector4};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -301,26 +301,26 @@ impl TvlqrController {
     }
 
     /// The unsaturated law and its mode at (t, x); `None` for non-finite input or output.
-    fn law(&self, t: f64, x: &State) -> Option<(f64, &'static str)> {
+    fn law(&self, t: f64, x: &State) -> Option<(f64, Mode)> {
         if !t.is_finite() || x.iter().any(|v| !v.is_finite()) {
             return None;
         }
         let (u, mode) = if t >= self.reference.t_end() {
-            (self.u_eq - (self.lqr.k * state_error(x, &self.x_eq))[0], "stabilize")
+            (self.u_eq - (self.lqr.k * state_error(x, &self.x_eq))[0], Mode::Stabilize)
         } else {
             let e = state_error(x, &self.reference.x(t));
-            (self.reference.u(t) - (self.gains.gain(t) * e)[0], "swingup")
+            (self.reference.u(t) - (self.gains.gain(t) * e)[0], Mode::Swingup)
         };
         u.is_finite().then_some((u, mode))
     }
 
     fn fallback(&self, t: f64) -> Control {
         let (u, mode) = if !t.is_finite() {
-            (0.0, "swingup")
+            (0.0, Mode::Swingup)
         } else if t >= self.reference.t_end() {
-            (self.u_eq, "stabilize")
+            (self.u_eq, Mode::Stabilize)
         } else {
-            (self.reference.u(t), "swingup")
+            (self.reference.u(t), Mode::Swingup)
         };
         Control::new(u, mode).saturated(self.settings.u_max).with_status(SolverStatus::InvalidInput, 0.0)
     }
@@ -432,9 +432,9 @@ mod tests {
         let out = c.control(0.3, &State::new(1e300, -1e300, 1e300, 1e300));
         assert!(out.u.is_finite() && out.u.abs() <= 5.0);
         // Modes and the hand-over to the upright LQR at T.
-        assert_eq!(c.control(0.5, &upright()).mode, "swingup");
+        assert_eq!(c.control(0.5, &upright()).mode, Mode::Swingup);
         let after = c.control(1.5, &State::new(std::f64::consts::PI + 0.01, 0.0, 0.0, 0.0));
-        assert_eq!(after.mode, "stabilize");
+        assert_eq!(after.mode, Mode::Stabilize);
         let expect = -(c.upright_lqr().k * State::new(0.01, 0.0, 0.0, 0.0))[0];
         assert!((after.u - expect.clamp(-5.0, 5.0)).abs() < 1e-9);
         assert_eq!(c.gain(1.5), c.upright_lqr().k);
