@@ -36,6 +36,12 @@ impl From<acrobot_viz::VizError> for StudyError {
     }
 }
 
+impl From<std::fmt::Error> for StudyError {
+    fn from(e: std::fmt::Error) -> Self {
+        StudyError::Figure(format!("formatting the report: {e}"))
+    }
+}
+
 pub type Result<T> = std::result::Result<T, StudyError>;
 
 /// `v` finite and > 0, else a [`StudyError::BadField`] naming `field`.

@@ -12,6 +12,10 @@
 //! * [`runner`] — one run or a seeded batch (in parallel) of a design on a scenario.
 //! * [`robustness`] — the RealAIGym acrobot robustness protocol: 21 levels per criterion,
 //!   scores per criterion and overall, success-against-level plots.
+//! * [`recorded`] — recorded runs ([`recorded::RunSeries`], filled from bags by `bags`) and
+//!   their metrics under the same success definition.
+//! * [`report`] — the study report (the completed course notebook, Tasks 1–6 and the
+//!   robustness section), generated in process; Task 6 compares recorded runs.
 //!
 //! No DDS here; the study reads only its shipped inputs (the swing-up trajectory and the
 //! policies) and writes only the figures it is asked for.
@@ -19,6 +23,8 @@
 pub mod design;
 pub mod error;
 pub mod metrics;
+pub mod recorded;
+pub mod report;
 pub mod robustness;
 pub mod runner;
 pub mod scenario;

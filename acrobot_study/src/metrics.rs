@@ -88,7 +88,7 @@ impl TimeStats {
     }
 }
 
-/// Tip height statistics [m].
+/// Tip height statistics [m] (in-process runs and recorded bags).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct TipStats {
     pub min: f64,

@@ -452,6 +452,28 @@ pub fn plot(results: &[RobustnessResult], path: &std::path::Path) -> Result<()> 
     Ok(())
 }
 
+/// One Markdown table of the scores, with the leaderboard's best entry for reference.
+pub fn table(results: &[RobustnessResult]) -> String {
+    let pct = |v: Option<f64>| v.map_or("—".to_string(), |x| format!("{:.0} %", 100.0 * x));
+    let mut s = String::from("| controller | model | velocity noise | torque noise | torque response | delay | overall |\n|---|---|---|---|---|---|---|\n");
+    for r in results {
+        let c = &r.criteria;
+        s += &format!(
+            "| {} | {} | {} | {} | {} | {} | **{:.3}** |\n",
+            r.controller,
+            pct(c.model),
+            pct(c.velocity_noise),
+            pct(c.torque_noise),
+            pct(c.torque_response),
+            pct(c.delay),
+            r.overall
+        );
+    }
+    let (name, v, overall) = LEADERBOARD_BEST;
+    s += &format!("| {name} | {} | {} | {} | {} | {} | {overall:.3} |\n", pct(Some(v[0])), pct(Some(v[1])), pct(Some(v[2])), pct(Some(v[3])), pct(Some(v[4])));
+    s
+}
+
 /// The leaderboard's published best acrobot entry (robustness_v1, TVLQR), for comparison.
 pub const LEADERBOARD_BEST: (&str, [f64; 5], f64) = ("TVLQR (RealAIGym leaderboard)", [0.59, 0.95, 1.00, 1.00, 0.76], 0.861);
 

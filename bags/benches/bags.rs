@@ -10,6 +10,7 @@
 //!
 //! Ratios are printed on stderr and written to `target/criterion/bags_peers.json`.
 
+use bags::reader::ReadRun;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -65,7 +66,7 @@ fn read_metrics(path: &Path) -> bags::metrics::RunMetrics {
 
 fn compare_two(a: &Path, b: &Path, out: &Path) {
     let runs = vec![RunSeries::read(a).expect("a"), RunSeries::read(b).expect("b")];
-    bags::compare::compare(&runs, out, &MetricsSettings::default(), "svg").expect("compare");
+    acrobot_study::report::compare::compare(&runs, out, &MetricsSettings::default(), "svg").expect("compare");
 }
 
 fn best_of<F: FnMut()>(n: usize, mut f: F) -> f64 {

@@ -5,17 +5,19 @@
 //!   rosbag2 `metadata.yaml`; [`qos`]: rosbag2's QoS YAML.
 //! * [`scan`]: offset-aware walk over a file; [`recover`]: salvage after a kill.
 //! * [`recorder`]: the threaded recorder core (queue → writer, SIGINT/SIGTERM).
-//! * [`reader`]: bag → typed time series; [`metrics`]: run metrics.
-//! * [`compare`]: overlay figures + metrics table; [`report`] and [`discussion`]: the study report.
+//! * [`reader`]: bag → the study's time series (`acrobot_study::recorded::RunSeries`);
+//!   [`metrics`]: their metrics under the study's one success definition;
+//!   [`animate`]: a GIF of a recorded run.
+//!
+//! The comparison figures, the report and its discussion are the study's
+//! (`acrobot_study::report`); callers read the bags here and hand the series over.
 
+pub mod animate;
 pub mod bagdir;
-pub mod compare;
-pub mod discussion;
 pub mod metrics;
 pub mod error;
 pub mod qos;
 pub mod reader;
-pub mod report;
 pub mod recorder;
 pub mod recorder_node;
 pub mod recover;

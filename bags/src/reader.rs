@@ -15,6 +15,9 @@
 //! * MCAP metadata records (run, scenario, plant parameters, …); the plant
 //!   parameters (`plant_parameters` record, one key per field) default to the
 //!   course model when absent.
+//!
+//! The series type ([`RunSeries`]) belongs to the study (`acrobot_study::recorded`), which
+//! measures and compares recorded runs; this module fills it from a bag ([`ReadRun`]).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -22,54 +25,10 @@ use std::path::{Path, PathBuf};
 use acrobot_msgs::{ControllerStatus, Float64, HybridStatus, JointState, RosMessage};
 use acrobot_sim::{AcrobotParams, State};
 
+pub use acrobot_study::recorded::{HybridSample, RunSeries, StatusSample};
+
 use crate::error::{BagError, BagResult};
 use crate::scan::{read_strict, Scan};
-
-/// One controller status sample.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
-pub struct StatusSample {
-    /// Seconds from the first joint state (header stamp).
-    pub t: f64,
-    pub topic: String,
-    pub controller: String,
-    pub mode: String,
-    pub solve_time_s: f64,
-    pub solver_status: String,
-}
-
-/// One hybrid switcher status sample.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
-pub struct HybridSample {
-    pub t: f64,
-    pub mode: String,
-    pub active_candidate: String,
-    pub switch_count: u32,
-    pub fallback: bool,
-}
-
-/// The typed content of one run.
-#[derive(Clone, Debug)]
-pub struct RunSeries {
-    pub path: PathBuf,
-    /// Human label (scenario name from metadata, else the file stem).
-    pub label: String,
-    /// Joint-state times (s, relative to the first stamp) and states.
-    pub t: Vec<f64>,
-    pub x: Vec<State>,
-    /// Applied torque reported with each joint state (NaN when absent).
-    pub u_applied: Vec<f64>,
-    /// Absolute stamp of the first joint state (s), the time origin.
-    pub t0: f64,
-    /// `/acrobot/effort` commands: (seconds from the first log time, torque).
-    pub effort_cmd: Vec<(f64, f64)>,
-    pub status: Vec<StatusSample>,
-    pub hybrid: Vec<HybridSample>,
-    pub params: AcrobotParams,
-    /// MCAP metadata records by name.
-    pub metadata: BTreeMap<String, BTreeMap<String, String>>,
-    /// Message counts per topic.
-    pub counts: BTreeMap<String, u64>,
-}
 
 fn decode<T: RosMessage>(path: &Path, topic: &str, index: usize, log_time: u64, data: &[u8]) -> BagResult<T> {
     acrobot_msgs::from_cdr::<T>(data).map_err(|e| BagError::Decode {
@@ -117,16 +76,22 @@ pub fn params_metadata(p: &AcrobotParams) -> BTreeMap<String, String> {
         .collect()
 }
 
-impl RunSeries {
+/// Reading a bag into the study's [`RunSeries`].
+pub trait ReadRun: Sized {
     /// Read and decode a bag file (`.mcap`) or a bag directory (its first `.mcap`).
-    pub fn read(path: &Path) -> BagResult<Self> {
+    fn read(path: &Path) -> BagResult<Self>;
+    /// Decode an already scanned file.
+    fn from_scan(path: &Path, scan: &Scan) -> BagResult<Self>;
+}
+
+impl ReadRun for RunSeries {
+    fn read(path: &Path) -> BagResult<Self> {
         let file = resolve_mcap(path)?;
         let scan = read_strict(&file)?;
         Self::from_scan(&file, &scan)
     }
 
-    /// Decode an already scanned file.
-    pub fn from_scan(path: &Path, scan: &Scan) -> BagResult<Self> {
+    fn from_scan(path: &Path, scan: &Scan) -> BagResult<Self> {
         let metadata: BTreeMap<String, BTreeMap<String, String>> = scan.metadata.iter().cloned().collect();
         let label = metadata
             .get("run")
@@ -210,14 +175,6 @@ impl RunSeries {
             counts: scan.counts(),
         })
     }
-
-    /// Error unless the bag has joint states.
-    pub fn require_states(&self) -> BagResult<()> {
-        if self.t.is_empty() {
-            return Err(BagError::MissingData { path: self.path.clone(), reason: "no sensor_msgs/msg/JointState messages on /joint_states".into() });
-        }
-        Ok(())
-    }
 }
 
 /// A `.mcap` path, or the first `.mcap` listed in a bag directory.
@@ -235,4 +192,12 @@ pub fn resolve_mcap(path: &Path) -> BagResult<PathBuf> {
         return Err(BagError::from_io(path, std::io::Error::from(std::io::ErrorKind::NotFound)));
     }
     Ok(path.to_path_buf())
+}
+
+/// The run has joint states (else a [`BagError::MissingData`] naming the file).
+pub fn require_states(run: &RunSeries) -> BagResult<()> {
+    if run.t.is_empty() {
+        return Err(BagError::MissingData { path: run.path.clone(), reason: "no sensor_msgs/msg/JointState messages on /joint_states".into() });
+    }
+    Ok(())
 }

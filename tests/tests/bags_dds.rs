@@ -14,6 +14,7 @@
 #[path = "dds_common/mod.rs"]
 mod dds_common;
 
+use bags::reader::ReadRun;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 

@@ -3,6 +3,7 @@
 //! data or a typed error (`Corrupt` naming the offset), and `recover` always
 //! produces a readable file from whatever prefix is intact.
 
+use bags::reader::ReadRun;
 use std::sync::OnceLock;
 
 use acrobot_sim::{AcrobotParams, Integrator, Plant, SampledOptions, State, ZeroTorque};

@@ -9,6 +9,7 @@
 //! rosidl compute independently (`peers/type_hash_rosbags.py`); rosbags' `AnyReader` on the bag
 //! directory also re-hashes every schema itself and refuses a bag whose hash differs.
 
+use bags::reader::ReadRun;
 use acrobot_msgs::{ControllerStatus, Float64, HybridStatus, JointState, RosMessage};
 use acrobot_sim::{AcrobotParams, Control, Controller, Integrator, Plant, SampledOptions, SolverStatus, State};
 use bags::synth::{record_trajectory, RunMeta};

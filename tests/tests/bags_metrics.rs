@@ -5,6 +5,7 @@
 //! `bags::reader` + `bags::metrics` must agree; `compare` writes the three
 //! figures and tables whose CSV carries the same numbers.
 
+use bags::reader::ReadRun;
 use acrobot_sim::{AcrobotParams, Control, Controller, Integrator, Plant, SampledOptions, State};
 use bags::synth::{record_trajectory, RunMeta};
 use bags::{BagWriter, WriterSettings};
@@ -55,7 +56,7 @@ fn metrics_agree_with_numpy_on_mcap_ros2_data() {
     }
     // The near-upright start is in the region from t = 0; the success flag follows the stay.
     let runs: Vec<_> = paths.iter().map(|p| bags::reader::RunSeries::read(p).unwrap()).collect();
-    let out = bags::compare::compare(&runs, &dir.join("cmp"), &Default::default(), "svg").unwrap();
+    let out = acrobot_study::report::compare::compare(&runs, &dir.join("cmp"), &Default::default(), "svg").unwrap();
     assert_eq!(out.figures.len(), 3);
     for f in &out.figures {
         let svg = std::fs::read_to_string(f).unwrap();

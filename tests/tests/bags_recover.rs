@@ -11,6 +11,7 @@
 //! values as generated, the last recovered message less than 1 s before the
 //! kill, and the Python `mcap` reader agrees on the count.
 
+use bags::reader::ReadRun;
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};

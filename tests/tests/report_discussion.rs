@@ -1,15 +1,13 @@
 //! The report's Task 6 discussion numbers against an independent reader: torque
 //! smoothness (max |Δu| and where, 95th-percentile step, Σ|Δu|, first mode switch and the
 //! jump there) from `peers/report_smoothness.py` (`mcap` + `mcap_ros2` + numpy) must equal
-//! `bags::discussion::smoothness` on the same bags, and the generated report must state
+//! `acrobot_study::report::discussion::smoothness` on the same bags, and the generated report must state
 //! those numbers and the caller's success rates / robustness verdicts.
-//!
-//! `report_task54_matches_the_hybrid_cli`: the report's Task 4 robustness verdicts and the
-//! Task 5.4 success rates of both hybrids are those of `acrobot hybrid [--controller rl]
-//! --starts N --seed S --json` (needs `cargo build --release -p acrobot_bringup`; no DDS).
+//! (The CLI / report / demo / bag agreement is `study_agreement.rs`.)
 
+use bags::reader::ReadRun;
 use acrobot_sim::{AcrobotParams, Control, Controller, Integrator, Plant, SampledOptions, State};
-use bags::discussion::{smoothness, ControllerFacts, StudyFacts};
+use acrobot_study::report::discussion::{smoothness, ControllerFacts, StudyFacts};
 use bags::synth::{record_trajectory, RunMeta};
 use bags::{BagWriter, WriterSettings};
 
@@ -68,8 +66,9 @@ fn smoothness_matches_numpy_and_report_states_it() {
             ControllerFacts { label: "B".into(), success_rate: Some(1.0 / 7.0), robustness: vec![("m2".into(), true), ("noise".into(), true)], build: vec!["training".into()], ..Default::default() },
         ],
     };
-    let opts = bags::report::ReportOptions { out_dir: dir.join("report"), bags: paths.clone(), ocp: false, facts: Some(facts), ..Default::default() };
-    let rep = bags::report::generate(&opts).unwrap();
+    let runs = paths.iter().map(|p| bags::reader::RunSeries::read(p).unwrap()).collect();
+    let opts = acrobot_study::report::ReportOptions { out_dir: dir.join("report"), runs, ocp: false, facts: Some(facts), ..Default::default() };
+    let rep = acrobot_study::report::generate(&opts).unwrap();
     let md = std::fs::read_to_string(&rep.markdown).unwrap();
     let d = &md[md.find("### Discussion").expect("a generated discussion")..];
     let (a, b) = (&ours[0], &ours[1]);
@@ -81,39 +80,4 @@ fn smoothness_matches_numpy_and_report_states_it() {
     assert!(d.contains("**Robustness (A):** fails m2") && d.contains("**Robustness (B):** survives every perturbation run"), "{d}");
     assert!(d.contains("- A: a model.") && d.contains("- B: training."), "{d}");
     assert_eq!(rep.numbers["task6"]["smoothness"][1]["total_variation"].as_f64().unwrap(), b.total_variation);
-}
-
-fn acrobot(args: &[&str]) -> serde_json::Value {
-    let target = std::env::var("CARGO_TARGET_DIR").map(std::path::PathBuf::from).unwrap_or_else(|_| tests::peer::workspace_root().join("target"));
-    let exe = target.join("release").join("acrobot");
-    assert!(exe.exists(), "{} not found: run `cargo build --release -p acrobot_bringup` first", exe.display());
-    let out = std::process::Command::new(&exe).current_dir(tests::peer::workspace_root()).args(args).output().expect("run acrobot");
-    assert!(out.status.success(), "acrobot {args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
-    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("acrobot {args:?}: stdout is not one JSON object: {e}"))
-}
-
-#[test]
-fn report_task54_matches_the_hybrid_cli() {
-    let dir = tests::peer::workspace_root().join("target").join("bags-tests").join(format!("report54-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let d = |n: &str| dir.join(n).display().to_string();
-    let rep = acrobot(&["--json", "--out", &d("rep"), "report", "--no-ocp", "--starts", "5", "--seed", "3", "--rl-episodes", "2"]);
-    let n = &rep["numbers"];
-    let mb = acrobot(&["--json", "--out", &d("mb"), "hybrid", "--no-gif", "--starts", "5", "--seed", "3"]);
-    let rl = acrobot(&["--json", "--out", &d("rl"), "hybrid", "--controller", "rl", "--no-gif", "--starts", "5", "--seed", "3"]);
-    let nominal = acrobot(&["--json", "--out", &d("nom"), "hybrid", "--no-gif"]);
-    assert_eq!(n["Tasks 3.2 and 4"]["seeded_starts"]["success_rate"], mb["success_rate"], "model-based success rate");
-    assert_eq!(n["Task 5.4"]["model_based"]["success_rate"], mb["success_rate"]);
-    assert_eq!(n["Task 5.4"]["rl_hybrid"]["success_rate"], rl["success_rate"], "RL hybrid success rate");
-    assert_eq!(n["Task 5.4"]["rl_hybrid"]["basin"]["switch_level"], rl["basin"]["switch_level"]);
-    let rob = nominal["robustness"].as_object().expect("robustness runs");
-    assert_eq!(rob.len(), 3);
-    for (case, v) in rob {
-        assert_eq!(n["Tasks 3.2 and 4"]["robustness"][case]["success"], v["success"], "robustness {case}");
-        assert_eq!(n["Tasks 3.2 and 4"]["robustness"][case]["region_reached_s"], v["region_reached_s"], "robustness {case}");
-    }
-    assert_eq!(n["Task 5.4"]["rl_hybrid"]["robustness"].as_object().map(|m| m.len()), Some(3));
-    let md = std::fs::read_to_string(dir.join("rep").join("report.md")).unwrap();
-    assert!(md.contains("## Task 5.4") && md.contains("**Robustness runs**"), "sections present");
-    assert!(!md.contains("### Discussion"), "no Task 6 without two bags");
 }

@@ -11,6 +11,8 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use serde_json::json;
 
+use bags::reader::ReadRun;
+
 use crate::common::Common;
 
 #[derive(clap::Args, Debug)]
@@ -70,7 +72,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         BagCommand::Animate { file } => {
             let run = bags::reader::RunSeries::read(file)?;
             let gif = gif_path(common, file)?;
-            bags::compare::animate(&run, &gif)?;
+            bags::animate::animate(&run, &gif)?;
             common.note(format!("wrote {}", gif.display()));
             common.emit(&json!({"gif": gif, "samples": run.t.len()}), || format!("{}", gif.display()));
         }

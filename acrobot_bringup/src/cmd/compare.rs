@@ -6,6 +6,7 @@
 
 use std::path::PathBuf;
 
+use bags::reader::ReadRun;
 use serde_json::json;
 
 use crate::common::Common;
@@ -29,7 +30,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let mut settings = bags::metrics::MetricsSettings::default();
     settings.criterion.hold_s = args.hold;
     let out = common.out_dir()?;
-    let res = bags::compare::compare(&runs, out, &settings, if args.png { "png" } else { "svg" })?;
+    let res = acrobot_study::report::compare::compare(&runs, out, &settings, if args.png { "png" } else { "svg" })?;
     for f in res.figures.iter().chain([&res.table_md, &res.table_csv]) {
         common.note(format!("wrote {}", f.display()));
     }
@@ -40,6 +41,6 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         "table_csv": res.table_csv,
         "elapsed_s": started.elapsed().as_secs_f64(),
     });
-    common.emit(&v, || bags::compare::table_markdown(&res.runs));
+    common.emit(&v, || acrobot_study::report::compare::table_markdown(&res.runs));
     Ok(())
 }

@@ -14,7 +14,7 @@ use std::time::Instant;
 use acrobot_ros::launch::{launch, LaunchOptions, RunReport};
 use anyhow::Context;
 use bags::metrics::{MetricsSettings, RunMetrics};
-use bags::reader::{resolve_mcap, RunSeries};
+use bags::reader::{resolve_mcap, ReadRun, RunSeries};
 use serde_json::json;
 
 use crate::cmd::run::scenario_path;
@@ -79,16 +79,21 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
 
     let compare_dir = args.report.join("compare");
     std::fs::create_dir_all(&compare_dir).with_context(|| format!("cannot create {}", compare_dir.display()))?;
-    let cmp = bags::compare::compare(&series, &compare_dir, &MetricsSettings::default(), "svg")?;
+    let cmp = acrobot_study::report::compare::compare(&series, &compare_dir, &MetricsSettings::default(), "svg")?;
     let report_file: Option<PathBuf> = if args.no_report {
         None
     } else {
         common.note("writing the study report (Tasks 1-6, every number computed now)...");
         // The robustness protocol takes about a minute: `acrobot report` has it, the demo does not.
-        let so = crate::cmd::report::StudyOptions { robustness: false, duration: args.duration, ..Default::default() };
-        let (extra, facts) = crate::cmd::report::study_sections(&args.report.join("figures"), &so)?;
-        let opts = bags::report::ReportOptions { out_dir: args.report.clone(), bags: series.iter().map(|s| s.path.clone()).collect(), extra, facts, ..Default::default() };
-        Some(bags::report::generate(&opts)?.markdown)
+        let study = acrobot_study::report::StudyOptions { robustness: false, duration: args.duration, ..Default::default() };
+        let opts = acrobot_study::report::ReportOptions {
+            out_dir: args.report.clone(),
+            runs: series.clone(),
+            study: Some(study),
+            generated_at: bags::writer::utc_stamp(bags::writer::now_ns()),
+            ..Default::default()
+        };
+        Some(acrobot_study::report::generate(&opts)?.markdown)
     };
 
     let verdicts: Vec<String> = cmp.runs.iter().map(verdict).collect();

@@ -3,7 +3,7 @@
 //! `robustness.svg` with success against the level of every criterion, the controllers
 //! overlaid. `--json` prints the result object (one controller) or `{"results": [...]}`.
 
-use acrobot_study::robustness::{evaluate, plot, Criterion, Protocol, Range, RobustnessResult, LEADERBOARD_BEST};
+use acrobot_study::robustness::{evaluate, plot, table, Criterion, Protocol, Range, RobustnessResult};
 use acrobot_study::{ControllerKind, Design, StudyError};
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -59,28 +59,6 @@ pub fn protocol(args: &Args) -> anyhow::Result<Protocol> {
     }
     p.validate()?;
     Ok(p)
-}
-
-/// One Markdown table of the scores, with the leaderboard's best entry for reference.
-pub fn table(results: &[RobustnessResult]) -> String {
-    let pct = |v: Option<f64>| v.map_or("—".to_string(), |x| format!("{:.0} %", 100.0 * x));
-    let mut s = String::from("| controller | model | velocity noise | torque noise | torque response | delay | overall |\n|---|---|---|---|---|---|---|\n");
-    for r in results {
-        let c = &r.criteria;
-        s += &format!(
-            "| {} | {} | {} | {} | {} | {} | **{:.3}** |\n",
-            r.controller,
-            pct(c.model),
-            pct(c.velocity_noise),
-            pct(c.torque_noise),
-            pct(c.torque_response),
-            pct(c.delay),
-            r.overall
-        );
-    }
-    let (name, v, overall) = LEADERBOARD_BEST;
-    s += &format!("| {name} | {} | {} | {} | {} | {} | {overall:.3} |\n", pct(Some(v[0])), pct(Some(v[1])), pct(Some(v[2])), pct(Some(v[3])), pct(Some(v[4])));
-    s
 }
 
 /// Run the protocol for `kinds`, with a progress bar per controller.

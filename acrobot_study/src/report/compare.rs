@@ -15,9 +15,8 @@ use std::path::{Path, PathBuf};
 use acrobot_sim::model::tip_height;
 use acrobot_viz::{HLine, Panel, Series};
 
-use crate::error::{BagError, BagResult};
-use crate::metrics::{compute, MetricsSettings, RunMetrics};
-use crate::reader::RunSeries;
+use crate::error::{Result, StudyError};
+use crate::recorded::{compute, MetricsSettings, RunMetrics, RunSeries};
 
 /// Points per curve at most.
 pub const MAX_POINTS: usize = 4000;
@@ -35,8 +34,8 @@ fn thin(v: &[f64], step: usize) -> Vec<f64> {
     v.iter().step_by(step.max(1)).copied().collect()
 }
 
-fn fig_err(e: acrobot_viz::VizError) -> BagError {
-    BagError::Figure(e.to_string())
+fn fig_err(e: acrobot_viz::VizError) -> StudyError {
+    StudyError::Figure(e.to_string())
 }
 
 /// Distinct legend labels (a `#k` suffix where labels repeat).
@@ -120,15 +119,15 @@ pub fn table_csv(m: &[RunMetrics]) -> String {
 }
 
 /// Write the three figures (`ext` = `svg` or `png`) and the tables into `out`.
-pub fn compare(runs: &[RunSeries], out: &Path, settings: &MetricsSettings, ext: &str) -> BagResult<CompareOutput> {
+pub fn compare(runs: &[RunSeries], out: &Path, settings: &MetricsSettings, ext: &str) -> Result<CompareOutput> {
     if runs.is_empty() {
-        return Err(BagError::InvalidSettings("compare needs at least one bag".into()));
+        return Err(StudyError::bad("bags", "compare needs at least one bag"));
     }
     if ext != "svg" && ext != "png" {
-        return Err(BagError::InvalidSettings(format!("figure format `{ext}` (use svg or png)")));
+        return Err(StudyError::bad("format", format!("figure format `{ext}` (use svg or png)")));
     }
-    std::fs::create_dir_all(out).map_err(|e| BagError::from_io(out, e))?;
-    let metrics = runs.iter().map(|r| compute(r, settings)).collect::<BagResult<Vec<_>>>()?;
+    std::fs::create_dir_all(out).map_err(|e| StudyError::io(out, e))?;
+    let metrics = runs.iter().map(|r| compute(r, settings)).collect::<Result<Vec<_>>>()?;
     let names = labels(runs);
     let mut u_panel = Panel::new("Control input u(t)", "t [s]", "u [N m]");
     let mut th1 = Panel::new("θ1(t)", "t [s]", "θ1 [rad]").hline(HLine::new(std::f64::consts::PI, "upright θ1 = π"));
@@ -154,29 +153,8 @@ pub fn compare(runs: &[RunSeries], out: &Path, settings: &MetricsSettings, ext: 
     acrobot_viz::save_panels(&f3, "Task 6: tip height", &[tip], 1).map_err(fig_err)?;
     let md = out.join("metrics.md");
     let csv = out.join("metrics.csv");
-    std::fs::write(&md, table_markdown(&metrics)).map_err(|e| BagError::from_io(&md, e))?;
-    std::fs::write(&csv, table_csv(&metrics)).map_err(|e| BagError::from_io(&csv, e))?;
+    std::fs::write(&md, table_markdown(&metrics)).map_err(|e| StudyError::io(&md, e))?;
+    std::fs::write(&csv, table_csv(&metrics)).map_err(|e| StudyError::io(&csv, e))?;
     Ok(CompareOutput { figures: vec![f1, f2, f3], table_md: md, table_csv: csv, runs: metrics })
 }
 
-/// A GIF of one run (`acrobot bag animate`), labelled with the hybrid mode when recorded.
-pub fn animate(run: &RunSeries, gif: &Path) -> BagResult<()> {
-    run.require_states()?;
-    let mut opts = acrobot_viz::AnimOptions { title: run.label.clone(), ..Default::default() };
-    if !run.hybrid.is_empty() {
-        // Mode in force at each joint-state time (last status at or before t).
-        let mut j = 0;
-        let labels = run
-            .t
-            .iter()
-            .map(|&t| {
-                while j + 1 < run.hybrid.len() && run.hybrid[j + 1].t <= t {
-                    j += 1;
-                }
-                run.hybrid[j].mode.clone()
-            })
-            .collect();
-        opts.labels = Some(labels);
-    }
-    acrobot_viz::animate_acrobot(gif, &run.params, &run.t, &run.x, &opts).map_err(fig_err)
-}

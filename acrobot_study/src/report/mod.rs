@@ -13,9 +13,9 @@
 //! * Task 3.1 — the minimum-effort swing-up (multiple shooting + SQP): status,
 //!   cost ∫u² dt, max |u|, terminal error, figure;
 //! * Task 6 — the comparison of recorded runs (the bags given with `--bags`):
-//!   the three overlay figures and the metrics table of [`crate::compare`],
+//!   the three overlay figures and the metrics table of [`compare`],
 //!   and a discussion generated from those metrics, the bags' torque smoothness
-//!   and the caller's [`StudyFacts`] ([`crate::discussion`]).
+//!   and the caller's [`StudyFacts`] ([`discussion`]).
 //!
 //! The CLI (`acrobot_bringup/src/cmd/report.rs`) adds, through
 //! [`ReportOptions::extra`], Tasks 3.2 and 4 (the MPC-tracked swing-up and the
@@ -35,18 +35,29 @@ use acrobot_sim::model::{energy, upright};
 use acrobot_sim::{AcrobotParams, State};
 use acrobot_viz::{HLine, Panel, Series};
 
-use crate::compare::{compare, table_markdown};
-use crate::error::{BagError, BagResult};
-use crate::discussion::{discussion, smoothness, StudyFacts};
-use crate::metrics::MetricsSettings;
-use crate::reader::RunSeries;
+pub mod compare;
+pub mod discussion;
+pub mod sections;
+
+pub use sections::{study_sections, StudyOptions};
+
+use compare::{compare, table_markdown};
+use discussion::{discussion, smoothness, StudyFacts};
+
+use crate::error::{Result, StudyError};
+use crate::recorded::{MetricsSettings, RunSeries};
 
 /// What to put in the report.
 #[derive(Clone, Debug)]
 pub struct ReportOptions {
     pub out_dir: PathBuf,
-    /// Recorded runs for Task 6 (model-based and RL); the section needs at least two.
-    pub bags: Vec<PathBuf>,
+    /// Recorded runs for Task 6 (model-based and RL, read by the caller from the bags);
+    /// the section needs at least two.
+    pub runs: Vec<RunSeries>,
+    /// The study's sections (hybrids, policies, robustness); `None` leaves them out.
+    pub study: Option<StudyOptions>,
+    /// When the report was generated (written in its header when not empty).
+    pub generated_at: String,
     /// Solve the swing-up OCP (Task 3.1; a few seconds).
     pub ocp: bool,
     pub params: AcrobotParams,
@@ -72,7 +83,7 @@ pub struct ExtraSection {
 
 impl Default for ReportOptions {
     fn default() -> Self {
-        Self { out_dir: PathBuf::from("report"), bags: Vec::new(), ocp: true, params: AcrobotParams::default(), extra: Vec::new(), facts: None }
+        Self { out_dir: PathBuf::from("report"), runs: Vec::new(), study: None, generated_at: String::new(), ocp: true, params: AcrobotParams::default(), extra: Vec::new(), facts: None }
     }
 }
 
@@ -87,12 +98,12 @@ pub struct ReportOutput {
     pub numbers: serde_json::Value,
 }
 
-fn fig(e: acrobot_viz::VizError) -> BagError {
-    BagError::Figure(e.to_string())
+fn fig(e: acrobot_viz::VizError) -> StudyError {
+    StudyError::Figure(e.to_string())
 }
 
-fn sim(e: impl std::fmt::Display) -> BagError {
-    BagError::InvalidSettings(format!("simulation: {e}"))
+fn sim(e: impl std::fmt::Display) -> StudyError {
+    StudyError::design("simulation", e)
 }
 
 fn mat_md<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> String {
@@ -117,7 +128,7 @@ struct Ctx {
 }
 
 impl Ctx {
-    fn figure(&mut self, name: &str, title: &str, panels: &[Panel], columns: usize) -> BagResult<String> {
+    fn figure(&mut self, name: &str, title: &str, panels: &[Panel], columns: usize) -> Result<String> {
         let path = self.fig_dir.join(name);
         acrobot_viz::save_panels(&path, title, panels, columns).map_err(fig)?;
         self.figures.push(path);
@@ -125,7 +136,7 @@ impl Ctx {
     }
 }
 
-fn task1(c: &mut Ctx, p: &AcrobotParams) -> BagResult<()> {
+fn task1(c: &mut Ctx, p: &AcrobotParams) -> Result<()> {
     let x0 = State::new(0.3, 0.4, 0.0, 0.0);
     // max_step 0.02 s so the figure is smooth (scipy's default tolerances otherwise).
     let traj = acrobot_sim::simulate_continuous(p, |_, _| 0.0, &x0, 10.0, Rk45Options { max_step: 0.02, ..Rk45Options::default() }).map_err(sim)?;
@@ -163,7 +174,7 @@ fn task1(c: &mut Ctx, p: &AcrobotParams) -> BagResult<()> {
     Ok(())
 }
 
-fn task2(c: &mut Ctx, p: &AcrobotParams) -> BagResult<()> {
+fn task2(c: &mut Ctx, p: &AcrobotParams) -> Result<()> {
     let eq = upright_equilibrium(p);
     let x_eq = State::from_row_slice(&eq.x);
     let lin = linearize(p, &x_eq, eq.u);
@@ -193,8 +204,8 @@ fn task2(c: &mut Ctx, p: &AcrobotParams) -> BagResult<()> {
     let mut u_panel = Panel::new("LQR torque", "t [s]", "u [N m]");
     for (q, r) in weights {
         let label = format!("Q = diag({}, {}, {}, {}), R = {r}", q[0], q[1], q[2], q[3]);
-        let qm = diag_q(&q).map_err(|e| BagError::InvalidSettings(e.to_string()))?;
-        let (ctrl, sol) = LqrController::upright_with_solution(p, &qm, r, None).map_err(|e| BagError::InvalidSettings(e.to_string()))?;
+        let qm = diag_q(&q).map_err(|e| StudyError::design("lqr", e))?;
+        let (ctrl, sol) = LqrController::upright_with_solution(p, &qm, r, None).map_err(|e| StudyError::design("lqr", e))?;
         let traj = acrobot_sim::simulate_continuous(p, |_, x| ctrl.law(x), &x0, 10.0, Rk45Options::course()).map_err(sim)?;
         let st = settling_times(&traj.t, &traj.x, &upright());
         let fmt = |v: Option<f64>| v.map_or("not settled".to_string(), |s| format!("{s:.2}"));
@@ -245,10 +256,10 @@ fn task2(c: &mut Ctx, p: &AcrobotParams) -> BagResult<()> {
     Ok(())
 }
 
-fn task3(c: &mut Ctx, p: &AcrobotParams) -> BagResult<()> {
+fn task3(c: &mut Ctx, p: &AcrobotParams) -> Result<()> {
     use acrobot_control::ocp::{solve, InitialGuess, SqpSettings, SwingUpProblem};
     let problem = SwingUpProblem { params: *p, ..SwingUpProblem::default() };
-    let sol = solve(&problem, &SqpSettings::default(), &InitialGuess::LinearInterpolation).map_err(|e| BagError::InvalidSettings(format!("swing-up OCP: {e}")))?;
+    let sol = solve(&problem, &SqpSettings::default(), &InitialGuess::LinearInterpolation).map_err(|e| StudyError::design("swing-up OCP", e))?;
     let tr = &sol.trajectory;
     writeln!(c.md, "## Task 3.1 — minimum-effort swing-up (trajectory optimization)\n").ok();
     writeln!(
@@ -290,12 +301,11 @@ fn task3(c: &mut Ctx, p: &AcrobotParams) -> BagResult<()> {
     Ok(())
 }
 
-fn task6(c: &mut Ctx, bags: &[PathBuf], out: &Path, facts: Option<&StudyFacts>) -> BagResult<()> {
-    let runs = bags.iter().map(|b| RunSeries::read(b)).collect::<BagResult<Vec<_>>>()?;
+fn task6(c: &mut Ctx, runs: &[RunSeries], out: &Path, facts: Option<&StudyFacts>) -> Result<()> {
     let dir = out.join("figures");
-    let res = compare(&runs, &dir, &MetricsSettings::default(), "svg")?;
+    let res = compare(runs, &dir, &MetricsSettings::default(), "svg")?;
     writeln!(c.md, "## Task 6 — model-based vs RL, from the recorded bags\n").ok();
-    writeln!(c.md, "Runs: {}.\n", bags.iter().map(|b| format!("`{}`", b.display())).collect::<Vec<_>>().join(", ")).ok();
+    writeln!(c.md, "Runs: {}.\n", runs.iter().map(|r| format!("`{}`", r.path.display())).collect::<Vec<_>>().join(", ")).ok();
     for (f, t) in res.figures.iter().zip(["Control inputs", "Joint angles", "Tip height"]) {
         let name = f.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
         writeln!(c.md, "![{t}](figures/{name})\n").ok();
@@ -311,10 +321,15 @@ fn task6(c: &mut Ctx, bags: &[PathBuf], out: &Path, facts: Option<&StudyFacts>) 
 }
 
 /// Generate the report into `opts.out_dir` (`report.md`, `figures/`).
-pub fn generate(opts: &ReportOptions) -> BagResult<ReportOutput> {
-    opts.params.validate().map_err(|e| BagError::InvalidSettings(e.to_string()))?;
+pub fn generate(opts: &ReportOptions) -> Result<ReportOutput> {
+    opts.params.validate().map_err(|e| StudyError::bad("params", e.to_string()))?;
     let fig_dir = opts.out_dir.join("figures");
-    std::fs::create_dir_all(&fig_dir).map_err(|e| BagError::from_io(&fig_dir, e))?;
+    std::fs::create_dir_all(&fig_dir).map_err(|e| StudyError::io(&fig_dir, e))?;
+    let (study_extra, study_facts) = match &opts.study {
+        Some(o) => study_sections(&fig_dir, o)?,
+        None => (vec![], None),
+    };
+    let facts = opts.facts.clone().or(study_facts);
     let mut c = Ctx { md: String::new(), figures: Vec::new(), sections: Vec::new(), numbers: serde_json::Map::new(), fig_dir };
     let p = opts.params;
     let mut body = Ctx { md: String::new(), ..c };
@@ -323,22 +338,22 @@ pub fn generate(opts: &ReportOptions) -> BagResult<ReportOutput> {
     if opts.ocp {
         task3(&mut body, &p)?;
     }
-    for e in &opts.extra {
+    for e in study_extra.iter().chain(&opts.extra) {
         body.md += &e.markdown;
         body.md += "\n";
         body.figures.extend(e.figures.iter().cloned());
         body.numbers.insert(e.name.clone(), e.numbers.clone());
         body.sections.push(e.name.clone());
     }
-    if opts.bags.len() >= 2 {
-        task6(&mut body, &opts.bags, &opts.out_dir, opts.facts.as_ref())?;
+    if opts.runs.len() >= 2 {
+        task6(&mut body, &opts.runs, &opts.out_dir, facts.as_ref())?;
     }
     c = body;
     let header = format!(
-        "# Acrobot control study — the completed course notebook\n\nGenerated by `acrobot report` (version {}) at {}; every number below was computed \
+        "# Acrobot control study — the completed course notebook\n\nGenerated by `acrobot report` (version {}){}; every number below was computed \
          while this file was written. Plant: m1 = {}, m2 = {}, l1 = {}, l2 = {}, lc1 = {}, lc2 = {}, I1 = {}, I2 = {}, g = {}.\n\nSections: {}.\n\n",
         env!("CARGO_PKG_VERSION"),
-        crate::writer::utc_stamp(crate::writer::now_ns()),
+        if opts.generated_at.is_empty() { String::new() } else { format!(" at {}", opts.generated_at) },
         p.m1,
         p.m2,
         p.l1,
@@ -351,6 +366,6 @@ pub fn generate(opts: &ReportOptions) -> BagResult<ReportOutput> {
         c.sections.join(", ")
     );
     let md_path = opts.out_dir.join("report.md");
-    std::fs::write(&md_path, header + &c.md).map_err(|e| BagError::from_io(&md_path, e))?;
+    std::fs::write(&md_path, header + &c.md).map_err(|e| StudyError::io(&md_path, e))?;
     Ok(ReportOutput { markdown: md_path, figures: c.figures, sections: c.sections, numbers: serde_json::Value::Object(c.numbers) })
 }

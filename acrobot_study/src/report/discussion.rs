@@ -13,8 +13,7 @@
 
 use std::fmt::Write as _;
 
-use crate::metrics::RunMetrics;
-use crate::reader::RunSeries;
+use crate::recorded::{RunMetrics, RunSeries};
 
 /// Window after a mode change in which the torque jump is attributed to the switch [s].
 pub const SWITCH_WINDOW_S: f64 = 0.06;
@@ -255,7 +254,7 @@ pub fn discussion(m: &[RunMetrics], smooth: &[Smoothness], facts: Option<&StudyF
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::reader::HybridSample;
+    use crate::recorded::HybridSample;
 
     fn series(u: &[f64], modes: &[&str]) -> RunSeries {
         let t: Vec<f64> = (0..u.len()).map(|k| 0.05 * k as f64).collect();
@@ -313,7 +312,7 @@ mod tests {
             longest_upright_s: if ok { 15.0 } else { 1.0 },
             int_u2: e,
             peak_abs_u: 5.0,
-            tip_height: crate::metrics::TipStats { min: -2.0, max: 2.0, mean: 0.0, final_value: 2.0 },
+            tip_height: crate::recorded::TipStats { min: -2.0, max: 2.0, mean: 0.0, final_value: 2.0 },
             mode_switches: 1,
             solve_time: Default::default(),
         };

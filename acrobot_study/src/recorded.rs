@@ -1,0 +1,264 @@
+//! Recorded runs (from bags) as the study measures them: the series type [`RunSeries`]
+//! (filled by `bags::reader`), and its metrics under the one success definition.
+//!
+//! With joint-state samples (t_k, x_k, u_k), k = 0…N−1:
+//!
+//! * **success**: [`crate::success::judge`] — the run ends within ε of upright, stays in the
+//!   course's capture region for the last 10 s, and a hybrid (a bag with `HybridStatus`
+//!   samples) is in `stabilize` meanwhile;
+//! * **time to reach**: t of the first sample in the region; **stayed from**: the start of
+//!   the final stay; the longest uninterrupted stay is reported too;
+//! * **time to settle**: the 2 % settling time toward upright, the largest of the four
+//!   components' ([`acrobot_sim::metrics::settling_times`], angles wrapped);
+//! * **∫u² dt** = Σ u_k² (t_{k+1} − t_k) (the torque is held over each step) and
+//!   **peak |u|** = max |u_k|, from the applied torque the simulator reports;
+//! * **tip height** y_tip = −l1 cos θ1 − l2 cos(θ1 + θ2): min, max, mean, final;
+//! * **mode switches**: changes of the hybrid mode between consecutive `HybridStatus`
+//!   samples (else of the controller mode in `ControllerStatus`);
+//! * **solve time**: count, mean, median, p95 and max of `ControllerStatus.solve_time`
+//!   over the answers of solvers (status other than `not_applicable`), or over all answers
+//!   when no controller reports a solver status.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use acrobot_sim::metrics::settling_times;
+use acrobot_sim::model::{tip_height, upright};
+use acrobot_sim::{AcrobotParams, Mode, State};
+
+use crate::error::{Result, StudyError};
+pub use crate::metrics::TipStats;
+use crate::success::{judge, Failure, SuccessCriterion};
+
+/// One controller status sample.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct StatusSample {
+    /// Seconds from the first joint state (header stamp).
+    pub t: f64,
+    pub topic: String,
+    pub controller: String,
+    pub mode: String,
+    pub solve_time_s: f64,
+    pub solver_status: String,
+}
+
+/// One hybrid switcher status sample.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct HybridSample {
+    pub t: f64,
+    pub mode: String,
+    pub active_candidate: String,
+    pub switch_count: u32,
+    pub fallback: bool,
+}
+
+/// The typed content of one recorded run.
+#[derive(Clone, Debug, Default)]
+pub struct RunSeries {
+    pub path: PathBuf,
+    /// Human label (scenario name from metadata, else the file stem).
+    pub label: String,
+    /// Joint-state times (s, relative to the first stamp) and states.
+    pub t: Vec<f64>,
+    pub x: Vec<State>,
+    /// Applied torque reported with each joint state (NaN when absent).
+    pub u_applied: Vec<f64>,
+    /// Absolute stamp of the first joint state (s), the time origin.
+    pub t0: f64,
+    /// `/acrobot/effort` commands: (seconds from the first log time, torque).
+    pub effort_cmd: Vec<(f64, f64)>,
+    pub status: Vec<StatusSample>,
+    pub hybrid: Vec<HybridSample>,
+    pub params: AcrobotParams,
+    /// MCAP metadata records by name.
+    pub metadata: BTreeMap<String, BTreeMap<String, String>>,
+    /// Message counts per topic.
+    pub counts: BTreeMap<String, u64>,
+}
+
+
+impl RunSeries {
+    /// The run has joint states.
+    pub fn require_states(&self) -> Result<()> {
+        if self.t.is_empty() {
+            return Err(StudyError::Io { path: self.path.display().to_string(), reason: "no sensor_msgs/msg/JointState messages on /joint_states".into() });
+        }
+        Ok(())
+    }
+
+    /// The hybrid's decisions, when the bag has `HybridStatus` samples.
+    pub fn hybrid_modes(&self) -> Option<Vec<(f64, Mode)>> {
+        (!self.hybrid.is_empty()).then(|| self.hybrid.iter().map(|h| (h.t, Mode::parse(&h.mode).unwrap_or(Mode::Other))).collect())
+    }
+}
+
+/// Metric settings: the study's success criterion.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct MetricsSettings {
+    pub criterion: SuccessCriterion,
+}
+
+impl MetricsSettings {
+    /// Region bounds and hold time finite and positive.
+    pub fn validate(&self) -> Result<()> {
+        self.criterion.validate()
+    }
+}
+
+/// Summary statistics of a sample.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Stats {
+    pub count: usize,
+    pub min: f64,
+    pub max: f64,
+    pub mean: f64,
+    pub median: f64,
+    pub p95: f64,
+}
+
+impl Stats {
+    /// Statistics of the finite values (all zero when there are none).
+    pub fn of(values: impl Iterator<Item = f64>) -> Self {
+        let mut v: Vec<f64> = values.filter(|x| x.is_finite()).collect();
+        if v.is_empty() {
+            return Self::default();
+        }
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        let q = |p: f64| {
+            let pos = p * (n - 1) as f64;
+            let lo = pos.floor() as usize;
+            let hi = pos.ceil() as usize;
+            v[lo] + (v[hi] - v[lo]) * (pos - lo as f64)
+        };
+        Self { count: n, min: v[0], max: v[n - 1], mean: v.iter().sum::<f64>() / n as f64, median: q(0.5), p95: q(0.95) }
+    }
+}
+
+/// The metrics of one run.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct RunMetrics {
+    pub label: String,
+    pub file: String,
+    pub samples: usize,
+    pub duration_s: f64,
+    pub success: bool,
+    /// Why the run failed (the first unmet condition of the success definition).
+    pub failure: Option<Failure>,
+    pub time_to_reach_s: Option<f64>,
+    /// Start of the final uninterrupted stay in the region.
+    pub stayed_from_s: Option<f64>,
+    pub time_to_settle_s: Option<f64>,
+    /// Longest uninterrupted stay in the upright region (s).
+    pub longest_upright_s: f64,
+    pub int_u2: f64,
+    pub peak_abs_u: f64,
+    pub tip_height: TipStats,
+    pub mode_switches: usize,
+    /// Solve-time statistics in seconds.
+    pub solve_time: Stats,
+}
+
+fn count_changes<'a>(modes: impl Iterator<Item = &'a str>) -> usize {
+    let mut prev: Option<&str> = None;
+    let mut n = 0;
+    for m in modes {
+        if prev.is_some_and(|p| p != m) {
+            n += 1;
+        }
+        prev = Some(m);
+    }
+    n
+}
+
+/// Compute the metrics of a run.
+pub fn compute(run: &RunSeries, settings: &MetricsSettings) -> Result<RunMetrics> {
+    settings.validate()?;
+    run.require_states()?;
+    let n = run.t.len();
+    let t = &run.t;
+    let c = &settings.criterion;
+    let inside: Vec<bool> = run.x.iter().map(|x| c.region.contains(x)).collect();
+    // A hybrid's decisions (else none: the success definition then has no mode condition).
+    let modes = run.hybrid_modes();
+    let verdict = judge(t, &run.x, modes.as_deref(), c);
+    let time_to_reach_s = inside.iter().position(|&b| b).map(|k| t[k]);
+    let mut longest = 0.0_f64;
+    let mut k = 0;
+    while k < n {
+        if inside[k] {
+            let start = k;
+            while k < n && inside[k] {
+                k += 1;
+            }
+            let end_t = if k < n { t[k] } else { t[n - 1] };
+            longest = longest.max(end_t - t[start]);
+        } else {
+            k += 1;
+        }
+    }
+    let st = settling_times(t, &run.x, &upright());
+    let time_to_settle_s = if st.iter().all(|s| s.is_some()) { st.iter().flatten().copied().reduce(f64::max) } else { None };
+    let mut int_u2 = 0.0;
+    for k in 0..n.saturating_sub(1) {
+        let u = run.u_applied[k];
+        if u.is_finite() {
+            int_u2 += u * u * (t[k + 1] - t[k]);
+        }
+    }
+    let peak_abs_u = run.u_applied.iter().filter(|u| u.is_finite()).fold(0.0_f64, |m, u| m.max(u.abs()));
+    let tips: Vec<f64> = run.x.iter().map(|x| tip_height(&run.params, x)).collect();
+    let ts = Stats::of(tips.iter().copied());
+    let mode_switches = if !run.hybrid.is_empty() {
+        count_changes(run.hybrid.iter().map(|h| h.mode.as_str()))
+    } else {
+        count_changes(run.status.iter().map(|s| s.mode.as_str()))
+    };
+    Ok(RunMetrics {
+        label: run.label.clone(),
+        file: run.path.display().to_string(),
+        samples: n,
+        duration_s: t[n - 1] - t[0],
+        success: verdict.success,
+        failure: verdict.failure,
+        time_to_reach_s,
+        stayed_from_s: verdict.stayed_from_s,
+        time_to_settle_s,
+        longest_upright_s: longest,
+        int_u2,
+        peak_abs_u,
+        tip_height: TipStats { min: ts.min, max: ts.max, mean: ts.mean, final_value: *tips.last().unwrap_or(&f64::NAN) },
+        mode_switches,
+        solve_time: {
+            // Solver answers only (MPC, OCP-based), when there are any: static laws report
+            // `not_applicable` with zero time and would drown the statistics.
+            let solver = run.status.iter().filter(|s| s.solver_status != "not_applicable");
+            if solver.clone().next().is_some() {
+                Stats::of(solver.map(|s| s.solve_time_s))
+            } else {
+                Stats::of(run.status.iter().map(|s| s.solve_time_s))
+            }
+        },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stats_quantiles() {
+        let s = Stats::of([3.0, 1.0, 2.0, f64::NAN, 4.0].into_iter());
+        assert_eq!(s.count, 4);
+        assert_eq!(s.median, 2.5);
+        assert_eq!(s.min, 1.0);
+        assert!((s.p95 - 3.85).abs() < 1e-12);
+        assert_eq!(Stats::of(std::iter::empty()).count, 0);
+    }
+
+    #[test]
+    fn mode_changes() {
+        assert_eq!(count_changes(["a", "a", "b", "b", "a"].into_iter()), 2);
+        assert_eq!(count_changes(std::iter::empty()), 0);
+    }
+}
