@@ -2,7 +2,7 @@
 course's wrappers as the sidecar's task says), deterministic actions.
 
 usage: gym_policy_eval.py POLICY_DIR EPISODES SEED    (episode i: env.reset(seed=SEED + i))
-stdout: {"mean_reward", "std_reward", "success_rate", "mean_length", "episodes", "rewards"}
+stdout: {"mean_reward", "std_reward", "success_rate", "mean_length", "episodes", "rewards", "lengths"}
 """
 import json
 import os
@@ -69,7 +69,8 @@ def main():
         lengths.append(n)
     r = np.array(rewards)
     print(json.dumps({"mean_reward": float(r.mean()), "std_reward": float(r.std()), "success_rate": succ / episodes,
-                      "mean_length": float(np.mean(lengths)), "episodes": episodes, "rewards": rewards}))
+                      "mean_length": float(np.mean(lengths)), "episodes": episodes, "rewards": rewards,
+                      "lengths": lengths}))
 
 
 if __name__ == "__main__":

@@ -5,7 +5,7 @@ Reads one JSON object on stdin:
    "starts": [[4], ...], "duration": T, "hold": 10, "probe_states": [[4], ...]}
 and prints one JSON object:
   {"probe_torques": {"swingup": [...], "balance": [...]}, "s_matrix": [[4]x4],
-   "runs": [{"success", "switch_time_s", "upright_hold_s", "region_reached_s"}], "success_rate": f}
+   "runs": [{"success", "switch_time_s", "stayed_from_s", "region_reached_s", "events"}], "success_rate": f}
 
 Nothing here comes from the Rust code: the policies run in numpy straight from the
 safetensors file and the sidecar's documented formula; the plant is the course notebook's
@@ -117,16 +117,37 @@ def run(x0, sw, ba, s, level, duration, hold, u_max=5.0):
         xs.append(x.copy())
         ts.append((k + 1) * dt)
     switches = [t for t, m in events if m == "stabilize"]
-    hold_s = 0.0
-    if events and events[-1][1] == "stabilize":
-        ts0 = events[-1][0]
-        k0 = next(i for i, tt in enumerate(ts) if tt >= ts0 - 1e-12)
-        leave = next((i for i in range(k0, len(xs)) if not in_region(xs[i])), None)
-        hold_s = (ts[leave] if leave is not None else ts[-1]) - ts0
-    reached = next((tt for tt, xx in zip(ts, xs) if in_region(xx)), None)
-    return {"success": bool(events and events[-1][1] == "stabilize" and hold_s >= hold - 1e-9),
-            "switch_time_s": switches[0] if switches else None, "upright_hold_s": hold_s,
-            "region_reached_s": reached}
+    # The study's success definition, written from its text: the run ends within
+    # eps = (0.1, 0.1, 0.5, 0.5) of upright (angles wrapped), the final uninterrupted stay in
+    # the course region lasts >= hold, and the hybrid is in stabilize at every decision of
+    # the last `hold` seconds.
+    inside = [in_region(xx) for xx in xs]
+    reached = next((tt for tt, ok in zip(ts, inside) if ok), None)
+    stayed_from = None
+    if inside[-1]:
+        k0 = len(inside) - 1
+        while k0 > 0 and inside[k0 - 1]:
+            k0 -= 1
+        stayed_from = ts[k0]
+    held = ts[-1] - stayed_from if stayed_from is not None else 0.0
+    xf = xs[-1]
+    ef = [abs(wrap(xf[0] - np.pi)), abs(wrap(xf[1])), abs(xf[2]), abs(xf[3])]
+    near = all(e < tol for e, tol in zip(ef, [0.1, 0.1, 0.5, 0.5]))
+    modes_at = []  # the mode decided at each control time
+    m = "swingup"
+    ev = iter(events)
+    nxt = next(ev, None)
+    for k in range(n):
+        while nxt is not None and nxt[0] <= k * dt + 1e-12:
+            m = nxt[1]
+            nxt = next(ev, None)
+        modes_at.append((k * dt, m))
+    window = [mm for tt, mm in modes_at if tt >= ts[-1] - hold - 1e-9]
+    stabilizing = bool(window) and all(mm == "stabilize" for mm in window)
+    success = reached is not None and held >= hold - 1e-9 and near and stabilizing
+    return {"success": bool(success), "switch_time_s": switches[0] if switches else None,
+            "stayed_from_s": stayed_from, "region_reached_s": reached,
+            "events": [[tt, mm] for tt, mm in events]}
 
 
 def main():

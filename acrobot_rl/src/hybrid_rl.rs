@@ -9,16 +9,15 @@
 //! V(x) ≤ c_in. c_in comes from [`estimate_basin`] run on the balancing *policy*: the
 //! largest V-sublevel set holding no failed sample, × the safety factor.
 //!
-//! **Success of a run** ([`run_metrics`], the model-based hybrid's definition): the last
-//! mode change is into `stabilize`, and from it on the state stays inside the course region
-//! for ≥ `hold_s` (10 s) until the end of the run.
+//! Runs of the hybrid are made and judged by the study (`acrobot_study`: its runner and its
+//! one success definition); this module only loads the policies and builds the controller.
 
 use std::f64::consts::PI;
 use std::path::Path;
 
-use acrobot_control::hybrid::{basin_slice, estimate_basin, BasinEstimate, BasinSettings, HybridController, HybridError, Mode, SwitchEvent, Switcher, SwitcherSettings};
+use acrobot_control::hybrid::{basin_slice, estimate_basin, BasinEstimate, BasinSettings, HybridController, HybridError, Mode, Switcher, SwitcherSettings};
 use acrobot_control::lqr::LqrController;
-use acrobot_sim::metrics::{settling_times, UprightRegion};
+use acrobot_sim::metrics::UprightRegion;
 use acrobot_sim::simulate::{simulate_sampled, Integrator, Plant, SampledOptions};
 use acrobot_sim::{AcrobotParams, State};
 use nalgebra::{Matrix4, Vector4};
@@ -62,16 +61,15 @@ pub struct RlHybridSettings {
     pub min_dwell_s: f64,
     /// Actuator limit [N·m].
     pub u_max: f64,
-    /// Run length [s] and required final upright hold [s].
+    /// Run length [s] (for the arrival states).
     pub duration: f64,
-    pub hold_s: f64,
     /// RK4 substeps of the plant per control period.
     pub substeps: usize,
 }
 
 impl Default for RlHybridSettings {
     fn default() -> Self {
-        Self { lqr_q: [10.0, 10.0, 1.0, 1.0], lqr_r: 1.0, enter_level: 1.0, exit_factor: 4.0, exit_region_scale: 1.5, min_dwell_s: 0.5, u_max: 5.0, duration: 30.0, hold_s: 10.0, substeps: 10 }
+        Self { lqr_q: [10.0, 10.0, 1.0, 1.0], lqr_r: 1.0, enter_level: 1.0, exit_factor: 4.0, exit_region_scale: 1.5, min_dwell_s: 0.5, u_max: 5.0, duration: 30.0, substeps: 10 }
     }
 }
 
@@ -89,8 +87,6 @@ impl RlHybridSettings {
             && self.min_dwell_s >= 0.0
             && pos(self.u_max)
             && pos(self.duration)
-            && pos(self.hold_s)
-            && self.hold_s <= self.duration
             && self.substeps > 0;
         if ok {
             Ok(())
@@ -199,121 +195,6 @@ fn upright_state() -> State {
 pub fn perturbed_starts(n: usize, seed: u64, amp: f64) -> Vec<State> {
     let mut rng = Pcg64::seed_from_u64(seed);
     (0..n).map(|_| State::new(rng.gen_range(-amp..=amp), rng.gen_range(-amp..=amp), rng.gen_range(-amp..=amp), rng.gen_range(-amp..=amp))).collect()
-}
-
-/// Metrics of one hybrid run (the hybrid-controller issue's fields, computed as
-/// `acrobot hybrid` computes them for the model-based hybrid).
-#[derive(Clone, Debug, Serialize)]
-pub struct RunMetrics {
-    pub x0: [f64; 4],
-    pub success: bool,
-    /// First time the state is in the course region.
-    pub region_reached_s: Option<f64>,
-    /// First switch to `stabilize` (the time to upright).
-    pub switch_time_s: Option<f64>,
-    /// Largest 2 % settling time of the four state components toward upright.
-    pub settle_time_s: Option<f64>,
-    /// |u(after) − u(before)| at the first switch.
-    pub switch_du: Option<f64>,
-    /// ∫u² dt.
-    pub energy: f64,
-    pub max_abs_u: f64,
-    /// From the last switch into `stabilize`: time the state stayed in the course region.
-    pub upright_hold_s: f64,
-    pub events: Vec<SwitchEvent>,
-}
-
-/// Metrics of a sampled closed-loop run. Success (as for the model-based hybrid): the last
-/// mode change was into `stabilize`, and from that switch on the state stayed inside the
-/// course region for ≥ `hold_s` until the end of the run.
-pub fn run_metrics(x0: &State, traj: &acrobot_sim::simulate::Trajectory, events: &[SwitchEvent], hold_s: f64) -> RunMetrics {
-    let region = UprightRegion::default();
-    let region_reached_s = traj.t.iter().zip(&traj.x).find(|(_, x)| region.contains(x)).map(|(t, _)| *t);
-    let t_end = traj.t.last().copied().unwrap_or(0.0);
-    let first_switch = events.iter().find(|e| e.mode == Mode::Stabilize).map(|e| e.t);
-    let last_switch = events.last().filter(|e| e.mode == Mode::Stabilize).map(|e| e.t);
-    let upright_hold_s = match last_switch {
-        Some(ts) => {
-            let k0 = traj.t.iter().position(|t| *t >= ts - 1e-12).unwrap_or(traj.t.len());
-            match (k0..traj.x.len()).find(|&k| !region.contains(&traj.x[k])) {
-                Some(k) => traj.t[k] - ts,
-                None => t_end - ts,
-            }
-        }
-        None => 0.0,
-    };
-    let st = settling_times(&traj.t, &traj.x, &upright_state());
-    let settle_time_s = if st.iter().all(Option::is_some) { Some(st.iter().flatten().fold(0.0, |a: f64, b| a.max(*b))) } else { None };
-    let switch_du = first_switch.and_then(|ts| {
-        let k = traj.t.iter().position(|t| (t - ts).abs() < 1e-9)?;
-        if k == 0 || k >= traj.u.len() {
-            return None;
-        }
-        Some((traj.u[k] - traj.u[k - 1]).abs())
-    });
-    RunMetrics {
-        x0: [x0[0], x0[1], x0[2], x0[3]],
-        success: last_switch.is_some() && upright_hold_s >= hold_s - 1e-9,
-        region_reached_s,
-        switch_time_s: first_switch,
-        settle_time_s,
-        switch_du,
-        energy: traj.control_energy(),
-        max_abs_u: traj.peak_abs_u(),
-        upright_hold_s,
-        events: events.to_vec(),
-    }
-}
-
-/// A recorded run with its metrics.
-pub struct Run {
-    pub metrics: RunMetrics,
-    pub traj: acrobot_sim::simulate::Trajectory,
-}
-
-/// One RL hybrid run from x0.
-pub fn run_one(p: &RlPolicies, settings: &RlHybridSettings, x0: &State) -> Result<Run, RlHybridError> {
-    let mut h = p.hybrid(settings)?;
-    let plant = p.plant(settings.substeps)?;
-    let opts = SampledOptions::new(p.period(), settings.duration).with_u_max(settings.u_max);
-    let traj = simulate_sampled(&plant, &mut h, x0, &opts)?;
-    let metrics = run_metrics(x0, &traj, h.events(), settings.hold_s);
-    Ok(Run { metrics, traj })
-}
-
-/// Aggregate of a batch of runs.
-#[derive(Clone, Debug, Serialize)]
-pub struct BatchSummary {
-    pub starts: usize,
-    pub success_rate: f64,
-    /// Over the successful runs: median time to upright (first switch), ∫u² dt, peak |u|.
-    pub median_switch_time_s: Option<f64>,
-    pub median_energy: Option<f64>,
-    pub max_abs_u: Option<f64>,
-}
-
-pub fn summarize(rows: &[RunMetrics]) -> BatchSummary {
-    let ok: Vec<&RunMetrics> = rows.iter().filter(|r| r.success).collect();
-    let median = |mut v: Vec<f64>| -> Option<f64> {
-        if v.is_empty() {
-            return None;
-        }
-        v.sort_by(f64::total_cmp);
-        Some(v[v.len() / 2])
-    };
-    BatchSummary {
-        starts: rows.len(),
-        success_rate: if rows.is_empty() { 0.0 } else { ok.len() as f64 / rows.len() as f64 },
-        median_switch_time_s: median(ok.iter().filter_map(|r| r.switch_time_s).collect()),
-        median_energy: median(ok.iter().map(|r| r.energy).collect()),
-        max_abs_u: ok.iter().map(|r| r.max_abs_u).reduce(f64::max),
-    }
-}
-
-/// Run the RL hybrid from every start (in parallel).
-pub fn run_batch(p: &RlPolicies, settings: &RlHybridSettings, starts: &[State]) -> Result<Vec<RunMetrics>, RlHybridError> {
-    use rayon::prelude::*;
-    starts.par_iter().map(|x0| run_one(p, settings, x0).map(|r| r.metrics)).collect()
 }
 
 /// The first `per_start` states the swing-up policy (alone, no switch) passes through inside

@@ -22,6 +22,8 @@
 
 mod dds_common;
 
+use bags::reader::ReadRun;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
@@ -116,7 +118,7 @@ u_max = 5.0
     let dds = load_run(&run_dir.join("simulator_run.json"));
 
     // In process: the RL hybrid as acrobot_rl builds it.
-    let settings = RlHybridSettings { enter_level: ENTER_LEVEL, u_max: 5.0, duration: DURATION, hold_s: DURATION, ..Default::default() };
+    let settings = RlHybridSettings { enter_level: ENTER_LEVEL, u_max: 5.0, duration: DURATION, ..Default::default() };
     let mut hybrid = pols.hybrid(&settings).expect("RL hybrid");
     let plant = pols.plant(settings.substeps).expect("plant");
     let reference = simulate_sampled(&plant, &mut hybrid, &State::from(X0), &SampledOptions::new(period, DURATION).with_u_max(5.0)).expect("in-process run");
@@ -303,7 +305,7 @@ fn shipped_hybrid_rl_scenario_over_dds_equals_in_process() {
     let run_dir = PathBuf::from(report["run_dir"].as_str().expect("run_dir"));
     let dds = load_run(&run_dir.join("simulator_run.json"));
 
-    let settings = RlHybridSettings { lqr_q: q, lqr_r: f(hyb, "lqr_r", 1.0), enter_level: level, u_max, duration: sc.duration, hold_s: sc.duration.min(10.0), ..Default::default() };
+    let settings = RlHybridSettings { lqr_q: q, lqr_r: f(hyb, "lqr_r", 1.0), enter_level: level, u_max, duration: sc.duration, ..Default::default() };
     let mut hybrid = pols.hybrid(&settings).expect("RL hybrid");
     let plant = pols.plant(settings.substeps).expect("plant");
     let reference = simulate_sampled(&plant, &mut hybrid, &State::from(x0), &SampledOptions::new(sc.period, sc.duration).with_u_max(u_max)).expect("in-process run");
@@ -313,7 +315,12 @@ fn shipped_hybrid_rl_scenario_over_dds_equals_in_process() {
     assert!(du <= 1e-9, "max torque difference = {du:e}");
     let rec = report["nodes"].as_array().unwrap().iter().find(|n| n["kind"] == "recorder").expect("recorder in the report");
     assert_eq!(rec["ok"], true, "{rec}");
-    assert_eq!(rec["summary"]["report"]["bag"]["counts"]["/joint_states"].as_u64(), Some(reference.x.len() as u64), "every state recorded: {rec}");
+    // Every state recorded: the bag's distinct joint-state stamps (a lockstep simulator may
+    // re-send a pending state while it waits, which the recorder counts twice).
+    let recorded = rec["summary"]["report"]["bag"]["counts"]["/joint_states"].as_u64().unwrap_or(0);
+    assert!(recorded >= reference.x.len() as u64, "every state recorded: {rec}");
+    let bag = bags::reader::RunSeries::read(&run_dir.join("hybrid_rl")).expect("the recorded bag");
+    assert_eq!(bag.t.len(), reference.x.len(), "distinct recorded states");
     eprintln!(
         "shipped hybrid_rl: {} steps, max |dx| = {dx:e}, {} switch event(s), final state {:?}, wall {} s",
         reference.u.len(),

@@ -2,13 +2,15 @@
 //! hybrid agrees run by run with an independent Python re-implementation (numpy policy from
 //! the safetensors file, the course notebook's dynamics under scipy's solve_ivp, S from
 //! python-control), the policy actions agree with numpy's; broken or mismatched policy
-//! files are clear errors. The issue's ≥ 90 % criterion is a test too (20 seeded starts).
+//! files are clear errors. The course's ≥ 90 % criterion is a test too (100 seeded starts,
+//! the shipped settings). Runs are made and judged by `acrobot_study`.
 
 use std::path::{Path, PathBuf};
 
 use acrobot_rl::hybrid_rl::{self, RlHybridError, RlHybridSettings, RlPolicies};
 use acrobot_rl::{Policy, PolicyController, RlError};
 use acrobot_sim::State;
+use acrobot_study::{run_batch, ControllerKind, Design, RunMetrics, Scenario};
 use serde_json::{json, Value};
 
 fn root() -> PathBuf {
@@ -21,14 +23,9 @@ fn balance_dir() -> PathBuf {
     root().join("policies/balance")
 }
 
-/// Settings as `acrobot hybrid --controller rl` uses them (its default --lqr-q/--lqr-r),
-/// the entry level from the balancing policy's basin estimate.
-fn settings(p: &RlPolicies, duration: f64) -> RlHybridSettings {
-    let base = RlHybridSettings { duration, ..Default::default() };
-    let s = hybrid_rl::lqr_s(&p.params(), &base.lqr_q, base.lqr_r).unwrap();
-    let basin = hybrid_rl::balancer_basin(p, &s, 200, 0, base.u_max).unwrap();
-    assert!(basin.level.is_finite() && basin.level > 0.0, "basin level {}", basin.level);
-    RlHybridSettings { enter_level: basin.level, ..base }
+/// The shipped RL hybrid, as `acrobot hybrid --controller rl` runs it.
+fn shipped() -> Design {
+    Design::default_for(ControllerKind::Rl).expect("the shipped RL hybrid")
 }
 
 #[test]
@@ -53,31 +50,27 @@ fn shipped_policies_load_and_fit_together() {
     assert!(c.torque(&State::new(f64::NAN, 0.0, 0.0, 0.0)).is_err());
 }
 
-/// The issue's criterion on a seeded batch: ≥ 90 % of starts swing up and hold ≥ 10 s.
-/// The shipped policies (swing-up fine-tuned with `--init-policy`) meet it: 100 of 100 starts
-/// with `acrobot hybrid --controller rl --starts 100 --seed 1 --duration 30` (BENCHMARKS.md "Issue 8").
+/// The course's criterion with the shipped settings, on what the CLI runs: ≥ 90 % of 100
+/// seeded perturbed starts succeed by the one success definition
+/// (`acrobot hybrid --controller rl --starts 100 --seed 1`).
 #[test]
 fn seeded_batch_meets_the_success_criterion() {
-    let p = RlPolicies::load(&swingup_dir(), &balance_dir()).unwrap();
-    let st = RlHybridSettings { enter_level: 1e12, ..settings(&p, 30.0) };
-    let starts = hybrid_rl::perturbed_starts(20, 11, 0.05);
-    let rows = hybrid_rl::run_batch(&p, &st, &starts).unwrap();
-    let ours = hybrid_rl::summarize(&rows);
-    assert!(ours.success_rate >= 0.9, "RL hybrid success rate {} < 0.9 on 20 seeded starts", ours.success_rate);
+    let batch = run_batch(&shipped(), &Scenario::default(), 100, 1).unwrap();
+    eprintln!("RL hybrid, 100 starts of seed 1: {:?}", batch.summary);
+    assert!(batch.summary.success_rate >= 0.9, "RL hybrid success rate {} < 0.9 on 100 seeded starts", batch.summary.success_rate);
 }
 
 #[test]
 fn rl_hybrid_agrees_with_the_python_reimplementation() {
-    let p = RlPolicies::load(&swingup_dir(), &balance_dir()).unwrap();
-    let duration = 12.0;
-    let st = settings(&p, duration);
-    // Same draw as `acrobot hybrid --starts 6 --seed 11 --perturbation 0.05`.
-    let starts = hybrid_rl::perturbed_starts(6, 11, 0.05);
-    let rows = hybrid_rl::run_batch(&p, &st, &starts).unwrap();
-    for r in &rows {
-        eprintln!("  x0 {:?}: success {} region {:?} switch {:?} hold {:.2} energy {:.1} max|u| {:.2}", r.x0, r.success, r.region_reached_s, r.switch_time_s, r.upright_hold_s, r.energy, r.max_abs_u);
-        assert!(r.max_abs_u <= 5.0 + 1e-12);
-    }
+    let design = shipped();
+    let Design::Rl(d) = &design else { unreachable!() };
+    let (p, st) = (&d.policies, &d.settings);
+    let sc = Scenario::default();
+    // Same draw as `acrobot hybrid --controller rl --starts 6 --seed 11`; 30 s runs, long
+    // enough to succeed, so a wrong verdict or a shifted switch on either side shows.
+    let starts = sc.start_states(&design.nominal_start(), 6, 11);
+    let batch = run_batch(&design, &sc, 6, 11).unwrap();
+    let rows: Vec<&RunMetrics> = batch.runs.iter().map(|r| &r.metrics).collect();
     let probes: Vec<[f64; 4]> = (0..40)
         .map(|k| {
             let f = k as f64;
@@ -90,7 +83,7 @@ fn rl_hybrid_agrees_with_the_python_reimplementation() {
         .collect();
     let req = json!({
         "swingup": swingup_dir(), "balance": balance_dir(), "level": st.enter_level,
-        "lqr_q": st.lqr_q, "lqr_r": st.lqr_r, "duration": duration, "hold": st.hold_s,
+        "lqr_q": st.lqr_q, "lqr_r": st.lqr_r, "duration": sc.duration, "hold": sc.criterion.hold_s,
         "starts": starts.iter().map(|x| x.as_slice().to_vec()).collect::<Vec<_>>(),
         "probe_states": probes,
     });
@@ -114,22 +107,29 @@ fn rl_hybrid_agrees_with_the_python_reimplementation() {
         let (ps, pb) = (peer["probe_torques"]["swingup"][k].as_f64().unwrap(), peer["probe_torques"]["balance"][k].as_f64().unwrap());
         assert!((us - ps).abs() < 1e-4 && (ub - pb).abs() < 1e-4, "state {x:?}: ours ({us}, {ub}) numpy ({ps}, {pb})");
     }
-    // Closed loop: the first entry into the course region (the swing-up policy's arrival)
-    // and the success flags agree run by run (one run may differ: the loop is sensitive).
+    // Closed loop, run by run: the verdict, the first entry into the course region (the
+    // swing-up policy's arrival), the first switch and the start of the final stay agree to
+    // one control period.
+    let period = p.period();
+    let near = |a: Option<f64>, b: &Value| match (a, b.as_f64()) {
+        (Some(x), Some(y)) => (x - y).abs() <= period + 1e-9,
+        (None, None) => true,
+        _ => false,
+    };
     let runs = peer["runs"].as_array().unwrap();
-    let mut agree = 0;
-    for (a, b) in rows.iter().zip(runs) {
-        let same_flag = b["success"].as_bool() == Some(a.success);
-        let same_arrival = match (a.region_reached_s, b["region_reached_s"].as_f64()) {
-            (Some(x), Some(y)) => (x - y).abs() <= 0.051,
-            (None, None) => true,
-            _ => false,
-        };
-        eprintln!("  peer: success {} region {:?} switch {:?}", b["success"], b["region_reached_s"], b["switch_time_s"]);
-        agree += (same_flag && same_arrival) as usize;
+    assert_eq!(runs.len(), rows.len());
+    for (i, (a, b)) in rows.iter().zip(runs).enumerate() {
+        eprintln!(
+            "  run {i}: ours success {} reached {:?} switch {:?} stayed {:?} | peer success {} reached {} switch {} stayed {}",
+            a.success, a.verdict.reached_s, a.switch_time_s, a.verdict.stayed_from_s, b["success"], b["region_reached_s"], b["switch_time_s"], b["stayed_from_s"]
+        );
+        assert_eq!(b["success"].as_bool(), Some(a.success), "run {i}: success flags differ");
+        assert!(near(a.verdict.reached_s, &b["region_reached_s"]), "run {i}: arrival times differ");
+        assert!(near(a.switch_time_s, &b["switch_time_s"]), "run {i}: switch times differ");
+        assert!(near(a.verdict.stayed_from_s, &b["stayed_from_s"]), "run {i}: stay starts differ");
+        assert_eq!(b["events"].as_array().map(Vec::len), Some(a.events.len()), "run {i}: number of mode changes");
     }
-    assert!(agree + 1 >= rows.len(), "our RL hybrid and the python re-implementation agree on only {agree} of {} runs", rows.len());
-    assert!(rows.iter().filter(|r| r.region_reached_s.is_some()).count() + 1 >= rows.len(), "the swing-up policy should reach the course region from (almost) every start");
+    assert!(rows.iter().all(|r| r.success), "the shipped RL hybrid succeeds from these six starts in 30 s");
 }
 
 /// A scratch copy of a shipped policy directory.

@@ -1,5 +1,6 @@
 //! Shipped policy files: a numpy-only loader running them in the real Gymnasium
-//! (`peers/gym_policy_eval.py`) gets the same mean reward as our evaluation; broken,
+//! (`peers/gym_policy_eval.py`) plays the same episodes as our evaluation (return and length
+//! of every episode); broken,
 //! missing or mismatched files are clear errors; the policy works as a Controller.
 
 use std::path::{Path, PathBuf};
@@ -24,6 +25,10 @@ fn compare(task: &str, episodes: usize) {
     eprintln!("{task}: ours {:.3} ± {:.3} (success {:.2}), gymnasium+numpy {pm:.3} (success {}); identical episodes {same}/{episodes}", ours.mean_reward, ours.std_reward, ours.success_rate, py["success_rate"]);
     assert!((ours.mean_reward - pm).abs() <= 3.0 * se, "{task}: mean reward {} vs Gymnasium {pm} (3 se = {})", ours.mean_reward, 3.0 * se);
     assert!((ours.success_rate - py["success_rate"].as_f64().unwrap()).abs() <= 0.05);
+    // Episode by episode: the same return and the same length (the same episode).
+    let py_lengths: Vec<usize> = serde_json::from_value(py["lengths"].clone()).unwrap();
+    assert_eq!(ours.lengths, py_lengths, "{task}: episode lengths differ");
+    assert_eq!(same, episodes, "{task}: only {same} of {episodes} episodes have the same return");
 }
 
 #[test]
