@@ -16,11 +16,11 @@ use std::f64::consts::PI;
 use std::path::Path;
 
 use acrobot_control::hybrid::{basin_slice, estimate_basin, BasinEstimate, BasinSettings, HybridController, HybridError, Mode, Switcher, SwitcherSettings};
-use acrobot_control::lqr::LqrController;
+use acrobot_control::lqr::{diag_q, LqrController};
 use acrobot_sim::metrics::UprightRegion;
 use acrobot_sim::simulate::{simulate_sampled, Integrator, Plant, SampledOptions};
 use acrobot_sim::{AcrobotParams, State};
-use nalgebra::{Matrix4, Vector4};
+use nalgebra::Matrix4;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
@@ -98,14 +98,14 @@ impl RlHybridSettings {
 
 /// The upright LQR's Riccati S for `params` (the shape of V).
 pub fn lqr_s(params: &AcrobotParams, q: &[f64; 4], r: f64) -> Result<Matrix4<f64>, RlHybridError> {
-    let qm = Matrix4::from_diagonal(&Vector4::new(q[0], q[1], q[2], q[3]));
+    let qm = diag_q(q).map_err(|e| RlHybridError::Lqr(e.to_string()))?;
     let (_, sol) = LqrController::upright_with_solution(params, &qm, r, None).map_err(|e| RlHybridError::Lqr(e.to_string()))?;
     Ok(sol.s)
 }
 
 /// The saturated upright LQR (the model-based balancer) with the same Q, R.
 pub fn lqr_balancer(params: &AcrobotParams, q: &[f64; 4], r: f64, u_max: f64) -> Result<LqrController, RlHybridError> {
-    let qm = Matrix4::from_diagonal(&Vector4::new(q[0], q[1], q[2], q[3]));
+    let qm = diag_q(q).map_err(|e| RlHybridError::Lqr(e.to_string()))?;
     LqrController::upright(params, &qm, r, Some(u_max)).map_err(|e| RlHybridError::Lqr(e.to_string()))
 }
 

@@ -103,7 +103,11 @@ mod tests {
         assert_eq!(t["name"].as_str(), Some("lqr"));
         assert!(load_table(None, &["novalue".into()]).is_err());
         let mut t = load_table(None, &["period=0.05".into(), "r=2.0".into()]).unwrap();
-        let c = split_keys::<crate::controller_node::ControllerNodeSettings>(&mut t);
+        #[derive(serde::Serialize, Default)]
+        struct Node {
+            period: f64,
+        }
+        let c = split_keys::<Node>(&mut t);
         assert!(c.contains_key("period") && !t.contains_key("period") && t.contains_key("r"));
     }
 }

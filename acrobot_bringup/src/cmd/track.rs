@@ -11,7 +11,7 @@ use acrobot_sim::metrics::state_error;
 use acrobot_sim::{simulate_sampled, Integrator, Plant, SampledOptions, State, Trajectory};
 use acrobot_viz::{animate_acrobot, save_panels, AnimOptions, Panel, Series};
 use anyhow::Context;
-use nalgebra::{Matrix4, Vector4};
+use nalgebra::Matrix4;
 use serde_json::json;
 
 use crate::common::{parse_list, Common};
@@ -56,7 +56,7 @@ impl MpcArgs {
     pub fn q_matrix(&self) -> anyhow::Result<Matrix4<f64>> {
         let q = parse_list(&self.q, "--q")?;
         anyhow::ensure!(q.len() == 4, "--q needs 4 numbers, got {}", q.len());
-        Ok(Matrix4::from_diagonal(&Vector4::new(q[0], q[1], q[2], q[3])))
+        Ok(acrobot_control::lqr::diag_q(&q)?)
     }
 
     /// MPC settings; `lqr_s` is the upright LQR's Riccati S for `--terminal lqr`.

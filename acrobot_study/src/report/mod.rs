@@ -39,7 +39,7 @@ pub mod compare;
 pub mod discussion;
 pub mod sections;
 
-pub use sections::{study_sections, StudyOptions};
+pub use sections::{study_sections, ExtraSection, StudyOptions};
 
 use compare::{compare, table_markdown};
 use discussion::{discussion, smoothness, StudyFacts};
@@ -68,17 +68,6 @@ pub struct ReportOptions {
     /// starts, robustness, basins, what each controller needed); without them the
     /// discussion uses the bags alone.
     pub facts: Option<StudyFacts>,
-}
-
-/// A section computed outside this module.
-#[derive(Clone, Debug, Default)]
-pub struct ExtraSection {
-    /// Short name for the section list, e.g. `Task 4`.
-    pub name: String,
-    /// Markdown, starting with its `##` heading.
-    pub markdown: String,
-    pub figures: Vec<PathBuf>,
-    pub numbers: serde_json::Value,
 }
 
 impl Default for ReportOptions {

@@ -6,14 +6,25 @@
 //! commands print.
 
 use std::fmt::Write as _;
+use std::path::PathBuf;
 
 use acrobot_viz::{HLine, Panel, Series};
 use serde_json::json;
 
-use super::ExtraSection;
 use crate::design::artifact;
 use crate::error::{Result, StudyError};
 use crate::{run_batch, run_nominal, ControllerKind, Design, Scenario, Starts};
+
+/// A section of the report computed apart from Tasks 1–3 and 6 (the study's, or a caller's).
+#[derive(Clone, Debug, Default)]
+pub struct ExtraSection {
+    /// Short name for the section list, e.g. `Task 4`.
+    pub name: String,
+    /// Markdown, starting with its `##` heading.
+    pub markdown: String,
+    pub figures: Vec<PathBuf>,
+    pub numbers: serde_json::Value,
+}
 
 /// What the study sections compute (`acrobot report` defaults; `acrobot demo` turns the robustness protocol off).
 #[derive(Clone, Debug)]
