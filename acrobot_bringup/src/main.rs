@@ -77,7 +77,13 @@ fn main() {
     if let Err(e) = result {
         eprintln!("error: {e:#}");
         // Bad input (a field out of range, an unknown name) exits 2, like a usage error.
-        let bad_input = e.chain().any(|c| matches!(c.downcast_ref::<acrobot_study::StudyError>(), Some(acrobot_study::StudyError::BadField { .. })));
+        let bad_input = e.chain().any(|c| {
+            matches!(c.downcast_ref::<acrobot_study::StudyError>(), Some(acrobot_study::StudyError::BadField { .. }))
+                || matches!(
+                    c.downcast_ref::<acrobot_ros::RosError>(),
+                    Some(acrobot_ros::RosError::File { .. } | acrobot_ros::RosError::Settings { .. } | acrobot_ros::RosError::BadEnv { .. })
+                )
+        });
         std::process::exit(if bad_input { 2 } else { 1 });
     }
 }
