@@ -1,13 +1,14 @@
-//! Re-executing the CLI inside a private network namespace.
+//! Re-executing the CLI inside a private network namespace when the discovery range is wider
+//! than LOCALHOST.
 //!
-//! DDS discovery multicasts; on the project's machines DDS traffic may only go
-//! to loopback. Subcommands that open DDS participants (`demo`, and anything
-//! else that starts nodes) call [`ensure_private_netns`] first: outside a
-//! namespace it re-runs the same command line under
-//! `unshare -n` with only `lo` up and multicast routed to it (exactly what
-//! `scripts/netns-run` does), sets `ACROBOT_NETNS=1`, and exits with the child's
-//! status. Inside (or with `ACROBOT_ALLOW_HOST_NETWORK=1`, for a user who runs a
-//! real ROS 2 graph and means it) it returns and the command goes on.
+//! With `ROS_AUTOMATIC_DISCOVERY_RANGE` unset or `LOCALHOST` (the default) DDS stays on
+//! 127.0.0.1 by itself (see `acrobot_ros::env`; proven by `tests/tests/dds_loopback.rs`), so
+//! [`ensure_private_netns`] returns at once: `acrobot demo` runs as a plain user on the host
+//! network, no root, no namespace. With `SUBNET` / `SYSTEM_DEFAULT` outside a namespace it
+//! re-runs the same command line under `unshare -n` with only `lo` up and multicast routed to it
+//! (exactly what `scripts/netns-run` does), sets `ACROBOT_NETNS=1`, and exits with the child's
+//! status; with `ACROBOT_ALLOW_HOST_NETWORK=1` (a user who runs a real ROS 2 graph across hosts
+//! and means it) it returns and the command goes on.
 
 use std::process::Command;
 
@@ -17,7 +18,8 @@ const SETUP: &str = "ip link set lo up && ip link set lo multicast on && ip rout
 
 /// Continue only inside a private network namespace; otherwise re-exec there and exit.
 pub fn ensure_private_netns() -> anyhow::Result<()> {
-    if std::env::var("ACROBOT_NETNS").as_deref() == Ok("1") || std::env::var("ACROBOT_ALLOW_HOST_NETWORK").as_deref() == Ok("1") {
+    let env = acrobot_ros::env::DdsEnv::from_env()?;
+    if env.discovery_range == acrobot_ros::env::DiscoveryRange::Localhost || acrobot_ros::env::host_network_allowed(|k| std::env::var(k).ok()) {
         return Ok(());
     }
     let exe = std::env::current_exe().context("cannot find the running executable to re-run it in a network namespace")?;
@@ -26,7 +28,7 @@ pub fn ensure_private_netns() -> anyhow::Result<()> {
     let script = format!("{SETUP} && ACROBOT_NETNS=1 exec \"$0\" \"$@\"");
     let mut cmd = if is_root() { Command::new("unshare") } else { let mut c = Command::new("sudo"); c.arg("unshare"); c };
     cmd.arg("-n").arg("sh").arg("-c").arg(script).arg(&exe).args(&args);
-    eprintln!("(starting DDS inside a private network namespace with only loopback)");
+    eprintln!("(ROS_AUTOMATIC_DISCOVERY_RANGE={}: starting DDS inside a private network namespace with only loopback)", env.discovery_range);
     let status = match cmd.status() {
         Ok(s) => s,
         Err(e) => bail!(

@@ -10,9 +10,21 @@
 //! Note: the default of the range differs from ROS 2 Jazzy's (SUBNET) on
 //! purpose: the demo must not talk to anything beyond this machine.
 //!
-//! The guard ([`check_netns_guard`]): a participant is only opened when
-//! `ACROBOT_NETNS=1` (set by `scripts/netns-run`) or
-//! `ACROBOT_ALLOW_HOST_NETWORK=1`.
+//! What LOCALHOST means in rustdds 0.15.1 (read from its source, checked by
+//! `tests/tests/dds_loopback.rs`, which counts the packets leaving through a veth beside loopback):
+//! multicast sender sockets are made only for the `only_networks` interfaces
+//! (`network/udp_sender.rs` `new_with_networks`), multicast groups are joined only there
+//! (`network/udp_listener.rs` `new_multicast_with_buf_size`), and only 127.0.0.1 unicast locators
+//! are advertised (`network/util.rs` `get_local_unicast_locators_inner`). On a host whose `lo` has
+//! no MULTICAST flag (the Linux default) there is no multicast socket at all and discovery runs on
+//! the unicast SPDP sent to the well-known ports on 127.0.0.1 (`same_host_loopback`). The listening
+//! sockets are still bound to 0.0.0.0 (rustdds has no bind-address option): a datagram that a
+//! remote host sends to our ports is received, and a remote participant announced that way would
+//! be answered on its own locators. Nothing of ours ever announces or multicasts beyond loopback.
+//!
+//! The guard ([`check_netns_guard`]): with LOCALHOST a participant is opened anywhere (as a plain
+//! user, on the host network); with SUBNET or SYSTEM_DEFAULT only when `ACROBOT_NETNS=1` (set by
+//! `scripts/netns-run`) or `ACROBOT_ALLOW_HOST_NETWORK=1` (an explicit opt-in).
 
 use std::net::{IpAddr, Ipv4Addr};
 
@@ -27,6 +39,16 @@ pub enum DiscoveryRange {
     Localhost,
     Subnet,
     SystemDefault,
+}
+
+impl std::fmt::Display for DiscoveryRange {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            DiscoveryRange::Localhost => "LOCALHOST",
+            DiscoveryRange::Subnet => "SUBNET",
+            DiscoveryRange::SystemDefault => "SYSTEM_DEFAULT",
+        })
+    }
 }
 
 /// The DDS-relevant part of the process environment.
@@ -95,24 +117,31 @@ impl DdsEnv {
     }
 }
 
-/// Refuse to touch the network unless inside `scripts/netns-run` or explicitly allowed.
-pub fn check_netns_guard() -> Result<()> {
-    netns_guard_with(|k| std::env::var(k).ok())
+/// LOCALHOST is allowed anywhere; a wider discovery range only inside `scripts/netns-run` or
+/// when explicitly allowed.
+pub fn check_netns_guard(range: DiscoveryRange) -> Result<()> {
+    netns_guard_with(range, |k| std::env::var(k).ok())
+}
+
+/// True when the process runs inside `scripts/netns-run` (`ACROBOT_NETNS=1`) or the user opted in
+/// to the host network (`ACROBOT_ALLOW_HOST_NETWORK=1`).
+pub fn host_network_allowed(get: impl Fn(&str) -> Option<String>) -> bool {
+    let on = |k: &str| get(k).map(|v| v.trim() == "1").unwrap_or(false);
+    on("ACROBOT_NETNS") || on("ACROBOT_ALLOW_HOST_NETWORK")
 }
 
 /// [`check_netns_guard`] with an injectable environment.
-pub fn netns_guard_with(get: impl Fn(&str) -> Option<String>) -> Result<()> {
-    let on = |k: &str| get(k).map(|v| v.trim() == "1").unwrap_or(false);
-    if on("ACROBOT_NETNS") || on("ACROBOT_ALLOW_HOST_NETWORK") {
+pub fn netns_guard_with(range: DiscoveryRange, get: impl Fn(&str) -> Option<String>) -> Result<()> {
+    if range == DiscoveryRange::Localhost || host_network_allowed(get) {
         Ok(())
     } else {
-        Err(RosError::NotInNetns)
+        Err(RosError::NotInNetns { range })
     }
 }
 
 /// Build the DDS participant for `env` (after the netns guard).
 pub fn participant(env: &DdsEnv) -> Result<DomainParticipant> {
-    check_netns_guard()?;
+    check_netns_guard(env.discovery_range)?;
     if !env.static_peers.is_empty() {
         eprintln!(
             "acrobot_ros: ROS_STATIC_PEERS={:?} ignored: rustdds has no static/initial peer list (same-host peers are found via loopback)",
@@ -157,9 +186,14 @@ mod tests {
 
     #[test]
     fn guard() {
-        assert!(matches!(netns_guard_with(look(&[])), Err(RosError::NotInNetns)));
-        assert!(matches!(netns_guard_with(look(&[("ACROBOT_NETNS", "0")])), Err(RosError::NotInNetns)));
-        assert!(netns_guard_with(look(&[("ACROBOT_NETNS", "1")])).is_ok());
-        assert!(netns_guard_with(look(&[("ACROBOT_ALLOW_HOST_NETWORK", "1")])).is_ok());
+        use DiscoveryRange::*;
+        // LOCALHOST needs no namespace and no opt-in.
+        assert!(netns_guard_with(Localhost, look(&[])).is_ok());
+        for wide in [Subnet, SystemDefault] {
+            assert!(matches!(netns_guard_with(wide, look(&[])), Err(RosError::NotInNetns { .. })));
+            assert!(matches!(netns_guard_with(wide, look(&[("ACROBOT_NETNS", "0")])), Err(RosError::NotInNetns { .. })));
+            assert!(netns_guard_with(wide, look(&[("ACROBOT_NETNS", "1")])).is_ok());
+            assert!(netns_guard_with(wide, look(&[("ACROBOT_ALLOW_HOST_NETWORK", "1")])).is_ok());
+        }
     }
 }

@@ -6,13 +6,15 @@ use thiserror::Error;
 /// Everything that can go wrong in `acrobot_ros` without a panic.
 #[derive(Debug, Error)]
 pub enum RosError {
-    /// The netns guard refused to open a participant.
+    /// The netns guard refused to open a participant (a discovery range wider than LOCALHOST
+    /// outside the private network namespace).
     #[error(
-        "refusing to open a DDS participant outside the private network namespace: run through \
-         scripts/netns-run (sets ACROBOT_NETNS=1), or set ACROBOT_ALLOW_HOST_NETWORK=1 if you really \
-         mean to use the host network"
+        "refusing to open a DDS participant with ROS_AUTOMATIC_DISCOVERY_RANGE={range} outside the private \
+         network namespace: unset it (LOCALHOST, the default, stays on 127.0.0.1), run through \
+         scripts/netns-run (sets ACROBOT_NETNS=1), or set ACROBOT_ALLOW_HOST_NETWORK=1 if you really mean \
+         to use the host network"
     )]
-    NotInNetns,
+    NotInNetns { range: crate::env::DiscoveryRange },
     /// A ROS environment variable has a value we cannot use.
     #[error("environment variable {var} = {value:?}: {reason}")]
     BadEnv { var: &'static str, value: String, reason: String },

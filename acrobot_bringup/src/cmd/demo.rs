@@ -5,8 +5,9 @@
 //! then writes the Task 6 comparison (three overlay figures + metrics table) and
 //! the full study report to `report/`, and prints a one-line verdict per controller.
 //!
-//! DDS stays on loopback: outside a private network namespace the command re-runs
-//! itself inside one (see [`crate::netns`]).
+//! DDS stays on loopback: with the default discovery range (LOCALHOST) it runs as it is, as a
+//! plain user on the host network; with a wider range outside a private network namespace the
+//! command re-runs itself inside one (see [`crate::netns`]).
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
