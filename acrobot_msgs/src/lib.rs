@@ -231,6 +231,34 @@ pub mod rosgraph_msgs {
     ros_message!(Clock, "rosgraph_msgs", "Clock", "../upstream/rosgraph_msgs/msg/Clock.msg");
 }
 
+/// `rcl_interfaces` (the part the nodes publish: `/rosout`).
+pub mod rcl_interfaces {
+    use super::builtin_interfaces::Time;
+    use super::*;
+
+    /// `rcl_interfaces/Log`: one node log line on `/rosout` (levels `DEBUG` = 10 … `FATAL` = 50).
+    #[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+    pub struct Log {
+        pub stamp: Time,
+        pub level: u8,
+        pub name: String,
+        pub msg: String,
+        pub file: String,
+        pub function: String,
+        pub line: u32,
+    }
+
+    impl Log {
+        pub const DEBUG: u8 = 10;
+        pub const INFO: u8 = 20;
+        pub const WARN: u8 = 30;
+        pub const ERROR: u8 = 40;
+        pub const FATAL: u8 = 50;
+    }
+
+    ros_message!(Log, "rcl_interfaces", "Log", "../upstream/rcl_interfaces/msg/Log.msg");
+}
+
 /// This package's own messages (`acrobot_msgs/msg/*.msg`).
 pub mod msg {
     use super::builtin_interfaces::Time;
@@ -319,6 +347,7 @@ pub mod msg {
 
 pub use builtin_interfaces::Time;
 pub use msg::{ControllerStatus, HybridStatus};
+pub use rcl_interfaces::Log;
 pub use rosgraph_msgs::Clock;
 pub use sensor_msgs::JointState;
 pub use std_msgs::{Float64, Header};
@@ -328,24 +357,25 @@ fn info<T: RosMessage>() -> TypeInfo {
 }
 
 /// Every embedded type.
-pub fn all_types() -> [TypeInfo; 7] {
+pub fn all_types() -> [TypeInfo; 8] {
     [
         info::<Time>(),
         info::<Header>(),
         info::<Float64>(),
         info::<JointState>(),
         info::<Clock>(),
+        info::<Log>(),
         info::<ControllerStatus>(),
         info::<HybridStatus>(),
     ]
 }
 
 /// `(package, Type, .msg text)` of every embedded type (the inputs of [`type_hash`]).
-pub fn all_msg_texts() -> [(&'static str, &'static str, &'static str); 7] {
+pub fn all_msg_texts() -> [(&'static str, &'static str, &'static str); 8] {
     fn t<T: RosMessage>() -> (&'static str, &'static str, &'static str) {
         (T::PACKAGE, T::NAME, T::MSG_TEXT)
     }
-    [t::<Time>(), t::<Header>(), t::<Float64>(), t::<JointState>(), t::<Clock>(), t::<ControllerStatus>(), t::<HybridStatus>()]
+    [t::<Time>(), t::<Header>(), t::<Float64>(), t::<JointState>(), t::<Clock>(), t::<Log>(), t::<ControllerStatus>(), t::<HybridStatus>()]
 }
 
 /// Look a type up by ROS name (`pkg/msg/Type` or `pkg/Type`) or DDS name (`pkg::msg::dds_::Type_`).

@@ -26,6 +26,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Result, RosError};
 use crate::names;
+use crate::node::LogLevel;
 use crate::node::{parameters_of, RosNode};
 use crate::qos;
 use crate::settings::{finite_pos, Timing};
@@ -120,7 +121,7 @@ pub fn run_controller_node(node_name: &str, controller: &mut dyn Controller, set
     let state_sub = node.subscription::<JointState>(&settings.state_topic, qos::state_reader())?;
     let effort_pub = node.publisher::<Float64>(&effort_topic, qos::command())?;
     let status_pub = node.publisher::<ControllerStatus>(&status_topic, qos::command())?;
-    eprintln!("[{node_name}] controller `{}`: {} -> {effort_topic}, {status_topic}", controller.name(), settings.state_topic);
+    node.log(LogLevel::Info, format!("controller `{}`: {} -> {effort_topic}, {status_topic}", controller.name(), settings.state_topic));
     let mut stats = ControllerNodeStats::default();
     let mut cache: Option<(Time, Control)> = None;
     let mut last_state = Instant::now();
@@ -136,7 +137,7 @@ pub fn run_controller_node(node_name: &str, controller: &mut dyn Controller, set
             }
             Err(e) => {
                 stats.undecodable += 1;
-                eprintln!("[{node_name}] {e}");
+                node.log(LogLevel::Error, format!("{e}"));
                 continue;
             }
         };
@@ -156,7 +157,7 @@ pub fn run_controller_node(node_name: &str, controller: &mut dyn Controller, set
                     Ok(x) => controller.control(t, &x),
                     Err(e) => {
                         stats.invalid_states += 1;
-                        eprintln!("[{node_name}] invalid state at t = {t}: {e}");
+                        node.log(LogLevel::Warn, format!("invalid state at t = {t}: {e}"));
                         Control::new(0.0, acrobot_sim::Mode::Other).with_status(SolverStatus::InvalidInput, 0.0)
                     }
                 };
@@ -168,6 +169,6 @@ pub fn run_controller_node(node_name: &str, controller: &mut dyn Controller, set
         effort_pub.publish(Float64 { data: c.u })?;
         status_pub.publish(status_message(&label, &c, s, s, stats.answered + stats.repeated - 1))?;
     }
-    eprintln!("[{node_name}] stopped: {}", serde_json::to_string(&stats).unwrap_or_default());
+    node.log(LogLevel::Info, format!("stopped: {}", serde_json::to_string(&stats).unwrap_or_default()));
     Ok(stats)
 }

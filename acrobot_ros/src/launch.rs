@@ -166,7 +166,8 @@ impl Scenario {
 pub struct TopicSpec {
     pub name: String,
     pub ros_type: String,
-    /// `state` or `command` (the [`crate::qos`] profile its writer offers).
+    /// `state` or `command` (the [`crate::qos`] profile its writer offers), or `rosout`
+    /// (ros2-client's `/rosout` writer: reliable, transient local, keep last 1, lifespan 10 s).
     pub qos: String,
 }
 
@@ -211,12 +212,14 @@ pub fn graph_topics(s: &Scenario) -> Vec<TopicSpec> {
                 add(str_param(n, "effort_topic").unwrap_or(format!("/rl/{label}/effort")), "std_msgs/msg/Float64", "command");
                 add(str_param(n, "status_topic").unwrap_or(format!("/rl/{label}/status")), "acrobot_msgs/msg/ControllerStatus", "command");
             }
-            "recorder" => {}
+            "recorder" => continue,
             _ => {
                 add(str_param(n, "effort_topic").unwrap_or(format!("/{}/effort", n.name)), "std_msgs/msg/Float64", "command");
                 add(str_param(n, "status_topic").unwrap_or(format!("/{}/status", n.name)), "acrobot_msgs/msg/ControllerStatus", "command");
             }
         }
+        // Every node but the recorder logs through `RosNode::log`: `/rosout` (rcl_interfaces/msg/Log).
+        add(names::ROSOUT.into(), "rcl_interfaces/msg/Log", "rosout");
     }
     out
 }
@@ -450,7 +453,7 @@ effort_topic = "/acrobot/effort"
         assert_eq!(p["wait_subscribers"].as_integer(), Some(1));
         assert_eq!(p["timing"].as_str(), Some("lockstep"));
         let topics: Vec<String> = graph_topics(&s).into_iter().map(|t| t.name).collect();
-        assert_eq!(topics, vec!["/joint_states", "/clock", "/acrobot/effort", "/lqr/status"]);
+        assert_eq!(topics, vec!["/joint_states", "/clock", "/rosout", "/acrobot/effort", "/lqr/status"]);
         let mut two = s.clone();
         two.nodes.push(two.nodes[0].clone());
         assert!(two.validate().is_err());

@@ -9,6 +9,8 @@ use ros2_client::{MessageTypeName, Name};
 use crate::error::{Result, RosError};
 
 /// `/joint_states` (sensor_msgs/msg/JointState).
+/// Node log lines (`rcl_interfaces/msg/Log`).
+pub const ROSOUT: &str = "/rosout";
 pub const JOINT_STATES: &str = "/joint_states";
 /// `/clock` (rosgraph_msgs/msg/Clock).
 pub const CLOCK: &str = "/clock";

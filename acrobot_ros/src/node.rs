@@ -1,5 +1,5 @@
 //! The common part of every node process: the ros2-client `Node` with its
-//! parameters declared, typed publishers/subscriptions with explicit QoS, the
+//! parameters declared, log lines on stderr and `/rosout` ([`RosNode::log`]), typed publishers/subscriptions with explicit QoS, the
 //! parameter-service spinner, and SIGINT/SIGTERM → a shutdown flag.
 //!
 //! Type hashes: rmw_cyclonedds / rmw_fastrtps announce each endpoint's RIHS01 type hash as
@@ -18,6 +18,8 @@ use std::time::Duration;
 
 use acrobot_msgs::RosMessage;
 use futures::StreamExt;
+pub use ros2_client::ros2::LogLevel;
+use ros2_client::rosout::RosoutRaw;
 use ros2_client::{Context, NodeName, NodeOptions, ParameterValue, Publisher, QosProfile, Subscription};
 
 use crate::env::{context, DdsEnv};
@@ -78,7 +80,7 @@ impl RosNode {
         let env = DdsEnv::from_env()?;
         let ctx = context(&env)?;
         let node_name = NodeName::new(namespace, name).map_err(|e| RosError::Settings { node: name.into(), reason: format!("bad node name: {e:?}") })?;
-        let mut opts = NodeOptions::new().enable_rosout(false).start_parameter_services(true);
+        let mut opts = NodeOptions::new().enable_rosout(true).start_parameter_services(true);
         for (k, v) in params {
             opts = opts.declare_parameter(&k, v);
         }
@@ -95,6 +97,17 @@ impl RosNode {
             signal_hook::flag::register(sig, Arc::clone(&shutdown)).map_err(RosError::Io)?;
         }
         Ok(Self { ctx, node, name: name.to_string(), shutdown })
+    }
+
+    /// Log one line: on stderr as `[name] msg`, and as `rcl_interfaces/msg/Log` on `/rosout`
+    /// (ros2-client's rosout writer: reliable, transient local, keep last 1; wall-clock stamp,
+    /// logger name = the node's name, the caller's file and line).
+    #[track_caller]
+    pub fn log(&self, level: LogLevel, msg: impl AsRef<str>) {
+        let msg = msg.as_ref();
+        eprintln!("[{}] {msg}", self.name);
+        let at = std::panic::Location::caller();
+        self.node.rosout_raw(ros2_client::builtin_interfaces::Time::now(), level, &self.name, msg, at.file(), "", at.line());
     }
 
     /// The node's base name.

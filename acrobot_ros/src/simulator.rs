@@ -40,6 +40,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Result, RosError};
 use crate::names;
+use crate::node::LogLevel;
 use crate::node::{parameters_of, RosNode};
 use crate::qos;
 use crate::settings::{finite_nonneg, finite_pos, Timing};
@@ -257,7 +258,7 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
         run.stats.interrupted = true;
         return Ok(run);
     }
-    eprintln!("[{node_name}] discovered {what} after {:.3} s; running {:?}", run.discovery_wall_s, settings.timing);
+    node.log(LogLevel::Info, format!("discovered {what} after {:.3} s; running {:?}", run.discovery_wall_s, settings.timing));
 
     let h = settings.period;
     let mut x: State = State::from(settings.x0);
@@ -315,7 +316,7 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
                     }
                     Err(e) => {
                         run.stats.undecodable += 1;
-                        eprintln!("[{node_name}] {e}");
+                        node.log(LogLevel::Error, format!("{e}"));
                     }
                 }
             }
@@ -337,7 +338,7 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
                         let (u, rejected, clamped) = sanitize(m.data, settings.u_max);
                         if rejected {
                             run.stats.rejected_non_finite += 1;
-                            eprintln!("[{node_name}] rejected non-finite command {} at t = {t:.3}", m.data);
+                            node.log(LogLevel::Warn, format!("rejected non-finite command {} at t = {t:.3}", m.data));
                         } else {
                             if clamped {
                                 run.stats.clamped += 1;
@@ -348,7 +349,7 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
                     Ok(None) => break,
                     Err(e) => {
                         run.stats.undecodable += 1;
-                        eprintln!("[{node_name}] {e}");
+                        node.log(LogLevel::Error, format!("{e}"));
                     }
                 }
             }
@@ -361,7 +362,7 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
                 None => {
                     if !in_timeout {
                         run.stats.timeouts += 1;
-                        eprintln!("[{node_name}] command timeout at t = {t:.3}: applying zero torque");
+                        node.log(LogLevel::Warn, format!("command timeout at t = {t:.3}: applying zero torque"));
                         in_timeout = true;
                     }
                     run.stats.steps_without_command += 1;
@@ -374,7 +375,7 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
         if lockstep {
             if rejected {
                 run.stats.rejected_non_finite += 1;
-                eprintln!("[{node_name}] rejected non-finite command {u_raw} at t = {t:.3}");
+                node.log(LogLevel::Warn, format!("rejected non-finite command {u_raw} at t = {t:.3}"));
             }
             if clamped {
                 run.stats.clamped += 1;
@@ -404,7 +405,7 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
         let text = serde_json::to_string(&run).map_err(|e| RosError::File { path: path.clone(), reason: e.to_string() })?;
         std::fs::write(path, text).map_err(|e| RosError::File { path: path.clone(), reason: e.to_string() })?;
     }
-    eprintln!("[{node_name}] done: {}", serde_json::to_string(&run.stats).unwrap_or_default());
+    node.log(LogLevel::Info, format!("done: {}", serde_json::to_string(&run.stats).unwrap_or_default()));
     Ok(run)
 }
 

@@ -32,6 +32,7 @@ use serde::{Deserialize, Serialize};
 use crate::controller_node::state_of;
 use crate::error::{Result, RosError};
 use crate::names;
+use crate::node::LogLevel;
 use crate::node::{parameters_of, RosNode};
 use crate::qos;
 use crate::settings::{finite_pos, Timing};
@@ -161,7 +162,7 @@ pub fn run_switcher_node(node_name: &str, logic: &mut dyn ModeLogic, settings: &
     let effort_pub = node.publisher::<Float64>(&settings.effort_topic, qos::command())?;
     let status_pub = node.publisher::<ControllerStatus>(&settings.status_topic, qos::command())?;
     let hybrid_pub = node.publisher::<HybridStatus>(&settings.hybrid_status_topic, qos::command())?;
-    eprintln!("[{node_name}] switcher over {:?}", settings.candidates);
+    node.log(LogLevel::Info, format!("switcher over {:?}", settings.candidates));
     let n = settings.candidates.len();
     let mut latest: Vec<Option<ControllerStatus>> = vec![None; n];
     let mut stats = SwitcherStats::default();
@@ -180,7 +181,7 @@ pub fn run_switcher_node(node_name: &str, logic: &mut dyn ModeLogic, settings: &
                     Ok(None) => break,
                     Err(e) => {
                         stats.undecodable += 1;
-                        eprintln!("[{node_name}] {e}");
+                        node.log(LogLevel::Error, format!("{e}"));
                     }
                 }
             }
@@ -195,7 +196,7 @@ pub fn run_switcher_node(node_name: &str, logic: &mut dyn ModeLogic, settings: &
             }
             Err(e) => {
                 stats.undecodable += 1;
-                eprintln!("[{node_name}] {e}");
+                node.log(LogLevel::Error, format!("{e}"));
                 continue;
             }
         };
@@ -233,7 +234,7 @@ pub fn run_switcher_node(node_name: &str, logic: &mut dyn ModeLogic, settings: &
                 Ok(None) => {}
                 Err(e) => {
                     stats.undecodable += 1;
-                    eprintln!("[{node_name}] {e}");
+                    node.log(LogLevel::Error, format!("{e}"));
                 }
             }
         }
@@ -259,7 +260,7 @@ pub fn run_switcher_node(node_name: &str, logic: &mut dyn ModeLogic, settings: &
         if fallback.is_some() {
             stats.fallbacks += 1;
             if stats.fallbacks <= 5 || stats.fallbacks % 100 == 0 {
-                eprintln!("[{node_name}] t = {t:.3}: fallback to zero torque ({})", fallback.as_ref().map(|f| f.1.as_str()).unwrap_or(""));
+                node.log(LogLevel::Warn, format!("t = {t:.3}: fallback to zero torque ({})", fallback.as_ref().map(|f| f.1.as_str()).unwrap_or("")));
             }
         }
         stats.decisions += 1;
@@ -303,7 +304,7 @@ pub fn run_switcher_node(node_name: &str, logic: &mut dyn ModeLogic, settings: &
         cache.insert(s, (cs, hs, u));
         last_stamp = Some(s);
     }
-    eprintln!("[{node_name}] stopped: {}", serde_json::to_string(&stats).unwrap_or_default());
+    node.log(LogLevel::Info, format!("stopped: {}", serde_json::to_string(&stats).unwrap_or_default()));
     Ok(stats)
 }
 

@@ -2,7 +2,7 @@
 //!
 //! Started by the launcher (`acrobot node recorder`, kind `recorder`, first of
 //! all nodes) with the injected parameters `topics` (`{name, type, qos}` with
-//! `qos` = `state` | `command`, the profile the topic's writer offers, see
+//! `qos` = `state` | `command` | `rosout`, the profile the topic's writer offers, see
 //! `acrobot_ros::qos`), `run_dir` and `scenario_file`. It opens one
 //! [`acrobot_ros::raw::RawSubscription`] per topic — Reliable, KeepLast with a
 //! deep history ([`READER_DEPTH`]; history is not a request/offered policy, so
@@ -99,8 +99,8 @@ impl RecorderNodeParams {
             if acrobot_msgs::type_info(&t.ros_type).is_none() {
                 return Err(BagError::InvalidSettings(format!("topic {}: unknown message type {}", t.name, t.ros_type)));
             }
-            if t.qos != "state" && t.qos != "command" {
-                return Err(BagError::InvalidSettings(format!("topic {}: qos `{}` (expected state or command)", t.name, t.qos)));
+            if t.qos != "state" && t.qos != "command" && t.qos != "rosout" {
+                return Err(BagError::InvalidSettings(format!("topic {}: qos `{}` (expected state, command or rosout)", t.name, t.qos)));
             }
         }
         for (n, v) in [("drain_quiet_s", self.drain_quiet_s), ("max_duration_s", self.max_duration_s), ("poll_ms", self.poll_ms)] {
@@ -126,7 +126,12 @@ pub struct RecorderReport {
 
 fn offered(qos: &str) -> QosProfile {
     let depth = 10;
-    if qos == "state" {
+    if qos == "rosout" {
+        // ros2-client's rosout writer (`builtin_topics::rosout::QOS`).
+        let mut p = QosProfile::reliable(1).transient_local();
+        p.lifespan = crate::qos::RosDuration { sec: 10, nsec: 0 };
+        p
+    } else if qos == "state" {
         QosProfile::reliable(depth).transient_local()
     } else {
         QosProfile::reliable(depth)
@@ -140,7 +145,7 @@ fn reader_qos(qos: &str) -> ros2_client::QosProfile {
     let base = ros2_client::QosProfile::subscription_default()
         .reliability(Reliability::Reliable { when_full: WhenFull::Wait(Duration::from_secs(1)) })
         .history(History::KeepLast { depth: READER_DEPTH });
-    if qos == "state" {
+    if qos == "state" || qos == "rosout" {
         base.durability(Durability::TransientLocal)
     } else {
         base.durability(Durability::Volatile)

@@ -1,0 +1,77 @@
+//! Node log lines on `/rosout`, recorded: the shipped `lqr_balance` scenario runs through
+//! `acrobot run` (inside scripts/netns-run); every node logs through `RosNode::log`, i.e. on stderr
+//! and as `rcl_interfaces/msg/Log` on `/rosout`, and the recorder writes `/rosout` into the bag.
+//! The bag is read back by the independent readers of `peers/mcap_read.py` (Python `mcap` +
+//! `mcap-ros2-support`, and `rosbags` on the `.mcap` and on the bag directory): each must decode
+//! the simulator's and the LQR node's log lines (logger name, level INFO, text, file, line), and
+//! the `/rosout` channel's type hash must be the one rosbags and rosidl compute for
+//! `rcl_interfaces/msg/Log` (`peers/type_hash_rosbags.py`, which reads Jazzy's installed
+//! `rcl_interfaces`).
+
+mod dds_common;
+
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use dds_common::*;
+use serde_json::{json, Value};
+use tests::peer::run_peer;
+
+#[test]
+fn rosout_is_published_and_recorded() {
+    require_netns();
+    let dir = scratch("dds_rosout");
+    let scenario = tests::peer::workspace_root().join("acrobot_bringup/scenarios/lqr_balance.toml");
+    let mut child = Command::new(acrobot_exe())
+        .arg("--json")
+        .arg("--out")
+        .arg(dir.join("runs"))
+        .arg("run")
+        .arg(&scenario)
+        .arg("--duration")
+        .arg("2")
+        .env("ROS_DOMAIN_ID", "81")
+        .current_dir(tests::peer::workspace_root())
+        .stdin(Stdio::null())
+        .stdout(std::fs::File::create(dir.join("run.json")).unwrap())
+        .stderr(std::fs::File::create(dir.join("run.log")).unwrap())
+        .spawn()
+        .expect("start acrobot run");
+    let status = wait_child(&mut child, Duration::from_secs(120), "acrobot run lqr_balance");
+    let report = read_json(&dir.join("run.json"));
+    assert!(status.success() && report["ok"] == true, "{status}\n{}\n{report}", std::fs::read_to_string(dir.join("run.log")).unwrap_or_default());
+    let run_dir = PathBuf::from(report["run_dir"].as_str().expect("run_dir"));
+    let bag_dir = run_dir.join("lqr_balance");
+    let mcap = bags::reader::resolve_mcap(&bag_dir).expect("the recorder's MCAP");
+
+    let out = run_peer("mcap_read.py", &[mcap.display().to_string(), bag_dir.display().to_string()], None);
+    let hash = acrobot_msgs::type_hash("rcl_interfaces/msg/Log").unwrap();
+    let chan = out["mcap"]["channels"].as_array().unwrap().iter().find(|c| c["topic"] == "/rosout").unwrap_or_else(|| panic!("no /rosout channel: {}", out["mcap"]["channels"]));
+    assert_eq!(chan["schema"], "rcl_interfaces/msg/Log");
+    assert_eq!(chan["topic_type_hash"].as_str(), Some(hash.as_str()));
+    assert_eq!(out["rosbags_dir"]["types"]["/rosout"], "rcl_interfaces/msg/Log");
+    let indep = run_peer("type_hash_rosbags.py", &[], Some(&json!({ "types": ["rcl_interfaces/msg/Log"] }).to_string()));
+    for source in ["rosbags", "rosidl", "jazzy"] {
+        assert_eq!(indep["types"]["rcl_interfaces/msg/Log"][source].as_str(), Some(hash.as_str()), "{source}: {}", indep["types"]);
+    }
+
+    for reader in [&out["mcap"], &out["rosbags_mcap"], &out["rosbags_dir"]] {
+        let msgs = reader["messages"]["/rosout"].as_array().unwrap_or_else(|| panic!("no /rosout messages: {}", reader["counts"]));
+        let find = |name: &str, text: &str| -> &Value {
+            msgs.iter().find(|m| m["name"] == name && m["msg"].as_str().is_some_and(|s| s.contains(text))).unwrap_or_else(|| panic!("no /rosout line from {name} containing {text:?}: {msgs:?}"))
+        };
+        let sim = find("simulator", "discovered");
+        let lqr = find("lqr", "controller `");
+        for m in [sim, lqr] {
+            assert_eq!(m["level"], 20, "{m}");
+            assert!(m["file"].as_str().is_some_and(|f| f.ends_with(".rs")), "{m}");
+            assert!(m["line"].as_u64().is_some_and(|l| l > 0), "{m}");
+            assert!(m["stamp"]["sec"].as_i64().is_some_and(|s| s > 1_600_000_000), "wall-clock stamp: {m}");
+        }
+        eprintln!("/rosout: {} lines, e.g. [{}] {}", msgs.len(), sim["name"], sim["msg"]);
+    }
+    // The same lines are on the nodes' stderr.
+    let sim_log = std::fs::read_to_string(run_dir.join("logs/simulator.log")).unwrap_or_default();
+    assert!(sim_log.contains("[simulator] discovered"), "{sim_log}");
+}
