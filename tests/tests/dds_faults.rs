@@ -153,11 +153,13 @@ discovery_timeout = 2.0
 
 #[test]
 fn nodes_refuse_to_open_a_participant_outside_the_netns() {
+    // Only a range wider than LOCALHOST is refused (LOCALHOST stays on loopback: tests/tests/dds_loopback.rs).
     require_netns();
     let out = std::process::Command::new(acrobot_exe())
         .args(["node", "simulator", "--set", "duration=0.1"])
         .env_remove("ACROBOT_NETNS")
         .env_remove("ACROBOT_ALLOW_HOST_NETWORK")
+        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET")
         .output()
         .unwrap();
     assert!(!out.status.success());
