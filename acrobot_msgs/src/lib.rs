@@ -164,6 +164,14 @@ pub mod std_msgs {
 
     ros_message!(Header, "std_msgs", "Header", "../upstream/std_msgs/msg/Header.msg");
     ros_message!(Float64, "std_msgs", "Float64", "../upstream/std_msgs/msg/Float64.msg");
+
+    /// `std_msgs/String` (the `/robot_description` URDF).
+    #[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+    pub struct RosString {
+        pub data: String,
+    }
+
+    ros_message!(RosString, "std_msgs", "String", "../upstream/std_msgs/msg/String.msg");
 }
 
 /// `sensor_msgs`.
@@ -350,18 +358,19 @@ pub use msg::{ControllerStatus, HybridStatus};
 pub use rcl_interfaces::Log;
 pub use rosgraph_msgs::Clock;
 pub use sensor_msgs::JointState;
-pub use std_msgs::{Float64, Header};
+pub use std_msgs::{Float64, Header, RosString};
 
 fn info<T: RosMessage>() -> TypeInfo {
     TypeInfo { ros_type: T::ROS_TYPE, dds_type: T::DDS_TYPE, definition: T::DEFINITION }
 }
 
 /// Every embedded type.
-pub fn all_types() -> [TypeInfo; 8] {
+pub fn all_types() -> [TypeInfo; 9] {
     [
         info::<Time>(),
         info::<Header>(),
         info::<Float64>(),
+        info::<RosString>(),
         info::<JointState>(),
         info::<Clock>(),
         info::<Log>(),
@@ -371,11 +380,11 @@ pub fn all_types() -> [TypeInfo; 8] {
 }
 
 /// `(package, Type, .msg text)` of every embedded type (the inputs of [`type_hash`]).
-pub fn all_msg_texts() -> [(&'static str, &'static str, &'static str); 8] {
+pub fn all_msg_texts() -> [(&'static str, &'static str, &'static str); 9] {
     fn t<T: RosMessage>() -> (&'static str, &'static str, &'static str) {
         (T::PACKAGE, T::NAME, T::MSG_TEXT)
     }
-    [t::<Time>(), t::<Header>(), t::<Float64>(), t::<JointState>(), t::<Clock>(), t::<Log>(), t::<ControllerStatus>(), t::<HybridStatus>()]
+    [t::<Time>(), t::<Header>(), t::<Float64>(), t::<RosString>(), t::<JointState>(), t::<Clock>(), t::<Log>(), t::<ControllerStatus>(), t::<HybridStatus>()]
 }
 
 /// Look a type up by ROS name (`pkg/msg/Type` or `pkg/Type`) or DDS name (`pkg::msg::dds_::Type_`).

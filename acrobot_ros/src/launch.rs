@@ -167,7 +167,8 @@ pub struct TopicSpec {
     pub name: String,
     pub ros_type: String,
     /// `state` or `command` (the [`crate::qos`] profile its writer offers), or `rosout`
-    /// (ros2-client's `/rosout` writer: reliable, transient local, keep last 1, lifespan 10 s).
+    /// (ros2-client's `/rosout` writer: reliable, transient local, keep last 1, lifespan 10 s), or
+    /// `description` (`/robot_description`: reliable, transient local, keep last 1).
     pub qos: String,
 }
 
@@ -198,6 +199,7 @@ pub fn graph_topics(s: &Scenario) -> Vec<TopicSpec> {
         match n.kind.as_str() {
             "simulator" => {
                 add(str_param(n, "joint_states_topic").unwrap_or(names::JOINT_STATES.into()), "sensor_msgs/msg/JointState", "state");
+                add(names::ROBOT_DESCRIPTION.into(), "std_msgs/msg/String", "description");
                 if n.params.get("publish_clock").and_then(|v| v.as_bool()) != Some(false) {
                     add(str_param(n, "clock_topic").unwrap_or(names::CLOCK.into()), "rosgraph_msgs/msg/Clock", "state");
                 }
@@ -453,7 +455,7 @@ effort_topic = "/acrobot/effort"
         assert_eq!(p["wait_subscribers"].as_integer(), Some(1));
         assert_eq!(p["timing"].as_str(), Some("lockstep"));
         let topics: Vec<String> = graph_topics(&s).into_iter().map(|t| t.name).collect();
-        assert_eq!(topics, vec!["/joint_states", "/clock", "/rosout", "/acrobot/effort", "/lqr/status"]);
+        assert_eq!(topics, vec!["/joint_states", "/robot_description", "/clock", "/rosout", "/acrobot/effort", "/lqr/status"]);
         let mut two = s.clone();
         two.nodes.push(two.nodes[0].clone());
         assert!(two.validate().is_err());

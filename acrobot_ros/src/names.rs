@@ -11,6 +11,8 @@ use crate::error::{Result, RosError};
 /// `/joint_states` (sensor_msgs/msg/JointState).
 /// Node log lines (`rcl_interfaces/msg/Log`).
 pub const ROSOUT: &str = "/rosout";
+/// The URDF (`std_msgs/msg/String`, transient local), as robot_state_publisher publishes it.
+pub const ROBOT_DESCRIPTION: &str = "/robot_description";
 pub const JOINT_STATES: &str = "/joint_states";
 /// `/clock` (rosgraph_msgs/msg/Clock).
 pub const CLOCK: &str = "/clock";

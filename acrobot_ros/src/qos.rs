@@ -47,6 +47,12 @@ pub fn state_reader() -> QosProfile {
         .history(History::KeepLast { depth: STATE_DEPTH })
 }
 
+/// Writer profile of `/robot_description` (as robot_state_publisher: reliable, transient local,
+/// keep last 1: every late joiner gets the one URDF).
+pub fn description() -> QosProfile {
+    QosProfile::publisher_default().reliability(RELIABLE).durability(Durability::TransientLocal).history(History::KeepLast { depth: 1 })
+}
+
 /// Writer and reader profile of the command and status topics.
 pub fn command() -> QosProfile {
     QosProfile::subscription_default()

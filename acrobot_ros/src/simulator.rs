@@ -34,7 +34,7 @@
 
 use std::time::{Duration, Instant};
 
-use acrobot_msgs::{Clock, ControllerStatus, Float64, Header, JointState, Time};
+use acrobot_msgs::{Clock, ControllerStatus, Float64, Header, JointState, RosString, Time};
 use acrobot_sim::{AcrobotParams, Integrator, Plant, State};
 use serde::{Deserialize, Serialize};
 
@@ -236,6 +236,11 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
     let plant = Plant::new(settings.params, settings.integrator)?;
     let mut node = RosNode::new(node_name, "/", parameters_of(settings))?;
     let js_pub = node.publisher::<JointState>(&settings.joint_states_topic, qos::state())?;
+    // The URDF of the simulated plant, once, transient local (keep the publisher alive for late joiners).
+    let description = acrobot_sim::urdf::urdf(&settings.params, &acrobot_sim::urdf::UrdfOptions::default())
+        .map_err(|e| RosError::Settings { node: node_name.into(), reason: format!("URDF: {e}") })?;
+    let description_pub = node.publisher::<RosString>(names::ROBOT_DESCRIPTION, qos::description())?;
+    description_pub.publish(RosString { data: description })?;
     let clock_pub = if settings.publish_clock { Some(node.publisher::<Clock>(&settings.clock_topic, qos::state())?) } else { None };
     let effort_sub = node.subscription::<Float64>(&settings.effort_topic, qos::command())?;
     let status_sub = node.subscription::<ControllerStatus>(&settings.status_topic, qos::command())?;

@@ -2,7 +2,7 @@
 //!
 //! Started by the launcher (`acrobot node recorder`, kind `recorder`, first of
 //! all nodes) with the injected parameters `topics` (`{name, type, qos}` with
-//! `qos` = `state` | `command` | `rosout`, the profile the topic's writer offers, see
+//! `qos` = `state` | `command` | `rosout` | `description`, the profile the topic's writer offers, see
 //! `acrobot_ros::qos`), `run_dir` and `scenario_file`. It opens one
 //! [`acrobot_ros::raw::RawSubscription`] per topic — Reliable, KeepLast with a
 //! deep history ([`READER_DEPTH`]; history is not a request/offered policy, so
@@ -99,8 +99,8 @@ impl RecorderNodeParams {
             if acrobot_msgs::type_info(&t.ros_type).is_none() {
                 return Err(BagError::InvalidSettings(format!("topic {}: unknown message type {}", t.name, t.ros_type)));
             }
-            if t.qos != "state" && t.qos != "command" && t.qos != "rosout" {
-                return Err(BagError::InvalidSettings(format!("topic {}: qos `{}` (expected state, command or rosout)", t.name, t.qos)));
+            if !["state", "command", "rosout", "description"].contains(&t.qos.as_str()) {
+                return Err(BagError::InvalidSettings(format!("topic {}: qos `{}` (expected state, command, rosout or description)", t.name, t.qos)));
             }
         }
         for (n, v) in [("drain_quiet_s", self.drain_quiet_s), ("max_duration_s", self.max_duration_s), ("poll_ms", self.poll_ms)] {
@@ -131,6 +131,8 @@ fn offered(qos: &str) -> QosProfile {
         let mut p = QosProfile::reliable(1).transient_local();
         p.lifespan = crate::qos::RosDuration { sec: 10, nsec: 0 };
         p
+    } else if qos == "description" {
+        QosProfile::reliable(1).transient_local()
     } else if qos == "state" {
         QosProfile::reliable(depth).transient_local()
     } else {
@@ -145,7 +147,7 @@ fn reader_qos(qos: &str) -> ros2_client::QosProfile {
     let base = ros2_client::QosProfile::subscription_default()
         .reliability(Reliability::Reliable { when_full: WhenFull::Wait(Duration::from_secs(1)) })
         .history(History::KeepLast { depth: READER_DEPTH });
-    if qos == "state" || qos == "rosout" {
+    if qos == "state" || qos == "rosout" || qos == "description" {
         base.durability(Durability::TransientLocal)
     } else {
         base.durability(Durability::Volatile)

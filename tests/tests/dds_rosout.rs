@@ -7,6 +7,11 @@
 //! the `/rosout` channel's type hash must be the one rosbags and rosidl compute for
 //! `rcl_interfaces/msg/Log` (`peers/type_hash_rosbags.py`, which reads Jazzy's installed
 //! `rcl_interfaces`).
+//!
+//! The same run also checks `/robot_description` (the simulator publishes the URDF of its plant,
+//! `acrobot_sim::urdf`, as std_msgs/msg/String, transient local): the recorded text is the URDF, and
+//! yourdfpy (`peers/urdf_yourdfpy.py`) parsing the *recorded* text and posing it at every recorded
+//! `/joint_states` position puts the tip at `acrobot_sim::model::tip_height` to 1e-9.
 
 mod dds_common;
 
@@ -19,7 +24,7 @@ use serde_json::{json, Value};
 use tests::peer::run_peer;
 
 #[test]
-fn rosout_is_published_and_recorded() {
+fn rosout_and_robot_description_are_recorded() {
     require_netns();
     let dir = scratch("dds_rosout");
     let scenario = tests::peer::workspace_root().join("acrobot_bringup/scenarios/lqr_balance.toml");
@@ -71,6 +76,28 @@ fn rosout_is_published_and_recorded() {
         }
         eprintln!("/rosout: {} lines, e.g. [{}] {}", msgs.len(), sim["name"], sim["msg"]);
     }
+    // /robot_description: one message, the URDF, on all three readers.
+    let params = acrobot_sim::AcrobotParams::default();
+    let expected = acrobot_sim::urdf::urdf(&params, &acrobot_sim::urdf::UrdfOptions::default()).unwrap();
+    for reader in [&out["mcap"], &out["rosbags_mcap"], &out["rosbags_dir"]] {
+        let d = reader["messages"]["/robot_description"].as_array().unwrap_or_else(|| panic!("no /robot_description: {}", reader["counts"]));
+        assert_eq!(d.len(), 1, "{}", reader["counts"]);
+        assert_eq!(d[0]["data"].as_str(), Some(expected.as_str()));
+    }
+    let js = out["mcap"]["messages"]["/joint_states"].as_array().expect("/joint_states");
+    let configs: Vec<Vec<f64>> = js.iter().map(|m| m["position"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect()).collect();
+    assert!(configs.len() > 50, "{} joint states", configs.len());
+    let fk = run_peer("urdf_yourdfpy.py", &[], Some(&json!({ "urdf": out["mcap"]["messages"]["/robot_description"][0]["data"], "configs": configs }).to_string()));
+    assert_eq!(fk["valid"], true);
+    let mut worst = 0.0f64;
+    for (c, r) in configs.iter().zip(fk["configs"].as_array().unwrap()) {
+        let x = acrobot_sim::State::new(c[0], c[1], 0.0, 0.0);
+        let z = r["poses"]["tip"][2][3].as_f64().unwrap();
+        worst = worst.max((z - acrobot_sim::model::tip_height(&params, &x)).abs());
+    }
+    eprintln!("yourdfpy on the recorded URDF: max |tip z - tip_height| = {worst:e} over {} recorded joint states", configs.len());
+    assert!(worst < 1e-9, "{worst}");
+
     // The same lines are on the nodes' stderr.
     let sim_log = std::fs::read_to_string(run_dir.join("logs/simulator.log")).unwrap_or_default();
     assert!(sim_log.contains("[simulator] discovered"), "{sim_log}");
