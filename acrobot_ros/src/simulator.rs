@@ -34,12 +34,13 @@
 
 use std::time::{Duration, Instant};
 
-use acrobot_msgs::{Clock, ControllerStatus, Float64, Header, JointState, Time};
+use acrobot_msgs::{Clock, ControllerStatus, Float64, Header, JointState, RosString, Time};
 use acrobot_sim::{AcrobotParams, Integrator, Plant, State};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Result, RosError};
 use crate::names;
+use crate::node::LogLevel;
 use crate::node::{parameters_of, RosNode};
 use crate::qos;
 use crate::settings::{finite_nonneg, finite_pos, Timing};
@@ -235,6 +236,11 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
     let plant = Plant::new(settings.params, settings.integrator)?;
     let mut node = RosNode::new(node_name, "/", parameters_of(settings))?;
     let js_pub = node.publisher::<JointState>(&settings.joint_states_topic, qos::state())?;
+    // The URDF of the simulated plant, once, transient local (keep the publisher alive for late joiners).
+    let description = acrobot_sim::urdf::urdf(&settings.params, &acrobot_sim::urdf::UrdfOptions::default())
+        .map_err(|e| RosError::Settings { node: node_name.into(), reason: format!("URDF: {e}") })?;
+    let description_pub = node.publisher::<RosString>(names::ROBOT_DESCRIPTION, qos::description())?;
+    description_pub.publish(RosString { data: description })?;
     let clock_pub = if settings.publish_clock { Some(node.publisher::<Clock>(&settings.clock_topic, qos::state())?) } else { None };
     let effort_sub = node.subscription::<Float64>(&settings.effort_topic, qos::command())?;
     let status_sub = node.subscription::<ControllerStatus>(&settings.status_topic, qos::command())?;
@@ -257,7 +263,7 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
         run.stats.interrupted = true;
         return Ok(run);
     }
-    eprintln!("[{node_name}] discovered {what} after {:.3} s; running {:?}", run.discovery_wall_s, settings.timing);
+    node.log(LogLevel::Info, format!("discovered {what} after {:.3} s; running {:?}", run.discovery_wall_s, settings.timing));
 
     let h = settings.period;
     let mut x: State = State::from(settings.x0);
@@ -315,7 +321,7 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
                     }
                     Err(e) => {
                         run.stats.undecodable += 1;
-                        eprintln!("[{node_name}] {e}");
+                        node.log(LogLevel::Error, format!("{e}"));
                     }
                 }
             }
@@ -337,7 +343,7 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
                         let (u, rejected, clamped) = sanitize(m.data, settings.u_max);
                         if rejected {
                             run.stats.rejected_non_finite += 1;
-                            eprintln!("[{node_name}] rejected non-finite command {} at t = {t:.3}", m.data);
+                            node.log(LogLevel::Warn, format!("rejected non-finite command {} at t = {t:.3}", m.data));
                         } else {
                             if clamped {
                                 run.stats.clamped += 1;
@@ -348,7 +354,7 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
                     Ok(None) => break,
                     Err(e) => {
                         run.stats.undecodable += 1;
-                        eprintln!("[{node_name}] {e}");
+                        node.log(LogLevel::Error, format!("{e}"));
                     }
                 }
             }
@@ -361,7 +367,7 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
                 None => {
                     if !in_timeout {
                         run.stats.timeouts += 1;
-                        eprintln!("[{node_name}] command timeout at t = {t:.3}: applying zero torque");
+                        node.log(LogLevel::Warn, format!("command timeout at t = {t:.3}: applying zero torque"));
                         in_timeout = true;
                     }
                     run.stats.steps_without_command += 1;
@@ -374,7 +380,7 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
         if lockstep {
             if rejected {
                 run.stats.rejected_non_finite += 1;
-                eprintln!("[{node_name}] rejected non-finite command {u_raw} at t = {t:.3}");
+                node.log(LogLevel::Warn, format!("rejected non-finite command {u_raw} at t = {t:.3}"));
             }
             if clamped {
                 run.stats.clamped += 1;
@@ -404,7 +410,7 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
         let text = serde_json::to_string(&run).map_err(|e| RosError::File { path: path.clone(), reason: e.to_string() })?;
         std::fs::write(path, text).map_err(|e| RosError::File { path: path.clone(), reason: e.to_string() })?;
     }
-    eprintln!("[{node_name}] done: {}", serde_json::to_string(&run.stats).unwrap_or_default());
+    node.log(LogLevel::Info, format!("done: {}", serde_json::to_string(&run.stats).unwrap_or_default()));
     Ok(run)
 }
 
