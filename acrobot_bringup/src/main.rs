@@ -8,6 +8,7 @@ use clap::{Parser, Subcommand};
 
 mod cmd;
 mod common;
+mod logger;
 mod netns;
 
 use common::Common;
@@ -53,9 +54,12 @@ enum Command {
     Demo(cmd::demo::Args),
     /// Launch a scenario (`lqr_balance`, `mpc_track`, `hybrid_mpc_lqr`, or a TOML file) as separate node processes.
     Run(cmd::run::Args),
+    /// DDS Security keystore (SROS2 layout): `keystore init DIR`, `keystore enclave DIR [NAME..] --scenario S`.
+    Keystore(cmd::keystore::Args),
 }
 
 fn main() {
+    logger::init_from_env();
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Model(a) => cmd::model::run(a, &cli.common),
@@ -73,6 +77,7 @@ fn main() {
         Command::Node(a) => cmd::node::run(a, &cli.common),
         Command::Demo(a) => cmd::demo::run(a, &cli.common),
         Command::Run(a) => cmd::run::run(a, &cli.common),
+        Command::Keystore(a) => cmd::keystore::run(a, &cli.common),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

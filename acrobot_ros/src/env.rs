@@ -10,6 +10,9 @@
 //! Note: the default of the range differs from ROS 2 Jazzy's (SUBNET) on
 //! purpose: the demo must not talk to anything beyond this machine.
 //!
+//! DDS Security (`ROS_SECURITY_ENABLE`, `ROS_SECURITY_STRATEGY`, `ROS_SECURITY_KEYSTORE`,
+//! `ROS_SECURITY_ENCLAVE_OVERRIDE`) is read by [`participant`] through [`crate::security`].
+//!
 //! The guard ([`check_netns_guard`]): a participant is only opened when
 //! `ACROBOT_NETNS=1` (set by `scripts/netns-run`) or
 //! `ACROBOT_ALLOW_HOST_NETWORK=1`.
@@ -122,6 +125,14 @@ pub fn participant(env: &DdsEnv) -> Result<DomainParticipant> {
     let mut b = DomainParticipantBuilder::new(env.domain_id).same_host_loopback(true);
     if env.discovery_range == DiscoveryRange::Localhost {
         b = b.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
+    }
+    let sec = crate::security::SecurityEnv::from_env();
+    if let Some(_dir) = sec.resolve()? {
+        #[cfg(feature = "security")]
+        {
+            b = crate::security::secure_builder(b, &_dir, sec.skip_preflight)?;
+            eprintln!("acrobot_ros: DDS security on: enclave {} ({})", sec.enclave, _dir.display());
+        }
     }
     b.build().map_err(|e| RosError::create(format!("DomainParticipant(domain {})", env.domain_id), e))
 }

@@ -43,6 +43,10 @@ pub enum RosError {
     /// A launched node failed.
     #[error("launcher: {0}")]
     Launch(String),
+    /// DDS Security: a keystore, enclave, certificate or signed document we cannot use
+    /// (missing file, expired certificate, signature that does not verify, ...).
+    #[error("DDS security ({what}): {reason}")]
+    Security { what: String, reason: String },
     /// I/O.
     #[error("i/o: {0}")]
     Io(#[from] std::io::Error),
@@ -51,6 +55,9 @@ pub enum RosError {
 impl RosError {
     pub(crate) fn create(what: impl Into<String>, e: impl std::fmt::Display) -> Self {
         RosError::Create { what: what.into(), reason: e.to_string() }
+    }
+    pub(crate) fn security(what: impl Into<String>, reason: impl std::fmt::Display) -> Self {
+        RosError::Security { what: what.into(), reason: reason.to_string() }
     }
 }
 

@@ -221,6 +221,73 @@ pub fn graph_topics(s: &Scenario) -> Vec<TopicSpec> {
     out
 }
 
+/// What one node of a scenario publishes and subscribes (ROS topic names, defaults applied
+/// as the node binaries apply them). The DDS Security permissions of a node's enclave
+/// (`acrobot keystore enclave`) are derived from this.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct NodeEndpoints {
+    pub name: String,
+    pub kind: String,
+    pub publish: Vec<String>,
+    pub subscribe: Vec<String>,
+    /// The recorder: may subscribe to every topic (and publishes none of the graph's).
+    pub subscribe_all: bool,
+}
+
+/// Every node's endpoints (see [`NodeEndpoints`]).
+///
+/// | kind | publishes | subscribes |
+/// |---|---|---|
+/// | simulator | `joint_states_topic`, `clock_topic` (unless `publish_clock = false`) | `effort_topic`, `status_topic` |
+/// | hybrid (switcher) | `effort_topic`, `status_topic`, `hybrid_status_topic` | `state_topic`, each candidate's status topic |
+/// | rl | `effort_topic`, `status_topic` (default `/rl/<policy>/…`) | `state_topic` |
+/// | recorder | nothing | everything |
+/// | any controller | `effort_topic`, `status_topic` (default `/<name>/…`) | `state_topic` |
+pub fn node_endpoints(s: &Scenario) -> Vec<NodeEndpoints> {
+    let state = |n: &NodeSpec| str_param(n, "state_topic").unwrap_or(names::JOINT_STATES.into());
+    s.nodes
+        .iter()
+        .map(|n| {
+            let (publish, subscribe, all) = match n.kind.as_str() {
+                "simulator" => {
+                    let mut p = vec![str_param(n, "joint_states_topic").unwrap_or(names::JOINT_STATES.into())];
+                    if n.params.get("publish_clock").and_then(|v| v.as_bool()) != Some(false) {
+                        p.push(str_param(n, "clock_topic").unwrap_or(names::CLOCK.into()));
+                    }
+                    let sub = vec![str_param(n, "effort_topic").unwrap_or(names::EFFORT.into()), str_param(n, "status_topic").unwrap_or(names::EFFORT_STATUS.into())];
+                    (p, sub, false)
+                }
+                "hybrid" => {
+                    let p = vec![
+                        str_param(n, "effort_topic").unwrap_or(names::EFFORT.into()),
+                        str_param(n, "status_topic").unwrap_or(names::EFFORT_STATUS.into()),
+                        str_param(n, "hybrid_status_topic").unwrap_or(names::HYBRID_STATUS.into()),
+                    ];
+                    let strs = |k: &str| -> Option<Vec<String>> {
+                        n.params.get(k).and_then(|v| v.as_array()).map(|a| a.iter().filter_map(|x| x.as_str().map(String::from)).collect())
+                    };
+                    let cands = strs("candidates").unwrap_or_else(|| crate::switcher_node::SwitcherNodeSettings::default().candidates);
+                    let status = strs("candidate_status_topics").filter(|v| !v.is_empty()).unwrap_or_else(|| cands.iter().map(|c| format!("/{c}/status")).collect());
+                    let mut sub = vec![state(n)];
+                    sub.extend(status);
+                    (p, sub, false)
+                }
+                "rl" => {
+                    let label = rl_policy_label(&str_param(n, "policy").unwrap_or(DEFAULT_RL_POLICY.into()));
+                    let p = vec![str_param(n, "effort_topic").unwrap_or(format!("/rl/{label}/effort")), str_param(n, "status_topic").unwrap_or(format!("/rl/{label}/status"))];
+                    (p, vec![state(n)], false)
+                }
+                "recorder" => (Vec::new(), graph_topics(s).into_iter().map(|t| t.name).collect(), true),
+                _ => {
+                    let p = vec![str_param(n, "effort_topic").unwrap_or(format!("/{}/effort", n.name)), str_param(n, "status_topic").unwrap_or(format!("/{}/status", n.name))];
+                    (p, vec![state(n)], false)
+                }
+            };
+            NodeEndpoints { name: n.name.clone(), kind: n.kind.clone(), publish, subscribe, subscribe_all: all }
+        })
+        .collect()
+}
+
 /// How one node ended.
 #[derive(Clone, Debug, Serialize)]
 pub struct NodeOutcome {
@@ -246,6 +313,8 @@ pub struct RunReport {
     pub ok: bool,
     pub wall_s: f64,
     pub nodes: Vec<NodeOutcome>,
+    /// The keystore of a secured run (`acrobot run --secure`), each node with enclave `/<name>`.
+    pub secured: Option<String>,
 }
 
 /// Launcher options.
@@ -286,6 +355,40 @@ fn wait_deadline(child: &mut Child, deadline: Instant) -> Option<std::process::E
 
 /// Run a scenario.
 pub fn launch(scenario_file: &Path, opts: &LaunchOptions) -> Result<RunReport> {
+    launch_secured(scenario_file, opts, None)
+}
+
+/// DDS Security settings of a launch ([`launch_secured`]).
+#[derive(Clone, Debug)]
+pub struct SecureLaunch {
+    /// The SROS2 keystore (`acrobot keystore init`); every node `n` runs with enclave
+    /// `/<n>` (`<keystore>/enclaves/<n>/`, made by `acrobot keystore enclave`).
+    pub keystore: PathBuf,
+    /// `ROS_SECURITY_STRATEGY` given to the nodes (`Enforce` unless told otherwise).
+    pub strategy: String,
+}
+
+/// The environment variables that secure node `name` (the rcl conventions).
+pub fn security_env(sec: &SecureLaunch, name: &str) -> Vec<(String, String)> {
+    vec![
+        ("ROS_SECURITY_ENABLE".into(), "true".into()),
+        ("ROS_SECURITY_STRATEGY".into(), sec.strategy.clone()),
+        ("ROS_SECURITY_KEYSTORE".into(), sec.keystore.display().to_string()),
+        ("ROS_SECURITY_ENCLAVE_OVERRIDE".into(), format!("/{name}")),
+    ]
+}
+
+/// [`launch`], with every node secured by `security` (None = a plain run). Before anything is
+/// started, every node's enclave must exist in the keystore (else a [`RosError::Security`]
+/// naming the missing enclaves and the command that makes them).
+pub fn launch_secured(scenario_file: &Path, opts: &LaunchOptions, security: Option<&SecureLaunch>) -> Result<RunReport> {
+    let security = match security {
+        None => None,
+        Some(s) => {
+            let keystore = std::path::absolute(&s.keystore)?;
+            Some(SecureLaunch { keystore, strategy: s.strategy.clone() })
+        }
+    };
     let mut sc = Scenario::load(scenario_file)?;
     if let Some(d) = opts.duration {
         sc.duration = d;
@@ -294,6 +397,21 @@ pub fn launch(scenario_file: &Path, opts: &LaunchOptions) -> Result<RunReport> {
         sc.out = o.display().to_string();
     }
     sc.validate()?;
+    if let Some(sec) = &security {
+        let missing: Vec<&str> = sc.nodes.iter().map(|n| n.name.as_str()).filter(|n| !sec.keystore.join("enclaves").join(n).is_dir()).collect();
+        if !missing.is_empty() {
+            return Err(RosError::Security {
+                what: format!("keystore {}", sec.keystore.display()),
+                reason: format!(
+                    "no enclave for node(s) {}: make them with `acrobot keystore enclave {} {} --scenario {}`",
+                    missing.join(", "),
+                    sec.keystore.display(),
+                    missing.join(" "),
+                    scenario_file.display()
+                ),
+            });
+        }
+    }
     let stamp = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_millis()).unwrap_or(0);
     let run_dir = PathBuf::from(&sc.out).join(format!("{}_{}", sc.name, stamp));
     std::fs::create_dir_all(run_dir.join("params"))?;
@@ -315,7 +433,11 @@ pub fn launch(scenario_file: &Path, opts: &LaunchOptions) -> Result<RunReport> {
         std::fs::write(&pfile, toml::to_string(&params).map_err(|e| RosError::Launch(e.to_string()))?)?;
         let log = run_dir.join("logs").join(format!("{}.log", spec.name));
         let json = run_dir.join("logs").join(format!("{}.json", spec.name));
-        let child = Command::new(&opts.exe)
+        let mut cmd = Command::new(&opts.exe);
+        if let Some(sec) = &security {
+            cmd.envs(security_env(sec, &spec.name));
+        }
+        let child = cmd
             .arg("--json")
             .arg("node")
             .arg(&spec.kind)
@@ -421,7 +543,7 @@ pub fn launch(scenario_file: &Path, opts: &LaunchOptions) -> Result<RunReport> {
     for o in &outcomes {
         eprintln!("[launch] {:<18} {:<10} {}", o.name, o.kind, o.problem.as_deref().unwrap_or("ok"));
     }
-    Ok(RunReport { scenario: sc.name.clone(), run_dir: run_dir.display().to_string(), ok, wall_s: start.elapsed().as_secs_f64(), nodes: outcomes })
+    Ok(RunReport { scenario: sc.name.clone(), run_dir: run_dir.display().to_string(), ok, wall_s: start.elapsed().as_secs_f64(), nodes: outcomes, secured: security.map(|s| s.keystore.display().to_string()) })
 }
 
 #[cfg(test)]

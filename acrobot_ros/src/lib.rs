@@ -13,6 +13,9 @@
 //!   the writer's sequence number and timestamps.
 //! * [`simulator`], [`controller_node`], [`switcher_node`]: the node loops; the `acrobot node
 //!   <kind>` subcommand wires them to the libraries (LQR, MPC, `hybrid::Switcher`, policies).
+//! * [`security`]: DDS Security with the SROS2 conventions (`ROS_SECURITY_*`, enclaves), the
+//!   pre-flight checks of an enclave; [`keystore`] (feature `security`) makes SROS2 keystores,
+//!   governance and per-node permissions derived from the scenario graph.
 //! * [`launch`]: scenario TOML → one process per node, discovery, run, SIGINT/SIGKILL, per-node
 //!   exit report; the recorder hook is documented there.
 //!
@@ -50,11 +53,14 @@
 pub mod controller_node;
 pub mod env;
 pub mod error;
+#[cfg(feature = "security")]
+pub mod keystore;
 pub mod launch;
 pub mod names;
 pub mod node;
 pub mod qos;
 pub mod raw;
+pub mod security;
 pub mod settings;
 pub mod simulator;
 pub mod stamp;

@@ -16,3 +16,4 @@ pub mod hybrid;
 pub mod robustness;
 pub mod rl_node;
 pub mod demo;
+pub mod keystore;

@@ -1,11 +1,12 @@
-//! `acrobot run SCENARIO [--duration S] [--out DIR]`: launch a scenario's nodes
+//! `acrobot run SCENARIO [--duration S] [--out DIR] [--secure KEYSTORE]`: launch a scenario's nodes
 //! as separate processes (`acrobot node <kind>`), run, stop them cleanly and
 //! report every node's exit status (see `acrobot_ros::launch`). Exits non-zero
-//! when any node failed.
+//! when any node failed. `--secure KEYSTORE` runs every node with DDS Security, node `n` with
+//! enclave `/<n>` of the keystore (`acrobot keystore`), `ROS_SECURITY_STRATEGY=Enforce`.
 
 use std::path::PathBuf;
 
-use acrobot_ros::launch::{launch, LaunchOptions};
+use acrobot_ros::launch::{launch_secured, LaunchOptions, SecureLaunch};
 use anyhow::Context;
 
 use crate::common::Common;
@@ -17,6 +18,9 @@ pub struct Args {
     /// Override the scenario's simulated duration [s].
     #[arg(long)]
     pub duration: Option<f64>,
+    /// Run secured (DDS Security) with the enclaves of this SROS2 keystore.
+    #[arg(long, value_name = "KEYSTORE")]
+    pub secure: Option<PathBuf>,
 }
 
 /// Resolve a scenario name to a file.
@@ -38,7 +42,8 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     // The global `--out DIR` names the run folder (runs go to DIR/<scenario>_<time>/); left at
     // its default (`out`) the scenario's own `out` (normally `bags`) is used.
     let out = if common.out == std::path::Path::new("out") { None } else { Some(common.out.clone()) };
-    let report = launch(&file, &LaunchOptions { exe, duration: args.duration, out }).with_context(|| format!("scenario {}", file.display()))?;
+    let sec = args.secure.as_ref().map(|k| SecureLaunch { keystore: k.clone(), strategy: "Enforce".into() });
+    let report = launch_secured(&file, &LaunchOptions { exe, duration: args.duration, out }, sec.as_ref()).with_context(|| format!("scenario {}", file.display()))?;
     let value = serde_json::to_value(&report)?;
     common.emit(&value, || {
         let mut s = format!("scenario {} → {} ({:.2} s wall): {}\n", report.scenario, report.run_dir, report.wall_s, if report.ok { "ok" } else { "FAILED" });
