@@ -22,6 +22,22 @@
 //! permissions CA, the permissions' subject equal to the certificate's. Each failure is one
 //! [`RosError::Security`] saying which file and why. `ACROBOT_SECURITY_SKIP_PREFLIGHT=1` skips
 //! it (the tests use that to show what rustdds itself does).
+//!
+//! **Known limits of rustdds 0.15.1** (measured in `tests/tests/dds_security.rs`, sources cited):
+//! * remote peers' certificate validity is not checked either (`begin_handshake_reply` /
+//!   `process_handshake` in `authentication.rs` lines 536 and 726 only verify the CA signature):
+//!   our nodes never start with an expired certificate, but would accept a foreign peer's;
+//! * topic and type names still cross the wire in clear text: every user topic is published on
+//!   the unprotected builtin `DCPSTopic` writer (`src/discovery/discovery.rs` line 1951, empty
+//!   security attributes for `DCPS_TOPIC` in `access_control_builtin/local_entity_access_control.rs`),
+//!   and the permissions document travels in the authentication handshake (as the spec says).
+//!   Sample contents (joint names, states, torques) do not;
+//! * payload protection (`data_protection_kind` ENCRYPT) does not decode: see [`crate::keystore`].
+//!
+//! Interop: the Cyclone DDS Python wheel (cyclonedds 11.0.1, `.venv-peers`) is built without DDS
+//! Security: a `<Security>` element in `CYCLONEDDS_URI` gives "config: //CycloneDDS/Domain:
+//! Security: unknown element" and the participant fails, and the wheel ships no
+//! `libdds_security_{auth,ac,crypto}` plugins, so no Cyclone peer can read our secured topics.
 
 use std::path::{Path, PathBuf};
 
