@@ -25,6 +25,9 @@
 //! The guard ([`check_netns_guard`]): with LOCALHOST a participant is opened anywhere (as a plain
 //! user, on the host network); with SUBNET or SYSTEM_DEFAULT only when `ACROBOT_NETNS=1` (set by
 //! `scripts/netns-run`) or `ACROBOT_ALLOW_HOST_NETWORK=1` (an explicit opt-in).
+//!
+//! DDS Security (`ROS_SECURITY_ENABLE`, `ROS_SECURITY_STRATEGY`, `ROS_SECURITY_KEYSTORE`,
+//! `ROS_SECURITY_ENCLAVE_OVERRIDE`) is read by [`participant`] through [`crate::security`].
 
 use std::net::{IpAddr, Ipv4Addr};
 
@@ -151,6 +154,14 @@ pub fn participant(env: &DdsEnv) -> Result<DomainParticipant> {
     let mut b = DomainParticipantBuilder::new(env.domain_id).same_host_loopback(true);
     if env.discovery_range == DiscoveryRange::Localhost {
         b = b.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
+    }
+    let sec = crate::security::SecurityEnv::from_env();
+    if let Some(_dir) = sec.resolve()? {
+        #[cfg(feature = "security")]
+        {
+            b = crate::security::secure_builder(b, &_dir, sec.skip_preflight)?;
+            eprintln!("acrobot_ros: DDS security on: enclave {} ({})", sec.enclave, _dir.display());
+        }
     }
     b.build().map_err(|e| RosError::create(format!("DomainParticipant(domain {})", env.domain_id), e))
 }
