@@ -12,3 +12,5 @@ pub mod ocp;
 pub mod hybrid;
 pub mod tvlqr;
 pub mod energy;
+pub mod estimator;
+pub mod fallback;

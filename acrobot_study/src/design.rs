@@ -14,6 +14,15 @@
 //!   shipped, see the scenario `hybrid_rl`).
 //! * [`ControllerKind::Lqr`] — the saturated upright LQR alone, started from a perturbed
 //!   upright ([`LQR_START`]).
+//! * [`ControllerKind::TvlqrLqr`] and [`ControllerKind::MpcLqrRobust`] — the robust
+//!   model-based hybrids ([`RobustDesign`]): a swing-up reference planned with less than the
+//!   full torque ([`ROBUST_TRAJECTORY`], |u_ref| ≤ 4.25 N·m, so the tracker keeps 0.75 N·m of
+//!   authority), tracked by TVLQR (`tvlqr-lqr`) or the LTV-MPC (`mpc-lqr-robust`) with the
+//!   energy swing-up as fallback when the tracker loses the reference
+//!   ([`acrobot_control::fallback`]), then the saturated upright LQR through the same
+//!   switcher, all acting on the model-based state estimate
+//!   ([`acrobot_control::estimator`]: velocities from the exact positions, optional delay
+//!   predictor) instead of the raw noisy measurement.
 //!
 //! Shipped artifacts (the trajectory and the policies) are found through [`artifact`].
 
@@ -21,6 +30,10 @@ use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
+use acrobot_control::energy::{EnergySettings, EnergySwingUp};
+use acrobot_control::estimator::{Estimated, EstimatorSettings, StateEstimator};
+use acrobot_control::fallback::{FallbackSettings, TrackOrEnergy};
+use acrobot_control::tvlqr::{TvlqrController, TvlqrSettings};
 use acrobot_control::hybrid::{basin_slice, estimate_basin, BasinEstimate, BasinSettings, HybridController, Switcher, SwitcherSettings};
 use acrobot_control::lqr::{diag_q, LqrController};
 use acrobot_control::mpc::{MpcSettings, MpcTracker, Terminal};
@@ -37,6 +50,8 @@ use crate::error::{positive, Result, StudyError};
 
 /// The shipped swing-up reference.
 pub const DEFAULT_TRAJECTORY: &str = "trajectories/swingup_T5_N100.json";
+/// The reduced-torque swing-up reference of the robust hybrids (|u_ref| ≤ 4.25 N·m).
+pub const ROBUST_TRAJECTORY: &str = "trajectories/swingup_T5_N100_u4.25.json";
 /// The shipped RL hybrid policies.
 pub const DEFAULT_SWINGUP_POLICY: &str = "policies/swingup_course";
 pub const DEFAULT_BALANCE_POLICY: &str = "policies/balance";
@@ -66,16 +81,23 @@ pub enum ControllerKind {
     Rl,
     #[serde(rename = "lqr")]
     Lqr,
+    #[serde(rename = "tvlqr-lqr")]
+    TvlqrLqr,
+    #[serde(rename = "mpc-lqr-robust")]
+    MpcLqrRobust,
 }
 
 impl ControllerKind {
-    pub const ALL: [ControllerKind; 3] = [ControllerKind::MpcLqr, ControllerKind::Rl, ControllerKind::Lqr];
+    pub const ALL: [ControllerKind; 5] =
+        [ControllerKind::MpcLqr, ControllerKind::Rl, ControllerKind::Lqr, ControllerKind::TvlqrLqr, ControllerKind::MpcLqrRobust];
 
     pub fn as_str(&self) -> &'static str {
         match self {
             ControllerKind::MpcLqr => "mpc-lqr",
             ControllerKind::Rl => "rl",
             ControllerKind::Lqr => "lqr",
+            ControllerKind::TvlqrLqr => "tvlqr-lqr",
+            ControllerKind::MpcLqrRobust => "mpc-lqr-robust",
         }
     }
 
@@ -85,6 +107,8 @@ impl ControllerKind {
             ControllerKind::MpcLqr => "model-based: MPC → LQR",
             ControllerKind::Rl => "RL: swing-up → balance policy",
             ControllerKind::Lqr => "saturated LQR (from a perturbed upright)",
+            ControllerKind::TvlqrLqr => "robust model-based: TVLQR (4.25 N·m reference) + energy fallback → LQR",
+            ControllerKind::MpcLqrRobust => "robust model-based: MPC (4.25 N·m reference) + energy fallback → LQR",
         }
     }
 }
@@ -92,7 +116,7 @@ impl ControllerKind {
 impl FromStr for ControllerKind {
     type Err = StudyError;
     fn from_str(s: &str) -> Result<Self> {
-        Self::ALL.into_iter().find(|k| k.as_str() == s).ok_or_else(|| StudyError::bad("controller", format!("unknown controller `{s}` (expected mpc-lqr, rl or lqr)")))
+        Self::ALL.into_iter().find(|k| k.as_str() == s).ok_or_else(|| StudyError::bad("controller", format!("unknown controller `{s}` (expected mpc-lqr, rl, lqr, tvlqr-lqr or mpc-lqr-robust)")))
     }
 }
 
@@ -272,6 +296,158 @@ impl MpcLqrDesign {
     }
 }
 
+/// The tracker of a robust hybrid.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrackerKind {
+    Tvlqr,
+    Mpc,
+}
+
+/// Options of the robust model-based hybrids (`tvlqr-lqr`, `mpc-lqr-robust`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RobustOptions {
+    pub tracker: TrackerKind,
+    /// The (reduced-torque) swing-up reference.
+    pub trajectory: PathBuf,
+    pub period: f64,
+    /// The actuator limit the tracker and the LQR may use (the reference uses less).
+    pub u_max: f64,
+    /// Tracker weights (TVLQR: Q, R of the Riccati ODE; MPC: stage Q, R).
+    pub q: [f64; 4],
+    pub r: f64,
+    /// MPC horizon and QP time cap (tracker `mpc` only).
+    pub horizon: usize,
+    pub max_time_s: f64,
+    pub lqr_q: [f64; 4],
+    pub lqr_r: f64,
+    pub basin_samples: usize,
+    pub basin_seed: u64,
+    pub basin_grid: usize,
+    /// A fixed c_in instead of the basin estimate.
+    pub enter_level: Option<f64>,
+    pub energy: EnergySettings,
+    pub fallback: FallbackSettings,
+    /// The state estimator in front of the hybrid (None: the raw measurement).
+    pub estimator: Option<EstimatorSettings>,
+}
+
+impl RobustOptions {
+    /// The defaults with the given tracker.
+    pub fn with_tracker(tracker: TrackerKind) -> Self {
+        let d = Self::default();
+        match tracker {
+            TrackerKind::Tvlqr => d,
+            TrackerKind::Mpc => Self { tracker, q: [10.0, 10.0, 1.0, 1.0], r: 0.1, ..d },
+        }
+    }
+}
+
+impl Default for RobustOptions {
+    fn default() -> Self {
+        Self {
+            tracker: TrackerKind::Tvlqr,
+            trajectory: PathBuf::from(ROBUST_TRAJECTORY),
+            period: 0.02,
+            u_max: 5.0,
+            q: [10.0, 10.0, 1.0, 1.0],
+            r: 1.0,
+            horizon: 20,
+            max_time_s: 1.0,
+            lqr_q: [10.0, 10.0, 1.0, 1.0],
+            lqr_r: 1.0,
+            basin_samples: 400,
+            basin_seed: 0,
+            basin_grid: 41,
+            enter_level: None,
+            energy: EnergySettings::default(),
+            fallback: FallbackSettings::default(),
+            estimator: Some(EstimatorSettings::default()),
+        }
+    }
+}
+
+/// A robust model-based hybrid, designed.
+pub struct RobustDesign {
+    pub options: RobustOptions,
+    pub reference: Reference,
+    /// The TVLQR (tracker `tvlqr`), solved once.
+    pub tvlqr: Option<TvlqrController>,
+    /// The MPC settings (tracker `mpc`).
+    pub mpc: Option<MpcSettings>,
+    pub energy: EnergySwingUp,
+    pub switch: SwitchLevel,
+    pub switcher: SwitcherSettings,
+}
+
+impl RobustDesign {
+    pub fn new(options: RobustOptions) -> Result<Self> {
+        let name = match options.tracker {
+            TrackerKind::Tvlqr => "tvlqr-lqr",
+            TrackerKind::Mpc => "mpc-lqr-robust",
+        };
+        let err = |e: &dyn std::fmt::Display| StudyError::design(name, e);
+        let path = artifact(&options.trajectory);
+        let traj = ReferenceTrajectory::load(&path).map_err(|e| StudyError::io(&path, e))?;
+        let reference = Reference::new(&traj).map_err(|e| err(&e))?;
+        let p = *reference.params();
+        let o = &options;
+        positive("period", o.period)?;
+        let q = diag_q(&o.q).map_err(|e| err(&e))?;
+        let (mut tvlqr, mut mpc) = (None, None);
+        match o.tracker {
+            TrackerKind::Tvlqr => {
+                let s = TvlqrSettings { q, r: o.r, u_max: o.u_max, ..Default::default() };
+                tvlqr = Some(TvlqrController::new(reference.clone(), s).map_err(|e| err(&e))?);
+            }
+            TrackerKind::Mpc => {
+                let terminal = Terminal::RiccatiSweep { extension_s: 10.0 };
+                let m = MpcSettings { horizon: o.horizon, period: o.period, q, r: o.r, terminal, u_max: o.u_max, max_time_s: o.max_time_s, ..Default::default() };
+                m.validate().map_err(|e| err(&e))?;
+                mpc = Some(m);
+            }
+        }
+        let energy = EnergySwingUp::new(p, EnergySettings { u_max: o.u_max, ..o.energy }).map_err(|e| err(&e))?;
+        o.fallback.validate().map_err(|e| err(&e))?;
+        if let Some(e) = &o.estimator {
+            e.validate().map_err(|e| err(&e))?;
+        }
+        let switch = switch_level(&p, &o.lqr_q, o.lqr_r, o.period, o.u_max, o.basin_samples, o.basin_seed, o.basin_grid, o.enter_level)?;
+        let switcher = SwitcherSettings::new(switch.s, switch.level);
+        switcher.validate().map_err(|e| err(&e))?;
+        Ok(Self { options, reference, tvlqr, mpc, energy, switch, switcher })
+    }
+
+    pub fn kind(&self) -> ControllerKind {
+        match self.options.tracker {
+            TrackerKind::Tvlqr => ControllerKind::TvlqrLqr,
+            TrackerKind::Mpc => ControllerKind::MpcLqrRobust,
+        }
+    }
+
+    /// A fresh controller: estimator → switcher(tracker-or-energy, LQR).
+    pub fn build(&self) -> Result<Box<dyn Controller>> {
+        let err = |e: &dyn std::fmt::Display| StudyError::design(self.kind().as_str(), e);
+        let o = &self.options;
+        let tracker: Box<dyn Controller> = match (&self.tvlqr, &self.mpc) {
+            (Some(t), _) => Box::new(t.clone()),
+            (None, Some(m)) => Box::new(MpcTracker::new(self.reference.clone(), m.clone()).map_err(|e| err(&e))?),
+            (None, None) => return Err(StudyError::design(self.kind().as_str(), "no tracker")),
+        };
+        let swingup = TrackOrEnergy::new(self.reference.clone(), tracker, self.energy, o.fallback).map_err(|e| err(&e))?;
+        let switcher = Switcher::new(self.switcher.clone()).map_err(|e| err(&e))?;
+        let hybrid = HybridController::new(switcher, swingup, self.switch.lqr, o.u_max).map_err(|e| err(&e))?;
+        Ok(match &o.estimator {
+            Some(s) => {
+                let s = EstimatorSettings { period: o.period, u_max: o.u_max, ..*s };
+                Box::new(Estimated::new(StateEstimator::new(*self.reference.params(), s).map_err(|e| err(&e))?, hybrid))
+            }
+            None => Box::new(hybrid),
+        })
+    }
+}
+
 /// The RL hybrid, designed.
 pub struct RlDesign {
     pub options: RlOptions,
@@ -294,6 +470,7 @@ pub enum Design {
     MpcLqr(Box<MpcLqrDesign>),
     Rl(Box<RlDesign>),
     Lqr { options: LqrOptions, lqr: LqrController, params: AcrobotParams },
+    Robust(Box<RobustDesign>),
 }
 
 impl Design {
@@ -303,7 +480,13 @@ impl Design {
             ControllerKind::MpcLqr => Ok(Design::MpcLqr(Box::new(MpcLqrDesign::new(MpcLqrOptions::default())?))),
             ControllerKind::Rl => Ok(Design::Rl(Box::new(RlDesign::new(RlOptions::default())?))),
             ControllerKind::Lqr => Self::lqr(LqrOptions::default(), AcrobotParams::default()),
+            ControllerKind::TvlqrLqr => Self::robust(RobustOptions::with_tracker(TrackerKind::Tvlqr)),
+            ControllerKind::MpcLqrRobust => Self::robust(RobustOptions::with_tracker(TrackerKind::Mpc)),
         }
+    }
+
+    pub fn robust(options: RobustOptions) -> Result<Self> {
+        Ok(Design::Robust(Box::new(RobustDesign::new(options)?)))
     }
 
     pub fn lqr(options: LqrOptions, params: AcrobotParams) -> Result<Self> {
@@ -318,6 +501,7 @@ impl Design {
             Design::MpcLqr(_) => ControllerKind::MpcLqr,
             Design::Rl(_) => ControllerKind::Rl,
             Design::Lqr { .. } => ControllerKind::Lqr,
+            Design::Robust(d) => d.kind(),
         }
     }
 
@@ -332,6 +516,7 @@ impl Design {
             }
             Design::Rl(d) => Ok(Box::new(d.policies.hybrid(&d.settings).map_err(|e| StudyError::design("rl", e))?)),
             Design::Lqr { lqr, .. } => Ok(Box::new(*lqr)),
+            Design::Robust(d) => d.build(),
         }
     }
 
@@ -341,6 +526,7 @@ impl Design {
             Design::MpcLqr(d) => *d.reference.params(),
             Design::Rl(d) => d.policies.params(),
             Design::Lqr { params, .. } => *params,
+            Design::Robust(d) => *d.reference.params(),
         }
     }
 
@@ -350,6 +536,7 @@ impl Design {
             Design::MpcLqr(d) => d.options.period,
             Design::Rl(d) => d.policies.period(),
             Design::Lqr { options, .. } => options.period,
+            Design::Robust(d) => d.options.period,
         }
     }
 
@@ -358,6 +545,7 @@ impl Design {
             Design::MpcLqr(d) => d.options.u_max,
             Design::Rl(d) => d.options.u_max,
             Design::Lqr { options, .. } => options.u_max,
+            Design::Robust(d) => d.options.u_max,
         }
     }
 

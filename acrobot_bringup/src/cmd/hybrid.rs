@@ -18,7 +18,7 @@ use acrobot_rl::hybrid_rl;
 use acrobot_sim::metrics::UprightRegion;
 use acrobot_sim::model::tip_height;
 use acrobot_sim::{Mode, Trajectory};
-use acrobot_study::design::{v_slice, Design, MpcLqrDesign, MpcLqrOptions, RlDesign, RlOptions};
+use acrobot_study::design::{v_slice, Design, MpcLqrDesign, MpcLqrOptions, RlDesign, RlOptions, RobustOptions, TrackerKind};
 use acrobot_study::{run_batch, run_one, ControllerKind, Scenario, Starts};
 use acrobot_viz::{save_panels, HLine, Panel, Series, Shade};
 use anyhow::Context;
@@ -32,7 +32,7 @@ use crate::common::{parse_list, Common};
 pub struct Args {
     #[command(flatten)]
     pub mpc: MpcArgs,
-    /// Swing-up/stabilize pair: `mpc-lqr` or `rl`.
+    /// Swing-up/stabilize pair: `mpc-lqr`, `rl`, `tvlqr-lqr` or `mpc-lqr-robust`.
     #[arg(long, default_value = "mpc-lqr")]
     pub controller: String,
     /// Number of runs: 1 = from hanging down; N > 1 adds uniform perturbations of every component.
@@ -74,6 +74,22 @@ pub struct Args {
     /// Write the balance task with the swing-up arrival states to this JSON file and exit.
     #[arg(long)]
     pub write_balance_task: Option<PathBuf>,
+    /// Reference of `tvlqr-lqr` / `mpc-lqr-robust` (default: the shipped 4.25 N·m swing-up;
+    /// `--trajectory` is the `mpc-lqr` reference).
+    #[arg(long)]
+    pub robust_trajectory: Option<PathBuf>,
+    /// `tvlqr-lqr` / `mpc-lqr-robust`: act on the raw measurement (no state estimator).
+    #[arg(long)]
+    pub no_estimator: bool,
+    /// `tvlqr-lqr` / `mpc-lqr-robust`: the delay the estimator's predictor compensates [s].
+    #[arg(long)]
+    pub estimator_delay: Option<f64>,
+    /// `tvlqr-lqr` / `mpc-lqr-robust`: tracking-error threshold of the energy fallback.
+    #[arg(long)]
+    pub fallback_threshold: Option<f64>,
+    /// A fixed switch level c_in instead of the basin estimate (robust hybrids).
+    #[arg(long)]
+    pub enter_level: Option<f64>,
     /// Skip the GIF (faster).
     #[arg(long)]
     pub no_gif: bool,
@@ -121,8 +137,37 @@ pub fn design(args: &Args) -> anyhow::Result<Design> {
             };
             Design::Rl(Box::new(RlDesign::new(o)?))
         }
+        ControllerKind::TvlqrLqr | ControllerKind::MpcLqrRobust => {
+            let tracker = if kind == ControllerKind::TvlqrLqr { TrackerKind::Tvlqr } else { TrackerKind::Mpc };
+            Design::robust(robust_options(args, tracker, lqr_q, lqr_r)?)?
+        }
         ControllerKind::Lqr => anyhow::bail!(acrobot_study::StudyError::bad("controller", "`lqr` is not a hybrid: use `acrobot lqr` or `acrobot robustness --controller lqr`")),
     })
+}
+
+/// The robust hybrid's options: its defaults, with the arguments that apply to it.
+fn robust_options(args: &Args, tracker: TrackerKind, lqr_q: [f64; 4], lqr_r: f64) -> anyhow::Result<RobustOptions> {
+    let mut o = RobustOptions::with_tracker(tracker);
+    o.period = args.mpc.period;
+    o.u_max = args.mpc.u_max;
+    (o.lqr_q, o.lqr_r) = (lqr_q, lqr_r);
+    (o.basin_samples, o.basin_seed, o.basin_grid) = (args.basin_samples, args.basin_seed, args.basin_grid);
+    o.enter_level = args.enter_level;
+    if tracker == TrackerKind::Mpc {
+        o.horizon = args.mpc.horizon;
+    }
+    if let Some(t) = &args.robust_trajectory {
+        o.trajectory = t.clone();
+    }
+    if let Some(th) = args.fallback_threshold {
+        o.fallback.threshold = th;
+    }
+    if args.no_estimator {
+        o.estimator = None;
+    } else if let (Some(d), Some(e)) = (args.estimator_delay, o.estimator.as_mut()) {
+        e.delay_s = d;
+    }
+    Ok(o)
 }
 
 /// The scenario of `--starts/--perturbation/--duration`.
@@ -227,6 +272,15 @@ fn design_json(d: &Design) -> serde_json::Value {
         }
         Design::Rl(r) => json!({"basin": {"switch_level": r.settings.enter_level}, "period": r.policies.period(), "lqr": {"q": r.options.lqr_q, "r": r.options.lqr_r}}),
         Design::Lqr { .. } => json!({}),
+        Design::Robust(r) => {
+            let b = &r.switch.basin;
+            json!({
+                "basin": {"fraction_region": b.fraction_region, "fraction_quarter": b.fraction_quarter, "switch_level": r.switch.level, "switch_level_from": r.switch.level_from},
+                "lqr": {"q": r.options.lqr_q, "r": r.options.lqr_r, "k": r.switch.lqr.k.as_slice()},
+                "period": r.options.period,
+                "options": serde_json::to_value(&r.options).unwrap_or_default(),
+            })
+        }
     }
 }
 
@@ -260,7 +314,11 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     anyhow::ensure!(r0.metrics.verdict == first.metrics.verdict && r0.metrics.energy == first.metrics.energy, "the first run did not reproduce");
     let p = d.model();
     let mut figures = vec![];
-    let name = if d.kind() == ControllerKind::Rl { "hybrid_rl" } else { "hybrid" };
+    let name = match d.kind() {
+        ControllerKind::Rl => "hybrid_rl".to_string(),
+        ControllerKind::MpcLqr => "hybrid".to_string(),
+        k => format!("hybrid_{}", k.as_str().replace('-', "_")),
+    };
     let f = out.join(format!("{name}.svg"));
     plot_run(&f, &format!("{}, first start (green: stabilize)", d.kind().label()), &r0.traj, &p, d.u_max())?;
     figures.push(f);
@@ -269,9 +327,14 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         gif(&g, &p, &r0.traj, d.kind().label())?;
         figures.push(g);
     }
-    if let Design::MpcLqr(m) = &d {
-        let fb = out.join("hybrid_basin.svg");
-        plot_basin(&fb, &m.switch.slice, &m.switch.basin, &m.switch.s, m.switch.level)?;
+    let switch = match &d {
+        Design::MpcLqr(m) => Some(&m.switch),
+        Design::Robust(r) => Some(&r.switch),
+        _ => None,
+    };
+    if let Some(sw) = switch {
+        let fb = out.join(format!("{name}_basin.svg"));
+        plot_basin(&fb, &sw.slice, &sw.basin, &sw.s, sw.level)?;
         figures.push(fb);
     }
     for f in &figures {

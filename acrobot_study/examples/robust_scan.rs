@@ -1,0 +1,80 @@
+//! Measure variants of the robust hybrids on (a subset of) the robustness protocol.
+//!
+//! `cargo run --release -p acrobot_study --example robust_scan -- KIND [PATCH] [CRITERIA] [STARTS]`
+//!
+//! * KIND: `tvlqr-lqr` or `mpc-lqr-robust` (the defaults of [`RobustOptions::with_tracker`]);
+//! * PATCH: a JSON object merged over those options (nested objects merged key by key),
+//!   e.g. `{"estimator": null}` or `{"fallback": {"threshold": 0.8}}`;
+//! * CRITERIA: comma-separated protocol criteria (default all; `none` skips the protocol);
+//! * STARTS: number of nominal perturbed starts (seed 1, ±0.05) to run first (default 0).
+//!
+//! Prints the scores and every failed level (criterion, parameter, level, successes/runs).
+
+use acrobot_study::design::{RobustOptions, TrackerKind};
+use acrobot_study::robustness::{evaluate, Criterion, Protocol};
+use acrobot_study::{run_batch, Design, Scenario};
+use serde_json::Value;
+
+fn merge(base: &mut Value, patch: &Value) {
+    match (base, patch) {
+        (Value::Object(b), Value::Object(p)) => {
+            for (k, v) in p {
+                match b.get_mut(k) {
+                    Some(slot) if slot.is_object() && v.is_object() => merge(slot, v),
+                    _ => {
+                        b.insert(k.clone(), v.clone());
+                    }
+                }
+            }
+        }
+        (b, p) => *b = p.clone(),
+    }
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let kind = args.first().map_or("tvlqr-lqr", |s| s.as_str());
+    let tracker = match kind {
+        "tvlqr-lqr" => TrackerKind::Tvlqr,
+        "mpc-lqr-robust" => TrackerKind::Mpc,
+        other => return Err(format!("unknown kind {other}").into()),
+    };
+    let mut opts = serde_json::to_value(RobustOptions::with_tracker(tracker))?;
+    if let Some(p) = args.get(1) {
+        merge(&mut opts, &serde_json::from_str(p)?);
+    }
+    let options: RobustOptions = serde_json::from_value(opts)?;
+    let design = Design::robust(options)?;
+    if let Design::Robust(r) = &design {
+        println!("switch level c_in = {:.4} ({})", r.switch.level, r.switch.level_from);
+    }
+    let starts: usize = args.get(3).map_or(Ok(0), |s| s.parse())?;
+    if starts > 0 {
+        let b = run_batch(&design, &Scenario::default(), starts, 1)?;
+        println!("nominal perturbed starts: {} of {} succeed", b.summary.successes, b.summary.runs);
+        for r in b.runs.iter().filter(|r| !r.metrics.success) {
+            println!("  failed run {}: {:?}", r.run, r.metrics.verdict.failure);
+        }
+    }
+    let crit = args.get(2).map_or("all", |s| s.as_str());
+    if crit == "none" {
+        return Ok(());
+    }
+    let mut p = Protocol::default();
+    if crit != "all" {
+        p.criteria = crit.split(',').map(|c| c.trim().parse::<Criterion>()).collect::<Result<_, _>>()?;
+    }
+    let r = evaluate(&design, &p, &|_, _| {})?;
+    println!("scores: {}", serde_json::to_string(&r.criteria)?);
+    println!("overall (of those run): {:.3}", r.overall);
+    println!("model parameters: {}", serde_json::to_string(&r.model_parameters)?);
+    for (c, levels) in &r.levels {
+        let failed: Vec<String> = levels
+            .iter()
+            .filter(|l| !l.success)
+            .map(|l| format!("{}{:.3} ({}/{})", l.param.map_or(String::new(), |p| format!("{}=", p.as_str())), l.level, l.successes, l.runs))
+            .collect();
+        println!("{c} failed: {}", failed.join(", "));
+    }
+    Ok(())
+}
