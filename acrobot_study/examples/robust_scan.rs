@@ -31,6 +31,29 @@ fn merge(base: &mut Value, patch: &Value) {
     }
 }
 
+/// One run on the plant with `PARAM=LEVEL` (a model parameter of the protocol): the verdict,
+/// the mode changes and the state every second.
+fn diagnose(design: &Design, spec: &str) -> Result<(), Box<dyn std::error::Error>> {
+    use acrobot_study::robustness::ModelParam;
+    let (name, level) = spec.split_once('=').ok_or("diag:PARAM=LEVEL")?;
+    let param = ModelParam::ALL.into_iter().find(|p| p.as_str() == name).ok_or("unknown parameter")?;
+    let sc = Scenario { plant: Some(param.apply(&design.model(), level.parse()?)), ..Default::default() };
+    let r = acrobot_study::run_one(design, &sc, &design.nominal_start(), 0, 0)?;
+    println!("verdict: {:?}", r.metrics.verdict);
+    let mut last = None;
+    for (k, c) in r.traj.controls.iter().enumerate() {
+        if last != Some(c.mode) {
+            println!("  t = {:.2}: {:?}", r.traj.t[k], c.mode);
+            last = Some(c.mode);
+        }
+    }
+    for k in (0..r.traj.t.len()).step_by(50) {
+        let x = r.traj.x[k];
+        println!("  t = {:5.2}: x = [{:7.3}, {:7.3}, {:7.3}, {:7.3}]", r.traj.t[k], x[0], x[1], x[2], x[3]);
+    }
+    Ok(())
+}
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let kind = args.first().map_or("tvlqr-lqr", |s| s.as_str());
@@ -59,6 +82,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let crit = args.get(2).map_or("all", |s| s.as_str());
     if crit == "none" {
         return Ok(());
+    }
+    if let Some(spec) = crit.strip_prefix("diag:") {
+        return diagnose(&design, spec);
     }
     let mut p = Protocol::default();
     if crit != "all" {

@@ -16,8 +16,8 @@
 //!   upright ([`LQR_START`]).
 //! * [`ControllerKind::TvlqrLqr`] and [`ControllerKind::MpcLqrRobust`] — the robust
 //!   model-based hybrids ([`RobustDesign`]): a swing-up reference planned with less than the
-//!   full torque ([`ROBUST_TRAJECTORY`], |u_ref| ≤ 4.25 N·m, so the tracker keeps 0.75 N·m of
-//!   authority), tracked by TVLQR (`tvlqr-lqr`) or the LTV-MPC (`mpc-lqr-robust`) with the
+//!   full torque ([`ROBUST_TRAJECTORY`], T = 7 s, |u_ref| ≤ 4.25 N·m, so the tracker keeps
+//!   0.75 N·m of authority), tracked by TVLQR (`tvlqr-lqr`) or the LTV-MPC (`mpc-lqr-robust`) with the
 //!   energy swing-up as fallback when the tracker loses the reference
 //!   ([`acrobot_control::fallback`]), then the saturated upright LQR through the same
 //!   switcher, all acting on the model-based state estimate
@@ -50,8 +50,13 @@ use crate::error::{positive, Result, StudyError};
 
 /// The shipped swing-up reference.
 pub const DEFAULT_TRAJECTORY: &str = "trajectories/swingup_T5_N100.json";
-/// The reduced-torque swing-up reference of the robust hybrids (|u_ref| ≤ 4.25 N·m).
-pub const ROBUST_TRAJECTORY: &str = "trajectories/swingup_T5_N100_u4.25.json";
+/// The reduced-torque swing-up reference of the robust hybrids: T = 7 s, N = 140,
+/// |u_ref| ≤ 4.25 N·m (the OCP at T = 5 s has no solution with |u| ≤ 4.25; T = 6 s has one,
+/// but scored lower on the model criterion: 0.62 against 0.71 for T = 7 s).
+pub const ROBUST_TRAJECTORY: &str = "trajectories/swingup_T7_N140_u4.25.json";
+/// The robust hybrids' fallback threshold: chosen on the model criterion (0.6: 0.735,
+/// 1: 0.714, 2: 0.714, no fallback: 0.683).
+pub const ROBUST_FALLBACK_THRESHOLD: f64 = 0.6;
 /// The shipped RL hybrid policies.
 pub const DEFAULT_SWINGUP_POLICY: &str = "policies/swingup_course";
 pub const DEFAULT_BALANCE_POLICY: &str = "policies/balance";
@@ -362,7 +367,7 @@ impl Default for RobustOptions {
             basin_grid: 41,
             enter_level: None,
             energy: EnergySettings::default(),
-            fallback: FallbackSettings::default(),
+            fallback: FallbackSettings { threshold: ROBUST_FALLBACK_THRESHOLD, ..FallbackSettings::default() },
             estimator: Some(EstimatorSettings::default()),
         }
     }
