@@ -142,7 +142,6 @@ mod tests {
     use crate::energy::EnergySettings;
     use crate::trajectory::{Hold, ReferenceTrajectory};
     use acrobot_sim::{AcrobotParams, FnController};
-    use std::f64::consts::PI;
 
     fn hanging_reference() -> Reference {
         let t: Vec<f64> = (0..=10).map(|k| k as f64 * 0.1).collect();
@@ -170,7 +169,7 @@ mod tests {
         c.reset();
         assert_eq!(c.control(0.0, &State::zeros()).u, 0.25);
         // Past T + grace = 3 s without capture: lost.
-        assert_eq!(c.control(2.9, &State::new(PI, 0.0, 0.0, 0.0)).u, 0.25);
+        assert_eq!(c.control(2.9, &State::zeros()).u, 0.25);
         c.reset();
         c.control(3.1, &State::zeros());
         assert_eq!(c.lost_at(), Some(3.1));
