@@ -155,7 +155,7 @@ impl StateEstimator {
     /// Φ(x; t0 → t1) on the model with the commanded torques, ≤ h / substeps RK4 steps.
     fn flow(&self, x: &State, t0: f64, t1: f64) -> State {
         let span = t1 - t0;
-        if !(span > 0.0) {
+        if span.is_nan() || span <= 0.0 {
             return *x;
         }
         let h = self.settings.period;
