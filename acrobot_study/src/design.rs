@@ -470,7 +470,9 @@ impl RlDesign {
     }
 }
 
-/// A designed controller of the study.
+/// A designed controller of the study (built once per study, so the inline `Lqr` variant's
+/// size does not matter).
+#[allow(clippy::large_enum_variant)]
 pub enum Design {
     MpcLqr(Box<MpcLqrDesign>),
     Rl(Box<RlDesign>),
