@@ -65,7 +65,8 @@ impl FallbackSettings {
             }
         }
         if !(self.threshold.is_finite() && self.threshold > 0.0) {
-            return Err(FallbackError::InvalidSettings(format!("threshold = {} must be finite and > 0", self.threshold)));
+            let msg = format!("threshold = {} must be finite and > 0", self.threshold);
+            return Err(FallbackError::InvalidSettings(msg));
         }
         if !(self.grace_s.is_finite() && self.grace_s >= 0.0) {
             return Err(FallbackError::InvalidSettings(format!("grace_s = {} must be finite and >= 0", self.grace_s)));
@@ -85,7 +86,12 @@ pub struct TrackOrEnergy<T: Controller> {
 
 impl<T: Controller> TrackOrEnergy<T> {
     /// `reference` is the one `tracker` follows (only its x_ref(t) and T are used here).
-    pub fn new(reference: Reference, tracker: T, energy: EnergySwingUp, settings: FallbackSettings) -> Result<Self, FallbackError> {
+    pub fn new(
+        reference: Reference,
+        tracker: T,
+        energy: EnergySwingUp,
+        settings: FallbackSettings,
+    ) -> Result<Self, FallbackError> {
         settings.validate()?;
         Ok(Self { reference, tracker, energy, settings, lost_at: None })
     }
@@ -145,7 +151,9 @@ mod tests {
 
     fn hanging_reference() -> Reference {
         let t: Vec<f64> = (0..=10).map(|k| k as f64 * 0.1).collect();
-        let traj = ReferenceTrajectory { t, x: vec![[0.0; 4]; 11], u: vec![0.0; 10], hold: Hold::Zoh, params: AcrobotParams::default(), solver: serde_json::Value::Null };
+        let (x, u, hold) = (vec![[0.0; 4]; 11], vec![0.0; 10], Hold::Zoh);
+        let (params, solver) = (AcrobotParams::default(), serde_json::Value::Null);
+        let traj = ReferenceTrajectory { t, x, u, hold, params, solver };
         Reference::new(&traj).unwrap()
     }
 

@@ -98,7 +98,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let failed: Vec<String> = levels
             .iter()
             .filter(|l| !l.success)
-            .map(|l| format!("{}{:.3} ({}/{})", l.param.map_or(String::new(), |p| format!("{}=", p.as_str())), l.level, l.successes, l.runs))
+            .map(|l| {
+                let param = l.param.map_or(String::new(), |p| format!("{}=", p.as_str()));
+                format!("{param}{:.3} ({}/{})", l.level, l.successes, l.runs)
+            })
             .collect();
         println!("{c} failed: {}", failed.join(", "));
     }

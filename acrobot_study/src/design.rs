@@ -93,8 +93,13 @@ pub enum ControllerKind {
 }
 
 impl ControllerKind {
-    pub const ALL: [ControllerKind; 5] =
-        [ControllerKind::MpcLqr, ControllerKind::Rl, ControllerKind::Lqr, ControllerKind::TvlqrLqr, ControllerKind::MpcLqrRobust];
+    pub const ALL: [ControllerKind; 5] = [
+        ControllerKind::MpcLqr,
+        ControllerKind::Rl,
+        ControllerKind::Lqr,
+        ControllerKind::TvlqrLqr,
+        ControllerKind::MpcLqrRobust,
+    ];
 
     pub fn as_str(&self) -> &'static str {
         match self {
@@ -121,7 +126,11 @@ impl ControllerKind {
 impl FromStr for ControllerKind {
     type Err = StudyError;
     fn from_str(s: &str) -> Result<Self> {
-        Self::ALL.into_iter().find(|k| k.as_str() == s).ok_or_else(|| StudyError::bad("controller", format!("unknown controller `{s}` (expected mpc-lqr, rl, lqr, tvlqr-lqr or mpc-lqr-robust)")))
+        let known = "mpc-lqr, rl, lqr, tvlqr-lqr or mpc-lqr-robust";
+        Self::ALL
+            .into_iter()
+            .find(|k| k.as_str() == s)
+            .ok_or_else(|| StudyError::bad("controller", format!("unknown controller `{s}` (expected {known})")))
     }
 }
 
@@ -408,7 +417,8 @@ impl RobustDesign {
             }
             TrackerKind::Mpc => {
                 let terminal = Terminal::RiccatiSweep { extension_s: 10.0 };
-                let m = MpcSettings { horizon: o.horizon, period: o.period, q, r: o.r, terminal, u_max: o.u_max, max_time_s: o.max_time_s, ..Default::default() };
+                let (horizon, period, r, u_max, max_time_s) = (o.horizon, o.period, o.r, o.u_max, o.max_time_s);
+                let m = MpcSettings { horizon, period, q, r, terminal, u_max, max_time_s, ..Default::default() };
                 m.validate().map_err(|e| err(&e))?;
                 mpc = Some(m);
             }
@@ -418,7 +428,8 @@ impl RobustDesign {
         if let Some(e) = &o.estimator {
             e.validate().map_err(|e| err(&e))?;
         }
-        let switch = switch_level(&p, &o.lqr_q, o.lqr_r, o.period, o.u_max, o.basin_samples, o.basin_seed, o.basin_grid, o.enter_level)?;
+        let (n, seed, grid) = (o.basin_samples, o.basin_seed, o.basin_grid);
+        let switch = switch_level(&p, &o.lqr_q, o.lqr_r, o.period, o.u_max, n, seed, grid, o.enter_level)?;
         let switcher = SwitcherSettings::new(switch.s, switch.level);
         switcher.validate().map_err(|e| err(&e))?;
         Ok(Self { options, reference, tvlqr, mpc, energy, switch, switcher })
@@ -440,7 +451,8 @@ impl RobustDesign {
             (None, Some(m)) => Box::new(MpcTracker::new(self.reference.clone(), m.clone()).map_err(|e| err(&e))?),
             (None, None) => return Err(StudyError::design(self.kind().as_str(), "no tracker")),
         };
-        let swingup = TrackOrEnergy::new(self.reference.clone(), tracker, self.energy, o.fallback).map_err(|e| err(&e))?;
+        let swingup =
+            TrackOrEnergy::new(self.reference.clone(), tracker, self.energy, o.fallback).map_err(|e| err(&e))?;
         let switcher = Switcher::new(self.switcher.clone()).map_err(|e| err(&e))?;
         let hybrid = HybridController::new(switcher, swingup, self.switch.lqr, o.u_max).map_err(|e| err(&e))?;
         Ok(match &o.estimator {

@@ -9,14 +9,16 @@ use acrobot_study::{run_batch, run_one, ControllerKind, Design, Disturbances, Sc
 fn tvlqr_hybrid_succeeds_from_20_perturbed_starts() {
     let d = Design::default_for(ControllerKind::TvlqrLqr).unwrap();
     let b = run_batch(&d, &Scenario::default(), 20, 1).unwrap();
-    assert_eq!(b.summary.successes, 20, "{:?}", b.runs.iter().filter(|r| !r.metrics.success).map(|r| r.run).collect::<Vec<_>>());
+    let failed: Vec<usize> = b.runs.iter().filter(|r| !r.metrics.success).map(|r| r.run).collect();
+    assert_eq!(b.summary.successes, 20, "failed runs {failed:?}");
 }
 
 #[test]
 fn tvlqr_hybrid_rides_out_velocity_noise_and_model_error() {
     let d = Design::default_for(ControllerKind::TvlqrLqr).unwrap();
     // The protocol's largest velocity noise (σ = 0.5 rad/s): the estimator ignores it.
-    let noisy = Scenario { disturbances: Disturbances { velocity_noise: 0.5, ..Default::default() }, ..Default::default() };
+    let disturbances = Disturbances { velocity_noise: 0.5, ..Default::default() };
+    let noisy = Scenario { disturbances, ..Default::default() };
     let r = run_one(&d, &noisy, &d.nominal_start(), 0, 0).unwrap();
     assert!(r.metrics.success, "{:?}", r.metrics.verdict);
     // 5 % heavier second link: tracked (0.75 N·m of torque margin).

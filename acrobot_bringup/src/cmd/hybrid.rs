@@ -18,7 +18,9 @@ use acrobot_rl::hybrid_rl;
 use acrobot_sim::metrics::UprightRegion;
 use acrobot_sim::model::tip_height;
 use acrobot_sim::{Mode, Trajectory};
-use acrobot_study::design::{v_slice, Design, MpcLqrDesign, MpcLqrOptions, RlDesign, RlOptions, RobustOptions, TrackerKind};
+use acrobot_study::design::{
+    v_slice, Design, MpcLqrDesign, MpcLqrOptions, RlDesign, RlOptions, RobustOptions, TrackerKind,
+};
 use acrobot_study::{run_batch, run_one, ControllerKind, Scenario, Starts};
 use acrobot_viz::{save_panels, HLine, Panel, Series, Shade};
 use anyhow::Context;
@@ -275,7 +277,12 @@ fn design_json(d: &Design) -> serde_json::Value {
         Design::Robust(r) => {
             let b = &r.switch.basin;
             json!({
-                "basin": {"fraction_region": b.fraction_region, "fraction_quarter": b.fraction_quarter, "switch_level": r.switch.level, "switch_level_from": r.switch.level_from},
+                "basin": {
+                    "fraction_region": b.fraction_region,
+                    "fraction_quarter": b.fraction_quarter,
+                    "switch_level": r.switch.level,
+                    "switch_level_from": r.switch.level_from,
+                },
                 "lqr": {"q": r.options.lqr_q, "r": r.options.lqr_r, "k": r.switch.lqr.k.as_slice()},
                 "period": r.options.period,
                 "options": serde_json::to_value(&r.options).unwrap_or_default(),
