@@ -18,7 +18,8 @@ pub struct Common {
 impl Common {
     /// Create the output folder and return it.
     pub fn out_dir(&self) -> anyhow::Result<&Path> {
-        std::fs::create_dir_all(&self.out).with_context(|| format!("cannot create output folder {}", self.out.display()))?;
+        std::fs::create_dir_all(&self.out)
+            .with_context(|| format!("cannot create output folder {}", self.out.display()))?;
         Ok(&self.out)
     }
 

@@ -86,7 +86,11 @@ fn main() {
             matches!(c.downcast_ref::<acrobot_study::StudyError>(), Some(acrobot_study::StudyError::BadField { .. }))
                 || matches!(
                     c.downcast_ref::<acrobot_ros::RosError>(),
-                    Some(acrobot_ros::RosError::File { .. } | acrobot_ros::RosError::Settings { .. } | acrobot_ros::RosError::BadEnv { .. })
+                    Some(
+                        acrobot_ros::RosError::File { .. }
+                            | acrobot_ros::RosError::Settings { .. }
+                            | acrobot_ros::RosError::BadEnv { .. }
+                    )
                 )
         });
         std::process::exit(if bad_input { 2 } else { 1 });

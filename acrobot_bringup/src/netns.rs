@@ -19,16 +19,28 @@ const SETUP: &str = "ip link set lo up && ip link set lo multicast on && ip rout
 /// Continue only inside a private network namespace; otherwise re-exec there and exit.
 pub fn ensure_private_netns() -> anyhow::Result<()> {
     let env = acrobot_ros::env::DdsEnv::from_env()?;
-    if env.discovery_range == acrobot_ros::env::DiscoveryRange::Localhost || acrobot_ros::env::host_network_allowed(|k| std::env::var(k).ok()) {
+    if env.discovery_range == acrobot_ros::env::DiscoveryRange::Localhost
+        || acrobot_ros::env::host_network_allowed(|k| std::env::var(k).ok())
+    {
         return Ok(());
     }
-    let exe = std::env::current_exe().context("cannot find the running executable to re-run it in a network namespace")?;
+    let exe =
+        std::env::current_exe().context("cannot find the running executable to re-run it in a network namespace")?;
     let args: Vec<String> = std::env::args().skip(1).collect();
     // `sh -c SCRIPT NAME ARGS...`: $0 is the executable, "$@" the original arguments.
     let script = format!("{SETUP} && ACROBOT_NETNS=1 exec \"$0\" \"$@\"");
-    let mut cmd = if is_root() { Command::new("unshare") } else { let mut c = Command::new("sudo"); c.arg("unshare"); c };
+    let mut cmd = if is_root() {
+        Command::new("unshare")
+    } else {
+        let mut c = Command::new("sudo");
+        c.arg("unshare");
+        c
+    };
     cmd.arg("-n").arg("sh").arg("-c").arg(script).arg(&exe).args(&args);
-    eprintln!("(ROS_AUTOMATIC_DISCOVERY_RANGE={}: starting DDS inside a private network namespace with only loopback)", env.discovery_range);
+    eprintln!(
+        "(ROS_AUTOMATIC_DISCOVERY_RANGE={}: starting DDS inside a private network namespace with only loopback)",
+        env.discovery_range
+    );
     let status = match cmd.status() {
         Ok(s) => s,
         Err(e) => bail!(

@@ -33,7 +33,17 @@ fn main() {
     let plant = Plant::new(p, Integrator::Rk4 { substeps: 10 }).expect("plant");
     let q = Matrix4::from_diagonal(&Vector4::new(10.0, 10.0, 1.0, 1.0));
     let (mut lqr, sol) = LqrController::upright_with_solution(&p, &q, 1.0, Some(5.0)).expect("lqr");
-    let basin = estimate_basin(&plant, &mut lqr, &UprightRegion::default(), &upright(), &sol.s, 200, 0, &BasinSettings::default()).expect("basin");
+    let basin = estimate_basin(
+        &plant,
+        &mut lqr,
+        &UprightRegion::default(),
+        &upright(),
+        &sol.s,
+        200,
+        0,
+        &BasinSettings::default(),
+    )
+    .expect("basin");
     let settings = MpcSettings::default();
     let opts = SampledOptions::new(settings.period, 15.0).with_u_max(5.0);
 

@@ -51,12 +51,17 @@ fn main() {
         .measurement_time(std::time::Duration::from_secs(3))
         .sample_size(50)
         .configure_from_args();
-    c.bench_function("lqr/care_default_path", |bch| bch.iter(|| lqr(black_box(&a), black_box(&b), black_box(&q), black_box(r)).expect("lqr")));
+    c.bench_function("lqr/care_default_path", |bch| {
+        bch.iter(|| lqr(black_box(&a), black_box(&b), black_box(&q), black_box(r)).expect("lqr"))
+    });
     c.final_summary();
 
-    let ours = median_per_call(|| {
-        black_box(lqr(black_box(&a), black_box(&b), black_box(&q), black_box(r)).expect("lqr"));
-    }, 15);
+    let ours = median_per_call(
+        || {
+            black_box(lqr(black_box(&a), black_box(&b), black_box(&q), black_box(r)).expect("lqr"));
+        },
+        15,
+    );
     // The ratio uses the slower of criterion's median and our own median-of-batches.
     let crit = criterion_median_s("lqr_care_default_path");
     let self_timed = ours;

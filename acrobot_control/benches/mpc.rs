@@ -41,7 +41,13 @@ fn main() {
     // The closed-loop states the tracker really sees.
     let mut mpc = MpcTracker::new(reference.clone(), settings.clone()).expect("mpc");
     let duration = reference.t_end() - reference.t_start();
-    let run = simulate_sampled(&plant, &mut mpc, &reference.x(0.0), &SampledOptions::new(settings.period, duration).with_u_max(settings.u_max)).expect("run");
+    let run = simulate_sampled(
+        &plant,
+        &mut mpc,
+        &reference.x(0.0),
+        &SampledOptions::new(settings.period, duration).with_u_max(settings.u_max),
+    )
+    .expect("run");
     let states: Vec<(f64, State)> = run.t[..run.u.len()].iter().copied().zip(run.x.iter().copied()).collect();
 
     let mut c = Criterion::default()
@@ -102,7 +108,12 @@ fn main() {
         "ratio_vs_casadi_wall": peer_median / ours_median,
         "ratio_vs_casadi_cpu": peer_cpu / ours_median,
     });
-    println!("mpc step N=20, thread CPU time: median {:.3} ms, p99 {:.3} ms, max {:.3} ms", cpu_median * 1e3, cpu_p99 * 1e3, cpu_max * 1e3);
+    println!(
+        "mpc step N=20, thread CPU time: median {:.3} ms, p99 {:.3} ms, max {:.3} ms",
+        cpu_median * 1e3,
+        cpu_p99 * 1e3,
+        cpu_max * 1e3
+    );
     println!(
         "mpc step N=20: median {:.3} ms (criterion {:?}), p99 {:.3} ms, max {:.3} ms over {} steps ({} non-ok); CasADi/IPOPT NMPC median {:.2} ms wall, {:.2} ms CPU → {:.0}× / {:.0}×",
         median * 1e3, crit.map(|c| c * 1e3), p99 * 1e3, max * 1e3, per.len(), not_ok, peer_median * 1e3, peer_cpu * 1e3, peer_median / ours_median, peer_cpu / ours_median

@@ -40,8 +40,10 @@ fn main() {
                 if n >= min_hits {
                     let times: Vec<String> =
                         hits.iter().map(|h| h.map_or("-".to_string(), |t| format!("{t:.2}"))).collect();
-                    println!("k_e {k_e:4} k_p {k_p:4} k_d {k_d:4}: {n}/5 in region at {times:?} s, \
-                              closest {closest:.3?}");
+                    println!(
+                        "k_e {k_e:4} k_p {k_p:4} k_d {k_d:4}: {n}/5 in region at {times:?} s, \
+                              closest {closest:.3?}"
+                    );
                 }
             }
         }

@@ -58,9 +58,9 @@ fn main() {
     if let Ok(v) = std::env::var("TR0") {
         settings.initial_trust_radius = v.parse().expect("TR0");
     }
-    let warm = std::env::var("WARM")
-        .ok()
-        .map(|path| acrobot_control::trajectory::ReferenceTrajectory::load(std::path::Path::new(&path)).expect("WARM trajectory"));
+    let warm = std::env::var("WARM").ok().map(|path| {
+        acrobot_control::trajectory::ReferenceTrajectory::load(std::path::Path::new(&path)).expect("WARM trajectory")
+    });
     let guess = match &warm {
         Some(t) => InitialGuess::Trajectory(t),
         None => InitialGuess::LinearInterpolation,

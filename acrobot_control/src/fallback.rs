@@ -61,7 +61,9 @@ impl FallbackSettings {
     pub fn validate(&self) -> Result<(), FallbackError> {
         for (i, w) in self.error_weights.iter().enumerate() {
             if !(w.is_finite() && *w >= 0.0) {
-                return Err(FallbackError::InvalidSettings(format!("error_weights[{i}] = {w} must be finite and >= 0")));
+                return Err(FallbackError::InvalidSettings(format!(
+                    "error_weights[{i}] = {w} must be finite and >= 0"
+                )));
             }
         }
         if !(self.threshold.is_finite() && self.threshold > 0.0) {

@@ -99,7 +99,9 @@ impl SwitcherSettings {
         if self.x_eq.iter().any(|v| !v.is_finite()) {
             return bad("x_eq not finite".into());
         }
-        if self.s.iter().any(|v| !v.is_finite()) || (self.s - self.s.transpose()).abs().max() > 1e-9 * (1.0 + self.s.abs().max()) {
+        if self.s.iter().any(|v| !v.is_finite())
+            || (self.s - self.s.transpose()).abs().max() > 1e-9 * (1.0 + self.s.abs().max())
+        {
             return bad("S must be finite and symmetric".into());
         }
         if self.s.symmetric_eigenvalues().min() <= 0.0 {
@@ -109,7 +111,10 @@ impl SwitcherSettings {
             return bad(format!("enter_level = {} must be finite and > 0", self.enter_level));
         }
         if !(self.exit_level.is_finite() && self.exit_level >= self.enter_level) {
-            return bad(format!("exit_level = {} must be finite and >= enter_level = {}", self.exit_level, self.enter_level));
+            return bad(format!(
+                "exit_level = {} must be finite and >= enter_level = {}",
+                self.exit_level, self.enter_level
+            ));
         }
         if !(self.exit_region_scale.is_finite() && self.exit_region_scale >= 1.0) {
             return bad(format!("exit_region_scale = {} must be finite and >= 1", self.exit_region_scale));
@@ -136,7 +141,14 @@ impl Switcher {
     pub fn new(settings: SwitcherSettings) -> Result<Self, HybridError> {
         settings.validate()?;
         let x_eq = State::from_row_slice(&settings.x_eq);
-        Ok(Self { settings, x_eq, mode: Mode::Swingup, last_switch_t: None, first_in_region: None, events: Vec::with_capacity(16) })
+        Ok(Self {
+            settings,
+            x_eq,
+            mode: Mode::Swingup,
+            last_switch_t: None,
+            first_in_region: None,
+            events: Vec::with_capacity(16),
+        })
     }
 
     pub fn settings(&self) -> &SwitcherSettings {
@@ -167,7 +179,8 @@ impl Switcher {
 
     /// The exit condition (ignores the dwell time and the enable flag).
     pub fn should_release(&self, x: &State) -> bool {
-        !self.settings.region.scaled(self.settings.exit_region_scale).contains(x) || self.lyapunov(x) > self.settings.exit_level
+        !self.settings.region.scaled(self.settings.exit_region_scale).contains(x)
+            || self.lyapunov(x) > self.settings.exit_level
     }
 
     /// Decide the mode at (t, x) with the stabilizer available.
@@ -277,7 +290,9 @@ impl Default for BasinSettings {
 impl BasinSettings {
     pub fn validate(&self) -> Result<(), HybridError> {
         let ok = |v: f64| v.is_finite() && v > 0.0;
-        if !(ok(self.duration) && ok(self.period) && ok(self.u_max) && ok(self.tol) && ok(self.give_up_th1)) || self.period > self.duration {
+        if !(ok(self.duration) && ok(self.period) && ok(self.u_max) && ok(self.tol) && ok(self.give_up_th1))
+            || self.period > self.duration
+        {
             return Err(HybridError::InvalidBasinSettings(format!("{self:?}")));
         }
         Ok(())
@@ -285,7 +300,13 @@ impl BasinSettings {
 }
 
 /// Does the (saturated) controller bring x0 to x* within the run?
-pub fn is_captured(plant: &Plant, controller: &mut dyn Controller, x0: &State, x_eq: &State, s: &BasinSettings) -> bool {
+pub fn is_captured(
+    plant: &Plant,
+    controller: &mut dyn Controller,
+    x0: &State,
+    x_eq: &State,
+    s: &BasinSettings,
+) -> bool {
     controller.reset();
     let n = (s.duration / s.period).round() as usize;
     let mut x = *x0;
@@ -447,7 +468,10 @@ mod tests {
         assert_eq!(sw.decide(0.5, &State::new(PI + 0.3, 0.2, 0.0, 0.0)), Mode::Stabilize);
         // Beyond the exit level: back to swing-up.
         assert_eq!(sw.decide(0.6, &State::new(PI + 0.3, 0.5, 0.0, 0.0)), Mode::Swingup);
-        assert_eq!(sw.events(), &[SwitchEvent { t: 0.2, mode: Mode::Stabilize }, SwitchEvent { t: 0.6, mode: Mode::Swingup }]);
+        assert_eq!(
+            sw.events(),
+            &[SwitchEvent { t: 0.2, mode: Mode::Stabilize }, SwitchEvent { t: 0.6, mode: Mode::Swingup }]
+        );
         // NaN keeps the mode; an unavailable stabilizer forces swing-up.
         assert_eq!(sw.decide(0.7, &State::new(f64::NAN, 0.0, 0.0, 0.0)), Mode::Swingup);
         assert_eq!(sw.decide_with(0.8, &upright(), false), Mode::Swingup);

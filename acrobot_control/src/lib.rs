@@ -3,14 +3,14 @@
 //! Each module is owned by one concern; all controllers implement
 //! [`acrobot_sim::Controller`].
 
-pub mod trajectory;
-pub mod linearize;
-pub mod lqr;
-pub mod reference;
-pub mod mpc;
-pub mod ocp;
-pub mod hybrid;
-pub mod tvlqr;
 pub mod energy;
 pub mod estimator;
 pub mod fallback;
+pub mod hybrid;
+pub mod linearize;
+pub mod lqr;
+pub mod mpc;
+pub mod ocp;
+pub mod reference;
+pub mod trajectory;
+pub mod tvlqr;

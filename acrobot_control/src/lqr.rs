@@ -102,7 +102,13 @@ pub struct LqrSettings {
 
 impl Default for LqrSettings {
     fn default() -> Self {
-        Self { max_sign_iterations: 100, sign_tolerance: 1e-10, max_newton_steps: 8, max_residual: 1e-9, spectral_start: true }
+        Self {
+            max_sign_iterations: 100,
+            sign_tolerance: 1e-10,
+            max_newton_steps: 8,
+            max_residual: 1e-9,
+            spectral_start: true,
+        }
     }
 }
 
@@ -112,10 +118,16 @@ impl LqrSettings {
             return Err(LqrError::InvalidSettings("max_sign_iterations must be >= 1".into()));
         }
         if !(self.sign_tolerance.is_finite() && self.sign_tolerance > 0.0 && self.sign_tolerance < 1.0) {
-            return Err(LqrError::InvalidSettings(format!("sign_tolerance = {} must be in (0, 1)", self.sign_tolerance)));
+            return Err(LqrError::InvalidSettings(format!(
+                "sign_tolerance = {} must be in (0, 1)",
+                self.sign_tolerance
+            )));
         }
         if !(self.max_residual.is_finite() && self.max_residual > 0.0) {
-            return Err(LqrError::InvalidSettings(format!("max_residual = {} must be finite and > 0", self.max_residual)));
+            return Err(LqrError::InvalidSettings(format!(
+                "max_residual = {} must be finite and > 0",
+                self.max_residual
+            )));
         }
         Ok(())
     }
@@ -293,7 +305,13 @@ pub fn lqr(a: &Matrix4<f64>, b: &Vector4<f64>, q: &Matrix4<f64>, r: f64) -> Resu
 }
 
 /// [`lqr`] with explicit solver settings.
-pub fn lqr_with(a: &Matrix4<f64>, b: &Vector4<f64>, q: &Matrix4<f64>, r: f64, settings: &LqrSettings) -> Result<LqrSolution, LqrError> {
+pub fn lqr_with(
+    a: &Matrix4<f64>,
+    b: &Vector4<f64>,
+    q: &Matrix4<f64>,
+    r: f64,
+    settings: &LqrSettings,
+) -> Result<LqrSolution, LqrError> {
     settings.validate()?;
     check_inputs(a, b, q, r)?;
     let q = 0.5 * (q + q.transpose());
@@ -322,7 +340,13 @@ fn diagnose(a: &Matrix4<f64>, b: &Vector4<f64>) -> Option<LqrError> {
     unstabilizable_mode(a, b).map(|l| LqrError::Uncontrollable { eigenvalue: [l.re, l.im], rank: ctrb_rank })
 }
 
-fn solve_care(a: &Matrix4<f64>, b: &Vector4<f64>, q: &Matrix4<f64>, r: f64, settings: &LqrSettings) -> Result<LqrSolution, LqrError> {
+fn solve_care(
+    a: &Matrix4<f64>,
+    b: &Vector4<f64>,
+    q: &Matrix4<f64>,
+    r: f64,
+    settings: &LqrSettings,
+) -> Result<LqrSolution, LqrError> {
     let g = b * b.transpose() / r;
     let mut h = Matrix8::zeros();
     h.fixed_view_mut::<4, 4>(0, 0).copy_from(a);
@@ -426,7 +450,8 @@ fn quartic_roots(c: &[f64; 4]) -> Option<[Complex<f64>; 4]> {
     // Start on a circle of radius |c0|^(1/4) (the geometric mean of the root moduli),
     // off the real axis.
     let radius = if c[0] != 0.0 { c[0].abs().powf(0.25) } else { 1.0 };
-    let mut z: [Complex<f64>; 4] = std::array::from_fn(|k| Complex::from_polar(radius, 0.4 + k as f64 * std::f64::consts::FRAC_PI_2));
+    let mut z: [Complex<f64>; 4] =
+        std::array::from_fn(|k| Complex::from_polar(radius, 0.4 + k as f64 * std::f64::consts::FRAC_PI_2));
     // Stop one sweep after the relative corrections drop below 1e-12 (cubic
     // convergence: that sweep lands at rounding level; waiting for exact zero
     // corrections can cycle at the last bits).
@@ -482,9 +507,15 @@ fn hurwitz(c: &[f64; 4]) -> bool {
 /// det(sI − A + BK) plus the eigenvalues of A − BK). `None` (→ the sign-function path) whenever a step is
 /// ill-posed: repeated or imaginary-axis roots, a singular 𝒞, a residual that does
 /// not reach [`LqrSettings::max_residual`], or a closed loop that fails Routh–Hurwitz.
-fn solve_spectral(a: &Matrix4<f64>, b: &Vector4<f64>, q: &Matrix4<f64>, r: f64, settings: &LqrSettings) -> Option<LqrSolution> {
+fn solve_spectral(
+    a: &Matrix4<f64>,
+    b: &Vector4<f64>,
+    q: &Matrix4<f64>,
+    r: f64,
+    settings: &LqrSettings,
+) -> Option<LqrSolution> {
     let d = char_poly(a); // Δ(s) = s⁴ + d3 s³ + d2 s² + d1 s + d0
-    // n(s) = v1 s³ + v2 s² + v3 s + v4 with v1 = B, v_{k+1} = A v_k + d_{4−k} B.
+                          // n(s) = v1 s³ + v2 s² + v3 s + v4 with v1 = B, v_{k+1} = A v_k + d_{4−k} B.
     let v1 = *b;
     let v2 = a * v1 + b * d[3];
     let v3 = a * v2 + b * d[2];
@@ -520,7 +551,13 @@ fn solve_spectral(a: &Matrix4<f64>, b: &Vector4<f64>, q: &Matrix4<f64>, r: f64, 
         return None;
     }
     // Δc(s) = Π (s − s_i), real coefficients.
-    let mut dc = [Complex::new(1.0, 0.0), Complex::new(0.0, 0.0), Complex::new(0.0, 0.0), Complex::new(0.0, 0.0), Complex::new(0.0, 0.0)];
+    let mut dc = [
+        Complex::new(1.0, 0.0),
+        Complex::new(0.0, 0.0),
+        Complex::new(0.0, 0.0),
+        Complex::new(0.0, 0.0),
+        Complex::new(0.0, 0.0),
+    ];
     // dc holds coefficients from the highest power down: dc[0] s^k + dc[1] s^(k−1) + …
     for (k, p) in poles.iter().enumerate() {
         for i in (1..=k + 1).rev() {
@@ -529,7 +566,7 @@ fn solve_spectral(a: &Matrix4<f64>, b: &Vector4<f64>, q: &Matrix4<f64>, r: f64, 
         }
     }
     let alpha = [dc[4].re, dc[3].re, dc[2].re, dc[1].re]; // α0..α3
-    // Ackermann: y = 𝒞⁻ᵀ e₄, K = yᵀ Δc(A).
+                                                          // Ackermann: y = 𝒞⁻ᵀ e₄, K = yᵀ Δc(A).
     let ctrb = Matrix4::from_columns(&[v1, a * v1, a * (a * v1), a * (a * (a * v1))]);
     let y = ctrb.transpose().lu().solve(&Vector4::new(0.0, 0.0, 0.0, 1.0))?;
     let r0 = y.transpose();
@@ -589,7 +626,12 @@ fn solve_spectral(a: &Matrix4<f64>, b: &Vector4<f64>, q: &Matrix4<f64>, r: f64, 
 }
 
 /// [`lqr`] for dynamically sized input (A 4×4, B 4×1, Q 4×4, R 1×1), e.g. parsed from files.
-pub fn lqr_dyn(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>) -> Result<LqrSolution, LqrError> {
+pub fn lqr_dyn(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+) -> Result<LqrSolution, LqrError> {
     for (what, m, expected) in [("A", a, (4, 4)), ("B", b, (4, 1)), ("Q", q, (4, 4)), ("R", r, (1, 1))] {
         if m.shape() != expected {
             return Err(LqrError::Dimension { what, expected, got: m.shape() });
@@ -634,7 +676,12 @@ impl LqrController {
     }
 
     /// [`LqrController::upright`] that also returns the LQR solution.
-    pub fn upright_with_solution(params: &AcrobotParams, q: &Matrix4<f64>, r: f64, u_max: Option<f64>) -> Result<(Self, LqrSolution), LqrError> {
+    pub fn upright_with_solution(
+        params: &AcrobotParams,
+        q: &Matrix4<f64>,
+        r: f64,
+        u_max: Option<f64>,
+    ) -> Result<(Self, LqrSolution), LqrError> {
         params.validate().map_err(|e| LqrError::InvalidPlant(e.to_string()))?;
         let eq = upright_equilibrium(params);
         let x_eq = upright();

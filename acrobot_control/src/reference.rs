@@ -87,7 +87,18 @@ impl Reference {
         }
         let goal = x[n];
         let u_goal = equilibrium(&p, goal[0], goal[1]).u;
-        Ok(Self { interp: StateInterp::Flow, t, x, u: traj.u.clone(), hold: traj.hold, slope_left, slope_right, goal, u_goal, params: p })
+        Ok(Self {
+            interp: StateInterp::Flow,
+            t,
+            x,
+            u: traj.u.clone(),
+            hold: traj.hold,
+            slope_left,
+            slope_right,
+            goal,
+            u_goal,
+            params: p,
+        })
     }
 
     /// The same reference with another state interpolant.
@@ -281,7 +292,14 @@ mod tests {
             Hold::Zoh => u_knots[..n].to_vec(),
             Hold::Foh => u_knots,
         };
-        ReferenceTrajectory { t, x: x.iter().map(|v| [v[0], v[1], v[2], v[3]]).collect(), u, hold, params: p, solver: serde_json::Value::Null }
+        ReferenceTrajectory {
+            t,
+            x: x.iter().map(|v| [v[0], v[1], v[2], v[3]]).collect(),
+            u,
+            hold,
+            params: p,
+            solver: serde_json::Value::Null,
+        }
     }
 
     #[test]
@@ -289,20 +307,26 @@ mod tests {
         for hold in [Hold::Zoh, Hold::Foh] {
             let traj = simulated(hold);
             for interp in [StateInterp::Flow, StateInterp::Hermite] {
-            let r = Reference::new(&traj).unwrap().with_interp(interp);
-            // Knots are reproduced exactly.
-            for (k, tk) in traj.t.iter().enumerate() {
-                let xk = State::from_row_slice(&traj.x[k]);
-                assert!((r.x(*tk) - xk).norm() < 1e-12);
-            }
-            // Mid-interval: compare with a fine integration from the left knot.
-            let p = traj.params;
-            let k = 17;
-            let (tk, h) = (traj.t[k], traj.t[k + 1] - traj.t[k]);
-            let x_mid = rk4_integrate(&mut |tau, y: &State| dynamics(&p, y, r.u(tau)), tk, &State::from_row_slice(&traj.x[k]), h / 100.0, 50);
-            let err = (r.x(tk + 0.5 * h) - x_mid).norm();
-            let tol = if interp == StateInterp::Flow { 1e-8 } else { 1e-4 };
-            assert!(err < tol, "{hold:?} {interp:?}: mid-interval error {err}");
+                let r = Reference::new(&traj).unwrap().with_interp(interp);
+                // Knots are reproduced exactly.
+                for (k, tk) in traj.t.iter().enumerate() {
+                    let xk = State::from_row_slice(&traj.x[k]);
+                    assert!((r.x(*tk) - xk).norm() < 1e-12);
+                }
+                // Mid-interval: compare with a fine integration from the left knot.
+                let p = traj.params;
+                let k = 17;
+                let (tk, h) = (traj.t[k], traj.t[k + 1] - traj.t[k]);
+                let x_mid = rk4_integrate(
+                    &mut |tau, y: &State| dynamics(&p, y, r.u(tau)),
+                    tk,
+                    &State::from_row_slice(&traj.x[k]),
+                    h / 100.0,
+                    50,
+                );
+                let err = (r.x(tk + 0.5 * h) - x_mid).norm();
+                let tol = if interp == StateInterp::Flow { 1e-8 } else { 1e-4 };
+                assert!(err < tol, "{hold:?} {interp:?}: mid-interval error {err}");
             }
         }
     }

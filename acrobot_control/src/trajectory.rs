@@ -81,7 +81,10 @@ impl ReferenceTrajectory {
                 self.u.len()
             )));
         }
-        if self.t.iter().any(|v| !v.is_finite()) || self.u.iter().any(|v| !v.is_finite()) || self.x.iter().flatten().any(|v| !v.is_finite()) {
+        if self.t.iter().any(|v| !v.is_finite())
+            || self.u.iter().any(|v| !v.is_finite())
+            || self.x.iter().flatten().any(|v| !v.is_finite())
+        {
             return Err(TrajectoryError::Invalid("non-finite value in t, x or u".into()));
         }
         if let Some(k) = (1..n).find(|&k| self.t[k] <= self.t[k - 1]) {
@@ -100,17 +103,20 @@ impl ReferenceTrajectory {
     }
 
     pub fn from_json_str(s: &str, origin: &str) -> Result<Self, TrajectoryError> {
-        let traj: Self = serde_json::from_str(s).map_err(|source| TrajectoryError::Parse { path: origin.to_string(), source })?;
+        let traj: Self =
+            serde_json::from_str(s).map_err(|source| TrajectoryError::Parse { path: origin.to_string(), source })?;
         traj.validate()?;
         Ok(traj)
     }
 
     pub fn load(path: &Path) -> Result<Self, TrajectoryError> {
-        let s = std::fs::read_to_string(path).map_err(|source| TrajectoryError::Io { path: path.display().to_string(), source })?;
+        let s = std::fs::read_to_string(path)
+            .map_err(|source| TrajectoryError::Io { path: path.display().to_string(), source })?;
         Self::from_json_str(&s, &path.display().to_string())
     }
 
     pub fn save(&self, path: &Path) -> Result<(), TrajectoryError> {
-        std::fs::write(path, self.to_json_string()).map_err(|source| TrajectoryError::Io { path: path.display().to_string(), source })
+        std::fs::write(path, self.to_json_string())
+            .map_err(|source| TrajectoryError::Io { path: path.display().to_string(), source })
     }
 }

@@ -217,9 +217,8 @@ pub fn solve_tvlqr(reference: &Reference, settings: &TvlqrSettings) -> Result<(T
     let mut t = vec![0.0; len];
     let mut s_grid = vec![Matrix4::zeros(); len];
     let mut k_grid = vec![RowVector4::zeros(); len];
-    let jac = |k: usize, tau: f64| {
-        jacobians(&params, &reference.x_on_interval(k, tau), reference.u_on_interval(k, tau))
-    };
+    let jac =
+        |k: usize, tau: f64| jacobians(&params, &reference.x_on_interval(k, tau), reference.u_on_interval(k, tau));
     let mut s = s_final;
     t[len - 1] = knots[n];
     s_grid[len - 1] = s;

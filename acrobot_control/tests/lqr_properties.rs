@@ -29,12 +29,30 @@ fn params() -> impl Strategy<Value = AcrobotParams> {
     // with Q = 0 — the CARE gets ill-conditioned enough that both solver paths may
     // end in a typed NoConvergence error instead of an answer.)
     (0.5..2.0f64, 0.5..2.0f64, 0.7..1.5f64, 0.3..0.7f64, 0.3..0.7f64, 0.3..2.0f64, 0.3..2.0f64, 5.0..15.0f64).prop_map(
-        |(m1, m2, l1, f1, f2, i1, i2, g)| AcrobotParams { m1, m2, l1, l2: 1.0, lc1: f1 * l1, lc2: f2, i1, i2, g, ..AcrobotParams::default() },
+        |(m1, m2, l1, f1, f2, i1, i2, g)| AcrobotParams {
+            m1,
+            m2,
+            l1,
+            l2: 1.0,
+            lc1: f1 * l1,
+            lc2: f2,
+            i1,
+            i2,
+            g,
+            ..AcrobotParams::default()
+        },
     )
 }
 
 /// ∫ xᵀ(Q + KᵀRK)x dt from x0 under u = −Kx, via the Lyapunov matrix P of A − BK.
-fn cost_of_gain(a: &Matrix4<f64>, b: &Vector4<f64>, q: &Matrix4<f64>, r: f64, k: &RowVector4<f64>, x0: &Vector4<f64>) -> Option<f64> {
+fn cost_of_gain(
+    a: &Matrix4<f64>,
+    b: &Vector4<f64>,
+    q: &Matrix4<f64>,
+    r: f64,
+    k: &RowVector4<f64>,
+    x0: &Vector4<f64>,
+) -> Option<f64> {
     let acl = a - b * k;
     if sorted_eigenvalues(&acl).iter().any(|e| e.re >= 0.0) {
         return None;
@@ -262,13 +280,22 @@ fn bad_weights_and_pairs_get_typed_errors() {
     a3[(2, 3)] = 1.0;
     a3[(3, 2)] = -4.0;
     let b3 = Vector4::new(0.0, 1.0, 0.0, 1.0);
-    assert!(matches!(lqr(&a3, &b3, &Matrix4::zeros(), 1.0), Err(LqrError::NoStabilizingSolution { .. } | LqrError::NoConvergence { .. })));
+    assert!(matches!(
+        lqr(&a3, &b3, &Matrix4::zeros(), 1.0),
+        Err(LqrError::NoStabilizingSolution { .. } | LqrError::NoConvergence { .. })
+    ));
     // …which any Q that observes those modes fixes.
     assert!(lqr(&a3, &b3, &q, 1.0).is_ok());
 
     // Controller construction.
     assert!(matches!(LqrController::upright(&p, &q, 1.0, Some(0.0)), Err(LqrError::InvalidSettings(_))));
     assert!(matches!(LqrController::upright(&p, &q, 1.0, Some(f64::NAN)), Err(LqrError::InvalidSettings(_))));
-    assert!(matches!(LqrController::upright(&AcrobotParams { m2: 0.0, ..p }, &q, 1.0, None), Err(LqrError::InvalidPlant(_))));
-    assert!(matches!(LqrController::new(RowVector4::new(f64::NAN, 0.0, 0.0, 0.0), upright(), 0.0, None), Err(LqrError::NonFinite { .. })));
+    assert!(matches!(
+        LqrController::upright(&AcrobotParams { m2: 0.0, ..p }, &q, 1.0, None),
+        Err(LqrError::InvalidPlant(_))
+    ));
+    assert!(matches!(
+        LqrController::new(RowVector4::new(f64::NAN, 0.0, 0.0, 0.0), upright(), 0.0, None),
+        Err(LqrError::NonFinite { .. })
+    ));
 }

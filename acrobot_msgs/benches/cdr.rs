@@ -61,7 +61,8 @@ fn best_of_5(n: u32, mut f: impl FnMut()) -> f64 {
 /// Times ours and the Cyclone peer the same way in this run and prints the ratios.
 fn ratios() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("workspace root").to_path_buf();
-    let py = std::env::var("ACROBOT_PEER_PYTHON").map(Into::into).unwrap_or_else(|_| root.join(".venv-peers/bin/python"));
+    let py =
+        std::env::var("ACROBOT_PEER_PYTHON").map(Into::into).unwrap_or_else(|_| root.join(".venv-peers/bin/python"));
     let out = std::process::Command::new(&py).arg(root.join("peers/cdr_bench.py")).arg("5000").output();
     let peer: serde_json::Value = match out {
         Ok(o) if o.status.success() => serde_json::from_slice(&o.stdout).expect("peer JSON"),
@@ -75,14 +76,27 @@ fn ratios() {
     let n = 200_000;
     let ours = [
         ("joint_state", "serialize_s", best_of_5(n, || drop(black_box(to_cdr(black_box(&js)).unwrap())))),
-        ("joint_state", "deserialize_s", best_of_5(n, || drop(black_box(from_cdr::<JointState>(black_box(&js_bytes)).unwrap())))),
+        (
+            "joint_state",
+            "deserialize_s",
+            best_of_5(n, || drop(black_box(from_cdr::<JointState>(black_box(&js_bytes)).unwrap()))),
+        ),
         ("hybrid_status", "serialize_s", best_of_5(n, || drop(black_box(to_cdr(black_box(&hs)).unwrap())))),
-        ("hybrid_status", "deserialize_s", best_of_5(n, || drop(black_box(from_cdr::<HybridStatus>(black_box(&hs_bytes)).unwrap())))),
+        (
+            "hybrid_status",
+            "deserialize_s",
+            best_of_5(n, || drop(black_box(from_cdr::<HybridStatus>(black_box(&hs_bytes)).unwrap()))),
+        ),
     ];
     let mut rows = Vec::new();
     for (case, what, t) in ours {
         let theirs = peer[case][what].as_f64().expect("peer time");
-        eprintln!("{case} {what}: ours {:.1} ns, Cyclone Python {:.1} ns, ratio {:.0}x", t * 1e9, theirs * 1e9, theirs / t);
+        eprintln!(
+            "{case} {what}: ours {:.1} ns, Cyclone Python {:.1} ns, ratio {:.0}x",
+            t * 1e9,
+            theirs * 1e9,
+            theirs / t
+        );
         rows.push(serde_json::json!({"case": case, "op": what, "ours_s": t, "cyclone_python_s": theirs, "speedup": theirs / t}));
     }
     println!("{}", serde_json::json!({"cdr_vs_cyclone_python": rows}));

@@ -68,7 +68,8 @@ macro_rules! ros_message {
             const ROS_TYPE: &'static str = concat!($pkg, "/msg/", $name);
             const DDS_TYPE: &'static str = concat!($pkg, "::msg::dds_::", $name, "_");
             const MSG_TEXT: &'static str = include_str!($msg_path);
-            const DEFINITION: &'static str = include_str!(concat!(env!("OUT_DIR"), "/defs/", $pkg, "__", $name, ".txt"));
+            const DEFINITION: &'static str =
+                include_str!(concat!(env!("OUT_DIR"), "/defs/", $pkg, "__", $name, ".txt"));
         }
         #[cfg(feature = "ros2")]
         impl ros2_client::Message for $ty {}
@@ -384,7 +385,17 @@ pub fn all_msg_texts() -> [(&'static str, &'static str, &'static str); 9] {
     fn t<T: RosMessage>() -> (&'static str, &'static str, &'static str) {
         (T::PACKAGE, T::NAME, T::MSG_TEXT)
     }
-    [t::<Time>(), t::<Header>(), t::<Float64>(), t::<RosString>(), t::<JointState>(), t::<Clock>(), t::<Log>(), t::<ControllerStatus>(), t::<HybridStatus>()]
+    [
+        t::<Time>(),
+        t::<Header>(),
+        t::<Float64>(),
+        t::<RosString>(),
+        t::<JointState>(),
+        t::<Clock>(),
+        t::<Log>(),
+        t::<ControllerStatus>(),
+        t::<HybridStatus>(),
+    ]
 }
 
 /// Look a type up by ROS name (`pkg/msg/Type` or `pkg/Type`) or DDS name (`pkg::msg::dds_::Type_`).
@@ -404,7 +415,10 @@ mod tests {
     fn names() {
         assert_eq!(JointState::ROS_TYPE, "sensor_msgs/msg/JointState");
         assert_eq!(JointState::DDS_TYPE, "sensor_msgs::msg::dds_::JointState_");
-        assert_eq!(type_info("acrobot_msgs/HybridStatus").map(|t| t.dds_type), Some("acrobot_msgs::msg::dds_::HybridStatus_"));
+        assert_eq!(
+            type_info("acrobot_msgs/HybridStatus").map(|t| t.dds_type),
+            Some("acrobot_msgs::msg::dds_::HybridStatus_")
+        );
         assert_eq!(type_info("nope/msg/X"), None);
     }
 

@@ -158,7 +158,8 @@ mod tests {
             _ => None,
         };
         let full = full_text("rosbag2_test_msgdefs/msg/ComplexMsg", lookup).unwrap();
-        let expected = format!("rosbag2_test_msgdefs/BasicMsg b\n\n{DELIMITER}\nMSG: rosbag2_test_msgdefs/BasicMsg\nfloat32 c\n");
+        let expected =
+            format!("rosbag2_test_msgdefs/BasicMsg b\n\n{DELIMITER}\nMSG: rosbag2_test_msgdefs/BasicMsg\nfloat32 c\n");
         assert_eq!(full, expected);
     }
 

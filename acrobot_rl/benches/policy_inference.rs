@@ -16,7 +16,8 @@ fn root() -> PathBuf {
 
 fn numpy_us(dir: &Path) -> Option<f64> {
     let py = root().join(".venv-peers/bin/python");
-    let out = Command::new(py).arg(root().join("peers/policy_inference_bench.py")).arg(dir).arg("20000").output().ok()?;
+    let out =
+        Command::new(py).arg(root().join("peers/policy_inference_bench.py")).arg(dir).arg("20000").output().ok()?;
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).ok()?;
     v["numpy_us_per_action"].as_f64()
 }
@@ -28,7 +29,16 @@ fn bench(c: &mut Criterion) {
             Ok(p) => p,
             Err(e) => panic!("shipped policy {}: {e}", dir.display()),
         };
-        let states: Vec<State> = (0..256).map(|k| State::new(3.0 + (k as f64 * 0.37).sin(), (k as f64 * 0.91).cos(), (k as f64 * 1.3).sin(), (k as f64 * 0.7).cos())).collect();
+        let states: Vec<State> = (0..256)
+            .map(|k| {
+                State::new(
+                    3.0 + (k as f64 * 0.37).sin(),
+                    (k as f64 * 0.91).cos(),
+                    (k as f64 * 1.3).sin(),
+                    (k as f64 * 0.7).cos(),
+                )
+            })
+            .collect();
         let mut i = 0usize;
         let id = format!("policy_inference/{name}");
         c.bench_function(&id, |b| {
@@ -38,7 +48,9 @@ fn bench(c: &mut Criterion) {
             })
         });
         match numpy_us(&dir) {
-            Some(us) => eprintln!("{id}: numpy peer {us:.2} µs/action (same run; ratio = numpy / criterion mean above)"),
+            Some(us) => {
+                eprintln!("{id}: numpy peer {us:.2} µs/action (same run; ratio = numpy / criterion mean above)")
+            }
             None => eprintln!("{id}: numpy peer unavailable (run scripts/setup-peers)"),
         }
     }

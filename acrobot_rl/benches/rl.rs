@@ -60,7 +60,8 @@ fn bench_minibatch(c: &mut Criterion) {
     use acrobot_rl::policy::{ActionDist, ActorCritic, LossCoefs, Minibatch};
     use rand::{Rng, SeedableRng};
     let mut rng = rand_pcg::Pcg64::seed_from_u64(0);
-    let mut ac = ActorCritic::<f32>::new(6, &[64, 64], &[64, 64], ActionDist::Categorical { n: 3 }, 0.0, &mut rng).unwrap();
+    let mut ac =
+        ActorCritic::<f32>::new(6, &[64, 64], &[64, 64], ActionDist::Categorical { n: 3 }, 0.0, &mut rng).unwrap();
     let b = 64;
     let obs: Vec<f32> = (0..b * 6).map(|_| rng.gen_range(-1.0..1.0)).collect();
     let actions: Vec<f32> = (0..b).map(|i| (i % 3) as f32).collect();
@@ -93,7 +94,10 @@ fn ratio_summary() {
     env_steps(env.as_mut(), &mut obs, n);
     let ours = n as f64 / t0.elapsed().as_secs_f64();
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf();
-    let out = std::process::Command::new(root.join(".venv-peers/bin/python")).arg(root.join("peers/gym_bench.py")).arg("50000").output();
+    let out = std::process::Command::new(root.join(".venv-peers/bin/python"))
+        .arg(root.join("peers/gym_bench.py"))
+        .arg("50000")
+        .output();
     match out {
         Ok(o) if o.status.success() => {
             let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap_or_default();

@@ -10,10 +10,17 @@ fn main() {
     let (mut ta, mut tb) = (0.0, 0.0);
     for _ in 0..20 {
         let t = std::time::Instant::now();
-        for _ in 0..200 { forward(&p, &layers, 64, &mut acts); }
+        for _ in 0..200 {
+            forward(&p, &layers, 64, &mut acts);
+        }
         ta += t.elapsed().as_secs_f64();
         let t = std::time::Instant::now();
-        for _ in 0..200 { for r in 0..64 { one[0].copy_from_slice(&x[r * 6..(r + 1) * 6]); forward(&p, &layers, 1, &mut one); } }
+        for _ in 0..200 {
+            for r in 0..64 {
+                one[0].copy_from_slice(&x[r * 6..(r + 1) * 6]);
+                forward(&p, &layers, 1, &mut one);
+            }
+        }
         tb += t.elapsed().as_secs_f64();
     }
     println!("batched axpy {:.1} us / 64 rows, per-row dot {:.1} us / 64 rows", ta / 4000.0 * 1e6, tb / 4000.0 * 1e6);

@@ -10,10 +10,26 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let t0 = std::time::Instant::now();
     let mut ppo = Ppo::new(cfg, task)?;
     ppo.learn(steps, |_, r| {
-        eprintln!("{:>8} rew {:>8.2} len {:>6.1} kl {:.4} cf {:.3} ev {:.3} fps {:.0} t {:.1}", r.timesteps, r.ep_rew_mean, r.ep_len_mean, r.approx_kl, r.clip_fraction, r.explained_variance, r.fps, r.wall_s);
+        eprintln!(
+            "{:>8} rew {:>8.2} len {:>6.1} kl {:.4} cf {:.3} ev {:.3} fps {:.0} t {:.1}",
+            r.timesteps,
+            r.ep_rew_mean,
+            r.ep_len_mean,
+            r.approx_kl,
+            r.clip_fraction,
+            r.explained_variance,
+            r.fps,
+            r.wall_s
+        );
         true
     })?;
     let e = evaluate(&ppo.to_policy(), 100, 1000, true)?;
-    println!("wall {:.1}s eval mean {:.2} std {:.2} success {:.2}", t0.elapsed().as_secs_f64(), e.mean_reward, e.std_reward, e.success_rate);
+    println!(
+        "wall {:.1}s eval mean {:.2} std {:.2} success {:.2}",
+        t0.elapsed().as_secs_f64(),
+        e.mean_reward,
+        e.std_reward,
+        e.success_rate
+    );
     Ok(())
 }

@@ -118,7 +118,8 @@ impl AcrobotConfig {
                 bad(format!("start bounds low = {low}, high = {high} invalid"))
             }
             StartDistribution::Box { center, half_width }
-                if center.iter().chain(half_width.iter()).any(|v| !v.is_finite()) || half_width.iter().any(|h| *h < 0.0) =>
+                if center.iter().chain(half_width.iter()).any(|v| !v.is_finite())
+                    || half_width.iter().any(|h| *h < 0.0) =>
             {
                 bad("start box must be finite with non-negative half widths".into())
             }
@@ -170,7 +171,8 @@ pub fn dsdt(p: &AcrobotParams, s: &[f64; 4], a: f64) -> [f64; 4] {
     let phi1 = -m2 * l1 * lc2 * py_sq(dtheta2) * s2 - 2.0 * m2 * l1 * lc2 * dtheta2 * dtheta1 * s2
         + (m1 * lc1 + m2 * l1) * g * (theta1 - PI / 2.0).cos()
         + phi2;
-    let ddtheta2 = (a + d2 / d1 * phi1 - m2 * l1 * lc2 * py_sq(dtheta1) * s2 - phi2) / (m2 * lc2_2 + i2 - py_sq(d2) / d1);
+    let ddtheta2 =
+        (a + d2 / d1 * phi1 - m2 * l1 * lc2 * py_sq(dtheta1) * s2 - phi2) / (m2 * lc2_2 + i2 - py_sq(d2) / d1);
     let ddtheta1 = -(d2 * ddtheta2 + phi1) / d1;
     [dtheta1, dtheta2, ddtheta1, ddtheta2]
 }
@@ -318,11 +320,9 @@ impl Env for AcrobotEnv {
             return Err(RlError::InvalidInput(format!("observation buffer has {} slots, need 6", obs.len())));
         }
         let torque = match action {
-            Action::Discrete(a) => *self
-                .cfg
-                .avail_torque
-                .get(a)
-                .ok_or_else(|| RlError::InvalidAction(format!("discrete action {a} not in 0..{}", self.cfg.avail_torque.len())))?,
+            Action::Discrete(a) => *self.cfg.avail_torque.get(a).ok_or_else(|| {
+                RlError::InvalidAction(format!("discrete action {a} not in 0..{}", self.cfg.avail_torque.len()))
+            })?,
             Action::Continuous(u) if u.is_finite() => {
                 self.last_u = u;
                 u

@@ -134,7 +134,14 @@ pub struct BalanceReward {
 
 impl Default for BalanceReward {
     fn default() -> Self {
-        Self { q: [1.0, 1.0, 0.1, 0.1], r_u: 0.01, survival_bonus: 1.0, fall_th1: 1.0, fall_th2: 2.0, fall_penalty: 10.0 }
+        Self {
+            q: [1.0, 1.0, 0.1, 0.1],
+            r_u: 0.01,
+            survival_bonus: 1.0,
+            fall_th1: 1.0,
+            fall_th2: 2.0,
+            fall_penalty: 10.0,
+        }
     }
 }
 
@@ -174,7 +181,20 @@ pub struct CourseSwingUpReward {
 
 impl Default for CourseSwingUpReward {
     fn default() -> Self {
-        Self { height_weight: 1.0, energy_weight: 1.0, control_cost: 0.002, capture: UprightRegion { th1: 0.2, th2: 0.4, w1: 0.8, w2: 0.8 }, capture_bonus: 2.0, terminate_on_capture: false, near_weight: 0.0, near_scale: [0.3, 0.6, 1.5, 1.5], v_matrix: None, v_level: 0.0, capture_policy: None, uncaught_bonus: 0.0 }
+        Self {
+            height_weight: 1.0,
+            energy_weight: 1.0,
+            control_cost: 0.002,
+            capture: UprightRegion { th1: 0.2, th2: 0.4, w1: 0.8, w2: 0.8 },
+            capture_bonus: 2.0,
+            terminate_on_capture: false,
+            near_weight: 0.0,
+            near_scale: [0.3, 0.6, 1.5, 1.5],
+            v_matrix: None,
+            v_level: 0.0,
+            capture_policy: None,
+            uncaught_bonus: 0.0,
+        }
     }
 }
 
@@ -203,14 +223,47 @@ impl CourseTask {
         let fin = |v: &[f64]| v.iter().all(|x| x.is_finite());
         match &self.objective {
             Objective::Balance(b) => {
-                if !fin(&[b.q[0], b.q[1], b.q[2], b.q[3], b.r_u, b.survival_bonus, b.fall_th1, b.fall_th2, b.fall_penalty]) || b.q.iter().any(|q| *q < 0.0) || b.r_u < 0.0 || !(b.fall_th1 > 0.0 && b.fall_th2 > 0.0) {
-                    return Err(RlError::InvalidConfig(format!("balance reward: q, r_u >= 0, fall thresholds > 0, all finite: {b:?}")));
+                if !fin(&[
+                    b.q[0],
+                    b.q[1],
+                    b.q[2],
+                    b.q[3],
+                    b.r_u,
+                    b.survival_bonus,
+                    b.fall_th1,
+                    b.fall_th2,
+                    b.fall_penalty,
+                ]) || b.q.iter().any(|q| *q < 0.0)
+                    || b.r_u < 0.0
+                    || !(b.fall_th1 > 0.0 && b.fall_th2 > 0.0)
+                {
+                    return Err(RlError::InvalidConfig(format!(
+                        "balance reward: q, r_u >= 0, fall thresholds > 0, all finite: {b:?}"
+                    )));
                 }
             }
             Objective::SwingUp(s) => {
                 let c = &s.capture;
-                if !fin(&[s.height_weight, s.energy_weight, s.control_cost, s.capture_bonus, s.near_weight, c.th1, c.th2, c.w1, c.w2]) || s.near_scale.iter().any(|v| !(v.is_finite() && *v > 0.0)) || s.v_matrix.is_some_and(|m| m.iter().flatten().any(|v| !v.is_finite()) || !(s.v_level.is_finite() && s.v_level > 0.0)) || s.control_cost < 0.0 || [c.th1, c.th2, c.w1, c.w2].iter().any(|v| *v <= 0.0) {
-                    return Err(RlError::InvalidConfig(format!("swing-up reward: finite, control_cost >= 0, capture box > 0: {s:?}")));
+                if !fin(&[
+                    s.height_weight,
+                    s.energy_weight,
+                    s.control_cost,
+                    s.capture_bonus,
+                    s.near_weight,
+                    c.th1,
+                    c.th2,
+                    c.w1,
+                    c.w2,
+                ]) || s.near_scale.iter().any(|v| !(v.is_finite() && *v > 0.0))
+                    || s.v_matrix.is_some_and(|m| {
+                        m.iter().flatten().any(|v| !v.is_finite()) || !(s.v_level.is_finite() && s.v_level > 0.0)
+                    })
+                    || s.control_cost < 0.0
+                    || [c.th1, c.th2, c.w1, c.w2].iter().any(|v| *v <= 0.0)
+                {
+                    return Err(RlError::InvalidConfig(format!(
+                        "swing-up reward: finite, control_cost >= 0, capture box > 0: {s:?}"
+                    )));
                 }
             }
         }
@@ -269,7 +322,8 @@ pub fn swingup_reward(cfg: &CourseSwingUpReward, params: &AcrobotParams, x: &Sta
             (cfg.capture.contains(x), cfg.near_weight * (-near).exp())
         }
     };
-    let r = near_term - cfg.height_weight * (2.0 - h) / 4.0 - cfg.energy_weight * de - cfg.control_cost * u * u + if captured { cfg.capture_bonus } else { 0.0 };
+    let r = near_term - cfg.height_weight * (2.0 - h) / 4.0 - cfg.energy_weight * de - cfg.control_cost * u * u
+        + if captured { cfg.capture_bonus } else { 0.0 };
     (r, captured)
 }
 
@@ -314,7 +368,11 @@ impl<E: Env> CourseWrapper<E> {
                 let period = policy.task.acrobot.dt;
                 let plant = acrobot_sim::Plant::new(params, acrobot_sim::Integrator::Rk4 { substeps: 10 })?;
                 let settings = crate::hybrid_rl::basin_settings(period, COURSE_U_MAX);
-                Some(CaptureJudge { controller: crate::policy_file::PolicyController::new(policy, acrobot_sim::Mode::Stabilize), plant, settings })
+                Some(CaptureJudge {
+                    controller: crate::policy_file::PolicyController::new(policy, acrobot_sim::Mode::Stabilize),
+                    plant,
+                    settings,
+                })
             }
             _ => None,
         };
@@ -383,7 +441,16 @@ impl<E: Env> Env for CourseWrapper<E> {
 /// The course base env: course plant, [`COURSE_DT`], no base termination, velocity bounds
 /// far beyond reach (the plant has none).
 pub fn course_acrobot(start: StartDistribution) -> AcrobotConfig {
-    AcrobotConfig { params: AcrobotParams::course(), dt: COURSE_DT, max_vel_1: 100.0, max_vel_2: 100.0, terminate_height: None, start, substeps: 10, ..AcrobotConfig::default() }
+    AcrobotConfig {
+        params: AcrobotParams::course(),
+        dt: COURSE_DT,
+        max_vel_1: 100.0,
+        max_vel_2: 100.0,
+        terminate_height: None,
+        start,
+        substeps: 10,
+        ..AcrobotConfig::default()
+    }
 }
 
 /// The course region as a start box around x*, scaled.
@@ -416,14 +483,26 @@ pub fn preset(name: &str) -> Option<TaskConfig> {
     match name {
         BALANCE => Some(base(
             name,
-            CourseTask { objective: Objective::Balance(BalanceReward::default()), starts: vec![region_box(0.4, 0.1), region_box(0.3, 0.25), region_box(0.3, 0.5)] },
+            CourseTask {
+                objective: Objective::Balance(BalanceReward::default()),
+                starts: vec![region_box(0.4, 0.1), region_box(0.3, 0.25), region_box(0.3, 0.5)],
+            },
             [PI, 0.0, 0.0, 0.0],
         )),
         SWINGUP_COURSE => {
             // Capture = the course region (the switcher's outer gate); the episode ends there
             // with the bonus. Starts: hanging down with small perturbations (the task).
-            let reward = CourseSwingUpReward { capture: UprightRegion::default(), capture_bonus: 100.0, terminate_on_capture: true, ..Default::default() };
-            let mut t = base(name, CourseTask { objective: Objective::SwingUp(reward), starts: vec![hanging_box(1.0)] }, [0.0; 4]);
+            let reward = CourseSwingUpReward {
+                capture: UprightRegion::default(),
+                capture_bonus: 100.0,
+                terminate_on_capture: true,
+                ..Default::default()
+            };
+            let mut t = base(
+                name,
+                CourseTask { objective: Objective::SwingUp(reward), starts: vec![hanging_box(1.0)] },
+                [0.0; 4],
+            );
             t.max_episode_steps = Some(SWINGUP_EPISODE_STEPS);
             Some(t)
         }
@@ -446,7 +525,8 @@ pub fn preset(name: &str) -> Option<TaskConfig> {
 /// with the recorded swing-up arrival states in its start mixture); validated.
 pub fn load_task_file(path: &std::path::Path) -> Result<TaskConfig, RlError> {
     let text = std::fs::read_to_string(path).map_err(|e| RlError::io(path, e))?;
-    let t: TaskConfig = serde_json::from_str(&text).map_err(|e| RlError::InvalidConfig(format!("task file {}: {e}", path.display())))?;
+    let t: TaskConfig = serde_json::from_str(&text)
+        .map_err(|e| RlError::InvalidConfig(format!("task file {}: {e}", path.display())))?;
     t.validate()?;
     Ok(t)
 }

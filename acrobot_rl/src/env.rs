@@ -39,7 +39,9 @@ impl Space {
     pub fn contains(&self, a: &Action) -> bool {
         match (self, a) {
             (Space::Discrete { n }, Action::Discrete(i)) => i < n,
-            (Space::Box { low, high }, Action::Continuous(u)) => low.len() == 1 && u.is_finite() && *u >= low[0] && *u <= high[0],
+            (Space::Box { low, high }, Action::Continuous(u)) => {
+                low.len() == 1 && u.is_finite() && *u >= low[0] && *u <= high[0]
+            }
             _ => false,
         }
     }

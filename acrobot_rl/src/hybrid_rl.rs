@@ -15,7 +15,10 @@
 use std::f64::consts::PI;
 use std::path::Path;
 
-use acrobot_control::hybrid::{basin_slice, estimate_basin, BasinEstimate, BasinSettings, HybridController, HybridError, Mode, Switcher, SwitcherSettings};
+use acrobot_control::hybrid::{
+    basin_slice, estimate_basin, BasinEstimate, BasinSettings, HybridController, HybridError, Mode, Switcher,
+    SwitcherSettings,
+};
 use acrobot_control::lqr::{diag_q, LqrController};
 use acrobot_sim::metrics::UprightRegion;
 use acrobot_sim::simulate::{simulate_sampled, Integrator, Plant, SampledOptions};
@@ -69,7 +72,17 @@ pub struct RlHybridSettings {
 
 impl Default for RlHybridSettings {
     fn default() -> Self {
-        Self { lqr_q: [10.0, 10.0, 1.0, 1.0], lqr_r: 1.0, enter_level: 1.0, exit_factor: 4.0, exit_region_scale: 1.5, min_dwell_s: 0.5, u_max: 5.0, duration: 30.0, substeps: 10 }
+        Self {
+            lqr_q: [10.0, 10.0, 1.0, 1.0],
+            lqr_r: 1.0,
+            enter_level: 1.0,
+            exit_factor: 4.0,
+            exit_region_scale: 1.5,
+            min_dwell_s: 0.5,
+            u_max: 5.0,
+            duration: 30.0,
+            substeps: 10,
+        }
     }
 }
 
@@ -99,7 +112,8 @@ impl RlHybridSettings {
 /// The upright LQR's Riccati S for `params` (the shape of V).
 pub fn lqr_s(params: &AcrobotParams, q: &[f64; 4], r: f64) -> Result<Matrix4<f64>, RlHybridError> {
     let qm = diag_q(q).map_err(|e| RlHybridError::Lqr(e.to_string()))?;
-    let (_, sol) = LqrController::upright_with_solution(params, &qm, r, None).map_err(|e| RlHybridError::Lqr(e.to_string()))?;
+    let (_, sol) =
+        LqrController::upright_with_solution(params, &qm, r, None).map_err(|e| RlHybridError::Lqr(e.to_string()))?;
     Ok(sol.s)
 }
 
@@ -126,10 +140,16 @@ impl RlPolicies {
     pub fn new(swingup: Policy, balance: Policy) -> Result<Self, RlHybridError> {
         let (ts, tb) = (&swingup.task, &balance.task);
         if ts.acrobot.params != tb.acrobot.params {
-            return Err(RlHybridError::Mismatch(format!("plants differ: {:?} vs {:?}", ts.acrobot.params, tb.acrobot.params)));
+            return Err(RlHybridError::Mismatch(format!(
+                "plants differ: {:?} vs {:?}",
+                ts.acrobot.params, tb.acrobot.params
+            )));
         }
         if (ts.acrobot.dt - tb.acrobot.dt).abs() > 1e-12 {
-            return Err(RlHybridError::Mismatch(format!("control periods differ: {} vs {} s", ts.acrobot.dt, tb.acrobot.dt)));
+            return Err(RlHybridError::Mismatch(format!(
+                "control periods differ: {} vs {} s",
+                ts.acrobot.dt, tb.acrobot.dt
+            )));
         }
         if !(ts.is_continuous() && tb.is_continuous()) {
             return Err(RlHybridError::Mismatch("both policies need a continuous torque action".into()));
@@ -154,7 +174,10 @@ impl RlPolicies {
     }
 
     /// The hybrid: the same switcher as the model-based one, entry level from `settings`.
-    pub fn hybrid(&self, settings: &RlHybridSettings) -> Result<HybridController<PolicyController, PolicyController>, RlHybridError> {
+    pub fn hybrid(
+        &self,
+        settings: &RlHybridSettings,
+    ) -> Result<HybridController<PolicyController, PolicyController>, RlHybridError> {
         settings.validate()?;
         let s = lqr_s(&self.params(), &settings.lqr_q, settings.lqr_r)?;
         let mut sw = SwitcherSettings::new(s, settings.enter_level);
@@ -175,14 +198,35 @@ pub fn basin_settings(period: f64, u_max: f64) -> BasinSettings {
 
 /// The balancing policy's basin (and, with the same samples, S and settings, the
 /// saturated LQR's): `n` uniform samples in the course region and `n` in its quarter.
-pub fn balancer_basin(p: &RlPolicies, s: &Matrix4<f64>, n: usize, seed: u64, u_max: f64) -> Result<BasinEstimate, RlHybridError> {
+pub fn balancer_basin(
+    p: &RlPolicies,
+    s: &Matrix4<f64>,
+    n: usize,
+    seed: u64,
+    u_max: f64,
+) -> Result<BasinEstimate, RlHybridError> {
     let plant = p.plant(10)?;
     let mut bal = p.balancer();
-    Ok(estimate_basin(&plant, &mut bal, &UprightRegion::default(), &upright_state(), s, n, seed, &basin_settings(p.period(), u_max))?)
+    Ok(estimate_basin(
+        &plant,
+        &mut bal,
+        &UprightRegion::default(),
+        &upright_state(),
+        s,
+        n,
+        seed,
+        &basin_settings(p.period(), u_max),
+    )?)
 }
 
 /// θ1–θ2 slice (ω = 0) of a controller's basin at the policies' plant and period.
-pub fn slice(plant: &Plant, controller: &mut dyn acrobot_sim::Controller, period: f64, u_max: f64, grid: usize) -> Result<Vec<(f64, f64, bool)>, RlHybridError> {
+pub fn slice(
+    plant: &Plant,
+    controller: &mut dyn acrobot_sim::Controller,
+    period: f64,
+    u_max: f64,
+    grid: usize,
+) -> Result<Vec<(f64, f64, bool)>, RlHybridError> {
     Ok(basin_slice(plant, controller, &upright_state(), 0.5, 1.0, grid, &basin_settings(period, u_max))?)
 }
 
@@ -194,12 +238,27 @@ fn upright_state() -> State {
 /// same draw as `acrobot hybrid --starts N --seed S --perturbation amp`.
 pub fn perturbed_starts(n: usize, seed: u64, amp: f64) -> Vec<State> {
     let mut rng = Pcg64::seed_from_u64(seed);
-    (0..n).map(|_| State::new(rng.gen_range(-amp..=amp), rng.gen_range(-amp..=amp), rng.gen_range(-amp..=amp), rng.gen_range(-amp..=amp))).collect()
+    (0..n)
+        .map(|_| {
+            State::new(
+                rng.gen_range(-amp..=amp),
+                rng.gen_range(-amp..=amp),
+                rng.gen_range(-amp..=amp),
+                rng.gen_range(-amp..=amp),
+            )
+        })
+        .collect()
 }
 
 /// The first `per_start` states the swing-up policy (alone, no switch) passes through inside
 /// `scale` × the course region from each start: the balancer's training starts "where the swing-up arrives".
-pub fn arrival_states(p: &RlPolicies, starts: &[State], duration: f64, per_start: usize, scale: f64) -> Result<Vec<[f64; 4]>, RlHybridError> {
+pub fn arrival_states(
+    p: &RlPolicies,
+    starts: &[State],
+    duration: f64,
+    per_start: usize,
+    scale: f64,
+) -> Result<Vec<[f64; 4]>, RlHybridError> {
     let plant = p.plant(10)?;
     let region = UprightRegion::default();
     let mut out = vec![];
@@ -207,7 +266,13 @@ pub fn arrival_states(p: &RlPolicies, starts: &[State], duration: f64, per_start
         let mut c = p.swinger();
         let opts = SampledOptions::new(p.period(), duration).with_u_max(5.0);
         let traj = simulate_sampled(&plant, &mut c, x0, &opts)?;
-        let hits: Vec<[f64; 4]> = traj.x.iter().filter(|x| region.scaled(scale).contains(x)).take(per_start).map(|x| [x[0], x[1], x[2], x[3]]).collect();
+        let hits: Vec<[f64; 4]> = traj
+            .x
+            .iter()
+            .filter(|x| region.scaled(scale).contains(x))
+            .take(per_start)
+            .map(|x| [x[0], x[1], x[2], x[3]])
+            .collect();
         out.extend(hits);
     }
     Ok(out)
@@ -216,7 +281,12 @@ pub fn arrival_states(p: &RlPolicies, starts: &[State], duration: f64, per_start
 /// Strict capture (what the hybrid's success needs after a switch): the controller,
 /// started at x0, keeps the state inside the course region for the whole run
 /// (`settings.duration`) and ends within `settings.tol` of upright.
-pub fn holds_in_region(plant: &Plant, controller: &mut dyn acrobot_sim::Controller, x0: &State, settings: &BasinSettings) -> bool {
+pub fn holds_in_region(
+    plant: &Plant,
+    controller: &mut dyn acrobot_sim::Controller,
+    x0: &State,
+    settings: &BasinSettings,
+) -> bool {
     let region = UprightRegion::default();
     controller.reset();
     let n = (settings.duration / settings.period).round() as usize;
@@ -240,7 +310,13 @@ pub fn holds_in_region(plant: &Plant, controller: &mut dyn acrobot_sim::Controll
 /// arrival states inside the course region. Returns (level, captured fraction, samples):
 /// level = safety · min V over the arrivals the balancer does not capture (max V over the
 /// arrivals when it captures all), with the same basin settings as [`balancer_basin`].
-pub fn arrival_level(p: &RlPolicies, s: &Matrix4<f64>, arrivals: &[[f64; 4]], u_max: f64, safety: f64) -> Result<(f64, f64, usize), RlHybridError> {
+pub fn arrival_level(
+    p: &RlPolicies,
+    s: &Matrix4<f64>,
+    arrivals: &[[f64; 4]],
+    u_max: f64,
+    safety: f64,
+) -> Result<(f64, f64, usize), RlHybridError> {
     let plant = p.plant(10)?;
     let region = UprightRegion::default();
     let x_eq = upright_state();

@@ -240,12 +240,26 @@ pub fn gemm_acc<T: Real>(c: &mut [T], rows: usize, cols: usize, depth: usize, a:
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn gemm_acc_avx2<T: Real>(c: &mut [T], rows: usize, cols: usize, depth: usize, a: &impl Fn(usize, usize) -> T, bm: &[T]) {
+unsafe fn gemm_acc_avx2<T: Real>(
+    c: &mut [T],
+    rows: usize,
+    cols: usize,
+    depth: usize,
+    a: &impl Fn(usize, usize) -> T,
+    bm: &[T],
+) {
     gemm_tiles::<T, 4, 16>(c, rows, cols, depth, a, bm);
 }
 
 #[inline(always)]
-fn gemm_tiles<T: Real, const MR: usize, const NR: usize>(c: &mut [T], rows: usize, cols: usize, depth: usize, a: &impl Fn(usize, usize) -> T, bm: &[T]) {
+fn gemm_tiles<T: Real, const MR: usize, const NR: usize>(
+    c: &mut [T],
+    rows: usize,
+    cols: usize,
+    depth: usize,
+    a: &impl Fn(usize, usize) -> T,
+    bm: &[T],
+) {
     assert!(c.len() >= rows * cols && bm.len() >= depth * cols, "gemm_acc: buffers too small");
     if cols < NR && rows >= NR {
         // Narrow C (the 3- or 1-wide heads, the 6-wide first-layer dW): accumulate Cᵀ instead,
@@ -275,7 +289,14 @@ fn gemm_tiles<T: Real, const MR: usize, const NR: usize>(c: &mut [T], rows: usiz
 }
 
 #[inline(always)]
-fn tiles_core<T: Real, const MR: usize, const NR: usize>(c: &mut [T], rows: usize, cols: usize, depth: usize, a: &impl Fn(usize, usize) -> T, bm: &[T]) {
+fn tiles_core<T: Real, const MR: usize, const NR: usize>(
+    c: &mut [T],
+    rows: usize,
+    cols: usize,
+    depth: usize,
+    a: &impl Fn(usize, usize) -> T,
+    bm: &[T],
+) {
     let (m_full, n_full) = (rows - rows % MR, cols - cols % NR);
     let mut m0 = 0;
     while m0 < m_full {
@@ -316,7 +337,15 @@ fn tiles_core<T: Real, const MR: usize, const NR: usize>(c: &mut [T], rows: usiz
 
 /// Backward: `dout` (B × out of the last layer) is ∂L/∂(last output); accumulates parameter
 /// gradients into `grads`. `scratch` is reused between calls.
-pub fn backward<T: Real>(params: &[T], grads: &mut [T], layers: &[Layer], batch: usize, acts: &[Vec<T>], dout: &[T], scratch: &mut (Vec<T>, Vec<T>)) {
+pub fn backward<T: Real>(
+    params: &[T],
+    grads: &mut [T],
+    layers: &[Layer],
+    batch: usize,
+    acts: &[Vec<T>],
+    dout: &[T],
+    scratch: &mut (Vec<T>, Vec<T>),
+) {
     let (g, gx) = scratch;
     g.clear();
     g.extend_from_slice(&dout[..batch * layers.last().map_or(0, |l| l.out_dim)]);
@@ -443,7 +472,18 @@ mod tests {
     #[test]
     fn gemm_acc_is_bit_identical_to_axpy_loops() {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
-        for (rows, cols, depth) in [(32, 64, 64), (33, 6, 64), (3, 64, 32), (64, 1, 64), (32, 3, 64), (64, 6, 32), (17, 5, 9), (5, 13, 7), (1, 3, 1), (4, 8, 0)] {
+        for (rows, cols, depth) in [
+            (32, 64, 64),
+            (33, 6, 64),
+            (3, 64, 32),
+            (64, 1, 64),
+            (32, 3, 64),
+            (64, 6, 32),
+            (17, 5, 9),
+            (5, 13, 7),
+            (1, 3, 1),
+            (4, 8, 0),
+        ] {
             let a: Vec<f32> = (0..rows * depth).map(|_| rng.sample::<f32, _>(StandardNormal)).collect();
             let bm: Vec<f32> = (0..depth * cols).map(|_| rng.sample::<f32, _>(StandardNormal)).collect();
             let c0: Vec<f32> = (0..rows * cols).map(|_| rng.sample::<f32, _>(StandardNormal)).collect();
@@ -466,7 +506,8 @@ mod tests {
 
     #[test]
     fn tanh_inplace_matches_scalar_bits() {
-        let x: Vec<f32> = (-4000..4000).map(|i| i as f32 * 2.7e-3).chain([0.0, -0.0, 1e-5, 9.0, -9.0, f32::NAN]).collect();
+        let x: Vec<f32> =
+            (-4000..4000).map(|i| i as f32 * 2.7e-3).chain([0.0, -0.0, 1e-5, 9.0, -9.0, f32::NAN]).collect();
         let mut y = x.clone();
         tanh_inplace(&mut y);
         for (a, b) in x.iter().zip(&y) {

@@ -145,11 +145,27 @@ impl<T: Real> ActorCritic<T> {
             }
             ActionDist::Categorical { .. } => None,
         };
-        Ok(Self { obs_dim, pi_arch: pi_arch.to_vec(), vf_arch: vf_arch.to_vec(), dist, params: vec![T::zero(); off], pi, vf, log_std_off })
+        Ok(Self {
+            obs_dim,
+            pi_arch: pi_arch.to_vec(),
+            vf_arch: vf_arch.to_vec(),
+            dist,
+            params: vec![T::zero(); off],
+            pi,
+            vf,
+            log_std_off,
+        })
     }
 
     /// SB3 initialisation (orthogonal, gains √2 / 0.01 / 1, zero biases, log_std = `log_std_init`).
-    pub fn new<R: Rng>(obs_dim: usize, pi_arch: &[usize], vf_arch: &[usize], dist: ActionDist, log_std_init: f64, rng: &mut R) -> Result<Self, RlError> {
+    pub fn new<R: Rng>(
+        obs_dim: usize,
+        pi_arch: &[usize],
+        vf_arch: &[usize],
+        dist: ActionDist,
+        log_std_init: f64,
+        rng: &mut R,
+    ) -> Result<Self, RlError> {
         let mut me = Self::layout(obs_dim, pi_arch, vf_arch, dist)?;
         let init = |layers: &[Layer], head_gain: f64, params: &mut [T], rng: &mut R| {
             for (k, l) in layers.iter().enumerate() {
@@ -173,7 +189,11 @@ impl<T: Real> ActorCritic<T> {
     }
 
     pub fn workspace(&self) -> Workspace<T> {
-        Workspace { pi_acts: vec![Vec::new(); self.pi.len() + 1], vf_acts: vec![Vec::new(); self.vf.len() + 1], ..Default::default() }
+        Workspace {
+            pi_acts: vec![Vec::new(); self.pi.len() + 1],
+            vf_acts: vec![Vec::new(); self.vf.len() + 1],
+            ..Default::default()
+        }
     }
 
     /// Forward both nets on `b` rows of `obs`; head outputs in `ws.pi_acts.last()`, values in `ws.vf_acts.last()`.
@@ -197,7 +217,14 @@ impl<T: Real> ActorCritic<T> {
 
     /// Sample (or, deterministic, take the mode of) one action per row after `forward`.
     /// Returns (stored action, log π(action)) per row; for 1-D Gaussian the stored action is the raw sample.
-    pub fn sample<R: Rng>(&self, ws: &Workspace<T>, b: usize, deterministic: bool, rng: &mut R, out: &mut Vec<(f32, f32)>) {
+    pub fn sample<R: Rng>(
+        &self,
+        ws: &Workspace<T>,
+        b: usize,
+        deterministic: bool,
+        rng: &mut R,
+        out: &mut Vec<(f32, f32)>,
+    ) {
         out.clear();
         let head = ws.pi_acts.last().expect("forward ran");
         let k = self.dist.head_dim();
@@ -250,7 +277,17 @@ impl<T: Real> ActorCritic<T> {
     /// Loss sums and gradients (accumulated into `grads`) for `rows` of a minibatch of size
     /// `batch` whose advantages have mean `adv_mean` and (unbiased) std `adv_std`.
     #[allow(clippy::too_many_arguments)]
-    pub fn loss_grad(&self, mb: &Minibatch<T>, rows: Range<usize>, batch: usize, adv_mean: f64, adv_std: f64, c: &LossCoefs, ws: &mut Workspace<T>, grads: &mut [T]) -> LossSums {
+    pub fn loss_grad(
+        &self,
+        mb: &Minibatch<T>,
+        rows: Range<usize>,
+        batch: usize,
+        adv_mean: f64,
+        adv_std: f64,
+        c: &LossCoefs,
+        ws: &mut Workspace<T>,
+        grads: &mut [T],
+    ) -> LossSums {
         let b = rows.len();
         let d = self.obs_dim;
         let k = self.dist.head_dim();
@@ -267,7 +304,11 @@ impl<T: Real> ActorCritic<T> {
         let head = ws.pi_acts.last().expect("forward ran");
         let values = ws.vf_acts.last().expect("forward ran");
         for (i, r) in rows.clone().enumerate() {
-            let adv = if c.normalize_advantage { (mb.advantages[r] as f64 - adv_mean) / (adv_std + 1e-8) } else { mb.advantages[r] as f64 };
+            let adv = if c.normalize_advantage {
+                (mb.advantages[r] as f64 - adv_mean) / (adv_std + 1e-8)
+            } else {
+                mb.advantages[r] as f64
+            };
             // log-prob, entropy and their gradients w.r.t. the head
             let (logp, ent) = match &self.dist {
                 ActionDist::Categorical { .. } => {
@@ -275,7 +316,12 @@ impl<T: Real> ActorCritic<T> {
                     let m = z.iter().fold(f64::NEG_INFINITY, |m, v| m.max(v.f64()));
                     let lse = m + z.iter().map(|v| (v.f64() - m).exp()).sum::<f64>().ln();
                     let a = mb.actions[r] as usize;
-                    let ent: f64 = -(0..k).map(|j| { let lp = z[j].f64() - lse; lp.exp() * lp }).sum::<f64>();
+                    let ent: f64 = -(0..k)
+                        .map(|j| {
+                            let lp = z[j].f64() - lse;
+                            lp.exp() * lp
+                        })
+                        .sum::<f64>();
                     (z[a.min(k - 1)].f64() - lse, ent)
                 }
                 ActionDist::DiagGaussian { .. } => {
@@ -356,7 +402,12 @@ mod tests {
         }
         let b = 6;
         let obs: Vec<f64> = (0..b * 4).map(|_| rng.sample::<f64, _>(StandardNormal)).collect();
-        let actions: Vec<f32> = (0..b).map(|i| match &dist { ActionDist::Categorical { n } => (i % n) as f32, _ => rng.sample::<f64, _>(StandardNormal) as f32 }).collect();
+        let actions: Vec<f32> = (0..b)
+            .map(|i| match &dist {
+                ActionDist::Categorical { n } => (i % n) as f32,
+                _ => rng.sample::<f64, _>(StandardNormal) as f32,
+            })
+            .collect();
         let old: Vec<f32> = (0..b).map(|_| -1.0 + 0.3 * rng.sample::<f64, _>(StandardNormal) as f32).collect();
         let adv: Vec<f32> = (0..b).map(|_| rng.sample::<f64, _>(StandardNormal) as f32).collect();
         let ret: Vec<f32> = (0..b).map(|_| rng.sample::<f64, _>(StandardNormal) as f32).collect();
@@ -380,7 +431,12 @@ mod tests {
             let lm = loss(&ac);
             ac.params[i] = old;
             let fd = (lp - lm) / (2.0 * h);
-            assert!((fd - g[i]).abs() < 1e-5 * (1.0 + fd.abs()), "param {i}/{}: fd {fd} vs analytic {}", ac.n_params(), g[i]);
+            assert!(
+                (fd - g[i]).abs() < 1e-5 * (1.0 + fd.abs()),
+                "param {i}/{}: fd {fd} vs analytic {}",
+                ac.n_params(),
+                g[i]
+            );
         }
     }
 

@@ -89,7 +89,9 @@ pub struct Policy {
 
 fn tensor_names(net: &ActorCritic<f32>) -> Vec<(String, Layer, bool)> {
     let mut v = vec![];
-    for (prefix, layers, head) in [("mlp_extractor.policy_net", &net.pi, "action_net"), ("mlp_extractor.value_net", &net.vf, "value_net")] {
+    for (prefix, layers, head) in
+        [("mlp_extractor.policy_net", &net.pi, "action_net"), ("mlp_extractor.value_net", &net.vf, "value_net")]
+    {
         for (k, l) in layers.iter().enumerate() {
             let name = if k + 1 == layers.len() { head.to_string() } else { format!("{prefix}.{}", 2 * k) };
             v.push((format!("{name}.weight"), *l, true));
@@ -106,9 +108,19 @@ impl Policy {
     }
 
     /// [`Policy::act`] reusing buffers (no allocation after the first call).
-    pub fn act_in(&self, obs: &[f32], deterministic: bool, rng: &mut Pcg64, s: &mut ActScratch) -> Result<Action, RlError> {
+    pub fn act_in(
+        &self,
+        obs: &[f32],
+        deterministic: bool,
+        rng: &mut Pcg64,
+        s: &mut ActScratch,
+    ) -> Result<Action, RlError> {
         if obs.len() != self.net.obs_dim {
-            return Err(RlError::InvalidInput(format!("observation has {} values, policy expects {}", obs.len(), self.net.obs_dim)));
+            return Err(RlError::InvalidInput(format!(
+                "observation has {} values, policy expects {}",
+                obs.len(),
+                self.net.obs_dim
+            )));
         }
         if obs.iter().any(|v| !v.is_finite()) {
             return Err(RlError::InvalidInput("observation is not finite".into()));
@@ -156,7 +168,8 @@ impl Policy {
             .map(|(n, b, s)| (n.clone(), TensorView::new(Dtype::F32, s.clone(), b).expect("sizes consistent")))
             .collect();
         let meta: HashMap<String, String> = [("format".to_string(), FORMAT.to_string())].into();
-        let data = safetensors::serialize(views, Some(meta)).map_err(|e| RlError::policy(dir, format!("serialize: {e}")))?;
+        let data =
+            safetensors::serialize(views, Some(meta)).map_err(|e| RlError::policy(dir, format!("serialize: {e}")))?;
         let wpath = dir.join(WEIGHTS_FILE);
         std::fs::write(&wpath, data).map_err(|e| RlError::io(&wpath, e))?;
         let (space, mapping) = match &self.net.dist {
@@ -188,59 +201,94 @@ impl Policy {
             "numpy": "o=clip((obs-mean)/sqrt(var+epsilon),-clip_obs,clip_obs); h=tanh(W0@o+b0); h=tanh(W2@h+b2); z=action_net.weight@h+action_net.bias; discrete: argmax(z); box: clip(z, low, high)",
         });
         let spath = dir.join(SIDECAR_FILE);
-        std::fs::write(&spath, serde_json::to_string_pretty(&side).expect("json")).map_err(|e| RlError::io(&spath, e))?;
+        std::fs::write(&spath, serde_json::to_string_pretty(&side).expect("json"))
+            .map_err(|e| RlError::io(&spath, e))?;
         Ok(())
     }
 
     /// Load a policy directory (or a `.safetensors` / `.json` path inside one), checking
     /// the sidecar against the weights and against the task's env.
     pub fn load(path: &Path) -> Result<(Self, TrainingInfo), RlError> {
-        let dir: PathBuf = if path.is_dir() || path.extension().is_none() { path.to_path_buf() } else { path.parent().map(Path::to_path_buf).unwrap_or_default() };
+        let dir: PathBuf = if path.is_dir() || path.extension().is_none() {
+            path.to_path_buf()
+        } else {
+            path.parent().map(Path::to_path_buf).unwrap_or_default()
+        };
         let spath = dir.join(SIDECAR_FILE);
         let wpath = dir.join(WEIGHTS_FILE);
-        let side_text = std::fs::read_to_string(&spath).map_err(|e| RlError::policy(&spath, format!("cannot read sidecar: {e}")))?;
-        let side: Value = serde_json::from_str(&side_text).map_err(|e| RlError::policy(&spath, format!("sidecar is not valid JSON: {e}")))?;
+        let side_text = std::fs::read_to_string(&spath)
+            .map_err(|e| RlError::policy(&spath, format!("cannot read sidecar: {e}")))?;
+        let side: Value = serde_json::from_str(&side_text)
+            .map_err(|e| RlError::policy(&spath, format!("sidecar is not valid JSON: {e}")))?;
         if side.get("format").and_then(Value::as_str) != Some(FORMAT) {
-            return Err(RlError::policy(&spath, format!("unknown format {:?} (expected {FORMAT})", side.get("format"))));
+            return Err(RlError::policy(
+                &spath,
+                format!("unknown format {:?} (expected {FORMAT})", side.get("format")),
+            ));
         }
         let act = side.get("activation").and_then(Value::as_str).unwrap_or("");
         if act != "tanh" {
             return Err(RlError::policy(&spath, format!("unknown activation `{act}` (only tanh is supported)")));
         }
         let field = |k: &str| side.get(k).ok_or_else(|| RlError::policy(&spath, format!("sidecar lacks `{k}`")));
-        let obs_dim = field("obs_dim")?.as_u64().ok_or_else(|| RlError::policy(&spath, "obs_dim is not an integer"))? as usize;
+        let obs_dim =
+            field("obs_dim")?.as_u64().ok_or_else(|| RlError::policy(&spath, "obs_dim is not an integer"))? as usize;
         let arch = field("architecture")?;
         let dims = |k: &str| -> Result<Vec<usize>, RlError> {
-            serde_json::from_value(arch.get(k).cloned().unwrap_or(Value::Null)).map_err(|e| RlError::policy(&spath, format!("architecture.{k}: {e}")))
+            serde_json::from_value(arch.get(k).cloned().unwrap_or(Value::Null))
+                .map_err(|e| RlError::policy(&spath, format!("architecture.{k}: {e}")))
         };
         let (pi, vf) = (dims("pi")?, dims("vf")?);
-        let dist: ActionDist = serde_json::from_value(field("distribution")?.clone()).map_err(|e| RlError::policy(&spath, format!("distribution: {e}")))?;
-        let task: TaskConfig = serde_json::from_value(field("task")?.clone()).map_err(|e| RlError::policy(&spath, format!("task: {e}")))?;
-        let obs_norm: Option<ObsNorm> = serde_json::from_value(side.get("obs_normalization").cloned().unwrap_or(Value::Null)).map_err(|e| RlError::policy(&spath, format!("obs_normalization: {e}")))?;
-        let training: TrainingInfo = serde_json::from_value(side.get("training").cloned().unwrap_or(Value::Null)).unwrap_or_default();
+        let dist: ActionDist = serde_json::from_value(field("distribution")?.clone())
+            .map_err(|e| RlError::policy(&spath, format!("distribution: {e}")))?;
+        let task: TaskConfig = serde_json::from_value(field("task")?.clone())
+            .map_err(|e| RlError::policy(&spath, format!("task: {e}")))?;
+        let obs_norm: Option<ObsNorm> =
+            serde_json::from_value(side.get("obs_normalization").cloned().unwrap_or(Value::Null))
+                .map_err(|e| RlError::policy(&spath, format!("obs_normalization: {e}")))?;
+        let training: TrainingInfo =
+            serde_json::from_value(side.get("training").cloned().unwrap_or(Value::Null)).unwrap_or_default();
         // the task's env must agree with the network
         let env = task.build().map_err(|e| RlError::policy(&spath, format!("task does not build: {e}")))?;
         if env.obs_dim() != obs_dim {
-            return Err(RlError::policy(&spath, format!("policy observation size {obs_dim} does not match the task's env ({})", env.obs_dim())));
+            return Err(RlError::policy(
+                &spath,
+                format!("policy observation size {obs_dim} does not match the task's env ({})", env.obs_dim()),
+            ));
         }
         if ActionDist::for_space(&env.action_space()) != dist {
-            return Err(RlError::policy(&spath, format!("policy action space {dist:?} does not match the task's {:?}", env.action_space())));
+            return Err(RlError::policy(
+                &spath,
+                format!("policy action space {dist:?} does not match the task's {:?}", env.action_space()),
+            ));
         }
         if let Some(n) = &obs_norm {
-            if n.mean.len() != obs_dim || n.var.len() != obs_dim || n.var.iter().any(|v| !(v.is_finite() && *v >= 0.0)) || n.mean.iter().any(|v| !v.is_finite()) {
-                return Err(RlError::policy(&spath, format!("obs_normalization must have {obs_dim} finite means and non-negative variances")));
+            if n.mean.len() != obs_dim
+                || n.var.len() != obs_dim
+                || n.var.iter().any(|v| !(v.is_finite() && *v >= 0.0))
+                || n.mean.iter().any(|v| !v.is_finite())
+            {
+                return Err(RlError::policy(
+                    &spath,
+                    format!("obs_normalization must have {obs_dim} finite means and non-negative variances"),
+                ));
             }
         }
-        let mut net = ActorCritic::<f32>::layout(obs_dim, &pi, &vf, dist).map_err(|e| RlError::policy(&spath, e.to_string()))?;
+        let mut net =
+            ActorCritic::<f32>::layout(obs_dim, &pi, &vf, dist).map_err(|e| RlError::policy(&spath, e.to_string()))?;
         let bytes = std::fs::read(&wpath).map_err(|e| RlError::policy(&wpath, format!("cannot read weights: {e}")))?;
-        let st = SafeTensors::deserialize(&bytes).map_err(|e| RlError::policy(&wpath, format!("corrupt safetensors: {e}")))?;
+        let st = SafeTensors::deserialize(&bytes)
+            .map_err(|e| RlError::policy(&wpath, format!("corrupt safetensors: {e}")))?;
         let fill = |name: &str, shape: &[usize], off: usize, p: &mut Vec<f32>| -> Result<(), RlError> {
             let t = st.tensor(name).map_err(|_| RlError::policy(&wpath, format!("missing tensor `{name}`")))?;
             if t.dtype() != Dtype::F32 {
                 return Err(RlError::policy(&wpath, format!("tensor `{name}` is {:?}, expected F32", t.dtype())));
             }
             if t.shape() != shape {
-                return Err(RlError::policy(&wpath, format!("tensor `{name}` has shape {:?}, sidecar implies {shape:?}", t.shape())));
+                return Err(RlError::policy(
+                    &wpath,
+                    format!("tensor `{name}` has shape {:?}, sidecar implies {shape:?}", t.shape()),
+                ));
             }
             for (i, c) in t.data().chunks_exact(4).enumerate() {
                 let v = f32::from_le_bytes([c[0], c[1], c[2], c[3]]);
@@ -283,7 +331,13 @@ pub struct Episode {
 }
 
 /// Run one episode of `policy` in its task, env reset with `seed` (or from `start`).
-pub fn run_episode(policy: &Policy, seed: u64, start: Option<[f64; 4]>, deterministic: bool, record: bool) -> Result<Episode, RlError> {
+pub fn run_episode(
+    policy: &Policy,
+    seed: u64,
+    start: Option<[f64; 4]>,
+    deterministic: bool,
+    record: bool,
+) -> Result<Episode, RlError> {
     let mut env = policy.task.build()?;
     let mut rng = Pcg64::seed_from_u64(seed ^ 0x5eed);
     let opts = ResetOptions { state: start, ..Default::default() };
@@ -333,7 +387,10 @@ pub fn evaluate(policy: &Policy, episodes: usize, seed: u64, deterministic: bool
     if episodes == 0 {
         return Err(RlError::InvalidConfig("episodes must be > 0".into()));
     }
-    let eps: Vec<Episode> = (0..episodes as u64).into_par_iter().map(|i| run_episode(policy, seed + i, None, deterministic, false)).collect::<Result<_, _>>()?;
+    let eps: Vec<Episode> = (0..episodes as u64)
+        .into_par_iter()
+        .map(|i| run_episode(policy, seed + i, None, deterministic, false))
+        .collect::<Result<_, _>>()?;
     let n = eps.len() as f64;
     let rewards: Vec<f64> = eps.iter().map(|e| e.reward).collect();
     let mean = rewards.iter().sum::<f64>() / n;
@@ -402,16 +459,33 @@ mod tests {
 
     #[test]
     fn sidecar_keeps_the_warm_start_lineage() {
-        let p = crate::Ppo::new(crate::PpoConfig { n_envs: 1, n_steps: 8, batch_size: 8, normalize: true, ..Default::default() }, TaskConfig::preset("continuous").expect("preset")).expect("learner").to_policy();
-        let parent = TrainingInfo { command: "acrobot rl train --task continuous".into(), seed: 1, timesteps: 1000, ..Default::default() };
-        let info = TrainingInfo { command: "acrobot rl train --init-policy /tmp/x".into(), seed: 2, timesteps: 500, init_policy: Some(InitPolicy { dir: "/tmp/x".into(), training: Box::new(parent) }), ..Default::default() };
+        let p = crate::Ppo::new(
+            crate::PpoConfig { n_envs: 1, n_steps: 8, batch_size: 8, normalize: true, ..Default::default() },
+            TaskConfig::preset("continuous").expect("preset"),
+        )
+        .expect("learner")
+        .to_policy();
+        let parent = TrainingInfo {
+            command: "acrobot rl train --task continuous".into(),
+            seed: 1,
+            timesteps: 1000,
+            ..Default::default()
+        };
+        let info = TrainingInfo {
+            command: "acrobot rl train --init-policy /tmp/x".into(),
+            seed: 2,
+            timesteps: 500,
+            init_policy: Some(InitPolicy { dir: "/tmp/x".into(), training: Box::new(parent) }),
+            ..Default::default()
+        };
         let dir = std::env::temp_dir().join(format!("acrobot_rl_lineage_{}", std::process::id()));
         p.save(&dir, &info).expect("save");
         let (q, back) = Policy::load(&dir).expect("load");
         assert_eq!(back, info);
         assert_eq!(q.net.params, p.net.params);
         // a sidecar without the field (written before the flag existed) still loads
-        let mut side: Value = serde_json::from_str(&std::fs::read_to_string(dir.join(SIDECAR_FILE)).expect("read")).expect("json");
+        let mut side: Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join(SIDECAR_FILE)).expect("read")).expect("json");
         side["training"].as_object_mut().expect("training").remove("init_policy");
         std::fs::write(dir.join(SIDECAR_FILE), side.to_string()).expect("write");
         let (_, plain) = Policy::load(&dir).expect("load");

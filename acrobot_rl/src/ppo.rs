@@ -87,7 +87,17 @@ impl PpoConfig {
     /// rl-zoo3 `hyperparams/ppo.yml` `Acrobot-v1`: normalize true, n_envs 16, MlpPolicy,
     /// n_timesteps 1e6, n_steps 256, gae_lambda 0.94, gamma 0.99, n_epochs 4, ent_coef 0.
     pub fn rl_zoo_acrobot() -> Self {
-        Self { normalize: true, n_envs: 16, total_timesteps: 1_000_000, n_steps: 256, gae_lambda: 0.94, gamma: 0.99, n_epochs: 4, ent_coef: 0.0, ..Self::default() }
+        Self {
+            normalize: true,
+            n_envs: 16,
+            total_timesteps: 1_000_000,
+            n_steps: 256,
+            gae_lambda: 0.94,
+            gamma: 0.99,
+            n_epochs: 4,
+            ent_coef: 0.0,
+            ..Self::default()
+        }
     }
     /// `sb3` (defaults) or `rl-zoo` (the Acrobot-v1 set).
     pub fn preset(name: &str) -> Result<Self, RlError> {
@@ -105,14 +115,33 @@ impl PpoConfig {
         if self.n_steps * self.n_envs < 2 {
             return bad("n_steps * n_envs must be > 1");
         }
-        let f = [self.learning_rate, self.gamma, self.gae_lambda, self.clip_range, self.ent_coef, self.vf_coef, self.max_grad_norm, self.adam_eps, self.log_std_init];
+        let f = [
+            self.learning_rate,
+            self.gamma,
+            self.gae_lambda,
+            self.clip_range,
+            self.ent_coef,
+            self.vf_coef,
+            self.max_grad_norm,
+            self.adam_eps,
+            self.log_std_init,
+        ];
         if f.iter().any(|v| !v.is_finite()) {
             return bad("hyperparameters must be finite");
         }
-        if !(self.learning_rate > 0.0 && (0.0..=1.0).contains(&self.gamma) && (0.0..=1.0).contains(&self.gae_lambda) && self.clip_range > 0.0 && self.max_grad_norm > 0.0) {
+        if !(self.learning_rate > 0.0
+            && (0.0..=1.0).contains(&self.gamma)
+            && (0.0..=1.0).contains(&self.gae_lambda)
+            && self.clip_range > 0.0
+            && self.max_grad_norm > 0.0)
+        {
             return bad("learning_rate > 0, gamma and gae_lambda in [0, 1], clip_range > 0, max_grad_norm > 0");
         }
-        if self.net_arch_pi.is_empty() || self.net_arch_vf.is_empty() || self.net_arch_pi.contains(&0) || self.net_arch_vf.contains(&0) {
+        if self.net_arch_pi.is_empty()
+            || self.net_arch_vf.is_empty()
+            || self.net_arch_pi.contains(&0)
+            || self.net_arch_vf.contains(&0)
+        {
             return bad("net_arch layers must be non-empty and > 0");
         }
         Ok(())
@@ -153,7 +182,19 @@ impl LogRow {
     pub fn csv(&self) -> String {
         format!(
             "{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            self.timesteps, self.ep_rew_mean, self.ep_len_mean, self.success_rate, self.policy_gradient_loss, self.value_loss, self.entropy_loss, self.loss, self.approx_kl, self.clip_fraction, self.explained_variance, self.fps, self.wall_s
+            self.timesteps,
+            self.ep_rew_mean,
+            self.ep_len_mean,
+            self.success_rate,
+            self.policy_gradient_loss,
+            self.value_loss,
+            self.entropy_loss,
+            self.loss,
+            self.approx_kl,
+            self.clip_fraction,
+            self.explained_variance,
+            self.fps,
+            self.wall_s
         )
     }
 }
@@ -210,7 +251,22 @@ impl Ppo {
             n.normalize_obs(&venv.obs, &mut last_obs);
         }
         let ws = [policy.workspace(), policy.workspace()];
-        Ok(Self { last_starts: vec![true; cfg.n_envs], cfg, task, policy, norm, num_timesteps: 0, log: vec![], ep_buffer: VecDeque::new(), adam, venv, rng, last_obs, ws, started: None })
+        Ok(Self {
+            last_starts: vec![true; cfg.n_envs],
+            cfg,
+            task,
+            policy,
+            norm,
+            num_timesteps: 0,
+            log: vec![],
+            ep_buffer: VecDeque::new(),
+            adam,
+            venv,
+            rng,
+            last_obs,
+            ws,
+            started: None,
+        })
     }
 
     fn values_of(&mut self, obs: &[f32], b: usize) -> Vec<f32> {
@@ -300,7 +356,12 @@ impl Ppo {
     fn train(&mut self, buf: &Buffer) -> (LossSums, f64, usize, f64) {
         let total = self.cfg.n_steps * self.cfg.n_envs;
         let d = self.venv.obs_dim();
-        let coefs = LossCoefs { clip_range: self.cfg.clip_range, ent_coef: self.cfg.ent_coef, vf_coef: self.cfg.vf_coef, normalize_advantage: self.cfg.normalize_advantage };
+        let coefs = LossCoefs {
+            clip_range: self.cfg.clip_range,
+            ent_coef: self.cfg.ent_coef,
+            vf_coef: self.cfg.vf_coef,
+            normalize_advantage: self.cfg.normalize_advantage,
+        };
         let np = self.policy.n_params();
         let mut g0 = vec![0f32; np];
         let mut g1 = vec![0f32; np];
@@ -328,17 +389,30 @@ impl Ppo {
                     mb_ret.push(buf.returns[k]);
                 }
                 let mean = mb_adv.iter().map(|&v| v as f64).sum::<f64>() / b as f64;
-                let std = if b > 1 { (mb_adv.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / (b as f64 - 1.0)).sqrt() } else { 1.0 };
+                let std = if b > 1 {
+                    (mb_adv.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / (b as f64 - 1.0)).sqrt()
+                } else {
+                    1.0
+                };
                 let normalize = coefs.normalize_advantage && b > 1;
                 let c = LossCoefs { normalize_advantage: normalize, ..coefs };
-                let mb = Minibatch { obs: &mb_obs, actions: &mb_a, old_log_prob: &mb_lp, advantages: &mb_adv, returns: &mb_ret };
+                let mb = Minibatch {
+                    obs: &mb_obs,
+                    actions: &mb_a,
+                    old_log_prob: &mb_lp,
+                    advantages: &mb_adv,
+                    returns: &mb_ret,
+                };
                 g0.iter_mut().for_each(|v| *v = 0.0);
                 g1.iter_mut().for_each(|v| *v = 0.0);
                 let policy = &self.policy;
                 let [w0, w1] = &mut self.ws;
                 let s = if b >= 32 {
                     let h = b / 2;
-                    let (mut s0, s1) = rayon::join(|| policy.loss_grad(&mb, 0..h, b, mean, std, &c, w0, &mut g0), || policy.loss_grad(&mb, h..b, b, mean, std, &c, w1, &mut g1));
+                    let (mut s0, s1) = rayon::join(
+                        || policy.loss_grad(&mb, 0..h, b, mean, std, &c, w0, &mut g0),
+                        || policy.loss_grad(&mb, h..b, b, mean, std, &c, w1, &mut g1),
+                    );
                     for (a, bb) in g0.iter_mut().zip(&g1) {
                         *a += *bb;
                     }
@@ -348,7 +422,8 @@ impl Ppo {
                     policy.loss_grad(&mb, 0..b, b, mean, std, &c, w0, &mut g0)
                 };
                 let bf = b as f64;
-                last_loss = s.policy_loss / bf - self.cfg.ent_coef * s.entropy / bf + self.cfg.vf_coef * s.value_loss / bf;
+                last_loss =
+                    s.policy_loss / bf - self.cfg.ent_coef * s.entropy / bf + self.cfg.vf_coef * s.value_loss / bf;
                 epoch_kl.push(s.approx_kl / bf);
                 // per-minibatch means, averaged like SB3's lists
                 sums.policy_loss += s.policy_loss / bf;
@@ -378,7 +453,13 @@ impl Ppo {
         let vr = var(&ret);
         let ev = if vr == 0.0 { f64::NAN } else { 1.0 - var(&diff) / vr };
         let c = count.max(1) as f64;
-        let avg = LossSums { policy_loss: sums.policy_loss / c, value_loss: sums.value_loss / c, entropy: sums.entropy / c, approx_kl: sums.approx_kl / c, clip_fraction: sums.clip_fraction / c };
+        let avg = LossSums {
+            policy_loss: sums.policy_loss / c,
+            value_loss: sums.value_loss / c,
+            entropy: sums.entropy / c,
+            approx_kl: sums.approx_kl / c,
+            clip_fraction: sums.clip_fraction / c,
+        };
         (avg, ev, n_mb, last_loss)
     }
 
@@ -397,7 +478,11 @@ impl Ppo {
 
     /// Run PPO iterations until `total_timesteps` env steps; `on_iter` sees each log row and
     /// may stop training early by returning false.
-    pub fn learn(&mut self, total_timesteps: u64, mut on_iter: impl FnMut(&Ppo, &LogRow) -> bool) -> Result<(), RlError> {
+    pub fn learn(
+        &mut self,
+        total_timesteps: u64,
+        mut on_iter: impl FnMut(&Ppo, &LogRow) -> bool,
+    ) -> Result<(), RlError> {
         let total = self.cfg.n_steps * self.cfg.n_envs;
         let d = self.venv.obs_dim();
         let mut buf = Buffer {
@@ -451,7 +536,12 @@ impl Ppo {
     /// two uses observation normalization.
     pub fn warm_start(&mut self, p: &crate::policy_file::Policy) -> Result<(), RlError> {
         let (a, b) = (&self.policy, &p.net);
-        if a.obs_dim != b.obs_dim || a.pi_arch != b.pi_arch || a.vf_arch != b.vf_arch || a.dist != b.dist || a.params.len() != b.params.len() {
+        if a.obs_dim != b.obs_dim
+            || a.pi_arch != b.pi_arch
+            || a.vf_arch != b.vf_arch
+            || a.dist != b.dist
+            || a.params.len() != b.params.len()
+        {
             return Err(RlError::InvalidConfig(format!(
                 "init policy network (obs {}, pi {:?}, vf {:?}, {:?}) does not match the learner's (obs {}, pi {:?}, vf {:?}, {:?})",
                 b.obs_dim, b.pi_arch, b.vf_arch, b.dist, a.obs_dim, a.pi_arch, a.vf_arch, a.dist
@@ -462,8 +552,13 @@ impl Ppo {
         }
         match (self.norm.as_mut(), &p.obs_norm) {
             (Some(n), Some(o)) => {
-                if o.mean.len() != n.obs_rms.mean.len() || o.var.len() != n.obs_rms.var.len() || !(o.count.is_finite() && o.count > 0.0) {
-                    return Err(RlError::InvalidConfig("init policy obs_normalization has the wrong size or count".into()));
+                if o.mean.len() != n.obs_rms.mean.len()
+                    || o.var.len() != n.obs_rms.var.len()
+                    || !(o.count.is_finite() && o.count > 0.0)
+                {
+                    return Err(RlError::InvalidConfig(
+                        "init policy obs_normalization has the wrong size or count".into(),
+                    ));
                 }
                 n.obs_rms.mean.clone_from(&o.mean);
                 n.obs_rms.var.clone_from(&o.var);
@@ -472,7 +567,11 @@ impl Ppo {
             }
             (None, None) => {}
             (mine, _) => {
-                return Err(RlError::InvalidConfig(format!("init policy {} observation normalization but this config {}", if p.obs_norm.is_some() { "uses" } else { "lacks" }, if mine.is_some() { "enables it" } else { "disables it" })));
+                return Err(RlError::InvalidConfig(format!(
+                    "init policy {} observation normalization but this config {}",
+                    if p.obs_norm.is_some() { "uses" } else { "lacks" },
+                    if mine.is_some() { "enables it" } else { "disables it" }
+                )));
             }
         }
         self.policy.params.clone_from(&p.net.params);
@@ -481,7 +580,13 @@ impl Ppo {
 
     /// Observation normalization (mean, var) if VecNormalize is on.
     pub fn obs_norm(&self) -> Option<crate::policy_file::ObsNorm> {
-        self.norm.as_ref().map(|n| crate::policy_file::ObsNorm { mean: n.obs_rms.mean.clone(), var: n.obs_rms.var.clone(), count: n.obs_rms.count, epsilon: n.epsilon, clip_obs: n.clip_obs })
+        self.norm.as_ref().map(|n| crate::policy_file::ObsNorm {
+            mean: n.obs_rms.mean.clone(),
+            var: n.obs_rms.var.clone(),
+            count: n.obs_rms.count,
+            epsilon: n.epsilon,
+            clip_obs: n.clip_obs,
+        })
     }
 
     /// The current policy as a runnable policy.
@@ -490,13 +595,21 @@ impl Ppo {
     }
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn small(seed: u64, normalize: bool) -> PpoConfig {
-        PpoConfig { n_envs: 2, n_steps: 64, batch_size: 64, n_epochs: 2, normalize, total_timesteps: 256, seed, ..PpoConfig::default() }
+        PpoConfig {
+            n_envs: 2,
+            n_steps: 64,
+            batch_size: 64,
+            n_epochs: 2,
+            normalize,
+            total_timesteps: 256,
+            seed,
+            ..PpoConfig::default()
+        }
     }
 
     #[test]
@@ -526,13 +639,15 @@ mod tests {
     fn warm_start_rejects_mismatched_networks_and_normalization() {
         let task = TaskConfig::preset("continuous").expect("preset");
         let saved = Ppo::new(small(1, true), task.clone()).expect("learner").to_policy();
-        let mut wide = Ppo::new(PpoConfig { net_arch_pi: vec![32, 32], ..small(2, true) }, task.clone()).expect("learner");
+        let mut wide =
+            Ppo::new(PpoConfig { net_arch_pi: vec![32, 32], ..small(2, true) }, task.clone()).expect("learner");
         let p0 = wide.policy.params.clone();
         assert!(matches!(wide.warm_start(&saved), Err(RlError::InvalidConfig(_))));
         assert_eq!(wide.policy.params, p0, "a failed warm start changes nothing");
         let mut plain = Ppo::new(small(2, false), task.clone()).expect("learner");
         assert!(matches!(plain.warm_start(&saved), Err(RlError::InvalidConfig(_))));
-        let discrete = Ppo::new(small(1, false), TaskConfig::preset("acrobot-v1").expect("preset")).expect("learner").to_policy();
+        let discrete =
+            Ppo::new(small(1, false), TaskConfig::preset("acrobot-v1").expect("preset")).expect("learner").to_policy();
         assert!(plain.warm_start(&discrete).is_err());
         let mut nan = saved.clone();
         nan.net.params[0] = f32::NAN;

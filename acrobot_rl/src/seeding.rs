@@ -110,9 +110,18 @@ mod tests {
     use super::*;
     #[test]
     fn deterministic_and_distinct() {
-        let a: Vec<u64> = { let mut r = NpRandom::from_seed(1); (0..3).map(|_| r.next_u64()).collect() };
-        let b: Vec<u64> = { let mut r = NpRandom::from_seed(1); (0..3).map(|_| r.next_u64()).collect() };
-        let c: Vec<u64> = { let mut r = NpRandom::from_seed(2); (0..3).map(|_| r.next_u64()).collect() };
+        let a: Vec<u64> = {
+            let mut r = NpRandom::from_seed(1);
+            (0..3).map(|_| r.next_u64()).collect()
+        };
+        let b: Vec<u64> = {
+            let mut r = NpRandom::from_seed(1);
+            (0..3).map(|_| r.next_u64()).collect()
+        };
+        let c: Vec<u64> = {
+            let mut r = NpRandom::from_seed(2);
+            (0..3).map(|_| r.next_u64()).collect()
+        };
         assert_eq!(a, b);
         assert_ne!(a, c);
         let mut r = NpRandom::from_seed(7);

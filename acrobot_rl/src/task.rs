@@ -39,12 +39,31 @@ pub struct TaskConfig {
 
 impl Default for TaskConfig {
     fn default() -> Self {
-        Self { name: "acrobot-v1".into(), acrobot: AcrobotConfig::default(), max_episode_steps: Some(500), torque_limit: None, reward: RewardConfig::Gym, course: None }
+        Self {
+            name: "acrobot-v1".into(),
+            acrobot: AcrobotConfig::default(),
+            max_episode_steps: Some(500),
+            torque_limit: None,
+            reward: RewardConfig::Gym,
+            course: None,
+        }
     }
 }
 
 /// Names [`TaskConfig::preset`] knows.
-pub const TASKS: &[&str] = &["acrobot-v1", "continuous", "ocp", "ocp-1.5", "ocp-1.7", "ocp-1.85", "swingup", "swingup-notebook", "balance", "swingup-course", "swingup-held"];
+pub const TASKS: &[&str] = &[
+    "acrobot-v1",
+    "continuous",
+    "ocp",
+    "ocp-1.5",
+    "ocp-1.7",
+    "ocp-1.85",
+    "swingup",
+    "swingup-notebook",
+    "balance",
+    "swingup-course",
+    "swingup-held",
+];
 
 impl TaskConfig {
     /// Built-in tasks:
@@ -58,17 +77,33 @@ impl TaskConfig {
     ///   termination at h > 1 through, so episodes end long before h ≥ 1.8 can be reached.
     pub fn preset(name: &str) -> Result<Self, RlError> {
         let continuous = |n: &str, reward| Self { name: n.into(), torque_limit: Some(5.0), reward, ..Self::default() };
-        let ocp = |n: &str, h: f64| continuous(n, RewardConfig::Ocp(OcpRewardConfig { q_u: 0.1, height_weight: 5.0, terminal_bonus: 200.0, success_height_threshold: h, ..Default::default() }));
+        let ocp = |n: &str, h: f64| {
+            continuous(
+                n,
+                RewardConfig::Ocp(OcpRewardConfig {
+                    q_u: 0.1,
+                    height_weight: 5.0,
+                    terminal_bonus: 200.0,
+                    success_height_threshold: h,
+                    ..Default::default()
+                }),
+            )
+        };
         match name {
             "acrobot-v1" | "Acrobot-v1" => Ok(Self::default()),
             "continuous" => Ok(continuous(name, RewardConfig::Gym)),
             "ocp" | "ocp-1.7" => Ok(ocp(name, 1.7)),
             "ocp-1.5" => Ok(ocp(name, 1.5)),
             "ocp-1.85" => Ok(ocp(name, 1.85)),
-            "swingup" => Ok(continuous(name, RewardConfig::SwingUp(SwingUpRewardConfig { keep_base_termination: false, ..Default::default() }))),
+            "swingup" => Ok(continuous(
+                name,
+                RewardConfig::SwingUp(SwingUpRewardConfig { keep_base_termination: false, ..Default::default() }),
+            )),
             "swingup-notebook" => Ok(continuous(name, RewardConfig::SwingUp(SwingUpRewardConfig::default()))),
             n if n.ends_with(".json") => crate::course_task::load_task_file(std::path::Path::new(n)),
-            n if crate::course_task::COURSE_TASKS.contains(&n) => crate::course_task::preset(n).ok_or_else(|| RlError::UnknownTask(n.into(), TASKS.join(", "))),
+            n if crate::course_task::COURSE_TASKS.contains(&n) => {
+                crate::course_task::preset(n).ok_or_else(|| RlError::UnknownTask(n.into(), TASKS.join(", ")))
+            }
             other => Err(RlError::UnknownTask(other.into(), TASKS.join(", "))),
         }
     }

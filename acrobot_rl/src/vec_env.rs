@@ -117,9 +117,16 @@ impl VecEnv {
             slot.ep_rew += t.reward;
             slot.ep_len += 1;
             let done = t.terminated || t.truncated;
-            let mut r = SlotOut { reward: t.reward, done, tlt: t.truncated && !t.terminated, terminal: None, episode: None };
+            let mut r =
+                SlotOut { reward: t.reward, done, tlt: t.truncated && !t.terminated, terminal: None, episode: None };
             if done {
-                r.episode = Some(EpisodeStats { env_index: i, reward: slot.ep_rew, length: slot.ep_len, success: t.info.success, terminated: t.terminated });
+                r.episode = Some(EpisodeStats {
+                    env_index: i,
+                    reward: slot.ep_rew,
+                    length: slot.ep_len,
+                    success: t.info.success,
+                    terminated: t.terminated,
+                });
                 r.terminal = Some(o.to_vec());
                 slot.ep_rew = 0.0;
                 slot.ep_len = 0;
@@ -129,7 +136,14 @@ impl VecEnv {
         };
         let results: Vec<Result<SlotOut, RlError>> = if n >= self.parallel_min_envs {
             let chunk = n.div_ceil(rayon::current_num_threads().max(1));
-            self.slots.par_iter_mut().zip(self.obs.par_chunks_mut(d)).zip(actions.par_iter()).enumerate().with_min_len(chunk).map(one).collect()
+            self.slots
+                .par_iter_mut()
+                .zip(self.obs.par_chunks_mut(d))
+                .zip(actions.par_iter())
+                .enumerate()
+                .with_min_len(chunk)
+                .map(one)
+                .collect()
         } else {
             self.slots.iter_mut().zip(self.obs.chunks_mut(d)).zip(actions.iter()).enumerate().map(one).collect()
         };

@@ -106,7 +106,9 @@ impl<E: Env> Env for ContinuousAction<E> {
         let u = match action {
             Action::Continuous(u) if u.is_finite() => u.clamp(-self.torque_limit, self.torque_limit),
             Action::Continuous(u) => return Err(RlError::InvalidAction(format!("torque {u} is not finite"))),
-            Action::Discrete(a) => return Err(RlError::InvalidAction(format!("discrete action {a} given to a continuous-action env"))),
+            Action::Discrete(a) => {
+                return Err(RlError::InvalidAction(format!("discrete action {a} given to a continuous-action env")))
+            }
         };
         self.env.step_into(Action::Continuous(u), obs)
     }
@@ -140,13 +142,27 @@ pub struct OcpRewardConfig {
 
 impl Default for OcpRewardConfig {
     fn default() -> Self {
-        Self { q_u: 1.0, height_weight: 5.0, terminal_bonus: 200.0, failure_penalty: 0.0, success_height_threshold: 1.8, velocity_weight: 0.01 }
+        Self {
+            q_u: 1.0,
+            height_weight: 5.0,
+            terminal_bonus: 200.0,
+            failure_penalty: 0.0,
+            success_height_threshold: 1.8,
+            velocity_weight: 0.01,
+        }
     }
 }
 
 impl OcpRewardConfig {
     pub fn validate(&self) -> Result<(), RlError> {
-        let v = [self.q_u, self.height_weight, self.terminal_bonus, self.failure_penalty, self.success_height_threshold, self.velocity_weight];
+        let v = [
+            self.q_u,
+            self.height_weight,
+            self.terminal_bonus,
+            self.failure_penalty,
+            self.success_height_threshold,
+            self.velocity_weight,
+        ];
         if v.iter().any(|x| !x.is_finite()) {
             return Err(RlError::InvalidConfig("OCP reward settings must be finite".into()));
         }
@@ -243,7 +259,14 @@ impl Default for SwingUpRewardConfig {
 
 impl SwingUpRewardConfig {
     pub fn validate(&self) -> Result<(), RlError> {
-        let v = [self.height_weight, self.control_cost, self.success_height, self.success_bonus, self.downward_penalty, self.downward_angle];
+        let v = [
+            self.height_weight,
+            self.control_cost,
+            self.success_height,
+            self.success_bonus,
+            self.downward_penalty,
+            self.downward_angle,
+        ];
         if v.iter().any(|x| !x.is_finite()) {
             return Err(RlError::InvalidConfig("swing-up reward settings must be finite".into()));
         }
@@ -284,7 +307,8 @@ impl<E: Env> Env for SwingUpReward<E> {
         let u = self.env.last_torque();
         let height_reward = self.cfg.height_weight as f32 * height;
         let e_down = th1.abs().min((th1 - (2.0 * std::f64::consts::PI) as f32).abs());
-        let downward_cost = if e_down < self.cfg.downward_angle as f32 { self.cfg.downward_penalty as f32 } else { 0.0 };
+        let downward_cost =
+            if e_down < self.cfg.downward_angle as f32 { self.cfg.downward_penalty as f32 } else { 0.0 };
         let control_penalty = self.cfg.control_cost * py_sq(u);
         let mut reward: f32 = height_reward - downward_cost - control_penalty as f32;
         if !self.cfg.keep_base_termination {

@@ -33,13 +33,27 @@ fn workspace() -> PathBuf {
 
 fn numpy_us(dir: &Path) -> Option<f64> {
     let py = workspace().join(".venv-peers/bin/python");
-    let out = Command::new(py).arg(workspace().join("peers/policy_inference_bench.py")).arg(dir).arg("20000").output().ok()?;
+    let out = Command::new(py)
+        .arg(workspace().join("peers/policy_inference_bench.py"))
+        .arg(dir)
+        .arg("20000")
+        .output()
+        .ok()?;
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).ok()?;
     v["numpy_us_per_action"].as_f64()
 }
 
 fn states() -> Vec<State> {
-    (0..256).map(|k| State::new(3.0 + (k as f64 * 0.37).sin(), (k as f64 * 0.91).cos(), (k as f64 * 1.3).sin(), (k as f64 * 0.7).cos())).collect()
+    (0..256)
+        .map(|k| {
+            State::new(
+                3.0 + (k as f64 * 0.37).sin(),
+                (k as f64 * 0.91).cos(),
+                (k as f64 * 1.3).sin(),
+                (k as f64 * 0.7).cos(),
+            )
+        })
+        .collect()
 }
 
 /// Mean µs per call of `f` over `n` calls (a plain loop beside criterion's estimate, for the JSON line).

@@ -37,7 +37,12 @@ fn run(scenario: &str, duration: Option<f64>, domain: u16) -> serde_json::Value 
     if let Some(d) = duration {
         cmd.args(["--duration", &d.to_string()]);
     }
-    let out = cmd.current_dir(workspace()).env("ROS_DOMAIN_ID", domain.to_string()).stderr(Stdio::null()).output().expect("acrobot run");
+    let out = cmd
+        .current_dir(workspace())
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .stderr(Stdio::null())
+        .output()
+        .expect("acrobot run");
     assert!(out.status.success(), "acrobot run {scenario} failed");
     serde_json::from_slice(&out.stdout).expect("report JSON")
 }
@@ -48,7 +53,11 @@ fn sim_summary(report: &serde_json::Value) -> serde_json::Value {
 
 fn main() {
     assert_eq!(std::env::var("ACROBOT_NETNS").as_deref(), Ok("1"), "run the DDS benchmark inside scripts/netns-run");
-    let mut c = Criterion::default().sample_size(10).warm_up_time(Duration::from_secs(1)).measurement_time(Duration::from_secs(8)).configure_from_args();
+    let mut c = Criterion::default()
+        .sample_size(10)
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(8))
+        .configure_from_args();
     c.bench_function("lockstep_lqr_balance_1s_end_to_end", |b| b.iter(|| run("lqr_balance", Some(1.0), 41)));
     // Round-trip distribution over 3 × 500 lockstep steps.
     let mut medians = Vec::new();

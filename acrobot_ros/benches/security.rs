@@ -81,7 +81,11 @@ fn main() {
     acrobot(&["keystore", "init", ks.to_str().unwrap()]);
     acrobot(&["keystore", "enclave", ks.to_str().unwrap(), "--scenario", file.to_str().unwrap()]);
 
-    let mut c = Criterion::default().sample_size(10).warm_up_time(Duration::from_secs(1)).measurement_time(Duration::from_secs(10)).configure_from_args();
+    let mut c = Criterion::default()
+        .sample_size(10)
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(10))
+        .configure_from_args();
     c.bench_function("lockstep_lqr_1s_end_to_end_plain", |b| b.iter(|| run(&file, Some(1.0), None, 44)));
     c.bench_function("lockstep_lqr_1s_end_to_end_secured", |b| b.iter(|| run(&file, Some(1.0), Some(&ks), 45)));
 

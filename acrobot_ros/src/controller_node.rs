@@ -50,7 +50,14 @@ pub struct ControllerNodeSettings {
 
 impl Default for ControllerNodeSettings {
     fn default() -> Self {
-        Self { period: 0.02, timing: Timing::Lockstep, state_topic: names::JOINT_STATES.into(), effort_topic: String::new(), status_topic: String::new(), idle_exit: 0.0 }
+        Self {
+            period: 0.02,
+            timing: Timing::Lockstep,
+            state_topic: names::JOINT_STATES.into(),
+            effort_topic: String::new(),
+            status_topic: String::new(),
+            idle_exit: 0.0,
+        }
     }
 }
 
@@ -58,7 +65,10 @@ impl ControllerNodeSettings {
     pub fn validate(&self) -> Result<()> {
         finite_pos("controller", "period", self.period)?;
         if !(self.idle_exit.is_finite() && self.idle_exit >= 0.0) {
-            return Err(RosError::Settings { node: "controller".into(), reason: format!("idle_exit = {} must be >= 0", self.idle_exit) });
+            return Err(RosError::Settings {
+                node: "controller".into(),
+                reason: format!("idle_exit = {} must be >= 0", self.idle_exit),
+            });
         }
         names::dds_topic_name(&self.state_topic)?;
         for t in [&self.effort_topic, &self.status_topic] {
@@ -98,7 +108,13 @@ pub struct ControllerNodeStats {
 }
 
 /// Build the status message of one answer.
-pub fn status_message(controller: &str, c: &Control, state_stamp: Time, header_stamp: Time, sequence: u64) -> ControllerStatus {
+pub fn status_message(
+    controller: &str,
+    c: &Control,
+    state_stamp: Time,
+    header_stamp: Time,
+    sequence: u64,
+) -> ControllerStatus {
     let name = c.status.as_str();
     ControllerStatus {
         header: Header { stamp: header_stamp, frame_id: String::new() },
@@ -114,14 +130,21 @@ pub fn status_message(controller: &str, c: &Control, state_stamp: Time, header_s
 }
 
 /// Run `controller` as node `node_name` until SIGINT/SIGTERM (or `idle_exit`).
-pub fn run_controller_node(node_name: &str, controller: &mut dyn Controller, settings: &ControllerNodeSettings) -> Result<ControllerNodeStats> {
+pub fn run_controller_node(
+    node_name: &str,
+    controller: &mut dyn Controller,
+    settings: &ControllerNodeSettings,
+) -> Result<ControllerNodeStats> {
     settings.validate()?;
     let (effort_topic, status_topic) = settings.topics(node_name);
     let mut node = RosNode::new(node_name, "/", parameters_of(settings))?;
     let state_sub = node.subscription::<JointState>(&settings.state_topic, qos::state_reader())?;
     let effort_pub = node.publisher::<Float64>(&effort_topic, qos::command())?;
     let status_pub = node.publisher::<ControllerStatus>(&status_topic, qos::command())?;
-    node.log(LogLevel::Info, format!("controller `{}`: {} -> {effort_topic}, {status_topic}", controller.name(), settings.state_topic));
+    node.log(
+        LogLevel::Info,
+        format!("controller `{}`: {} -> {effort_topic}, {status_topic}", controller.name(), settings.state_topic),
+    );
     let mut stats = ControllerNodeStats::default();
     let mut cache: Option<(Time, Control)> = None;
     let mut last_state = Instant::now();

@@ -186,13 +186,21 @@ mod tests {
     fn env_parsing() {
         let e = DdsEnv::from_lookup(look(&[])).unwrap();
         assert_eq!(e, DdsEnv::default());
-        let e = DdsEnv::from_lookup(look(&[("ROS_DOMAIN_ID", "42"), ("ROS_AUTOMATIC_DISCOVERY_RANGE", "subnet"), ("ROS_STATIC_PEERS", "10.0.0.1; host")])).unwrap();
+        let e = DdsEnv::from_lookup(look(&[
+            ("ROS_DOMAIN_ID", "42"),
+            ("ROS_AUTOMATIC_DISCOVERY_RANGE", "subnet"),
+            ("ROS_STATIC_PEERS", "10.0.0.1; host"),
+        ]))
+        .unwrap();
         assert_eq!(e.domain_id, 42);
         assert_eq!(e.discovery_range, DiscoveryRange::Subnet);
         assert_eq!(e.static_peers, vec!["10.0.0.1".to_string(), "host".to_string()]);
         assert!(matches!(DdsEnv::from_lookup(look(&[("ROS_DOMAIN_ID", "x")])), Err(RosError::BadEnv { .. })));
         assert!(matches!(DdsEnv::from_lookup(look(&[("ROS_DOMAIN_ID", "300")])), Err(RosError::BadEnv { .. })));
-        assert!(matches!(DdsEnv::from_lookup(look(&[("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF")])), Err(RosError::BadEnv { .. })));
+        assert!(matches!(
+            DdsEnv::from_lookup(look(&[("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF")])),
+            Err(RosError::BadEnv { .. })
+        ));
     }
 
     #[test]
@@ -202,7 +210,10 @@ mod tests {
         assert!(netns_guard_with(Localhost, look(&[])).is_ok());
         for wide in [Subnet, SystemDefault] {
             assert!(matches!(netns_guard_with(wide, look(&[])), Err(RosError::NotInNetns { .. })));
-            assert!(matches!(netns_guard_with(wide, look(&[("ACROBOT_NETNS", "0")])), Err(RosError::NotInNetns { .. })));
+            assert!(matches!(
+                netns_guard_with(wide, look(&[("ACROBOT_NETNS", "0")])),
+                Err(RosError::NotInNetns { .. })
+            ));
             assert!(netns_guard_with(wide, look(&[("ACROBOT_NETNS", "1")])).is_ok());
             assert!(netns_guard_with(wide, look(&[("ACROBOT_ALLOW_HOST_NETWORK", "1")])).is_ok());
         }

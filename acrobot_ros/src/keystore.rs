@@ -78,7 +78,8 @@ impl Default for Validity {
 
 impl Validity {
     fn unix_range(&self) -> (i64, i64) {
-        let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs() as i64).unwrap_or(0);
+        let now =
+            std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs() as i64).unwrap_or(0);
         let a = now + self.from_days * 86_400;
         (a, a + self.days as i64 * 86_400)
     }
@@ -108,7 +109,13 @@ fn new_key() -> Result<PKey<Private>> {
     PKey::from_ec_key(ec).map_err(ossl("EC key"))
 }
 
-fn cert(subject_cn: &str, key: &PKey<Private>, issuer: Option<(&X509, &PKey<Private>)>, v: Validity, ca: bool) -> Result<X509> {
+fn cert(
+    subject_cn: &str,
+    key: &PKey<Private>,
+    issuer: Option<(&X509, &PKey<Private>)>,
+    v: Validity,
+    ca: bool,
+) -> Result<X509> {
     let mut name = X509NameBuilder::new().map_err(ossl("name"))?;
     name.append_entry_by_nid(Nid::COMMONNAME, subject_cn).map_err(ossl("name"))?;
     let name = name.build();
@@ -120,15 +127,18 @@ fn cert(subject_cn: &str, key: &PKey<Private>, issuer: Option<(&X509, &PKey<Priv
     b.set_serial_number(&serial).map_err(ossl("serial"))?;
     b.set_subject_name(&name).map_err(ossl("x509"))?;
     let (a, z) = v.unix_range();
-    let (nb, na) = (Asn1Time::from_unix(a).map_err(ossl("notBefore"))?, Asn1Time::from_unix(z).map_err(ossl("notAfter"))?);
+    let (nb, na) =
+        (Asn1Time::from_unix(a).map_err(ossl("notBefore"))?, Asn1Time::from_unix(z).map_err(ossl("notAfter"))?);
     b.set_not_before(&nb).map_err(ossl("notBefore"))?;
     b.set_not_after(&na).map_err(ossl("notAfter"))?;
     b.set_pubkey(key).map_err(ossl("x509"))?;
     if ca {
-        b.append_extension(BasicConstraints::new().critical().ca().pathlen(1).build().map_err(ossl("ext"))?).map_err(ossl("ext"))?;
+        b.append_extension(BasicConstraints::new().critical().ca().pathlen(1).build().map_err(ossl("ext"))?)
+            .map_err(ossl("ext"))?;
     } else {
         b.append_extension(BasicConstraints::new().build().map_err(ossl("ext"))?).map_err(ossl("ext"))?;
-        b.append_extension(KeyUsage::new().digital_signature().key_agreement().build().map_err(ossl("ext"))?).map_err(ossl("ext"))?;
+        b.append_extension(KeyUsage::new().digital_signature().key_agreement().build().map_err(ossl("ext"))?)
+            .map_err(ossl("ext"))?;
     }
     match issuer {
         None => {
@@ -205,8 +215,18 @@ pub fn governance_xml() -> String {
 
 /// The DDS topic names node `ep` may publish and subscribe (see the module docs).
 pub fn dds_grants(ep: &NodeEndpoints) -> Result<(Vec<String>, Vec<String>)> {
-    let mut publish = vec!["ros_discovery_info".to_string(), "rt/parameter_events".into(), "rt/rosout".into(), format!("rr/{}/*", ep.name)];
-    let mut subscribe = vec!["ros_discovery_info".to_string(), "rt/parameter_events".into(), "rt/clock".into(), format!("rq/{}/*", ep.name)];
+    let mut publish = vec![
+        "ros_discovery_info".to_string(),
+        "rt/parameter_events".into(),
+        "rt/rosout".into(),
+        format!("rr/{}/*", ep.name),
+    ];
+    let mut subscribe = vec![
+        "ros_discovery_info".to_string(),
+        "rt/parameter_events".into(),
+        "rt/clock".into(),
+        format!("rq/{}/*", ep.name),
+    ];
     for t in &ep.publish {
         publish.push(names::dds_topic_name(t)?);
     }
@@ -267,7 +287,12 @@ pub fn permissions_xml(name: &str, publish: &[String], subscribe: &[String], v: 
 fn load_ca(dir: &Path) -> Result<(X509, PKey<Private>)> {
     let cp = dir.join("public/ca.cert.pem");
     let kp = dir.join("private/ca.key.pem");
-    let c = std::fs::read(&cp).map_err(|e| RosError::security(cp.display().to_string(), format!("{e} (run `acrobot keystore init {}` first)", dir.display())))?;
+    let c = std::fs::read(&cp).map_err(|e| {
+        RosError::security(
+            cp.display().to_string(),
+            format!("{e} (run `acrobot keystore init {}` first)", dir.display()),
+        )
+    })?;
     let k = std::fs::read(&kp).map_err(|e| RosError::security(kp.display().to_string(), e))?;
     Ok((X509::from_pem(&c).map_err(ossl("ca.cert.pem"))?, PKey::private_key_from_pem(&k).map_err(ossl("ca.key.pem"))?))
 }
@@ -276,7 +301,10 @@ fn load_ca(dir: &Path) -> Result<(X509, PKey<Private>)> {
 /// overwrite an existing keystore's CA.
 pub fn init(dir: &Path, v: Validity) -> Result<Vec<PathBuf>> {
     if dir.join("private/ca.key.pem").exists() {
-        return Err(RosError::security(dir.display().to_string(), "a keystore is already there (private/ca.key.pem exists); not overwriting its CA"));
+        return Err(RosError::security(
+            dir.display().to_string(),
+            "a keystore is already there (private/ca.key.pem exists); not overwriting its CA",
+        ));
     }
     for d in ["public", "private", "enclaves"] {
         std::fs::create_dir_all(dir.join(d))?;
@@ -333,7 +361,13 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
         init(&dir, Validity::default()).unwrap();
         assert!(init(&dir, Validity::default()).is_err(), "no second CA over the first");
-        let ep = NodeEndpoints { name: "lqr".into(), kind: "lqr".into(), publish: vec!["/acrobot/effort".into()], subscribe: vec!["/joint_states".into()], subscribe_all: false };
+        let ep = NodeEndpoints {
+            name: "lqr".into(),
+            kind: "lqr".into(),
+            publish: vec!["/acrobot/effort".into()],
+            subscribe: vec!["/joint_states".into()],
+            subscribe_all: false,
+        };
         let e = create_enclave(&dir, &ep, Validity::default()).unwrap();
         assert_eq!(crate::security::preflight(&e).unwrap(), "CN=/lqr");
         let xml = std::fs::read_to_string(e.join("permissions.xml")).unwrap();

@@ -89,8 +89,10 @@ pub struct Scenario {
 
 impl Scenario {
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| RosError::File { path: path.display().to_string(), reason: e.to_string() })?;
-        let s: Scenario = toml::from_str(&text).map_err(|e| RosError::File { path: path.display().to_string(), reason: e.to_string() })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| RosError::File { path: path.display().to_string(), reason: e.to_string() })?;
+        let s: Scenario = toml::from_str(&text)
+            .map_err(|e| RosError::File { path: path.display().to_string(), reason: e.to_string() })?;
         s.validate()?;
         Ok(s)
     }
@@ -103,7 +105,11 @@ impl Scenario {
         if !(self.period.is_finite() && self.period > 0.0) {
             return bad(format!("period = {} must be > 0", self.period));
         }
-        if !(self.grace.is_finite() && self.grace >= 0.0 && self.startup_timeout.is_finite() && self.startup_timeout > 0.0) {
+        if !(self.grace.is_finite()
+            && self.grace >= 0.0
+            && self.startup_timeout.is_finite()
+            && self.startup_timeout > 0.0)
+        {
             return bad("grace and startup_timeout must be finite, >= 0 / > 0".into());
         }
         let sims = self.nodes.iter().filter(|n| n.kind == "simulator").count();
@@ -112,7 +118,10 @@ impl Scenario {
         }
         let mut seen = std::collections::BTreeSet::new();
         for n in &self.nodes {
-            if n.name.is_empty() || !n.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') || n.name.starts_with(|c: char| c.is_ascii_digit()) {
+            if n.name.is_empty()
+                || !n.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+                || n.name.starts_with(|c: char| c.is_ascii_digit())
+            {
                 return bad(format!("node name `{}` is not a valid ROS node name", n.name));
             }
             if !seen.insert(n.name.clone()) {
@@ -136,7 +145,8 @@ impl Scenario {
         match spec.kind.as_str() {
             "simulator" => {
                 p.insert("duration".into(), toml::Value::Float(self.duration));
-                p.entry("trajectory_out").or_insert(toml::Value::String(run_dir.join("simulator_run.json").display().to_string()));
+                p.entry("trajectory_out")
+                    .or_insert(toml::Value::String(run_dir.join("simulator_run.json").display().to_string()));
                 let readers = self.nodes.iter().filter(|n| n.kind != "simulator").count();
                 p.entry("wait_subscribers").or_insert(toml::Value::Integer(readers as i64));
             }
@@ -184,7 +194,10 @@ pub const DEFAULT_RL_POLICY: &str = "policies/balance";
 pub fn rl_policy_label(policy: &str) -> String {
     let p = Path::new(policy);
     let dir = if p.extension().is_some() && !p.is_dir() { p.parent().unwrap_or(p) } else { p };
-    dir.file_name().map(|s| s.to_string_lossy().into_owned()).filter(|s| !s.is_empty()).unwrap_or_else(|| "policy".into())
+    dir.file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .filter(|s| !s.is_empty())
+        .unwrap_or_else(|| "policy".into())
 }
 
 /// Every topic the scenario's nodes publish (default names unless overridden in their params).
@@ -198,7 +211,11 @@ pub fn graph_topics(s: &Scenario) -> Vec<TopicSpec> {
     for n in &s.nodes {
         match n.kind.as_str() {
             "simulator" => {
-                add(str_param(n, "joint_states_topic").unwrap_or(names::JOINT_STATES.into()), "sensor_msgs/msg/JointState", "state");
+                add(
+                    str_param(n, "joint_states_topic").unwrap_or(names::JOINT_STATES.into()),
+                    "sensor_msgs/msg/JointState",
+                    "state",
+                );
                 add(names::ROBOT_DESCRIPTION.into(), "std_msgs/msg/String", "description");
                 if n.params.get("publish_clock").and_then(|v| v.as_bool()) != Some(false) {
                     add(str_param(n, "clock_topic").unwrap_or(names::CLOCK.into()), "rosgraph_msgs/msg/Clock", "state");
@@ -206,18 +223,42 @@ pub fn graph_topics(s: &Scenario) -> Vec<TopicSpec> {
             }
             "hybrid" => {
                 add(str_param(n, "effort_topic").unwrap_or(names::EFFORT.into()), "std_msgs/msg/Float64", "command");
-                add(str_param(n, "status_topic").unwrap_or(names::EFFORT_STATUS.into()), "acrobot_msgs/msg/ControllerStatus", "command");
-                add(str_param(n, "hybrid_status_topic").unwrap_or(names::HYBRID_STATUS.into()), "acrobot_msgs/msg/HybridStatus", "command");
+                add(
+                    str_param(n, "status_topic").unwrap_or(names::EFFORT_STATUS.into()),
+                    "acrobot_msgs/msg/ControllerStatus",
+                    "command",
+                );
+                add(
+                    str_param(n, "hybrid_status_topic").unwrap_or(names::HYBRID_STATUS.into()),
+                    "acrobot_msgs/msg/HybridStatus",
+                    "command",
+                );
             }
             "rl" => {
                 let label = rl_policy_label(&str_param(n, "policy").unwrap_or(DEFAULT_RL_POLICY.into()));
-                add(str_param(n, "effort_topic").unwrap_or(format!("/rl/{label}/effort")), "std_msgs/msg/Float64", "command");
-                add(str_param(n, "status_topic").unwrap_or(format!("/rl/{label}/status")), "acrobot_msgs/msg/ControllerStatus", "command");
+                add(
+                    str_param(n, "effort_topic").unwrap_or(format!("/rl/{label}/effort")),
+                    "std_msgs/msg/Float64",
+                    "command",
+                );
+                add(
+                    str_param(n, "status_topic").unwrap_or(format!("/rl/{label}/status")),
+                    "acrobot_msgs/msg/ControllerStatus",
+                    "command",
+                );
             }
             "recorder" => continue,
             _ => {
-                add(str_param(n, "effort_topic").unwrap_or(format!("/{}/effort", n.name)), "std_msgs/msg/Float64", "command");
-                add(str_param(n, "status_topic").unwrap_or(format!("/{}/status", n.name)), "acrobot_msgs/msg/ControllerStatus", "command");
+                add(
+                    str_param(n, "effort_topic").unwrap_or(format!("/{}/effort", n.name)),
+                    "std_msgs/msg/Float64",
+                    "command",
+                );
+                add(
+                    str_param(n, "status_topic").unwrap_or(format!("/{}/status", n.name)),
+                    "acrobot_msgs/msg/ControllerStatus",
+                    "command",
+                );
             }
         }
         // Every node but the recorder logs through `RosNode::log`: `/rosout` (rcl_interfaces/msg/Log).
@@ -259,7 +300,10 @@ pub fn node_endpoints(s: &Scenario) -> Vec<NodeEndpoints> {
                     if n.params.get("publish_clock").and_then(|v| v.as_bool()) != Some(false) {
                         p.push(str_param(n, "clock_topic").unwrap_or(names::CLOCK.into()));
                     }
-                    let sub = vec![str_param(n, "effort_topic").unwrap_or(names::EFFORT.into()), str_param(n, "status_topic").unwrap_or(names::EFFORT_STATUS.into())];
+                    let sub = vec![
+                        str_param(n, "effort_topic").unwrap_or(names::EFFORT.into()),
+                        str_param(n, "status_topic").unwrap_or(names::EFFORT_STATUS.into()),
+                    ];
                     (p, sub, false)
                 }
                 "hybrid" => {
@@ -269,22 +313,34 @@ pub fn node_endpoints(s: &Scenario) -> Vec<NodeEndpoints> {
                         str_param(n, "hybrid_status_topic").unwrap_or(names::HYBRID_STATUS.into()),
                     ];
                     let strs = |k: &str| -> Option<Vec<String>> {
-                        n.params.get(k).and_then(|v| v.as_array()).map(|a| a.iter().filter_map(|x| x.as_str().map(String::from)).collect())
+                        n.params
+                            .get(k)
+                            .and_then(|v| v.as_array())
+                            .map(|a| a.iter().filter_map(|x| x.as_str().map(String::from)).collect())
                     };
-                    let cands = strs("candidates").unwrap_or_else(|| crate::switcher_node::SwitcherNodeSettings::default().candidates);
-                    let status = strs("candidate_status_topics").filter(|v| !v.is_empty()).unwrap_or_else(|| cands.iter().map(|c| format!("/{c}/status")).collect());
+                    let cands = strs("candidates")
+                        .unwrap_or_else(|| crate::switcher_node::SwitcherNodeSettings::default().candidates);
+                    let status = strs("candidate_status_topics")
+                        .filter(|v| !v.is_empty())
+                        .unwrap_or_else(|| cands.iter().map(|c| format!("/{c}/status")).collect());
                     let mut sub = vec![state(n)];
                     sub.extend(status);
                     (p, sub, false)
                 }
                 "rl" => {
                     let label = rl_policy_label(&str_param(n, "policy").unwrap_or(DEFAULT_RL_POLICY.into()));
-                    let p = vec![str_param(n, "effort_topic").unwrap_or(format!("/rl/{label}/effort")), str_param(n, "status_topic").unwrap_or(format!("/rl/{label}/status"))];
+                    let p = vec![
+                        str_param(n, "effort_topic").unwrap_or(format!("/rl/{label}/effort")),
+                        str_param(n, "status_topic").unwrap_or(format!("/rl/{label}/status")),
+                    ];
                     (p, vec![state(n)], false)
                 }
                 "recorder" => (Vec::new(), graph_topics(s).into_iter().map(|t| t.name).collect(), true),
                 _ => {
-                    let p = vec![str_param(n, "effort_topic").unwrap_or(format!("/{}/effort", n.name)), str_param(n, "status_topic").unwrap_or(format!("/{}/status", n.name))];
+                    let p = vec![
+                        str_param(n, "effort_topic").unwrap_or(format!("/{}/effort", n.name)),
+                        str_param(n, "status_topic").unwrap_or(format!("/{}/status", n.name)),
+                    ];
                     (p, vec![state(n)], false)
                 }
             };
@@ -386,7 +442,11 @@ pub fn security_env(sec: &SecureLaunch, name: &str) -> Vec<(String, String)> {
 /// [`launch`], with every node secured by `security` (None = a plain run). Before anything is
 /// started, every node's enclave must exist in the keystore (else a [`RosError::Security`]
 /// naming the missing enclaves and the command that makes them).
-pub fn launch_secured(scenario_file: &Path, opts: &LaunchOptions, security: Option<&SecureLaunch>) -> Result<RunReport> {
+pub fn launch_secured(
+    scenario_file: &Path,
+    opts: &LaunchOptions,
+    security: Option<&SecureLaunch>,
+) -> Result<RunReport> {
     let security = match security {
         None => None,
         Some(s) => {
@@ -403,7 +463,12 @@ pub fn launch_secured(scenario_file: &Path, opts: &LaunchOptions, security: Opti
     }
     sc.validate()?;
     if let Some(sec) = &security {
-        let missing: Vec<&str> = sc.nodes.iter().map(|n| n.name.as_str()).filter(|n| !sec.keystore.join("enclaves").join(n).is_dir()).collect();
+        let missing: Vec<&str> = sc
+            .nodes
+            .iter()
+            .map(|n| n.name.as_str())
+            .filter(|n| !sec.keystore.join("enclaves").join(n).is_dir())
+            .collect();
         if !missing.is_empty() {
             return Err(RosError::Security {
                 what: format!("keystore {}", sec.keystore.display()),
@@ -517,7 +582,9 @@ pub fn launch_secured(scenario_file: &Path, opts: &LaunchOptions, security: Opti
         use std::os::unix::process::ExitStatusExt;
         let exit_code = st.and_then(|s| s.code());
         let signal = st.and_then(|s| s.signal());
-        let summary = std::fs::read_to_string(&r.json).ok().and_then(|t| t.lines().last().and_then(|l| serde_json::from_str(l).ok()));
+        let summary = std::fs::read_to_string(&r.json)
+            .ok()
+            .and_then(|t| t.lines().last().and_then(|l| serde_json::from_str(l).ok()));
         let problem = if r.killed {
             Some(format!("did not stop within {} s of SIGINT; killed", sc.grace))
         } else if let Some(sig) = signal {
@@ -548,7 +615,14 @@ pub fn launch_secured(scenario_file: &Path, opts: &LaunchOptions, security: Opti
     for o in &outcomes {
         eprintln!("[launch] {:<18} {:<10} {}", o.name, o.kind, o.problem.as_deref().unwrap_or("ok"));
     }
-    Ok(RunReport { scenario: sc.name.clone(), run_dir: run_dir.display().to_string(), ok, wall_s: start.elapsed().as_secs_f64(), nodes: outcomes, secured: security.map(|s| s.keystore.display().to_string()) })
+    Ok(RunReport {
+        scenario: sc.name.clone(),
+        run_dir: run_dir.display().to_string(),
+        ok,
+        wall_s: start.elapsed().as_secs_f64(),
+        nodes: outcomes,
+        secured: security.map(|s| s.keystore.display().to_string()),
+    })
 }
 
 #[cfg(test)]
@@ -577,7 +651,10 @@ effort_topic = "/acrobot/effort"
         assert_eq!(p["wait_subscribers"].as_integer(), Some(1));
         assert_eq!(p["timing"].as_str(), Some("lockstep"));
         let topics: Vec<String> = graph_topics(&s).into_iter().map(|t| t.name).collect();
-        assert_eq!(topics, vec!["/joint_states", "/robot_description", "/clock", "/rosout", "/acrobot/effort", "/lqr/status"]);
+        assert_eq!(
+            topics,
+            vec!["/joint_states", "/robot_description", "/clock", "/rosout", "/acrobot/effort", "/lqr/status"]
+        );
         let mut two = s.clone();
         two.nodes.push(two.nodes[0].clone());
         assert!(two.validate().is_err());

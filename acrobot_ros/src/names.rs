@@ -49,7 +49,10 @@ pub fn dds_topic_name(ros_topic: &str) -> Result<String> {
 /// Split `pkg/msg/Type` (or `pkg/Type`) into (pkg, Type).
 pub fn split_type(ros_type: &str) -> Result<(&str, &str)> {
     let parts: Vec<&str> = ros_type.split('/').collect();
-    let bad = || RosError::Settings { node: "-".into(), reason: format!("`{ros_type}` is not a ROS message type name (pkg/msg/Type)") };
+    let bad = || RosError::Settings {
+        node: "-".into(),
+        reason: format!("`{ros_type}` is not a ROS message type name (pkg/msg/Type)"),
+    };
     let (pkg, ty) = match parts.as_slice() {
         [p, "msg", t] => (*p, *t),
         [p, t] => (*p, *t),
@@ -76,7 +79,8 @@ pub fn message_type_name(ros_type: &str) -> Result<MessageTypeName> {
 /// ros2-client's `Name` for an absolute topic.
 pub fn topic_name(ros_topic: &str) -> Result<Name> {
     check_topic(ros_topic)?;
-    Name::parse(ros_topic).map_err(|e| RosError::Settings { node: "-".into(), reason: format!("topic `{ros_topic}`: {e:?}") })
+    Name::parse(ros_topic)
+        .map_err(|e| RosError::Settings { node: "-".into(), reason: format!("topic `{ros_topic}`: {e:?}") })
 }
 
 #[cfg(test)]

@@ -79,12 +79,14 @@ impl RosNode {
     pub fn new(name: &str, namespace: &str, params: Vec<(String, ParameterValue)>) -> Result<Self> {
         let env = DdsEnv::from_env()?;
         let ctx = context(&env)?;
-        let node_name = NodeName::new(namespace, name).map_err(|e| RosError::Settings { node: name.into(), reason: format!("bad node name: {e:?}") })?;
+        let node_name = NodeName::new(namespace, name)
+            .map_err(|e| RosError::Settings { node: name.into(), reason: format!("bad node name: {e:?}") })?;
         let mut opts = NodeOptions::new().enable_rosout(true).start_parameter_services(true);
         for (k, v) in params {
             opts = opts.declare_parameter(&k, v);
         }
-        let mut node = ctx.new_node(node_name, opts).map_err(|e| RosError::create(format!("node {name}"), format!("{e:?}")))?;
+        let mut node =
+            ctx.new_node(node_name, opts).map_err(|e| RosError::create(format!("node {name}"), format!("{e:?}")))?;
         let spinner = node.spinner().map_err(|e| RosError::create("spinner", e))?;
         std::thread::Builder::new()
             .name(format!("{name}-spin"))
@@ -107,7 +109,15 @@ impl RosNode {
         let msg = msg.as_ref();
         eprintln!("[{}] {msg}", self.name);
         let at = std::panic::Location::caller();
-        self.node.rosout_raw(ros2_client::builtin_interfaces::Time::now(), level, &self.name, msg, at.file(), "", at.line());
+        self.node.rosout_raw(
+            ros2_client::builtin_interfaces::Time::now(),
+            level,
+            &self.name,
+            msg,
+            at.file(),
+            "",
+            at.line(),
+        );
     }
 
     /// The node's base name.
@@ -131,22 +141,36 @@ impl RosNode {
     }
 
     /// A typed publisher on `topic` with the writer profile `qos`.
-    pub fn publisher<M: RosMessage + std::fmt::Debug>(&mut self, topic: &str, qos: QosProfile) -> Result<TypedPublisher<M>> {
+    pub fn publisher<M: RosMessage + std::fmt::Debug>(
+        &mut self,
+        topic: &str,
+        qos: QosProfile,
+    ) -> Result<TypedPublisher<M>> {
         let t = self
             .node
             .create_topic(&names::topic_name(topic)?, names::message_type_name(M::ROS_TYPE)?, &qos)
             .map_err(|e| RosError::create(format!("topic {topic}"), e))?;
-        let p = self.node.create_publisher::<M>(&t, Some(qos)).map_err(|e| RosError::create(format!("publisher {topic}"), e))?;
+        let p = self
+            .node
+            .create_publisher::<M>(&t, Some(qos))
+            .map_err(|e| RosError::create(format!("publisher {topic}"), e))?;
         Ok(TypedPublisher { topic: topic.to_string(), inner: p })
     }
 
     /// A typed subscription on `topic` with the reader profile `qos`.
-    pub fn subscription<M: RosMessage + 'static>(&mut self, topic: &str, qos: QosProfile) -> Result<TypedSubscription<M>> {
+    pub fn subscription<M: RosMessage + 'static>(
+        &mut self,
+        topic: &str,
+        qos: QosProfile,
+    ) -> Result<TypedSubscription<M>> {
         let t = self
             .node
             .create_topic(&names::topic_name(topic)?, names::message_type_name(M::ROS_TYPE)?, &qos)
             .map_err(|e| RosError::create(format!("topic {topic}"), e))?;
-        let s = self.node.create_subscription::<M>(&t, Some(qos)).map_err(|e| RosError::create(format!("subscription {topic}"), e))?;
+        let s = self
+            .node
+            .create_subscription::<M>(&t, Some(qos))
+            .map_err(|e| RosError::create(format!("subscription {topic}"), e))?;
         Ok(TypedSubscription { topic: topic.to_string(), inner: s })
     }
 

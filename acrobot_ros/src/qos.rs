@@ -50,7 +50,10 @@ pub fn state_reader() -> QosProfile {
 /// Writer profile of `/robot_description` (as robot_state_publisher: reliable, transient local,
 /// keep last 1: every late joiner gets the one URDF).
 pub fn description() -> QosProfile {
-    QosProfile::publisher_default().reliability(RELIABLE).durability(Durability::TransientLocal).history(History::KeepLast { depth: 1 })
+    QosProfile::publisher_default()
+        .reliability(RELIABLE)
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: 1 })
 }
 
 /// Writer and reader profile of the command and status topics.
@@ -98,7 +101,15 @@ mod tests {
     #[test]
     fn profiles_are_explicit() {
         let s = summary(&state());
-        assert_eq!(s, QosSummary { reliability: "reliable", durability: "transient_local", history: "keep_last", depth: STATE_DEPTH });
+        assert_eq!(
+            s,
+            QosSummary {
+                reliability: "reliable",
+                durability: "transient_local",
+                history: "keep_last",
+                depth: STATE_DEPTH
+            }
+        );
         let r = summary(&state_reader());
         assert_eq!((r.reliability, r.durability), ("reliable", "volatile"));
         let c = summary(&command());

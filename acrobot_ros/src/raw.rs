@@ -73,7 +73,11 @@ pub struct RawDecoder;
 
 impl<'de> Decode<'de, RawCdr> for RawDecoder {
     type Error = Infallible;
-    fn decode_bytes(self, input: &'de [u8], encoding: RepresentationIdentifier) -> std::result::Result<RawCdr, Infallible> {
+    fn decode_bytes(
+        self,
+        input: &'de [u8],
+        encoding: RepresentationIdentifier,
+    ) -> std::result::Result<RawCdr, Infallible> {
         let mut bytes = Vec::with_capacity(input.len() + 4);
         bytes.extend_from_slice(&rep_id_bytes(encoding));
         bytes.extend_from_slice(&[0, 0]);
@@ -108,7 +112,10 @@ pub struct RawSubscription {
     _subscriber: rustdds::Subscriber,
 }
 
-fn to_sample(topic: &str, r: rustdds::dds::result::ReadResult<rustdds::no_key::DeserializedCacheChange<RawCdr>>) -> Result<RawSample> {
+fn to_sample(
+    topic: &str,
+    r: rustdds::dds::result::ReadResult<rustdds::no_key::DeserializedCacheChange<RawCdr>>,
+) -> Result<RawSample> {
     let dcc = r.map_err(|e| RosError::Read { topic: topic.to_string(), reason: e.to_string() })?;
     let mut guid = [0u8; 16];
     let g = dcc.writer_guid.to_bytes();
@@ -134,7 +141,12 @@ pub fn ticks_to_ns(t: rustdds::Timestamp) -> i64 {
 impl RawSubscription {
     /// Subscribe to `ros_topic` (e.g. `/joint_states`) of ROS type `ros_type`
     /// (e.g. `sensor_msgs/msg/JointState`) with the given reader QoS.
-    pub fn new(ctx: &ros2_client::Context, ros_topic: &str, ros_type: &str, qos: &ros2_client::QosProfile) -> Result<Self> {
+    pub fn new(
+        ctx: &ros2_client::Context,
+        ros_topic: &str,
+        ros_type: &str,
+        qos: &ros2_client::QosProfile,
+    ) -> Result<Self> {
         let dp = ctx.domain_participant();
         let dds_qos: QosPolicies = qos.into();
         let dds_topic = names::dds_topic_name(ros_topic)?;

@@ -62,7 +62,8 @@ pub struct SecurityEnv {
 }
 
 /// The files of an enclave (rmw_dds_common's names).
-pub const ENCLAVE_FILES: [&str; 6] = ["identity_ca.cert.pem", "cert.pem", "key.pem", "permissions_ca.cert.pem", "governance.p7s", "permissions.p7s"];
+pub const ENCLAVE_FILES: [&str; 6] =
+    ["identity_ca.cert.pem", "cert.pem", "key.pem", "permissions_ca.cert.pem", "governance.p7s", "permissions.p7s"];
 
 /// Whether this build has the rustdds security plugins.
 pub const SECURITY_BUILT: bool = cfg!(feature = "security");
@@ -74,9 +75,14 @@ impl SecurityEnv {
 
     pub fn from_lookup(get: impl Fn(&str) -> Option<String>) -> Self {
         let enable = get("ROS_SECURITY_ENABLE").as_deref() == Some("true");
-        let strategy = if get("ROS_SECURITY_STRATEGY").as_deref() == Some("Enforce") { Strategy::Enforce } else { Strategy::Permissive };
+        let strategy = if get("ROS_SECURITY_STRATEGY").as_deref() == Some("Enforce") {
+            Strategy::Enforce
+        } else {
+            Strategy::Permissive
+        };
         let keystore = get("ROS_SECURITY_KEYSTORE").filter(|s| !s.trim().is_empty()).map(PathBuf::from);
-        let enclave = get("ROS_SECURITY_ENCLAVE_OVERRIDE").filter(|s| !s.trim().is_empty()).unwrap_or_else(|| "/".into());
+        let enclave =
+            get("ROS_SECURITY_ENCLAVE_OVERRIDE").filter(|s| !s.trim().is_empty()).unwrap_or_else(|| "/".into());
         let skip_preflight = get("ACROBOT_SECURITY_SKIP_PREFLIGHT").as_deref() == Some("1");
         Self { enable, strategy, keystore, enclave, skip_preflight }
     }
@@ -89,7 +95,10 @@ impl SecurityEnv {
         }
         let problem = |reason: String| -> Result<Option<PathBuf>> {
             match self.strategy {
-                Strategy::Enforce => Err(RosError::security(format!("enclave {}", self.enclave), format!("{reason} (ROS_SECURITY_STRATEGY=Enforce)"))),
+                Strategy::Enforce => Err(RosError::security(
+                    format!("enclave {}", self.enclave),
+                    format!("{reason} (ROS_SECURITY_STRATEGY=Enforce)"),
+                )),
                 Strategy::Permissive => {
                     eprintln!("acrobot_ros: security: {reason}; ROS_SECURITY_STRATEGY is not Enforce, so running WITHOUT security");
                     Ok(None)
@@ -103,7 +112,10 @@ impl SecurityEnv {
             return problem("ROS_SECURITY_ENABLE=true but ROS_SECURITY_KEYSTORE is not set".into());
         };
         if !self.enclave.starts_with('/') || self.enclave.split('/').any(|p| p == "..") {
-            return Err(RosError::security(format!("enclave {}", self.enclave), "an enclave path is absolute (`/name`) and has no `..`"));
+            return Err(RosError::security(
+                format!("enclave {}", self.enclave),
+                "an enclave path is absolute (`/name`) and has no `..`",
+            ));
         }
         let dir = ks.join("enclaves").join(self.enclave.trim_start_matches('/'));
         if !dir.is_dir() {
@@ -119,7 +131,11 @@ impl SecurityEnv {
 
 /// Add the builtin security plugins configured from enclave `dir` to `b` (after [`preflight`]).
 #[cfg(feature = "security")]
-pub fn secure_builder(b: rustdds::DomainParticipantBuilder, dir: &Path, skip_preflight: bool) -> Result<rustdds::DomainParticipantBuilder> {
+pub fn secure_builder(
+    b: rustdds::DomainParticipantBuilder,
+    dir: &Path,
+    skip_preflight: bool,
+) -> Result<rustdds::DomainParticipantBuilder> {
     if !skip_preflight {
         preflight(dir)?;
     }
@@ -143,13 +159,16 @@ mod check {
 
     pub(super) fn cert(dir: &Path, f: &str) -> Result<X509> {
         let p = dir.join(f);
-        X509::from_pem(&read(dir, f)?).map_err(|e| RosError::security(p.display().to_string(), format!("not a PEM X.509 certificate: {e}")))
+        X509::from_pem(&read(dir, f)?)
+            .map_err(|e| RosError::security(p.display().to_string(), format!("not a PEM X.509 certificate: {e}")))
     }
 
     pub(super) fn subject(c: &X509) -> String {
         c.subject_name()
             .entries()
-            .map(|e| format!("{}={}", e.object().nid().short_name().unwrap_or("?"), e.data().to_string().unwrap_or_default()))
+            .map(|e| {
+                format!("{}={}", e.object().nid().short_name().unwrap_or("?"), e.data().to_string().unwrap_or_default())
+            })
             .collect::<Vec<_>>()
             .join(",")
     }
@@ -159,10 +178,16 @@ mod check {
         let now = Asn1Time::days_from_now(0).map_err(|e| RosError::security("clock", e))?;
         let what = || format!("{} ({})", path.display(), subject(c));
         if c.not_before() > now {
-            return Err(RosError::security(what(), format!("certificate is not valid yet: notBefore = {}, now = {}", c.not_before(), &*now)));
+            return Err(RosError::security(
+                what(),
+                format!("certificate is not valid yet: notBefore = {}, now = {}", c.not_before(), &*now),
+            ));
         }
         if c.not_after() < now {
-            return Err(RosError::security(what(), format!("certificate has expired: notAfter = {}, now = {}", c.not_after(), &*now)));
+            return Err(RosError::security(
+                what(),
+                format!("certificate has expired: notAfter = {}, now = {}", c.not_after(), &*now),
+            ));
         }
         Ok(())
     }
@@ -171,7 +196,8 @@ mod check {
     pub(super) fn verify_smime(dir: &Path, f: &str, ca: &X509) -> Result<String> {
         let p = dir.join(f);
         let bytes = read(dir, f)?;
-        let (p7, content) = Pkcs7::from_smime(&bytes).map_err(|e| RosError::security(p.display().to_string(), format!("not an S/MIME signed document: {e}")))?;
+        let (p7, content) = Pkcs7::from_smime(&bytes)
+            .map_err(|e| RosError::security(p.display().to_string(), format!("not an S/MIME signed document: {e}")))?;
         let mut sb = X509StoreBuilder::new().map_err(|e| RosError::security("openssl", e))?;
         sb.add_cert(ca.clone()).map_err(|e| RosError::security("openssl", e))?;
         let store = sb.build();
@@ -203,20 +229,37 @@ pub fn preflight(dir: &Path) -> Result<String> {
     check::check_validity(&dir.join("cert.pem"), &cert)?;
     let ca_key = id_ca.public_key().map_err(|e| RosError::security("identity_ca.cert.pem", e))?;
     if !cert.verify(&ca_key).unwrap_or(false) {
-        return Err(RosError::security(dir.join("cert.pem").display().to_string(), "certificate is not signed by identity_ca.cert.pem"));
+        return Err(RosError::security(
+            dir.join("cert.pem").display().to_string(),
+            "certificate is not signed by identity_ca.cert.pem",
+        ));
     }
-    let key = std::fs::read(dir.join("key.pem")).map_err(|e| RosError::security(dir.join("key.pem").display().to_string(), e))?;
-    let key = openssl::pkey::PKey::private_key_from_pem(&key).map_err(|e| RosError::security(dir.join("key.pem").display().to_string(), format!("not a PEM private key: {e}")))?;
+    let key = std::fs::read(dir.join("key.pem"))
+        .map_err(|e| RosError::security(dir.join("key.pem").display().to_string(), e))?;
+    let key = openssl::pkey::PKey::private_key_from_pem(&key).map_err(|e| {
+        RosError::security(dir.join("key.pem").display().to_string(), format!("not a PEM private key: {e}"))
+    })?;
     let pub_key = cert.public_key().map_err(|e| RosError::security("cert.pem", e))?;
     if !key.public_eq(&pub_key) {
-        return Err(RosError::security(dir.join("key.pem").display().to_string(), "private key does not belong to cert.pem"));
+        return Err(RosError::security(
+            dir.join("key.pem").display().to_string(),
+            "private key does not belong to cert.pem",
+        ));
     }
     check::verify_smime(dir, "governance.p7s", &perm_ca)?;
     let permissions = check::verify_smime(dir, "permissions.p7s", &perm_ca)?;
     let subject = check::subject(&cert);
-    let cn = cert.subject_name().entries_by_nid(openssl::nid::Nid::COMMONNAME).next().and_then(|e| e.data().to_string().ok()).unwrap_or_default();
+    let cn = cert
+        .subject_name()
+        .entries_by_nid(openssl::nid::Nid::COMMONNAME)
+        .next()
+        .and_then(|e| e.data().to_string().ok())
+        .unwrap_or_default();
     if !permissions.contains(&format!("<subject_name>CN={cn}</subject_name>")) {
-        return Err(RosError::security(dir.join("permissions.p7s").display().to_string(), format!("no grant for the certificate's subject {subject}")));
+        return Err(RosError::security(
+            dir.join("permissions.p7s").display().to_string(),
+            format!("no grant for the certificate's subject {subject}"),
+        ));
     }
     Ok(subject)
 }
@@ -240,14 +283,23 @@ mod tests {
         assert_eq!(e.resolve().unwrap(), None);
         // "True" is not "true" (rcl compares exactly).
         assert!(!SecurityEnv::from_lookup(look(&[("ROS_SECURITY_ENABLE", "True")])).enable);
-        let missing = [("ROS_SECURITY_ENABLE", "true"), ("ROS_SECURITY_KEYSTORE", "/nonexistent/keystore"), ("ROS_SECURITY_ENCLAVE_OVERRIDE", "/lqr")];
+        let missing = [
+            ("ROS_SECURITY_ENABLE", "true"),
+            ("ROS_SECURITY_KEYSTORE", "/nonexistent/keystore"),
+            ("ROS_SECURITY_ENCLAVE_OVERRIDE", "/lqr"),
+        ];
         // Permissive: warned, plain.
         assert_eq!(SecurityEnv::from_lookup(look(&missing)).resolve().unwrap(), None);
         let mut enforce = missing.to_vec();
         enforce.push(("ROS_SECURITY_STRATEGY", "Enforce"));
         let err = SecurityEnv::from_lookup(look(&enforce)).resolve().unwrap_err().to_string();
         assert!(err.contains("Enforce"), "{err}");
-        let bad = [("ROS_SECURITY_ENABLE", "true"), ("ROS_SECURITY_KEYSTORE", "/tmp"), ("ROS_SECURITY_ENCLAVE_OVERRIDE", "/../x"), ("ROS_SECURITY_STRATEGY", "Enforce")];
+        let bad = [
+            ("ROS_SECURITY_ENABLE", "true"),
+            ("ROS_SECURITY_KEYSTORE", "/tmp"),
+            ("ROS_SECURITY_ENCLAVE_OVERRIDE", "/../x"),
+            ("ROS_SECURITY_STRATEGY", "Enforce"),
+        ];
         assert!(SecurityEnv::from_lookup(look(&bad)).resolve().is_err());
     }
 }

@@ -47,13 +47,18 @@ pub(crate) fn finite_nonneg(node: &str, name: &str, v: f64) -> Result<(), crate:
 pub fn load_table(path: Option<&std::path::Path>, overrides: &[String]) -> Result<toml::Table, crate::RosError> {
     let mut table = match path {
         Some(p) => {
-            let text = std::fs::read_to_string(p).map_err(|e| crate::RosError::File { path: p.display().to_string(), reason: e.to_string() })?;
-            text.parse::<toml::Table>().map_err(|e| crate::RosError::File { path: p.display().to_string(), reason: e.to_string() })?
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| crate::RosError::File { path: p.display().to_string(), reason: e.to_string() })?;
+            text.parse::<toml::Table>()
+                .map_err(|e| crate::RosError::File { path: p.display().to_string(), reason: e.to_string() })?
         }
         None => toml::Table::new(),
     };
     for o in overrides {
-        let (k, v) = o.split_once('=').ok_or_else(|| crate::RosError::Settings { node: "-".into(), reason: format!("override `{o}` is not key=value") })?;
+        let (k, v) = o.split_once('=').ok_or_else(|| crate::RosError::Settings {
+            node: "-".into(),
+            reason: format!("override `{o}` is not key=value"),
+        })?;
         let value = format!("v = {v}")
             .parse::<toml::Table>()
             .ok()
@@ -63,7 +68,10 @@ pub fn load_table(path: Option<&std::path::Path>, overrides: &[String]) -> Resul
         let parts: Vec<&str> = k.trim().split('.').collect();
         for p in &parts[..parts.len() - 1] {
             let entry = cur.entry(p.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
-            cur = entry.as_table_mut().ok_or_else(|| crate::RosError::Settings { node: "-".into(), reason: format!("override `{o}`: `{p}` is not a table") })?;
+            cur = entry.as_table_mut().ok_or_else(|| crate::RosError::Settings {
+                node: "-".into(),
+                reason: format!("override `{o}`: `{p}` is not a table"),
+            })?;
         }
         cur.insert(parts[parts.len() - 1].to_string(), value);
     }
@@ -72,7 +80,9 @@ pub fn load_table(path: Option<&std::path::Path>, overrides: &[String]) -> Resul
 
 /// Deserialize a settings struct from a table (unknown keys are errors when the struct denies them).
 pub fn from_table<T: serde::de::DeserializeOwned>(node: &str, table: toml::Table) -> Result<T, crate::RosError> {
-    toml::Value::Table(table).try_into().map_err(|e: toml::de::Error| crate::RosError::Settings { node: node.into(), reason: e.to_string() })
+    toml::Value::Table(table)
+        .try_into()
+        .map_err(|e: toml::de::Error| crate::RosError::Settings { node: node.into(), reason: e.to_string() })
 }
 
 /// Move the keys of `T`'s fields (as named by its default serialization) from `table` into a new table.
@@ -96,7 +106,11 @@ mod tests {
 
     #[test]
     fn overrides_and_splitting() {
-        let t = load_table(None, &["timing=\"realtime\"".into(), "duration=3".into(), "params.g=9.8".into(), "name=lqr".into()]).unwrap();
+        let t = load_table(
+            None,
+            &["timing=\"realtime\"".into(), "duration=3".into(), "params.g=9.8".into(), "name=lqr".into()],
+        )
+        .unwrap();
         assert_eq!(t["timing"].as_str(), Some("realtime"));
         assert_eq!(t["duration"].as_integer(), Some(3));
         assert_eq!(t["params"]["g"].as_float(), Some(9.8));

@@ -241,7 +241,8 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
         .map_err(|e| RosError::Settings { node: node_name.into(), reason: format!("URDF: {e}") })?;
     let description_pub = node.publisher::<RosString>(names::ROBOT_DESCRIPTION, qos::description())?;
     description_pub.publish(RosString { data: description })?;
-    let clock_pub = if settings.publish_clock { Some(node.publisher::<Clock>(&settings.clock_topic, qos::state())?) } else { None };
+    let clock_pub =
+        if settings.publish_clock { Some(node.publisher::<Clock>(&settings.clock_topic, qos::state())?) } else { None };
     let effort_sub = node.subscription::<Float64>(&settings.effort_topic, qos::command())?;
     let status_sub = node.subscription::<ControllerStatus>(&settings.status_topic, qos::command())?;
 
@@ -256,14 +257,23 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
         if need_cmd { format!(" and a writer on {cmd_topic}") } else { String::new() }
     );
     let ok = node.wait_until(Duration::from_secs_f64(settings.discovery_timeout), &what, |n| {
-        n.subscriber_count(&settings.joint_states_topic) >= settings.wait_subscribers && (!need_cmd || n.publisher_count(&cmd_topic) >= 1)
+        n.subscriber_count(&settings.joint_states_topic) >= settings.wait_subscribers
+            && (!need_cmd || n.publisher_count(&cmd_topic) >= 1)
     })?;
-    let mut run = SimRun { timing: settings.timing, period: settings.period, discovery_wall_s: t0.elapsed().as_secs_f64(), ..Default::default() };
+    let mut run = SimRun {
+        timing: settings.timing,
+        period: settings.period,
+        discovery_wall_s: t0.elapsed().as_secs_f64(),
+        ..Default::default()
+    };
     if !ok {
         run.stats.interrupted = true;
         return Ok(run);
     }
-    node.log(LogLevel::Info, format!("discovered {what} after {:.3} s; running {:?}", run.discovery_wall_s, settings.timing));
+    node.log(
+        LogLevel::Info,
+        format!("discovered {what} after {:.3} s; running {:?}", run.discovery_wall_s, settings.timing),
+    );
 
     let h = settings.period;
     let mut x: State = State::from(settings.x0);
@@ -300,7 +310,9 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
                 if node.shutdown_requested() {
                     break;
                 }
-                let wait = Duration::from_secs_f64(settings.resend_interval).saturating_sub(last_send.elapsed()).max(Duration::from_micros(100));
+                let wait = Duration::from_secs_f64(settings.resend_interval)
+                    .saturating_sub(last_send.elapsed())
+                    .max(Duration::from_micros(100));
                 match status_sub.recv_timeout(wait.min(Duration::from_millis(100))) {
                     Ok(Some(st)) => {
                         if st.state_stamp == want {
@@ -407,7 +419,8 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
         std::thread::sleep(Duration::from_secs_f64(settings.linger));
     }
     if let Some(path) = &settings.trajectory_out {
-        let text = serde_json::to_string(&run).map_err(|e| RosError::File { path: path.clone(), reason: e.to_string() })?;
+        let text =
+            serde_json::to_string(&run).map_err(|e| RosError::File { path: path.clone(), reason: e.to_string() })?;
         std::fs::write(path, text).map_err(|e| RosError::File { path: path.clone(), reason: e.to_string() })?;
     }
     node.log(LogLevel::Info, format!("done: {}", serde_json::to_string(&run.stats).unwrap_or_default()));
@@ -443,7 +456,9 @@ mod tests {
         assert!(bad.validate().is_err());
         let bad = SimulatorSettings { effort_topic: "effort".into(), ..Default::default() };
         assert!(bad.validate().is_err());
-        let s: SimulatorSettings = toml::from_str("period = 0.01\ntiming = \"realtime\"\n[integrator]\nkind = \"rk4\"\nsubsteps = 4\n").unwrap();
+        let s: SimulatorSettings =
+            toml::from_str("period = 0.01\ntiming = \"realtime\"\n[integrator]\nkind = \"rk4\"\nsubsteps = 4\n")
+                .unwrap();
         assert_eq!(s.timing, Timing::Realtime);
         assert!(toml::from_str::<SimulatorSettings>("nonsense = 1").is_err());
     }

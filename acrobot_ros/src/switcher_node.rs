@@ -105,9 +105,17 @@ impl SwitcherNodeSettings {
             return Err(RosError::Settings { node: n.into(), reason: "no candidates".into() });
         }
         if !self.candidate_status_topics.is_empty() && self.candidate_status_topics.len() != self.candidates.len() {
-            return Err(RosError::Settings { node: n.into(), reason: "candidate_status_topics must be empty or one per candidate".into() });
+            return Err(RosError::Settings {
+                node: n.into(),
+                reason: "candidate_status_topics must be empty or one per candidate".into(),
+            });
         }
-        for t in self.status_topics().iter().chain([&self.state_topic, &self.effort_topic, &self.status_topic, &self.hybrid_status_topic]) {
+        for t in self.status_topics().iter().chain([
+            &self.state_topic,
+            &self.effort_topic,
+            &self.status_topic,
+            &self.hybrid_status_topic,
+        ]) {
             names::dds_topic_name(t)?;
         }
         Ok(())
@@ -150,7 +158,11 @@ fn unavailable_reason(latest: Option<&ControllerStatus>, t: f64, stale_after: f6
 }
 
 /// Run the switcher with `logic` until SIGINT/SIGTERM.
-pub fn run_switcher_node(node_name: &str, logic: &mut dyn ModeLogic, settings: &SwitcherNodeSettings) -> Result<SwitcherStats> {
+pub fn run_switcher_node(
+    node_name: &str,
+    logic: &mut dyn ModeLogic,
+    settings: &SwitcherNodeSettings,
+) -> Result<SwitcherStats> {
     settings.validate()?;
     let mut node = RosNode::new(node_name, "/", parameters_of(settings))?;
     let state_sub = node.subscription::<JointState>(&settings.state_topic, qos::state_reader())?;
@@ -238,7 +250,8 @@ pub fn run_switcher_node(node_name: &str, logic: &mut dyn ModeLogic, settings: &
                 }
             }
         }
-        let reasons: Vec<Option<(u8, String)>> = latest.iter().map(|l| unavailable_reason(l.as_ref(), t, settings.stale_after)).collect();
+        let reasons: Vec<Option<(u8, String)>> =
+            latest.iter().map(|l| unavailable_reason(l.as_ref(), t, settings.stale_after)).collect();
         let available: Vec<bool> = reasons.iter().map(Option::is_none).collect();
         let x = state_of(&js);
         let (decision, fallback) = match &x {
@@ -249,18 +262,31 @@ pub fn run_switcher_node(node_name: &str, logic: &mut dyn ModeLogic, settings: &
             }
             Err(e) => {
                 stats.invalid_states += 1;
-                (Decision { mode: acrobot_sim::Mode::Other, candidate: 0 }, Some((HybridStatus::REASON_INVALID_STATE, e.clone())))
+                (
+                    Decision { mode: acrobot_sim::Mode::Other, candidate: 0 },
+                    Some((HybridStatus::REASON_INVALID_STATE, e.clone())),
+                )
             }
         };
         let chosen = latest[decision.candidate].clone();
         let (u, active, solver) = match (&fallback, &chosen) {
-            (None, Some(st)) => (st.effort.clamp(-settings.u_max, settings.u_max), settings.candidates[decision.candidate].clone(), st.clone()),
+            (None, Some(st)) => (
+                st.effort.clamp(-settings.u_max, settings.u_max),
+                settings.candidates[decision.candidate].clone(),
+                st.clone(),
+            ),
             _ => (0.0, String::new(), ControllerStatus::default()),
         };
         if fallback.is_some() {
             stats.fallbacks += 1;
             if stats.fallbacks <= 5 || stats.fallbacks % 100 == 0 {
-                node.log(LogLevel::Warn, format!("t = {t:.3}: fallback to zero torque ({})", fallback.as_ref().map(|f| f.1.as_str()).unwrap_or("")));
+                node.log(
+                    LogLevel::Warn,
+                    format!(
+                        "t = {t:.3}: fallback to zero torque ({})",
+                        fallback.as_ref().map(|f| f.1.as_str()).unwrap_or("")
+                    ),
+                );
             }
         }
         stats.decisions += 1;
@@ -275,11 +301,26 @@ pub fn run_switcher_node(node_name: &str, logic: &mut dyn ModeLogic, settings: &
             switch_count,
             last_switch_stamp: last_switch.map(crate::stamp::stamp).unwrap_or(Time::ZERO),
             candidates: settings.candidates.clone(),
-            candidate_age: latest.iter().map(|l| l.as_ref().map(|l| t - l.state_stamp.as_secs_f64()).unwrap_or(-1.0)).collect(),
-            candidate_stale: reasons.iter().map(|r| r.as_ref().is_some_and(|r| r.0 == HybridStatus::REASON_STALE)).collect(),
+            candidate_age: latest
+                .iter()
+                .map(|l| l.as_ref().map(|l| t - l.state_stamp.as_secs_f64()).unwrap_or(-1.0))
+                .collect(),
+            candidate_stale: reasons
+                .iter()
+                .map(|r| r.as_ref().is_some_and(|r| r.0 == HybridStatus::REASON_STALE))
+                .collect(),
             fallback: fallback.is_some(),
             fallback_reason: fallback.as_ref().map(|f| f.0).unwrap_or(HybridStatus::REASON_NONE),
-            fallback_detail: fallback.as_ref().map(|f| format!("{}: {}", settings.candidates.get(decision.candidate).map(String::as_str).unwrap_or("?"), f.1)).unwrap_or_default(),
+            fallback_detail: fallback
+                .as_ref()
+                .map(|f| {
+                    format!(
+                        "{}: {}",
+                        settings.candidates.get(decision.candidate).map(String::as_str).unwrap_or("?"),
+                        f.1
+                    )
+                })
+                .unwrap_or_default(),
         };
         let (code, name) = if fallback.is_some() {
             (ControllerStatus::SOLVER_FALLBACK, "fallback".to_string())

@@ -27,11 +27,18 @@ fn main() {
     let t_end = 10.0;
     let params = json!({"m1": p.m1, "m2": p.m2, "l1": p.l1, "l2": p.l2, "lc1": p.lc1, "lc2": p.lc2, "I1": p.i1, "I2": p.i2, "g": p.g});
     let q = [[10.0, 0.0, 0.0, 0.0], [0.0, 10.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]];
-    let peer = run_peer_json("ivp_bench.py", &[], &json!({"params": params, "q": q, "r": 1.0, "x0": x0.as_slice(), "T": t_end, "repeats": 7}));
+    let peer = run_peer_json(
+        "ivp_bench.py",
+        &[],
+        &json!({"params": params, "q": q, "r": 1.0, "x0": x0.as_slice(), "T": t_end, "repeats": 7}),
+    );
     let kv: Vec<f64> = serde_json::from_value(peer["K"].clone()).expect("K");
     let k = RowVector4::from_column_slice(&kv);
     let x_eq = upright();
-    let run = || simulate_continuous(&p, |_t, x| -(k * state_error(x, &x_eq))[0], black_box(&x0), t_end, Rk45Options::course()).expect("closed loop");
+    let run = || {
+        simulate_continuous(&p, |_t, x| -(k * state_error(x, &x_eq))[0], black_box(&x0), t_end, Rk45Options::course())
+            .expect("closed loop")
+    };
 
     let traj = run();
     let xf = *traj.final_state().expect("final state");

@@ -28,4 +28,6 @@ pub use controller::{Control, Controller, FnController, Mode, SolverStatus, Zero
 pub use error::SimError;
 pub use model::State;
 pub use params::AcrobotParams;
-pub use simulate::{simulate_continuous, simulate_sampled, simulate_sampled_until, Integrator, Plant, SampledOptions, Trajectory};
+pub use simulate::{
+    simulate_continuous, simulate_sampled, simulate_sampled_until, Integrator, Plant, SampledOptions, Trajectory,
+};

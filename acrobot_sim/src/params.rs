@@ -47,7 +47,21 @@ fn is_zero(v: &f64) -> bool {
 impl Default for AcrobotParams {
     /// The course notebook's `default_params`.
     fn default() -> Self {
-        Self { m1: 1.0, m2: 1.0, l1: 1.0, l2: 1.0, lc1: 0.5, lc2: 0.5, i1: 1.0, i2: 1.0, g: 9.81, b1: 0.0, b2: 0.0, cf1: 0.0, cf2: 0.0 }
+        Self {
+            m1: 1.0,
+            m2: 1.0,
+            l1: 1.0,
+            l2: 1.0,
+            lc1: 0.5,
+            lc2: 0.5,
+            i1: 1.0,
+            i2: 1.0,
+            g: 9.81,
+            b1: 0.0,
+            b2: 0.0,
+            cf1: 0.0,
+            cf2: 0.0,
+        }
     }
 }
 
@@ -97,7 +111,9 @@ impl AcrobotParams {
                 return Err(SimError::InvalidParams(format!("{name} = {v} is not finite")));
             }
         }
-        for (name, v) in [("m1", self.m1), ("m2", self.m2), ("l1", self.l1), ("l2", self.l2), ("I1", self.i1), ("I2", self.i2)] {
+        for (name, v) in
+            [("m1", self.m1), ("m2", self.m2), ("l1", self.l1), ("l2", self.l2), ("I1", self.i1), ("I2", self.i2)]
+        {
             if v <= 0.0 {
                 return Err(SimError::InvalidParams(format!("{name} = {v} must be > 0")));
             }

@@ -38,7 +38,9 @@ impl Integrator {
         match *self {
             Integrator::Rk4 { substeps: 0 } => Err(SimError::InvalidSettings("rk4 substeps must be >= 1".into())),
             Integrator::Rk4 { .. } => Ok(()),
-            Integrator::Rk45 { rtol, atol, max_step } => Rk45Options { rtol, atol, max_step, ..Default::default() }.validate(),
+            Integrator::Rk45 { rtol, atol, max_step } => {
+                Rk45Options { rtol, atol, max_step, ..Default::default() }.validate()
+            }
         }
     }
 }
@@ -156,7 +158,15 @@ pub struct SampledOptions {
 
 impl SampledOptions {
     pub fn new(period: f64, duration: f64) -> Self {
-        Self { period, duration, u_max: None, torque_noise: None, torque_response: None, velocity_noise: None, delay_s: 0.0 }
+        Self {
+            period,
+            duration,
+            u_max: None,
+            torque_noise: None,
+            torque_response: None,
+            velocity_noise: None,
+            delay_s: 0.0,
+        }
     }
     pub fn with_u_max(mut self, u_max: f64) -> Self {
         self.u_max = Some(u_max);
@@ -166,7 +176,8 @@ impl SampledOptions {
         (self.duration / self.period).round() as usize
     }
     pub fn validate(&self) -> Result<(), SimError> {
-        let bad = |field: &str, v: f64, need: &str| Err(SimError::InvalidSettings(format!("{field} = {v} must be {need}")));
+        let bad =
+            |field: &str, v: f64, need: &str| Err(SimError::InvalidSettings(format!("{field} = {v} must be {need}")));
         if !(self.period.is_finite() && self.period > 0.0) {
             return bad("period", self.period, "finite and > 0");
         }
@@ -210,7 +221,8 @@ pub fn actuate(u: f64, u_max: Option<f64>) -> f64 {
 
 /// Gaussian noise source of one disturbance (None when σ = 0 or unset).
 fn noise_source(spec: Option<(f64, u64)>) -> Option<(Normal<f64>, Pcg64)> {
-    spec.filter(|(std, _)| *std > 0.0).map(|(std, seed)| (Normal::new(0.0, std).expect("std validated"), Pcg64::seed_from_u64(seed)))
+    spec.filter(|(std, _)| *std > 0.0)
+        .map(|(std, seed)| (Normal::new(0.0, std).expect("std validated"), Pcg64::seed_from_u64(seed)))
 }
 
 /// The states the plant passed through, for delayed measurements: (t, x) at every RK4
@@ -238,7 +250,14 @@ impl History {
 }
 
 /// Advance the plant over one period, recording the substeps in `hist` when delays need them.
-fn advance(plant: &Plant, t: f64, x: &State, u: f64, period: f64, hist: Option<&mut History>) -> Result<State, SimError> {
+fn advance(
+    plant: &Plant,
+    t: f64,
+    x: &State,
+    u: f64,
+    period: f64,
+    hist: Option<&mut History>,
+) -> Result<State, SimError> {
     let Some(h) = hist else { return plant.step(t, x, u, period) };
     let n = match plant.integrator {
         Integrator::Rk4 { substeps } => substeps,
@@ -260,7 +279,12 @@ fn advance(plant: &Plant, t: f64, x: &State, u: f64, period: f64, hist: Option<&
 /// state (exact, or delayed and noisy as `opts` says) and its torque (through the actuator
 /// response, plus noise, saturated) is held over the period. The trajectory records the
 /// true states and the applied torques.
-pub fn simulate_sampled(plant: &Plant, controller: &mut dyn Controller, x0: &State, opts: &SampledOptions) -> Result<Trajectory, SimError> {
+pub fn simulate_sampled(
+    plant: &Plant,
+    controller: &mut dyn Controller,
+    x0: &State,
+    opts: &SampledOptions,
+) -> Result<Trajectory, SimError> {
     simulate_sampled_until(plant, controller, x0, opts, &mut |_, _| false)
 }
 
@@ -326,7 +350,13 @@ pub fn simulate_sampled_until(
 /// The course's `simulate_acrobot`: `solve_ivp(f(t, x, u(t, x)), [0, T], x0, ...)`
 /// with the feedback evaluated inside every right-hand-side call. Returns every
 /// accepted step and u re-evaluated at those points.
-pub fn simulate_continuous<F>(params: &AcrobotParams, mut u_fn: F, x0: &State, duration: f64, opts: Rk45Options) -> Result<Trajectory, SimError>
+pub fn simulate_continuous<F>(
+    params: &AcrobotParams,
+    mut u_fn: F,
+    x0: &State,
+    duration: f64,
+    opts: Rk45Options,
+) -> Result<Trajectory, SimError>
 where
     F: FnMut(f64, &State) -> f64,
 {

@@ -5,7 +5,9 @@
 
 use acrobot_sim::integrate::{rk4_integrate, Rk45, Rk45Options};
 use acrobot_sim::model::{dynamics, energy, jacobians, State};
-use acrobot_sim::{simulate_continuous, simulate_sampled, AcrobotParams, Integrator, Plant, SampledOptions, SimError, ZeroTorque};
+use acrobot_sim::{
+    simulate_continuous, simulate_sampled, AcrobotParams, Integrator, Plant, SampledOptions, SimError, ZeroTorque,
+};
 use proptest::prelude::*;
 
 fn state() -> impl Strategy<Value = State> {
@@ -15,7 +17,18 @@ fn state() -> impl Strategy<Value = State> {
 /// Physically valid parameter sets around the course values.
 fn params() -> impl Strategy<Value = AcrobotParams> {
     (0.3..3.0f64, 0.3..3.0f64, 0.5..2.0f64, 0.5..2.0f64, 0.1..0.9f64, 0.1..0.9f64, 0.05..2.0f64, 0.05..2.0f64).prop_map(
-        |(m1, m2, l1, l2, f1, f2, i1, i2)| AcrobotParams { m1, m2, l1, l2, lc1: f1 * l1, lc2: f2 * l2, i1, i2, g: 9.81, ..AcrobotParams::default() },
+        |(m1, m2, l1, l2, f1, f2, i1, i2)| AcrobotParams {
+            m1,
+            m2,
+            l1,
+            l2,
+            lc1: f1 * l1,
+            lc2: f2 * l2,
+            i1,
+            i2,
+            g: 9.81,
+            ..AcrobotParams::default()
+        },
     )
 }
 
@@ -87,7 +100,10 @@ fn rk4_is_fourth_order() {
     let p = AcrobotParams::default();
     let x0 = State::new(0.3, 0.4, 0.0, 0.0);
     let mut f = |_t: f64, x: &State| dynamics(&p, x, 0.0);
-    let reference = Rk45::new(Rk45Options { rtol: 1e-13, atol: 1e-13, ..Default::default() }).unwrap().solve_final(f, 0.0, &x0, 1.0).unwrap();
+    let reference = Rk45::new(Rk45Options { rtol: 1e-13, atol: 1e-13, ..Default::default() })
+        .unwrap()
+        .solve_final(f, 0.0, &x0, 1.0)
+        .unwrap();
     let e1 = (rk4_integrate(&mut f, 0.0, &x0, 1.0 / 50.0, 50) - reference).norm();
     let e2 = (rk4_integrate(&mut f, 0.0, &x0, 1.0 / 100.0, 100) - reference).norm();
     let ratio = e1 / e2;
@@ -109,11 +125,19 @@ fn bad_input_gets_typed_errors_not_panics() {
         assert!(matches!(Rk45::new(o), Err(SimError::InvalidSettings(_))), "{o:?}");
     }
     let solver = Rk45::new(Rk45Options::course()).unwrap();
-    assert!(matches!(solver.solve(|_t, x: &State| dynamics(&p, x, 0.0), 0.0, &nan, 1.0), Err(SimError::NonFinite { .. })));
-    assert!(matches!(solver.solve(|_t, x: &State| dynamics(&p, x, 0.0), 0.0, &State::zeros(), f64::INFINITY), Err(SimError::InvalidSettings(_))));
+    assert!(matches!(
+        solver.solve(|_t, x: &State| dynamics(&p, x, 0.0), 0.0, &nan, 1.0),
+        Err(SimError::NonFinite { .. })
+    ));
+    assert!(matches!(
+        solver.solve(|_t, x: &State| dynamics(&p, x, 0.0), 0.0, &State::zeros(), f64::INFINITY),
+        Err(SimError::InvalidSettings(_))
+    ));
     // A right-hand side that blows up ends in an error, not an endless loop or a panic.
     let blow = Rk45::new(Rk45Options { max_steps: 10_000, ..Rk45Options::course() }).unwrap();
-    assert!(blow.solve(|_t, x: &State| x.map(|v| v * v * 1e3 + 1.0), 0.0, &State::new(1.0, 1.0, 1.0, 1.0), 10.0).is_err());
+    assert!(blow
+        .solve(|_t, x: &State| x.map(|v| v * v * 1e3 + 1.0), 0.0, &State::new(1.0, 1.0, 1.0, 1.0), 10.0)
+        .is_err());
     // The plant stepper.
     let plant = Plant::new(p, Integrator::default()).unwrap();
     assert!(matches!(plant.step(0.0, &nan, 0.0, 0.01), Err(SimError::NonFinite { .. })));
@@ -125,7 +149,20 @@ fn bad_input_gets_typed_errors_not_panics() {
     // The loops.
     assert!(simulate_sampled(&plant, &mut ZeroTorque, &nan, &SampledOptions::new(0.01, 1.0)).is_err());
     assert!(simulate_sampled(&plant, &mut ZeroTorque, &State::zeros(), &SampledOptions::new(0.0, 1.0)).is_err());
-    assert!(simulate_sampled(&plant, &mut ZeroTorque, &State::zeros(), &SampledOptions::new(0.01, 1.0).with_u_max(f64::NAN)).is_err());
-    assert!(simulate_continuous(&AcrobotParams { i1: 0.0, ..p }, |_, _| 0.0, &State::zeros(), 1.0, Rk45Options::course()).is_err());
+    assert!(simulate_sampled(
+        &plant,
+        &mut ZeroTorque,
+        &State::zeros(),
+        &SampledOptions::new(0.01, 1.0).with_u_max(f64::NAN)
+    )
+    .is_err());
+    assert!(simulate_continuous(
+        &AcrobotParams { i1: 0.0, ..p },
+        |_, _| 0.0,
+        &State::zeros(),
+        1.0,
+        Rk45Options::course()
+    )
+    .is_err());
     assert!(AcrobotParams::preset("moon").is_err());
 }

@@ -33,12 +33,14 @@ use std::str::FromStr;
 use acrobot_control::energy::{EnergySettings, EnergySwingUp};
 use acrobot_control::estimator::{Estimated, EstimatorSettings, StateEstimator};
 use acrobot_control::fallback::{FallbackSettings, TrackOrEnergy};
-use acrobot_control::tvlqr::{TvlqrController, TvlqrSettings};
-use acrobot_control::hybrid::{basin_slice, estimate_basin, BasinEstimate, BasinSettings, HybridController, Switcher, SwitcherSettings};
+use acrobot_control::hybrid::{
+    basin_slice, estimate_basin, BasinEstimate, BasinSettings, HybridController, Switcher, SwitcherSettings,
+};
 use acrobot_control::lqr::{diag_q, LqrController};
 use acrobot_control::mpc::{MpcSettings, MpcTracker, Terminal};
 use acrobot_control::reference::Reference;
 use acrobot_control::trajectory::ReferenceTrajectory;
+use acrobot_control::tvlqr::{TvlqrController, TvlqrSettings};
 use acrobot_rl::hybrid_rl::{RlHybridSettings, RlPolicies};
 use acrobot_sim::metrics::UprightRegion;
 use acrobot_sim::model::upright;
@@ -262,8 +264,10 @@ pub fn switch_level(
     let plant = Plant::new(*params, Integrator::Rk4 { substeps: 10 })?;
     let bs = BasinSettings { period, u_max, ..Default::default() };
     let region = UprightRegion::default();
-    let basin = estimate_basin(&plant, &mut lqr, &region, &upright(), &sol.s, samples.max(1), seed, &bs).map_err(|e| err(&e))?;
-    let slice = basin_slice(&plant, &mut lqr, &upright(), 2.0 * region.th1, 2.0 * region.th2, grid.max(2), &bs).map_err(|e| err(&e))?;
+    let basin = estimate_basin(&plant, &mut lqr, &region, &upright(), &sol.s, samples.max(1), seed, &bs)
+        .map_err(|e| err(&e))?;
+    let slice = basin_slice(&plant, &mut lqr, &upright(), 2.0 * region.th1, 2.0 * region.th2, grid.max(2), &bs)
+        .map_err(|e| err(&e))?;
     let min_failed_slice = slice
         .iter()
         .filter(|(a, b, c)| !*c && a.abs() < region.th1 && b.abs() < region.th2)
@@ -297,13 +301,37 @@ impl MpcLqrDesign {
         let q = diag_q(&options.q).map_err(|e| err(&e))?;
         let terminal = match options.terminal.as_str() {
             "sweep" => Terminal::RiccatiSweep { extension_s: 10.0 },
-            "lqr" => Terminal::Fixed { p: LqrController::upright_with_solution(&p, &q, options.r, Some(options.u_max)).map_err(|e| err(&e))?.1.s },
+            "lqr" => Terminal::Fixed {
+                p: LqrController::upright_with_solution(&p, &q, options.r, Some(options.u_max))
+                    .map_err(|e| err(&e))?
+                    .1
+                    .s,
+            },
             other => return Err(StudyError::bad("terminal", format!("`{other}`: expected sweep or lqr"))),
         };
-        let mpc = MpcSettings { horizon: options.horizon, period: options.period, q, r: options.r, terminal, u_max: options.u_max, max_time_s: options.max_time_s, ..Default::default() };
+        let mpc = MpcSettings {
+            horizon: options.horizon,
+            period: options.period,
+            q,
+            r: options.r,
+            terminal,
+            u_max: options.u_max,
+            max_time_s: options.max_time_s,
+            ..Default::default()
+        };
         mpc.validate().map_err(|e| err(&e))?;
         let o = &options;
-        let switch = switch_level(&p, &o.lqr_q, o.lqr_r, o.period, o.u_max, o.basin_samples, o.basin_seed, o.basin_grid, o.enter_level)?;
+        let switch = switch_level(
+            &p,
+            &o.lqr_q,
+            o.lqr_r,
+            o.period,
+            o.u_max,
+            o.basin_samples,
+            o.basin_seed,
+            o.basin_grid,
+            o.enter_level,
+        )?;
         let switcher = SwitcherSettings::new(switch.s, switch.level);
         switcher.validate().map_err(|e| err(&e))?;
         Ok(Self { options, reference, mpc, switch, switcher })
@@ -475,8 +503,15 @@ pub struct RlDesign {
 impl RlDesign {
     pub fn new(options: RlOptions) -> Result<Self> {
         let (sw, ba) = (artifact(&options.swingup_policy), artifact(&options.balance_policy));
-        let policies = RlPolicies::load(&sw, &ba).map_err(|e| StudyError::design("rl", format!("{} and {}: {e}", sw.display(), ba.display())))?;
-        let settings = RlHybridSettings { lqr_q: options.lqr_q, lqr_r: options.lqr_r, enter_level: options.enter_level, u_max: options.u_max, ..Default::default() };
+        let policies = RlPolicies::load(&sw, &ba)
+            .map_err(|e| StudyError::design("rl", format!("{} and {}: {e}", sw.display(), ba.display())))?;
+        let settings = RlHybridSettings {
+            lqr_q: options.lqr_q,
+            lqr_r: options.lqr_r,
+            enter_level: options.enter_level,
+            u_max: options.u_max,
+            ..Default::default()
+        };
         settings.validate().map_err(|e| StudyError::design("rl", e))?;
         Ok(Self { options, policies, settings })
     }
@@ -511,7 +546,8 @@ impl Design {
     pub fn lqr(options: LqrOptions, params: AcrobotParams) -> Result<Self> {
         let q = diag_q(&options.q).map_err(|e| StudyError::design("lqr", e))?;
         positive("period", options.period)?;
-        let lqr = LqrController::upright(&params, &q, options.r, Some(options.u_max)).map_err(|e| StudyError::design("lqr", e))?;
+        let lqr = LqrController::upright(&params, &q, options.r, Some(options.u_max))
+            .map_err(|e| StudyError::design("lqr", e))?;
         Ok(Design::Lqr { options, lqr, params })
     }
 

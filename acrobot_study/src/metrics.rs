@@ -47,7 +47,12 @@ impl RunRecord {
     pub fn from_trajectory(label: impl Into<String>, params: AcrobotParams, traj: &Trajectory, hybrid: bool) -> Self {
         let modes = traj.t.iter().zip(&traj.controls).map(|(t, c)| (*t, c.mode)).collect();
         let solver = |s: SolverStatus| s != SolverStatus::NotApplicable;
-        let solve_times = traj.controls.iter().filter(|c| solver(c.status) && c.mode == Mode::Swingup).map(|c| c.solve_time_s).collect();
+        let solve_times = traj
+            .controls
+            .iter()
+            .filter(|c| solver(c.status) && c.mode == Mode::Swingup)
+            .map(|c| c.solve_time_s)
+            .collect();
         Self {
             label: label.into(),
             params,
@@ -204,7 +209,9 @@ impl BatchSummary {
             runs: runs.len(),
             successes: ok.len(),
             success_rate: if runs.is_empty() { 0.0 } else { ok.len() as f64 / runs.len() as f64 },
-            median_time_to_upright_s: median(ok.iter().filter_map(|r| r.switch_time_s.or(r.verdict.reached_s)).collect()),
+            median_time_to_upright_s: median(
+                ok.iter().filter_map(|r| r.switch_time_s.or(r.verdict.reached_s)).collect(),
+            ),
             median_stayed_from_s: median(ok.iter().filter_map(|r| r.verdict.stayed_from_s).collect()),
             median_energy: median(ok.iter().map(|r| r.energy).collect()),
             max_abs_u: ok.iter().map(|r| r.max_abs_u).reduce(f64::max),

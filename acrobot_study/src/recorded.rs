@@ -76,19 +76,22 @@ pub struct RunSeries {
     pub counts: BTreeMap<String, u64>,
 }
 
-
 impl RunSeries {
     /// The run has joint states.
     pub fn require_states(&self) -> Result<()> {
         if self.t.is_empty() {
-            return Err(StudyError::Io { path: self.path.display().to_string(), reason: "no sensor_msgs/msg/JointState messages on /joint_states".into() });
+            return Err(StudyError::Io {
+                path: self.path.display().to_string(),
+                reason: "no sensor_msgs/msg/JointState messages on /joint_states".into(),
+            });
         }
         Ok(())
     }
 
     /// The hybrid's decisions, when the bag has `HybridStatus` samples.
     pub fn hybrid_modes(&self) -> Option<Vec<(f64, Mode)>> {
-        (!self.hybrid.is_empty()).then(|| self.hybrid.iter().map(|h| (h.t, Mode::parse(&h.mode).unwrap_or(Mode::Other))).collect())
+        (!self.hybrid.is_empty())
+            .then(|| self.hybrid.iter().map(|h| (h.t, Mode::parse(&h.mode).unwrap_or(Mode::Other))).collect())
     }
 }
 
@@ -131,7 +134,14 @@ impl Stats {
             let hi = pos.ceil() as usize;
             v[lo] + (v[hi] - v[lo]) * (pos - lo as f64)
         };
-        Self { count: n, min: v[0], max: v[n - 1], mean: v.iter().sum::<f64>() / n as f64, median: q(0.5), p95: q(0.95) }
+        Self {
+            count: n,
+            min: v[0],
+            max: v[n - 1],
+            mean: v.iter().sum::<f64>() / n as f64,
+            median: q(0.5),
+            p95: q(0.95),
+        }
     }
 }
 
@@ -198,7 +208,8 @@ pub fn compute(run: &RunSeries, settings: &MetricsSettings) -> Result<RunMetrics
         }
     }
     let st = settling_times(t, &run.x, &upright());
-    let time_to_settle_s = if st.iter().all(|s| s.is_some()) { st.iter().flatten().copied().reduce(f64::max) } else { None };
+    let time_to_settle_s =
+        if st.iter().all(|s| s.is_some()) { st.iter().flatten().copied().reduce(f64::max) } else { None };
     let mut int_u2 = 0.0;
     for k in 0..n.saturating_sub(1) {
         let u = run.u_applied[k];
@@ -227,7 +238,12 @@ pub fn compute(run: &RunSeries, settings: &MetricsSettings) -> Result<RunMetrics
         longest_upright_s: longest,
         int_u2,
         peak_abs_u,
-        tip_height: TipStats { min: ts.min, max: ts.max, mean: ts.mean, final_value: *tips.last().unwrap_or(&f64::NAN) },
+        tip_height: TipStats {
+            min: ts.min,
+            max: ts.max,
+            mean: ts.mean,
+            final_value: *tips.last().unwrap_or(&f64::NAN),
+        },
         mode_switches,
         solve_time: {
             // Solver answers only (MPC, OCP-based), when there are any: static laws report

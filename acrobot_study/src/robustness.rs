@@ -51,7 +51,13 @@ pub enum Criterion {
 }
 
 impl Criterion {
-    pub const ALL: [Criterion; 5] = [Criterion::Model, Criterion::VelocityNoise, Criterion::TorqueNoise, Criterion::TorqueResponse, Criterion::Delay];
+    pub const ALL: [Criterion; 5] = [
+        Criterion::Model,
+        Criterion::VelocityNoise,
+        Criterion::TorqueNoise,
+        Criterion::TorqueResponse,
+        Criterion::Delay,
+    ];
 
     pub fn as_str(&self) -> &'static str {
         match self {
@@ -83,7 +89,12 @@ impl FromStr for Criterion {
     type Err = StudyError;
     fn from_str(s: &str) -> Result<Self> {
         Self::ALL.into_iter().find(|c| c.as_str() == s).ok_or_else(|| {
-            StudyError::bad("criterion", format!("unknown criterion `{s}` (expected model, velocity_noise, torque_noise, torque_response or delay)"))
+            StudyError::bad(
+                "criterion",
+                format!(
+                    "unknown criterion `{s}` (expected model, velocity_noise, torque_noise, torque_response or delay)"
+                ),
+            )
         })
     }
 }
@@ -104,8 +115,17 @@ pub enum ModelParam {
 }
 
 impl ModelParam {
-    pub const ALL: [ModelParam; 9] =
-        [ModelParam::M1Lc1, ModelParam::I1, ModelParam::B1, ModelParam::Cf1, ModelParam::M2Lc2, ModelParam::M2, ModelParam::I2, ModelParam::B2, ModelParam::Cf2];
+    pub const ALL: [ModelParam; 9] = [
+        ModelParam::M1Lc1,
+        ModelParam::I1,
+        ModelParam::B1,
+        ModelParam::Cf1,
+        ModelParam::M2Lc2,
+        ModelParam::M2,
+        ModelParam::I2,
+        ModelParam::B2,
+        ModelParam::Cf2,
+    ];
 
     pub fn as_str(&self) -> &'static str {
         match self {
@@ -159,7 +179,8 @@ impl Range {
     /// Parse `LO:HI`.
     pub fn parse(field: &str, s: &str) -> Result<Self> {
         let (a, b) = s.split_once(':').ok_or_else(|| StudyError::bad(field, format!("`{s}`: expected LO:HI")))?;
-        let num = |v: &str| v.trim().parse::<f64>().map_err(|_| StudyError::bad(field, format!("`{v}` is not a number")));
+        let num =
+            |v: &str| v.trim().parse::<f64>().map_err(|_| StudyError::bad(field, format!("`{v}` is not a number")));
         let r = Self::new(num(a)?, num(b)?);
         r.validate(field)?;
         Ok(r)
@@ -234,10 +255,17 @@ impl Protocol {
         if self.criteria.is_empty() {
             return Err(StudyError::bad("criteria", "none selected"));
         }
-        for (n, r) in [("model", self.model_factor), ("damping", self.damping), ("friction", self.friction), ("velocity_noise", self.velocity_noise)] {
+        for (n, r) in [
+            ("model", self.model_factor),
+            ("damping", self.damping),
+            ("friction", self.friction),
+            ("velocity_noise", self.velocity_noise),
+        ] {
             r.validate(n)?;
         }
-        for (n, r) in [("torque_noise", self.torque_noise), ("torque_response", self.torque_response), ("delay", self.delay)] {
+        for (n, r) in
+            [("torque_noise", self.torque_noise), ("torque_response", self.torque_response), ("delay", self.delay)]
+        {
             r.validate(n)?;
         }
         if self.model_factor.lo <= 0.0 {
@@ -264,7 +292,12 @@ impl Protocol {
                             ModelParam::Cf1 | ModelParam::Cf2 => self.friction,
                             _ => self.model_factor,
                         };
-                        out.extend(r.levels(self.levels).into_iter().map(|level| Job { criterion: c, param: Some(p), level, rep: 0 }));
+                        out.extend(r.levels(self.levels).into_iter().map(|level| Job {
+                            criterion: c,
+                            param: Some(p),
+                            level,
+                            rep: 0,
+                        }));
                     }
                 }
                 _ => {
@@ -352,7 +385,11 @@ pub struct RobustnessResult {
 }
 
 /// Run the protocol on `design`. `progress(done, total)` is called after every run.
-pub fn evaluate(design: &Design, protocol: &Protocol, progress: &(dyn Fn(usize, usize) + Sync)) -> Result<RobustnessResult> {
+pub fn evaluate(
+    design: &Design,
+    protocol: &Protocol,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<RobustnessResult> {
     protocol.validate()?;
     let jobs = protocol.jobs();
     let total = jobs.len();
@@ -367,7 +404,9 @@ pub fn evaluate(design: &Design, protocol: &Protocol, progress: &(dyn Fn(usize, 
             sc.starts = Starts::Nominal;
             let mut d = Disturbances::default();
             match job.criterion {
-                Criterion::Model => sc.plant = Some(job.param.expect("model jobs name a parameter").apply(&model, job.level)),
+                Criterion::Model => {
+                    sc.plant = Some(job.param.expect("model jobs name a parameter").apply(&model, job.level))
+                }
                 Criterion::VelocityNoise => d.velocity_noise = job.level,
                 Criterion::TorqueNoise => d.torque_noise = job.level,
                 Criterion::TorqueResponse => d.torque_response = job.level,
@@ -392,7 +431,13 @@ fn score(controller: &'static str, protocol: &Protocol, jobs: &[Job], outcomes: 
                 l.successes += *ok as usize;
                 l.runs += 1;
             }
-            _ => list.push(LevelResult { param: job.param, level: job.level, success: false, successes: *ok as usize, runs: 1 }),
+            _ => list.push(LevelResult {
+                param: job.param,
+                level: job.level,
+                success: false,
+                successes: *ok as usize,
+                runs: 1,
+            }),
         }
     }
     for list in levels.values_mut() {
@@ -409,13 +454,22 @@ fn score(controller: &'static str, protocol: &Protocol, jobs: &[Job], outcomes: 
         criteria.set(c, frac(&list.iter().collect::<Vec<_>>()));
         if c == Criterion::Model {
             for p in ModelParam::ALL {
-                model_parameters.insert(p.as_str(), frac(&list.iter().filter(|l| l.param == Some(p)).collect::<Vec<_>>()));
+                model_parameters
+                    .insert(p.as_str(), frac(&list.iter().filter(|l| l.param == Some(p)).collect::<Vec<_>>()));
             }
         }
     }
     let run: Vec<f64> = protocol.criteria.iter().filter_map(|c| criteria.get(*c)).collect();
     let overall = run.iter().sum::<f64>() / run.len().max(1) as f64;
-    RobustnessResult { controller, criteria, overall, levels, model_parameters, runs: jobs.len(), protocol: protocol.clone() }
+    RobustnessResult {
+        controller,
+        criteria,
+        overall,
+        levels,
+        model_parameters,
+        runs: jobs.len(),
+        protocol: protocol.clone(),
+    }
 }
 
 /// Success against level, one panel per criterion (one per model parameter), the
@@ -441,11 +495,16 @@ pub fn plot(results: &[RobustnessResult], path: &std::path::Path) -> Result<()> 
             for p in ModelParam::ALL {
                 let unit = if p.is_scaled() { "factor of the nominal value" } else { "value" };
                 add(format!("model: {}", p.as_str()), unit, &|r| {
-                    r.levels.get("model").map(|ls| ls.iter().filter(|l| l.param == Some(p)).map(|l| (l.level, frac(l))).collect()).unwrap_or_default()
+                    r.levels
+                        .get("model")
+                        .map(|ls| ls.iter().filter(|l| l.param == Some(p)).map(|l| (l.level, frac(l))).collect())
+                        .unwrap_or_default()
                 });
             }
         } else {
-            add(c.as_str().to_string(), c.unit(), &|r| r.levels.get(c.as_str()).map(|ls| ls.iter().map(|l| (l.level, frac(l))).collect()).unwrap_or_default());
+            add(c.as_str().to_string(), c.unit(), &|r| {
+                r.levels.get(c.as_str()).map(|ls| ls.iter().map(|l| (l.level, frac(l))).collect()).unwrap_or_default()
+            });
         }
     }
     acrobot_viz::save_panels(path, "Robustness: success against the perturbation level", &panels, 4)?;
@@ -470,12 +529,20 @@ pub fn table(results: &[RobustnessResult]) -> String {
         );
     }
     let (name, v, overall) = LEADERBOARD_BEST;
-    s += &format!("| {name} | {} | {} | {} | {} | {} | {overall:.3} |\n", pct(Some(v[0])), pct(Some(v[1])), pct(Some(v[2])), pct(Some(v[3])), pct(Some(v[4])));
+    s += &format!(
+        "| {name} | {} | {} | {} | {} | {} | {overall:.3} |\n",
+        pct(Some(v[0])),
+        pct(Some(v[1])),
+        pct(Some(v[2])),
+        pct(Some(v[3])),
+        pct(Some(v[4]))
+    );
     s
 }
 
 /// The leaderboard's published best acrobot entry (robustness_v1, TVLQR), for comparison.
-pub const LEADERBOARD_BEST: (&str, [f64; 5], f64) = ("TVLQR (RealAIGym leaderboard)", [0.59, 0.95, 1.00, 1.00, 0.76], 0.861);
+pub const LEADERBOARD_BEST: (&str, [f64; 5], f64) =
+    ("TVLQR (RealAIGym leaderboard)", [0.59, 0.95, 1.00, 1.00, 0.76], 0.861);
 
 #[cfg(test)]
 mod tests {
@@ -498,7 +565,12 @@ mod tests {
 
     #[test]
     fn scores_follow_the_leaderboard() {
-        let p = Protocol { criteria: vec![Criterion::TorqueNoise, Criterion::Delay], levels: 2, repetitions: 3, ..Default::default() };
+        let p = Protocol {
+            criteria: vec![Criterion::TorqueNoise, Criterion::Delay],
+            levels: 2,
+            repetitions: 3,
+            ..Default::default()
+        };
         let jobs = p.jobs();
         assert_eq!(jobs.len(), 2 * 3 + 2);
         // Noise level 0: 2 of 3 succeed → success; level 1: 1 of 3 → failure. Delay: ok, fail.

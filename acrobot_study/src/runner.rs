@@ -64,7 +64,14 @@ pub fn run_verdict(design: &Design, scenario: &Scenario, x0: &State, seed: u64, 
     run_with(design, scenario, x0, seed, run, true)
 }
 
-fn run_with(design: &Design, scenario: &Scenario, x0: &State, seed: u64, run: usize, early_stop: bool) -> Result<RunResult> {
+fn run_with(
+    design: &Design,
+    scenario: &Scenario,
+    x0: &State,
+    seed: u64,
+    run: usize,
+    early_stop: bool,
+) -> Result<RunResult> {
     scenario.validate()?;
     let period = period_of(design, scenario)?;
     let model = design.model();
@@ -73,7 +80,9 @@ fn run_with(design: &Design, scenario: &Scenario, x0: &State, seed: u64, run: us
     let mut controller = design.build()?;
     let traj = if early_stop {
         let (c, last) = (scenario.criterion, opts.steps() as f64 * period);
-        simulate_sampled_until(&plant, controller.as_mut(), x0, &opts, &mut |t, x| t > last - c.hold_s + 1e-9 && !c.region.contains(x))?
+        simulate_sampled_until(&plant, controller.as_mut(), x0, &opts, &mut |t, x| {
+            t > last - c.hold_s + 1e-9 && !c.region.contains(x)
+        })?
     } else {
         simulate_sampled(&plant, controller.as_mut(), x0, &opts)?
     };
@@ -98,7 +107,11 @@ pub fn run_batch(design: &Design, scenario: &Scenario, n: usize, seed: u64) -> R
         .par_iter()
         .enumerate()
         .map(|(i, x0)| {
-            run_one(design, scenario, x0, seed, i).map(|r| BatchRow { run: i, x0: [x0[0], x0[1], x0[2], x0[3]], metrics: r.metrics })
+            run_one(design, scenario, x0, seed, i).map(|r| BatchRow {
+                run: i,
+                x0: [x0[0], x0[1], x0[2], x0[3]],
+                metrics: r.metrics,
+            })
         })
         .collect::<Result<_>>()?;
     let metrics: Vec<RunMetrics> = runs.iter().map(|r| r.metrics.clone()).collect();

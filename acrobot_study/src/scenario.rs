@@ -103,7 +103,9 @@ impl Scenario {
             p.validate().map_err(|e| StudyError::bad("plant", e.to_string()))?;
         }
         match self.starts {
-            Starts::Fixed { x0 } if x0.iter().any(|v| !v.is_finite()) => return Err(StudyError::bad("starts.x0", "must be finite")),
+            Starts::Fixed { x0 } if x0.iter().any(|v| !v.is_finite()) => {
+                return Err(StudyError::bad("starts.x0", "must be finite"))
+            }
             Starts::Perturbed { amplitude } => {
                 non_negative("starts.amplitude", amplitude)?;
             }
@@ -167,7 +169,12 @@ pub fn perturbed(center: &State, n: usize, seed: u64, amp: f64) -> Vec<State> {
     let mut rng = Pcg64::seed_from_u64(seed);
     (0..n)
         .map(|_| {
-            let d = State::new(rng.gen_range(-amp..=amp), rng.gen_range(-amp..=amp), rng.gen_range(-amp..=amp), rng.gen_range(-amp..=amp));
+            let d = State::new(
+                rng.gen_range(-amp..=amp),
+                rng.gen_range(-amp..=amp),
+                rng.gen_range(-amp..=amp),
+                rng.gen_range(-amp..=amp),
+            );
             center + d
         })
         .collect()
@@ -194,7 +201,12 @@ mod tests {
         // The draw acrobot hybrid always made: four uniform components per start, in order.
         let a = perturbed(&State::zeros(), 3, 7, 0.05);
         let mut rng = Pcg64::seed_from_u64(7);
-        let first = State::new(rng.gen_range(-0.05..=0.05), rng.gen_range(-0.05..=0.05), rng.gen_range(-0.05..=0.05), rng.gen_range(-0.05..=0.05));
+        let first = State::new(
+            rng.gen_range(-0.05..=0.05),
+            rng.gen_range(-0.05..=0.05),
+            rng.gen_range(-0.05..=0.05),
+            rng.gen_range(-0.05..=0.05),
+        );
         assert_eq!(a[0], first);
         assert!(a.iter().all(|x| x.iter().all(|v| v.abs() <= 0.05)));
     }

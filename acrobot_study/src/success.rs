@@ -113,7 +113,13 @@ pub struct Verdict {
 /// decisions as (time, mode) pairs (None for a controller that has no modes).
 pub fn judge(t: &[f64], x: &[State], modes: Option<&[(f64, Mode)]>, c: &SuccessCriterion) -> Verdict {
     let n = t.len().min(x.len());
-    let fail = |f, reached_s, stayed_from_s, held_s| Verdict { success: false, reached_s, stayed_from_s, held_s, failure: Some(f) };
+    let fail = |f, reached_s, stayed_from_s, held_s| Verdict {
+        success: false,
+        reached_s,
+        stayed_from_s,
+        held_s,
+        failure: Some(f),
+    };
     if n == 0 {
         return fail(Failure::Empty, None, None, 0.0);
     }
@@ -148,7 +154,10 @@ pub fn judge(t: &[f64], x: &[State], modes: Option<&[(f64, Mode)]>, c: &SuccessC
 pub fn check_duration(duration: f64, c: &SuccessCriterion) -> Result<()> {
     positive("duration", duration)?;
     if duration < c.hold_s {
-        return Err(StudyError::bad("duration", format!("{duration} s is shorter than the required {} s hold", c.hold_s)));
+        return Err(StudyError::bad(
+            "duration",
+            format!("{duration} s is shorter than the required {} s hold", c.hold_s),
+        ));
     }
     Ok(())
 }
@@ -170,15 +179,18 @@ mod tests {
     fn needs_the_final_hold_the_final_tolerance_and_the_stabilizing_mode() {
         let c = SuccessCriterion::default();
         // Reached at 1 s, left at 2 s, back from 3 s to 14 s: held 11 s.
-        let mut s: Vec<(f64, State)> = (0..=14).map(|k| (k as f64, if k == 0 || k == 2 { State::zeros() } else { up(0.0) })).collect();
+        let mut s: Vec<(f64, State)> =
+            (0..=14).map(|k| (k as f64, if k == 0 || k == 2 { State::zeros() } else { up(0.0) })).collect();
         let (t, x) = run(&s);
         let v = judge(&t, &x, None, &c);
         assert!(v.success, "{v:?}");
         assert_eq!((v.reached_s, v.stayed_from_s, v.held_s), (Some(1.0), Some(3.0), 11.0));
         // Modes: swing-up until 5 s, then stabilize → success; swing-up inside the window → failure.
-        let modes: Vec<(f64, Mode)> = t.iter().map(|tk| (*tk, if *tk < 4.0 { Mode::Swingup } else { Mode::Stabilize })).collect();
+        let modes: Vec<(f64, Mode)> =
+            t.iter().map(|tk| (*tk, if *tk < 4.0 { Mode::Swingup } else { Mode::Stabilize })).collect();
         assert!(judge(&t, &x, Some(&modes), &c).success);
-        let late: Vec<(f64, Mode)> = t.iter().map(|tk| (*tk, if *tk < 5.0 { Mode::Swingup } else { Mode::Stabilize })).collect();
+        let late: Vec<(f64, Mode)> =
+            t.iter().map(|tk| (*tk, if *tk < 5.0 { Mode::Swingup } else { Mode::Stabilize })).collect();
         assert_eq!(judge(&t, &x, Some(&late), &c).failure, Some(Failure::NotStabilizing));
         // In the region but 0.2 rad off at the end: outside ε.
         s.last_mut().unwrap().1 = up(0.2);

@@ -33,10 +33,20 @@ impl Default for AnimOptions {
 }
 
 /// Write a GIF of the run (t[k], x[k]) to `path`.
-pub fn animate_acrobot(path: &Path, params: &AcrobotParams, t: &[f64], x: &[State], opts: &AnimOptions) -> Result<(), VizError> {
+pub fn animate_acrobot(
+    path: &Path,
+    params: &AcrobotParams,
+    t: &[f64],
+    x: &[State],
+    opts: &AnimOptions,
+) -> Result<(), VizError> {
     font::ensure();
     if t.len() != x.len() || t.is_empty() {
-        return Err(VizError::Data(format!("animation needs matching non-empty t and x (got {} and {})", t.len(), x.len())));
+        return Err(VizError::Data(format!(
+            "animation needs matching non-empty t and x (got {} and {})",
+            t.len(),
+            x.len()
+        )));
     }
     if let Some(l) = &opts.labels {
         if l.len() != t.len() {
@@ -71,7 +81,10 @@ pub fn animate_acrobot(path: &Path, params: &AcrobotParams, t: &[f64], x: &[Stat
         .collect();
     let tips: Vec<(f64, f64)> = x.iter().map(|s| link_positions(params, s)[1]).collect();
     let reach = (params.l1 + params.l2) * 1.15;
-    let angle_range = x.iter().flat_map(|s| [s[0], s[1]]).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    let angle_range = x
+        .iter()
+        .flat_map(|s| [s[0], s[1]])
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
     let angle_range = if angle_range.0.is_finite() { (angle_range.0 - 0.3, angle_range.1 + 0.3) } else { (-4.0, 4.0) };
 
     let root = BitMapBackend::gif(path, opts.size, delay_ms).map_err(draw_err(path))?.into_drawing_area();
@@ -111,15 +124,29 @@ fn draw_frame<DB: DrawingBackend>(
     let n = k.saturating_sub(start).max(1);
     for i in start..k {
         let alpha = 0.1 + 0.8 * ((i - start) as f64 / n as f64);
-        c.draw_series(std::iter::once(PathElement::new(vec![tips[i], tips[i + 1]], ShapeStyle::from(&RGBColor(0, 158, 115).mix(alpha)).stroke_width(2))))?;
+        c.draw_series(std::iter::once(PathElement::new(
+            vec![tips[i], tips[i + 1]],
+            ShapeStyle::from(&RGBColor(0, 158, 115).mix(alpha)).stroke_width(2),
+        )))?;
     }
     let [(x1, y1), (x2, y2)] = link_positions(params, &x[k]);
-    c.draw_series(std::iter::once(PathElement::new(vec![(0.0, 0.0), (x1, y1)], ShapeStyle::from(&RGBColor(0, 114, 178)).stroke_width(6))))?;
-    c.draw_series(std::iter::once(PathElement::new(vec![(x1, y1), (x2, y2)], ShapeStyle::from(&RGBColor(213, 94, 0)).stroke_width(6))))?;
+    c.draw_series(std::iter::once(PathElement::new(
+        vec![(0.0, 0.0), (x1, y1)],
+        ShapeStyle::from(&RGBColor(0, 114, 178)).stroke_width(6),
+    )))?;
+    c.draw_series(std::iter::once(PathElement::new(
+        vec![(x1, y1), (x2, y2)],
+        ShapeStyle::from(&RGBColor(213, 94, 0)).stroke_width(6),
+    )))?;
     c.draw_series([(0.0, 0.0), (x1, y1)].into_iter().map(|p| Circle::new(p, 6, BLACK.filled())))?;
     c.draw_series(std::iter::once(Circle::new((x2, y2), 7, RGBColor(0, 158, 115).filled())))?;
     let top = params.l1 + params.l2;
-    c.draw_series(DashedLineSeries::new(vec![(-reach, top), (reach, top)], 5, 4, ShapeStyle::from(&RGBColor(200, 30, 30).mix(0.5))))?;
+    c.draw_series(DashedLineSeries::new(
+        vec![(-reach, top), (reach, top)],
+        5,
+        4,
+        ShapeStyle::from(&RGBColor(200, 30, 30).mix(0.5)),
+    ))?;
 
     let t_end = t.last().copied().unwrap_or(1.0).max(t[0] + 1e-9);
     let mut ch = ChartBuilder::on(&right)
@@ -128,7 +155,12 @@ fn draw_frame<DB: DrawingBackend>(
         .x_label_area_size(30)
         .y_label_area_size(44)
         .build_cartesian_2d(t[0]..t_end, angle_range.0..angle_range.1)?;
-    ch.configure_mesh().light_line_style(WHITE).x_desc("time [s]").y_desc("angle [rad]").label_style(("sans-serif", 12)).draw()?;
+    ch.configure_mesh()
+        .light_line_style(WHITE)
+        .x_desc("time [s]")
+        .y_desc("angle [rad]")
+        .label_style(("sans-serif", 12))
+        .draw()?;
     // At most ~400 points per curve: the history is thinned, the current sample kept.
     let stride = (k / 400).max(1);
     let idx = || (0..=k).step_by(stride).chain(std::iter::once(k));

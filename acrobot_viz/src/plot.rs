@@ -125,7 +125,12 @@ pub fn save_panels(path: &Path, title: &str, panels: &[Panel], columns: usize) -
     for p in panels {
         for s in &p.series {
             if s.x.len() != s.y.len() {
-                return Err(VizError::Data(format!("series `{}` has {} x and {} y values", s.name, s.x.len(), s.y.len())));
+                return Err(VizError::Data(format!(
+                    "series `{}` has {} x and {} y values",
+                    s.name,
+                    s.x.len(),
+                    s.y.len()
+                )));
             }
         }
     }
@@ -154,7 +159,13 @@ pub fn save_panels(path: &Path, title: &str, panels: &[Panel], columns: usize) -
 
 type DrawResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
 
-fn draw_grid<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str, panels: &[Panel], rows: usize, columns: usize) -> DrawResult<DB> {
+fn draw_grid<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    panels: &[Panel],
+    rows: usize,
+    columns: usize,
+) -> DrawResult<DB> {
     root.fill(&WHITE)?;
     let area = if title.is_empty() { root.clone() } else { root.titled(title, ("sans-serif", 26))? };
     let cells = area.split_evenly((rows, columns));
@@ -180,14 +191,17 @@ fn finite_range(vals: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
 }
 
 fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> DrawResult<DB> {
-    let xr = p.x_range.or_else(|| finite_range(p.series.iter().flat_map(|s| s.x.iter().copied()))).unwrap_or((0.0, 1.0));
+    let xr =
+        p.x_range.or_else(|| finite_range(p.series.iter().flat_map(|s| s.x.iter().copied()))).unwrap_or((0.0, 1.0));
     let yr = p
         .y_range
         .or_else(|| {
-            finite_range(p.series.iter().flat_map(|s| s.y.iter().copied()).chain(p.hlines.iter().map(|h| h.y))).map(|(lo, hi)| {
-                let pad = 0.05 * (hi - lo);
-                (lo - pad, hi + pad)
-            })
+            finite_range(p.series.iter().flat_map(|s| s.y.iter().copied()).chain(p.hlines.iter().map(|h| h.y))).map(
+                |(lo, hi)| {
+                    let pad = 0.05 * (hi - lo);
+                    (lo - pad, hi + pad)
+                },
+            )
         })
         .unwrap_or((0.0, 1.0));
     let mut chart = ChartBuilder::on(area)
@@ -206,9 +220,11 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> D
         .draw()?;
     for s in &p.shades {
         let c = RGBColor(s.color.0, s.color.1, s.color.2);
-        let r = chart.draw_series(std::iter::once(Rectangle::new([(s.x0, yr.0), (s.x1, yr.1)], c.mix(0.15).filled())))?;
+        let r =
+            chart.draw_series(std::iter::once(Rectangle::new([(s.x0, yr.0), (s.x1, yr.1)], c.mix(0.15).filled())))?;
         if !s.label.is_empty() {
-            r.label(s.label.as_str()).legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 16, y + 5)], c.mix(0.3).filled()));
+            r.label(s.label.as_str())
+                .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 16, y + 5)], c.mix(0.3).filled()));
         }
     }
     let mut has_legend = p.shades.iter().any(|s| !s.label.is_empty());
@@ -224,7 +240,8 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> D
     for (i, s) in p.series.iter().enumerate() {
         let rgb = s.color.unwrap_or_else(|| palette(i));
         let c = RGBColor(rgb.0, rgb.1, rgb.2);
-        let pts: Vec<(f64, f64)> = s.x.iter().zip(&s.y).filter(|(x, y)| x.is_finite() && y.is_finite()).map(|(x, y)| (*x, *y)).collect();
+        let pts: Vec<(f64, f64)> =
+            s.x.iter().zip(&s.y).filter(|(x, y)| x.is_finite() && y.is_finite()).map(|(x, y)| (*x, *y)).collect();
         let style = ShapeStyle::from(&c).stroke_width(2);
         let r = match s.style {
             LineStyle::Solid => chart.draw_series(LineSeries::new(pts, style))?,
@@ -233,7 +250,9 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> D
         };
         if !s.name.is_empty() {
             has_legend = true;
-            r.label(s.name.as_str()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], ShapeStyle::from(&c).stroke_width(2)));
+            r.label(s.name.as_str()).legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 16, y)], ShapeStyle::from(&c).stroke_width(2))
+            });
         }
     }
     if has_legend {

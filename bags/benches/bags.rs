@@ -45,15 +45,28 @@ fn make_bag(path: &Path, x0: State) {
     let traj = acrobot_sim::simulate_sampled(&plant, &mut Pump, &x0, &SampledOptions::new(0.02, 60.0)).expect("sim");
     let _ = std::fs::remove_file(path);
     let w = BagWriter::create(path, WriterSettings::default()).expect("writer");
-    record_trajectory(w, &traj, "pump", &RunMeta { scenario: path.file_stem().unwrap().to_string_lossy().into(), ..Default::default() }, 1_000_000_000).expect("record");
+    record_trajectory(
+        w,
+        &traj,
+        "pump",
+        &RunMeta { scenario: path.file_stem().unwrap().to_string_lossy().into(), ..Default::default() },
+        1_000_000_000,
+    )
+    .expect("record");
 }
 
 fn recorder_10k(path: &Path, samples: &[Vec<u8>]) {
     let w = BagWriter::create(path, WriterSettings::default()).expect("writer");
-    let rec = Recorder::start(w, &[TopicSpec::new("/joint_states", JointState::ROS_TYPE, JointState::DEFINITION)], Duration::from_millis(250)).expect("start");
+    let rec = Recorder::start(
+        w,
+        &[TopicSpec::new("/joint_states", JointState::ROS_TYPE, JointState::DEFINITION)],
+        Duration::from_millis(250),
+    )
+    .expect("start");
     let h = rec.handle();
     for (k, d) in samples.iter().enumerate() {
-        h.push(RawSample { topic: 0, log_time_ns: k as u64, publish_time_ns: k as u64, data: d.clone() }).expect("push");
+        h.push(RawSample { topic: 0, log_time_ns: k as u64, publish_time_ns: k as u64, data: d.clone() })
+            .expect("push");
     }
     let s = rec.finish().expect("finish");
     assert_eq!(s.message_count, samples.len() as u64);
@@ -86,8 +99,11 @@ fn bench(c: &mut Criterion) {
     let b = dir.join("run_b.mcap");
     make_bag(&a, State::new(0.3, 0.4, 0.0, 0.0));
     make_bag(&b, State::new(0.1, -0.2, 0.0, 0.0));
-    let samples: Vec<Vec<u8>> =
-        (0..10_000).map(|k| acrobot_msgs::to_cdr(&joint_state(k as f64 * 1e-4, &State::new(k as f64, 0.0, 0.0, 0.0), 0.0)).expect("cdr")).collect();
+    let samples: Vec<Vec<u8>> = (0..10_000)
+        .map(|k| {
+            acrobot_msgs::to_cdr(&joint_state(k as f64 * 1e-4, &State::new(k as f64, 0.0, 0.0, 0.0), 0.0)).expect("cdr")
+        })
+        .collect();
     let rec_path = dir.join("rec.mcap");
     let out = dir.join("compare");
 
@@ -123,7 +139,10 @@ fn bench(c: &mut Criterion) {
                    "ours_peak_abs_u": ours.peak_abs_u, "python_peak_abs_u": peer.as_ref().map(|v| v["metrics"]["peak_abs_u"].clone())},
     });
     eprintln!("{}", serde_json::to_string_pretty(&report).expect("json"));
-    let _ = std::fs::write(root().join("target/criterion/bags_peers.json"), serde_json::to_string_pretty(&report).expect("json"));
+    let _ = std::fs::write(
+        root().join("target/criterion/bags_peers.json"),
+        serde_json::to_string_pretty(&report).expect("json"),
+    );
 }
 
 criterion_group!(benches, bench);

@@ -52,10 +52,14 @@ impl BagError {
         let raw = source.raw_os_error();
         // ENOSPC = 28, EDQUOT = 122, EACCES = 13, EPERM = 1, EROFS = 30 on Linux.
         match (source.kind(), raw) {
-            (ErrorKind::StorageFull, _) | (_, Some(28)) | (_, Some(122)) => BagError::DiskFull { path: path.to_path_buf(), source },
-            (ErrorKind::PermissionDenied, _) | (ErrorKind::ReadOnlyFilesystem, _) | (_, Some(13)) | (_, Some(1)) | (_, Some(30)) => {
-                BagError::PermissionDenied { path: path.to_path_buf(), source }
+            (ErrorKind::StorageFull, _) | (_, Some(28)) | (_, Some(122)) => {
+                BagError::DiskFull { path: path.to_path_buf(), source }
             }
+            (ErrorKind::PermissionDenied, _)
+            | (ErrorKind::ReadOnlyFilesystem, _)
+            | (_, Some(13))
+            | (_, Some(1))
+            | (_, Some(30)) => BagError::PermissionDenied { path: path.to_path_buf(), source },
             _ => BagError::Io { path: path.to_path_buf(), source },
         }
     }

@@ -14,8 +14,8 @@
 
 pub mod animate;
 pub mod bagdir;
-pub mod metrics;
 pub mod error;
+pub mod metrics;
 pub mod qos;
 pub mod reader;
 pub mod recorder;

@@ -92,7 +92,9 @@ impl QosProfile {
 
     /// The YAML block of one profile as a list item, each line prefixed by `indent`.
     pub fn yaml_item(&self, indent: &str) -> String {
-        let d = |name: &str, v: &RosDuration| format!("{indent}  {name}:\n{indent}    sec: {}\n{indent}    nsec: {}\n", v.sec, v.nsec);
+        let d = |name: &str, v: &RosDuration| {
+            format!("{indent}  {name}:\n{indent}    sec: {}\n{indent}    nsec: {}\n", v.sec, v.nsec)
+        };
         let mut s = String::new();
         s += &format!("{indent}- history: {}\n", Self::enum_name(&self.history));
         s += &format!("{indent}  depth: {}\n", self.depth);
@@ -100,7 +102,10 @@ impl QosProfile {
         s += &format!("{indent}  durability: {}\n", Self::enum_name(&self.durability));
         s += &d("deadline", &self.deadline);
         s += &d("lifespan", &self.lifespan);
-        s += &format!("{indent}  liveliness: {}\n", if self.liveliness_manual { "manual_by_topic" } else { "automatic" });
+        s += &format!(
+            "{indent}  liveliness: {}\n",
+            if self.liveliness_manual { "manual_by_topic" } else { "automatic" }
+        );
         s += &d("liveliness_lease_duration", &self.liveliness_lease_duration);
         s += &format!("{indent}  avoid_ros_namespace_conventions: false\n");
         s
@@ -123,7 +128,9 @@ mod tests {
     #[test]
     fn yaml_has_rosbag2_v9_keys() {
         let y = offered_qos_yaml(&[QosProfile::reliable(7).transient_local()]);
-        assert!(y.starts_with("- history: keep_last\n  depth: 7\n  reliability: reliable\n  durability: transient_local\n"));
+        assert!(
+            y.starts_with("- history: keep_last\n  depth: 7\n  reliability: reliable\n  durability: transient_local\n")
+        );
         assert!(y.contains("  deadline:\n    sec: 9223372036\n    nsec: 854775807\n"));
         assert!(y.ends_with("avoid_ros_namespace_conventions: false"));
         assert_eq!(offered_qos_yaml(&[]), "[]");

@@ -44,7 +44,9 @@ fn decode<T: RosMessage>(path: &Path, topic: &str, index: usize, log_time: u64, 
 fn params_from(meta: &BTreeMap<String, BTreeMap<String, String>>) -> AcrobotParams {
     let mut p = AcrobotParams::default();
     if let Some(m) = meta.get("plant_parameters") {
-        let get = |k: &str, d: f64| m.get(k).and_then(|v| v.trim().parse::<f64>().ok()).filter(|v| v.is_finite()).unwrap_or(d);
+        let get = |k: &str, d: f64| {
+            m.get(k).and_then(|v| v.trim().parse::<f64>().ok()).filter(|v| v.is_finite()).unwrap_or(d)
+        };
         let cand = AcrobotParams {
             m1: get("m1", p.m1),
             m2: get("m2", p.m2),
@@ -69,11 +71,21 @@ fn params_from(meta: &BTreeMap<String, BTreeMap<String, String>>) -> AcrobotPara
 
 /// The `plant_parameters` metadata record for a parameter set (inverse of what the reader parses).
 pub fn params_metadata(p: &AcrobotParams) -> BTreeMap<String, String> {
-    [("m1", p.m1), ("m2", p.m2), ("l1", p.l1), ("l2", p.l2), ("lc1", p.lc1), ("lc2", p.lc2), ("I1", p.i1), ("I2", p.i2), ("g", p.g)]
-        .into_iter()
-        .chain([("b1", p.b1), ("b2", p.b2), ("cf1", p.cf1), ("cf2", p.cf2)].into_iter().filter(|(_, v)| *v != 0.0))
-        .map(|(k, v)| (k.to_string(), format!("{v:?}")))
-        .collect()
+    [
+        ("m1", p.m1),
+        ("m2", p.m2),
+        ("l1", p.l1),
+        ("l2", p.l2),
+        ("lc1", p.lc1),
+        ("lc2", p.lc2),
+        ("I1", p.i1),
+        ("I2", p.i2),
+        ("g", p.g),
+    ]
+    .into_iter()
+    .chain([("b1", p.b1), ("b2", p.b2), ("cf1", p.cf1), ("cf2", p.cf2)].into_iter().filter(|(_, v)| *v != 0.0))
+    .map(|(k, v)| (k.to_string(), format!("{v:?}")))
+    .collect()
 }
 
 /// Reading a bag into the study's [`RunSeries`].
@@ -109,12 +121,18 @@ impl ReadRun for RunSeries {
             match schema {
                 s if s == JointState::ROS_TYPE && ch.topic == "/joint_states" => {
                     let msg: JointState = decode(path, &ch.topic, k, m.log_time, &m.data)?;
-                    let (i1, i2) = *joint_idx.get_or_insert_with(|| match (msg.index_of("shoulder"), msg.index_of("elbow")) {
-                        (Ok(a), Ok(b)) => (a, b),
-                        _ => (0, 1),
-                    });
+                    let (i1, i2) =
+                        *joint_idx.get_or_insert_with(|| match (msg.index_of("shoulder"), msg.index_of("elbow")) {
+                            (Ok(a), Ok(b)) => (a, b),
+                            _ => (0, 1),
+                        });
                     let pos = |v: &Vec<f64>, i: usize| v.get(i).copied().unwrap_or(f64::NAN);
-                    let x = State::new(pos(&msg.position, i1), pos(&msg.position, i2), pos(&msg.velocity, i1), pos(&msg.velocity, i2));
+                    let x = State::new(
+                        pos(&msg.position, i1),
+                        pos(&msg.position, i2),
+                        pos(&msg.velocity, i1),
+                        pos(&msg.velocity, i2),
+                    );
                     let u = msg.effort.get(i2).or(msg.effort.last()).copied().unwrap_or(f64::NAN);
                     js.push((msg.header.stamp.as_secs_f64(), x, u));
                 }
@@ -140,7 +158,13 @@ impl ReadRun for RunSeries {
                     let msg: HybridStatus = decode(path, &ch.topic, k, m.log_time, &m.data)?;
                     hybrid_raw.push((
                         msg.header.stamp.as_secs_f64(),
-                        HybridSample { t: 0.0, mode: msg.mode, active_candidate: msg.active_candidate, switch_count: msg.switch_count, fallback: msg.fallback },
+                        HybridSample {
+                            t: 0.0,
+                            mode: msg.mode,
+                            active_candidate: msg.active_candidate,
+                            switch_count: msg.switch_count,
+                            fallback: msg.fallback,
+                        },
                     ));
                 }
                 _ => {}
@@ -186,7 +210,10 @@ pub fn resolve_mcap(path: &Path) -> BagResult<PathBuf> {
             .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
             .collect();
         found.sort();
-        return found.into_iter().next().ok_or_else(|| BagError::MissingData { path: path.to_path_buf(), reason: "bag directory holds no .mcap file".into() });
+        return found.into_iter().next().ok_or_else(|| BagError::MissingData {
+            path: path.to_path_buf(),
+            reason: "bag directory holds no .mcap file".into(),
+        });
     }
     if !path.exists() {
         return Err(BagError::from_io(path, std::io::Error::from(std::io::ErrorKind::NotFound)));
@@ -197,7 +224,10 @@ pub fn resolve_mcap(path: &Path) -> BagResult<PathBuf> {
 /// The run has joint states (else a [`BagError::MissingData`] naming the file).
 pub fn require_states(run: &RunSeries) -> BagResult<()> {
     if run.t.is_empty() {
-        return Err(BagError::MissingData { path: run.path.clone(), reason: "no sensor_msgs/msg/JointState messages on /joint_states".into() });
+        return Err(BagError::MissingData {
+            path: run.path.clone(),
+            reason: "no sensor_msgs/msg/JointState messages on /joint_states".into(),
+        });
     }
     Ok(())
 }

@@ -54,12 +54,16 @@ impl RecorderHandle {
     /// Queue one sample. Fails only when the writer thread has stopped
     /// (after an I/O error or `finish`).
     pub fn push(&self, sample: RawSample) -> BagResult<()> {
-        self.tx.send(Cmd::Sample(sample)).map_err(|_| BagError::Closed { path: Default::default(), reason: "recorder thread stopped".into() })
+        self.tx
+            .send(Cmd::Sample(sample))
+            .map_err(|_| BagError::Closed { path: Default::default(), reason: "recorder thread stopped".into() })
     }
 
     /// Queue a metadata record.
     pub fn metadata(&self, name: &str, entries: std::collections::BTreeMap<String, String>) -> BagResult<()> {
-        self.tx.send(Cmd::Metadata(name.to_string(), entries)).map_err(|_| BagError::Closed { path: Default::default(), reason: "recorder thread stopped".into() })
+        self.tx
+            .send(Cmd::Metadata(name.to_string(), entries))
+            .map_err(|_| BagError::Closed { path: Default::default(), reason: "recorder thread stopped".into() })
     }
 }
 
@@ -134,7 +138,9 @@ impl Recorder {
     pub fn finish(mut self) -> BagResult<BagSummary> {
         let _ = self.handle.tx.send(Cmd::Finish);
         match self.thread.take() {
-            Some(t) => t.join().map_err(|_| BagError::Closed { path: Default::default(), reason: "writer thread panicked".into() })?,
+            Some(t) => t
+                .join()
+                .map_err(|_| BagError::Closed { path: Default::default(), reason: "writer thread panicked".into() })?,
             None => Err(BagError::Closed { path: Default::default(), reason: "already finished".into() }),
         }
     }
@@ -153,7 +159,8 @@ impl Drop for Recorder {
 pub fn stop_on_signals() -> BagResult<Arc<AtomicBool>> {
     let flag = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, Arc::clone(&flag)).map_err(|e| BagError::Io { path: Default::default(), source: e })?;
+        signal_hook::flag::register(sig, Arc::clone(&flag))
+            .map_err(|e| BagError::Io { path: Default::default(), source: e })?;
     }
     Ok(flag)
 }

@@ -97,13 +97,21 @@ impl RecorderNodeParams {
         }
         for t in &self.topics {
             if acrobot_msgs::type_info(&t.ros_type).is_none() {
-                return Err(BagError::InvalidSettings(format!("topic {}: unknown message type {}", t.name, t.ros_type)));
+                return Err(BagError::InvalidSettings(format!(
+                    "topic {}: unknown message type {}",
+                    t.name, t.ros_type
+                )));
             }
             if !["state", "command", "rosout", "description"].contains(&t.qos.as_str()) {
-                return Err(BagError::InvalidSettings(format!("topic {}: qos `{}` (expected state, command, rosout or description)", t.name, t.qos)));
+                return Err(BagError::InvalidSettings(format!(
+                    "topic {}: qos `{}` (expected state, command, rosout or description)",
+                    t.name, t.qos
+                )));
             }
         }
-        for (n, v) in [("drain_quiet_s", self.drain_quiet_s), ("max_duration_s", self.max_duration_s), ("poll_ms", self.poll_ms)] {
+        for (n, v) in
+            [("drain_quiet_s", self.drain_quiet_s), ("max_duration_s", self.max_duration_s), ("poll_ms", self.poll_ms)]
+        {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(BagError::InvalidSettings(format!("{n} = {v} must be finite and >= 0")));
             }
@@ -160,7 +168,8 @@ fn toml_to_json(v: &toml::Value) -> String {
 
 /// Metadata of the run from the scenario file and the launcher's `params/` folder.
 fn run_meta(p: &RecorderNodeParams, bag_name: &str) -> RunMeta {
-    let mut meta = RunMeta { scenario: bag_name.to_string(), scenario_file: p.scenario_file.clone(), ..Default::default() };
+    let mut meta =
+        RunMeta { scenario: bag_name.to_string(), scenario_file: p.scenario_file.clone(), ..Default::default() };
     let mut nodes: Vec<(String, String, toml::Table)> = Vec::new();
     if let Ok(text) = std::fs::read_to_string(&p.scenario_file) {
         meta.scenario_text = text.clone();
@@ -211,15 +220,18 @@ pub fn run_recorder_node(node_name: &str, p: &RecorderNodeParams) -> BagResult<R
         .ok()
         .and_then(|t| t.parse::<toml::Table>().ok())
         .and_then(|t| t.get("name").and_then(|v| v.as_str()).map(String::from));
-    let bag_name = if !p.bag_name.is_empty() { p.bag_name.clone() } else { scenario_name.unwrap_or_else(|| "run".into()) };
+    let bag_name =
+        if !p.bag_name.is_empty() { p.bag_name.clone() } else { scenario_name.unwrap_or_else(|| "run".into()) };
     let dir: PathBuf = Path::new(&p.run_dir).join(&bag_name);
-    let mut w = BagWriter::create_bag_dir(&dir, WriterSettings { flush_interval_s: p.flush_interval_s, ..Default::default() })?;
+    let mut w =
+        BagWriter::create_bag_dir(&dir, WriterSettings { flush_interval_s: p.flush_interval_s, ..Default::default() })?;
     write_run_metadata(&mut w, &run_meta(p, &bag_name))?;
     let specs: Vec<TopicSpec> = p
         .topics
         .iter()
         .map(|t| {
-            let info = acrobot_msgs::type_info(&t.ros_type).ok_or_else(|| BagError::InvalidSettings(format!("unknown type {}", t.ros_type)))?;
+            let info = acrobot_msgs::type_info(&t.ros_type)
+                .ok_or_else(|| BagError::InvalidSettings(format!("unknown type {}", t.ros_type)))?;
             let type_hash = acrobot_msgs::type_hash(info.ros_type)
                 .map_err(|e| BagError::InvalidSettings(format!("type hash of {}: {e}", info.ros_type)))?;
             Ok(TopicSpec {
@@ -231,7 +243,10 @@ pub fn run_recorder_node(node_name: &str, p: &RecorderNodeParams) -> BagResult<R
             })
         })
         .collect::<BagResult<_>>()?;
-    let dds = |e: acrobot_ros::error::RosError| BagError::Io { path: dir.clone(), source: std::io::Error::other(format!("DDS: {e}")) };
+    let dds = |e: acrobot_ros::error::RosError| BagError::Io {
+        path: dir.clone(),
+        source: std::io::Error::other(format!("DDS: {e}")),
+    };
     let env = acrobot_ros::env::DdsEnv::from_env().map_err(dds)?;
     let ctx = acrobot_ros::env::context(&env).map_err(dds)?;
     let subs = p

@@ -80,16 +80,24 @@ pub fn recover(input: &Path, output: &Path) -> BagResult<RecoverReport> {
     for id in cids {
         let c = &scan.channels[id];
         let sid = if c.schema_id == 0 { 0 } else { schema_map.get(&c.schema_id).copied().unwrap_or(0) };
-        let new = w.add_channel(sid, &c.topic, &c.message_encoding, &c.metadata).map_err(|e| BagError::from_mcap(output, e))?;
+        let new = w
+            .add_channel(sid, &c.topic, &c.message_encoding, &c.metadata)
+            .map_err(|e| BagError::from_mcap(output, e))?;
         chan_map.insert(*id, new);
     }
     for (name, md) in &scan.metadata {
-        w.write_metadata(&mcap::records::Metadata { name: name.clone(), metadata: md.clone() }).map_err(|e| BagError::from_mcap(output, e))?;
+        w.write_metadata(&mcap::records::Metadata { name: name.clone(), metadata: md.clone() })
+            .map_err(|e| BagError::from_mcap(output, e))?;
     }
     let mut last = None;
     for m in &scan.messages {
         let Some(&cid) = chan_map.get(&m.channel_id) else { continue };
-        let h = mcap::records::MessageHeader { channel_id: cid, sequence: m.sequence, log_time: m.log_time, publish_time: m.publish_time };
+        let h = mcap::records::MessageHeader {
+            channel_id: cid,
+            sequence: m.sequence,
+            log_time: m.log_time,
+            publish_time: m.publish_time,
+        };
         w.write_to_known_channel(&h, &m.data).map_err(|e| BagError::from_mcap(output, e))?;
         last = Some(last.map_or(m.log_time, |l: u64| l.max(m.log_time)));
     }

@@ -116,7 +116,12 @@ fn take_record(rec: Record<'_>, p: &mut Pending, scan: &mut Scan) -> Result<(), 
             if header.id == 0 {
                 return Err("schema id 0 is reserved".into());
             }
-            p.schemas.push(SchemaRec { id: header.id, name: header.name, encoding: header.encoding, data: data.into_owned() })
+            p.schemas.push(SchemaRec {
+                id: header.id,
+                name: header.name,
+                encoding: header.encoding,
+                data: data.into_owned(),
+            })
         }
         Record::Channel(c) => p.channels.push(ChannelRec {
             id: c.id,
@@ -188,11 +193,17 @@ pub fn scan_bytes(buf: &[u8]) -> Scan {
     let mut pos: usize = 8;
     loop {
         if pos == buf.len() {
-            scan.stop = Some(ScanStop { offset: pos as u64, reason: "file ends without a footer (truncated: the recording did not finish)".into() });
+            scan.stop = Some(ScanStop {
+                offset: pos as u64,
+                reason: "file ends without a footer (truncated: the recording did not finish)".into(),
+            });
             return scan;
         }
         if buf.len() - pos < 9 {
-            scan.stop = Some(ScanStop { offset: pos as u64, reason: format!("truncated record header ({} bytes left)", buf.len() - pos) });
+            scan.stop = Some(ScanStop {
+                offset: pos as u64,
+                reason: format!("truncated record header ({} bytes left)", buf.len() - pos),
+            });
             return scan;
         }
         let op = buf[pos];
@@ -201,7 +212,12 @@ pub fn scan_bytes(buf: &[u8]) -> Scan {
         let len = u64::from_le_bytes(lenb);
         let avail = (buf.len() - pos - 9) as u64;
         if len > avail {
-            scan.stop = Some(ScanStop { offset: pos as u64, reason: format!("record 0x{op:02x} claims {len} bytes but only {avail} remain (truncated or incomplete chunk)") });
+            scan.stop = Some(ScanStop {
+                offset: pos as u64,
+                reason: format!(
+                    "record 0x{op:02x} claims {len} bytes but only {avail} remain (truncated or incomplete chunk)"
+                ),
+            });
             return scan;
         }
         let body = &buf[pos + 9..pos + 9 + len as usize];
@@ -210,7 +226,8 @@ pub fn scan_bytes(buf: &[u8]) -> Scan {
             if buf.len() - next == 8 && &buf[next..] == MAGIC {
                 scan.complete = true;
             } else {
-                scan.stop = Some(ScanStop { offset: next as u64, reason: "footer not followed by the closing magic".into() });
+                scan.stop =
+                    Some(ScanStop { offset: next as u64, reason: "footer not followed by the closing magic".into() });
             }
             return scan;
         }

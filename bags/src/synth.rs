@@ -78,7 +78,13 @@ pub fn joint_state(t: f64, x: &acrobot_sim::State, u: f64) -> JointState {
 }
 
 /// Record `traj` (controller `controller`) into `w`, starting at log time `base_ns`, then finish.
-pub fn record_trajectory(mut w: BagWriter, traj: &Trajectory, controller: &str, meta: &RunMeta, base_ns: u64) -> BagResult<BagSummary> {
+pub fn record_trajectory(
+    mut w: BagWriter,
+    traj: &Trajectory,
+    controller: &str,
+    meta: &RunMeta,
+    base_ns: u64,
+) -> BagResult<BagSummary> {
     write_run_metadata(&mut w, meta)?;
     let js = w.add_topic(&spec::<JointState>("/joint_states"))?;
     let clock = w.add_topic(&spec::<Clock>("/clock"))?;

@@ -64,10 +64,16 @@ impl WriterSettings {
     /// `flush_interval_s` finite in (0, 1]; `chunk_size` ≥ 1 KiB.
     pub fn validate(&self) -> BagResult<()> {
         if !(self.flush_interval_s.is_finite() && self.flush_interval_s > 0.0 && self.flush_interval_s <= 1.0) {
-            return Err(BagError::InvalidSettings(format!("flush_interval_s = {} must be in (0, 1]", self.flush_interval_s)));
+            return Err(BagError::InvalidSettings(format!(
+                "flush_interval_s = {} must be in (0, 1]",
+                self.flush_interval_s
+            )));
         }
         if self.chunk_size < 1024 {
-            return Err(BagError::InvalidSettings(format!("chunk_size = {} must be at least 1024 bytes", self.chunk_size)));
+            return Err(BagError::InvalidSettings(format!(
+                "chunk_size = {} must be at least 1024 bytes",
+                self.chunk_size
+            )));
         }
         Ok(())
     }
@@ -160,7 +166,11 @@ pub struct BagWriter {
 
 impl std::fmt::Debug for BagWriter {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("BagWriter").field("path", &self.path).field("topics", &self.topics.len()).field("closed", &self.closed).finish()
+        f.debug_struct("BagWriter")
+            .field("path", &self.path)
+            .field("topics", &self.topics.len())
+            .field("closed", &self.closed)
+            .finish()
     }
 }
 
@@ -200,7 +210,10 @@ impl BagWriter {
         if dir.exists() {
             let nonempty = std::fs::read_dir(dir).map_err(|e| BagError::from_io(dir, e))?.next().is_some();
             if nonempty {
-                return Err(BagError::InvalidSettings(format!("bag directory {} exists and is not empty", dir.display())));
+                return Err(BagError::InvalidSettings(format!(
+                    "bag directory {} exists and is not empty",
+                    dir.display()
+                )));
             }
         }
         std::fs::create_dir_all(dir).map_err(|e| BagError::from_io(dir, e))?;
@@ -335,7 +348,13 @@ impl BagWriter {
             topics: self
                 .topics
                 .iter()
-                .map(|t| TopicInfo { name: t.spec.topic.clone(), ros_type: t.spec.ros_type.clone(), qos: t.spec.qos.clone(), type_hash: t.spec.type_hash.clone(), count: t.count })
+                .map(|t| TopicInfo {
+                    name: t.spec.topic.clone(),
+                    ros_type: t.spec.ros_type.clone(),
+                    qos: t.spec.qos.clone(),
+                    type_hash: t.spec.type_hash.clone(),
+                    count: t.count,
+                })
                 .collect(),
             ros_distro: self.settings.ros_distro.clone(),
         }
@@ -349,7 +368,12 @@ impl BagWriter {
         self.write_metadata("rosbag2", md)?;
         let mut w = match self.writer.take() {
             Some(w) if self.closed.is_none() => w,
-            _ => return Err(BagError::Closed { path: self.path.clone(), reason: self.closed.clone().unwrap_or_else(|| "already finished".into()) }),
+            _ => {
+                return Err(BagError::Closed {
+                    path: self.path.clone(),
+                    reason: self.closed.clone().unwrap_or_else(|| "already finished".into()),
+                })
+            }
         };
         w.finish().map_err(|e| BagError::from_mcap(&self.path, e))?;
         let buf = w.into_inner();
@@ -410,7 +434,8 @@ pub fn now_ns() -> u64 {
 /// The run directory `root/<scenario>_<UTC stamp>/` for a new recording
 /// (a `_N` suffix is added if it exists already).
 pub fn run_dir(root: &Path, scenario: &str, ns: u64) -> PathBuf {
-    let clean: String = scenario.chars().map(|c| if c.is_ascii_alphanumeric() || c == '_' || c == '-' { c } else { '_' }).collect();
+    let clean: String =
+        scenario.chars().map(|c| if c.is_ascii_alphanumeric() || c == '_' || c == '-' { c } else { '_' }).collect();
     let base = root.join(format!("{clean}_{}", utc_stamp(ns)));
     if !base.exists() {
         return base;

@@ -20,7 +20,8 @@ pub mod peer {
         let cached = workspace_root().join("target/mpc_peer_reference_T5_N100.json");
         if !cached.exists() {
             let v = run_peer("mpc_casadi.py", &["make-reference".into(), "5".into(), "100".into()], None);
-            std::fs::write(&cached, serde_json::to_string(&v).expect("JSON value serializes")).expect("write cached reference");
+            std::fs::write(&cached, serde_json::to_string(&v).expect("JSON value serializes"))
+                .expect("write cached reference");
         }
         cached
     }
@@ -41,7 +42,12 @@ pub mod peer {
     }
 
     /// [`run_peer`] with extra environment variables for the peer process.
-    pub fn run_peer_with_env(script: &str, args: &[String], stdin: Option<&str>, env: &[(&str, &str)]) -> serde_json::Value {
+    pub fn run_peer_with_env(
+        script: &str,
+        args: &[String],
+        stdin: Option<&str>,
+        env: &[(&str, &str)],
+    ) -> serde_json::Value {
         let py = python();
         assert!(
             py.exists(),
@@ -51,7 +57,9 @@ pub mod peer {
         let path = workspace_root().join("peers").join(script);
         let mut cmd = Command::new(&py);
         cmd.arg(&path).args(args).envs(env.iter().copied());
-        cmd.stdin(std::process::Stdio::piped()).stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped());
+        cmd.stdin(std::process::Stdio::piped())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped());
         let mut child = cmd.spawn().unwrap_or_else(|e| panic!("cannot start {}: {e}", py.display()));
         if let Some(input) = stdin {
             use std::io::Write;
@@ -67,8 +75,9 @@ pub mod peer {
             out.status,
             String::from_utf8_lossy(&out.stderr)
         );
-        serde_json::from_slice(&out.stdout)
-            .unwrap_or_else(|e| panic!("peer {} printed no JSON ({e}):\n{}", path.display(), String::from_utf8_lossy(&out.stdout)))
+        serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+            panic!("peer {} printed no JSON ({e}):\n{}", path.display(), String::from_utf8_lossy(&out.stdout))
+        })
     }
 }
 
@@ -78,7 +87,8 @@ pub mod bench {
 
     /// One BLAS/OpenMP thread for the peer: our solvers are single-threaded, and on a
     /// shared machine threaded BLAS on 4×4 matrices only adds contention.
-    pub const SINGLE_THREAD_BLAS: [(&str, &str); 3] = [("OPENBLAS_NUM_THREADS", "1"), ("OMP_NUM_THREADS", "1"), ("MKL_NUM_THREADS", "1")];
+    pub const SINGLE_THREAD_BLAS: [(&str, &str); 3] =
+        [("OPENBLAS_NUM_THREADS", "1"), ("OMP_NUM_THREADS", "1"), ("MKL_NUM_THREADS", "1")];
 
     /// Run `peers/<script> args...` with `input` as JSON on stdin and single-threaded BLAS.
     pub fn run_peer_json(script: &str, args: &[&str], input: &Value) -> Value {

@@ -50,14 +50,16 @@ fn recorder_keeps_up_with_10k_joint_states_per_second() {
         ),
     )
     .unwrap();
-    let mut rec = KillOnDrop(Command::new(acrobot_exe())
-        .args(["--json", "node", "recorder", "--name", "recorder", "--params"])
-        .arg(&params)
-        .stdin(Stdio::null())
-        .stdout(std::fs::File::create(dir.join("recorder.json")).unwrap())
-        .stderr(std::fs::File::create(dir.join("recorder.log")).unwrap())
-        .spawn()
-        .expect("start recorder"));
+    let mut rec = KillOnDrop(
+        Command::new(acrobot_exe())
+            .args(["--json", "node", "recorder", "--name", "recorder", "--params"])
+            .arg(&params)
+            .stdin(Stdio::null())
+            .stdout(std::fs::File::create(dir.join("recorder.json")).unwrap())
+            .stderr(std::fs::File::create(dir.join("recorder.log")).unwrap())
+            .spawn()
+            .expect("start recorder"),
+    );
     let mut node = acrobot_ros::node::RosNode::new("bags_test_publisher", "/", vec![]).expect("node");
     // Exactly the simulator's state QoS (Reliable, TransientLocal, KeepLast(10)).
     let publisher = node.publisher::<JointState>("/joint_states", acrobot_ros::qos::state()).expect("publisher");
@@ -88,8 +90,13 @@ fn recorder_keeps_up_with_10k_joint_states_per_second() {
     eprintln!("published {N} JointState in {wall:.3} s = {:.0} msg/s", N as f64 / wall);
     std::thread::sleep(Duration::from_millis(500));
     let status = stop_child(&mut rec.0);
-    assert!(status.success(), "recorder failed: {}", std::fs::read_to_string(dir.join("recorder.log")).unwrap_or_default());
-    let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("recorder.json")).unwrap()).unwrap();
+    assert!(
+        status.success(),
+        "recorder failed: {}",
+        std::fs::read_to_string(dir.join("recorder.log")).unwrap_or_default()
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("recorder.json")).unwrap()).unwrap();
     assert_eq!(report["report"]["sequence_gaps"]["/joint_states"], 0, "{report}");
     let bag = dir.join("throughput");
     assert!(bag.join("metadata.yaml").exists());
@@ -117,23 +124,39 @@ fn recorded_lqr_run_matches_the_simulator() {
     let scen = dir.join("lqr_balance.toml");
     std::fs::write(&scen, &text).unwrap();
     // A domain of its own, so nothing else on loopback can reach this run.
-    let out = Command::new(acrobot_exe()).env("ROS_DOMAIN_ID", "41").arg("--json").arg("--out").arg(&dir).arg("run").arg(&scen).stdin(Stdio::null()).output().expect("acrobot run");
+    let out = Command::new(acrobot_exe())
+        .env("ROS_DOMAIN_ID", "41")
+        .arg("--json")
+        .arg("--out")
+        .arg(&dir)
+        .arg("run")
+        .arg(&scen)
+        .stdin(Stdio::null())
+        .output()
+        .expect("acrobot run");
     assert!(out.status.success(), "acrobot run failed:\n{}", String::from_utf8_lossy(&out.stderr));
     let rep: serde_json::Value = serde_json::from_slice(&out.stdout).expect("run JSON");
     let run_dir = std::path::PathBuf::from(rep["run_dir"].as_str().unwrap());
-    let sim: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run_dir.join("simulator_run.json")).unwrap()).unwrap();
+    let sim: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run_dir.join("simulator_run.json")).unwrap()).unwrap();
     let bag_dir = run_dir.join("lqr_balance");
     let mcap = bag_dir.join("lqr_balance_0.mcap");
     assert!(bag_dir.join("metadata.yaml").exists());
     let py = tests::peer::run_peer("mcap_read.py", &[mcap.display().to_string(), bag_dir.display().to_string()], None);
     let msgs = py["mcap"]["messages"]["/joint_states"].as_array().unwrap();
     let ts: Vec<f64> = sim["t"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
-    let xs: Vec<Vec<f64>> = sim["x"].as_array().unwrap().iter().map(|r| r.as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect()).collect();
+    let xs: Vec<Vec<f64>> = sim["x"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r.as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect())
+        .collect();
     let mut seen = vec![false; ts.len()];
     for m in msgs {
         let st = &m["header"]["stamp"];
         let t = st["sec"].as_f64().unwrap() + st["nanosec"].as_f64().unwrap() * 1e-9;
-        let k = ts.iter().position(|tk| (tk - t).abs() < 1e-6).unwrap_or_else(|| panic!("stamp {t} not a simulator step"));
+        let k =
+            ts.iter().position(|tk| (tk - t).abs() < 1e-6).unwrap_or_else(|| panic!("stamp {t} not a simulator step"));
         let pos: Vec<f64> = m["position"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
         let vel: Vec<f64> = m["velocity"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
         assert_eq!(pos, xs[k][..2].to_vec(), "position at t = {t}");

@@ -15,7 +15,13 @@ fn bag_bytes() -> &'static Vec<u8> {
     static BYTES: OnceLock<Vec<u8>> = OnceLock::new();
     BYTES.get_or_init(|| {
         let plant = Plant::new(AcrobotParams::default(), Integrator::default()).unwrap();
-        let traj = acrobot_sim::simulate_sampled(&plant, &mut ZeroTorque, &State::new(0.3, 0.4, 0.0, 0.0), &SampledOptions::new(0.02, 1.0)).unwrap();
+        let traj = acrobot_sim::simulate_sampled(
+            &plant,
+            &mut ZeroTorque,
+            &State::new(0.3, 0.4, 0.0, 0.0),
+            &SampledOptions::new(0.02, 1.0),
+        )
+        .unwrap();
         let path = std::env::temp_dir().join(format!("bags-fuzz-{}.mcap", std::process::id()));
         // Small chunks so the file has many chunk boundaries.
         let w = BagWriter::create(&path, WriterSettings { chunk_size: 2048, ..Default::default() }).unwrap();

@@ -9,9 +9,9 @@
 //! rosidl compute independently (`peers/type_hash_rosbags.py`); rosbags' `AnyReader` on the bag
 //! directory also re-hashes every schema itself and refuses a bag whose hash differs.
 
-use bags::reader::ReadRun;
 use acrobot_msgs::{ControllerStatus, Float64, HybridStatus, JointState, RosMessage};
 use acrobot_sim::{AcrobotParams, Control, Controller, Integrator, Plant, SampledOptions, SolverStatus, State};
+use bags::reader::ReadRun;
 use bags::synth::{record_trajectory, RunMeta};
 use bags::{BagWriter, WriterSettings};
 use serde_json::Value;
@@ -25,7 +25,11 @@ struct TwoMode {
 impl Controller for TwoMode {
     fn control(&mut self, t: f64, x: &State) -> Control {
         self.k += 1;
-        let (u, mode) = if t < 1.0 { (2.0 * (3.0 * t).sin(), acrobot_sim::Mode::Swingup) } else { (-3.0 * x[1] - 0.5 * x[3], acrobot_sim::Mode::Stabilize) };
+        let (u, mode) = if t < 1.0 {
+            (2.0 * (3.0 * t).sin(), acrobot_sim::Mode::Swingup)
+        } else {
+            (-3.0 * x[1] - 0.5 * x[3], acrobot_sim::Mode::Stabilize)
+        };
         Control::new(u, mode).with_status(SolverStatus::Solved, 1e-4 * (self.k % 7) as f64)
     }
     fn name(&self) -> &str {
@@ -34,7 +38,8 @@ impl Controller for TwoMode {
 }
 
 fn temp_dir(name: &str) -> std::path::PathBuf {
-    let d = tests::peer::workspace_root().join("target").join("bags-tests").join(format!("{name}-{}", std::process::id()));
+    let d =
+        tests::peer::workspace_root().join("target").join("bags-tests").join(format!("{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(d.parent().unwrap()).unwrap();
     d
@@ -49,10 +54,16 @@ fn python_readers_decode_every_message_with_written_values() {
     let params = AcrobotParams::default();
     let plant = Plant::new(params, Integrator::default()).unwrap();
     let x0 = State::new(0.3, 0.4, 0.0, 0.0);
-    let traj = acrobot_sim::simulate_sampled(&plant, &mut TwoMode { k: 0 }, &x0, &SampledOptions::new(0.02, 3.0)).unwrap();
+    let traj =
+        acrobot_sim::simulate_sampled(&plant, &mut TwoMode { k: 0 }, &x0, &SampledOptions::new(0.02, 3.0)).unwrap();
     let dir = temp_dir("interop").join("interop_run");
     let w = BagWriter::create_bag_dir(&dir, WriterSettings::default()).unwrap();
-    let meta = RunMeta { scenario: "interop".into(), scenario_text: "[run]\nduration = 3.0\n".into(), params, ..Default::default() };
+    let meta = RunMeta {
+        scenario: "interop".into(),
+        scenario_text: "[run]\nduration = 3.0\n".into(),
+        params,
+        ..Default::default()
+    };
     let base_ns = 1_700_000_000_000_000_000u64;
     let summary = record_trajectory(w, &traj, "twomode", &meta, base_ns).unwrap();
     let mcap = summary.mcap_path.clone();
@@ -86,7 +97,8 @@ fn python_readers_decode_every_message_with_written_values() {
     // Counts: what we wrote, on all three readers.
     let n = traj.t.len() as u64;
     let nu = traj.u.len() as u64;
-    let expected = [("/joint_states", n), ("/clock", n), ("/acrobot/effort", nu), ("/twomode/status", nu), ("/hybrid/status", nu)];
+    let expected =
+        [("/joint_states", n), ("/clock", n), ("/acrobot/effort", nu), ("/twomode/status", nu), ("/hybrid/status", nu)];
     for (topic, count) in expected {
         assert_eq!(summary.counts[topic], count, "{topic}");
         assert_eq!(m["counts"][topic].as_u64(), Some(count), "mcap_ros2 count of {topic}");
@@ -154,7 +166,8 @@ fn python_readers_decode_every_message_with_written_values() {
         assert_eq!(hybrid.last().unwrap()["switch_count"].as_u64(), Some(1));
     }
     // Log and publish times as written.
-    let lt: Vec<u64> = m["log_times"]["/joint_states"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).collect();
+    let lt: Vec<u64> =
+        m["log_times"]["/joint_states"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).collect();
     for (k, l) in lt.iter().enumerate() {
         assert_eq!(*l, base_ns + (traj.t[k] * 1e9).round() as u64);
     }

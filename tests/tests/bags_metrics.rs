@@ -5,8 +5,8 @@
 //! `bags::reader` + `bags::metrics` must agree; `compare` writes the three
 //! figures and tables whose CSV carries the same numbers.
 
-use bags::reader::ReadRun;
 use acrobot_sim::{AcrobotParams, Control, Controller, Integrator, Plant, SampledOptions, State};
+use bags::reader::ReadRun;
 use bags::synth::{record_trajectory, RunMeta};
 use bags::{BagWriter, WriterSettings};
 
@@ -24,24 +24,40 @@ impl Controller for Pump {
 
 #[test]
 fn metrics_agree_with_numpy_on_mcap_ros2_data() {
-    let dir = tests::peer::workspace_root().join("target").join("bags-tests").join(format!("metrics-{}", std::process::id()));
+    let dir =
+        tests::peer::workspace_root().join("target").join("bags-tests").join(format!("metrics-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let plant = Plant::new(AcrobotParams::default(), Integrator::default()).unwrap();
     let mut paths = Vec::new();
-    for (i, x0) in [State::new(0.3, 0.4, 0.0, 0.0), State::new(std::f64::consts::PI - 0.05, 0.05, 0.0, 0.0)].iter().enumerate() {
+    for (i, x0) in
+        [State::new(0.3, 0.4, 0.0, 0.0), State::new(std::f64::consts::PI - 0.05, 0.05, 0.0, 0.0)].iter().enumerate()
+    {
         let traj = acrobot_sim::simulate_sampled(&plant, &mut Pump, x0, &SampledOptions::new(0.02, 20.0)).unwrap();
         let p = dir.join(format!("run{i}.mcap"));
         let w = BagWriter::create(&p, WriterSettings::default()).unwrap();
-        record_trajectory(w, &traj, "pump", &RunMeta { scenario: format!("run{i}"), ..Default::default() }, 5_000_000_000).unwrap();
+        record_trajectory(
+            w,
+            &traj,
+            "pump",
+            &RunMeta { scenario: format!("run{i}"), ..Default::default() },
+            5_000_000_000,
+        )
+        .unwrap();
         paths.push(p);
     }
     for p in &paths {
-        let py = tests::peer::run_peer("mcap_bench.py", &[p.display().to_string(), p.display().to_string(), "--repeat".into(), "1".into()], None);
+        let py = tests::peer::run_peer(
+            "mcap_bench.py",
+            &[p.display().to_string(), p.display().to_string(), "--repeat".into(), "1".into()],
+            None,
+        );
         let m = &py["metrics"];
         let run = bags::reader::RunSeries::read(p).unwrap();
         let ours = bags::metrics::compute(&run, &Default::default()).unwrap();
-        let close = |a: f64, b: f64, what: &str| assert!((a - b).abs() <= 1e-9 * (1.0 + b.abs()), "{what}: ours {a} vs numpy {b}");
+        let close = |a: f64, b: f64, what: &str| {
+            assert!((a - b).abs() <= 1e-9 * (1.0 + b.abs()), "{what}: ours {a} vs numpy {b}")
+        };
         close(ours.int_u2, m["int_u2"].as_f64().unwrap(), "int_u2");
         close(ours.peak_abs_u, m["peak_abs_u"].as_f64().unwrap(), "peak_abs_u");
         close(ours.tip_height.min, m["tip_min"].as_f64().unwrap(), "tip min");
@@ -60,7 +76,11 @@ fn metrics_agree_with_numpy_on_mcap_ros2_data() {
     assert_eq!(out.figures.len(), 3);
     for f in &out.figures {
         let svg = std::fs::read_to_string(f).unwrap();
-        assert!(svg.contains("<svg") && svg.contains("run0") && svg.contains("run1"), "legend names both runs in {}", f.display());
+        assert!(
+            svg.contains("<svg") && svg.contains("run0") && svg.contains("run1"),
+            "legend names both runs in {}",
+            f.display()
+        );
     }
     let csv = std::fs::read_to_string(&out.table_csv).unwrap();
     let lines: Vec<&str> = csv.lines().collect();

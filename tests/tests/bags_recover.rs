@@ -30,7 +30,8 @@ fn value(k: u64) -> f64 {
 fn child_records_joint_states_until_killed() {
     let Ok(dir) = std::env::var("BAGS_CHILD_DIR") else { return };
     let mut w = BagWriter::create_bag_dir(std::path::Path::new(&dir), WriterSettings::default()).expect("create bag");
-    let id = w.add_topic(&TopicSpec::new("/joint_states", JointState::ROS_TYPE, JointState::DEFINITION)).expect("topic");
+    let id =
+        w.add_topic(&TopicSpec::new("/joint_states", JointState::ROS_TYPE, JointState::DEFINITION)).expect("topic");
     let start = Instant::now();
     for k in 0u64.. {
         let target = start + Duration::from_secs_f64(k as f64 / RATE_HZ);
@@ -52,7 +53,8 @@ fn child_records_joint_states_until_killed() {
 
 #[test]
 fn sigkill_then_recover_keeps_everything_older_than_one_second() {
-    let root = tests::peer::workspace_root().join("target").join("bags-tests").join(format!("recover-{}", std::process::id()));
+    let root =
+        tests::peer::workspace_root().join("target").join("bags-tests").join(format!("recover-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&root);
     std::fs::create_dir_all(&root).unwrap();
     let dir = root.join("killed_run");
@@ -89,7 +91,10 @@ fn sigkill_then_recover_keeps_everything_older_than_one_second() {
     match bags::reader::RunSeries::read(&mcap) {
         Err(e @ BagError::Corrupt { .. }) => {
             let msg = e.to_string();
-            assert!(msg.contains("killed_run_0.mcap") && msg.contains("offset") && msg.contains("acrobot bag recover"), "{msg}");
+            assert!(
+                msg.contains("killed_run_0.mcap") && msg.contains("offset") && msg.contains("acrobot bag recover"),
+                "{msg}"
+            );
         }
         other => panic!("expected a Corrupt error, got {other:?}"),
     }

@@ -6,15 +6,27 @@ use std::path::PathBuf;
 use std::process::Command;
 
 fn acrobot_exe() -> PathBuf {
-    let target = std::env::var("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|_| tests::peer::workspace_root().join("target"));
+    let target = std::env::var("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|_| tests::peer::workspace_root().join("target"));
     target.join("release").join("acrobot")
 }
 
 /// Run `acrobot --out <fresh dir> <args>`; expect exit 2, `needle` in stderr, no output folder.
 fn refused(args: &[&str], needle: &str) {
-    let out_dir = std::env::temp_dir().join(format!("acrobot_bad_input_{}_{}", std::process::id(), args.join("_").replace(['/', ' ', '='], "")));
+    let out_dir = std::env::temp_dir().join(format!(
+        "acrobot_bad_input_{}_{}",
+        std::process::id(),
+        args.join("_").replace(['/', ' ', '='], "")
+    ));
     let _ = std::fs::remove_dir_all(&out_dir);
-    let out = Command::new(acrobot_exe()).current_dir(tests::peer::workspace_root()).arg("--out").arg(&out_dir).args(args).output().expect("run acrobot");
+    let out = Command::new(acrobot_exe())
+        .current_dir(tests::peer::workspace_root())
+        .arg("--out")
+        .arg(&out_dir)
+        .args(args)
+        .output()
+        .expect("run acrobot");
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "acrobot {args:?}: exit {:?}, stderr: {err}", out.status.code());
     assert!(err.contains(needle), "acrobot {args:?}: stderr does not name `{needle}`: {err}");
@@ -34,6 +46,10 @@ fn bad_input_is_named_exits_2_and_writes_nothing() {
     let dir = std::env::temp_dir().join(format!("acrobot_bad_scenario_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("bad.toml");
-    std::fs::write(&file, "name = \"x\"\ndescription = \"d\"\nduration = 30.0\nperiod = 0.02\ntiming = \"lockstep\"\ndurration = 5\n").unwrap();
+    std::fs::write(
+        &file,
+        "name = \"x\"\ndescription = \"d\"\nduration = 30.0\nperiod = 0.02\ntiming = \"lockstep\"\ndurration = 5\n",
+    )
+    .unwrap();
     refused(&["run", file.to_str().unwrap()], "durration");
 }

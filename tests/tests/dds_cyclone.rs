@@ -44,7 +44,13 @@ fn cyclone_echo_and_pub_drive_the_simulator() {
     // Raw reader in a thread (this test process is a DDS participant too).
     let raw = std::thread::spawn(|| {
         let ctx = acrobot_ros::env::context(&acrobot_ros::env::DdsEnv::from_env().unwrap()).unwrap();
-        let sub = RawSubscription::new(&ctx, "/joint_states", "sensor_msgs/msg/JointState", &acrobot_ros::qos::state_reader()).unwrap();
+        let sub = RawSubscription::new(
+            &ctx,
+            "/joint_states",
+            "sensor_msgs/msg/JointState",
+            &acrobot_ros::qos::state_reader(),
+        )
+        .unwrap();
         let mut got = Vec::new();
         let start = std::time::Instant::now();
         while start.elapsed() < Duration::from_secs(12) && got.len() < 101 {
@@ -57,7 +63,16 @@ fn cyclone_echo_and_pub_drive_the_simulator() {
     });
     let peer = tests::peer::run_peer(
         "dds_cyclone_node.py",
-        &["--seconds".into(), "15".into(), "--effort".into(), effort.to_string(), "--min-samples".into(), "101".into(), "--after".into(), "0.3".into()],
+        &[
+            "--seconds".into(),
+            "15".into(),
+            "--effort".into(),
+            effort.to_string(),
+            "--min-samples".into(),
+            "101".into(),
+            "--after".into(),
+            "0.3".into(),
+        ],
         None,
     );
     let status = wait_child(&mut sim, Duration::from_secs(30), "simulator");

@@ -49,7 +49,9 @@ fn nan_commands_are_rejected_counted_and_zero_applied() {
     assert!(run.u.iter().all(|u| *u == 0.0));
     // Zero torque exactly: the passive in-process run.
     let plant = Plant::new(AcrobotParams::default(), Integrator::default()).unwrap();
-    let passive = simulate_sampled(&plant, &mut ZeroTorque, &State::new(0.3, 0.4, 0.0, 0.0), &SampledOptions::new(0.02, 1.0)).unwrap();
+    let passive =
+        simulate_sampled(&plant, &mut ZeroTorque, &State::new(0.3, 0.4, 0.0, 0.0), &SampledOptions::new(0.02, 1.0))
+            .unwrap();
     assert!(max_state_diff(&run.x, &passive.x) <= 1e-12);
     let sim_log = std::fs::read_to_string(run_dir(&report).join("logs/simulator.log")).unwrap();
     assert!(sim_log.contains("rejected non-finite command"), "{sim_log}");
@@ -76,7 +78,18 @@ fn killed_controller_means_zero_torque_and_the_states_keep_flowing() {
     require_netns();
     let dir = scratch("dds_fault_kill");
     let traj = dir.join("sim.json");
-    let mut ctrl = spawn_node(&dir, 23, "constant", "pusher", &["value=1.0".into(), "timing=\"realtime\"".into(), "effort_topic=\"/acrobot/effort\"".into(), "status_topic=\"/acrobot/status\"".into()]);
+    let mut ctrl = spawn_node(
+        &dir,
+        23,
+        "constant",
+        "pusher",
+        &[
+            "value=1.0".into(),
+            "timing=\"realtime\"".into(),
+            "effort_topic=\"/acrobot/effort\"".into(),
+            "status_topic=\"/acrobot/status\"".into(),
+        ],
+    );
     let mut sim = spawn_node(
         &dir,
         23,

@@ -134,14 +134,35 @@ x0 = [0.0, 0.0, 0.0, 0.0]
     let q = diag_q(&[10.0, 10.0, 1.0, 1.0]).unwrap();
     let (mut lqr, sol) = LqrController::upright_with_solution(&params, &q, 1.0, Some(5.0)).unwrap();
     let plant = Plant::new(params, Integrator::Rk4 { substeps: 10 }).unwrap();
-    let basin = estimate_basin(&plant, &mut lqr, &UprightRegion::default(), &upright(), &sol.s, 400, 0, &BasinSettings { period: 0.02, u_max: 5.0, ..Default::default() }).unwrap();
+    let basin = estimate_basin(
+        &plant,
+        &mut lqr,
+        &UprightRegion::default(),
+        &upright(),
+        &sol.s,
+        400,
+        0,
+        &BasinSettings { period: 0.02, u_max: 5.0, ..Default::default() },
+    )
+    .unwrap();
     let switcher = Switcher::new(SwitcherSettings::new(sol.s, basin.level)).unwrap();
     let reference = Reference::new(&ReferenceTrajectory::load(&traj_file).unwrap()).unwrap();
-    let ms = MpcSettings { horizon: 20, period: 0.02, q, r: 0.1, terminal: Terminal::RiccatiSweep { extension_s: 10.0 }, u_max: 5.0, max_time_s: max_time, ..Default::default() };
+    let ms = MpcSettings {
+        horizon: 20,
+        period: 0.02,
+        q,
+        r: 0.1,
+        terminal: Terminal::RiccatiSweep { extension_s: 10.0 },
+        u_max: 5.0,
+        max_time_s: max_time,
+        ..Default::default()
+    };
     let mpc = MpcTracker::new(reference, ms).unwrap();
     let mut hybrid = HybridController::new(switcher, mpc, lqr, 5.0).unwrap();
     let plant = Plant::new(params, Integrator::default()).unwrap();
-    let reference_run = simulate_sampled(&plant, &mut hybrid, &State::zeros(), &SampledOptions::new(0.02, 15.0).with_u_max(5.0)).unwrap();
+    let reference_run =
+        simulate_sampled(&plant, &mut hybrid, &State::zeros(), &SampledOptions::new(0.02, 15.0).with_u_max(5.0))
+            .unwrap();
 
     let dx = max_state_diff(&dds.x, &reference_run.x);
     assert!(dx <= 1e-9, "max state difference DDS vs in-process hybrid = {dx:e}");
@@ -150,5 +171,9 @@ x0 = [0.0, 0.0, 0.0, 0.0]
     assert!((xf[0] - std::f64::consts::PI).abs() < 1e-3 && xf[1].abs() < 1e-3, "balanced at the end: {xf:?}");
     let sw = report["nodes"].as_array().unwrap().iter().find(|n| n["name"] == "hybrid_switcher").unwrap();
     assert_eq!(sw["summary"]["stats"]["fallbacks"], 0, "{sw}");
-    eprintln!("lockstep hybrid: max |dx| = {dx:e}, {} switch event(s), wall {} s", hybrid.events().len(), report["wall_s"]);
+    eprintln!(
+        "lockstep hybrid: max |dx| = {dx:e}, {} switch event(s), wall {} s",
+        hybrid.events().len(),
+        report["wall_s"]
+    );
 }

@@ -32,9 +32,13 @@ fn sh(cmd: &str) {
 /// (rx_packets, tx_packets) of `dev` from `/proc/net/dev` as seen by `prefix` (empty: this namespace;
 /// `nsenter -t PID -n`: another one).
 fn counters(prefix: &str, dev: &str) -> (u64, u64) {
-    let out = Command::new("sh").arg("-c").arg(format!("{prefix} cat /proc/net/dev")).output().expect("cat /proc/net/dev");
+    let out =
+        Command::new("sh").arg("-c").arg(format!("{prefix} cat /proc/net/dev")).output().expect("cat /proc/net/dev");
     let text = String::from_utf8_lossy(&out.stdout);
-    let line = text.lines().find(|l| l.trim_start().starts_with(&format!("{dev}:"))).unwrap_or_else(|| panic!("{dev} not in /proc/net/dev:\n{text}"));
+    let line = text
+        .lines()
+        .find(|l| l.trim_start().starts_with(&format!("{dev}:")))
+        .unwrap_or_else(|| panic!("{dev} not in /proc/net/dev:\n{text}"));
     let f: Vec<u64> = line.split_once(':').unwrap().1.split_whitespace().map(|x| x.parse().expect("counter")).collect();
     (f[1], f[9])
 }
@@ -50,7 +54,8 @@ const PEER_DEV: &str = "aclo1";
 impl Veth {
     fn new() -> Self {
         let _ = Command::new("ip").args(["link", "del", DEV]).stderr(Stdio::null()).status();
-        let peer = Command::new("unshare").args(["-n", "sleep", "600"]).spawn().expect("unshare -n sleep (peer namespace)");
+        let peer =
+            Command::new("unshare").args(["-n", "sleep", "600"]).spawn().expect("unshare -n sleep (peer namespace)");
         std::thread::sleep(Duration::from_millis(200));
         let pid = peer.id();
         let v = Veth { peer };
@@ -97,8 +102,16 @@ fn shipped_scenario(name: &str) -> PathBuf {
 /// `acrobot --json --out DIR run lqr_balance --duration 2` with `range` (None: unset).
 fn run_lqr_balance(dir: &Path, domain: u16, range: Option<&str>) -> serde_json::Value {
     let mut cmd = Command::new(acrobot_exe());
-    cmd.arg("--json").arg("--out").arg(dir.join("runs")).arg("run").arg(shipped_scenario("lqr_balance")).arg("--duration").arg("2");
-    cmd.env("ROS_DOMAIN_ID", domain.to_string()).env_remove("ROS_AUTOMATIC_DISCOVERY_RANGE").env_remove("ACROBOT_ALLOW_HOST_NETWORK");
+    cmd.arg("--json")
+        .arg("--out")
+        .arg(dir.join("runs"))
+        .arg("run")
+        .arg(shipped_scenario("lqr_balance"))
+        .arg("--duration")
+        .arg("2");
+    cmd.env("ROS_DOMAIN_ID", domain.to_string())
+        .env_remove("ROS_AUTOMATIC_DISCOVERY_RANGE")
+        .env_remove("ACROBOT_ALLOW_HOST_NETWORK");
     if let Some(r) = range {
         cmd.env("ROS_AUTOMATIC_DISCOVERY_RANGE", r);
     }
@@ -173,7 +186,8 @@ fn demo_runs_as_an_unprivileged_user() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "demo as uid 65534 failed ({}):\n{stderr}\n{stdout}", out.status);
     assert!(!stderr.contains("private network namespace"), "the demo re-ran itself in a namespace:\n{stderr}");
-    let v: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap_or("")).unwrap_or_else(|e| panic!("demo --json is not JSON ({e}):\n{stdout}"));
+    let v: serde_json::Value = serde_json::from_str(stdout.lines().last().unwrap_or(""))
+        .unwrap_or_else(|e| panic!("demo --json is not JSON ({e}):\n{stdout}"));
     assert_eq!(v["problems"].as_array().map(Vec::len), Some(0), "{v}");
     let runs = v["runs"].as_array().expect("runs");
     assert_eq!(runs.len(), 2, "{v}");

@@ -60,7 +60,9 @@ fn lockstep_rl_hybrid_over_dds_equals_in_process() {
     let period = pols.period();
     // `key = value` lines of the plant parameters (f64 Debug formatting round-trips exactly).
     let params_toml: String = match serde_json::to_value(params).expect("params as JSON") {
-        serde_json::Value::Object(m) => m.iter().map(|(k, v)| format!("{k} = {:?}\n", v.as_f64().expect("numeric parameter"))).collect(),
+        serde_json::Value::Object(m) => {
+            m.iter().map(|(k, v)| format!("{k} = {:?}\n", v.as_f64().expect("numeric parameter"))).collect()
+        }
         other => panic!("params serialize as {other}"),
     };
     let sc = format!(
@@ -121,7 +123,9 @@ u_max = 5.0
     let settings = RlHybridSettings { enter_level: ENTER_LEVEL, u_max: 5.0, duration: DURATION, ..Default::default() };
     let mut hybrid = pols.hybrid(&settings).expect("RL hybrid");
     let plant = pols.plant(settings.substeps).expect("plant");
-    let reference = simulate_sampled(&plant, &mut hybrid, &State::from(X0), &SampledOptions::new(period, DURATION).with_u_max(5.0)).expect("in-process run");
+    let reference =
+        simulate_sampled(&plant, &mut hybrid, &State::from(X0), &SampledOptions::new(period, DURATION).with_u_max(5.0))
+            .expect("in-process run");
 
     assert_eq!(dds.t.len(), reference.t.len(), "same number of samples");
     for (k, (a, b)) in dds.t.iter().zip(&reference.t).enumerate() {
@@ -137,7 +141,15 @@ u_max = 5.0
     let modes: Vec<&str> = reference.controls.iter().map(|c| c.mode.as_str()).collect();
     assert!(modes.contains(&"stabilize"), "balance policy never applied");
     assert!(dds.u.iter().any(|u| u.abs() > 0.1), "torques all ~0?");
-    let node = |n: &str| report["nodes"].as_array().unwrap().iter().find(|x| x["name"] == n).unwrap_or_else(|| panic!("node {n} in {report}")).clone();
+    let node = |n: &str| {
+        report["nodes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|x| x["name"] == n)
+            .unwrap_or_else(|| panic!("node {n} in {report}"))
+            .clone()
+    };
     let swn = node("hybrid_switcher");
     assert_eq!(swn["summary"]["stats"]["fallbacks"], 0, "{swn}");
     // One decision per published state (the final state is published and answered too).
@@ -145,10 +157,18 @@ u_max = 5.0
     for n in ["rl_swingup", "rl_balance"] {
         let e = node(n);
         assert_eq!(e["ok"], true, "{e}");
-        assert_eq!(e["summary"]["stats"]["answered"].as_u64(), Some(reference.x.len() as u64), "{n} answered every state once: {e}");
+        assert_eq!(
+            e["summary"]["stats"]["answered"].as_u64(),
+            Some(reference.x.len() as u64),
+            "{n} answered every state once: {e}"
+        );
         assert_eq!(e["summary"]["stats"]["invalid_states"], 0, "{e}");
     }
-    eprintln!("lockstep RL hybrid: max |dx| = {dx:e}, max |du| = {du:e}, {} switch event(s), wall {} s", events.len(), report["wall_s"]);
+    eprintln!(
+        "lockstep RL hybrid: max |dx| = {dx:e}, max |du| = {du:e}, {} switch event(s), wall {} s",
+        events.len(),
+        report["wall_s"]
+    );
 }
 
 /// A copy of a shipped policy directory in `dir/name`, with `edit` applied to its sidecar JSON.
@@ -157,7 +177,8 @@ fn policy_copy(dir: &Path, name: &str, edit: impl Fn(&mut serde_json::Value)) ->
     let dst = dir.join(name);
     std::fs::create_dir_all(&dst).unwrap();
     std::fs::copy(src.join("policy.safetensors"), dst.join("policy.safetensors")).unwrap();
-    let mut side: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(src.join("policy.json")).unwrap()).unwrap();
+    let mut side: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(src.join("policy.json")).unwrap()).unwrap();
     edit(&mut side);
     std::fs::write(dst.join("policy.json"), serde_json::to_string_pretty(&side).unwrap()).unwrap();
     dst
@@ -172,7 +193,12 @@ fn broken_policies(dir: &Path) -> Vec<(&'static str, PathBuf, f64, &'static str)
     vec![
         ("missing", dir.join("no_such_policy"), good_period, "cannot read sidecar"),
         ("truncated", truncated, good_period, "corrupt safetensors"),
-        ("activation", policy_copy(dir, "relu", |s| s["activation"] = "relu".into()), good_period, "unknown activation"),
+        (
+            "activation",
+            policy_copy(dir, "relu", |s| s["activation"] = "relu".into()),
+            good_period,
+            "unknown activation",
+        ),
         ("obs_size", policy_copy(dir, "obs5", |s| s["obs_dim"] = 5.into()), good_period, "observation size 5"),
         ("period", root().join(BALANCE), good_period / 4.0, "control period"),
     ]
@@ -195,7 +221,12 @@ fn broken_policies_fail_at_start() {
             .expect("start acrobot node rl");
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(!out.status.success(), "{label}: a broken policy must fail the node at start; stderr:\n{err}");
-        assert_eq!(out.status.code(), Some(1), "{label}: exit status {} (a panic or signal is not a clear error): {err}", out.status);
+        assert_eq!(
+            out.status.code(),
+            Some(1),
+            "{label}: exit status {} (a panic or signal is not a clear error): {err}",
+            out.status
+        );
         assert!(!err.contains("panicked"), "{label}: panicked: {err}");
         assert!(err.contains(expect), "{label}: the error should say `{expect}`:\n{err}");
         assert!(!err.contains("controller `"), "{label}: the node started its DDS loop before failing:\n{err}");
@@ -232,7 +263,13 @@ discovery_timeout = 3.0
     let (status, report, log) = run_scenario(&dir, 43, &sc, Duration::from_secs(60));
     assert!(!status.success(), "the run must fail:\n{log}\n{report}");
     assert_eq!(report["ok"], false, "{report}");
-    let bad = report["nodes"].as_array().expect("nodes").iter().find(|n| n["name"] == "rl_bad").expect("rl_bad in the report").clone();
+    let bad = report["nodes"]
+        .as_array()
+        .expect("nodes")
+        .iter()
+        .find(|n| n["name"] == "rl_bad")
+        .expect("rl_bad in the report")
+        .clone();
     assert_eq!(bad["ok"], false, "{bad}");
     assert_eq!(bad["exit_code"], 1, "{bad}");
     let problem = bad["problem"].as_str().unwrap_or("");
@@ -257,21 +294,30 @@ fn shipped_hybrid_rl_scenario_over_dds_equals_in_process() {
             .find(|n| n.kind == kind && mode.is_none_or(|m| n.params.get("mode").and_then(|v| v.as_str()) == Some(m)))
             .unwrap_or_else(|| panic!("hybrid_rl.toml has no {kind} node {mode:?}"))
     };
-    let f = |n: &acrobot_ros::launch::NodeSpec, k: &str, default: f64| n.params.get(k).map(|v| v.as_float().or(v.as_integer().map(|i| i as f64)).expect("number")).unwrap_or(default);
+    let f = |n: &acrobot_ros::launch::NodeSpec, k: &str, default: f64| {
+        n.params.get(k).map(|v| v.as_float().or(v.as_integer().map(|i| i as f64)).expect("number")).unwrap_or(default)
+    };
     let list = |n: &acrobot_ros::launch::NodeSpec, k: &str, default: [f64; 4]| -> [f64; 4] {
         match n.params.get(k).and_then(|v| v.as_array()) {
             Some(a) => {
-                let v: Vec<f64> = a.iter().map(|x| x.as_float().or(x.as_integer().map(|i| i as f64)).expect("number")).collect();
+                let v: Vec<f64> =
+                    a.iter().map(|x| x.as_float().or(x.as_integer().map(|i| i as f64)).expect("number")).collect();
                 [v[0], v[1], v[2], v[3]]
             }
             None => default,
         }
     };
-    let (swn, ban, hyb, sim) = (node("rl", Some("swingup")), node("rl", Some("stabilize")), node("hybrid", None), node("simulator", None));
+    let (swn, ban, hyb, sim) =
+        (node("rl", Some("swingup")), node("rl", Some("stabilize")), node("hybrid", None), node("simulator", None));
     assert!(sc.nodes.iter().any(|n| n.kind == "recorder"), "the scenario is recorded");
     let policy = |n: &acrobot_ros::launch::NodeSpec| root().join(n.params["policy"].as_str().expect("policy path"));
     let pols = RlPolicies::load(&policy(swn), &policy(ban)).expect("the scenario's policies load and fit together");
-    assert!((pols.period() - sc.period).abs() < 1e-12, "scenario period {} vs the policies' {}", sc.period, pols.period());
+    assert!(
+        (pols.period() - sc.period).abs() < 1e-12,
+        "scenario period {} vs the policies' {}",
+        sc.period,
+        pols.period()
+    );
     // The hybrid node's and the simulator's plant (course defaults unless given) must be the policies'.
     for n in [hyb, sim] {
         let p: acrobot_sim::AcrobotParams = match n.params.get("params") {
@@ -300,20 +346,35 @@ fn shipped_hybrid_rl_scenario_over_dds_equals_in_process() {
         .output()
         .expect("start acrobot run");
     let log = String::from_utf8_lossy(&out.stderr);
-    let report: serde_json::Value = serde_json::from_str(String::from_utf8_lossy(&out.stdout).lines().last().unwrap_or("null")).unwrap_or_default();
+    let report: serde_json::Value =
+        serde_json::from_str(String::from_utf8_lossy(&out.stdout).lines().last().unwrap_or("null")).unwrap_or_default();
     assert!(out.status.success(), "acrobot run hybrid_rl failed ({}):\n{log}\n{report}", out.status);
     let run_dir = PathBuf::from(report["run_dir"].as_str().expect("run_dir"));
     let dds = load_run(&run_dir.join("simulator_run.json"));
 
-    let settings = RlHybridSettings { lqr_q: q, lqr_r: f(hyb, "lqr_r", 1.0), enter_level: level, u_max, duration: sc.duration, ..Default::default() };
+    let settings = RlHybridSettings {
+        lqr_q: q,
+        lqr_r: f(hyb, "lqr_r", 1.0),
+        enter_level: level,
+        u_max,
+        duration: sc.duration,
+        ..Default::default()
+    };
     let mut hybrid = pols.hybrid(&settings).expect("RL hybrid");
     let plant = pols.plant(settings.substeps).expect("plant");
-    let reference = simulate_sampled(&plant, &mut hybrid, &State::from(x0), &SampledOptions::new(sc.period, sc.duration).with_u_max(u_max)).expect("in-process run");
+    let reference = simulate_sampled(
+        &plant,
+        &mut hybrid,
+        &State::from(x0),
+        &SampledOptions::new(sc.period, sc.duration).with_u_max(u_max),
+    )
+    .expect("in-process run");
     let dx = max_state_diff(&dds.x, &reference.x);
     assert!(dx <= 1e-9, "shipped hybrid_rl over DDS vs in process: max state difference {dx:e}");
     let du = dds.u.iter().zip(&reference.u).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
     assert!(du <= 1e-9, "max torque difference = {du:e}");
-    let rec = report["nodes"].as_array().unwrap().iter().find(|n| n["kind"] == "recorder").expect("recorder in the report");
+    let rec =
+        report["nodes"].as_array().unwrap().iter().find(|n| n["kind"] == "recorder").expect("recorder in the report");
     assert_eq!(rec["ok"], true, "{rec}");
     // Every state recorded: the bag's distinct joint-state stamps (a lockstep simulator may
     // re-send a pending state while it waits, which the recorder counts twice).
@@ -344,7 +405,9 @@ fn standalone_executor_over_dds_equals_in_process() {
     let x0 = [std::f64::consts::PI - 0.05, 0.05, 0.0, 0.0];
     let duration = 5.0;
     let params_toml: String = match serde_json::to_value(params).expect("params as JSON") {
-        serde_json::Value::Object(m) => m.iter().map(|(k, v)| format!("{k} = {:?}\n", v.as_f64().expect("numeric parameter"))).collect(),
+        serde_json::Value::Object(m) => {
+            m.iter().map(|(k, v)| format!("{k} = {:?}\n", v.as_f64().expect("numeric parameter"))).collect()
+        }
         other => panic!("params serialize as {other}"),
     };
     let sc = format!(
@@ -379,7 +442,9 @@ u_max = 5.0
     let run_dir = PathBuf::from(report["run_dir"].as_str().expect("run_dir"));
     let dds = load_run(&run_dir.join("simulator_run.json"));
     let plant = acrobot_sim::Plant::new(params, acrobot_sim::Integrator::default()).unwrap();
-    let reference = simulate_sampled(&plant, &mut ctl, &State::from(x0), &SampledOptions::new(period, duration).with_u_max(5.0)).unwrap();
+    let reference =
+        simulate_sampled(&plant, &mut ctl, &State::from(x0), &SampledOptions::new(period, duration).with_u_max(5.0))
+            .unwrap();
     let dx = max_state_diff(&dds.x, &reference.x);
     assert!(dx <= 1e-9, "stand-alone executor over DDS vs in process: max state difference {dx:e}");
     assert!(dds.u.iter().any(|u| u.abs() > 0.05), "the policy did something");
@@ -397,7 +462,13 @@ fn executor_default_topics() {
     let ba = root().join(BALANCE);
     let period = acrobot_rl::Policy::load(&ba).expect("policy").0.task.acrobot.dt;
     let dir = scratch("dds_rl_default_topics");
-    let mut child = spawn_node(&dir, 46, "rl", "rl_default", &[format!("policy=\"{}\"", ba.display()), format!("period={period:?}"), "idle_exit=1.0".into()]);
+    let mut child = spawn_node(
+        &dir,
+        46,
+        "rl",
+        "rl_default",
+        &[format!("policy=\"{}\"", ba.display()), format!("period={period:?}"), "idle_exit=1.0".into()],
+    );
     let status = wait_child(&mut child, Duration::from_secs(30), "acrobot node rl (idle exit)");
     let log = read_log(&dir, "rl_default");
     assert!(status.success(), "{status}: {log}");
@@ -408,5 +479,8 @@ fn executor_default_topics() {
     let file = dir.join("sc.toml");
     std::fs::write(&file, format!("name = \"t\"\nduration = 1.0\n[[nodes]]\nname = \"rl_default\"\nkind = \"rl\"\n[nodes.params]\npolicy = \"{}\"\n[[nodes]]\nname = \"simulator\"\nkind = \"simulator\"\n", ba.display())).unwrap();
     let topics: Vec<String> = graph_topics(&Scenario::load(&file).unwrap()).into_iter().map(|t| t.name).collect();
-    assert!(topics.contains(&"/rl/balance/effort".to_string()) && topics.contains(&"/rl/balance/status".to_string()), "{topics:?}");
+    assert!(
+        topics.contains(&"/rl/balance/effort".to_string()) && topics.contains(&"/rl/balance/status".to_string()),
+        "{topics:?}"
+    );
 }

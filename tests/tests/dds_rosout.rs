@@ -45,26 +45,45 @@ fn rosout_and_robot_description_are_recorded() {
         .expect("start acrobot run");
     let status = wait_child(&mut child, Duration::from_secs(120), "acrobot run lqr_balance");
     let report = read_json(&dir.join("run.json"));
-    assert!(status.success() && report["ok"] == true, "{status}\n{}\n{report}", std::fs::read_to_string(dir.join("run.log")).unwrap_or_default());
+    assert!(
+        status.success() && report["ok"] == true,
+        "{status}\n{}\n{report}",
+        std::fs::read_to_string(dir.join("run.log")).unwrap_or_default()
+    );
     let run_dir = PathBuf::from(report["run_dir"].as_str().expect("run_dir"));
     let bag_dir = run_dir.join("lqr_balance");
     let mcap = bags::reader::resolve_mcap(&bag_dir).expect("the recorder's MCAP");
 
     let out = run_peer("mcap_read.py", &[mcap.display().to_string(), bag_dir.display().to_string()], None);
     let hash = acrobot_msgs::type_hash("rcl_interfaces/msg/Log").unwrap();
-    let chan = out["mcap"]["channels"].as_array().unwrap().iter().find(|c| c["topic"] == "/rosout").unwrap_or_else(|| panic!("no /rosout channel: {}", out["mcap"]["channels"]));
+    let chan = out["mcap"]["channels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["topic"] == "/rosout")
+        .unwrap_or_else(|| panic!("no /rosout channel: {}", out["mcap"]["channels"]));
     assert_eq!(chan["schema"], "rcl_interfaces/msg/Log");
     assert_eq!(chan["topic_type_hash"].as_str(), Some(hash.as_str()));
     assert_eq!(out["rosbags_dir"]["types"]["/rosout"], "rcl_interfaces/msg/Log");
-    let indep = run_peer("type_hash_rosbags.py", &[], Some(&json!({ "types": ["rcl_interfaces/msg/Log"] }).to_string()));
+    let indep =
+        run_peer("type_hash_rosbags.py", &[], Some(&json!({ "types": ["rcl_interfaces/msg/Log"] }).to_string()));
     for source in ["rosbags", "rosidl", "jazzy"] {
-        assert_eq!(indep["types"]["rcl_interfaces/msg/Log"][source].as_str(), Some(hash.as_str()), "{source}: {}", indep["types"]);
+        assert_eq!(
+            indep["types"]["rcl_interfaces/msg/Log"][source].as_str(),
+            Some(hash.as_str()),
+            "{source}: {}",
+            indep["types"]
+        );
     }
 
     for reader in [&out["mcap"], &out["rosbags_mcap"], &out["rosbags_dir"]] {
-        let msgs = reader["messages"]["/rosout"].as_array().unwrap_or_else(|| panic!("no /rosout messages: {}", reader["counts"]));
+        let msgs = reader["messages"]["/rosout"]
+            .as_array()
+            .unwrap_or_else(|| panic!("no /rosout messages: {}", reader["counts"]));
         let find = |name: &str, text: &str| -> &Value {
-            msgs.iter().find(|m| m["name"] == name && m["msg"].as_str().is_some_and(|s| s.contains(text))).unwrap_or_else(|| panic!("no /rosout line from {name} containing {text:?}: {msgs:?}"))
+            msgs.iter()
+                .find(|m| m["name"] == name && m["msg"].as_str().is_some_and(|s| s.contains(text)))
+                .unwrap_or_else(|| panic!("no /rosout line from {name} containing {text:?}: {msgs:?}"))
         };
         let sim = find("simulator", "discovered");
         let lqr = find("lqr", "controller `");
@@ -80,14 +99,24 @@ fn rosout_and_robot_description_are_recorded() {
     let params = acrobot_sim::AcrobotParams::default();
     let expected = acrobot_sim::urdf::urdf(&params, &acrobot_sim::urdf::UrdfOptions::default()).unwrap();
     for reader in [&out["mcap"], &out["rosbags_mcap"], &out["rosbags_dir"]] {
-        let d = reader["messages"]["/robot_description"].as_array().unwrap_or_else(|| panic!("no /robot_description: {}", reader["counts"]));
+        let d = reader["messages"]["/robot_description"]
+            .as_array()
+            .unwrap_or_else(|| panic!("no /robot_description: {}", reader["counts"]));
         assert_eq!(d.len(), 1, "{}", reader["counts"]);
         assert_eq!(d[0]["data"].as_str(), Some(expected.as_str()));
     }
     let js = out["mcap"]["messages"]["/joint_states"].as_array().expect("/joint_states");
-    let configs: Vec<Vec<f64>> = js.iter().map(|m| m["position"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect()).collect();
+    let configs: Vec<Vec<f64>> =
+        js.iter().map(|m| m["position"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect()).collect();
     assert!(configs.len() > 50, "{} joint states", configs.len());
-    let fk = run_peer("urdf_yourdfpy.py", &[], Some(&json!({ "urdf": out["mcap"]["messages"]["/robot_description"][0]["data"], "configs": configs }).to_string()));
+    let fk = run_peer(
+        "urdf_yourdfpy.py",
+        &[],
+        Some(
+            &json!({ "urdf": out["mcap"]["messages"]["/robot_description"][0]["data"], "configs": configs })
+                .to_string(),
+        ),
+    );
     assert_eq!(fk["valid"], true);
     let mut worst = 0.0f64;
     for (c, r) in configs.iter().zip(fk["configs"].as_array().unwrap()) {
@@ -95,7 +124,10 @@ fn rosout_and_robot_description_are_recorded() {
         let z = r["poses"]["tip"][2][3].as_f64().unwrap();
         worst = worst.max((z - acrobot_sim::model::tip_height(&params, &x)).abs());
     }
-    eprintln!("yourdfpy on the recorded URDF: max |tip z - tip_height| = {worst:e} over {} recorded joint states", configs.len());
+    eprintln!(
+        "yourdfpy on the recorded URDF: max |tip z - tip_height| = {worst:e} over {} recorded joint states",
+        configs.len()
+    );
     assert!(worst < 1e-9, "{worst}");
 
     // The same lines are on the nodes' stderr.

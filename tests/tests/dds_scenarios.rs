@@ -45,12 +45,23 @@ fn shipped_scenarios_do_what_they_say() {
     for (i, name) in ["lqr_balance", "hybrid_mpc_lqr", "hybrid_rl"].into_iter().enumerate() {
         let (report, run) = run_shipped(name, 71 + i as u16);
         let m = compute(&run, &MetricsSettings::default()).unwrap();
-        eprintln!("{name} ({}): success {} reached {:?} stayed from {:?} over {:.1} s", description(name), m.success, m.time_to_reach_s, m.stayed_from_s, m.duration_s);
+        eprintln!(
+            "{name} ({}): success {} reached {:?} stayed from {:?} over {:.1} s",
+            description(name),
+            m.success,
+            m.time_to_reach_s,
+            m.stayed_from_s,
+            m.duration_s
+        );
         assert!(m.success, "{name}: {:?} — {}\n{report}", m.failure, description(name));
         assert!(m.duration_s >= 29.9, "{name}: runs the study's 30 s");
     }
     let (_, run) = run_shipped("mpc_track", 75);
     let m = compute(&run, &MetricsSettings::default()).unwrap();
     eprintln!("mpc_track ({}): reached {:?}", description("mpc_track"), m.time_to_reach_s);
-    assert!(m.time_to_reach_s.is_some_and(|t| t <= 5.0 + 0.02), "mpc_track reaches the course region by the reference's end: {:?}", m.time_to_reach_s);
+    assert!(
+        m.time_to_reach_s.is_some_and(|t| t <= 5.0 + 0.02),
+        "mpc_track reaches the course region by the reference's end: {:?}",
+        m.time_to_reach_s
+    );
 }

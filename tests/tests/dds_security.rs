@@ -65,7 +65,13 @@ fn keystore(dir: &Path, scenario: &Path) -> PathBuf {
 }
 
 /// `acrobot --json --out dir/runs run <file> [extra...]` on `domain`.
-fn run_file(dir: &Path, domain: u16, file: &Path, extra: &[&str], tag: &str) -> (std::process::ExitStatus, serde_json::Value, String) {
+fn run_file(
+    dir: &Path,
+    domain: u16,
+    file: &Path,
+    extra: &[&str],
+    tag: &str,
+) -> (std::process::ExitStatus, serde_json::Value, String) {
     let mut child = Command::new(acrobot_exe())
         .arg("--json")
         .arg("--out")
@@ -104,7 +110,14 @@ fn sec_env(ks: &Path, name: &str) -> Vec<(String, String)> {
 }
 
 /// `acrobot node <kind> --name <name> --set ...` with `env`; stdout/stderr to dir/<name>.{json,log}.
-fn spawn_node_env(dir: &Path, domain: u16, kind: &str, name: &str, sets: &[&str], env: &[(String, String)]) -> std::process::Child {
+fn spawn_node_env(
+    dir: &Path,
+    domain: u16,
+    kind: &str,
+    name: &str,
+    sets: &[&str],
+    env: &[(String, String)],
+) -> std::process::Child {
     let mut cmd = Command::new(acrobot_exe());
     cmd.env("ROS_DOMAIN_ID", domain.to_string()).envs(env.iter().map(|(k, v)| (k.as_str(), v.as_str())));
     cmd.arg("--json").arg("node").arg(kind).arg("--name").arg(name);
@@ -146,7 +159,9 @@ fn secured_lockstep_lqr_balance_equals_plain_bit_for_bit() {
     let rec_perm = std::fs::read_to_string(ks.join("enclaves/recorder/permissions.xml")).unwrap();
     let publish_part = |x: &str| x.split("<publish>").nth(1).unwrap().split("</publish>").next().unwrap().to_string();
     assert!(publish_part(&lqr_perm).contains("rt/acrobot/effort"));
-    assert!(!publish_part(&sim_perm).contains("rt/acrobot/effort") && publish_part(&sim_perm).contains("rt/joint_states"));
+    assert!(
+        !publish_part(&sim_perm).contains("rt/acrobot/effort") && publish_part(&sim_perm).contains("rt/joint_states")
+    );
     for t in ["rt/joint_states", "rt/clock", "rt/acrobot/", "rt/lqr/"] {
         assert!(!publish_part(&rec_perm).contains(t), "the recorder publishes no topic of the graph: {rec_perm}");
     }
@@ -160,7 +175,11 @@ fn secured_lockstep_lqr_balance_equals_plain_bit_for_bit() {
     assert!(st.success(), "secured run failed:\n{log}\n{secured}");
     assert_eq!(secured["secured"].as_str(), Some(ks.canonicalize().unwrap().to_str().unwrap()));
     for n in ["lqr", "simulator", "recorder"] {
-        assert!(node_log(&secured, n).contains("DDS security on: enclave /"), "{n} not secured:\n{}", node_log(&secured, n));
+        assert!(
+            node_log(&secured, n).contains("DDS security on: enclave /"),
+            "{n} not secured:\n{}",
+            node_log(&secured, n)
+        );
         assert!(!node_log(&plain, n).contains("DDS security on"));
     }
     let a = load_run(&run_dir(&plain).join("simulator_run.json"));
@@ -185,7 +204,12 @@ fn secured_lockstep_lqr_balance_equals_plain_bit_for_bit() {
         let bytes = std::fs::read(f).unwrap();
         assert!(!contains(&bytes, b"PRIVATE KEY"), "key material in {}", f.display());
     }
-    eprintln!("secured == plain bit for bit over {} steps; wall plain {} s, secured {} s", a.u.len(), plain["wall_s"], secured["wall_s"]);
+    eprintln!(
+        "secured == plain bit for bit over {} steps; wall plain {} s, secured {} s",
+        a.u.len(),
+        plain["wall_s"],
+        secured["wall_s"]
+    );
 }
 
 fn walk(d: &Path) -> Vec<PathBuf> {
@@ -207,7 +231,14 @@ fn contains(hay: &[u8], needle: &[u8]) -> bool {
 
 /// The unsecured intruder: a constant 5 N·m "controller" answering on /acrobot/effort + /acrobot/status.
 fn intruder(dir: &Path, domain: u16, env: &[(String, String)]) -> std::process::Child {
-    spawn_node_env(dir, domain, "constant", "intruder", &["value=5.0", "effort_topic=\"/acrobot/effort\"", "status_topic=\"/acrobot/status\""], env)
+    spawn_node_env(
+        dir,
+        domain,
+        "constant",
+        "intruder",
+        &["value=5.0", "effort_topic=\"/acrobot/effort\"", "status_topic=\"/acrobot/status\""],
+        env,
+    )
 }
 
 #[test]
@@ -262,7 +293,14 @@ fn valid_identity_without_effort_grant_cannot_publish_effort() {
     assert!(read_log(&dir, "rogue").contains("DDS security on: enclave /rogue"));
 
     // On /acrobot/effort: Enforce refuses to create the writer, the node cannot start.
-    let mut bad = spawn_node_env(&dir, 64, "constant", "rogue", &["value=5.0", "idle_exit=1.0", "effort_topic=\"/acrobot/effort\"", "status_topic=\"/acrobot/status\""], &sec_env(&ks, "rogue"));
+    let mut bad = spawn_node_env(
+        &dir,
+        64,
+        "constant",
+        "rogue",
+        &["value=5.0", "idle_exit=1.0", "effort_topic=\"/acrobot/effort\"", "status_topic=\"/acrobot/status\""],
+        &sec_env(&ks, "rogue"),
+    );
     let st = wait_child(&mut bad, Duration::from_secs(30), "rogue (effort)");
     let log = read_log(&dir, "rogue");
     assert!(!st.success(), "the rogue must not start:\n{log}");
@@ -284,10 +322,21 @@ fn tampered_expired_and_future_credentials_are_refused_clearly() {
     // Tampered: the simulator's permissions edited to also publish /acrobot/effort.
     let p = ks.join("enclaves/simulator/permissions.p7s");
     let text = std::fs::read_to_string(&p).unwrap();
-    let forged = text.replacen("<topic>rt/joint_states</topic>", "<topic>rt/joint_states</topic><topic>rt/acrobot/effort</topic>", 1);
+    let forged = text.replacen(
+        "<topic>rt/joint_states</topic>",
+        "<topic>rt/joint_states</topic><topic>rt/acrobot/effort</topic>",
+        1,
+    );
     assert_ne!(text, forged);
     std::fs::write(&p, forged).unwrap();
-    let mut n = spawn_node_env(&dir, 65, "simulator", "simulator", &["duration=1.0", "discovery_timeout=2.0"], &sec_env(&ks, "simulator"));
+    let mut n = spawn_node_env(
+        &dir,
+        65,
+        "simulator",
+        "simulator",
+        &["duration=1.0", "discovery_timeout=2.0"],
+        &sec_env(&ks, "simulator"),
+    );
     let st = wait_child(&mut n, Duration::from_secs(30), "tampered simulator");
     let log = read_log(&dir, "simulator");
     assert!(!st.success());
@@ -302,7 +351,18 @@ fn tampered_expired_and_future_credentials_are_refused_clearly() {
     assert!(raw_log.contains("DomainParticipant") && !raw_log.contains("discovered"), "{raw_log}");
 
     // Expired and not-yet-valid identities.
-    acrobot_ok(&["keystore", "enclave", ks_s, "lqr", "--scenario", f, "--valid-from-days", "-30", "--valid-days", "10"]);
+    acrobot_ok(&[
+        "keystore",
+        "enclave",
+        ks_s,
+        "lqr",
+        "--scenario",
+        f,
+        "--valid-from-days",
+        "-30",
+        "--valid-days",
+        "10",
+    ]);
     let mut n = spawn_node_env(&dir, 65, "lqr", "lqr", &["idle_exit=1.0"], &sec_env(&ks, "lqr"));
     assert!(!wait_child(&mut n, Duration::from_secs(30), "expired lqr").success());
     let log = read_log(&dir, "lqr");
@@ -337,7 +397,11 @@ fn capture(dir: &Path, tag: &str, f: impl FnOnce()) -> Vec<u8> {
         .expect("tcpdump (Debian package tcpdump; scripts/test installs it)");
     let start = Instant::now();
     while !std::fs::read_to_string(&errf).unwrap_or_default().contains("listening on") {
-        assert!(start.elapsed() < Duration::from_secs(10), "tcpdump did not start: {}", std::fs::read_to_string(&errf).unwrap_or_default());
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "tcpdump did not start: {}",
+            std::fs::read_to_string(&errf).unwrap_or_default()
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
     f();

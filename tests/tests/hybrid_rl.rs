@@ -57,7 +57,11 @@ fn shipped_policies_load_and_fit_together() {
 fn seeded_batch_meets_the_success_criterion() {
     let batch = run_batch(&shipped(), &Scenario::default(), 100, 1).unwrap();
     eprintln!("RL hybrid, 100 starts of seed 1: {:?}", batch.summary);
-    assert!(batch.summary.success_rate >= 0.9, "RL hybrid success rate {} < 0.9 on 100 seeded starts", batch.summary.success_rate);
+    assert!(
+        batch.summary.success_rate >= 0.9,
+        "RL hybrid success rate {} < 0.9 on 100 seeded starts",
+        batch.summary.success_rate
+    );
 }
 
 #[test]
@@ -95,7 +99,11 @@ fn rl_hybrid_agrees_with_the_python_reimplementation() {
     for i in 0..4 {
         for j in 0..4 {
             let v = s_peer[i][j].as_f64().unwrap();
-            assert!((s_ours[(i, j)] - v).abs() <= 1e-5 * v.abs().max(1.0), "S[{i}][{j}] ours {} peer {v}", s_ours[(i, j)]);
+            assert!(
+                (s_ours[(i, j)] - v).abs() <= 1e-5 * v.abs().max(1.0),
+                "S[{i}][{j}] ours {} peer {v}",
+                s_ours[(i, j)]
+            );
         }
     }
     // Actions: numpy from the files vs PolicyController (float32 rounding only).
@@ -104,7 +112,10 @@ fn rl_hybrid_agrees_with_the_python_reimplementation() {
     for (k, x) in probes.iter().enumerate() {
         let xs = State::from(*x);
         let (us, ub) = (sw.torque(&xs).unwrap(), ba.torque(&xs).unwrap());
-        let (ps, pb) = (peer["probe_torques"]["swingup"][k].as_f64().unwrap(), peer["probe_torques"]["balance"][k].as_f64().unwrap());
+        let (ps, pb) = (
+            peer["probe_torques"]["swingup"][k].as_f64().unwrap(),
+            peer["probe_torques"]["balance"][k].as_f64().unwrap(),
+        );
         assert!((us - ps).abs() < 1e-4 && (ub - pb).abs() < 1e-4, "state {x:?}: ours ({us}, {ub}) numpy ({ps}, {pb})");
     }
     // Closed loop, run by run: the verdict, the first entry into the course region (the

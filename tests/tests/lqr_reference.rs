@@ -71,7 +71,15 @@ fn linearization_equilibrium_and_lqr_match_python_control_and_scipy() {
     let p = AcrobotParams::default();
     let mut rng = Rng(11);
     let jac_points: Vec<[f64; 5]> = (0..20)
-        .map(|_| [rng.range(-4.0, 4.0), rng.range(-4.0, 4.0), rng.range(-5.0, 5.0), rng.range(-5.0, 5.0), rng.range(-10.0, 10.0)])
+        .map(|_| {
+            [
+                rng.range(-4.0, 4.0),
+                rng.range(-4.0, 4.0),
+                rng.range(-5.0, 5.0),
+                rng.range(-5.0, 5.0),
+                rng.range(-10.0, 10.0),
+            ]
+        })
         .collect();
     let cs = cases();
     let req = json!({
@@ -201,7 +209,13 @@ fn closed_loop_and_passive_rk45_match_solve_ivp() {
         let k_ref = mat(&json!([peer["closed_loop"]["K"].clone()]));
         assert!(rel(&dm(&ctrl.k), &k_ref) < 1e-8);
         let f = move |_t: f64, x: &State| dynamics(&p, x, ctrl.law(x));
-        compare_with_solve_ivp(&format!("closed loop x0 = {x0:?}, u_max = {u_max:?}"), f, x0, t_end, &peer["closed_loop"]);
+        compare_with_solve_ivp(
+            &format!("closed loop x0 = {x0:?}, u_max = {u_max:?}"),
+            f,
+            x0,
+            t_end,
+            &peer["closed_loop"],
+        );
 
         // simulate_continuous is the same integration (every accepted step reported).
         let traj = simulate_continuous(&p, |_t, x| ctrl.law(x), &x0, t_end, Rk45Options::course()).unwrap();
@@ -216,7 +230,13 @@ fn closed_loop_and_passive_rk45_match_solve_ivp() {
     let x0 = State::new(0.3, 0.4, 0.0, 0.0);
     let req = json!({"params": params_json(&p), "passive": {"x0": x0.as_slice(), "T": 5.0}});
     let peer = run_peer("lqr_control.py", &[], Some(&req.to_string()));
-    compare_with_solve_ivp("passive x0 = [0.3, 0.4, 0, 0]", move |_t, x: &State| dynamics(&p, x, 0.0), x0, 5.0, &peer["passive"]);
+    compare_with_solve_ivp(
+        "passive x0 = [0.3, 0.4, 0, 0]",
+        move |_t, x: &State| dynamics(&p, x, 0.0),
+        x0,
+        5.0,
+        &peer["passive"],
+    );
 }
 
 #[test]
@@ -224,21 +244,43 @@ fn gymnasium_preset_matches_acrobot_v1() {
     let p = AcrobotParams::gymnasium();
     let mut rng = Rng(3);
     let states: Vec<[f64; 5]> = (0..30)
-        .map(|_| [rng.range(-3.2, 3.2), rng.range(-3.2, 3.2), rng.range(-12.0, 12.0), rng.range(-28.0, 28.0), rng.range(-1.0, 1.0)])
+        .map(|_| {
+            [
+                rng.range(-3.2, 3.2),
+                rng.range(-3.2, 3.2),
+                rng.range(-12.0, 12.0),
+                rng.range(-28.0, 28.0),
+                rng.range(-1.0, 1.0),
+            ]
+        })
         .collect();
     let q = Matrix4::from_diagonal(&Vector4::new(10.0, 10.0, 1.0, 1.0));
     let req = json!({"params": params_json(&p), "gym_states": states, "cases": [{"q": q_rows(&q), "r": 1.0}]});
     let peer = run_peer("lqr_control.py", &[], Some(&req.to_string()));
     assert_eq!(peer["gym_g"].as_f64().unwrap(), p.g);
     let gp = &peer["gym_params"];
-    for (name, ours) in [("m1", p.m1), ("m2", p.m2), ("l1", p.l1), ("l2", p.l2), ("lc1", p.lc1), ("lc2", p.lc2), ("I", p.i1), ("I", p.i2)] {
+    for (name, ours) in [
+        ("m1", p.m1),
+        ("m2", p.m2),
+        ("l1", p.l1),
+        ("l2", p.l2),
+        ("lc1", p.lc1),
+        ("lc2", p.lc2),
+        ("I", p.i1),
+        ("I", p.i2),
+    ] {
         assert_eq!(gp[name].as_f64().unwrap(), ours, "Acrobot-v1 {name}");
     }
     for (s, d) in states.iter().zip(peer["gym_dsdt"].as_array().unwrap()) {
         let ours = dynamics(&p, &State::new(s[0], s[1], s[2], s[3]), s[4]);
         let d: Vec<f64> = serde_json::from_value(d.clone()).unwrap();
         for i in 0..4 {
-            assert!((ours[i] - d[i]).abs() <= 1e-12 * d[i].abs().max(1.0), "state {s:?} component {i}: {} vs {}", ours[i], d[i]);
+            assert!(
+                (ours[i] - d[i]).abs() <= 1e-12 * d[i].abs().max(1.0),
+                "state {s:?} component {i}: {} vs {}",
+                ours[i],
+                d[i]
+            );
         }
     }
     // The LQR of the g = 9.8 plant against python-control on that plant.
@@ -250,5 +292,7 @@ fn gymnasium_preset_matches_acrobot_v1() {
     let course = LqrController::upright(&AcrobotParams::default(), &q, 1.0, None).unwrap();
     assert!((course.k - ctrl.k).norm() > 1e-3);
     // Sanity of the closed loop on this preset.
-    assert!(sorted_eigenvalues(&(linearize(&p, &upright(), 0.0).a - linearize(&p, &upright(), 0.0).b * ctrl.k)).iter().all(|e| e.re < 0.0));
+    assert!(sorted_eigenvalues(&(linearize(&p, &upright(), 0.0).a - linearize(&p, &upright(), 0.0).b * ctrl.k))
+        .iter()
+        .all(|e| e.re < 0.0));
 }

@@ -12,7 +12,7 @@ use acrobot_control::trajectory::{Hold, ReferenceTrajectory};
 use acrobot_sim::controller::{Controller, SolverStatus};
 use acrobot_sim::integrate::rk4_integrate;
 use acrobot_sim::model::{dynamics, State};
-use acrobot_sim::{AcrobotParams, Plant, Integrator};
+use acrobot_sim::{AcrobotParams, Integrator, Plant};
 use nalgebra::Matrix4;
 
 struct Counting;
@@ -52,7 +52,14 @@ fn pumped_reference() -> ReferenceTrajectory {
         let uk = u[k];
         x.push(rk4_integrate(&mut |_t, y: &State| dynamics(&p, y, uk), t[k], &x[k], h / 20.0, 20));
     }
-    ReferenceTrajectory { t, x: x.iter().map(|v| [v[0], v[1], v[2], v[3]]).collect(), u, hold: Hold::Zoh, params: p, solver: serde_json::Value::Null }
+    ReferenceTrajectory {
+        t,
+        x: x.iter().map(|v| [v[0], v[1], v[2], v[3]]).collect(),
+        u,
+        hold: Hold::Zoh,
+        params: p,
+        solver: serde_json::Value::Null,
+    }
 }
 
 #[test]
@@ -86,7 +93,10 @@ fn steps_do_not_allocate_fall_back_safely_and_reject_bad_input() {
     // "solve" children, so "IP iteration"'s map is rebuilt: one ~400 B block, freed
     // again). It cannot be switched off without patching Clarabel; the bound below
     // fails on any allocation of ours (per step or growing).
-    assert!(allocs <= 149, "MpcTracker::control allocated {allocs} times in 149 steps (Clarabel accounts for at most 1 per step)");
+    assert!(
+        allocs <= 149,
+        "MpcTracker::control allocated {allocs} times in 149 steps (Clarabel accounts for at most 1 per step)"
+    );
     assert_eq!(solved, 149);
 
     // 2. Forced solver failure (1 iteration): a failure status and the shifted previous plan.

@@ -6,7 +6,6 @@
 //! `trajectories/swingup_T5_N100.json`; when that file is absent the peer's own
 //! CasADi swing-up OCP is used (generated once and cached under `target/`).
 
-
 use acrobot_control::lqr::LqrController;
 use acrobot_control::mpc::{MpcSettings, MpcTracker, Terminal};
 use acrobot_control::reference::Reference;
@@ -27,13 +26,28 @@ fn final_tracking_error_is_no_worse_than_the_casadi_nonlinear_mpc() {
     let q = Matrix4::from_diagonal(&Vector4::new(10.0, 10.0, 1.0, 1.0));
     let r = 0.1;
     let (_, lqr) = LqrController::upright_with_solution(&p, &q, r, Some(5.0)).unwrap();
-    let settings = MpcSettings { horizon: 20, period: 0.02, q, r, terminal: Terminal::Fixed { p: lqr.s }, u_max: 5.0, max_time_s: 5.0, ..Default::default() };
+    let settings = MpcSettings {
+        horizon: 20,
+        period: 0.02,
+        q,
+        r,
+        terminal: Terminal::Fixed { p: lqr.s },
+        u_max: 5.0,
+        max_time_s: 5.0,
+        ..Default::default()
+    };
     // (generous time cap: this test is about accuracy; the real-time cap is exercised in mpc_realtime and the benches)
     let duration = reference.t_end() - reference.t_start();
 
     let mut mpc = MpcTracker::new(reference.clone(), settings.clone()).unwrap();
     let plant = Plant::new(p, Integrator::Rk4 { substeps: 10 }).unwrap();
-    let run = simulate_sampled(&plant, &mut mpc, &reference.x(reference.t_start()), &SampledOptions::new(0.02, duration).with_u_max(5.0)).unwrap();
+    let run = simulate_sampled(
+        &plant,
+        &mut mpc,
+        &reference.x(reference.t_start()),
+        &SampledOptions::new(0.02, duration).with_u_max(5.0),
+    )
+    .unwrap();
     let ours = state_error(run.final_state().unwrap(), &reference.x(*run.t.last().unwrap())).norm();
     let failed = run.controls.iter().filter(|c| !c.status.is_ok()).count();
 

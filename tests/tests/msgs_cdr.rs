@@ -127,7 +127,13 @@ fn cases() -> Vec<Case> {
         ));
         v.push(case(
             &format!("controller_status strings len {n}"),
-            ControllerStatus { controller: s.clone(), mode: s.clone(), effort: 1.0, solve_time: 2.0, ..Default::default() },
+            ControllerStatus {
+                controller: s.clone(),
+                mode: s.clone(),
+                effort: 1.0,
+                solve_time: 2.0,
+                ..Default::default()
+            },
         ));
     }
     v

@@ -164,7 +164,10 @@ fn definition_texts_are_the_msg_files_in_rosbag2_layout() {
     assert_eq!(ControllerStatus::DEFINITION, expected);
     assert_eq!(HybridStatus::MSG_TEXT, read("msg/HybridStatus.msg"));
     assert_eq!(Float64::DEFINITION, read("upstream/std_msgs/msg/Float64.msg"));
-    assert_eq!(Clock::DEFINITION, format!("{}\n{bar}\nMSG: builtin_interfaces/Time\n{time}", read("upstream/rosgraph_msgs/msg/Clock.msg")));
+    assert_eq!(
+        Clock::DEFINITION,
+        format!("{}\n{bar}\nMSG: builtin_interfaces/Time\n{time}", read("upstream/rosgraph_msgs/msg/Clock.msg"))
+    );
     for info in all_types() {
         assert_eq!(type_info(info.ros_type), Some(info));
         assert_eq!(type_info(info.dds_type), Some(info));

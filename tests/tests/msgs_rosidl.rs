@@ -69,13 +69,16 @@ fn field_order_texts_and_constants_match_rosidl() {
     let mut failures = Vec::new();
     for (ty, fields, text) in &ours {
         let r = &out["types"][*ty];
-        let theirs: Vec<String> = r["fields"].as_array().unwrap().iter().map(|f| f[0].as_str().unwrap().to_string()).collect();
+        let theirs: Vec<String> =
+            r["fields"].as_array().unwrap().iter().map(|f| f[0].as_str().unwrap().to_string()).collect();
         if &theirs != fields {
             failures.push(format!("{ty}: rosidl fields {theirs:?}, Rust struct {fields:?}"));
         }
         if let Some(jazzy) = r["text"].as_str() {
             if jazzy != *text {
-                failures.push(format!("{ty}: embedded .msg text differs from Jazzy's installed file:\n{text:?}\nvs\n{jazzy:?}"));
+                failures.push(format!(
+                    "{ty}: embedded .msg text differs from Jazzy's installed file:\n{text:?}\nvs\n{jazzy:?}"
+                ));
             }
         }
         if r["idl_keyword_collisions"] != json!([]) {
@@ -86,7 +89,8 @@ fn field_order_texts_and_constants_match_rosidl() {
                 failures.push(format!("{ty}: IDL members {} vs {fields:?}", r["idl_members"]));
             }
             if r["idl_constants"] != r["constants"] {
-                failures.push(format!("{ty}: IDL constants {} vs msg constants {}", r["idl_constants"], r["constants"]));
+                failures
+                    .push(format!("{ty}: IDL constants {} vs msg constants {}", r["idl_constants"], r["constants"]));
             }
         }
     }
@@ -96,7 +100,10 @@ fn field_order_texts_and_constants_match_rosidl() {
         .collect::<serde_json::Map<_, _>>()
         .into();
     if out["types"][ControllerStatus::ROS_TYPE]["constants"] != status {
-        failures.push(format!("ControllerStatus constants {} vs Rust {status}", out["types"][ControllerStatus::ROS_TYPE]["constants"]));
+        failures.push(format!(
+            "ControllerStatus constants {} vs Rust {status}",
+            out["types"][ControllerStatus::ROS_TYPE]["constants"]
+        ));
     }
     let reasons = json!({
         "REASON_NONE": HybridStatus::REASON_NONE, "REASON_STALE": HybridStatus::REASON_STALE,
@@ -104,7 +111,10 @@ fn field_order_texts_and_constants_match_rosidl() {
         "REASON_SOLVER_FAILED": HybridStatus::REASON_SOLVER_FAILED, "REASON_INVALID_STATE": HybridStatus::REASON_INVALID_STATE,
     });
     if out["types"][HybridStatus::ROS_TYPE]["constants"] != reasons {
-        failures.push(format!("HybridStatus constants {} vs Rust {reasons}", out["types"][HybridStatus::ROS_TYPE]["constants"]));
+        failures.push(format!(
+            "HybridStatus constants {} vs Rust {reasons}",
+            out["types"][HybridStatus::ROS_TYPE]["constants"]
+        ));
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }

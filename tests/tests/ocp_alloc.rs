@@ -53,7 +53,12 @@ fn clarabel_resolve_allocations() -> usize {
     use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SupportedConeT};
     let p = CscMatrix::new(2, 2, vec![0, 1, 2], vec![0, 1], vec![1.0, 1.0]);
     let a = CscMatrix::new(3, 2, vec![0, 2, 3], vec![0, 1, 2], vec![1.0, 1.0, 1.0]);
-    let settings = DefaultSettings::<f64> { verbose: false, presolve_enable: false, input_sparse_dropzeros: false, ..DefaultSettings::default() };
+    let settings = DefaultSettings::<f64> {
+        verbose: false,
+        presolve_enable: false,
+        input_sparse_dropzeros: false,
+        ..DefaultSettings::default()
+    };
     let cones = [SupportedConeT::ZeroConeT(1), SupportedConeT::NonnegativeConeT(2)];
     let mut s = DefaultSolver::new(&p, &[1.0, -1.0], &a, &[1.0, 2.0, 2.0], &cones, settings).expect("qp");
     s.solve();
@@ -73,7 +78,11 @@ fn sqp_iterations_do_not_allocate_beyond_clarabel() {
     let (a8, _) = allocations(8);
     let extra = a8 as i64 - a3 as i64;
     eprintln!("allocations: 3 iterations {a3}, 8 iterations {a8}; Clarabel re-solve alone {per_qp}");
-    assert!(extra <= 5 * per_qp as i64, "iterations 4..8 allocated {extra} times, Clarabel accounts for {}", 5 * per_qp);
+    assert!(
+        extra <= 5 * per_qp as i64,
+        "iterations 4..8 allocated {extra} times, Clarabel accounts for {}",
+        5 * per_qp
+    );
 }
 
 /// Later iterations, where the plain (non-elastic) QP is tried first: at most two Clarabel
@@ -85,7 +94,8 @@ fn plain_qp_iterations_do_not_allocate_beyond_clarabel() {
     let per_qp = clarabel_resolve_allocations();
     let plain = |it: usize| -> (usize, u64) {
         let problem = SwingUpProblem::default();
-        let settings = SqpSettings { max_iterations: it, validate: false, coarse_intervals: 0, ..SqpSettings::default() };
+        let settings =
+            SqpSettings { max_iterations: it, validate: false, coarse_intervals: 0, ..SqpSettings::default() };
         let before = ALLOCS.load(Ordering::Relaxed);
         let sol = ocp::solve(&problem, &settings, &InitialGuess::LinearInterpolation).expect("valid");
         let after = ALLOCS.load(Ordering::Relaxed);
@@ -99,5 +109,9 @@ fn plain_qp_iterations_do_not_allocate_beyond_clarabel() {
     assert!(p24 > p18, "no plain QP solved in iterations 19..24 ({p18} -> {p24})");
     let extra = a24 as i64 - a18 as i64;
     // At most three Clarabel solves per iteration: plain QP, its second-order correction, elastic QP.
-    assert!(extra <= 3 * 6 * per_qp as i64, "iterations 19..24 allocated {extra} times, Clarabel accounts for {}", 18 * per_qp);
+    assert!(
+        extra <= 3 * 6 * per_qp as i64,
+        "iterations 19..24 allocated {extra} times, Clarabel accounts for {}",
+        18 * per_qp
+    );
 }

@@ -12,7 +12,14 @@ fn check_against_casadi(horizon: f64) {
     let sol = ocp::solve(&problem, &settings, &InitialGuess::LinearInterpolation).expect("valid problem");
     let peer = run_peer(
         "ocp_casadi.py",
-        &["--horizon".into(), horizon.to_string(), "--intervals".into(), "100".into(), "--substeps".into(), settings.substeps.to_string()],
+        &[
+            "--horizon".into(),
+            horizon.to_string(),
+            "--intervals".into(),
+            "100".into(),
+            "--substeps".into(),
+            settings.substeps.to_string(),
+        ],
         None,
     );
     let casadi_cost = peer["cost"].as_f64().expect("peer cost");
@@ -72,7 +79,10 @@ fn bad_inputs_give_typed_errors() {
     assert!(matches!(ocp::solve(&bad_u, &s, &g), Err(OcpError::InvalidProblem(_))));
     let one_interval = SwingUpProblem { intervals: 1, ..SwingUpProblem::default() };
     assert!(matches!(ocp::solve(&one_interval, &s, &g), Err(OcpError::InvalidProblem(_))));
-    assert!(matches!(ocp::state_from_slice("x0", &[0.0, 1.0, 2.0]), Err(OcpError::SizeMismatch { expected: 4, found: 3, .. })));
+    assert!(matches!(
+        ocp::state_from_slice("x0", &[0.0, 1.0, 2.0]),
+        Err(OcpError::SizeMismatch { expected: 4, found: 3, .. })
+    ));
     let pb = SwingUpProblem::default();
     let inconsistent = SqpSettings { penalty_max: 1.0, penalty_init: 10.0, ..SqpSettings::default() };
     assert!(matches!(ocp::solve(&pb, &inconsistent, &g), Err(OcpError::InvalidSettings(_))));
@@ -115,7 +125,11 @@ fn coarse_grid_refinement_matches_the_direct_solve_and_falls_back() {
         let a = ocp::solve(&problem, &direct, &InitialGuess::LinearInterpolation).expect("valid");
         let b = ocp::solve(&problem, &refined, &InitialGuess::LinearInterpolation).expect("valid");
         assert_eq!((a.status, b.status), (OcpStatus::Solved, OcpStatus::Solved), "{} / {}", a.message, b.message);
-        assert!(b.trajectory.solver["stats"]["coarse"]["intervals"] == 20, "T = {horizon}: no refinement: {}", b.trajectory.solver["stats"]);
+        assert!(
+            b.trajectory.solver["stats"]["coarse"]["intervals"] == 20,
+            "T = {horizon}: no refinement: {}",
+            b.trajectory.solver["stats"]
+        );
         assert!((a.cost - b.cost).abs() <= 1e-8 * a.cost, "T = {horizon}: direct {} vs refined {}", a.cost, b.cost);
     }
     let problem = SwingUpProblem { horizon: 4.8, ..SwingUpProblem::default() };

@@ -5,9 +5,9 @@
 //! those numbers and the caller's success rates / robustness verdicts.
 //! (The CLI / report / demo / bag agreement is `study_agreement.rs`.)
 
-use bags::reader::ReadRun;
 use acrobot_sim::{AcrobotParams, Control, Controller, Integrator, Plant, SampledOptions, State};
 use acrobot_study::report::discussion::{smoothness, ControllerFacts, StudyFacts};
+use bags::reader::ReadRun;
 use bags::synth::{record_trajectory, RunMeta};
 use bags::{BagWriter, WriterSettings};
 
@@ -28,16 +28,35 @@ impl Controller for Pump {
 
 #[test]
 fn smoothness_matches_numpy_and_report_states_it() {
-    let dir = tests::peer::workspace_root().join("target").join("bags-tests").join(format!("discussion-{}", std::process::id()));
+    let dir = tests::peer::workspace_root()
+        .join("target")
+        .join("bags-tests")
+        .join(format!("discussion-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let plant = Plant::new(AcrobotParams::default(), Integrator::default()).unwrap();
     let mut paths = Vec::new();
-    for (i, (ts, g, x0)) in [(6.0, 2.0, State::new(0.3, 0.4, 0.0, 0.0)), (9.0, 3.0, State::new(0.1, -0.2, 0.5, 0.0))].into_iter().enumerate() {
-        let traj = acrobot_sim::simulate_sampled(&plant, &mut Pump { t_switch: ts, gain: g }, &x0, &SampledOptions::new(0.02, 12.0)).unwrap();
+    for (i, (ts, g, x0)) in [(6.0, 2.0, State::new(0.3, 0.4, 0.0, 0.0)), (9.0, 3.0, State::new(0.1, -0.2, 0.5, 0.0))]
+        .into_iter()
+        .enumerate()
+    {
+        let traj = acrobot_sim::simulate_sampled(
+            &plant,
+            &mut Pump { t_switch: ts, gain: g },
+            &x0,
+            &SampledOptions::new(0.02, 12.0),
+        )
+        .unwrap();
         let p = dir.join(format!("run{i}.mcap"));
         let w = BagWriter::create(&p, WriterSettings::default()).unwrap();
-        record_trajectory(w, &traj, "pump", &RunMeta { scenario: format!("run{i}"), ..Default::default() }, 5_000_000_000).unwrap();
+        record_trajectory(
+            w,
+            &traj,
+            "pump",
+            &RunMeta { scenario: format!("run{i}"), ..Default::default() },
+            5_000_000_000,
+        )
+        .unwrap();
         paths.push(p);
     }
     let mut ours = Vec::new();
@@ -62,12 +81,30 @@ fn smoothness_matches_numpy_and_report_states_it() {
         seed: 42,
         perturbation: 0.05,
         controllers: vec![
-            ControllerFacts { label: "A".into(), success_rate: Some(6.0 / 7.0), robustness: vec![("m2".into(), false), ("noise".into(), true)], build: vec!["a model".into()], ..Default::default() },
-            ControllerFacts { label: "B".into(), success_rate: Some(1.0 / 7.0), robustness: vec![("m2".into(), true), ("noise".into(), true)], build: vec!["training".into()], ..Default::default() },
+            ControllerFacts {
+                label: "A".into(),
+                success_rate: Some(6.0 / 7.0),
+                robustness: vec![("m2".into(), false), ("noise".into(), true)],
+                build: vec!["a model".into()],
+                ..Default::default()
+            },
+            ControllerFacts {
+                label: "B".into(),
+                success_rate: Some(1.0 / 7.0),
+                robustness: vec![("m2".into(), true), ("noise".into(), true)],
+                build: vec!["training".into()],
+                ..Default::default()
+            },
         ],
     };
     let runs = paths.iter().map(|p| bags::reader::RunSeries::read(p).unwrap()).collect();
-    let opts = acrobot_study::report::ReportOptions { out_dir: dir.join("report"), runs, ocp: false, facts: Some(facts), ..Default::default() };
+    let opts = acrobot_study::report::ReportOptions {
+        out_dir: dir.join("report"),
+        runs,
+        ocp: false,
+        facts: Some(facts),
+        ..Default::default()
+    };
     let rep = acrobot_study::report::generate(&opts).unwrap();
     let md = std::fs::read_to_string(&rep.markdown).unwrap();
     let d = &md[md.find("### Discussion").expect("a generated discussion")..];
@@ -77,7 +114,10 @@ fn smoothness_matches_numpy_and_report_states_it() {
     let sw = format!("|Δu| at the first switch (t = {:.2} s) = {:.2} N·m", a.switch_t.unwrap(), a.switch_du.unwrap());
     assert!(d.contains(&sw), "{sw} missing:\n{d}");
     assert!(d.contains("On 7 seeded starts") && d.contains("A succeeds in 86 % of the starts, B in 14 %"), "{d}");
-    assert!(d.contains("**Robustness (A):** fails m2") && d.contains("**Robustness (B):** survives every perturbation run"), "{d}");
+    assert!(
+        d.contains("**Robustness (A):** fails m2") && d.contains("**Robustness (B):** survives every perturbation run"),
+        "{d}"
+    );
     assert!(d.contains("- A: a model.") && d.contains("- B: training."), "{d}");
     assert_eq!(rep.numbers["task6"]["smoothness"][1]["total_variation"].as_f64().unwrap(), b.total_variation);
 }

@@ -35,13 +35,21 @@ fn cases() -> Vec<Case> {
     let mut v = vec![];
     for k in 0..40 {
         let scale = [0.1, 1.0, 3.0][k % 3];
-        let x0 = [rng.gen_range(-scale..scale), rng.gen_range(-scale..scale), rng.gen_range(-scale..scale) * 2.0, rng.gen_range(-scale..scale) * 2.0];
+        let x0 = [
+            rng.gen_range(-scale..scale),
+            rng.gen_range(-scale..scale),
+            rng.gen_range(-scale..scale) * 2.0,
+            rng.gen_range(-scale..scale) * 2.0,
+        ];
         let (task, actions): (&str, Vec<Action>) = match k % 4 {
             0 => ("acrobot-v1", (0..520).map(|_| Action::Discrete(rng.gen_range(0..3))).collect()),
             // a bang-bang energy pump so episodes also terminate
             1 => ("acrobot-v1", (0..520).map(|i| Action::Discrete(if (i / 3) % 2 == 0 { 0 } else { 2 })).collect()),
             2 => ("continuous", (0..520).map(|_| Action::Continuous(rng.gen_range(-7.0..7.0))).collect()),
-            _ => (["ocp-1.5", "ocp-1.85", "swingup", "swingup-notebook"][k / 4 % 4], (0..520).map(|_| Action::Continuous(rng.gen_range(-6.0..6.0))).collect()),
+            _ => (
+                ["ocp-1.5", "ocp-1.85", "swingup", "swingup-notebook"][k / 4 % 4],
+                (0..520).map(|_| Action::Continuous(rng.gen_range(-6.0..6.0))).collect(),
+            ),
         };
         v.push(Case { task: TaskConfig::preset(task).unwrap(), x0, actions });
     }
@@ -70,12 +78,26 @@ fn step_by_step_equal_to_gymnasium() {
             for (a, b) in m.0.iter().zip(&tobs) {
                 worst_obs = worst_obs.max((*a as f64 - b).abs());
             }
-            assert!(tobs.iter().zip(&m.0).all(|(b, a)| (*a as f64 - b).abs() <= 1e-6), "case {ci} step {k}: obs {:?} vs gymnasium {:?}", m.0, tobs);
+            assert!(
+                tobs.iter().zip(&m.0).all(|(b, a)| (*a as f64 - b).abs() <= 1e-6),
+                "case {ci} step {k}: obs {:?} vs gymnasium {:?}",
+                m.0,
+                tobs
+            );
             let tstate: Vec<f64> = serde_json::from_value(t["state"].clone()).unwrap();
             for (a, b) in m.4.iter().zip(&tstate) {
                 worst_state = worst_state.max((a - b).abs());
             }
-            assert_eq!(m.1, t["reward"].as_f64().unwrap(), "case {ci} ({}) step {k}: reward; obs {:?} vs {:?}; state {:?} vs {:?}", c.task.name, m.0, tobs, m.4, tstate);
+            assert_eq!(
+                m.1,
+                t["reward"].as_f64().unwrap(),
+                "case {ci} ({}) step {k}: reward; obs {:?} vs {:?}; state {:?} vs {:?}",
+                c.task.name,
+                m.0,
+                tobs,
+                m.4,
+                tstate
+            );
             assert_eq!(m.2, t["terminated"].as_bool().unwrap(), "case {ci} step {k}: terminated");
             assert_eq!(m.3, t["truncated"].as_bool().unwrap(), "case {ci} step {k}: truncated");
             steps += 1;
@@ -90,7 +112,8 @@ fn step_by_step_equal_to_gymnasium() {
 
 #[test]
 fn seeded_reset_equal_to_gymnasium() {
-    let seeds: Vec<u64> = vec![0, 1, 2, 3, 7, 42, 123, 1000, 65_535, 4_294_967_295, 4_294_967_296, 1 << 40, 18_446_744_073_709_551_615];
+    let seeds: Vec<u64> =
+        vec![0, 1, 2, 3, 7, 42, 123, 1000, 65_535, 4_294_967_295, 4_294_967_296, 1 << 40, 18_446_744_073_709_551_615];
     let peer = run_peer("gym_replay.py", &[], Some(&json!({"seeds": seeds}).to_string()));
     for (s, r) in seeds.iter().zip(peer["resets"].as_array().unwrap()) {
         let mut env = TaskConfig::preset("acrobot-v1").unwrap().build().unwrap();

@@ -23,7 +23,12 @@ fn compare(task: &str, episodes: usize) {
     let py_rewards: Vec<f64> = serde_json::from_value(py["rewards"].clone()).unwrap();
     let same = ours.rewards.iter().zip(&py_rewards).filter(|(a, b)| (*a - *b).abs() <= 1e-3 * (1.0 + a.abs())).count();
     eprintln!("{task}: ours {:.3} ± {:.3} (success {:.2}), gymnasium+numpy {pm:.3} (success {}); identical episodes {same}/{episodes}", ours.mean_reward, ours.std_reward, ours.success_rate, py["success_rate"]);
-    assert!((ours.mean_reward - pm).abs() <= 3.0 * se, "{task}: mean reward {} vs Gymnasium {pm} (3 se = {})", ours.mean_reward, 3.0 * se);
+    assert!(
+        (ours.mean_reward - pm).abs() <= 3.0 * se,
+        "{task}: mean reward {} vs Gymnasium {pm} (3 se = {})",
+        ours.mean_reward,
+        3.0 * se
+    );
     assert!((ours.success_rate - py["success_rate"].as_f64().unwrap()).abs() <= 0.05);
     // Episode by episode: the same return and the same length (the same episode).
     let py_lengths: Vec<usize> = serde_json::from_value(py["lengths"].clone()).unwrap();

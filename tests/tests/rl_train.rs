@@ -11,10 +11,20 @@ fn ci_training_run_reaches_minus_150() {
     let t0 = std::time::Instant::now();
     ppo.learn(120_000, |_, _| true).unwrap();
     let e = evaluate(&ppo.to_policy(), 100, 5000, true).unwrap();
-    eprintln!("120k steps in {:.1} s: eval mean {:.1} ± {:.1}, success {:.2}", t0.elapsed().as_secs_f64(), e.mean_reward, e.std_reward, e.success_rate);
+    eprintln!(
+        "120k steps in {:.1} s: eval mean {:.1} ± {:.1}, success {:.2}",
+        t0.elapsed().as_secs_f64(),
+        e.mean_reward,
+        e.std_reward,
+        e.success_rate
+    );
     assert!(e.mean_reward >= -150.0, "mean evaluation reward {} < -150", e.mean_reward);
     let last = ppo.log.last().unwrap();
-    assert!(last.explained_variance > 0.3, "value function did not learn: explained variance {}", last.explained_variance);
+    assert!(
+        last.explained_variance > 0.3,
+        "value function did not learn: explained variance {}",
+        last.explained_variance
+    );
 }
 
 #[test]

@@ -24,7 +24,8 @@ fn acrobot(args: &[&str], domain: u16) -> Value {
         .expect("run acrobot");
     assert!(out.status.success(), "acrobot {args:?} failed ({}): {}", out.status, String::from_utf8_lossy(&out.stderr));
     let text = String::from_utf8_lossy(&out.stdout);
-    serde_json::from_str(text.lines().last().unwrap_or("")).unwrap_or_else(|e| panic!("acrobot {args:?}: stdout is not one JSON object: {e}\n{text}"))
+    serde_json::from_str(text.lines().last().unwrap_or(""))
+        .unwrap_or_else(|e| panic!("acrobot {args:?}: stdout is not one JSON object: {e}\n{text}"))
 }
 
 fn num(v: &Value, what: &str) -> f64 {
@@ -46,7 +47,8 @@ fn cli_report_demo_and_bags_agree() {
     assert!(demo["problems"].as_array().is_some_and(|p| p.is_empty()), "demo problems: {}", demo["problems"]);
     let bag_metrics = demo["metrics"].as_array().expect("demo metrics");
     assert_eq!(bag_metrics.len(), 2, "two recorded runs");
-    let verdicts: Vec<&str> = demo["verdicts"].as_array().expect("verdicts").iter().map(|v| v.as_str().unwrap()).collect();
+    let verdicts: Vec<&str> =
+        demo["verdicts"].as_array().expect("verdicts").iter().map(|v| v.as_str().unwrap()).collect();
 
     for (i, (controller, period)) in [("mpc-lqr", 0.02), ("rl", 0.05)].into_iter().enumerate() {
         let cli = acrobot(&["--json", "--out", &d(controller), "hybrid", "--controller", controller, "--no-gif"], 62);
@@ -56,28 +58,68 @@ fn cli_report_demo_and_bags_agree() {
         assert_eq!(cli["success"], Value::Bool(true), "{controller} succeeds from hanging down in the default 30 s");
         assert!(verdicts[i].contains("SUCCESS"), "{controller}: demo line {}", verdicts[i]);
         same_time(&cli["verdict"]["reached_s"], &bag["time_to_reach_s"], period, &format!("{controller} first reach"));
-        same_time(&cli["verdict"]["stayed_from_s"], &bag["stayed_from_s"], period, &format!("{controller} stayed from"));
+        same_time(
+            &cli["verdict"]["stayed_from_s"],
+            &bag["stayed_from_s"],
+            period,
+            &format!("{controller} stayed from"),
+        );
         let t_switch = num(&cli["switch_time_s"], "switch time");
-        assert!(verdicts[i].contains(&format!("reached at {:.2} s", num(&bag["time_to_reach_s"], "reach"))), "{}", verdicts[i]);
-        assert!(t_switch >= num(&cli["verdict"]["reached_s"], "reach") - 1e-9, "{controller}: the switch comes after the region is reached");
+        assert!(
+            verdicts[i].contains(&format!("reached at {:.2} s", num(&bag["time_to_reach_s"], "reach"))),
+            "{}",
+            verdicts[i]
+        );
+        assert!(
+            t_switch >= num(&cli["verdict"]["reached_s"], "reach") - 1e-9,
+            "{controller}: the switch comes after the region is reached"
+        );
     }
 
     // The report on the demo's bags: its nominal run, its seeded batches and its Task 6 table.
-    let bags: Vec<String> = demo["runs"].as_array().unwrap().iter().map(|r| {
-        let run_dir = std::path::PathBuf::from(r["run_dir"].as_str().unwrap());
-        run_dir.join(r["scenario"].as_str().unwrap()).display().to_string()
-    }).collect();
+    let bags: Vec<String> = demo["runs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| {
+            let run_dir = std::path::PathBuf::from(r["run_dir"].as_str().unwrap());
+            run_dir.join(r["scenario"].as_str().unwrap()).display().to_string()
+        })
+        .collect();
     let rep_dir = d("rep");
-    let mut args = vec!["--json", "--out", rep_dir.as_str(), "report", "--no-ocp", "--no-robustness", "--starts", "6", "--seed", "3", "--rl-episodes", "2", "--bags"];
+    let mut args = vec![
+        "--json",
+        "--out",
+        rep_dir.as_str(),
+        "report",
+        "--no-ocp",
+        "--no-robustness",
+        "--starts",
+        "6",
+        "--seed",
+        "3",
+        "--rl-episodes",
+        "2",
+        "--bags",
+    ];
     args.extend(bags.iter().map(|s| s.as_str()));
     let rep = acrobot(&args, 63);
     let n = &rep["numbers"];
     let mb_batch = acrobot(&["--json", "--out", &d("mb5"), "hybrid", "--no-gif", "--starts", "6", "--seed", "3"], 64);
-    let rl_batch = acrobot(&["--json", "--out", &d("rl5"), "hybrid", "--controller", "rl", "--no-gif", "--starts", "6", "--seed", "3"], 64);
-    assert_eq!(n["Tasks 3.2 and 4"]["seeded_starts"]["summary"]["success_rate"], mb_batch["success_rate"], "model-based batch");
+    let rl_batch = acrobot(
+        &["--json", "--out", &d("rl5"), "hybrid", "--controller", "rl", "--no-gif", "--starts", "6", "--seed", "3"],
+        64,
+    );
+    assert_eq!(
+        n["Tasks 3.2 and 4"]["seeded_starts"]["summary"]["success_rate"], mb_batch["success_rate"],
+        "model-based batch"
+    );
     assert_eq!(n["Task 5.4"]["model_based_success_rate"], mb_batch["success_rate"]);
     assert_eq!(n["Task 5.4"]["rl_hybrid"]["success_rate"], rl_batch["success_rate"], "RL batch");
-    assert_eq!(n["Tasks 3.2 and 4"]["seeded_starts"]["summary"]["median_time_to_upright_s"], mb_batch["summary"]["median_time_to_upright_s"]);
+    assert_eq!(
+        n["Tasks 3.2 and 4"]["seeded_starts"]["summary"]["median_time_to_upright_s"],
+        mb_batch["summary"]["median_time_to_upright_s"]
+    );
     let nominal = acrobot(&["--json", "--out", &d("nom"), "hybrid", "--no-gif"], 65);
     assert_eq!(n["Tasks 3.2 and 4"]["nominal"]["verdict"], nominal["verdict"], "report's nominal run = acrobot hybrid");
     let task6 = n["task6"]["runs"].as_array().expect("Task 6 rows");

@@ -32,7 +32,9 @@ fn tvlqr_gains_match_scipy_riccati_integration() {
     let reference = Reference::new(&traj).expect("reference interpolants");
     let d = TvlqrSettings::default();
     // The default (R = 1, 20 RK4 steps per knot interval), R = 0.1, and 80 steps (RK4 convergence).
-    for settings in [d.clone(), TvlqrSettings { r: 0.1, ..d.clone() }, TvlqrSettings { steps_per_interval: 80, ..d.clone() }] {
+    for settings in
+        [d.clone(), TvlqrSettings { r: 0.1, ..d.clone() }, TvlqrSettings { steps_per_interval: 80, ..d.clone() }]
+    {
         let ctrl = TvlqrController::new(reference.clone(), settings.clone()).expect("TVLQR solves");
         let gains = ctrl.gains();
         // Grid points: every 5th knot, and interior grid points (7 of 20 steps into an interval).

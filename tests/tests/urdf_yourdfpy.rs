@@ -86,7 +86,18 @@ fn check(p: &AcrobotParams, opts: &UrdfOptions, failures: &mut Vec<String>) {
 
 #[test]
 fn yourdfpy_parses_our_urdf_and_agrees_on_kinematics() {
-    let p = AcrobotParams { m1: 1.3, m2: 0.8, l1: 1.1, l2: 0.9, lc1: 0.45, lc2: 0.6, i1: 0.2, i2: 0.15, g: 9.81, ..AcrobotParams::default() };
+    let p = AcrobotParams {
+        m1: 1.3,
+        m2: 0.8,
+        l1: 1.1,
+        l2: 0.9,
+        lc1: 0.45,
+        lc2: 0.6,
+        i1: 0.2,
+        i2: 0.15,
+        g: 9.81,
+        ..AcrobotParams::default()
+    };
     let mut failures = Vec::new();
     check(&p, &UrdfOptions::default(), &mut failures);
     let limited = UrdfOptions { limits: Some(JointLimits { lower: -7.0, upper: 7.0 }), ..Default::default() };

@@ -64,7 +64,10 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
                 rep.messages,
                 rep.chunks,
                 rep.output.display(),
-                rep.stop_offset.map_or(String::new(), |o| format!(" (input unreadable from byte {o}: {})", rep.stop_reason.clone().unwrap_or_default()))
+                rep.stop_offset.map_or(String::new(), |o| format!(
+                    " (input unreadable from byte {o}: {})",
+                    rep.stop_reason.clone().unwrap_or_default()
+                ))
             ));
             let v = serde_json::to_value(&rep)?;
             common.emit(&v, || format!("{}", rep.output.display()));

@@ -38,7 +38,8 @@ pub struct Args {
 }
 
 /// The two controllers compared, with their scenario and the legend label.
-const RUNS: [(&str, &str); 2] = [("hybrid_mpc_lqr", "model-based: MPC → LQR"), ("hybrid_rl", "RL: swing-up → balance policy")];
+const RUNS: [(&str, &str); 2] =
+    [("hybrid_mpc_lqr", "model-based: MPC → LQR"), ("hybrid_rl", "RL: swing-up → balance policy")];
 
 pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     anyhow::ensure!(args.duration.is_finite() && args.duration > 0.0, "--duration must be > 0, got {}", args.duration);
@@ -57,7 +58,13 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
                 if !report.ok {
                     problems.push(format!(
                         "{scenario}: {}",
-                        report.nodes.iter().filter(|n| !n.ok).map(|n| format!("{}: {}", n.name, n.problem.as_deref().unwrap_or("failed"))).collect::<Vec<_>>().join("; ")
+                        report
+                            .nodes
+                            .iter()
+                            .filter(|n| !n.ok)
+                            .map(|n| format!("{}: {}", n.name, n.problem.as_deref().unwrap_or("failed")))
+                            .collect::<Vec<_>>()
+                            .join("; ")
                     ));
                 }
                 // The recorder writes the rosbag2 directory <run_dir>/<scenario>/.
@@ -86,7 +93,8 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     } else {
         common.note("writing the study report (Tasks 1-6, every number computed now)...");
         // The robustness protocol takes about a minute: `acrobot report` has it, the demo does not.
-        let study = acrobot_study::report::StudyOptions { robustness: false, duration: args.duration, ..Default::default() };
+        let study =
+            acrobot_study::report::StudyOptions { robustness: false, duration: args.duration, ..Default::default() };
         let opts = acrobot_study::report::ReportOptions {
             out_dir: args.report.clone(),
             runs: series.clone(),
@@ -114,7 +122,11 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         for r in &reports {
             s.push_str(&format!("recorded {} → {}\n", r.scenario, r.run_dir));
         }
-        s.push_str(&format!("comparison: {} (figures: {})\n", cmp.table_md.display(), cmp.figures.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", ")));
+        s.push_str(&format!(
+            "comparison: {} (figures: {})\n",
+            cmp.table_md.display(),
+            cmp.figures.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", ")
+        ));
         if let Some(r) = &report_file {
             s.push_str(&format!("report: {}\n", r.display()));
         }

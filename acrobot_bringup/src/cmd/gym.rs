@@ -45,7 +45,12 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let (actions, default_task): (Vec<Action>, &str) = match (&a.actions, &a.torques) {
         (Some(s), None) => (
             s.split(',')
-                .map(|p| p.trim().parse::<usize>().map(Action::Discrete).map_err(|_| anyhow::anyhow!("--actions: `{p}` is not an action index")))
+                .map(|p| {
+                    p.trim()
+                        .parse::<usize>()
+                        .map(Action::Discrete)
+                        .map_err(|_| anyhow::anyhow!("--actions: `{p}` is not an action index"))
+                })
                 .collect::<anyhow::Result<_>>()?,
             "acrobot-v1",
         ),
@@ -62,7 +67,10 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         if common.json {
             println!("{}", serde_json::to_string(&v)?);
         } else {
-            lines.push(format!("obs {:?} reward {} terminated {} truncated {} state {:?}", obs, t.reward, t.terminated, t.truncated, t.info.state));
+            lines.push(format!(
+                "obs {:?} reward {} terminated {} truncated {} state {:?}",
+                obs, t.reward, t.terminated, t.truncated, t.info.state
+            ));
         }
         if (t.terminated || t.truncated) && !a.through_end {
             break;

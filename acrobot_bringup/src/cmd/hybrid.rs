@@ -143,7 +143,10 @@ pub fn design(args: &Args) -> anyhow::Result<Design> {
             let tracker = if kind == ControllerKind::TvlqrLqr { TrackerKind::Tvlqr } else { TrackerKind::Mpc };
             Design::robust(robust_options(args, tracker, lqr_q, lqr_r)?)?
         }
-        ControllerKind::Lqr => anyhow::bail!(acrobot_study::StudyError::bad("controller", "`lqr` is not a hybrid: use `acrobot lqr` or `acrobot robustness --controller lqr`")),
+        ControllerKind::Lqr => anyhow::bail!(acrobot_study::StudyError::bad(
+            "controller",
+            "`lqr` is not a hybrid: use `acrobot lqr` or `acrobot robustness --controller lqr`"
+        )),
     })
 }
 
@@ -198,14 +201,29 @@ fn stabilize_shades(traj: &Trajectory, label: &str) -> Vec<Shade> {
     out
 }
 
-fn plot_run(path: &std::path::Path, title: &str, traj: &Trajectory, p: &acrobot_sim::AcrobotParams, u_max: f64) -> anyhow::Result<()> {
+fn plot_run(
+    path: &std::path::Path,
+    title: &str,
+    traj: &Trajectory,
+    p: &acrobot_sim::AcrobotParams,
+    u_max: f64,
+) -> anyhow::Result<()> {
     let shades = stabilize_shades(traj, "stabilize");
     let mut panels = state_panels(&traj.t, &traj.x, None);
     panels[0] = panels[0].clone().hline(HLine::new(PI, "π (upright)"));
     let tu: Vec<f64> = traj.t[..traj.u.len()].to_vec();
-    panels.push(Panel::new("torque", "time [s]", "u [N·m]").with(Series::line("u", tu, traj.u.clone())).hline(HLine::new(u_max, "+u_max")).hline(HLine::new(-u_max, "−u_max")));
+    panels.push(
+        Panel::new("torque", "time [s]", "u [N·m]")
+            .with(Series::line("u", tu, traj.u.clone()))
+            .hline(HLine::new(u_max, "+u_max"))
+            .hline(HLine::new(-u_max, "−u_max")),
+    );
     let tip: Vec<f64> = traj.x.iter().map(|x| tip_height(p, x)).collect();
-    panels.push(Panel::new("tip height", "time [s]", "height [m]").with(Series::line("tip height", traj.t.clone(), tip)).hline(HLine::new(p.l1 + p.l2, "upright")));
+    panels.push(
+        Panel::new("tip height", "time [s]", "height [m]")
+            .with(Series::line("tip height", traj.t.clone(), tip))
+            .hline(HLine::new(p.l1 + p.l2, "upright")),
+    );
     for pl in panels.iter_mut() {
         pl.shades = shades.clone();
     }
@@ -221,7 +239,9 @@ fn level_ellipse(s: &Matrix4<f64>, c: f64) -> (Vec<f64>, Vec<f64>) {
     if eig.eigenvalues.iter().all(|l| *l > 0.0) && c.is_finite() && c > 0.0 {
         for i in 0..=120 {
             let phi = 2.0 * PI * i as f64 / 120.0;
-            let z = nalgebra::Vector2::new(phi.cos() / eig.eigenvalues[0].sqrt(), phi.sin() / eig.eigenvalues[1].sqrt()) * c.sqrt();
+            let z =
+                nalgebra::Vector2::new(phi.cos() / eig.eigenvalues[0].sqrt(), phi.sin() / eig.eigenvalues[1].sqrt())
+                    * c.sqrt();
             let e = eig.eigenvectors * z;
             xs.push(e[0]);
             ys.push(e[1]);
@@ -230,7 +250,13 @@ fn level_ellipse(s: &Matrix4<f64>, c: f64) -> (Vec<f64>, Vec<f64>) {
     (xs, ys)
 }
 
-fn plot_basin(path: &std::path::Path, slice: &[(f64, f64, bool)], basin: &BasinEstimate, s: &Matrix4<f64>, level: f64) -> anyhow::Result<()> {
+fn plot_basin(
+    path: &std::path::Path,
+    slice: &[(f64, f64, bool)],
+    basin: &BasinEstimate,
+    s: &Matrix4<f64>,
+    level: f64,
+) -> anyhow::Result<()> {
     let (mut cx, mut cy, mut fx, mut fy) = (vec![], vec![], vec![], vec![]);
     for (a, b, c) in slice {
         let (xs, ys) = if *c { (&mut cx, &mut cy) } else { (&mut fx, &mut fy) };
@@ -241,7 +267,11 @@ fn plot_basin(path: &std::path::Path, slice: &[(f64, f64, bool)], basin: &BasinE
     let box_x = vec![-r.th1, r.th1, r.th1, -r.th1, -r.th1];
     let box_y = vec![-r.th2, -r.th2, r.th2, r.th2, -r.th2];
     let (ex, ey) = level_ellipse(s, level);
-    let title = format!("ω = 0 slice; sampled: {:.0} % of region, {:.0} % of quarter captured", 100.0 * basin.fraction_region, 100.0 * basin.fraction_quarter);
+    let title = format!(
+        "ω = 0 slice; sampled: {:.0} % of region, {:.0} % of quarter captured",
+        100.0 * basin.fraction_region,
+        100.0 * basin.fraction_quarter
+    );
     let panel = Panel::new(title, "θ1 − π [rad]", "θ2 [rad]")
         .with(Series::points("captured", cx, cy).with_color((30, 150, 30)))
         .with(Series::points("not captured", fx, fy).with_color((200, 40, 40)))
@@ -257,7 +287,14 @@ fn design_json(d: &Design) -> serde_json::Value {
         Design::MpcLqr(m) => {
             let b = &m.switch.basin;
             let r = UprightRegion::default();
-            let failures_inside = m.switch.slice.iter().filter(|(a, b, c)| !*c && a.abs() < r.th1 && b.abs() < r.th2 && v_slice(&m.switch.s, *a, *b) <= m.switch.level).count();
+            let failures_inside = m
+                .switch
+                .slice
+                .iter()
+                .filter(|(a, b, c)| {
+                    !*c && a.abs() < r.th1 && b.abs() < r.th2 && v_slice(&m.switch.s, *a, *b) <= m.switch.level
+                })
+                .count();
             json!({
                 "basin": {
                     "fraction_region": b.fraction_region,
@@ -272,7 +309,9 @@ fn design_json(d: &Design) -> serde_json::Value {
                 "period": m.options.period,
             })
         }
-        Design::Rl(r) => json!({"basin": {"switch_level": r.settings.enter_level}, "period": r.policies.period(), "lqr": {"q": r.options.lqr_q, "r": r.options.lqr_r}}),
+        Design::Rl(r) => {
+            json!({"basin": {"switch_level": r.settings.enter_level}, "period": r.policies.period(), "lqr": {"q": r.options.lqr_q, "r": r.options.lqr_r}})
+        }
         Design::Lqr { .. } => json!({}),
         Design::Robust(r) => {
             let b = &r.switch.basin;
@@ -302,7 +341,9 @@ fn write_balance_task(d: &RlDesign, args: &Args, path: &std::path::Path, common:
     }
     task.validate()?;
     std::fs::write(path, serde_json::to_string_pretty(&task)?).with_context(|| format!("write {}", path.display()))?;
-    common.emit(&json!({"task_file": path.display().to_string(), "arrival_states": states.len()}), || format!("wrote {} with {} arrival states", path.display(), states.len()));
+    common.emit(&json!({"task_file": path.display().to_string(), "arrival_states": states.len()}), || {
+        format!("wrote {} with {} arrival states", path.display(), states.len())
+    });
     Ok(())
 }
 
@@ -310,7 +351,9 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let sc = scenario(args)?;
     let d = design(args)?;
     if let Some(path) = &args.write_balance_task {
-        let Design::Rl(r) = &d else { anyhow::bail!(acrobot_study::StudyError::bad("write-balance-task", "needs --controller rl")) };
+        let Design::Rl(r) = &d else {
+            anyhow::bail!(acrobot_study::StudyError::bad("write-balance-task", "needs --controller rl"))
+        };
         return write_balance_task(r, args, path, common);
     }
     let out = common.out_dir()?;
@@ -318,7 +361,10 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let first = &batch.runs[0];
     // The first run again, with its trajectory, for the figures (runs are deterministic).
     let r0 = run_one(&d, &sc, &acrobot_sim::State::from(first.x0), args.seed, 0)?;
-    anyhow::ensure!(r0.metrics.verdict == first.metrics.verdict && r0.metrics.energy == first.metrics.energy, "the first run did not reproduce");
+    anyhow::ensure!(
+        r0.metrics.verdict == first.metrics.verdict && r0.metrics.energy == first.metrics.energy,
+        "the first run did not reproduce"
+    );
     let p = d.model();
     let mut figures = vec![];
     let name = match d.kind() {

@@ -58,20 +58,28 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             let file = super::run::scenario_path(scenario);
             let sc = Scenario::load(&file).with_context(|| format!("scenario {}", file.display()))?;
             let eps = node_endpoints(&sc);
-            let wanted: Vec<String> = if names.is_empty() { eps.iter().map(|e| e.name.clone()).collect() } else { names.clone() };
+            let wanted: Vec<String> =
+                if names.is_empty() { eps.iter().map(|e| e.name.clone()).collect() } else { names.clone() };
             let mut made = Vec::new();
             for n in &wanted {
-                let ep = eps
-                    .iter()
-                    .find(|e| &e.name == n)
-                    .with_context(|| format!("node `{n}` is not in scenario {} (nodes: {})", sc.name, eps.iter().map(|e| e.name.as_str()).collect::<Vec<_>>().join(", ")))?;
+                let ep = eps.iter().find(|e| &e.name == n).with_context(|| {
+                    format!(
+                        "node `{n}` is not in scenario {} (nodes: {})",
+                        sc.name,
+                        eps.iter().map(|e| e.name.as_str()).collect::<Vec<_>>().join(", ")
+                    )
+                })?;
                 let d = create_enclave(dir, ep, Validity { from_days: *valid_from_days, days: *valid_days })?;
                 let (publish, subscribe) = acrobot_ros::keystore::dds_grants(ep)?;
                 made.push(serde_json::json!({"enclave": format!("/{n}"), "dir": d, "publish": publish, "subscribe": subscribe}));
             }
             let v = serde_json::json!({"keystore": dir, "scenario": sc.name, "enclaves": made});
             common.emit(&v, || {
-                made.iter().map(|m| format!("enclave {} publish {} subscribe {}\n", m["enclave"], m["publish"], m["subscribe"])).collect()
+                made.iter()
+                    .map(|m| {
+                        format!("enclave {} publish {} subscribe {}\n", m["enclave"], m["publish"], m["subscribe"])
+                    })
+                    .collect()
             });
         }
     }

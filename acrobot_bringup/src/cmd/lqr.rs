@@ -51,7 +51,8 @@ fn default_starts() -> Vec<State> {
 }
 
 /// The (Q diagonal, R) choices compared (the three).
-const COMPARISON: [([f64; 4], f64); 3] = [([1.0, 1.0, 1.0, 1.0], 1.0), ([10.0, 10.0, 1.0, 1.0], 1.0), ([100.0, 100.0, 10.0, 10.0], 0.1)];
+const COMPARISON: [([f64; 4], f64); 3] =
+    [([1.0, 1.0, 1.0, 1.0], 1.0), ([10.0, 10.0, 1.0, 1.0], 1.0), ([100.0, 100.0, 10.0, 10.0], 0.1)];
 
 struct Run {
     x0: State,
@@ -111,7 +112,18 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         common.note(format!("run {}: x0 = {:?}", i + 1, x0.as_slice()));
         let run = simulate(&p, &ctrl, x0, args.duration)?;
         let fig = out.join(format!("lqr_run{}.svg", i + 1));
-        save_panels(&fig, &format!("LQR, Q = {}, R = {}, x0 = {:.3?}{}", fmt_diag(&[qd[0], qd[1], qd[2], qd[3]]), args.r, x0.as_slice(), sat_note(args.u_max)), &run_panels(&run, &ctrl), 3)?;
+        save_panels(
+            &fig,
+            &format!(
+                "LQR, Q = {}, R = {}, x0 = {:.3?}{}",
+                fmt_diag(&[qd[0], qd[1], qd[2], qd[3]]),
+                args.r,
+                x0.as_slice(),
+                sat_note(args.u_max)
+            ),
+            &run_panels(&run, &ctrl),
+            3,
+        )?;
         figures.push(fig.display().to_string());
         runs.push(run);
     }
@@ -161,7 +173,12 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let table_path = out.join("lqr_comparison.md");
     std::fs::write(&table_path, &table).with_context(|| format!("writing {}", table_path.display()))?;
     let cmp_fig = out.join("lqr_comparison.svg");
-    save_panels(&cmp_fig, &format!("LQR weight comparison{}", sat_note(args.u_max)), &comparison_panels(&cmp_runs, starts.len()), 3)?;
+    save_panels(
+        &cmp_fig,
+        &format!("LQR weight comparison{}", sat_note(args.u_max)),
+        &comparison_panels(&cmp_runs, starts.len()),
+        3,
+    )?;
     figures.push(cmp_fig.display().to_string());
     figures.push(table_path.display().to_string());
     for f in &figures {
@@ -193,12 +210,13 @@ fn sat_note(u_max: Option<f64>) -> String {
 }
 
 fn human(sol: &LqrSolution, runs: &[Run], table: &str) -> String {
-    let mut s = format!("K = {:.6?}\nS = {}closed-loop eigenvalues: {}\nCARE residual (relative) = {:.2e}\n", sol.k.as_slice(), sol.s, sol
-        .closed_loop_eigenvalues
-        .iter()
-        .map(|c| format!("{:.4}{:+.4}i", c.re, c.im))
-        .collect::<Vec<_>>()
-        .join(", "), sol.residual);
+    let mut s = format!(
+        "K = {:.6?}\nS = {}closed-loop eigenvalues: {}\nCARE residual (relative) = {:.2e}\n",
+        sol.k.as_slice(),
+        sol.s,
+        sol.closed_loop_eigenvalues.iter().map(|c| format!("{:.4}{:+.4}i", c.re, c.im)).collect::<Vec<_>>().join(", "),
+        sol.residual
+    );
     for (i, r) in runs.iter().enumerate() {
         let _ = writeln!(
             s,
@@ -230,10 +248,13 @@ fn run_panels(run: &Run, ctrl: &LqrController) -> Vec<Panel> {
         .map(|(i, (n, unit))| {
             let y: Vec<f64> = run.traj.x.iter().map(|x| x[i]).collect();
             let title = format!("{n} (t_s = {})", fmt_ts(&run.settling[i]));
-            Panel::new(title, "time [s]", *unit).with(Series::line(*n, t.clone(), y)).hline(HLine::new(ctrl.x_eq[i], format!("{n}* = {:.4}", ctrl.x_eq[i])))
+            Panel::new(title, "time [s]", *unit)
+                .with(Series::line(*n, t.clone(), y))
+                .hline(HLine::new(ctrl.x_eq[i], format!("{n}* = {:.4}", ctrl.x_eq[i])))
         })
         .collect();
-    let mut up = Panel::new(format!("input (peak {:.2}, ∫u² = {:.3})", run.peak_u, run.energy), "time [s]", "u [N·m]").with(Series::line("u", t.clone(), run.traj.u.clone()));
+    let mut up = Panel::new(format!("input (peak {:.2}, ∫u² = {:.3})", run.peak_u, run.energy), "time [s]", "u [N·m]")
+        .with(Series::line("u", t.clone(), run.traj.u.clone()));
     if let Some(m) = ctrl.u_max {
         up = up.hline(HLine::new(m, format!("+u_max = {m}"))).hline(HLine::new(-m, format!("−u_max = {m}")));
     }

@@ -12,12 +12,12 @@
 
 use std::path::PathBuf;
 
-use acrobot_ros::controller_node::{run_controller_node, ControllerNodeSettings};
 use acrobot_control::hybrid::{Mode, Switcher, SwitcherSettings};
 use acrobot_control::lqr::{diag_q, LqrController};
 use acrobot_control::mpc::{MpcSettings, MpcTracker, Terminal};
 use acrobot_control::reference::Reference;
 use acrobot_control::trajectory::ReferenceTrajectory;
+use acrobot_ros::controller_node::{run_controller_node, ControllerNodeSettings};
 use acrobot_ros::settings::{from_table, load_table, split_keys};
 use acrobot_ros::simulator::{run_simulator, SimulatorSettings};
 use acrobot_ros::switcher_node::{run_switcher_node, Decision, ModeLogic, SwitcherNodeSettings};
@@ -97,15 +97,27 @@ impl Default for MpcNodeParams {
 impl MpcNodeParams {
     /// The tracker these parameters describe (period from the node settings).
     pub fn build(&self, period: f64) -> anyhow::Result<MpcTracker> {
-        let traj = ReferenceTrajectory::load(std::path::Path::new(&self.trajectory)).with_context(|| format!("mpc trajectory {}", self.trajectory))?;
+        let traj = ReferenceTrajectory::load(std::path::Path::new(&self.trajectory))
+            .with_context(|| format!("mpc trajectory {}", self.trajectory))?;
         let reference = Reference::new(&traj)?;
         let q = diag_q(&self.q)?;
         let terminal = match self.terminal.as_str() {
             "sweep" => Terminal::RiccatiSweep { extension_s: 10.0 },
-            "lqr" => Terminal::Fixed { p: LqrController::upright_with_solution(reference.params(), &q, self.r, Some(self.u_max))?.1.s },
+            "lqr" => Terminal::Fixed {
+                p: LqrController::upright_with_solution(reference.params(), &q, self.r, Some(self.u_max))?.1.s,
+            },
             other => anyhow::bail!("mpc terminal `{other}`: expected sweep or lqr"),
         };
-        let s = MpcSettings { horizon: self.horizon, period, q, r: self.r, terminal, u_max: self.u_max, max_time_s: self.max_time_s, max_iter: self.max_iter };
+        let s = MpcSettings {
+            horizon: self.horizon,
+            period,
+            q,
+            r: self.r,
+            terminal,
+            u_max: self.u_max,
+            max_time_s: self.max_time_s,
+            max_iter: self.max_iter,
+        };
         s.validate()?;
         Ok(MpcTracker::new(reference, s)?)
     }
@@ -131,7 +143,15 @@ pub struct HybridNodeParams {
 
 impl Default for HybridNodeParams {
     fn default() -> Self {
-        Self { params: AcrobotParams::default(), lqr_q: [10.0, 10.0, 1.0, 1.0], lqr_r: 1.0, enter_level: 0.0, basin_samples: 400, seed: 0, basin_grid: 41 }
+        Self {
+            params: AcrobotParams::default(),
+            lqr_q: [10.0, 10.0, 1.0, 1.0],
+            lqr_r: 1.0,
+            enter_level: 0.0,
+            basin_samples: 400,
+            seed: 0,
+            basin_grid: 41,
+        }
     }
 }
 
@@ -140,7 +160,17 @@ impl HybridNodeParams {
     /// [`acrobot_study::design::switch_level`] (what `acrobot hybrid` uses).
     pub fn switcher(&self, period: f64, u_max: f64) -> anyhow::Result<SwitcherSettings> {
         let fixed = (self.enter_level > 0.0).then_some(self.enter_level);
-        let sl = acrobot_study::design::switch_level(&self.params, &self.lqr_q, self.lqr_r, period, u_max, self.basin_samples, self.seed, self.basin_grid, fixed)?;
+        let sl = acrobot_study::design::switch_level(
+            &self.params,
+            &self.lqr_q,
+            self.lqr_r,
+            period,
+            u_max,
+            self.basin_samples,
+            self.seed,
+            self.basin_grid,
+            fixed,
+        )?;
         let s = SwitcherSettings::new(sl.s, sl.level);
         s.validate()?;
         Ok(s)
@@ -171,7 +201,8 @@ pub struct ConstantNodeParams {
 pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let mut table = load_table(args.params.as_deref(), &args.set)?;
     let kind = args.kind.as_str();
-    let name = args.name.clone().unwrap_or_else(|| if kind == "hybrid" { "hybrid_switcher".into() } else { kind.to_string() });
+    let name =
+        args.name.clone().unwrap_or_else(|| if kind == "hybrid" { "hybrid_switcher".into() } else { kind.to_string() });
     let out = match kind {
         "simulator" => {
             let s: SimulatorSettings = from_table(&name, table)?;
@@ -197,7 +228,11 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         "hybrid" => {
             let node: SwitcherNodeSettings = from_table(&name, split_keys::<SwitcherNodeSettings>(&mut table))?;
             let p: HybridNodeParams = from_table(&name, table)?;
-            anyhow::ensure!(node.candidates.len() == 2, "hybrid: candidates must be [swing-up, stabilize], got {:?}", node.candidates);
+            anyhow::ensure!(
+                node.candidates.len() == 2,
+                "hybrid: candidates must be [swing-up, stabilize], got {:?}",
+                node.candidates
+            );
             let sw = p.switcher(node.period, node.u_max)?;
             eprintln!("[{name}] switching level c_in = {}", sw.enter_level);
             let mut logic = HybridLogic(Switcher::new(sw)?);
@@ -218,7 +253,9 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             json!({"node": name, "kind": kind, "report": r})
         }
         "rl" => super::rl_node::run(&name, table)?,
-        other => anyhow::bail!("unknown node kind `{other}` (expected simulator, lqr, mpc, hybrid, constant, rl, recorder)"),
+        other => {
+            anyhow::bail!("unknown node kind `{other}` (expected simulator, lqr, mpc, hybrid, constant, rl, recorder)")
+        }
     };
     common.emit(&out, || format!("node {name} ({kind}) stopped: {out}"));
     Ok(())

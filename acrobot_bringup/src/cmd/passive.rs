@@ -42,17 +42,28 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         &fig,
         &format!("Passive Acrobot (u = 0), x0 = {:?}", x0.as_slice()),
         &[
-            Panel::new("joint angles", "time [s]", "angle [rad]").with(Series::line("θ1", traj.t.clone(), col(0))).with(Series::line("θ2", traj.t.clone(), col(1))),
-            Panel::new("joint velocities", "time [s]", "rate [rad/s]").with(Series::line("ω1", traj.t.clone(), col(2))).with(Series::line("ω2", traj.t.clone(), col(3))),
+            Panel::new("joint angles", "time [s]", "angle [rad]")
+                .with(Series::line("θ1", traj.t.clone(), col(0)))
+                .with(Series::line("θ2", traj.t.clone(), col(1))),
+            Panel::new("joint velocities", "time [s]", "rate [rad/s]")
+                .with(Series::line("ω1", traj.t.clone(), col(2)))
+                .with(Series::line("ω2", traj.t.clone(), col(3))),
             Panel::new("tip height", "time [s]", "height [m]").with(Series::line("tip height", traj.t.clone(), height)),
-            Panel::new("energy conservation", "time [s]", "E(t) − E(0) [J]").with(Series::line("E(t) − E(0)", traj.t.clone(), e.iter().map(|v| v - e0).collect())),
+            Panel::new("energy conservation", "time [s]", "E(t) − E(0) [J]").with(Series::line(
+                "E(t) − E(0)",
+                traj.t.clone(),
+                e.iter().map(|v| v - e0).collect(),
+            )),
         ],
         2,
     )?;
     let mut figures = vec![fig.display().to_string()];
     if !args.no_gif {
         let gif = out.join("passive.gif");
-        let opts = AnimOptions { title: format!("Passive motion, θ1₀ = {:.2}, θ2₀ = {:.2}", x0[0], x0[1]), ..Default::default() };
+        let opts = AnimOptions {
+            title: format!("Passive motion, θ1₀ = {:.2}, θ2₀ = {:.2}", x0[0], x0[1]),
+            ..Default::default()
+        };
         animate_acrobot(&gif, &p, &traj.t, &traj.x, &opts)?;
         figures.push(gif.display().to_string());
     }

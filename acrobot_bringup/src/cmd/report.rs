@@ -61,7 +61,12 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         ..Default::default()
     };
     let rep = generate(&opts)?;
-    common.note(format!("wrote {} ({} figures; sections: {})", rep.markdown.display(), rep.figures.len(), rep.sections.join(", ")));
+    common.note(format!(
+        "wrote {} ({} figures; sections: {})",
+        rep.markdown.display(),
+        rep.figures.len(),
+        rep.sections.join(", ")
+    ));
     let v = json!({"report": rep.markdown, "figures": rep.figures, "sections": rep.sections, "numbers": rep.numbers});
     common.emit(&v, || format!("{}", rep.markdown.display()));
     Ok(())

@@ -103,7 +103,15 @@ pub fn shipped_policy_dir(task: &str) -> PathBuf {
 pub fn task_default_config(task: &str) -> PpoConfig {
     match task {
         "acrobot-v1" | "Acrobot-v1" => PpoConfig { total_timesteps: 200_000, ..PpoConfig::rl_zoo_acrobot() },
-        _ => PpoConfig { n_envs: 16, n_steps: 256, n_epochs: 10, gae_lambda: 0.95, normalize: true, total_timesteps: 1_000_000, ..PpoConfig::default() },
+        _ => PpoConfig {
+            n_envs: 16,
+            n_steps: 256,
+            n_epochs: 10,
+            gae_lambda: 0.95,
+            normalize: true,
+            total_timesteps: 1_000_000,
+            ..PpoConfig::default()
+        },
     }
 }
 
@@ -129,16 +137,25 @@ fn train(a: &TrainArgs, common: &Common) -> anyhow::Result<()> {
         Some(dir) => {
             let (p, training) = Policy::load(dir).with_context(|| format!("loading init policy {}", dir.display()))?;
             if p.task != task {
-                common.note(format!("init policy was trained on task `{}`; fine-tuning on `{}`", p.task.name, task.name));
+                common
+                    .note(format!("init policy was trained on task `{}`; fine-tuning on `{}`", p.task.name, task.name));
             }
             ppo.warm_start(&p).with_context(|| format!("warm start from {}", dir.display()))?;
-            common.note(format!("warm start from {} ({} steps: {})", dir.display(), training.timesteps, training.command));
+            common.note(format!(
+                "warm start from {} ({} steps: {})",
+                dir.display(),
+                training.timesteps,
+                training.command
+            ));
             Some(InitPolicy { dir: dir.display().to_string(), training: Box::new(training) })
         }
         None => None,
     };
     let pb = indicatif::ProgressBar::new(cfg.total_timesteps);
-    pb.set_style(indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} steps {msg}").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()));
+    pb.set_style(
+        indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} steps {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
     let log_path = out.join("train_log.csv");
     let mut log = std::fs::File::create(&log_path).with_context(|| format!("create {}", log_path.display()))?;
     writeln!(log, "{}", acrobot_rl::LogRow::CSV_HEADER)?;
@@ -164,12 +181,21 @@ fn train(a: &TrainArgs, common: &Common) -> anyhow::Result<()> {
     let wall = t0.elapsed().as_secs_f64();
     let last = ppo.log.last().cloned().unwrap_or_default();
     let policy = ppo.to_policy();
-    let info = TrainingInfo { command, seed: a.seed, timesteps: ppo.num_timesteps, wall_s: wall, ppo: Some(cfg.clone()), final_ep_rew_mean: Some(last.ep_rew_mean), init_policy: init_policy.clone() };
+    let info = TrainingInfo {
+        command,
+        seed: a.seed,
+        timesteps: ppo.num_timesteps,
+        wall_s: wall,
+        ppo: Some(cfg.clone()),
+        final_ep_rew_mean: Some(last.ep_rew_mean),
+        init_policy: init_policy.clone(),
+    };
     policy.save(&out, &info)?;
     // learning curve
     let x: Vec<f64> = ppo.log.iter().map(|r| r.timesteps as f64).collect();
     let col = |f: fn(&acrobot_rl::LogRow) -> f64| ppo.log.iter().map(f).collect::<Vec<f64>>();
-    let mut reward_panel = Panel::new("training episode reward (mean of last 100)", "timesteps", "ep_rew_mean").with(Series::line("ep_rew_mean", x.clone(), col(|r| r.ep_rew_mean)));
+    let mut reward_panel = Panel::new("training episode reward (mean of last 100)", "timesteps", "ep_rew_mean")
+        .with(Series::line("ep_rew_mean", x.clone(), col(|r| r.ep_rew_mean)));
     if task.name == "acrobot-v1" {
         reward_panel = reward_panel.hline(HLine::new(-100.0, "Gymnasium threshold −100"));
     }
@@ -179,14 +205,28 @@ fn train(a: &TrainArgs, common: &Common) -> anyhow::Result<()> {
         &format!("PPO on {} (seed {})", task.name, a.seed),
         &[
             reward_panel,
-            Panel::new("episode length", "timesteps", "ep_len_mean").with(Series::line("ep_len_mean", x.clone(), col(|r| r.ep_len_mean))),
-            Panel::new("losses", "timesteps", "loss").with(Series::line("value_loss", x.clone(), col(|r| r.value_loss))).with(Series::line("policy_gradient_loss", x.clone(), col(|r| r.policy_gradient_loss))),
-            Panel::new("diagnostics", "timesteps", "").with(Series::line("approx_kl×100", x.clone(), col(|r| 100.0 * r.approx_kl))).with(Series::line("clip_fraction", x.clone(), col(|r| r.clip_fraction))).with(Series::line("explained_variance", x.clone(), col(|r| r.explained_variance))),
+            Panel::new("episode length", "timesteps", "ep_len_mean").with(Series::line(
+                "ep_len_mean",
+                x.clone(),
+                col(|r| r.ep_len_mean),
+            )),
+            Panel::new("losses", "timesteps", "loss")
+                .with(Series::line("value_loss", x.clone(), col(|r| r.value_loss)))
+                .with(Series::line("policy_gradient_loss", x.clone(), col(|r| r.policy_gradient_loss))),
+            Panel::new("diagnostics", "timesteps", "")
+                .with(Series::line("approx_kl×100", x.clone(), col(|r| 100.0 * r.approx_kl)))
+                .with(Series::line("clip_fraction", x.clone(), col(|r| r.clip_fraction)))
+                .with(Series::line("explained_variance", x.clone(), col(|r| r.explained_variance))),
         ],
         2,
     )?;
     let ev = if a.eval_episodes > 0 { Some(evaluate(&policy, a.eval_episodes, 1000, true)?) } else { None };
-    common.note(format!("wrote {}, {}, {}", out.join("policy.safetensors").display(), log_path.display(), fig.display()));
+    common.note(format!(
+        "wrote {}, {}, {}",
+        out.join("policy.safetensors").display(),
+        log_path.display(),
+        fig.display()
+    ));
     let v = json!({
         "task": task.name,
         "timesteps": ppo.num_timesteps,
@@ -201,7 +241,16 @@ fn train(a: &TrainArgs, common: &Common) -> anyhow::Result<()> {
         "init_policy": a.init_policy.as_ref().map(|d| d.display().to_string()),
         "figures": [fig.display().to_string()],
     });
-    common.emit(&v, || format!("trained {} for {} steps in {:.1} s; final ep_rew_mean {:.1}; eval {:?}", task.name, ppo.num_timesteps, wall, last.ep_rew_mean, ev.map(|e| (e.mean_reward, e.std_reward, e.success_rate))));
+    common.emit(&v, || {
+        format!(
+            "trained {} for {} steps in {:.1} s; final ep_rew_mean {:.1}; eval {:?}",
+            task.name,
+            ppo.num_timesteps,
+            wall,
+            last.ep_rew_mean,
+            ev.map(|e| (e.mean_reward, e.std_reward, e.success_rate))
+        )
+    });
     Ok(())
 }
 
@@ -241,16 +290,26 @@ fn eval(a: &EvalArgs, common: &Common) -> anyhow::Result<()> {
     let mut figures = vec![];
     if !a.no_plots {
         let out = common.out_dir()?;
-        let eps: Vec<Episode> = (0..a.plot_episodes.min(a.episodes) as u64).map(|i| run_episode(&policy, a.seed + i, None, a.deterministic, true)).collect::<Result<_, _>>()?;
+        let eps: Vec<Episode> = (0..a.plot_episodes.min(a.episodes) as u64)
+            .map(|i| run_episode(&policy, a.seed + i, None, a.deterministic, true))
+            .collect::<Result<_, _>>()?;
         if !eps.is_empty() {
             let fig = out.join(format!("rl_eval_{}.svg", policy.task.name));
-            save_panels(&fig, &format!("{} policy, {} episodes (Tasks 5.1–5.3)", policy.task.name, eps.len()), &episode_panels(&policy.task, &eps), 2)?;
+            save_panels(
+                &fig,
+                &format!("{} policy, {} episodes (Tasks 5.1–5.3)", policy.task.name, eps.len()),
+                &episode_panels(&policy.task, &eps),
+                2,
+            )?;
             figures.push(fig.display().to_string());
             if !a.no_gif {
                 let gif = out.join(format!("rl_{}.gif", policy.task.name));
                 let e = &eps[0];
                 let xs: Vec<State> = e.states.iter().map(|s| State::from(*s)).collect();
-                let opts = AnimOptions { title: format!("{} policy, episode 0 ({} steps)", policy.task.name, e.length), ..Default::default() };
+                let opts = AnimOptions {
+                    title: format!("{} policy, episode 0 ({} steps)", policy.task.name, e.length),
+                    ..Default::default()
+                };
                 animate_acrobot(&gif, &policy.task.acrobot.params, &e.t, &xs, &opts)?;
                 figures.push(gif.display().to_string());
             }
@@ -272,7 +331,17 @@ fn eval(a: &EvalArgs, common: &Common) -> anyhow::Result<()> {
         "trained_with": training.command,
         "figures": figures,
     });
-    common.emit(&v, || format!("{}: mean reward {:.2} ± {:.2}, success {:.0} %, mean length {:.1} over {} episodes", policy.task.name, r.mean_reward, r.std_reward, 100.0 * r.success_rate, r.mean_length, r.episodes));
+    common.emit(&v, || {
+        format!(
+            "{}: mean reward {:.2} ± {:.2}, success {:.0} %, mean length {:.1} over {} episodes",
+            policy.task.name,
+            r.mean_reward,
+            r.std_reward,
+            100.0 * r.success_rate,
+            r.mean_length,
+            r.episodes
+        )
+    });
     Ok(())
 }
 
@@ -284,10 +353,12 @@ fn task52(a: &Task52Args, common: &Common) -> anyhow::Result<()> {
         let dir = shipped_policy_dir(task);
         let (policy, _) = Policy::load(&dir).with_context(|| format!("loading {}", dir.display()))?;
         let r = evaluate(&policy, a.episodes, a.seed, true)?;
-        let eps: Vec<Episode> = (0..5).map(|i| run_episode(&policy, a.seed + i, None, true, true)).collect::<Result<_, _>>()?;
+        let eps: Vec<Episode> =
+            (0..5).map(|i| run_episode(&policy, a.seed + i, None, true, true)).collect::<Result<_, _>>()?;
         let p = episode_panels(&policy.task, &eps);
         let mut it = p.into_iter();
-        let (_, _, mut ht, mut tq) = (it.next(), it.next(), it.next().expect("height panel"), it.next().expect("torque panel"));
+        let (_, _, mut ht, mut tq) =
+            (it.next(), it.next(), it.next().expect("height panel"), it.next().expect("torque panel"));
         ht.title = format!("success height {h}: tip height");
         tq.title = format!("success height {h}: torque");
         panels.push(ht);
@@ -298,12 +369,22 @@ fn task52(a: &Task52Args, common: &Common) -> anyhow::Result<()> {
     save_panels(&fig, "Task 5.2: OCP-like reward at three success heights (5 episodes each)", &panels, 2)?;
     let mut md = String::from("| success height | success rate | mean reward | mean length |\n|---|---|---|---|\n");
     for r in &rows {
-        md += &format!("| {} | {:.0} % | {:.1} ± {:.1} | {:.1} |\n", r["success_height"], 100.0 * r["success_rate"].as_f64().unwrap_or(0.0), r["mean_reward"].as_f64().unwrap_or(0.0), r["std_reward"].as_f64().unwrap_or(0.0), r["mean_length"].as_f64().unwrap_or(0.0));
+        md += &format!(
+            "| {} | {:.0} % | {:.1} ± {:.1} | {:.1} |\n",
+            r["success_height"],
+            100.0 * r["success_rate"].as_f64().unwrap_or(0.0),
+            r["mean_reward"].as_f64().unwrap_or(0.0),
+            r["std_reward"].as_f64().unwrap_or(0.0),
+            r["mean_length"].as_f64().unwrap_or(0.0)
+        );
     }
     let table = out.join("task5_2_success.md");
     std::fs::write(&table, &md)?;
     common.note(format!("wrote {}, {}", fig.display(), table.display()));
-    common.emit(&json!({"rows": rows, "figures": [fig.display().to_string()], "table": table.display().to_string()}), || md.clone());
+    common.emit(
+        &json!({"rows": rows, "figures": [fig.display().to_string()], "table": table.display().to_string()}),
+        || md.clone(),
+    );
     Ok(())
 }
 

@@ -43,11 +43,20 @@ pub fn load_policy(p: &RlNodeParams, period: f64) -> anyhow::Result<PolicyContro
             None => anyhow::bail!("rl node: mode `{m}` (expected swingup, stabilize, other or rl)"),
         },
     };
-    let c = PolicyController::load(Path::new(&p.policy), mode).with_context(|| format!("rl node: policy {}", p.policy))?;
+    let c =
+        PolicyController::load(Path::new(&p.policy), mode).with_context(|| format!("rl node: policy {}", p.policy))?;
     let task = &c.policy().task;
-    anyhow::ensure!(task.is_continuous(), "rl node: policy {} has a discrete action space; the node needs a torque policy", p.policy);
+    anyhow::ensure!(
+        task.is_continuous(),
+        "rl node: policy {} has a discrete action space; the node needs a torque policy",
+        p.policy
+    );
     let dt = task.acrobot.dt;
-    anyhow::ensure!((dt - period).abs() <= 1e-9, "rl node: policy {} was trained at a control period of {dt} s but the node runs at {period} s", p.policy);
+    anyhow::ensure!(
+        (dt - period).abs() <= 1e-9,
+        "rl node: policy {} was trained at a control period of {dt} s but the node runs at {period} s",
+        p.policy
+    );
     Ok(c)
 }
 

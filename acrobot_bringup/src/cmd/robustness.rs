@@ -43,7 +43,8 @@ pub fn protocol(args: &Args) -> anyhow::Result<Protocol> {
         p.criteria = c.split(',').map(|s| s.trim().parse::<Criterion>()).collect::<Result<_, _>>()?;
     }
     for spec in &args.ranges {
-        let (name, r) = spec.split_once('=').ok_or_else(|| StudyError::bad("range", format!("`{spec}`: expected NAME=LO:HI")))?;
+        let (name, r) =
+            spec.split_once('=').ok_or_else(|| StudyError::bad("range", format!("`{spec}`: expected NAME=LO:HI")))?;
         let range = Range::parse(name, r)?;
         let slot = match name {
             "model" => &mut p.model_factor,
@@ -67,7 +68,11 @@ pub fn evaluate_all(kinds: &[ControllerKind], p: &Protocol, common: &Common) -> 
     for kind in kinds {
         let design = Design::default_for(*kind)?;
         let bar = ProgressBar::new(0);
-        bar.set_style(ProgressStyle::with_template("{prefix:>8} [{bar:40}] {pos}/{len} runs {elapsed}").expect("template").progress_chars("=> "));
+        bar.set_style(
+            ProgressStyle::with_template("{prefix:>8} [{bar:40}] {pos}/{len} runs {elapsed}")
+                .expect("template")
+                .progress_chars("=> "),
+        );
         bar.set_prefix(kind.as_str());
         if common.json {
             bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
@@ -90,7 +95,8 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let fig = out.join("robustness.svg");
     plot(&results, &fig)?;
     common.note(format!("wrote {}", fig.display()));
-    let value = if results.len() == 1 { serde_json::to_value(&results[0])? } else { serde_json::json!({ "results": results }) };
+    let value =
+        if results.len() == 1 { serde_json::to_value(&results[0])? } else { serde_json::json!({ "results": results }) };
     common.emit(&value, || format!("{}\nfigure: {}", table(&results), fig.display()));
     Ok(())
 }

@@ -43,17 +43,34 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     // its default (`out`) the scenario's own `out` (normally `bags`) is used.
     let out = if common.out == std::path::Path::new("out") { None } else { Some(common.out.clone()) };
     let sec = args.secure.as_ref().map(|k| SecureLaunch { keystore: k.clone(), strategy: "Enforce".into() });
-    let report = launch_secured(&file, &LaunchOptions { exe, duration: args.duration, out }, sec.as_ref()).with_context(|| format!("scenario {}", file.display()))?;
+    let report = launch_secured(&file, &LaunchOptions { exe, duration: args.duration, out }, sec.as_ref())
+        .with_context(|| format!("scenario {}", file.display()))?;
     let value = serde_json::to_value(&report)?;
     common.emit(&value, || {
-        let mut s = format!("scenario {} → {} ({:.2} s wall): {}\n", report.scenario, report.run_dir, report.wall_s, if report.ok { "ok" } else { "FAILED" });
+        let mut s = format!(
+            "scenario {} → {} ({:.2} s wall): {}\n",
+            report.scenario,
+            report.run_dir,
+            report.wall_s,
+            if report.ok { "ok" } else { "FAILED" }
+        );
         for n in &report.nodes {
             s.push_str(&format!("  {:<18} {:<10} {}\n", n.name, n.kind, n.problem.as_deref().unwrap_or("ok")));
         }
         s
     });
     if !report.ok {
-        anyhow::bail!("scenario {} failed: {}", report.scenario, report.nodes.iter().filter(|n| !n.ok).map(|n| format!("{}: {}", n.name, n.problem.as_deref().unwrap_or("?"))).collect::<Vec<_>>().join("; "));
+        anyhow::bail!(
+            "scenario {} failed: {}",
+            report.scenario,
+            report
+                .nodes
+                .iter()
+                .filter(|n| !n.ok)
+                .map(|n| format!("{}: {}", n.name, n.problem.as_deref().unwrap_or("?")))
+                .collect::<Vec<_>>()
+                .join("; ")
+        );
     }
     Ok(())
 }

@@ -84,7 +84,13 @@ fn command_line() -> String {
     format!("acrobot {}", args.join(" "))
 }
 
-fn plot(sol: &OcpSolution, problem: &SwingUpProblem, common: &Common, stem: &str, no_gif: bool) -> anyhow::Result<Vec<String>> {
+fn plot(
+    sol: &OcpSolution,
+    problem: &SwingUpProblem,
+    common: &Common,
+    stem: &str,
+    no_gif: bool,
+) -> anyhow::Result<Vec<String>> {
     let out = common.out_dir()?;
     let tr = &sol.trajectory;
     let col = |i: usize| tr.x.iter().map(|x| x[i]).collect::<Vec<f64>>();
@@ -154,7 +160,11 @@ fn solution_json(sol: &OcpSolution) -> Value {
 }
 
 pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
-    anyhow::ensure!(args.max_duration.is_finite() && args.max_duration > 0.0, "--max-duration must be > 0, got {}", args.max_duration);
+    anyhow::ensure!(
+        args.max_duration.is_finite() && args.max_duration > 0.0,
+        "--max-duration must be > 0, got {}",
+        args.max_duration
+    );
     let params = AcrobotParams::preset(&args.params)?;
     let x0 = state4(&args.x0, "x0")?;
     let goal = match &args.goal {
@@ -180,8 +190,12 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     settings.validate()?;
 
     if args.min_horizon {
-        let search = MinHorizonSettings { t_lo: args.t_lo, t_hi: args.t_hi, tolerance: args.t_tol, ..Default::default() };
-        common.note(format!("bisecting T in [{}, {}] to {} s (N = {}, |u| <= {})", args.t_lo, args.t_hi, args.t_tol, args.intervals, args.u_max));
+        let search =
+            MinHorizonSettings { t_lo: args.t_lo, t_hi: args.t_hi, tolerance: args.t_tol, ..Default::default() };
+        common.note(format!(
+            "bisecting T in [{}, {}] to {} s (N = {}, |u| <= {})",
+            args.t_lo, args.t_hi, args.t_tol, args.intervals, args.u_max
+        ));
         let res = ocp::min_horizon(&problem, &settings, &search)?;
         let mut figures = Vec::new();
         let mut best = Value::Null;
@@ -211,12 +225,20 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         });
         common.emit(&value, || {
             let mut s = match (res.t_min, res.t_infeasible) {
-                (Some(t), Some(lo)) => format!("shortest feasible horizon: T_min = {t:.4} s (T = {lo:.4} s infeasible), {}", res.method),
+                (Some(t), Some(lo)) => {
+                    format!("shortest feasible horizon: T_min = {t:.4} s (T = {lo:.4} s infeasible), {}", res.method)
+                }
                 (Some(t), None) => format!("T = {t} s (the bracket's lower end) is already feasible; lower --t-lo"),
                 _ => format!("even T = {} s failed; raise --t-hi", args.t_hi),
             };
             for p in &res.probes {
-                s.push_str(&format!("\n  T = {:.4}: {} ({} iterations, {:.3} s)", p.horizon, p.status.as_str(), p.iterations, p.solve_time_s));
+                s.push_str(&format!(
+                    "\n  T = {:.4}: {} ({} iterations, {:.3} s)",
+                    p.horizon,
+                    p.status.as_str(),
+                    p.iterations,
+                    p.solve_time_s
+                ));
             }
             s
         });

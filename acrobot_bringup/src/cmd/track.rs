@@ -48,8 +48,9 @@ pub struct MpcArgs {
 
 impl MpcArgs {
     pub fn load_reference(&self) -> anyhow::Result<Reference> {
-        let traj = ReferenceTrajectory::load(&self.trajectory)
-            .with_context(|| format!("reference trajectory {} (make it with `acrobot swingup`)", self.trajectory.display()))?;
+        let traj = ReferenceTrajectory::load(&self.trajectory).with_context(|| {
+            format!("reference trajectory {} (make it with `acrobot swingup`)", self.trajectory.display())
+        })?;
         Ok(Reference::new(&traj)?)
     }
 
@@ -65,12 +66,26 @@ impl MpcArgs {
         let terminal = match self.terminal.as_str() {
             "sweep" => Terminal::RiccatiSweep { extension_s: 10.0 },
             "lqr" => {
-                let sol = acrobot_control::lqr::LqrController::upright_with_solution(reference.params(), &q, self.r, Some(self.u_max))?.1;
+                let sol = acrobot_control::lqr::LqrController::upright_with_solution(
+                    reference.params(),
+                    &q,
+                    self.r,
+                    Some(self.u_max),
+                )?
+                .1;
                 Terminal::Fixed { p: sol.s }
             }
             other => anyhow::bail!("--terminal `{other}`: expected `sweep` or `lqr`"),
         };
-        let s = MpcSettings { horizon: self.horizon, period: self.period, q, r: self.r, terminal, u_max: self.u_max, ..Default::default() };
+        let s = MpcSettings {
+            horizon: self.horizon,
+            period: self.period,
+            q,
+            r: self.r,
+            terminal,
+            u_max: self.u_max,
+            ..Default::default()
+        };
         s.validate()?;
         Ok(s)
     }
@@ -114,9 +129,17 @@ pub fn state_panels(t: &[f64], x: &[State], reference: Option<&Reference>) -> Ve
         .iter()
         .enumerate()
         .map(|(i, (n, unit))| {
-            let mut p = Panel::new(*n, "time [s]", format!("{n} [{unit}]")).with(Series::line(format!("{n} actual"), t.to_vec(), col(x, i)));
+            let mut p = Panel::new(*n, "time [s]", format!("{n} [{unit}]")).with(Series::line(
+                format!("{n} actual"),
+                t.to_vec(),
+                col(x, i),
+            ));
             if let Some(r) = reference {
-                p = p.with(Series::dashed(format!("{n} reference"), t.to_vec(), t.iter().map(|tk| r.x(*tk)[i]).collect()));
+                p = p.with(Series::dashed(
+                    format!("{n} reference"),
+                    t.to_vec(),
+                    t.iter().map(|tk| r.x(*tk)[i]).collect(),
+                ));
             }
             p
         })
@@ -153,15 +176,26 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let out = common.out_dir()?;
     let tu: Vec<f64> = traj.t[..traj.u.len()].to_vec();
     let fig_states = out.join("track_states.svg");
-    save_panels(&fig_states, "MPC tracking of the swing-up: reference (dashed) vs actual", &state_panels(&traj.t, &traj.x, Some(&reference)), 2)?;
+    save_panels(
+        &fig_states,
+        "MPC tracking of the swing-up: reference (dashed) vs actual",
+        &state_panels(&traj.t, &traj.x, Some(&reference)),
+        2,
+    )?;
     let fig_u = out.join("track_input.svg");
     let u_ref: Vec<f64> = tu.iter().map(|t| reference.u_mean(*t, t + settings.period)).collect();
     save_panels(
         &fig_u,
         "MPC tracking: input and tracking error",
         &[
-            Panel::new("torque", "time [s]", "u [N·m]").with(Series::line("u applied", tu.clone(), traj.u.clone())).with(Series::dashed("u_ref", tu.clone(), u_ref)),
-            Panel::new("tracking error ‖x − x_ref‖", "time [s]", "error").with(Series::line("‖e‖₂", traj.t.clone(), errors.clone())),
+            Panel::new("torque", "time [s]", "u [N·m]")
+                .with(Series::line("u applied", tu.clone(), traj.u.clone()))
+                .with(Series::dashed("u_ref", tu.clone(), u_ref)),
+            Panel::new("tracking error ‖x − x_ref‖", "time [s]", "error").with(Series::line(
+                "‖e‖₂",
+                traj.t.clone(),
+                errors.clone(),
+            )),
         ],
         1,
     )?;

@@ -56,8 +56,8 @@ pub mod qp;
 use std::time::Instant;
 
 use acrobot_sim::controller::{Control, Controller, Mode, SolverStatus};
-use acrobot_sim::metrics::state_error;
 use acrobot_sim::integrate::rk4_integrate;
+use acrobot_sim::metrics::state_error;
 use acrobot_sim::model::{dynamics, jacobians, State};
 use acrobot_sim::AcrobotParams;
 use clarabel::solver::SolverStatus as ClStatus;
@@ -158,7 +158,9 @@ impl MpcSettings {
             Terminal::Fixed { p } => check_psd("P", p)?,
             Terminal::RiccatiSweep { extension_s } => {
                 if !(extension_s.is_finite() && *extension_s >= 0.0 && *extension_s <= 100.0) {
-                    return Err(MpcError::InvalidSettings(format!("sweep extension = {extension_s} s must be in [0, 100]")));
+                    return Err(MpcError::InvalidSettings(format!(
+                        "sweep extension = {extension_s} s must be in [0, 100]"
+                    )));
                 }
             }
         }
@@ -232,7 +234,10 @@ fn map_status(s: ClStatus) -> SolverStatus {
         ClStatus::AlmostSolved => SolverStatus::AlmostSolved,
         ClStatus::MaxIterations => SolverStatus::MaxIterations,
         ClStatus::MaxTime => SolverStatus::MaxTime,
-        ClStatus::PrimalInfeasible | ClStatus::DualInfeasible | ClStatus::AlmostPrimalInfeasible | ClStatus::AlmostDualInfeasible => SolverStatus::Infeasible,
+        ClStatus::PrimalInfeasible
+        | ClStatus::DualInfeasible
+        | ClStatus::AlmostPrimalInfeasible
+        | ClStatus::AlmostDualInfeasible => SolverStatus::Infeasible,
         ClStatus::NumericalError | ClStatus::InsufficientProgress => SolverStatus::NumericalError,
         ClStatus::Unsolved | ClStatus::CallbackTerminated => SolverStatus::Fallback,
     }
@@ -393,7 +398,17 @@ impl MpcTracker {
         }
         let e0 = state_error(x, &x_start);
         let terminal = *self.terminal_at(t + n as f64 * h);
-        self.qp.build(&self.ad, &self.bd, &self.defect, &e0, &self.stage_q, self.stage_r, &terminal, &self.lb, &self.ub);
+        self.qp.build(
+            &self.ad,
+            &self.bd,
+            &self.defect,
+            &e0,
+            &self.stage_q,
+            self.stage_r,
+            &terminal,
+            &self.lb,
+            &self.ub,
+        );
         let outcome = self.qp.solve();
         let (status, iterations, objective) = match outcome {
             Ok(o) => (map_status(o.status), o.iterations, o.objective),
@@ -457,7 +472,14 @@ mod tests {
         // Holding upright for 1 s: the simplest valid reference.
         let t: Vec<f64> = (0..=10).map(|k| k as f64 * 0.1).collect();
         let x = vec![[std::f64::consts::PI, 0.0, 0.0, 0.0]; 11];
-        let traj = ReferenceTrajectory { t, x, u: vec![0.0; 10], hold: Hold::Zoh, params: AcrobotParams::default(), solver: serde_json::Value::Null };
+        let traj = ReferenceTrajectory {
+            t,
+            x,
+            u: vec![0.0; 10],
+            hold: Hold::Zoh,
+            params: AcrobotParams::default(),
+            solver: serde_json::Value::Null,
+        };
         Reference::new(&traj).unwrap()
     }
 
@@ -469,11 +491,19 @@ mod tests {
             MpcSettings { r: 0.0, ..Default::default() },
             MpcSettings { u_max: -1.0, ..Default::default() },
             MpcSettings { q: Matrix4::from_diagonal(&Vector4::new(1.0, -1.0, 1.0, 1.0)), ..Default::default() },
-            MpcSettings { terminal: Terminal::Fixed { p: Matrix4::new(1.0, 2.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0) }, ..Default::default() },
+            MpcSettings {
+                terminal: Terminal::Fixed {
+                    p: Matrix4::new(1.0, 2.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0),
+                },
+                ..Default::default()
+            },
             MpcSettings { max_time_s: 0.0, ..Default::default() },
         ];
         for s in bad {
-            assert!(matches!(MpcTracker::new(rest_reference(), s.clone()), Err(MpcError::InvalidSettings(_))), "{s:?} accepted");
+            assert!(
+                matches!(MpcTracker::new(rest_reference(), s.clone()), Err(MpcError::InvalidSettings(_))),
+                "{s:?} accepted"
+            );
         }
         assert!(MpcSettings::default().validate().is_ok());
     }

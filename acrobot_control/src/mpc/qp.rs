@@ -24,7 +24,9 @@
 //! presolver and zero-dropping are disabled so updates are always accepted.
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus as ClStatus, SupportedConeT};
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus as ClStatus, SupportedConeT,
+};
 use nalgebra::{Matrix4, Vector4};
 
 use super::MpcError;
@@ -88,16 +90,9 @@ impl CondensedQp {
             .build()
             .map_err(|e| MpcError::Solver(format!("settings: {e}")))?;
         let cones = [SupportedConeT::NonnegativeConeT(2 * n)];
-        let solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).map_err(|e| MpcError::Solver(e.to_string()))?;
-        Ok(Self {
-            n,
-            p_vals,
-            q,
-            b,
-            g_cols: vec![Vector4::zeros(); n],
-            wg_cols: vec![Vector4::zeros(); n],
-            solver,
-        })
+        let solver =
+            DefaultSolver::new(&p, &q, &a, &b, &cones, settings).map_err(|e| MpcError::Solver(e.to_string()))?;
+        Ok(Self { n, p_vals, q, b, g_cols: vec![Vector4::zeros(); n], wg_cols: vec![Vector4::zeros(); n], solver })
     }
 
     /// Fill 2H, 2g and the bounds from the horizon's (A_k, B_k), weights and e_0, in place.

@@ -67,7 +67,11 @@ pub struct MinHorizonResult {
 }
 
 /// Bisection for the shortest horizon with `problem`'s N, bounds and states.
-pub fn min_horizon(problem: &SwingUpProblem, settings: &SqpSettings, search: &MinHorizonSettings) -> Result<MinHorizonResult, OcpError> {
+pub fn min_horizon(
+    problem: &SwingUpProblem,
+    settings: &SqpSettings,
+    search: &MinHorizonSettings,
+) -> Result<MinHorizonResult, OcpError> {
     problem.validate()?;
     settings.validate()?;
     search.validate()?;
@@ -96,14 +100,21 @@ pub fn min_horizon(problem: &SwingUpProblem, settings: &SqpSettings, search: &Mi
         });
         Ok(sol)
     };
-    let method = "bisection over T (N fixed), feasible = SQP status solved, warm-started from the last feasible solution";
+    let method =
+        "bisection over T (N fixed), feasible = SQP status solved, warm-started from the last feasible solution";
     let hi_sol = probe(search.t_hi, None, &mut probes)?;
     if hi_sol.status != OcpStatus::Solved {
         return Ok(MinHorizonResult { t_min: None, t_infeasible: Some(search.t_hi), probes, solution: None, method });
     }
     let lo_sol = probe(search.t_lo, Some(&hi_sol), &mut probes)?;
     if lo_sol.status == OcpStatus::Solved {
-        return Ok(MinHorizonResult { t_min: Some(search.t_lo), t_infeasible: None, probes, solution: Some(lo_sol), method });
+        return Ok(MinHorizonResult {
+            t_min: Some(search.t_lo),
+            t_infeasible: None,
+            probes,
+            solution: Some(lo_sol),
+            method,
+        });
     }
     let (mut lo, mut hi) = (search.t_lo, search.t_hi);
     let mut best = hi_sol;

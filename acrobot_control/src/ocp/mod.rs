@@ -196,7 +196,10 @@ impl SwingUpProblem {
             return Err(OcpError::InvalidProblem(format!("u_max = {} must be finite and > 0", self.u_max)));
         }
         if !(self.input_weight.is_finite() && self.input_weight > 0.0) {
-            return Err(OcpError::InvalidProblem(format!("input weight R = {} must be finite and > 0", self.input_weight)));
+            return Err(OcpError::InvalidProblem(format!(
+                "input weight R = {} must be finite and > 0",
+                self.input_weight
+            )));
         }
         state_from_slice("x0", &self.x0)?;
         state_from_slice("goal", &self.goal)?;
@@ -412,10 +415,16 @@ impl SqpSettings {
             return bad(format!("penalty_max = {} is below penalty_init = {}", self.penalty_max, self.penalty_init));
         }
         if self.min_step >= self.initial_trust_radius {
-            return bad(format!("min_step = {} must be below initial_trust_radius = {}", self.min_step, self.initial_trust_radius));
+            return bad(format!(
+                "min_step = {} must be below initial_trust_radius = {}",
+                self.min_step, self.initial_trust_radius
+            ));
         }
         if self.max_trust_radius < self.initial_trust_radius {
-            return bad(format!("max_trust_radius = {} is below initial_trust_radius = {}", self.max_trust_radius, self.initial_trust_radius));
+            return bad(format!(
+                "max_trust_radius = {} is below initial_trust_radius = {}",
+                self.max_trust_radius, self.initial_trust_radius
+            ));
         }
         if self.nonmonotone_memory == 0 {
             return bad("nonmonotone_memory must be >= 1".into());
@@ -501,7 +510,11 @@ impl OcpSolution {
 }
 
 /// The `solver` JSON stored in the trajectory file.
-pub(crate) fn solver_json(problem: &SwingUpProblem, settings: &SqpSettings, stats: serde_json::Value) -> serde_json::Value {
+pub(crate) fn solver_json(
+    problem: &SwingUpProblem,
+    settings: &SqpSettings,
+    stats: serde_json::Value,
+) -> serde_json::Value {
     serde_json::json!({
         "method": "direct multiple shooting (RK4 substeps, zero-order hold) + trust-region Sl1QP with Clarabel QPs",
         "problem": {
@@ -531,7 +544,13 @@ pub(crate) fn solver_json(problem: &SwingUpProblem, settings: &SqpSettings, stat
 }
 
 /// Build a zero-order-hold [`ReferenceTrajectory`] from knot values.
-pub fn zoh_trajectory(params: AcrobotParams, t: Vec<f64>, x: Vec<[f64; 4]>, u: Vec<f64>, solver: serde_json::Value) -> ReferenceTrajectory {
+pub fn zoh_trajectory(
+    params: AcrobotParams,
+    t: Vec<f64>,
+    x: Vec<[f64; 4]>,
+    u: Vec<f64>,
+    solver: serde_json::Value,
+) -> ReferenceTrajectory {
     ReferenceTrajectory { t, x, u, hold: Hold::Zoh, params, solver }
 }
 

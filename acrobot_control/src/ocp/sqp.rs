@@ -32,7 +32,8 @@ use super::convexify::{convexify, Mat5};
 use super::transcription::{interval_map, interval_map_jac, IntervalJacobian};
 use super::validate::resimulate_zoh;
 use super::{
-    solver_json, zoh_trajectory, HessianApprox, InitialGuess, OcpError, OcpSolution, OcpStatus, SqpSettings, SwingUpProblem,
+    solver_json, zoh_trajectory, HessianApprox, InitialGuess, OcpError, OcpSolution, OcpStatus, SqpSettings,
+    SwingUpProblem,
 };
 use crate::trajectory::Hold;
 
@@ -289,7 +290,15 @@ fn damped_bfgs(b: &mut Mat5, s: &Vec5, y: &Vec5) {
 
 /// ∇²_{(x_k,u_k)} (λ_kᵀF(x_k, u_k)) by forward differences of the analytic Jacobian
 /// (column j: (G(w + ε e_j) − G(w))ᵀ λ / ε), symmetrized.
-fn constraint_curvature(problem: &SwingUpProblem, settings: &SqpSettings, z: &[f64], k: usize, gk: &IntervalJacobian, lam: &[f64], h: f64) -> Mat5 {
+fn constraint_curvature(
+    problem: &SwingUpProblem,
+    settings: &SqpSettings,
+    z: &[f64],
+    k: usize,
+    gk: &IntervalJacobian,
+    lam: &[f64],
+    h: f64,
+) -> Mat5 {
     let l = nalgebra::Vector4::new(lam[0], lam[1], lam[2], lam[3]);
     let base = gk.transpose() * l;
     let mut hm = Mat5::zeros();
@@ -347,7 +356,8 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
         let coarse_problem = SwingUpProblem { intervals: nc, ..problem.clone() };
         let coarse_settings = SqpSettings { validate: false, restart_on_infeasible: false, ..settings.clone() };
         let zc = initial_point(&coarse_problem, guess)?;
-        let (coarse, coarse_warm) = solve_from(&coarse_problem, &coarse_settings, zc, settings.cost_only_phase, start, None)?;
+        let (coarse, coarse_warm) =
+            solve_from(&coarse_problem, &coarse_settings, zc, settings.cost_only_phase, start, None)?;
         let coarse_stats = serde_json::json!({
             "intervals": nc,
             "status": coarse.status.as_str(),
@@ -356,7 +366,11 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
             "cost": coarse.cost,
         });
         if coarse.status != OcpStatus::Solved {
-            earlier = Some((coarse.iterations, coarse.qp_iterations, format!("coarse N = {nc} solve ended {}", coarse.status.as_str())));
+            earlier = Some((
+                coarse.iterations,
+                coarse.qp_iterations,
+                format!("coarse N = {nc} solve ended {}", coarse.status.as_str()),
+            ));
         } else {
             let (zf, lamf) = refine(problem, settings, &coarse, &coarse_warm.lam, nc);
             let warm = WarmStart { lam: lamf, mu: coarse_warm.mu, delta: settings.refine_trust_radius };
@@ -382,7 +396,14 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
 
 /// Add an earlier stage's iterations to `sol` (fields and the stats JSON), append `message`
 /// in parentheses and record `value` under `key` in the stats.
-fn absorb(sol: &mut OcpSolution, iterations: usize, qp_iterations: usize, message: Option<String>, key: &str, value: serde_json::Value) {
+fn absorb(
+    sol: &mut OcpSolution,
+    iterations: usize,
+    qp_iterations: usize,
+    message: Option<String>,
+    key: &str,
+    value: serde_json::Value,
+) {
     sol.iterations += iterations;
     sol.qp_iterations += qp_iterations;
     if let Some(m) = message {
@@ -396,7 +417,12 @@ fn absorb(sol: &mut OcpSolution, iterations: usize, qp_iterations: usize, messag
 }
 
 /// The fine grid from `guess`, with the restart of [`solve`].
-fn solve_direct(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGuess, start: Instant) -> Result<OcpSolution, OcpError> {
+fn solve_direct(
+    problem: &SwingUpProblem,
+    settings: &SqpSettings,
+    guess: &InitialGuess,
+    start: Instant,
+) -> Result<OcpSolution, OcpError> {
     let z0 = initial_point(problem, guess)?;
     let (first, _) = solve_from(problem, settings, z0.clone(), settings.cost_only_phase, start, None)?;
     let restart = first.status == OcpStatus::Infeasible
@@ -515,7 +541,6 @@ fn solve_from(
         ..qp_settings.clone()
     };
 
-
     while iterations < settings.max_iterations {
         if start.elapsed() > settings.max_duration {
             status = OcpStatus::MaxTime;
@@ -532,8 +557,10 @@ fn solve_from(
         // Far from feasibility (and before the penalty had to be raised) the constraint
         // curvature is weighted by multipliers that mean little yet: cost-only model.
         let cheap = cost_only_phase && vinf >= settings.cost_only_above_violation && mu <= settings.penalty_init;
-        let mut reduced =
-            settings.hessian == HessianApprox::ExactReduced && lam_valid && !cheap && vinf < settings.reduced_below_violation;
+        let mut reduced = settings.hessian == HessianApprox::ExactReduced
+            && lam_valid
+            && !cheap
+            && vinf < settings.reduced_below_violation;
         for k in 0..n {
             let gk = &g[k];
             for i in 0..4 {
@@ -548,9 +575,16 @@ fn solve_from(
                 _ if cheap => Mat5::from_diagonal(&Vec5::new(reg, reg, reg, reg, reg)),
                 HessianApprox::BlockBfgs => blocks[k],
                 HessianApprox::CostOnly => reg_diag(),
-                HessianApprox::ExactConvexified | HessianApprox::ExactReduced => constraint_curvature(problem, settings, &z, k, gk, lam_k, h),
+                HessianApprox::ExactConvexified | HessianApprox::ExactReduced => {
+                    constraint_curvature(problem, settings, &z, k, gk, lam_k, h)
+                }
             };
-            if settings.hessian != HessianApprox::BlockBfgs && settings.hessian != HessianApprox::CostOnly && lam_valid && !cheap && !reduced {
+            if settings.hessian != HessianApprox::BlockBfgs
+                && settings.hessian != HessianApprox::CostOnly
+                && lam_valid
+                && !cheap
+                && !reduced
+            {
                 hk = convexified_block(&hk, reg, vinf < settings.clip_below_violation);
             }
             hk[(4, 4)] += two_rh;
@@ -704,7 +738,13 @@ fn solve_from(
             let mut delta_next = Vec4::from_fn(|i, _| rho_term * (d[5 * n + i] - dp_n[i]));
             for k in (0..n).rev() {
                 let rk = (w_exact[k] - hk_used[k])
-                    * Vec5::new(d[5 * k] - dp[k][0], d[5 * k + 1] - dp[k][1], d[5 * k + 2] - dp[k][2], d[5 * k + 3] - dp[k][3], d[5 * k + 4]);
+                    * Vec5::new(
+                        d[5 * k] - dp[k][0],
+                        d[5 * k + 1] - dp[k][1],
+                        d[5 * k + 2] - dp[k][2],
+                        d[5 * k + 3] - dp[k][3],
+                        d[5 * k + 4],
+                    );
                 let a_k = g[k].fixed_view::<4, 4>(0, 0);
                 let rx = Vec4::new(rk[0], rk[1], rk[2], rk[3]);
                 // δ_k is the correction of row block k (delta_next); δ_{k-1} = r_{x,k} + A_kᵀ δ_k.
@@ -731,7 +771,8 @@ fn solve_from(
         let tr_active = dmax >= 0.99 * delta;
         if dmax <= settings.step_tol && vinf <= settings.constraint_tol {
             status = OcpStatus::Solved;
-            message = format!("converged: constraint violation {vinf:.2e}, step {dmax:.2e} after {iterations} iterations");
+            message =
+                format!("converged: constraint violation {vinf:.2e}, step {dmax:.2e} after {iterations} iterations");
             break;
         }
         let no_progress = v1 - r_lin <= 1e-9 * (1.0 + v1);
@@ -753,7 +794,11 @@ fn solve_from(
 
         // Multipliers pinned at the elastic bound |λ| = μ near a stationary point of the
         // penalty mean μ is below the true multipliers: raise it.
-        if vinf > settings.constraint_tol && lam_max >= 0.95 * mu && dmax < settings.penalty_raise_step && mu < settings.penalty_max {
+        if vinf > settings.constraint_tol
+            && lam_max >= 0.95 * mu
+            && dmax < settings.penalty_raise_step
+            && mu < settings.penalty_max
+        {
             mu = (mu * 10.0).min(settings.penalty_max);
             hist.clear();
             continue;
@@ -944,7 +989,13 @@ fn coarse_grid(problem: &SwingUpProblem, settings: &SqpSettings, guess: &Initial
 /// discretizations). The dynamics multipliers are the coarse ones read as the costate
 /// p(t) ≈ λ_k at t_{k+1}, interpolated linearly in time; the initial- and terminal-row
 /// multipliers are carried over.
-fn refine(problem: &SwingUpProblem, settings: &SqpSettings, coarse: &OcpSolution, coarse_lam: &[f64], nc: usize) -> (Vec<f64>, Vec<f64>) {
+fn refine(
+    problem: &SwingUpProblem,
+    settings: &SqpSettings,
+    coarse: &OcpSolution,
+    coarse_lam: &[f64],
+    nc: usize,
+) -> (Vec<f64>, Vec<f64>) {
     let n = problem.intervals;
     let r = n / nc;
     let h = problem.step();
@@ -964,7 +1015,13 @@ fn refine(problem: &SwingUpProblem, settings: &SqpSettings, coarse: &OcpSolution
     lam[..4].copy_from_slice(&coarse_lam[..4]);
     lam[4 + 4 * n..].copy_from_slice(&coarse_lam[4 + 4 * nc..4 + 4 * nc + 4]);
     // Costate samples p(t_c,i+1) = λ_c,i (i = 0..nc−1) and p(0) = −λ_c,x0.
-    let p_at = |i: usize, comp: usize| -> f64 { if i == 0 { -coarse_lam[comp] } else { coarse_lam[4 + 4 * (i - 1) + comp] } };
+    let p_at = |i: usize, comp: usize| -> f64 {
+        if i == 0 {
+            -coarse_lam[comp]
+        } else {
+            coarse_lam[4 + 4 * (i - 1) + comp]
+        }
+    };
     for j in 0..n {
         // fine row j ↔ time t_{j+1} = (j + 1) h = ((j + 1) / r) coarse steps
         let s = (j + 1) as f64 / r as f64;

@@ -40,7 +40,11 @@ pub fn resimulate_zoh(
     rtol: f64,
 ) -> Result<Validation, OcpError> {
     if t.len() != u.len() + 1 {
-        return Err(OcpError::SizeMismatch { what: "knot times for the inputs", expected: u.len() + 1, found: t.len() });
+        return Err(OcpError::SizeMismatch {
+            what: "knot times for the inputs",
+            expected: u.len() + 1,
+            found: t.len(),
+        });
     }
     if knots.len() != t.len() {
         return Err(OcpError::SizeMismatch { what: "knot states", expected: t.len(), found: knots.len() });

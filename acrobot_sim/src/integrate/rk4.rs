@@ -24,7 +24,13 @@ where
 }
 
 /// `steps` RK4 steps of size `h` from (t0, y0); returns the final state.
-pub fn rk4_integrate<const N: usize, F>(f: &mut F, t0: f64, y0: &SVector<f64, N>, h: f64, steps: usize) -> SVector<f64, N>
+pub fn rk4_integrate<const N: usize, F>(
+    f: &mut F,
+    t0: f64,
+    y0: &SVector<f64, N>,
+    h: f64,
+    steps: usize,
+) -> SVector<f64, N>
 where
     F: FnMut(f64, &SVector<f64, N>) -> SVector<f64, N>,
 {

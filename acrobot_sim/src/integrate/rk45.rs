@@ -24,15 +24,8 @@ const A: [[f64; 5]; 6] = [
     [9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0],
 ];
 const B: [f64; 6] = [35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0];
-const E: [f64; 7] = [
-    -71.0 / 57600.0,
-    0.0,
-    71.0 / 16695.0,
-    -71.0 / 1920.0,
-    17253.0 / 339200.0,
-    -22.0 / 525.0,
-    1.0 / 40.0,
-];
+const E: [f64; 7] =
+    [-71.0 / 57600.0, 0.0, 71.0 / 16695.0, -71.0 / 1920.0, 17253.0 / 339200.0, -22.0 / 525.0, 1.0 / 40.0];
 const P: [[f64; 4]; 7] = [
     [1.0, -8048581381.0 / 2820520608.0, 8663915743.0 / 2820520608.0, -12715105075.0 / 11282082432.0],
     [0.0, 0.0, 0.0, 0.0],
@@ -198,30 +191,46 @@ impl Rk45 {
         let y1 = y0 + f0 * (h0 * direction);
         let f1 = f(t0 + h0 * direction, &y1);
         let d2 = rms(&(f1 - f0).component_div(&scale)) / h0;
-        let h1 = if d1 <= 1e-15 && d2 <= 1e-15 {
-            (h0 * 1e-3).max(1e-6)
-        } else {
-            (0.01 / d1.max(d2)).powf(1.0 / 5.0)
-        };
+        let h1 = if d1 <= 1e-15 && d2 <= 1e-15 { (h0 * 1e-3).max(1e-6) } else { (0.01 / d1.max(d2)).powf(1.0 / 5.0) };
         (100.0 * h0).min(h1).min(interval).min(self.options.max_step)
     }
 
     /// Integrate from (t0, y0) to t_end, keeping every accepted step and its dense output.
-    pub fn solve<const N: usize, F>(&self, mut f: F, t0: f64, y0: &SVector<f64, N>, t_end: f64) -> Result<Rk45Solution<N>, SimError>
+    pub fn solve<const N: usize, F>(
+        &self,
+        mut f: F,
+        t0: f64,
+        y0: &SVector<f64, N>,
+        t_end: f64,
+    ) -> Result<Rk45Solution<N>, SimError>
     where
         F: FnMut(f64, &SVector<f64, N>) -> SVector<f64, N>,
     {
         let mut out = Rk45Solution { t: vec![t0], y: vec![*y0], segments: Vec::new(), nfev: 0, rejected: 0 };
-        self.drive(&mut f, t0, y0, t_end, |seg, t, y| {
-            out.t.push(t);
-            out.y.push(*y);
-            out.segments.push(seg.clone());
-        }, &mut out.nfev, &mut out.rejected)?;
+        self.drive(
+            &mut f,
+            t0,
+            y0,
+            t_end,
+            |seg, t, y| {
+                out.t.push(t);
+                out.y.push(*y);
+                out.segments.push(seg.clone());
+            },
+            &mut out.nfev,
+            &mut out.rejected,
+        )?;
         Ok(out)
     }
 
     /// Integrate from (t0, y0) to t_end and return only the final state (no allocation).
-    pub fn solve_final<const N: usize, F>(&self, mut f: F, t0: f64, y0: &SVector<f64, N>, t_end: f64) -> Result<SVector<f64, N>, SimError>
+    pub fn solve_final<const N: usize, F>(
+        &self,
+        mut f: F,
+        t0: f64,
+        y0: &SVector<f64, N>,
+        t_end: f64,
+    ) -> Result<SVector<f64, N>, SimError>
     where
         F: FnMut(f64, &SVector<f64, N>) -> SVector<f64, N>,
     {
@@ -274,15 +283,27 @@ impl Rk45 {
         let mut steps = 0usize;
         while direction * (t_end - t) > 0.0 {
             let min_step = 10.0 * (next_toward(t, direction) - t).abs();
-            h_abs = if h_abs > max_step { max_step } else if h_abs < min_step { min_step } else { h_abs };
+            h_abs = if h_abs > max_step {
+                max_step
+            } else if h_abs < min_step {
+                min_step
+            } else {
+                h_abs
+            };
             let mut step_rejected = false;
             loop {
                 steps += 1;
                 if steps > self.options.max_steps {
-                    return Err(SimError::IntegrationFailed { t, reason: format!("more than {} steps", self.options.max_steps) });
+                    return Err(SimError::IntegrationFailed {
+                        t,
+                        reason: format!("more than {} steps", self.options.max_steps),
+                    });
                 }
                 if h_abs < min_step {
-                    return Err(SimError::IntegrationFailed { t, reason: "required step size is less than spacing between numbers".into() });
+                    return Err(SimError::IntegrationFailed {
+                        t,
+                        reason: "required step size is less than spacing between numbers".into(),
+                    });
                 }
                 let mut h = h_abs * direction;
                 let mut t_new = t + h;
@@ -321,7 +342,11 @@ impl Rk45 {
                 let error_norm = rms(&(err * h).component_div(&scale));
 
                 if error_norm < 1.0 {
-                    let mut factor = if error_norm == 0.0 { MAX_FACTOR } else { MAX_FACTOR.min(SAFETY * error_norm.powf(ERROR_EXPONENT)) };
+                    let mut factor = if error_norm == 0.0 {
+                        MAX_FACTOR
+                    } else {
+                        MAX_FACTOR.min(SAFETY * error_norm.powf(ERROR_EXPONENT))
+                    };
                     if step_rejected {
                         factor = factor.min(1.0);
                     }

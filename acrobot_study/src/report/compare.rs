@@ -80,7 +80,12 @@ pub fn table_markdown(m: &[RunMetrics]) -> String {
             if r.solve_time.count == 0 {
                 "—".to_string()
             } else {
-                format!("{:.3} / {:.3} / {:.3}", r.solve_time.mean * 1e3, r.solve_time.p95 * 1e3, r.solve_time.max * 1e3)
+                format!(
+                    "{:.3} / {:.3} / {:.3}",
+                    r.solve_time.mean * 1e3,
+                    r.solve_time.p95 * 1e3,
+                    r.solve_time.max * 1e3
+                )
             },
         );
     }
@@ -91,7 +96,13 @@ pub fn table_markdown(m: &[RunMetrics]) -> String {
 pub fn table_csv(m: &[RunMetrics]) -> String {
     let mut s = String::from("run,file,success,time_to_reach_s,time_to_settle_s,longest_upright_s,int_u2,peak_abs_u,tip_min,tip_mean,tip_max,tip_final,mode_switches,solve_count,solve_mean_s,solve_median_s,solve_p95_s,solve_max_s\n");
     let o = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x}"));
-    let q = |t: &str| if t.contains(',') || t.contains('"') { format!("\"{}\"", t.replace('"', "\"\"")) } else { t.to_string() };
+    let q = |t: &str| {
+        if t.contains(',') || t.contains('"') {
+            format!("\"{}\"", t.replace('"', "\"\""))
+        } else {
+            t.to_string()
+        }
+    };
     for r in m {
         s += &format!(
             "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
@@ -133,7 +144,8 @@ pub fn compare(runs: &[RunSeries], out: &Path, settings: &MetricsSettings, ext: 
     let mut th1 = Panel::new("θ1(t)", "t [s]", "θ1 [rad]").hline(HLine::new(std::f64::consts::PI, "upright θ1 = π"));
     let mut th2 = Panel::new("θ2(t)", "t [s]", "θ2 [rad]").hline(HLine::new(0.0, "upright θ2 = 0"));
     let l_up = runs[0].params.l1 + runs[0].params.l2;
-    let mut tip = Panel::new("Tip height", "t [s]", "y tip [m]").hline(HLine::new(l_up, format!("upright {l_up:.2} m")));
+    let mut tip =
+        Panel::new("Tip height", "t [s]", "y tip [m]").hline(HLine::new(l_up, format!("upright {l_up:.2} m")));
     for (r, name) in runs.iter().zip(&names) {
         let step = r.t.len().div_ceil(MAX_POINTS).max(1);
         let t = thin(&r.t, step);
@@ -157,4 +169,3 @@ pub fn compare(runs: &[RunSeries], out: &Path, settings: &MetricsSettings, ext: 
     std::fs::write(&csv, table_csv(&metrics)).map_err(|e| StudyError::io(&csv, e))?;
     Ok(CompareOutput { figures: vec![f1, f2, f3], table_md: md, table_csv: csv, runs: metrics })
 }
-

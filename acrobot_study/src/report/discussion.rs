@@ -146,7 +146,12 @@ pub fn discussion(m: &[RunMetrics], smooth: &[Smoothness], facts: Option<&StudyF
         match (a.time_to_reach_s, b.time_to_reach_s) {
             (Some(ta), Some(tb)) => {
                 let (f, tf, ts) = if ta <= tb { (a, ta, tb) } else { (b, tb, ta) };
-                let _ = write!(s, "**Time to upright:** {} enters the region {:.2} s earlier ({tf:.2} s vs {ts:.2} s). ", f.label, ts - tf);
+                let _ = write!(
+                    s,
+                    "**Time to upright:** {} enters the region {:.2} s earlier ({tf:.2} s vs {ts:.2} s). ",
+                    f.label,
+                    ts - tf
+                );
             }
             (Some(_), None) => {
                 let _ = write!(s, "**Time to upright:** only {} reaches the region. ", a.label);
@@ -157,7 +162,11 @@ pub fn discussion(m: &[RunMetrics], smooth: &[Smoothness], facts: Option<&StudyF
             (None, None) => s += "**Time to upright:** neither run reaches the region. ",
         }
         if let Some(r) = ratio(b.int_u2, a.int_u2) {
-            let _ = write!(s, "**Energy:** {} uses {:.2}× the ∫u² dt of {} ({:.2} vs {:.2}); ", b.label, r, a.label, b.int_u2, a.int_u2);
+            let _ = write!(
+                s,
+                "**Energy:** {} uses {:.2}× the ∫u² dt of {} ({:.2} vs {:.2}); ",
+                b.label, r, a.label, b.int_u2, a.int_u2
+            );
         }
         let _ = write!(s, "both are limited to |u| ≤ 5 N·m (peaks {:.2} and {:.2} N·m). ", a.peak_abs_u, b.peak_abs_u);
         if let Some(r) = ratio(sb.total_variation, sa.total_variation) {
@@ -168,7 +177,8 @@ pub fn discussion(m: &[RunMetrics], smooth: &[Smoothness], facts: Option<&StudyF
             );
             match (sa.switch_du, sb.switch_du) {
                 (Some(x), Some(y)) => {
-                    let _ = write!(s, "; at the switch the jump is {x:.2} N·m ({}) vs {y:.2} N·m ({})", a.label, b.label);
+                    let _ =
+                        write!(s, "; at the switch the jump is {x:.2} N·m ({}) vs {y:.2} N·m ({})", a.label, b.label);
                 }
                 (Some(x), None) => {
                     let _ = write!(s, "; only {} switched (jump {x:.2} N·m)", a.label);
@@ -210,7 +220,14 @@ pub fn discussion(m: &[RunMetrics], smooth: &[Smoothness], facts: Option<&StudyF
         s += "\n";
         if let [a, b, ..] = f.controllers.as_slice() {
             if let (Some(ra), Some(rb)) = (a.success_rate, b.success_rate) {
-                let _ = write!(s, "**Reliability:** {} succeeds in {:.0} % of the starts, {} in {:.0} %", a.label, 100.0 * ra, b.label, 100.0 * rb);
+                let _ = write!(
+                    s,
+                    "**Reliability:** {} succeeds in {:.0} % of the starts, {} in {:.0} %",
+                    a.label,
+                    100.0 * ra,
+                    b.label,
+                    100.0 * rb
+                );
                 s += if ra > rb {
                     format!(" — {} is the more reliable one here. ", a.label)
                 } else if rb > ra {
@@ -220,16 +237,36 @@ pub fn discussion(m: &[RunMetrics], smooth: &[Smoothness], facts: Option<&StudyF
                 }
                 .as_str();
             }
-            let failed = |c: &ControllerFacts| c.robustness.iter().filter(|r| !r.1).map(|r| r.0.clone()).collect::<Vec<_>>();
+            let failed =
+                |c: &ControllerFacts| c.robustness.iter().filter(|r| !r.1).map(|r| r.0.clone()).collect::<Vec<_>>();
             for c in [a, b] {
                 let fl = failed(c);
                 if !c.robustness.is_empty() {
-                    let _ = write!(s, "**Robustness ({}):** {}", c.label, if fl.is_empty() { "survives every perturbation run".to_string() } else { format!("fails {}", fl.join(", ")) });
-                    s += if c.success_rate == Some(0.0) { " — it fails the unperturbed-model starts too, so these runs show no robustness margin to lose. " } else { ". " };
+                    let _ = write!(
+                        s,
+                        "**Robustness ({}):** {}",
+                        c.label,
+                        if fl.is_empty() {
+                            "survives every perturbation run".to_string()
+                        } else {
+                            format!("fails {}", fl.join(", "))
+                        }
+                    );
+                    s += if c.success_rate == Some(0.0) {
+                        " — it fails the unperturbed-model starts too, so these runs show no robustness margin to lose. "
+                    } else {
+                        ". "
+                    };
                 }
             }
-            if let (Some(qa), Some(qb), Some(ra), Some(rb)) = (a.basin_fraction_quarter, b.basin_fraction_quarter, a.basin_fraction_region, b.basin_fraction_region) {
-                let most = if ra.max(rb) < 0.5 { "neither holds most of the course region" } else { "the course region is largely held" };
+            if let (Some(qa), Some(qb), Some(ra), Some(rb)) =
+                (a.basin_fraction_quarter, b.basin_fraction_quarter, a.basin_fraction_region, b.basin_fraction_region)
+            {
+                let most = if ra.max(rb) < 0.5 {
+                    "neither holds most of the course region"
+                } else {
+                    "the course region is largely held"
+                };
                 let _ = write!(
                     s,
                     "**Basins** (same samples and settings for both stabilizers): with |u| ≤ 5 N·m {most} ({:.1} % and {:.1} % of it); in the quarter-size region {} captures {:.1} % and {} {:.1} %, which is why both switches wait for a small V = eᵀSe.",
@@ -269,7 +306,13 @@ mod tests {
             hybrid: modes
                 .iter()
                 .enumerate()
-                .map(|(k, m)| HybridSample { t: t[k], mode: m.to_string(), active_candidate: String::new(), switch_count: 0, fallback: false })
+                .map(|(k, m)| HybridSample {
+                    t: t[k],
+                    mode: m.to_string(),
+                    active_candidate: String::new(),
+                    switch_count: 0,
+                    fallback: false,
+                })
                 .collect(),
             params: acrobot_sim::AcrobotParams::default(),
             metadata: Default::default(),
@@ -281,7 +324,10 @@ mod tests {
     #[test]
     fn smoothness_by_hand() {
         // Δu = 1, 0, −3 (switch here, t = 0.15), 0.5, NaN step skipped.
-        let s = smoothness(&series(&[0.0, 1.0, 1.0, -2.0, -1.5, f64::NAN], &["swingup", "swingup", "swingup", "stabilize", "stabilize", "stabilize"]));
+        let s = smoothness(&series(
+            &[0.0, 1.0, 1.0, -2.0, -1.5, f64::NAN],
+            &["swingup", "swingup", "swingup", "stabilize", "stabilize", "stabilize"],
+        ));
         assert!((s.max_du - 3.0).abs() < 1e-12 && (s.max_du_t - 0.15).abs() < 1e-12);
         assert!((s.total_variation - 4.5).abs() < 1e-12);
         assert!(s.switch_t.is_some_and(|t| (t - 0.15).abs() < 1e-12));
@@ -317,14 +363,27 @@ mod tests {
             solve_time: Default::default(),
         };
         let runs = [m("mb", Some(4.0), 50.0, true), m("rl", Some(5.0), 100.0, false)];
-        let sm = [Smoothness { total_variation: 10.0, ..Default::default() }, Smoothness { total_variation: 30.0, ..Default::default() }];
+        let sm = [
+            Smoothness { total_variation: 10.0, ..Default::default() },
+            Smoothness { total_variation: 30.0, ..Default::default() },
+        ];
         let facts = StudyFacts {
             starts: 20,
             seed: 3,
             perturbation: 0.05,
             controllers: vec![
-                ControllerFacts { label: "mb".into(), success_rate: Some(1.0), robustness: vec![("noise".into(), true), ("m2".into(), false)], ..Default::default() },
-                ControllerFacts { label: "rl".into(), success_rate: Some(0.25), robustness: vec![("noise".into(), true), ("m2".into(), true)], ..Default::default() },
+                ControllerFacts {
+                    label: "mb".into(),
+                    success_rate: Some(1.0),
+                    robustness: vec![("noise".into(), true), ("m2".into(), false)],
+                    ..Default::default()
+                },
+                ControllerFacts {
+                    label: "rl".into(),
+                    success_rate: Some(0.25),
+                    robustness: vec![("noise".into(), true), ("m2".into(), true)],
+                    ..Default::default()
+                },
             ],
         };
         let d = discussion(&runs, &sm, Some(&facts));

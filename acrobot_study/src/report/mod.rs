@@ -72,7 +72,16 @@ pub struct ReportOptions {
 
 impl Default for ReportOptions {
     fn default() -> Self {
-        Self { out_dir: PathBuf::from("report"), runs: Vec::new(), study: None, generated_at: String::new(), ocp: true, params: AcrobotParams::default(), extra: Vec::new(), facts: None }
+        Self {
+            out_dir: PathBuf::from("report"),
+            runs: Vec::new(),
+            study: None,
+            generated_at: String::new(),
+            ocp: true,
+            params: AcrobotParams::default(),
+            extra: Vec::new(),
+            facts: None,
+        }
     }
 }
 
@@ -105,7 +114,16 @@ fn mat_md<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> S
 }
 
 fn eig_md(ev: &[[f64; 2]]) -> String {
-    ev.iter().map(|[re, im]| if im.abs() < 1e-12 { format!("{re:.4}") } else { format!("{re:.4} {} {:.4}i", if *im < 0.0 { "−" } else { "+" }, im.abs()) }).collect::<Vec<_>>().join(", ")
+    ev.iter()
+        .map(|[re, im]| {
+            if im.abs() < 1e-12 {
+                format!("{re:.4}")
+            } else {
+                format!("{re:.4} {} {:.4}i", if *im < 0.0 { "−" } else { "+" }, im.abs())
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 struct Ctx {
@@ -128,7 +146,14 @@ impl Ctx {
 fn task1(c: &mut Ctx, p: &AcrobotParams) -> Result<()> {
     let x0 = State::new(0.3, 0.4, 0.0, 0.0);
     // max_step 0.02 s so the figure is smooth (scipy's default tolerances otherwise).
-    let traj = acrobot_sim::simulate_continuous(p, |_, _| 0.0, &x0, 10.0, Rk45Options { max_step: 0.02, ..Rk45Options::default() }).map_err(sim)?;
+    let traj = acrobot_sim::simulate_continuous(
+        p,
+        |_, _| 0.0,
+        &x0,
+        10.0,
+        Rk45Options { max_step: 0.02, ..Rk45Options::default() },
+    )
+    .map_err(sim)?;
     let e0 = energy(p, &x0);
     let drift = traj.x.iter().map(|x| (energy(p, x) - e0).abs()).fold(0.0_f64, f64::max);
     let th1: Vec<f64> = traj.x.iter().map(|x| x[0]).collect();
@@ -138,7 +163,9 @@ fn task1(c: &mut Ctx, p: &AcrobotParams) -> Result<()> {
         "task1_passive.svg",
         "Task 1: passive motion",
         &[
-            Panel::new("Joint angles", "t [s]", "angle [rad]").with(Series::line("θ1", traj.t.clone(), th1)).with(Series::line("θ2", traj.t.clone(), th2)),
+            Panel::new("Joint angles", "t [s]", "angle [rad]")
+                .with(Series::line("θ1", traj.t.clone(), th1))
+                .with(Series::line("θ2", traj.t.clone(), th2)),
             Panel::new("Energy drift", "t [s]", "E(t) − E(0) [J]").with(Series::line("E − E0", traj.t.clone(), e)),
         ],
         1,
@@ -158,7 +185,10 @@ fn task1(c: &mut Ctx, p: &AcrobotParams) -> Result<()> {
     )
     .ok();
     c.md += &img;
-    c.numbers.insert("task1".into(), serde_json::json!({"energy_drift_max_J": drift, "energy0_J": e0, "samples": traj.t.len()}));
+    c.numbers.insert(
+        "task1".into(),
+        serde_json::json!({"energy_drift_max_J": drift, "energy0_J": e0, "samples": traj.t.len()}),
+    );
     c.sections.push("Task 1".into());
     Ok(())
 }
@@ -184,7 +214,8 @@ fn task2(c: &mut Ctx, p: &AcrobotParams) -> Result<()> {
     )
     .ok();
     let x0 = State::new(std::f64::consts::PI + 0.1, -0.1, 0.0, 0.0);
-    let weights: [([f64; 4], f64); 3] = [([1.0, 1.0, 1.0, 1.0], 1.0), ([10.0, 10.0, 1.0, 1.0], 1.0), ([100.0, 100.0, 10.0, 10.0], 0.1)];
+    let weights: [([f64; 4], f64); 3] =
+        [([1.0, 1.0, 1.0, 1.0], 1.0), ([10.0, 10.0, 1.0, 1.0], 1.0), ([100.0, 100.0, 10.0, 10.0], 0.1)];
     writeln!(c.md, "**LQR weight comparison** (the course's Task 2.3: u = u* − K (x − x*) on the nonlinear plant, RK45 with the course tolerances, 10 s from x0 = [π + 0.1, −0.1, 0, 0]; 2 % settling times of each state):\n").ok();
     writeln!(c.md, "| Q | R | K | closed-loop eigenvalues | CARE residual | settling θ1 / θ2 / ω1 / ω2 [s] | ∫u² dt | peak \\|u\\| |\n|---|---|---|---|---|---|---|---|").ok();
     let mut panels = Vec::new();
@@ -194,15 +225,20 @@ fn task2(c: &mut Ctx, p: &AcrobotParams) -> Result<()> {
     for (q, r) in weights {
         let label = format!("Q = diag({}, {}, {}, {}), R = {r}", q[0], q[1], q[2], q[3]);
         let qm = diag_q(&q).map_err(|e| StudyError::design("lqr", e))?;
-        let (ctrl, sol) = LqrController::upright_with_solution(p, &qm, r, None).map_err(|e| StudyError::design("lqr", e))?;
-        let traj = acrobot_sim::simulate_continuous(p, |_, x| ctrl.law(x), &x0, 10.0, Rk45Options::course()).map_err(sim)?;
+        let (ctrl, sol) =
+            LqrController::upright_with_solution(p, &qm, r, None).map_err(|e| StudyError::design("lqr", e))?;
+        let traj =
+            acrobot_sim::simulate_continuous(p, |_, x| ctrl.law(x), &x0, 10.0, Rk45Options::course()).map_err(sim)?;
         let st = settling_times(&traj.t, &traj.x, &upright());
         let fmt = |v: Option<f64>| v.map_or("not settled".to_string(), |s| format!("{s:.2}"));
         let k: Vec<String> = sol.k.iter().map(|v| format!("{v:.3}")).collect();
         writeln!(
             c.md,
             "| diag({}, {}, {}, {}) | {r} | [{}] | {} | {:.1e} | {} / {} / {} / {} | {:.3} | {:.3} |",
-            q[0], q[1], q[2], q[3],
+            q[0],
+            q[1],
+            q[2],
+            q[3],
             k.join(", "),
             eig_md(&eigen_pairs(&sol.closed_loop_eigenvalues)),
             sol.residual,
@@ -214,18 +250,25 @@ fn task2(c: &mut Ctx, p: &AcrobotParams) -> Result<()> {
             traj.peak_abs_u()
         )
         .ok();
-        let worst = if st.iter().all(|v| v.is_some()) { st.iter().flatten().copied().fold(0.0, f64::max) } else { f64::INFINITY };
+        let worst = if st.iter().all(|v| v.is_some()) {
+            st.iter().flatten().copied().fold(0.0, f64::max)
+        } else {
+            f64::INFINITY
+        };
         rows.push((label.clone(), worst, traj.control_energy(), traj.peak_abs_u()));
         let th1: Vec<f64> = traj.x.iter().map(|x| x[0] - std::f64::consts::PI).collect();
-        panels.push(Panel::new(format!("θ1 − π and θ2, {label}"), "t [s]", "rad").with(Series::line("θ1 − π", traj.t.clone(), th1)).with(Series::line("θ2", traj.t.clone(), traj.x.iter().map(|x| x[1]).collect())));
+        panels.push(
+            Panel::new(format!("θ1 − π and θ2, {label}"), "t [s]", "rad")
+                .with(Series::line("θ1 − π", traj.t.clone(), th1))
+                .with(Series::line("θ2", traj.t.clone(), traj.x.iter().map(|x| x[1]).collect())),
+        );
         let us: Vec<f64> = traj.x.iter().map(|x| ctrl.law(x)).collect();
         u_panel = u_panel.with(Series::line(label.clone(), traj.t.clone(), us));
         nums.push(serde_json::json!({"q": q, "r": r, "K": sol.k.iter().copied().collect::<Vec<_>>(), "settling_s": st, "int_u2": traj.control_energy(), "peak_abs_u": traj.peak_abs_u()}));
     }
-    if let (Some(fast), Some(cheap)) = (
-        rows.iter().min_by(|a, b| a.1.total_cmp(&b.1)),
-        rows.iter().min_by(|a, b| a.2.total_cmp(&b.2)),
-    ) {
+    if let (Some(fast), Some(cheap)) =
+        (rows.iter().min_by(|a, b| a.1.total_cmp(&b.1)), rows.iter().min_by(|a, b| a.2.total_cmp(&b.2)))
+    {
         writeln!(
             c.md,
             "\nFastest settling (slowest state): **{}** ({:.2} s, ∫u² dt = {:.3}, peak |u| = {:.3} N·m); least control energy: **{}** (∫u² dt = {:.3}, slowest state settles in {:.2} s). \
@@ -248,7 +291,8 @@ fn task2(c: &mut Ctx, p: &AcrobotParams) -> Result<()> {
 fn task3(c: &mut Ctx, p: &AcrobotParams) -> Result<()> {
     use acrobot_control::ocp::{solve, InitialGuess, SqpSettings, SwingUpProblem};
     let problem = SwingUpProblem { params: *p, ..SwingUpProblem::default() };
-    let sol = solve(&problem, &SqpSettings::default(), &InitialGuess::LinearInterpolation).map_err(|e| StudyError::design("swing-up OCP", e))?;
+    let sol = solve(&problem, &SqpSettings::default(), &InitialGuess::LinearInterpolation)
+        .map_err(|e| StudyError::design("swing-up OCP", e))?;
     let tr = &sol.trajectory;
     writeln!(c.md, "## Task 3.1 — minimum-effort swing-up (trajectory optimization)\n").ok();
     writeln!(
@@ -277,7 +321,11 @@ fn task3(c: &mut Ctx, p: &AcrobotParams) -> Result<()> {
                 .with(Series::line("θ1", tr.t.clone(), tr.x.iter().map(|x| x[0]).collect()))
                 .with(Series::line("θ2", tr.t.clone(), tr.x.iter().map(|x| x[1]).collect()))
                 .hline(HLine::new(std::f64::consts::PI, "π")),
-            Panel::new("Input", "t [s]", "u [N m]").with(Series::line("u", tr.t[..tr.u.len().min(tr.t.len())].to_vec(), tr.u[..tr.u.len().min(tr.t.len())].to_vec())),
+            Panel::new("Input", "t [s]", "u [N m]").with(Series::line(
+                "u",
+                tr.t[..tr.u.len().min(tr.t.len())].to_vec(),
+                tr.u[..tr.u.len().min(tr.t.len())].to_vec(),
+            )),
         ],
         1,
     )?;
@@ -294,7 +342,12 @@ fn task6(c: &mut Ctx, runs: &[RunSeries], out: &Path, facts: Option<&StudyFacts>
     let dir = out.join("figures");
     let res = compare(runs, &dir, &MetricsSettings::default(), "svg")?;
     writeln!(c.md, "## Task 6 — model-based vs RL, from the recorded bags\n").ok();
-    writeln!(c.md, "Runs: {}.\n", runs.iter().map(|r| format!("`{}`", r.path.display())).collect::<Vec<_>>().join(", ")).ok();
+    writeln!(
+        c.md,
+        "Runs: {}.\n",
+        runs.iter().map(|r| format!("`{}`", r.path.display())).collect::<Vec<_>>().join(", ")
+    )
+    .ok();
     for (f, t) in res.figures.iter().zip(["Control inputs", "Joint angles", "Tip height"]) {
         let name = f.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
         writeln!(c.md, "![{t}](figures/{name})\n").ok();
@@ -319,7 +372,8 @@ pub fn generate(opts: &ReportOptions) -> Result<ReportOutput> {
         None => (vec![], None),
     };
     let facts = opts.facts.clone().or(study_facts);
-    let mut c = Ctx { md: String::new(), figures: Vec::new(), sections: Vec::new(), numbers: serde_json::Map::new(), fig_dir };
+    let mut c =
+        Ctx { md: String::new(), figures: Vec::new(), sections: Vec::new(), numbers: serde_json::Map::new(), fig_dir };
     let p = opts.params;
     let mut body = Ctx { md: String::new(), ..c };
     task1(&mut body, &p)?;
@@ -356,5 +410,10 @@ pub fn generate(opts: &ReportOptions) -> Result<ReportOutput> {
     );
     let md_path = opts.out_dir.join("report.md");
     std::fs::write(&md_path, header + &c.md).map_err(|e| StudyError::io(&md_path, e))?;
-    Ok(ReportOutput { markdown: md_path, figures: c.figures, sections: c.sections, numbers: serde_json::Value::Object(c.numbers) })
+    Ok(ReportOutput {
+        markdown: md_path,
+        figures: c.figures,
+        sections: c.sections,
+        numbers: serde_json::Value::Object(c.numbers),
+    })
 }

@@ -44,7 +44,15 @@ pub struct StudyOptions {
 
 impl Default for StudyOptions {
     fn default() -> Self {
-        Self { hybrid: true, rl: true, rl_episodes: 100, starts: 50, seed: 1, duration: crate::DEFAULT_DURATION_S, robustness: true }
+        Self {
+            hybrid: true,
+            rl: true,
+            rl_episodes: 100,
+            starts: 50,
+            seed: 1,
+            duration: crate::DEFAULT_DURATION_S,
+            robustness: true,
+        }
     }
 }
 
@@ -76,13 +84,18 @@ fn batch_facts(label: &str, b: &crate::BatchSummary) -> crate::report::discussio
 
 /// The seeded perturbed starts of Task 5.4 (the draw of `acrobot hybrid --starts N --seed S`).
 fn seeded(o: &StudyOptions) -> Scenario {
-    Scenario { starts: Starts::Perturbed { amplitude: 0.05 }, ..Default::default() }
-        .with_duration(o.duration)
+    Scenario { starts: Starts::Perturbed { amplitude: 0.05 }, ..Default::default() }.with_duration(o.duration)
 }
 
 /// Tasks 3.2 and 4: the model-based hybrid's nominal run (figure and table) and its batch.
-fn hybrid_section(fig_dir: &std::path::Path, o: &StudyOptions, d: &Design) -> Result<(ExtraSection, crate::report::discussion::ControllerFacts)> {
-    let Design::MpcLqr(m) = d else { return Err(StudyError::design("mpc-lqr", "the model-based section needs the mpc-lqr design")) };
+fn hybrid_section(
+    fig_dir: &std::path::Path,
+    o: &StudyOptions,
+    d: &Design,
+) -> Result<(ExtraSection, crate::report::discussion::ControllerFacts)> {
+    let Design::MpcLqr(m) = d else {
+        return Err(StudyError::design("mpc-lqr", "the model-based section needs the mpc-lqr design"));
+    };
     let nominal = Scenario { starts: Starts::Nominal, ..Default::default() }.with_duration(o.duration);
     let r = run_nominal(d, &nominal)?;
     let v = &r.metrics;
@@ -92,9 +105,18 @@ fn hybrid_section(fig_dir: &std::path::Path, o: &StudyOptions, d: &Design) -> Re
         .with(Series::line("θ1", t.clone(), r.traj.x.iter().map(|x| x[0]).collect()))
         .with(Series::line("θ2", t.clone(), r.traj.x.iter().map(|x| x[1]).collect()))
         .hline(HLine::new(std::f64::consts::PI, "π"));
-    let mut u = Panel::new("Torque (|u| ≤ u_max)", "t [s]", "u [N m]").with(Series::line("u", t[..r.traj.u.len()].to_vec(), r.traj.u.clone()));
+    let mut u = Panel::new("Torque (|u| ≤ u_max)", "t [s]", "u [N m]").with(Series::line(
+        "u",
+        t[..r.traj.u.len()].to_vec(),
+        r.traj.u.clone(),
+    ));
     if let Some(ts) = v.switch_time_s {
-        let shade = acrobot_viz::Shade { x0: ts, x1: *t.last().unwrap_or(&ts), label: "LQR (stabilize)".into(), color: (200, 230, 200) };
+        let shade = acrobot_viz::Shade {
+            x0: ts,
+            x1: *t.last().unwrap_or(&ts),
+            label: "LQR (stabilize)".into(),
+            color: (200, 230, 200),
+        };
         angles = angles.shade(shade.clone());
         u = u.shade(shade);
     }
@@ -155,7 +177,11 @@ fn hybrid_section(fig_dir: &std::path::Path, o: &StudyOptions, d: &Design) -> Re
 }
 
 /// Task 5.4: the RL hybrid on the same seeded starts as the model-based one, side by side.
-fn rl_hybrid_section(o: &StudyOptions, rl: &Design, mb: &crate::report::discussion::ControllerFacts) -> Result<(ExtraSection, crate::report::discussion::ControllerFacts)> {
+fn rl_hybrid_section(
+    o: &StudyOptions,
+    rl: &Design,
+    mb: &crate::report::discussion::ControllerFacts,
+) -> Result<(ExtraSection, crate::report::discussion::ControllerFacts)> {
     let Design::Rl(r) = rl else { return Err(StudyError::design("rl", "the RL section needs the rl design")) };
     let batch = run_batch(rl, &seeded(o), o.starts, o.seed)?;
     let mut facts = batch_facts(ControllerKind::Rl.label(), &batch.summary);
@@ -193,8 +219,13 @@ fn rl_hybrid_section(o: &StudyOptions, rl: &Design, mb: &crate::report::discussi
         )?;
     }
     let goal = facts.success_rate.is_some_and(|r| r >= 0.9);
-    writeln!(md, "\nThe course's criterion (≥ 90 % of the starts succeed) is **{}** by the RL hybrid on these starts.\n", if goal { "met" } else { "not met" })?;
-    let mut build = vec!["no model at run time, but a simulator of the plant (RK4, 10 substeps) for training".to_string()];
+    writeln!(
+        md,
+        "\nThe course's criterion (≥ 90 % of the starts succeed) is **{}** by the RL hybrid on these starts.\n",
+        if goal { "met" } else { "not met" }
+    )?;
+    let mut build =
+        vec!["no model at run time, but a simulator of the plant (RK4, 10 substeps) for training".to_string()];
     for dir in [&r.options.swingup_policy, &r.options.balance_policy] {
         let (pl, tr) = acrobot_rl::Policy::load(&artifact(dir)).map_err(|e| StudyError::design("rl", e))?;
         build.push(format!(
@@ -214,16 +245,29 @@ fn rl_hybrid_section(o: &StudyOptions, rl: &Design, mb: &crate::report::discussi
 }
 
 /// The robustness protocol for the hybrids and the saturated LQR, with the leaderboard's best.
-fn robustness_section(fig_dir: &std::path::Path, designs: &[&Design], facts: &mut [&mut crate::report::discussion::ControllerFacts]) -> Result<ExtraSection> {
+fn robustness_section(
+    fig_dir: &std::path::Path,
+    designs: &[&Design],
+    facts: &mut [&mut crate::report::discussion::ControllerFacts],
+) -> Result<ExtraSection> {
     use crate::robustness::{evaluate, plot, Criterion, Protocol};
     let p = Protocol::default();
     let mut results = vec![];
     for d in designs {
-        eprintln!("report: robustness protocol for {} ({} runs)...", d.kind().as_str(), 9 * p.levels + 2 * p.levels * p.repetitions + 2 * p.levels);
+        eprintln!(
+            "report: robustness protocol for {} ({} runs)...",
+            d.kind().as_str(),
+            9 * p.levels + 2 * p.levels * p.repetitions + 2 * p.levels
+        );
         results.push(evaluate(d, &p, &|_, _| {})?);
     }
     for (f, r) in facts.iter_mut().zip(&results) {
-        f.robustness = Criterion::ALL.iter().filter_map(|c| r.criteria.get(*c).map(|s| (format!("{} ({:.0} % of levels)", c.as_str(), 100.0 * s), s >= 0.5))).collect();
+        f.robustness = Criterion::ALL
+            .iter()
+            .filter_map(|c| {
+                r.criteria.get(*c).map(|s| (format!("{} ({:.0} % of levels)", c.as_str(), 100.0 * s), s >= 0.5))
+            })
+            .collect();
     }
     let fig = fig_dir.join("robustness.svg");
     plot(&results, &fig)?;
@@ -232,7 +276,7 @@ fn robustness_section(fig_dir: &std::path::Path, designs: &[&Design], facts: &mu
     writeln!(
         md,
         "Each criterion varied alone in {} levels while the controller keeps its nominal design, every run from the controller's nominal start, {} s, judged by the one success definition \
-         (`acrobot robustness --controller mpc-lqr,rl,lqr` prints the same table). Model: m1·lc1, I1, m2·lc2, m2, I2 at 0.75–1.25×, b1, b2 ∈ [−0.1, 0.1], cf1, cf2 ∈ [−0.2, 0.2]; \
+         (`acrobot robustness --controller mpc-lqr,rl,tvlqr-lqr,mpc-lqr-robust,lqr` prints the same table). Model: m1·lc1, I1, m2·lc2, m2, I2 at 0.75–1.25×, b1, b2 ∈ [−0.1, 0.1], cf1, cf2 ∈ [−0.2, 0.2]; \
          velocity noise σ ∈ [0, 0.5] rad/s and torque noise σ ∈ [0, 1.1] N·m ({} runs per level, a level succeeds when more than half do); torque response k ∈ [0.1, 2]; delay ∈ [0, 0.04] s. \
          Overall = the mean of the five. The leaderboard's row is its published best (its plant, 6 N·m limit, 10 s runs and any-time ε success differ from the course's).\n",
         p.levels,
@@ -241,13 +285,26 @@ fn robustness_section(fig_dir: &std::path::Path, designs: &[&Design], facts: &mu
     )?;
     md += &crate::robustness::table(&results);
     writeln!(md, "\nModel criterion per parameter (fraction of levels that succeed):\n")?;
-    writeln!(md, "| controller | {} |\n|---|{}", crate::robustness::ModelParam::ALL.map(|m| m.as_str()).join(" | "), "---|".repeat(9))?;
+    writeln!(
+        md,
+        "| controller | {} |\n|---|{}",
+        crate::robustness::ModelParam::ALL.map(|m| m.as_str()).join(" | "),
+        "---|".repeat(9)
+    )?;
     for r in &results {
-        let cells: Vec<String> = crate::robustness::ModelParam::ALL.iter().map(|m| format!("{:.0} %", 100.0 * r.model_parameters.get(m.as_str()).copied().unwrap_or(f64::NAN))).collect();
+        let cells: Vec<String> = crate::robustness::ModelParam::ALL
+            .iter()
+            .map(|m| format!("{:.0} %", 100.0 * r.model_parameters.get(m.as_str()).copied().unwrap_or(f64::NAN)))
+            .collect();
         writeln!(md, "| {} | {} |", r.controller, cells.join(" | "))?;
     }
     writeln!(md, "\n![Robustness](figures/robustness.svg)\n")?;
-    Ok(ExtraSection { name: "Robustness".into(), markdown: md, figures: vec![fig], numbers: serde_json::to_value(&results).unwrap_or_default() })
+    Ok(ExtraSection {
+        name: "Robustness".into(),
+        markdown: md,
+        figures: vec![fig],
+        numbers: serde_json::to_value(&results).unwrap_or_default(),
+    })
 }
 
 /// Task 5: the shipped policies evaluated now (deterministic, episodes reset with seeds 1000…).
@@ -255,7 +312,10 @@ fn rl_section(episodes: usize) -> Result<ExtraSection> {
     let mut md = String::new();
     writeln!(md, "## Task 5 — reinforcement learning (the shipped PPO policies, evaluated now)\n")?;
     writeln!(md, "Each policy in `policies/<task>/` is loaded (safetensors + JSON sidecar) and run deterministically for {episodes} episodes, episode i reset with seed 1000 + i, in its own task stack (plant, period, torque limit, reward, time limit).\n")?;
-    writeln!(md, "| task | what | mean return ± std | success rate | mean episode length [steps] |\n|---|---|---|---|---|")?;
+    writeln!(
+        md,
+        "| task | what | mean return ± std | success rate | mean episode length [steps] |\n|---|---|---|---|---|"
+    )?;
     let mut nums = serde_json::Map::new();
     for (task, what) in [
         ("acrobot-v1", "Task 5.1: Gymnasium Acrobot-v1 (discrete torque {−1, 0, 1})"),
@@ -265,9 +325,17 @@ fn rl_section(episodes: usize) -> Result<ExtraSection> {
         ("swingup", "Task 5.3: ±5 N·m swing-up reward, ends at h ≥ 1.8 m"),
     ] {
         let dir = artifact(&std::path::Path::new("policies").join(task));
-        let (policy, _) = acrobot_rl::Policy::load(&dir).map_err(|e| StudyError::design("rl", format!("policy {}: {e}", dir.display())))?;
+        let (policy, _) = acrobot_rl::Policy::load(&dir)
+            .map_err(|e| StudyError::design("rl", format!("policy {}: {e}", dir.display())))?;
         let r = acrobot_rl::evaluate(&policy, episodes, 1000, true).map_err(|e| StudyError::design("rl", e))?;
-        writeln!(md, "| `{task}` | {what} | {:.1} ± {:.1} | {:.0} % | {:.1} |", r.mean_reward, r.std_reward, 100.0 * r.success_rate, r.mean_length)?;
+        writeln!(
+            md,
+            "| `{task}` | {what} | {:.1} ± {:.1} | {:.0} % | {:.1} |",
+            r.mean_reward,
+            r.std_reward,
+            100.0 * r.success_rate,
+            r.mean_length
+        )?;
         nums.insert(task.into(), json!({"mean_reward": r.mean_reward, "std_reward": r.std_reward, "success_rate": r.success_rate, "mean_length": r.mean_length, "episodes": r.episodes}));
     }
     writeln!(md)?;
@@ -275,7 +343,10 @@ fn rl_section(episodes: usize) -> Result<ExtraSection> {
 }
 
 /// The CLI-computed sections and the facts for the Task 6 discussion (also for `acrobot demo`).
-pub fn study_sections(fig_dir: &std::path::Path, o: &StudyOptions) -> Result<(Vec<ExtraSection>, Option<crate::report::discussion::StudyFacts>)> {
+pub fn study_sections(
+    fig_dir: &std::path::Path,
+    o: &StudyOptions,
+) -> Result<(Vec<ExtraSection>, Option<crate::report::discussion::StudyFacts>)> {
     o.validate()?;
     std::fs::create_dir_all(fig_dir).map_err(|e| StudyError::io(fig_dir, e))?;
     let mut extra = Vec::new();
@@ -296,12 +367,21 @@ pub fn study_sections(fig_dir: &std::path::Path, o: &StudyOptions) -> Result<(Ve
         controllers.push(f);
     }
     if o.robustness {
-        let lqr = Design::default_for(ControllerKind::Lqr)?;
-        let designs: Vec<&Design> = mb_design.iter().chain(rl_design.iter()).chain(std::iter::once(&lqr)).collect();
+        // The two shipped hybrids first (their facts go to the discussion), then the robust
+        // model-based routes and the saturated LQR, each with its row.
+        let others = [ControllerKind::TvlqrLqr, ControllerKind::MpcLqrRobust, ControllerKind::Lqr]
+            .into_iter()
+            .map(Design::default_for)
+            .collect::<Result<Vec<_>>>()?;
+        let designs: Vec<&Design> = mb_design.iter().chain(rl_design.iter()).chain(others.iter()).collect();
         let mut refs: Vec<&mut crate::report::discussion::ControllerFacts> = controllers.iter_mut().collect();
         extra.push(robustness_section(fig_dir, &designs, &mut refs)?);
     }
-    let facts = (!controllers.is_empty()).then(|| crate::report::discussion::StudyFacts { starts: o.starts, seed: o.seed, perturbation: 0.05, controllers });
+    let facts = (!controllers.is_empty()).then_some(crate::report::discussion::StudyFacts {
+        starts: o.starts,
+        seed: o.seed,
+        perturbation: 0.05,
+        controllers,
+    });
     Ok((extra, facts))
 }
-

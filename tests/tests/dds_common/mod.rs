@@ -19,9 +19,15 @@ pub fn require_netns() {
 
 /// The `acrobot` binary of this workspace (release build).
 pub fn acrobot_exe() -> PathBuf {
-    let target = std::env::var("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|_| tests::peer::workspace_root().join("target"));
+    let target = std::env::var("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|_| tests::peer::workspace_root().join("target"));
     let exe = target.join("release").join("acrobot");
-    assert!(exe.exists(), "{} not found: run `cargo build --release -p acrobot_bringup` before the DDS tests", exe.display());
+    assert!(
+        exe.exists(),
+        "{} not found: run `cargo build --release -p acrobot_bringup` before the DDS tests",
+        exe.display()
+    );
     exe
 }
 
@@ -86,7 +92,8 @@ pub fn unsafe_kill(pid: u32, sig: i32) {
 
 pub fn read_json(path: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
-    serde_json::from_str(text.lines().last().unwrap_or("")).unwrap_or_else(|e| panic!("{} is not JSON ({e}): {text}", path.display()))
+    serde_json::from_str(text.lines().last().unwrap_or(""))
+        .unwrap_or_else(|e| panic!("{} is not JSON ({e}): {text}", path.display()))
 }
 
 pub fn read_log(dir: &Path, name: &str) -> String {
@@ -106,17 +113,27 @@ pub fn load_run(path: &Path) -> SimRun {
     let f = |a: &serde_json::Value| a.as_f64().expect("number");
     SimRun {
         t: v["t"].as_array().expect("t").iter().map(f).collect(),
-        x: v["x"].as_array().expect("x").iter().map(|r| {
-            let r = r.as_array().expect("row");
-            [f(&r[0]), f(&r[1]), f(&r[2]), f(&r[3])]
-        }).collect(),
+        x: v["x"]
+            .as_array()
+            .expect("x")
+            .iter()
+            .map(|r| {
+                let r = r.as_array().expect("row");
+                [f(&r[0]), f(&r[1]), f(&r[2]), f(&r[3])]
+            })
+            .collect(),
         u: v["u"].as_array().expect("u").iter().map(f).collect(),
         stats: v["stats"].clone(),
     }
 }
 
 /// Write a scenario file and run `acrobot --json run <file>` on DDS domain `domain`; returns (exit status, report JSON, stderr).
-pub fn run_scenario(dir: &Path, domain: u16, toml_text: &str, timeout: Duration) -> (std::process::ExitStatus, serde_json::Value, String) {
+pub fn run_scenario(
+    dir: &Path,
+    domain: u16,
+    toml_text: &str,
+    timeout: Duration,
+) -> (std::process::ExitStatus, serde_json::Value, String) {
     let file = dir.join("scenario.toml");
     std::fs::write(&file, toml_text).expect("write scenario");
     let mut child = Command::new(acrobot_exe())
