@@ -296,7 +296,10 @@ pub fn node_endpoints(s: &Scenario) -> Vec<NodeEndpoints> {
         .map(|n| {
             let (publish, subscribe, all) = match n.kind.as_str() {
                 "simulator" => {
-                    let mut p = vec![str_param(n, "joint_states_topic").unwrap_or(names::JOINT_STATES.into())];
+                    let mut p = vec![
+                        str_param(n, "joint_states_topic").unwrap_or(names::JOINT_STATES.into()),
+                        names::ROBOT_DESCRIPTION.into(),
+                    ];
                     if n.params.get("publish_clock").and_then(|v| v.as_bool()) != Some(false) {
                         p.push(str_param(n, "clock_topic").unwrap_or(names::CLOCK.into()));
                     }

@@ -503,7 +503,7 @@ mod tests {
         assert!(w.add_topic(&TopicSpec::new("/a", "Float64", "")).is_err());
         let spec = TopicSpec::new("/a", "std_msgs/msg/Float64", "float64 data\n");
         assert_eq!(spec.type_hash, acrobot_msgs::type_hash("std_msgs/msg/Float64").unwrap());
-        assert_eq!(TopicSpec::new("/b", "std_msgs/msg/String", "string data\n").type_hash, "", "not embedded");
+        assert_eq!(TopicSpec::new("/b", "std_msgs/msg/Int32", "int32 data\n").type_hash, "", "not embedded");
         let a = w.add_topic(&spec).unwrap();
         assert_eq!(w.add_topic(&TopicSpec::new("/a", "std_msgs/msg/Float64", "float64 data\n")).unwrap(), a);
         assert!(w.add_topic(&TopicSpec::new("/a", "std_msgs/msg/String", "string data\n")).is_err());
