@@ -241,6 +241,29 @@ fn intruder(dir: &Path, domain: u16, env: &[(String, String)]) -> std::process::
     )
 }
 
+/// Cyclone DDS Python with no security on `domain`, publishing 5 N·m on `rt/acrobot/effort`.
+fn cyclone_intruder(dir: &Path, domain: u16) -> std::process::Child {
+    Command::new(tests::peer::python())
+        .arg(tests::peer::workspace_root().join("peers/dds_cyclone_node.py"))
+        .args(["--seconds", "6", "--effort", "5.0"])
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .stdout(std::fs::File::create(dir.join("cyclone.json")).unwrap())
+        .stderr(std::fs::File::create(dir.join("cyclone.log")).unwrap())
+        .spawn()
+        .expect("start the Cyclone peer")
+}
+
+/// Wait for the Cyclone peer (it stops by itself) and read what it saw.
+fn cyclone_report(child: &mut std::process::Child, dir: &Path) -> serde_json::Value {
+    let st = wait_child(child, Duration::from_secs(30), "Cyclone peer");
+    assert!(
+        st.success(),
+        "Cyclone peer failed: {}",
+        std::fs::read_to_string(dir.join("cyclone.log")).unwrap_or_default()
+    );
+    read_json(&dir.join("cyclone.json"))
+}
+
 #[test]
 fn participant_without_keys_discovers_nothing_and_is_never_applied() {
     require_netns();
@@ -249,27 +272,50 @@ fn participant_without_keys_discovers_nothing_and_is_never_applied() {
     std::fs::write(&file, lqr_scenario(3.0, "")).unwrap();
     let ks = keystore(&dir, &file);
 
-    // Plain graph: the intruder sees the states and answers them.
+    // Plain graph: the intruders (our node with no keys, and Cyclone DDS Python with no security,
+    // publishing 5 N·m on /acrobot/effort) see the states.
     let plain_dir = dir.join("plain");
     std::fs::create_dir_all(&plain_dir).unwrap();
     let mut intr = intruder(&plain_dir, 62, &[]);
-    std::thread::sleep(Duration::from_millis(500));
+    let mut cyc = cyclone_intruder(&plain_dir, 62);
+    std::thread::sleep(Duration::from_millis(1500));
     let (st, _plain, log) = run_file(&dir, 62, &file, &[], "plain");
     stop_child(&mut intr);
+    let cyc_plain = cyclone_report(&mut cyc, &plain_dir);
     assert!(st.success(), "{log}");
     let seen_plain = read_json(&plain_dir.join("intruder.json"));
     assert!(seen_plain["stats"]["answered"].as_u64().unwrap() > 0, "plain: the intruder answers states: {seen_plain}");
+    let cyc_states = cyc_plain["joint_states"].as_array().map_or(0, Vec::len);
+    assert!(cyc_states > 0, "plain: Cyclone receives the states: {cyc_plain}");
 
-    // Secured graph: the same intruder (no keys) discovers nothing.
+    // Secured graph: the same intruders discover nothing.
     let sec_dir = dir.join("secured");
     std::fs::create_dir_all(&sec_dir).unwrap();
     let mut intr = intruder(&sec_dir, 63, &[]);
-    std::thread::sleep(Duration::from_millis(500));
+    let mut cyc = cyclone_intruder(&sec_dir, 63);
+    std::thread::sleep(Duration::from_millis(1500));
     let (st, secured, log) = run_file(&dir, 63, &file, &["--secure", ks.to_str().unwrap()], "secured");
     stop_child(&mut intr);
+    let cyc_sec = cyclone_report(&mut cyc, &sec_dir);
     assert!(st.success(), "{log}\n{secured}");
     let seen = read_json(&sec_dir.join("intruder.json"));
     assert_eq!(seen["stats"]["answered"], 0, "secured: the intruder received no state: {seen}");
+    assert_eq!(cyc_sec["joint_states"].as_array().map_or(0, Vec::len), 0, "secured: Cyclone received a state");
+    // The only plain participant besides Cyclone is our keyless intruder (it publishes effort and
+    // subscribes states); the secured simulator's endpoints (states out, effort in) must not show.
+    let simulator_side = |v: &serde_json::Value, kind: &str, topic: &str| {
+        v["endpoints"].as_array().is_some_and(|e| e.iter().any(|x| x["kind"] == kind && x["topic"] == topic))
+    };
+    assert!(simulator_side(&cyc_plain, "publication", "rt/joint_states"), "plain: Cyclone discovers the simulator");
+    assert!(
+        !simulator_side(&cyc_sec, "publication", "rt/joint_states"),
+        "secured: Cyclone discovered the simulator's writer"
+    );
+    assert!(
+        !simulator_side(&cyc_sec, "subscription", "rt/acrobot/effort"),
+        "secured: Cyclone discovered the simulator's reader"
+    );
+    eprintln!("no keys: Cyclone received {cyc_states} states from the plain graph, 0 from the secured one");
     let run = load_run(&run_dir(&secured).join("simulator_run.json"));
     assert!(max_state_diff(&run.x, &in_process_lqr(3.0).x) <= 1e-9, "the intruder's 5 N·m was never applied");
     eprintln!("no keys: plain intruder answered {} states, secured 0", seen_plain["stats"]["answered"]);

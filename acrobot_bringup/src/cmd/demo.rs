@@ -12,7 +12,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use acrobot_ros::launch::{launch, LaunchOptions, RunReport};
+use acrobot_ros::launch::{launch_secured, LaunchOptions, RunReport, SecureLaunch};
 use anyhow::Context;
 use bags::metrics::{MetricsSettings, RunMetrics};
 use bags::reader::{resolve_mcap, ReadRun, RunSeries};
@@ -35,6 +35,12 @@ pub struct Args {
     /// Skip the full study report (comparison only).
     #[arg(long)]
     pub no_report: bool,
+    /// Run both graphs secured (DDS Security, Enforce): DIR holds one SROS2 keystore per scenario,
+    /// `DIR/hybrid_mpc_lqr` and `DIR/hybrid_rl` (the two graphs share node names with different
+    /// permissions), each made by `acrobot keystore init DIR/<s>` and
+    /// `acrobot keystore enclave DIR/<s> --scenario <s>`.
+    #[arg(long, value_name = "DIR")]
+    pub secure: Option<PathBuf>,
 }
 
 /// The two controllers compared, with their scenario and the legend label.
@@ -53,7 +59,8 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         common.note(format!("running {scenario} over DDS ({} s simulated, lockstep)...", args.duration));
         let file = scenario_path(scenario);
         let opts = LaunchOptions { exe: exe.clone(), duration: Some(args.duration), out: Some(args.bags.clone()) };
-        match launch(&file, &opts) {
+        let sec = args.secure.as_ref().map(|d| SecureLaunch { keystore: d.join(scenario), strategy: "Enforce".into() });
+        match launch_secured(&file, &opts, sec.as_ref()) {
             Ok(report) => {
                 if !report.ok {
                     problems.push(format!(
