@@ -20,7 +20,6 @@ use acrobot_sim::metrics::UprightRegion;
 use acrobot_sim::model::upright;
 use acrobot_sim::{simulate_sampled, Integrator, Plant, SampledOptions, State};
 use criterion::Criterion;
-use nalgebra::{Matrix4, Vector4};
 use serde_json::{json, Value};
 use tests::bench::{criterion_median_s, run_peer_json};
 use tests::peer::workspace_root as root;
@@ -31,7 +30,7 @@ fn main() {
     let reference = Reference::new(&traj).expect("reference");
     let p = traj.params;
     let plant = Plant::new(p, Integrator::Rk4 { substeps: 10 }).expect("plant");
-    let q = Matrix4::from_diagonal(&Vector4::new(10.0, 10.0, 1.0, 1.0));
+    let q = acrobot_control::lqr::diag_q(&[10.0, 10.0, 1.0, 1.0]).expect("positive weights");
     let (mut lqr, sol) = LqrController::upright_with_solution(&p, &q, 1.0, Some(5.0)).expect("lqr");
     let basin = estimate_basin(
         &plant,

@@ -29,13 +29,16 @@ use std::f64::consts::PI;
 pub use acrobot_sim::controller::Mode;
 use acrobot_sim::controller::{Control, Controller, SolverStatus};
 use acrobot_sim::metrics::{state_error, UprightRegion};
-use acrobot_sim::model::State;
+use acrobot_sim::model::{upright, State};
 use acrobot_sim::simulate::{actuate, Plant};
+use acrobot_sim::{AcrobotParams, Integrator};
 use nalgebra::Matrix4;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
+
+use crate::lqr::{diag_q, LqrController};
 
 /// A recorded mode change: from time `t` on, the hybrid is in `mode`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -50,6 +53,8 @@ pub enum HybridError {
     InvalidSettings(String),
     #[error("invalid basin-estimate settings: {0}")]
     InvalidBasinSettings(String),
+    #[error("switching-level design: {0}")]
+    Design(String),
 }
 
 /// Settings of the switching rule.
@@ -442,6 +447,67 @@ pub fn basin_slice(
         }
     }
     Ok(out)
+}
+
+/// The switching level of the model-based hybrid and how it was found ([`switch_level`]).
+#[derive(Clone, Debug)]
+pub struct SwitchLevel {
+    pub s: Matrix4<f64>,
+    pub lqr: LqrController,
+    pub basin: BasinEstimate,
+    /// The ω = 0 slice: (θ1 − π, θ2, captured).
+    pub slice: Vec<(f64, f64, bool)>,
+    pub level: f64,
+    /// `samples`, `slice` or `fixed`.
+    pub level_from: &'static str,
+}
+
+/// V = eᵀ S e at a slice point (ω = 0).
+pub fn v_slice(s: &Matrix4<f64>, e1: f64, e2: f64) -> f64 {
+    let e = nalgebra::Vector4::new(e1, e2, 0.0, 0.0);
+    e.dot(&(s * e))
+}
+
+/// The saturated LQR at upright (Q = diag(`q`), R = `r`, |u| ≤ `u_max`) and the hybrid's entry level
+/// c_in: `safety` · the lowest V of a failed basin sample (course region and its quarter, `samples`
+/// each, drawn with `seed`), lowered further when a point of the `grid × grid` ω = 0 slice inside the
+/// course region fails below it; `fixed` overrides the estimate. The study's designs and the DDS
+/// switcher node both call this, so they switch at the same level.
+#[allow(clippy::too_many_arguments)]
+pub fn switch_level(
+    params: &AcrobotParams,
+    q: &[f64; 4],
+    r: f64,
+    period: f64,
+    u_max: f64,
+    samples: usize,
+    seed: u64,
+    grid: usize,
+    fixed: Option<f64>,
+) -> Result<SwitchLevel, HybridError> {
+    let err = |e: &dyn std::fmt::Display| HybridError::Design(e.to_string());
+    let qm = diag_q(q).map_err(|e| err(&e))?;
+    let (mut lqr, sol) = LqrController::upright_with_solution(params, &qm, r, Some(u_max)).map_err(|e| err(&e))?;
+    let plant = Plant::new(*params, Integrator::Rk4 { substeps: 10 }).map_err(|e| err(&e))?;
+    let bs = BasinSettings { period, u_max, ..Default::default() };
+    let region = UprightRegion::default();
+    let basin = estimate_basin(&plant, &mut lqr, &region, &upright(), &sol.s, samples.max(1), seed, &bs)?;
+    let slice = basin_slice(&plant, &mut lqr, &upright(), 2.0 * region.th1, 2.0 * region.th2, grid.max(2), &bs)?;
+    let min_failed_slice = slice
+        .iter()
+        .filter(|(a, b, c)| !*c && a.abs() < region.th1 && b.abs() < region.th2)
+        .map(|(a, b, _)| v_slice(&sol.s, *a, *b))
+        .fold(f64::INFINITY, f64::min);
+    let (level, level_from) = match fixed {
+        Some(l) if !(l.is_finite() && l > 0.0) => {
+            return Err(HybridError::InvalidSettings(format!("enter_level = {l} must be finite and > 0")))
+        }
+        Some(l) => (l, "fixed"),
+        None if basin.safety * min_failed_slice < basin.level => (basin.safety * min_failed_slice, "slice"),
+        None => (basin.level, "samples"),
+    };
+    lqr.reset();
+    Ok(SwitchLevel { s: sol.s, lqr, basin, slice, level, level_from })
 }
 
 #[cfg(test)]

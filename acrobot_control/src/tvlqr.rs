@@ -119,7 +119,7 @@ impl Default for TvlqrSettings {
     /// swing-up), u_max = 5 N·m.
     fn default() -> Self {
         Self {
-            q: Matrix4::from_diagonal(&Vector4::new(10.0, 10.0, 1.0, 1.0)),
+            q: crate::lqr::diag_q(&[10.0, 10.0, 1.0, 1.0]).expect("positive weights"),
             r: 1.0,
             terminal: TvlqrTerminal::UprightLqr,
             steps_per_interval: 20,

@@ -363,7 +363,7 @@ mod tests {
         assert!(init(&dir, Validity::default()).is_err(), "no second CA over the first");
         let ep = NodeEndpoints {
             name: "lqr".into(),
-            kind: "lqr".into(),
+            kind: crate::nodes::NodeKind::Lqr,
             publish: vec!["/acrobot/effort".into()],
             subscribe: vec!["/joint_states".into()],
             subscribe_all: false,

@@ -39,6 +39,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Result, RosError};
 use crate::names;
+use crate::nodes::{rl_policy_label, NodeKind, DEFAULT_RL_POLICY};
 use crate::settings::Timing;
 
 fn default_out() -> String {
@@ -59,9 +60,38 @@ fn default_period() -> f64 {
 #[serde(deny_unknown_fields)]
 pub struct NodeSpec {
     pub name: String,
-    pub kind: String,
+    pub kind: NodeKind,
     #[serde(default)]
     pub params: toml::Table,
+}
+
+impl NodeSpec {
+    /// A node with no parameters (every setting at its default).
+    pub fn new(name: impl Into<String>, kind: NodeKind) -> Self {
+        Self { name: name.into(), kind, params: toml::Table::new() }
+    }
+
+    /// Add the fields of `params` (a node-settings or node-parameter struct, see [`crate::nodes`]) that
+    /// differ from `T::default()` to the table — what a hand-written scenario file would hold, so
+    /// scenario-level values (`period`, `timing`) still reach the node unless set here.
+    pub fn with<T: Serialize + Default>(mut self, params: &T) -> Result<Self> {
+        let table = |v: &T| -> Result<toml::Table> {
+            toml::Table::try_from(v).map_err(|e| RosError::Settings { node: self.name.clone(), reason: e.to_string() })
+        };
+        let default = table(&T::default())?;
+        for (k, v) in table(params)? {
+            if default.get(&k) != Some(&v) {
+                self.params.insert(k, v);
+            }
+        }
+        Ok(self)
+    }
+
+    /// Set one parameter (TOML value).
+    pub fn set(mut self, key: &str, value: impl Into<toml::Value>) -> Self {
+        self.params.insert(key.into(), value.into());
+        self
+    }
 }
 
 /// A scenario file.
@@ -88,6 +118,27 @@ pub struct Scenario {
 }
 
 impl Scenario {
+    /// A lockstep scenario with the default period (0.02 s), output directory, grace and start-up time.
+    pub fn new(name: impl Into<String>, duration: f64, nodes: Vec<NodeSpec>) -> Self {
+        Self {
+            name: name.into(),
+            description: String::new(),
+            duration,
+            period: default_period(),
+            timing: Timing::Lockstep,
+            out: default_out(),
+            grace: default_grace(),
+            startup_timeout: default_startup(),
+            nodes,
+        }
+    }
+
+    /// The scenario as a scenario file's text.
+    pub fn to_toml(&self) -> Result<String> {
+        toml::to_string(self)
+            .map_err(|e| RosError::Settings { node: format!("scenario {}", self.name), reason: e.to_string() })
+    }
+
     pub fn load(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| RosError::File { path: path.display().to_string(), reason: e.to_string() })?;
@@ -112,7 +163,7 @@ impl Scenario {
         {
             return bad("grace and startup_timeout must be finite, >= 0 / > 0".into());
         }
-        let sims = self.nodes.iter().filter(|n| n.kind == "simulator").count();
+        let sims = self.nodes.iter().filter(|n| n.kind == NodeKind::Simulator).count();
         if sims != 1 {
             return bad(format!("needs exactly one simulator node, has {sims}"));
         }
@@ -138,19 +189,19 @@ impl Scenario {
             Timing::Lockstep => "lockstep",
             Timing::Realtime => "realtime",
         };
-        if spec.kind != "recorder" {
+        if spec.kind != NodeKind::Recorder {
             p.entry("period").or_insert(toml::Value::Float(self.period));
             p.entry("timing").or_insert(toml::Value::String(timing.into()));
         }
-        match spec.kind.as_str() {
-            "simulator" => {
+        match spec.kind {
+            NodeKind::Simulator => {
                 p.insert("duration".into(), toml::Value::Float(self.duration));
                 p.entry("trajectory_out")
                     .or_insert(toml::Value::String(run_dir.join("simulator_run.json").display().to_string()));
-                let readers = self.nodes.iter().filter(|n| n.kind != "simulator").count();
+                let readers = self.nodes.iter().filter(|n| n.kind != NodeKind::Simulator).count();
                 p.entry("wait_subscribers").or_insert(toml::Value::Integer(readers as i64));
             }
-            "recorder" => {
+            NodeKind::Recorder => {
                 let topics = graph_topics(self)
                     .into_iter()
                     .map(|t| {
@@ -186,20 +237,6 @@ fn str_param(spec: &NodeSpec, key: &str) -> Option<String> {
     spec.params.get(key).and_then(|v| v.as_str()).filter(|s| !s.is_empty()).map(String::from)
 }
 
-/// Default policy of an `rl` node (`acrobot node rl`) when its `policy` parameter is absent.
-pub const DEFAULT_RL_POLICY: &str = "policies/balance";
-
-/// The `<policy>` of an RL executor's default topics `/rl/<policy>/effort|status`: the
-/// policy directory's name (`policies/balance` and `policies/balance/policy.json` → `balance`).
-pub fn rl_policy_label(policy: &str) -> String {
-    let p = Path::new(policy);
-    let dir = if p.extension().is_some() && !p.is_dir() { p.parent().unwrap_or(p) } else { p };
-    dir.file_name()
-        .map(|s| s.to_string_lossy().into_owned())
-        .filter(|s| !s.is_empty())
-        .unwrap_or_else(|| "policy".into())
-}
-
 /// Every topic the scenario's nodes publish (default names unless overridden in their params).
 pub fn graph_topics(s: &Scenario) -> Vec<TopicSpec> {
     let mut out: Vec<TopicSpec> = Vec::new();
@@ -209,8 +246,8 @@ pub fn graph_topics(s: &Scenario) -> Vec<TopicSpec> {
         }
     };
     for n in &s.nodes {
-        match n.kind.as_str() {
-            "simulator" => {
+        match n.kind {
+            NodeKind::Simulator => {
                 add(
                     str_param(n, "joint_states_topic").unwrap_or(names::JOINT_STATES.into()),
                     "sensor_msgs/msg/JointState",
@@ -221,7 +258,7 @@ pub fn graph_topics(s: &Scenario) -> Vec<TopicSpec> {
                     add(str_param(n, "clock_topic").unwrap_or(names::CLOCK.into()), "rosgraph_msgs/msg/Clock", "state");
                 }
             }
-            "hybrid" => {
+            NodeKind::Hybrid => {
                 add(str_param(n, "effort_topic").unwrap_or(names::EFFORT.into()), "std_msgs/msg/Float64", "command");
                 add(
                     str_param(n, "status_topic").unwrap_or(names::EFFORT_STATUS.into()),
@@ -234,7 +271,7 @@ pub fn graph_topics(s: &Scenario) -> Vec<TopicSpec> {
                     "command",
                 );
             }
-            "rl" => {
+            NodeKind::Rl => {
                 let label = rl_policy_label(&str_param(n, "policy").unwrap_or(DEFAULT_RL_POLICY.into()));
                 add(
                     str_param(n, "effort_topic").unwrap_or(format!("/rl/{label}/effort")),
@@ -247,8 +284,8 @@ pub fn graph_topics(s: &Scenario) -> Vec<TopicSpec> {
                     "command",
                 );
             }
-            "recorder" => continue,
-            _ => {
+            NodeKind::Recorder => continue,
+            NodeKind::Lqr | NodeKind::Mpc | NodeKind::Constant => {
                 add(
                     str_param(n, "effort_topic").unwrap_or(format!("/{}/effort", n.name)),
                     "std_msgs/msg/Float64",
@@ -273,7 +310,7 @@ pub fn graph_topics(s: &Scenario) -> Vec<TopicSpec> {
 #[derive(Clone, Debug, PartialEq, Eq, Serialize)]
 pub struct NodeEndpoints {
     pub name: String,
-    pub kind: String,
+    pub kind: NodeKind,
     pub publish: Vec<String>,
     pub subscribe: Vec<String>,
     /// The recorder: may subscribe to every topic (and publishes none of the graph's).
@@ -294,8 +331,8 @@ pub fn node_endpoints(s: &Scenario) -> Vec<NodeEndpoints> {
     s.nodes
         .iter()
         .map(|n| {
-            let (publish, subscribe, all) = match n.kind.as_str() {
-                "simulator" => {
+            let (publish, subscribe, all) = match n.kind {
+                NodeKind::Simulator => {
                     let mut p = vec![
                         str_param(n, "joint_states_topic").unwrap_or(names::JOINT_STATES.into()),
                         names::ROBOT_DESCRIPTION.into(),
@@ -309,7 +346,7 @@ pub fn node_endpoints(s: &Scenario) -> Vec<NodeEndpoints> {
                     ];
                     (p, sub, false)
                 }
-                "hybrid" => {
+                NodeKind::Hybrid => {
                     let p = vec![
                         str_param(n, "effort_topic").unwrap_or(names::EFFORT.into()),
                         str_param(n, "status_topic").unwrap_or(names::EFFORT_STATUS.into()),
@@ -330,7 +367,7 @@ pub fn node_endpoints(s: &Scenario) -> Vec<NodeEndpoints> {
                     sub.extend(status);
                     (p, sub, false)
                 }
-                "rl" => {
+                NodeKind::Rl => {
                     let label = rl_policy_label(&str_param(n, "policy").unwrap_or(DEFAULT_RL_POLICY.into()));
                     let p = vec![
                         str_param(n, "effort_topic").unwrap_or(format!("/rl/{label}/effort")),
@@ -338,8 +375,8 @@ pub fn node_endpoints(s: &Scenario) -> Vec<NodeEndpoints> {
                     ];
                     (p, vec![state(n)], false)
                 }
-                "recorder" => (Vec::new(), graph_topics(s).into_iter().map(|t| t.name).collect(), true),
-                _ => {
+                NodeKind::Recorder => (Vec::new(), graph_topics(s).into_iter().map(|t| t.name).collect(), true),
+                NodeKind::Lqr | NodeKind::Mpc | NodeKind::Constant => {
                     let p = vec![
                         str_param(n, "effort_topic").unwrap_or(format!("/{}/effort", n.name)),
                         str_param(n, "status_topic").unwrap_or(format!("/{}/status", n.name)),
@@ -347,7 +384,7 @@ pub fn node_endpoints(s: &Scenario) -> Vec<NodeEndpoints> {
                     (p, vec![state(n)], false)
                 }
             };
-            NodeEndpoints { name: n.name.clone(), kind: n.kind.clone(), publish, subscribe, subscribe_all: all }
+            NodeEndpoints { name: n.name.clone(), kind: n.kind, publish, subscribe, subscribe_all: all }
         })
         .collect()
 }
@@ -356,7 +393,7 @@ pub fn node_endpoints(s: &Scenario) -> Vec<NodeEndpoints> {
 #[derive(Clone, Debug, Serialize)]
 pub struct NodeOutcome {
     pub name: String,
-    pub kind: String,
+    pub kind: NodeKind,
     pub exit_code: Option<i32>,
     pub signal: Option<i32>,
     /// Needed SIGKILL after the grace period.
@@ -417,7 +454,7 @@ fn wait_deadline(child: &mut Child, deadline: Instant) -> Option<std::process::E
     }
 }
 
-/// Run a scenario.
+/// Run a scenario file.
 pub fn launch(scenario_file: &Path, opts: &LaunchOptions) -> Result<RunReport> {
     launch_secured(scenario_file, opts, None)
 }
@@ -450,14 +487,23 @@ pub fn launch_secured(
     opts: &LaunchOptions,
     security: Option<&SecureLaunch>,
 ) -> Result<RunReport> {
+    let sc = Scenario::load(scenario_file)?;
+    launch_scenario(&sc, Some(scenario_file), opts, security)
+}
+
+/// Run a scenario given as a value ([`Scenario::new`], [`NodeSpec::with`]). `source` is the file it was
+/// read from, copied into the run directory as `scenario.toml` (None: the value is written there).
+pub fn launch_scenario(
+    scenario: &Scenario,
+    source: Option<&Path>,
+    opts: &LaunchOptions,
+    security: Option<&SecureLaunch>,
+) -> Result<RunReport> {
     let security = match security {
         None => None,
-        Some(s) => {
-            let keystore = std::path::absolute(&s.keystore)?;
-            Some(SecureLaunch { keystore, strategy: s.strategy.clone() })
-        }
+        Some(s) => Some(SecureLaunch { keystore: std::path::absolute(&s.keystore)?, strategy: s.strategy.clone() }),
     };
-    let mut sc = Scenario::load(scenario_file)?;
+    let mut sc = scenario.clone();
     if let Some(d) = opts.duration {
         sc.duration = d;
     }
@@ -466,151 +512,25 @@ pub fn launch_secured(
     }
     sc.validate()?;
     if let Some(sec) = &security {
-        let missing: Vec<&str> = sc
-            .nodes
-            .iter()
-            .map(|n| n.name.as_str())
-            .filter(|n| !sec.keystore.join("enclaves").join(n).is_dir())
-            .collect();
-        if !missing.is_empty() {
-            return Err(RosError::Security {
-                what: format!("keystore {}", sec.keystore.display()),
-                reason: format!(
-                    "no enclave for node(s) {}: make them with `acrobot keystore enclave {} {} --scenario {}`",
-                    missing.join(", "),
-                    sec.keystore.display(),
-                    missing.join(" "),
-                    scenario_file.display()
-                ),
-            });
-        }
+        check_enclaves(&sc, source, sec)?;
     }
     let stamp = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_millis()).unwrap_or(0);
     let run_dir = PathBuf::from(&sc.out).join(format!("{}_{}", sc.name, stamp));
     std::fs::create_dir_all(run_dir.join("params"))?;
     std::fs::create_dir_all(run_dir.join("logs"))?;
-    std::fs::copy(scenario_file, run_dir.join("scenario.toml"))?;
-    let start = Instant::now();
-    // Recorder first, controllers next, simulator last.
-    let mut order: Vec<&NodeSpec> = sc.nodes.iter().collect();
-    order.sort_by_key(|n| match n.kind.as_str() {
-        "recorder" => 0,
-        "simulator" => 2,
-        _ => 1,
-    });
-    let mut running: Vec<Running> = Vec::new();
-    let mut spawn_err = None;
-    for spec in order {
-        let params = sc.node_params(spec, &run_dir, scenario_file);
-        let pfile = run_dir.join("params").join(format!("{}.toml", spec.name));
-        std::fs::write(&pfile, toml::to_string(&params).map_err(|e| RosError::Launch(e.to_string()))?)?;
-        let log = run_dir.join("logs").join(format!("{}.log", spec.name));
-        let json = run_dir.join("logs").join(format!("{}.json", spec.name));
-        let mut cmd = Command::new(&opts.exe);
-        if let Some(sec) = &security {
-            cmd.envs(security_env(sec, &spec.name));
-        }
-        let child = cmd
-            .arg("--json")
-            .arg("node")
-            .arg(&spec.kind)
-            .arg("--name")
-            .arg(&spec.name)
-            .arg("--params")
-            .arg(&pfile)
-            .stdin(Stdio::null())
-            .stdout(std::fs::File::create(&json)?)
-            .stderr(std::fs::File::create(&log)?)
-            .spawn();
-        match child {
-            Ok(child) => {
-                eprintln!("[launch] started {} ({}) pid {}", spec.name, spec.kind, child.id());
-                running.push(Running { spec: spec.clone(), child, log, json, killed: false });
-            }
-            Err(e) => {
-                spawn_err = Some(format!("cannot start {} ({}): {e}", spec.name, spec.kind));
-                break;
-            }
-        }
+    let scenario_file = run_dir.join("scenario.toml");
+    match source {
+        Some(f) => std::fs::copy(f, &scenario_file).map(|_| ())?,
+        None => std::fs::write(&scenario_file, scenario.to_toml()?)?,
     }
+    let start = Instant::now();
+    let (mut running, spawn_err) = spawn_nodes(&sc, &run_dir, &scenario_file, opts, security.as_ref());
     let mut statuses: Vec<Option<std::process::ExitStatus>> = vec![None; running.len()];
     if spawn_err.is_none() {
-        // Wait for the simulator (it ends the run) — bounded.
-        let sim_i = running.iter().position(|r| r.spec.kind == "simulator").expect("validated: one simulator");
-        let budget = sc.startup_timeout
-            + match sc.timing {
-                Timing::Realtime => sc.duration * 1.5 + 2.0,
-                Timing::Lockstep => sc.duration * 10.0 + 10.0,
-            };
-        let deadline = start + Duration::from_secs_f64(budget);
-        loop {
-            if let Ok(Some(s)) = running[sim_i].child.try_wait() {
-                statuses[sim_i] = Some(s);
-                break;
-            }
-            for (i, r) in running.iter_mut().enumerate() {
-                if i != sim_i && statuses[i].is_none() {
-                    if let Ok(Some(s)) = r.child.try_wait() {
-                        eprintln!("[launch] {} exited early: {s}", r.spec.name);
-                        statuses[i] = Some(s);
-                    }
-                }
-            }
-            if Instant::now() >= deadline {
-                eprintln!("[launch] simulator did not finish within {budget:.1} s; stopping the run");
-                break;
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        }
+        wait_for_simulator(&sc, &mut running, &mut statuses, start);
     }
-    // Stop everything still running: SIGINT, then SIGKILL after the grace period.
-    for (i, r) in running.iter().enumerate() {
-        if statuses[i].is_none() {
-            send_signal(&r.child, libc::SIGINT);
-        }
-    }
-    let grace_deadline = Instant::now() + Duration::from_secs_f64(sc.grace);
-    for (i, r) in running.iter_mut().enumerate() {
-        if statuses[i].is_none() {
-            statuses[i] = wait_deadline(&mut r.child, grace_deadline);
-            if statuses[i].is_none() {
-                let _ = r.child.kill();
-                r.killed = true;
-                statuses[i] = r.child.wait().ok();
-            }
-        }
-    }
-    let mut outcomes = Vec::new();
-    for (r, st) in running.iter().zip(statuses) {
-        use std::os::unix::process::ExitStatusExt;
-        let exit_code = st.and_then(|s| s.code());
-        let signal = st.and_then(|s| s.signal());
-        let summary = std::fs::read_to_string(&r.json)
-            .ok()
-            .and_then(|t| t.lines().last().and_then(|l| serde_json::from_str(l).ok()));
-        let problem = if r.killed {
-            Some(format!("did not stop within {} s of SIGINT; killed", sc.grace))
-        } else if let Some(sig) = signal {
-            Some(format!("died by signal {sig}"))
-        } else if exit_code != Some(0) {
-            let tail = std::fs::read_to_string(&r.log).unwrap_or_default();
-            let last = tail.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or("").to_string();
-            Some(format!("exit code {exit_code:?}: {last}"))
-        } else {
-            None
-        };
-        outcomes.push(NodeOutcome {
-            name: r.spec.name.clone(),
-            kind: r.spec.kind.clone(),
-            exit_code,
-            signal,
-            killed: r.killed,
-            ok: problem.is_none(),
-            log: r.log.display().to_string(),
-            summary,
-            problem,
-        });
-    }
+    stop_all(&mut running, &mut statuses, sc.grace);
+    let outcomes: Vec<NodeOutcome> = running.iter().zip(statuses).map(|(r, st)| outcome(r, st, sc.grace)).collect();
     let ok = spawn_err.is_none() && outcomes.iter().all(|o| o.ok);
     if let Some(e) = &spawn_err {
         eprintln!("[launch] {e}");
@@ -626,6 +546,171 @@ pub fn launch_secured(
         nodes: outcomes,
         secured: security.map(|s| s.keystore.display().to_string()),
     })
+}
+
+/// Every node of a secured launch needs its enclave in the keystore.
+fn check_enclaves(sc: &Scenario, source: Option<&Path>, sec: &SecureLaunch) -> Result<()> {
+    let missing: Vec<&str> =
+        sc.nodes.iter().map(|n| n.name.as_str()).filter(|n| !sec.keystore.join("enclaves").join(n).is_dir()).collect();
+    if missing.is_empty() {
+        return Ok(());
+    }
+    let scenario = source.map(|f| f.display().to_string()).unwrap_or_else(|| "SCENARIO.toml".into());
+    Err(RosError::Security {
+        what: format!("keystore {}", sec.keystore.display()),
+        reason: format!(
+            "no enclave for node(s) {}: make them with `acrobot keystore enclave {} {} --scenario {scenario}`",
+            missing.join(", "),
+            sec.keystore.display(),
+            missing.join(" "),
+        ),
+    })
+}
+
+/// Start every node (recorder first, controllers next, simulator last); stops at the first node that
+/// cannot be started and says why.
+fn spawn_nodes(
+    sc: &Scenario,
+    run_dir: &Path,
+    scenario_file: &Path,
+    opts: &LaunchOptions,
+    security: Option<&SecureLaunch>,
+) -> (Vec<Running>, Option<String>) {
+    let mut order: Vec<&NodeSpec> = sc.nodes.iter().collect();
+    order.sort_by_key(|n| match n.kind {
+        NodeKind::Recorder => 0,
+        NodeKind::Simulator => 2,
+        _ => 1,
+    });
+    let mut running: Vec<Running> = Vec::new();
+    for spec in order {
+        match spawn_node(sc, spec, run_dir, scenario_file, opts, security) {
+            Ok(r) => {
+                eprintln!("[launch] started {} ({}) pid {}", spec.name, spec.kind, r.child.id());
+                running.push(r);
+            }
+            Err(e) => return (running, Some(format!("cannot start {} ({}): {e}", spec.name, spec.kind))),
+        }
+    }
+    (running, None)
+}
+
+fn spawn_node(
+    sc: &Scenario,
+    spec: &NodeSpec,
+    run_dir: &Path,
+    scenario_file: &Path,
+    opts: &LaunchOptions,
+    security: Option<&SecureLaunch>,
+) -> Result<Running> {
+    let params = sc.node_params(spec, run_dir, scenario_file);
+    let pfile = run_dir.join("params").join(format!("{}.toml", spec.name));
+    std::fs::write(&pfile, toml::to_string(&params).map_err(|e| RosError::Launch(e.to_string()))?)?;
+    let log = run_dir.join("logs").join(format!("{}.log", spec.name));
+    let json = run_dir.join("logs").join(format!("{}.json", spec.name));
+    let mut cmd = Command::new(&opts.exe);
+    if let Some(sec) = security {
+        cmd.envs(security_env(sec, &spec.name));
+    }
+    let child = cmd
+        .arg("--json")
+        .arg("node")
+        .arg(spec.kind.as_str())
+        .arg("--name")
+        .arg(&spec.name)
+        .arg("--params")
+        .arg(&pfile)
+        .stdin(Stdio::null())
+        .stdout(std::fs::File::create(&json)?)
+        .stderr(std::fs::File::create(&log)?)
+        .spawn()?;
+    Ok(Running { spec: spec.clone(), child, log, json, killed: false })
+}
+
+/// Wait (bounded) for the simulator, which ends the run; notes nodes that exit early.
+fn wait_for_simulator(
+    sc: &Scenario,
+    running: &mut [Running],
+    statuses: &mut [Option<std::process::ExitStatus>],
+    start: Instant,
+) {
+    let Some(sim_i) = running.iter().position(|r| r.spec.kind == NodeKind::Simulator) else { return };
+    let budget = sc.startup_timeout
+        + match sc.timing {
+            Timing::Realtime => sc.duration * 1.5 + 2.0,
+            Timing::Lockstep => sc.duration * 10.0 + 10.0,
+        };
+    let deadline = start + Duration::from_secs_f64(budget);
+    loop {
+        if let Ok(Some(s)) = running[sim_i].child.try_wait() {
+            statuses[sim_i] = Some(s);
+            return;
+        }
+        for (i, r) in running.iter_mut().enumerate() {
+            if i != sim_i && statuses[i].is_none() {
+                if let Ok(Some(s)) = r.child.try_wait() {
+                    eprintln!("[launch] {} exited early: {s}", r.spec.name);
+                    statuses[i] = Some(s);
+                }
+            }
+        }
+        if Instant::now() >= deadline {
+            eprintln!("[launch] simulator did not finish within {budget:.1} s; stopping the run");
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// SIGINT to everything still running, SIGKILL after `grace` seconds.
+fn stop_all(running: &mut [Running], statuses: &mut [Option<std::process::ExitStatus>], grace: f64) {
+    for (i, r) in running.iter().enumerate() {
+        if statuses[i].is_none() {
+            send_signal(&r.child, libc::SIGINT);
+        }
+    }
+    let grace_deadline = Instant::now() + Duration::from_secs_f64(grace);
+    for (i, r) in running.iter_mut().enumerate() {
+        if statuses[i].is_none() {
+            statuses[i] = wait_deadline(&mut r.child, grace_deadline);
+            if statuses[i].is_none() {
+                let _ = r.child.kill();
+                r.killed = true;
+                statuses[i] = r.child.wait().ok();
+            }
+        }
+    }
+}
+
+/// How one node ended, in words.
+fn outcome(r: &Running, st: Option<std::process::ExitStatus>, grace: f64) -> NodeOutcome {
+    use std::os::unix::process::ExitStatusExt;
+    let exit_code = st.and_then(|s| s.code());
+    let signal = st.and_then(|s| s.signal());
+    let summary =
+        std::fs::read_to_string(&r.json).ok().and_then(|t| t.lines().last().and_then(|l| serde_json::from_str(l).ok()));
+    let problem = if r.killed {
+        Some(format!("did not stop within {grace} s of SIGINT; killed"))
+    } else if let Some(sig) = signal {
+        Some(format!("died by signal {sig}"))
+    } else if exit_code != Some(0) {
+        let tail = std::fs::read_to_string(&r.log).unwrap_or_default();
+        let last = tail.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or("").to_string();
+        Some(format!("exit code {exit_code:?}: {last}"))
+    } else {
+        None
+    };
+    NodeOutcome {
+        name: r.spec.name.clone(),
+        kind: r.spec.kind,
+        exit_code,
+        signal,
+        killed: r.killed,
+        ok: problem.is_none(),
+        log: r.log.display().to_string(),
+        summary,
+        problem,
+    }
 }
 
 #[cfg(test)]

@@ -11,8 +11,10 @@
 //! * [`raw`]: **for the recorder** — [`raw::RawSubscription`] hands over each sample's serialized
 //!   bytes (CDR encapsulation header + payload, exactly as on the wire, no re-serialization) with
 //!   the writer's sequence number and timestamps.
-//! * [`simulator`], [`controller_node`], [`switcher_node`]: the node loops; the `acrobot node
-//!   <kind>` subcommand wires them to the libraries (LQR, MPC, `hybrid::Switcher`, policies).
+//! * [`simulator`], [`controller_node`], [`switcher_node`]: the node loops.
+//! * [`nodes`]: the node kinds ([`nodes::NodeKind`]) and each kind's typed parameters with the
+//!   controller they build (LQR, MPC, `hybrid::Switcher`, policies); `acrobot node <kind>` and
+//!   tests that build scenarios as values ([`launch::NodeSpec::with`]) use them.
 //! * [`security`]: DDS Security with the SROS2 conventions (`ROS_SECURITY_*`, enclaves), the
 //!   pre-flight checks of an enclave; [`keystore`] (feature `security`) makes SROS2 keystores,
 //!   governance and per-node permissions derived from the scenario graph.
@@ -58,6 +60,7 @@ pub mod keystore;
 pub mod launch;
 pub mod names;
 pub mod node;
+pub mod nodes;
 pub mod qos;
 pub mod raw;
 pub mod security;

@@ -33,19 +33,14 @@ use std::str::FromStr;
 use acrobot_control::energy::{EnergySettings, EnergySwingUp};
 use acrobot_control::estimator::{Estimated, EstimatorSettings, StateEstimator};
 use acrobot_control::fallback::{FallbackSettings, TrackOrEnergy};
-use acrobot_control::hybrid::{
-    basin_slice, estimate_basin, BasinEstimate, BasinSettings, HybridController, Switcher, SwitcherSettings,
-};
+use acrobot_control::hybrid::{HybridController, HybridError, Switcher, SwitcherSettings};
 use acrobot_control::lqr::{diag_q, LqrController};
 use acrobot_control::mpc::{MpcSettings, MpcTracker, Terminal};
 use acrobot_control::reference::Reference;
 use acrobot_control::trajectory::ReferenceTrajectory;
 use acrobot_control::tvlqr::{TvlqrController, TvlqrSettings};
 use acrobot_rl::hybrid_rl::{RlHybridSettings, RlPolicies};
-use acrobot_sim::metrics::UprightRegion;
-use acrobot_sim::model::upright;
-use acrobot_sim::{AcrobotParams, Controller, Integrator, Plant, State};
-use nalgebra::Matrix4;
+use acrobot_sim::{AcrobotParams, Controller, State};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{positive, Result, StudyError};
@@ -224,28 +219,10 @@ impl Default for LqrOptions {
     }
 }
 
-/// The switching level of the model-based hybrid and how it was found.
-#[derive(Clone, Debug)]
-pub struct SwitchLevel {
-    pub s: Matrix4<f64>,
-    pub lqr: LqrController,
-    pub basin: BasinEstimate,
-    /// The ω = 0 slice: (θ1 − π, θ2, captured).
-    pub slice: Vec<(f64, f64, bool)>,
-    pub level: f64,
-    /// `samples`, `slice` or `fixed`.
-    pub level_from: &'static str,
-}
+/// The switching level (moved to [`acrobot_control::hybrid`], which the DDS switcher node shares).
+pub use acrobot_control::hybrid::{v_slice, SwitchLevel};
 
-/// V = eᵀ S e at a slice point (ω = 0).
-pub fn v_slice(s: &Matrix4<f64>, e1: f64, e2: f64) -> f64 {
-    let e = nalgebra::Vector4::new(e1, e2, 0.0, 0.0);
-    e.dot(&(s * e))
-}
-
-/// The saturated LQR at upright and the hybrid's entry level c_in: `safety` · the lowest V
-/// of a failed basin sample (course region and its quarter, `samples` each), lowered further
-/// when a point of the ω = 0 slice inside the course region fails below it.
+/// [`acrobot_control::hybrid::switch_level`] with the study's error.
 #[allow(clippy::too_many_arguments)]
 pub fn switch_level(
     params: &AcrobotParams,
@@ -258,28 +235,12 @@ pub fn switch_level(
     grid: usize,
     fixed: Option<f64>,
 ) -> Result<SwitchLevel> {
-    let err = |e: &dyn std::fmt::Display| StudyError::design("mpc-lqr", e);
-    let qm = diag_q(q).map_err(|e| err(&e))?;
-    let (mut lqr, sol) = LqrController::upright_with_solution(params, &qm, r, Some(u_max)).map_err(|e| err(&e))?;
-    let plant = Plant::new(*params, Integrator::Rk4 { substeps: 10 })?;
-    let bs = BasinSettings { period, u_max, ..Default::default() };
-    let region = UprightRegion::default();
-    let basin = estimate_basin(&plant, &mut lqr, &region, &upright(), &sol.s, samples.max(1), seed, &bs)
-        .map_err(|e| err(&e))?;
-    let slice = basin_slice(&plant, &mut lqr, &upright(), 2.0 * region.th1, 2.0 * region.th2, grid.max(2), &bs)
-        .map_err(|e| err(&e))?;
-    let min_failed_slice = slice
-        .iter()
-        .filter(|(a, b, c)| !*c && a.abs() < region.th1 && b.abs() < region.th2)
-        .map(|(a, b, _)| v_slice(&sol.s, *a, *b))
-        .fold(f64::INFINITY, f64::min);
-    let (level, level_from) = match fixed {
-        Some(l) => (positive("enter_level", l)?, "fixed"),
-        None if basin.safety * min_failed_slice < basin.level => (basin.safety * min_failed_slice, "slice"),
-        None => (basin.level, "samples"),
-    };
-    lqr.reset();
-    Ok(SwitchLevel { s: sol.s, lqr, basin, slice, level, level_from })
+    acrobot_control::hybrid::switch_level(params, q, r, period, u_max, samples, seed, grid, fixed).map_err(
+        |e| match e {
+            HybridError::InvalidSettings(m) => StudyError::bad("enter_level", m),
+            e => StudyError::design("mpc-lqr", &e),
+        },
+    )
 }
 
 /// The model-based hybrid, designed.

@@ -6,31 +6,27 @@ mod dds_common;
 
 use std::time::{Duration, Instant};
 
+use acrobot_ros::controller_node::ControllerNodeSettings;
+use acrobot_ros::launch::{NodeSpec, Scenario};
+use acrobot_ros::nodes::{ConstantNodeParams, NodeKind};
+use acrobot_ros::simulator::SimulatorSettings;
 use acrobot_sim::{simulate_sampled, AcrobotParams, Integrator, Plant, SampledOptions, State, ZeroTorque};
 use dds_common::*;
 
-fn constant_scenario(value: &str) -> String {
-    format!(
-        r#"
-name = "fault_test"
-duration = 1.0
-period = 0.02
-timing = "lockstep"
-[[nodes]]
-name = "bad"
-kind = "constant"
-[nodes.params]
-value = {value}
-effort_topic = "/acrobot/effort"
-status_topic = "/acrobot/status"
-[[nodes]]
-name = "simulator"
-kind = "simulator"
-[nodes.params]
-x0 = [0.3, 0.4, 0.0, 0.0]
-u_max = 5.0
-"#
-    )
+/// A constant-torque node driving the simulator, built as a value from the nodes' typed settings.
+fn constant_scenario(value: f64) -> String {
+    let node = ControllerNodeSettings {
+        effort_topic: "/acrobot/effort".into(),
+        status_topic: "/acrobot/status".into(),
+        ..Default::default()
+    };
+    let nodes = vec![
+        NodeSpec::new("bad", NodeKind::Constant).with(&node).unwrap().with(&ConstantNodeParams { value }).unwrap(),
+        NodeSpec::new("simulator", NodeKind::Simulator)
+            .with(&SimulatorSettings { x0: [0.3, 0.4, 0.0, 0.0], u_max: 5.0, ..Default::default() })
+            .unwrap(),
+    ];
+    Scenario::new("fault_test", 1.0, nodes).to_toml().unwrap()
 }
 
 fn run_dir(report: &serde_json::Value) -> std::path::PathBuf {
@@ -41,7 +37,7 @@ fn run_dir(report: &serde_json::Value) -> std::path::PathBuf {
 fn nan_commands_are_rejected_counted_and_zero_applied() {
     require_netns();
     let dir = scratch("dds_fault_nan");
-    let (status, report, log) = run_scenario(&dir, 21, &constant_scenario("nan"), Duration::from_secs(60));
+    let (status, report, log) = run_scenario(&dir, 21, &constant_scenario(f64::NAN), Duration::from_secs(60));
     assert!(status.success(), "{log}");
     let run = load_run(&run_dir(&report).join("simulator_run.json"));
     assert_eq!(run.stats["steps"], 50);
@@ -61,13 +57,14 @@ fn nan_commands_are_rejected_counted_and_zero_applied() {
 fn huge_commands_are_clamped_and_counted() {
     require_netns();
     let dir = scratch("dds_fault_huge");
-    let (status, report, log) = run_scenario(&dir, 22, &constant_scenario("1e9"), Duration::from_secs(60));
+    let (status, report, log) = run_scenario(&dir, 22, &constant_scenario(1e9), Duration::from_secs(60));
     assert!(status.success(), "{log}");
     let run = load_run(&run_dir(&report).join("simulator_run.json"));
     assert_eq!(run.stats["clamped"], 50, "{}", run.stats);
     assert_eq!(run.stats["rejected_non_finite"], 0);
     assert!(run.u.iter().all(|u| *u == 5.0), "{:?}", run.u);
-    let inf = run_scenario(&scratch("dds_fault_inf"), 22, &constant_scenario("-inf"), Duration::from_secs(60));
+    let inf =
+        run_scenario(&scratch("dds_fault_inf"), 22, &constant_scenario(f64::NEG_INFINITY), Duration::from_secs(60));
     assert!(inf.0.success());
     let run = load_run(&run_dir(&inf.1).join("simulator_run.json"));
     assert_eq!(run.stats["rejected_non_finite"], 50, "-inf is rejected, not clamped");

@@ -10,43 +10,41 @@ mod dds_common;
 use std::time::Duration;
 
 use acrobot_control::lqr::{diag_q, LqrController};
+use acrobot_ros::controller_node::ControllerNodeSettings;
+use acrobot_ros::launch::{NodeSpec, Scenario};
+use acrobot_ros::nodes::{HybridNodeParams, LqrNodeParams, MpcNodeParams, NodeKind};
+use acrobot_ros::simulator::SimulatorSettings;
+use acrobot_ros::switcher_node::SwitcherNodeSettings;
 use acrobot_sim::{simulate_sampled, AcrobotParams, Integrator, Plant, SampledOptions, State};
 use dds_common::*;
 
 const X0: [f64; 4] = [std::f64::consts::PI - 0.05, 0.05, 0.0, 0.0];
 
-fn lqr_scenario(duration: f64) -> String {
-    format!(
-        r#"
-name = "lockstep_lqr_test"
-duration = {duration}
-period = 0.02
-timing = "lockstep"
-[[nodes]]
-name = "lqr"
-kind = "lqr"
-[nodes.params]
-effort_topic = "/acrobot/effort"
-status_topic = "/acrobot/status"
-q = [10.0, 10.0, 1.0, 1.0]
-r = 1.0
-u_max = 5.0
-[[nodes]]
-name = "simulator"
-kind = "simulator"
-[nodes.params]
-x0 = [{}, {}, {}, {}]
-u_max = 5.0
-"#,
-        X0[0], X0[1], X0[2], X0[3]
-    )
+/// Simulator + LQR node, built as a value from the nodes' typed settings.
+fn lqr_scenario(duration: f64) -> Scenario {
+    let lqr = ControllerNodeSettings {
+        effort_topic: "/acrobot/effort".into(),
+        status_topic: "/acrobot/status".into(),
+        ..Default::default()
+    };
+    let nodes = vec![
+        NodeSpec::new("lqr", NodeKind::Lqr).with(&lqr).unwrap().with(&lqr_params()).unwrap(),
+        NodeSpec::new("simulator", NodeKind::Simulator)
+            .with(&SimulatorSettings { x0: X0, u_max: 5.0, ..Default::default() })
+            .unwrap(),
+    ];
+    Scenario::new("lockstep_lqr_test", duration, nodes)
+}
+
+fn lqr_params() -> LqrNodeParams {
+    LqrNodeParams { q: [10.0, 10.0, 1.0, 1.0], r: 1.0, u_max: 5.0, ..Default::default() }
 }
 
 #[test]
 fn lockstep_lqr_over_dds_equals_in_process() {
     require_netns();
     let dir = scratch("dds_lockstep_lqr");
-    let (status, report, log) = run_scenario(&dir, 11, &lqr_scenario(5.0), Duration::from_secs(60));
+    let (status, report, log) = run_scenario(&dir, 11, &lqr_scenario(5.0).to_toml().unwrap(), Duration::from_secs(60));
     assert!(status.success(), "acrobot run failed ({status}):\n{log}\n{report}");
     assert_eq!(report["ok"], true, "{report}");
     let run_dir = std::path::PathBuf::from(report["run_dir"].as_str().expect("run_dir"));
@@ -54,7 +52,7 @@ fn lockstep_lqr_over_dds_equals_in_process() {
 
     let params = AcrobotParams::default();
     let plant = Plant::new(params, Integrator::default()).unwrap();
-    let mut lqr = LqrController::upright(&params, &diag_q(&[10.0, 10.0, 1.0, 1.0]).unwrap(), 1.0, Some(5.0)).unwrap();
+    let mut lqr = lqr_params().build("lqr").unwrap();
     let x0 = State::from(X0);
     let reference = simulate_sampled(&plant, &mut lqr, &x0, &SampledOptions::new(0.02, 5.0).with_u_max(5.0)).unwrap();
 
@@ -92,37 +90,17 @@ fn lockstep_hybrid_over_dds_equals_in_process() {
     let traj_file = root.join("trajectories/swingup_T5_N100.json");
     // A QP time cap far above any solve, so a busy CPU cannot change an answer (same in both runs).
     let max_time = 2.0;
-    let sc = format!(
-        r#"
-name = "lockstep_hybrid_test"
-duration = 15.0
-period = 0.02
-timing = "lockstep"
-[[nodes]]
-name = "mpc"
-kind = "mpc"
-[nodes.params]
-trajectory = "{}"
-max_time_s = {max_time}
-[[nodes]]
-name = "lqr"
-kind = "lqr"
-[[nodes]]
-name = "hybrid_switcher"
-kind = "hybrid"
-[nodes.params]
-candidates = ["mpc", "lqr"]
-enter_level = 0.0
-basin_samples = 400
-seed = 0
-[[nodes]]
-name = "simulator"
-kind = "simulator"
-[nodes.params]
-x0 = [0.0, 0.0, 0.0, 0.0]
-"#,
-        traj_file.display()
-    );
+    let mpc_params =
+        MpcNodeParams { trajectory: traj_file.display().to_string(), max_time_s: max_time, ..Default::default() };
+    let switcher = SwitcherNodeSettings { candidates: vec!["mpc".into(), "lqr".into()], ..Default::default() };
+    let hybrid_params = HybridNodeParams { enter_level: 0.0, basin_samples: 400, seed: 0, ..Default::default() };
+    let nodes = vec![
+        NodeSpec::new("mpc", NodeKind::Mpc).with(&mpc_params).unwrap(),
+        NodeSpec::new("lqr", NodeKind::Lqr),
+        NodeSpec::new("hybrid_switcher", NodeKind::Hybrid).with(&switcher).unwrap().with(&hybrid_params).unwrap(),
+        NodeSpec::new("simulator", NodeKind::Simulator),
+    ];
+    let sc = Scenario::new("lockstep_hybrid_test", 15.0, nodes).to_toml().unwrap();
     let dir = scratch("dds_lockstep_hybrid");
     let (status, report, log) = run_scenario(&dir, 12, &sc, Duration::from_secs(120));
     assert!(status.success(), "acrobot run failed ({status}):\n{log}\n{report}");

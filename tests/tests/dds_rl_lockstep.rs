@@ -291,7 +291,9 @@ fn shipped_hybrid_rl_scenario_over_dds_equals_in_process() {
     let node = |kind: &str, mode: Option<&str>| {
         sc.nodes
             .iter()
-            .find(|n| n.kind == kind && mode.is_none_or(|m| n.params.get("mode").and_then(|v| v.as_str()) == Some(m)))
+            .find(|n| {
+                n.kind.as_str() == kind && mode.is_none_or(|m| n.params.get("mode").and_then(|v| v.as_str()) == Some(m))
+            })
             .unwrap_or_else(|| panic!("hybrid_rl.toml has no {kind} node {mode:?}"))
     };
     let f = |n: &acrobot_ros::launch::NodeSpec, k: &str, default: f64| {
@@ -309,7 +311,7 @@ fn shipped_hybrid_rl_scenario_over_dds_equals_in_process() {
     };
     let (swn, ban, hyb, sim) =
         (node("rl", Some("swingup")), node("rl", Some("stabilize")), node("hybrid", None), node("simulator", None));
-    assert!(sc.nodes.iter().any(|n| n.kind == "recorder"), "the scenario is recorded");
+    assert!(sc.nodes.iter().any(|n| n.kind == acrobot_ros::nodes::NodeKind::Recorder), "the scenario is recorded");
     let policy = |n: &acrobot_ros::launch::NodeSpec| root().join(n.params["policy"].as_str().expect("policy path"));
     let pols = RlPolicies::load(&policy(swn), &policy(ban)).expect("the scenario's policies load and fit together");
     assert!(

@@ -14,7 +14,6 @@ use acrobot_control::trajectory::ReferenceTrajectory;
 use acrobot_sim::metrics::{state_error, UprightRegion};
 use acrobot_sim::model::upright;
 use acrobot_sim::{simulate_sampled, Controller, Integrator, Plant, SampledOptions, State};
-use nalgebra::{Matrix4, Vector4};
 use tests::peer::swingup_reference_file as reference_file;
 
 #[test]
@@ -23,7 +22,7 @@ fn swings_up_switches_where_the_basin_estimate_says_and_stays_upright() {
     let reference = Reference::new(&traj).unwrap();
     let p = traj.params;
     let plant = Plant::new(p, Integrator::Rk4 { substeps: 10 }).unwrap();
-    let q = Matrix4::from_diagonal(&Vector4::new(10.0, 10.0, 1.0, 1.0));
+    let q = acrobot_control::lqr::diag_q(&[10.0, 10.0, 1.0, 1.0]).expect("positive weights");
     let (mut lqr, sol) = LqrController::upright_with_solution(&p, &q, 1.0, Some(5.0)).unwrap();
 
     // Basin of the saturated LQR: the course region is mostly NOT safe.
@@ -97,7 +96,7 @@ fn a_hybrid_fed_garbage_stays_finite_and_the_switcher_ignores_it() {
     let traj = ReferenceTrajectory::load(&reference_file()).unwrap();
     let reference = Reference::new(&traj).unwrap();
     let p = traj.params;
-    let q = Matrix4::from_diagonal(&Vector4::new(10.0, 10.0, 1.0, 1.0));
+    let q = acrobot_control::lqr::diag_q(&[10.0, 10.0, 1.0, 1.0]).expect("positive weights");
     let (lqr, sol) = LqrController::upright_with_solution(&p, &q, 1.0, Some(5.0)).unwrap();
     let mpc = MpcTracker::new(reference, MpcSettings::default()).unwrap();
     let mut h =

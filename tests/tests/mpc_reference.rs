@@ -13,7 +13,6 @@ use acrobot_control::trajectory::ReferenceTrajectory;
 use acrobot_sim::controller::SolverStatus;
 use acrobot_sim::metrics::state_error;
 use acrobot_sim::{simulate_sampled, Integrator, Plant, SampledOptions};
-use nalgebra::{Matrix4, Vector4};
 use serde_json::json;
 use tests::peer::{run_peer, swingup_reference_file as reference_file};
 
@@ -23,7 +22,7 @@ fn final_tracking_error_is_no_worse_than_the_casadi_nonlinear_mpc() {
     let traj = ReferenceTrajectory::load(&path).unwrap();
     let reference = Reference::new(&traj).unwrap();
     let p = traj.params;
-    let q = Matrix4::from_diagonal(&Vector4::new(10.0, 10.0, 1.0, 1.0));
+    let q = acrobot_control::lqr::diag_q(&[10.0, 10.0, 1.0, 1.0]).expect("positive weights");
     let r = 0.1;
     let (_, lqr) = LqrController::upright_with_solution(&p, &q, r, Some(5.0)).unwrap();
     let settings = MpcSettings {
