@@ -145,6 +145,7 @@ pub fn netns_guard_with(range: DiscoveryRange, get: impl Fn(&str) -> Option<Stri
 /// Build the DDS participant for `env` (after the netns guard).
 pub fn participant(env: &DdsEnv) -> Result<DomainParticipant> {
     check_netns_guard(env.discovery_range)?;
+    register_type_hashes();
     if !env.static_peers.is_empty() {
         eprintln!(
             "acrobot_ros: ROS_STATIC_PEERS={:?} ignored: rustdds has no static/initial peer list (same-host peers are found via loopback)",
@@ -170,6 +171,23 @@ pub fn participant(env: &DdsEnv) -> Result<DomainParticipant> {
 pub fn context(env: &DdsEnv) -> Result<ros2_client::Context> {
     let dp = participant(env)?;
     ros2_client::Context::from_domain_participant(dp).map_err(|e| RosError::create("ros2 Context", e))
+}
+
+/// The USER_DATA ROS 2 middlewares announce on an endpoint of type `ros_type`:
+/// `typehash=RIHS01_<hex>;` (rmw_dds_common's `encode_type_hash_for_user_data_qos`).
+pub fn type_hash_user_data(ros_type: &str) -> Option<String> {
+    acrobot_msgs::type_hash::type_hash(ros_type).ok().map(|h| format!("typehash={h};"))
+}
+
+/// Register every embedded message type's [`type_hash_user_data`] with rustdds (patched, see
+/// `vendor/rustdds/ACROBOT_PATCH.md`), so every endpoint of these types announces its type hash in
+/// SEDP as rmw_cyclonedds / rmw_fastrtps do; ros2-client's `QosProfile` cannot carry USER_DATA.
+pub fn register_type_hashes() {
+    for t in acrobot_msgs::all_types() {
+        if let Some(ud) = type_hash_user_data(t.ros_type) {
+            rustdds::set_type_user_data(t.dds_type, ud.into_bytes());
+        }
+    }
 }
 
 #[cfg(test)]

@@ -3,14 +3,11 @@
 //! parameter-service spinner, and SIGINT/SIGTERM → a shutdown flag.
 //!
 //! Type hashes: rmw_cyclonedds / rmw_fastrtps announce each endpoint's RIHS01 type hash as
-//! `typehash=RIHS01_<hex>;` in its DDS USER_DATA QoS. These endpoints cannot: rustdds 0.15.1 has no
-//! USER_DATA policy in `QosPolicies` (`src/dds/qos.rs`, the `UserData` struct and policy id are
-//! commented out), builds every local endpoint's discovery record with `user_data: Vec::new()`
-//! (`src/discovery/sedp_messages.rs` `DiscoveredWriterData::new`, `src/discovery/discovery_db.rs`
-//! `local_topic_reader_data`) and never serializes PID_USER_DATA (`user_data: _` in both
-//! `to_pl_cdr_bytes` of `sedp_messages.rs`); ros2-client 0.12 has no hook either. The hash itself is
-//! [`acrobot_msgs::type_hash`]; bags record it per topic; `tests/tests/dds_cyclone.rs` reads what
-//! Cyclone discovers (empty USER_DATA today, the hash once rustdds can send it).
+//! `typehash=RIHS01_<hex>;` in its DDS USER_DATA QoS. So do these endpoints: rustdds 0.15.1 could not send
+//! USER_DATA and ros2-client 0.12's `QosProfile` cannot carry it, so the workspace uses a patched rustdds
+//! (`vendor/rustdds/ACROBOT_PATCH.md`) with a per-type USER_DATA registry that
+//! [`crate::env::register_type_hashes`] fills from [`acrobot_msgs::type_hash`] when a participant opens.
+//! Bags record the same hash per topic; `tests/tests/dds_cyclone.rs` checks what Cyclone DDS discovers.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;

@@ -10,7 +10,7 @@
 //! rustdds reader in this process (the recorder's `RawSubscription`) receives
 //! the same samples as bytes that decode to the same messages. Cyclone's builtin topics
 //! (DCPSPublication / DCPSSubscription) list our endpoints with their DDS type names and USER_DATA,
-//! where an rmw would put `typehash=RIHS01_<hex>;` (see check 5 for why ours is empty).
+//! each with `typehash=RIHS01_<hex>;` as an rmw puts it (check 5).
 
 mod dds_common;
 
@@ -111,18 +111,15 @@ fn cyclone_echo_and_pub_drive_the_simulator() {
     let nodes = peer["nodes"].as_array().unwrap();
     assert!(nodes.iter().any(|n| n[1] == "simulator" && n[0] == "/"), "nodes seen by Cyclone: {nodes:?}");
 
-    // 5. Endpoint discovery data as Cyclone sees it. rmw_cyclonedds / rmw_fastrtps put
-    // `typehash=RIHS01_<hex>;` into each endpoint's USER_DATA. rustdds 0.15.1 cannot: its
-    // QosPolicies has no USER_DATA policy (src/dds/qos.rs, `UserData` commented out), the local
-    // endpoint records are built with `user_data: Vec::new()` and its SEDP serializer never emits
-    // PID_USER_DATA (src/discovery/sedp_messages.rs, `user_data: _` in both `to_pl_cdr_bytes`). So each
-    // of our endpoints must carry a known DDS type name, and USER_DATA that is either absent (today)
-    // or exactly our hash.
+    // 5. Endpoint discovery data as Cyclone sees it: like rmw_cyclonedds / rmw_fastrtps, every endpoint of
+    // our types announces `typehash=RIHS01_<hex>;` in its USER_DATA (rustdds patched to send it,
+    // vendor/rustdds/ACROBOT_PATCH.md; the hash from acrobot_msgs::type_hash, itself checked against
+    // rosbags in msgs_type_hash). Cyclone decodes PID_USER_DATA itself, so this is the wire format.
     let eps = peer["endpoints"].as_array().expect("endpoints");
     let on = |topic: &str, kind: &str| eps.iter().any(|e| e["topic"] == topic && e["kind"] == kind);
     assert!(on("rt/joint_states", "publication") && on("rt/joint_states", "subscription"), "{eps:?}");
     assert!(on("rt/acrobot/effort", "subscription"), "the simulator's command reader: {eps:?}");
-    let (mut empty, mut ours) = (0, 0);
+    let mut ours = 0;
     for e in eps {
         let ty = e["type"].as_str().unwrap();
         // ros2-client's own endpoints (rt/parameter_events: rcl_interfaces) are not our types. (Its
@@ -134,14 +131,12 @@ fn cyclone_echo_and_pub_drive_the_simulator() {
         }
         ours += 1;
         let hash = acrobot_msgs::type_hash(ty).expect("embedded types hash");
-        match e["user_data"].as_str().unwrap() {
-            "" => empty += 1,
-            ud => assert_eq!(ud, format!("typehash={hash};"), "USER_DATA of {} {}", e["kind"], e["topic"]),
-        }
+        let ud = e["user_data"].as_str().unwrap();
+        assert_eq!(ud, format!("typehash={hash};"), "USER_DATA of {} {} ({ty})", e["kind"], e["topic"]);
     }
     assert!(ours >= 3);
     let list: Vec<String> = eps.iter().map(|e| format!("{} {} {}", e["kind"], e["topic"], e["type"])).collect();
-    eprintln!("{ours} endpoints of our types seen by Cyclone, {empty} without USER_DATA (rustdds 0.15.1):");
+    eprintln!("{ours} endpoints of our types seen by Cyclone, each with its type hash in USER_DATA:");
     eprintln!("  {}", list.join("\n  "));
 
     // 4. Raw payloads: what the recorder gets decodes to the same states.
