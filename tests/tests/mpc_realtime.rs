@@ -1,12 +1,12 @@
 //! Issue 4: real-time discipline of the LTV-MPC — no heap allocation per step in
-//! our code (counting global allocator; Clarabel's own timer map is the one known
-//! allocation per solve), typed status + safe fallback when the QP fails,
-//! typed errors for bad settings and references.
+//! our code (counting global allocator: none at all with the own QP solver; Clarabel's own timer
+//! map is the one known allocation per Clarabel solve), typed status + safe fallback when the QP
+//! fails (both backends), typed errors for bad settings and references.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
-use acrobot_control::mpc::{InputSource, MpcError, MpcSettings, MpcTracker, Terminal};
+use acrobot_control::mpc::{InputSource, MpcError, MpcSettings, MpcTracker, QpBackend, Terminal};
 use acrobot_control::reference::Reference;
 use acrobot_control::trajectory::{Hold, ReferenceTrajectory};
 use acrobot_sim::controller::{Controller, SolverStatus};
@@ -64,11 +64,19 @@ fn pumped_reference() -> ReferenceTrajectory {
 
 #[test]
 fn steps_do_not_allocate_fall_back_safely_and_reject_bad_input() {
+    // One test (the allocation counter is global): the own solver first, then Clarabel.
+    for qp in [QpBackend::Own, QpBackend::Clarabel] {
+        COUNT.store(0, Ordering::SeqCst);
+        check_backend(qp);
+    }
+}
+
+fn check_backend(qp: QpBackend) {
     let traj = pumped_reference();
     let reference = Reference::new(&traj).unwrap();
     // A generous time cap: the assertions below are about behaviour, not speed, and
     // a loaded machine must not turn a slow solve into a MaxTime fallback here.
-    let settings = MpcSettings { max_time_s: 5.0, ..Default::default() };
+    let settings = MpcSettings { max_time_s: 5.0, qp, ..Default::default() };
     let mut mpc = MpcTracker::new(reference.clone(), settings.clone()).unwrap();
     let plant = Plant::new(traj.params, Integrator::Rk4 { substeps: 10 }).unwrap();
 
@@ -87,23 +95,25 @@ fn steps_do_not_allocate_fall_back_safely_and_reject_bad_input() {
     let allocs = COUNT.load(Ordering::SeqCst);
     let solved = steps.iter().filter(|(s, _)| s.is_ok()).count();
     let max_iter = steps.iter().map(|(_, i)| *i).max().unwrap();
-    eprintln!("allocations in 149 MPC steps: {allocs}; solved {solved}/149; max iterations {max_iter}");
+    eprintln!("{qp:?}: allocations in 149 MPC steps: {allocs}; solved {solved}/149; max iterations {max_iter}");
     // Our code allocates nothing per step. Clarabel 0.11.1's solve() re-creates one
     // nested profiling-timer HashMap per call (timers.rs: InnerTimer::reset clears the
     // "solve" children, so "IP iteration"'s map is rebuilt: one ~400 B block, freed
     // again). It cannot be switched off without patching Clarabel; the bound below
     // fails on any allocation of ours (per step or growing).
+    let allowed = if qp == QpBackend::Own { 0 } else { 149 };
     assert!(
-        allocs <= 149,
-        "MpcTracker::control allocated {allocs} times in 149 steps (Clarabel accounts for at most 1 per step)"
+        allocs <= allowed,
+        "{qp:?}: MpcTracker::control allocated {allocs} times in 149 steps (Clarabel accounts for at most 1 per step)"
     );
     assert_eq!(solved, 149);
 
-    // 2. Forced solver failure (1 iteration): a failure status and the shifted previous plan.
+    // 2. Forced solver failure (1 iteration): a failure status and the shifted previous plan. The
+    // measured state is pushed far off the plan so that the own solver's warm start is wrong and one
+    // active-set iteration cannot finish (Clarabel never finishes in one).
     let t = 150.0 * settings.period;
     let plan_before: Vec<f64> = mpc.plan().to_vec();
-    let t_prev = 149.0 * settings.period;
-    let _ = t_prev;
+    x += State::new(0.4, -0.4, 2.0, -2.0);
     mpc.set_solver_limits(1, 1.0).unwrap();
     let c = mpc.control(t, &x);
     assert_eq!(c.status, SolverStatus::MaxIterations);

@@ -25,7 +25,8 @@
 //!    CasADi NMPC's 4e-4 on the T = 5 s, N = 100 swing-up at h = 0.02 s).
 //! 5. **QP** ([`qp`]): minimize Σ_{k<N} h (e_kᵀ Q e_k + R du_k²) + e_Nᵀ P e_N subject to
 //!    the prediction and the time-varying bounds −u_max − ū_k ≤ du_k ≤ u_max − ū_k
-//!    (so |ū_k + du_k| ≤ u_max), solved by Clarabel. The stage weights are multiplied
+//!    (so |ū_k + du_k| ≤ u_max), solved by the project's warm-started active-set solver
+//!    ([`boxqp`], default) or Clarabel ([`QpBackend`], setting `qp`). The stage weights are multiplied
 //!    by h so the sum approximates the continuous cost ∫ eᵀQe + R du² dt and a
 //!    continuous-time Riccati matrix (the LQR's S) is a consistent terminal weight.
 //! 6. **Apply** u = sat(ū_0 + du_0, u_max).
@@ -39,35 +40,47 @@
 //! uses P at τ_N. This makes the finite-horizon MPC approximate the infinite-horizon
 //! time-varying LQR cost-to-go.
 //!
-//! **Real-time discipline.** All buffers and the Clarabel solver are created in
-//! [`MpcTracker::new`]; a step overwrites P, q, b in place (no allocation; a
-//! counting-allocator test checks it). Clarabel is an interior-point solver with
-//! no warm-start interface (it always starts from its own central point), so the
-//! previous solution is kept shifted by one period as the *fallback plan*.
-//! Clarabel's `time_limit` caps each solve. On a failed solve (time cap, iteration
+//! **Stage grid cache.** Steps 1–4 depend only on τ_k, not on the measured state. When the step
+//! time is on the grid t_start + j h (to 1e-9 periods; the study's sampled loops call at t = i h),
+//! τ_k is taken as the grid time t_start + (j + k) h and the stage data (ū, A_d, B_d, d, x_ref) come
+//! from a table built once in [`MpcTracker::new`] for j = 0 … j_end + 1 (j_end: the reference's end;
+//! from j_end + 1 on, every τ ≥ t_end sees the held goal, so that entry stands for all later j). The
+//! table's entries are computed by the same function as the on-the-fly path, which is used for
+//! times off the grid or before t_start; the Riccati sweep reads its (A_d, B_d) from the table too.
+//! The cache replaces, per step, 20 matrix exponentials, 20 RK4 defect flows and 40 reference
+//! evaluations (each up to 16 RK4 steps under the default `Flow` interpolation) by table reads.
+//!
+//! **Real-time discipline.** All buffers and the QP solver are created in
+//! [`MpcTracker::new`]; a step overwrites the QP data in place (no allocation; a
+//! counting-allocator test checks it). The previous solution is kept shifted by one period: it
+//! is the own solver's *warm start* on the next consecutive step and the *fallback plan* of a
+//! failed solve (Clarabel, an interior-point solver, has no warm-start interface). The
+//! `max_time_s` / `max_iter` settings cap each solve (interior-point iterations for Clarabel,
+//! active-set subproblem solves for the own solver). On a failed solve (time cap, iteration
 //! cap, numerical error) the step returns that status with the fallback input
 //! sat(ū_0 + du_prev[1]) when the previous step was exactly one period earlier, else
 //! sat(ū_0); a non-finite state or time returns [`SolverStatus::InvalidInput`] with
 //! sat(u_ref(t)) (0 if t is not finite). It never panics.
 
+pub mod boxqp;
 pub mod discretize;
+mod grid;
 pub mod qp;
 
 use std::time::Instant;
 
 use acrobot_sim::controller::{Control, Controller, Mode, SolverStatus};
-use acrobot_sim::integrate::rk4_integrate;
 use acrobot_sim::metrics::state_error;
-use acrobot_sim::model::{dynamics, jacobians, State};
+use acrobot_sim::model::State;
 use acrobot_sim::AcrobotParams;
-use clarabel::solver::SolverStatus as ClStatus;
 use nalgebra::{Matrix4, Vector4};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::reference::Reference;
-use discretize::zoh;
+use grid::{stage_flow, stage_model, StageData, StageGrid};
 use qp::CondensedQp;
+pub use qp::QpBackend;
 
 /// Errors constructing an MPC tracker.
 #[derive(Debug, Error)]
@@ -109,11 +122,14 @@ pub struct MpcSettings {
     pub max_time_s: f64,
     /// Iteration cap of one QP solve.
     pub max_iter: u32,
+    /// QP solver: `own` (warm-started active set, default) or `clarabel`.
+    #[serde(default)]
+    pub qp: QpBackend,
 }
 
 impl Default for MpcSettings {
     /// N = 20, h = 0.02 s (0.4 s preview), Q = diag(10, 10, 1, 1), R = 0.1,
-    /// terminal by Riccati sweep (10 s extension), u_max = 5, 10 ms / 50 iterations cap.
+    /// terminal by Riccati sweep (10 s extension), u_max = 5, 10 ms / 50 iterations cap, own QP solver.
     fn default() -> Self {
         Self {
             horizon: 20,
@@ -124,6 +140,7 @@ impl Default for MpcSettings {
             u_max: 5.0,
             max_time_s: 0.01,
             max_iter: 50,
+            qp: QpBackend::Own,
         }
     }
 }
@@ -216,6 +233,9 @@ pub struct MpcTracker {
     j_end: usize,
     stage_q: Matrix4<f64>,
     stage_r: f64,
+    /// Stage data on the grid t_start + j h, j = 0 ..= j_end + 1 ([`grid`]).
+    grid: StageGrid,
+    use_grid: bool,
     ad: Vec<Matrix4<f64>>,
     bd: Vec<Vector4<f64>>,
     defect: Vec<Vector4<f64>>,
@@ -224,23 +244,10 @@ pub struct MpcTracker {
     ub: Vec<f64>,
     plan: Vec<f64>,
     plan_t: Option<f64>,
+    /// The shifted plan handed to the own solver as its start.
+    warm: Vec<f64>,
     qp: CondensedQp,
     last: Option<MpcStepInfo>,
-}
-
-fn map_status(s: ClStatus) -> SolverStatus {
-    match s {
-        ClStatus::Solved => SolverStatus::Solved,
-        ClStatus::AlmostSolved => SolverStatus::AlmostSolved,
-        ClStatus::MaxIterations => SolverStatus::MaxIterations,
-        ClStatus::MaxTime => SolverStatus::MaxTime,
-        ClStatus::PrimalInfeasible
-        | ClStatus::DualInfeasible
-        | ClStatus::AlmostPrimalInfeasible
-        | ClStatus::AlmostDualInfeasible => SolverStatus::Infeasible,
-        ClStatus::NumericalError | ClStatus::InsufficientProgress => SolverStatus::NumericalError,
-        ClStatus::Unsolved | ClStatus::CallbackTerminated => SolverStatus::Fallback,
-    }
 }
 
 impl MpcTracker {
@@ -260,6 +267,7 @@ impl MpcTracker {
         let stage_r = settings.r * h;
         let span = reference.t_end() - reference.t_start();
         let j_end = (span / h).round() as usize;
+        let stages = StageGrid::new(&reference, &model, h, j_end);
         let p_grid = match &settings.terminal {
             Terminal::Fixed { p } => vec![*p],
             Terminal::RiccatiSweep { extension_s } => {
@@ -268,8 +276,8 @@ impl MpcTracker {
                 let mut p = stage_q;
                 grid[m] = p;
                 for j in (0..m).rev() {
-                    let tau = reference.t_start() + j as f64 * h;
-                    let (a, b) = Self::discrete_model(&reference, &model, tau, h);
+                    // The table's (A_d, B_d) at t_start + j h (bit-identical to computing them here).
+                    let (a, b) = stages.sweep_model(j);
                     let pb = p * b;
                     let denom = stage_r + b.dot(&pb);
                     let pa = p * a;
@@ -284,11 +292,11 @@ impl MpcTracker {
                 grid
             }
         };
-        let mut qp = CondensedQp::new(n, settings.max_iter, settings.max_time_s)?;
+        let mut qp = CondensedQp::new(n, settings.qp, settings.max_iter, settings.max_time_s)?;
         // One throw-away solve of the placeholder problem: Clarabel's first solve pays
         // one-off costs (lazily built timer tables, first-touch pages) that would
         // otherwise land on the first control step (measured: ~25 ms, hitting the cap).
-        qp.solve()?;
+        qp.solve(None)?;
         Ok(Self {
             reference,
             model,
@@ -296,6 +304,8 @@ impl MpcTracker {
             j_end,
             stage_q,
             stage_r,
+            grid: stages,
+            use_grid: true,
             ad: vec![Matrix4::zeros(); n],
             bd: vec![Vector4::zeros(); n],
             defect: vec![Vector4::zeros(); n],
@@ -304,19 +314,11 @@ impl MpcTracker {
             ub: vec![0.0; n],
             plan: vec![0.0; n],
             plan_t: None,
+            warm: vec![0.0; n],
             qp,
             last: None,
             settings,
         })
-    }
-
-    /// (A_d, B_d) of the error system on [τ, τ + h]: Jacobians at the midpoint of the
-    /// reference with the period's mean reference input, ZOH-discretized.
-    fn discrete_model(reference: &Reference, model: &AcrobotParams, tau: f64, h: f64) -> (Matrix4<f64>, Vector4<f64>) {
-        let u_bar = reference.u_mean(tau, tau + h);
-        let xm = reference.x(tau + 0.5 * h);
-        let (a, b) = jacobians(model, &xm, u_bar);
-        zoh(&a, &b, h)
     }
 
     pub fn settings(&self) -> &MpcSettings {
@@ -344,6 +346,17 @@ impl MpcTracker {
         &self.p_grid[j.min(self.j_end).min(self.p_grid.len() - 1)]
     }
 
+    /// Read the stage data from the grid table when the step time is on the grid (default), or
+    /// compute every stage on the fly (tests of the cache; benchmarks of what it saves).
+    pub fn set_grid_cache(&mut self, on: bool) {
+        self.use_grid = on;
+    }
+
+    /// The condensed QP of the last step: 2H (column-major N × N), 2g, lb, ub (tests compare solvers on it).
+    pub fn last_qp(&self) -> (&[f64], &[f64], &[f64], &[f64]) {
+        self.qp.problem()
+    }
+
     /// Force the QP caps (tests of the failure path; benchmarks of tighter caps).
     pub fn set_solver_limits(&mut self, max_iter: u32, max_time_s: f64) -> Result<(), MpcError> {
         if max_iter == 0 || !(max_time_s.is_finite() && max_time_s > 0.0) {
@@ -352,6 +365,32 @@ impl MpcTracker {
         self.settings.max_iter = max_iter;
         self.settings.max_time_s = max_time_s;
         self.qp.set_limits(max_iter, max_time_s)
+    }
+
+    /// Fill ū_k, A_k, B_k, d_k of the horizon starting at t; returns x_ref(t) (τ_0's reference).
+    /// On the grid the table is read; otherwise every stage is computed at τ_k = t + k h.
+    fn fill_stages(&mut self, t: f64) -> State {
+        let (n, h) = (self.settings.horizon, self.settings.period);
+        if let Some(j0) = self.grid.index(t).filter(|_| self.use_grid) {
+            let out = StageData { uff: &mut self.uff, ad: &mut self.ad, bd: &mut self.bd, defect: &mut self.defect };
+            return self.grid.fill(j0, t, out);
+        }
+        let model = self.model;
+        let x_start = self.reference.x(t);
+        let mut x0r = x_start;
+        for k in 0..n {
+            let tau = t + k as f64 * h;
+            let u_bar = self.reference.u_mean(tau, tau + h);
+            let (ad, bd) = stage_model(&self.reference, &model, tau + 0.5 * h, u_bar, h);
+            let x1r = self.reference.x(tau + h);
+            let flow = stage_flow(&model, tau, &x0r, u_bar, h);
+            self.defect[k] = flow - x1r;
+            x0r = x1r;
+            self.ad[k] = ad;
+            self.bd[k] = bd;
+            self.uff[k] = u_bar;
+        }
+        x_start
     }
 
     /// One MPC step at time t from the measured state x.
@@ -377,24 +416,10 @@ impl MpcTracker {
             return Control::new(u, Mode::Swingup).with_status(SolverStatus::InvalidInput, dt);
         }
         let n = self.settings.horizon;
-        let model = self.model;
-        let x_start = self.reference.x(t);
-        let mut x0r = x_start;
+        let x_start = self.fill_stages(t);
         for k in 0..n {
-            let tau = t + k as f64 * h;
-            let u_bar = self.reference.u_mean(tau, tau + h);
-            let xm = self.reference.x(tau + 0.5 * h);
-            let (a, b) = jacobians(&model, &xm, u_bar);
-            let (ad, bd) = zoh(&a, &b, h);
-            let x1r = self.reference.x(tau + h);
-            let flow = rk4_integrate(&mut |_s, y: &State| dynamics(&model, y, u_bar), tau, &x0r, 0.25 * h, 4);
-            self.defect[k] = flow - x1r;
-            x0r = x1r;
-            self.ad[k] = ad;
-            self.bd[k] = bd;
-            self.uff[k] = u_bar;
-            self.lb[k] = -u_max - u_bar;
-            self.ub[k] = u_max - u_bar;
+            self.lb[k] = -u_max - self.uff[k];
+            self.ub[k] = u_max - self.uff[k];
         }
         let e0 = state_error(x, &x_start);
         let terminal = *self.terminal_at(t + n as f64 * h);
@@ -409,9 +434,18 @@ impl MpcTracker {
             &self.lb,
             &self.ub,
         );
-        let outcome = self.qp.solve();
+        let consecutive = self.plan_t.is_some_and(|pt| ((t - pt) - h).abs() < 1e-6 * h.max(1.0));
+        let warm = if consecutive {
+            // The previous plan shifted by one period (last entry repeated).
+            self.warm[..n - 1].copy_from_slice(&self.plan[1..]);
+            self.warm[n - 1] = self.plan[n - 1];
+            Some(self.warm.as_slice())
+        } else {
+            None
+        };
+        let outcome = self.qp.solve(warm);
         let (status, iterations, objective) = match outcome {
-            Ok(o) => (map_status(o.status), o.iterations, o.objective),
+            Ok(o) => (o.status, o.iterations, o.objective),
             Err(_) => (SolverStatus::NumericalError, 0, f64::NAN),
         };
         let solution_ok = status.is_ok() && self.qp.solution().iter().all(|v| v.is_finite());
@@ -421,7 +455,6 @@ impl MpcTracker {
             ((self.uff[0] + self.plan[0]).clamp(-u_max, u_max), InputSource::Qp, status)
         } else {
             let status = if status.is_ok() { SolverStatus::NumericalError } else { status };
-            let consecutive = self.plan_t.is_some_and(|pt| ((t - pt) - h).abs() < 1e-6 * h.max(1.0));
             if consecutive && n > 1 {
                 // Shift the previous plan by one period (last entry repeated).
                 self.plan.copy_within(1.., 0);
