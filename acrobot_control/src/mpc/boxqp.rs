@@ -544,3 +544,195 @@ fn cholesky_solve(l: &[f64], m: usize, b: &mut [f64]) {
         b[j] = s / l[j * m + j];
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clarabel::algebra::CscMatrix;
+    use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SupportedConeT};
+    use rand::{Rng, SeedableRng};
+
+    /// A random SPD H = MᵀM + δI (condition up to ~1e4), g and bounds around the unconstrained
+    /// minimizer so that roughly half the bounds are active.
+    fn random_qp(rng: &mut impl Rng, n: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>) {
+        let m = nalgebra::DMatrix::from_fn(n, n, |_, _| rng.gen_range(-1.0..1.0));
+        let h = m.transpose() * &m + nalgebra::DMatrix::identity(n, n) * rng.gen_range(1e-3..1.0);
+        let g: Vec<f64> = (0..n).map(|_| rng.gen_range(-5.0..5.0)).collect();
+        let zu = h.clone().cholesky().unwrap().solve(&-nalgebra::DVector::from_column_slice(&g));
+        let (mut lb, mut ub) = (vec![0.0; n], vec![0.0; n]);
+        for i in 0..n {
+            let w = rng.gen_range(0.1..2.0) * (1.0 + zu[i].abs());
+            let c = zu[i] + rng.gen_range(-1.0..1.0) * w;
+            (lb[i], ub[i]) = (c - 0.5 * w, c + 0.5 * w);
+            if rng.gen_bool(0.1) {
+                lb[i] = f64::NEG_INFINITY;
+            }
+        }
+        (h.as_slice().to_vec(), g, lb, ub)
+    }
+
+    /// Clarabel with tight tolerances on the same QP.
+    fn clarabel(h: &[f64], g: &[f64], lb: &[f64], ub: &[f64]) -> (Vec<f64>, f64) {
+        let n = g.len();
+        let (mut colptr, mut rowval, mut vals) = (vec![0], vec![], vec![]);
+        for j in 0..n {
+            for i in 0..=j {
+                rowval.push(i);
+                vals.push(h[j * n + i]);
+            }
+            colptr.push(rowval.len());
+        }
+        let p = CscMatrix::new(n, n, colptr, rowval, vals);
+        // Rows for finite bounds only: z ≤ ub and −z ≤ −lb.
+        let (mut acol, mut arow, mut aval, mut b) = (vec![0], vec![], vec![], vec![]);
+        let mut rows = 0;
+        let mut entries: Vec<Vec<(usize, f64)>> = vec![vec![]; n];
+        for i in 0..n {
+            entries[i].push((rows, 1.0));
+            b.push(ub[i]);
+            rows += 1;
+            if lb[i].is_finite() {
+                entries[i].push((rows, -1.0));
+                b.push(-lb[i]);
+                rows += 1;
+            }
+        }
+        for col in &entries {
+            for &(r, v) in col {
+                arow.push(r);
+                aval.push(v);
+            }
+            acol.push(arow.len());
+        }
+        let a = CscMatrix::new(rows, n, acol, arow, aval);
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .max_iter(500)
+            .tol_gap_abs(1e-12)
+            .tol_gap_rel(1e-12)
+            .tol_feas(1e-12)
+            .build()
+            .unwrap();
+        let mut s = DefaultSolver::new(&p, g, &a, &b, &[SupportedConeT::NonnegativeConeT(rows)], settings).unwrap();
+        s.solve();
+        (s.solution.x.clone(), s.solution.obj_val)
+    }
+
+    fn load(qp: &mut BoxQp, h: &[f64], g: &[f64], lb: &[f64], ub: &[f64]) {
+        qp.h_mut().copy_from_slice(h);
+        qp.g_mut().copy_from_slice(g);
+        qp.lb_mut().copy_from_slice(lb);
+        qp.ub_mut().copy_from_slice(ub);
+    }
+
+    /// KKT residual: max over i of |z_i − clamp(z_i − ∇J_i)| (0 exactly at the optimum).
+    fn kkt_residual(h: &[f64], g: &[f64], lb: &[f64], ub: &[f64], z: &[f64]) -> f64 {
+        let n = g.len();
+        (0..n)
+            .map(|i| {
+                let grad: f64 = g[i] + (0..n).map(|k| h[i * n + k] * z[k]).sum::<f64>();
+                (z[i] - (z[i] - grad).clamp(lb[i], ub[i])).abs()
+            })
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn random_spd_box_qps_match_clarabel_cold_and_warm() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
+        let (mut worst_kkt, mut worst_obj, mut worst_raw, mut active, mut total) = (0.0f64, 0.0f64, 0.0f64, 0, 0);
+        for trial in 0..200 {
+            let n = [1, 2, 3, 5, 10, 20, 40][trial % 7];
+            let (h, g, lb, ub) = random_qp(&mut rng, n);
+            let mut qp = BoxQp::new(n, BoxQpSettings { time_limit: 10.0, ..Default::default() }).unwrap();
+            load(&mut qp, &h, &g, &lb, &ub);
+            let cold = qp.solve();
+            assert_eq!(cold.status, BoxQpStatus::Solved, "trial {trial}");
+            let z_cold = qp.solution().to_vec();
+            // Warm from a random guess: the same optimum (unique, H ≻ 0).
+            let guess: Vec<f64> = (0..n).map(|_| rng.gen_range(-3.0..3.0)).collect();
+            qp.warm_start(&guess);
+            let warm = qp.solve();
+            assert_eq!(warm.status, BoxQpStatus::Solved, "trial {trial} warm");
+            let dz = qp.solution().iter().zip(&z_cold).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            assert!(dz <= 1e-10, "trial {trial}: warm and cold differ by {dz}");
+            let (x, obj) = clarabel(&h, &g, &lb, &ub);
+            worst_raw = worst_raw.max(z_cold.iter().zip(&x).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max));
+            worst_obj = worst_obj.max((cold.objective - obj).abs() / (1.0 + obj.abs()));
+            worst_kkt = worst_kkt.max(kkt_residual(&h, &g, &lb, &ub, &z_cold));
+            // Ours is never worse than Clarabel's optimum (to rounding).
+            assert!(cold.objective <= obj + 1e-9 * (1.0 + obj.abs()), "trial {trial}: {} > {obj}", cold.objective);
+            active += cold.active;
+            total += n;
+        }
+        eprintln!(
+            "200 random box QPs: max rel |J − J_clarabel| {worst_obj:.1e}, max |z − z_clarabel| {worst_raw:.1e}, \
+             max KKT residual {worst_kkt:.1e}, {active}/{total} bounds active"
+        );
+        assert!(worst_obj <= 1e-8 && worst_raw <= 1e-8 && worst_kkt <= 1e-9);
+        assert!(active * 5 > total && active * 5 < 4 * total, "{active}/{total} active: not a mixed test set");
+    }
+
+    #[test]
+    fn bad_input_is_invalid_input_and_bad_settings_name_the_field() {
+        let mut qp = BoxQp::new(3, BoxQpSettings::default()).unwrap();
+        let cases: [fn(&mut BoxQp); 6] = [
+            |q| q.lb_mut()[1] = 2.0, // lb > ub
+            |q| q.g_mut()[0] = f64::NAN,
+            |q| q.h_mut()[4] = f64::INFINITY,
+            |q| q.ub_mut()[2] = f64::NAN,
+            |q| q.h_mut()[1] = 0.5, // asymmetric
+            |q| q.lb_mut()[0] = f64::INFINITY,
+        ];
+        for (k, f) in cases.iter().enumerate() {
+            let mut fresh = BoxQp::new(3, BoxQpSettings::default()).unwrap();
+            load(&mut fresh, &[2.0, 0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 2.0], &[1.0, -1.0, 0.5], &[-1.0; 3], &[1.0; 3]);
+            assert_eq!(fresh.solve().status, BoxQpStatus::Solved);
+            f(&mut fresh);
+            let o = fresh.solve();
+            assert_eq!(o.status, BoxQpStatus::InvalidInput, "case {k}");
+            assert!(o.objective.is_nan());
+        }
+        // Not positive definite: a numerical error, not a panic.
+        load(&mut qp, &[1.0, 2.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0, 1.0], &[1.0, 1.0, 1.0], &[-1.0; 3], &[1.0; 3]);
+        assert_eq!(qp.solve().status, BoxQpStatus::NumericalError);
+        let field = |s: BoxQpSettings| match BoxQp::new(2, s) {
+            Err(BoxQpError::InvalidSettings { field, .. }) => field,
+            Ok(_) => "accepted",
+        };
+        let d = BoxQpSettings::default();
+        assert_eq!(field(BoxQpSettings { max_iter: 0, ..d }), "max_iter");
+        assert_eq!(field(BoxQpSettings { time_limit: f64::NAN, ..d }), "time_limit");
+        assert_eq!(field(BoxQpSettings { dual_tol: -1.0, ..d }), "dual_tol");
+        assert_eq!(field(BoxQpSettings { newton_iter: 0, ..d }), "newton_iter");
+        assert_eq!(field(BoxQpSettings { primal_tol: 1.0, ..d }), "primal_tol");
+        assert_eq!(field(BoxQpSettings { pivot_tol: 0.0, ..d }), "pivot_tol");
+        assert!(matches!(BoxQp::new(0, d), Err(BoxQpError::InvalidSettings { field: "n", .. })));
+        assert!(matches!(BoxQp::new(501, d), Err(BoxQpError::InvalidSettings { field: "n", .. })));
+    }
+
+    #[test]
+    fn caps_end_the_solve_with_their_status() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
+        let n = 40;
+        let (h, g, lb, ub) = random_qp(&mut rng, n);
+        let mut qp = BoxQp::new(n, BoxQpSettings { time_limit: 10.0, ..Default::default() }).unwrap();
+        load(&mut qp, &h, &g, &lb, &ub);
+        let full = qp.solve();
+        assert_eq!(full.status, BoxQpStatus::Solved);
+        assert!(full.iterations >= 2, "this QP needs {} iterations", full.iterations);
+        qp.set_settings(BoxQpSettings { max_iter: full.iterations - 1, time_limit: 10.0, ..Default::default() })
+            .unwrap();
+        let capped = qp.solve();
+        assert_eq!(capped.status, BoxQpStatus::MaxIterations);
+        assert_eq!(capped.iterations, full.iterations - 1);
+        // The Newton phase capped at one iteration: the primal phase still reaches the same optimum.
+        qp.set_settings(BoxQpSettings { newton_iter: 1, time_limit: 10.0, ..Default::default() }).unwrap();
+        let primal = qp.solve();
+        assert_eq!(primal.status, BoxQpStatus::Solved);
+        assert!((primal.objective - full.objective).abs() <= 1e-10 * (1.0 + full.objective.abs()));
+        // A time cap far below one Cholesky of a 40 × 40 block: TimeLimit after the first check.
+        qp.set_settings(BoxQpSettings { time_limit: 1e-12, ..Default::default() }).unwrap();
+        let timed = qp.solve();
+        assert_eq!(timed.status, BoxQpStatus::TimeLimit);
+    }
+}
