@@ -117,6 +117,7 @@ impl MpcNodeParams {
             u_max: self.u_max,
             max_time_s: self.max_time_s,
             max_iter: self.max_iter,
+            ..Default::default()
         };
         s.validate()?;
         Ok(MpcTracker::new(reference, s)?)
