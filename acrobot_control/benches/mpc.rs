@@ -6,11 +6,16 @@
 //! the active bounds of the swing-up), cycling through them with consecutive times.
 //! Criterion gives the median; a self-timed pass over every step gives median / p99 /
 //! max per step. Results: stdout and `target/bench-results/mpc.json`.
+//!
+//! QP backends in the same run (criterion, same states): `mpc/step_N20` is the default (own
+//! warm-started active-set QP, stage grid cache); `mpc/step_N20_clarabel` the same step with
+//! Clarabel; `mpc/step_N20_clarabel_nocache` Clarabel with every stage computed on the fly (the
+//! step as it was before the own solver and the cache). The ratios are printed and stored.
 
 use std::hint::black_box;
 use std::time::Instant;
 
-use acrobot_control::mpc::{MpcSettings, MpcTracker};
+use acrobot_control::mpc::{MpcSettings, MpcTracker, QpBackend};
 use acrobot_control::reference::Reference;
 use acrobot_control::trajectory::ReferenceTrajectory;
 use acrobot_sim::{simulate_sampled, Integrator, Plant, SampledOptions, State};
@@ -63,7 +68,34 @@ fn main() {
             black_box(mpc.step(black_box(t), black_box(&x)))
         })
     });
+    let mut variant = |name: &str, qp: QpBackend, cache: bool| {
+        let mut m = MpcTracker::new(reference.clone(), MpcSettings { qp, ..settings.clone() }).expect("mpc");
+        m.set_grid_cache(cache);
+        let mut k = 0usize;
+        c.bench_function(name, |b| {
+            b.iter(|| {
+                let (t, x) = states[k % states.len()];
+                k += 1;
+                black_box(m.step(black_box(t), black_box(&x)))
+            })
+        });
+    };
+    variant("mpc/step_N20_clarabel", QpBackend::Clarabel, true);
+    variant("mpc/step_N20_clarabel_nocache", QpBackend::Clarabel, false);
     c.final_summary();
+    let own_crit = criterion_median_s("mpc_step_N20");
+    let clarabel_crit = criterion_median_s("mpc_step_N20_clarabel");
+    let nocache_crit = criterion_median_s("mpc_step_N20_clarabel_nocache");
+    let ratio = |a: Option<f64>, b: Option<f64>| a.zip(b).map(|(a, b)| a / b);
+    println!(
+        "mpc step N=20 criterion medians: own+cache {:?} ms, clarabel+cache {:?} ms, clarabel on the fly {:?} ms; \
+         clarabel/own {:.1?}×, clarabel-on-the-fly/own {:.1?}×",
+        own_crit.map(|v| v * 1e3),
+        clarabel_crit.map(|v| v * 1e3),
+        nocache_crit.map(|v| v * 1e3),
+        ratio(clarabel_crit, own_crit),
+        ratio(nocache_crit, own_crit)
+    );
 
     // Self-timed: every step of the run, 4 passes.
     let mut per = Vec::with_capacity(states.len() * 4);
@@ -98,7 +130,10 @@ fn main() {
     let peer_cpu = peer["cpu_time_s"]["median"].as_f64().expect("peer cpu");
     let ours_median = crit.map_or(median, |c| c.max(median));
     let result = json!({
-        "benchmark": "one LTV-MPC step (linearize + ZOH + condensed Clarabel QP), N = 20, h = 0.02 s, on the swing-up closed-loop states",
+        "benchmark": "one LTV-MPC step (stage grid cache + condensed QP, own solver), N = 20, h = 0.02 s, on the swing-up closed-loop states",
+        "backends_criterion_median_s": {"own_cache": own_crit, "clarabel_cache": clarabel_crit, "clarabel_on_the_fly": nocache_crit},
+        "ratio_clarabel_over_own": ratio(clarabel_crit, own_crit),
+        "ratio_clarabel_on_the_fly_over_own": ratio(nocache_crit, own_crit),
         "ours_median_s": ours_median,
         "ours_criterion_median_s": crit,
         "ours_self_timed": {"median_s": median, "p99_s": p99, "max_s": max, "steps": per.len(), "non_ok_steps": not_ok},

@@ -76,7 +76,17 @@ fn polished(p: &[f64], q: &[f64], lb: &[f64], ub: &[f64], x: &[f64]) -> Vec<f64>
     let hm = nalgebra::DMatrix::from_column_slice(n, n, p);
     let near = |v: f64, b: f64| (v - b).abs() <= 1e-5 * (1.0 + b.abs());
     // 0 free, −1 at lb, +1 at ub.
-    let mut side: Vec<i8> = (0..n).map(|i| if near(x[i], lb[i]) { -1 } else if near(x[i], ub[i]) { 1 } else { 0 }).collect();
+    let mut side: Vec<i8> = (0..n)
+        .map(|i| {
+            if near(x[i], lb[i]) {
+                -1
+            } else if near(x[i], ub[i]) {
+                1
+            } else {
+                0
+            }
+        })
+        .collect();
     let tol = 1e-11 * (1.0 + q.iter().fold(0.0f64, |m, v| m.max(v.abs())));
     let mut z = x.to_vec();
     for _round in 0..50 {
@@ -246,7 +256,9 @@ fn the_stage_grid_cache_equals_on_the_fly_stages() {
             }
             x = plant.step(t, &x, a.u, s.period).unwrap();
         }
-        eprintln!("{qp:?}: cache vs on the fly over 400 steps: max |Δu| {du:.2e}, rel ΔJ {dobj:.2e}, rel ΔQP {dqp:.2e}");
+        eprintln!(
+            "{qp:?}: cache vs on the fly over 400 steps: max |Δu| {du:.2e}, rel ΔJ {dobj:.2e}, rel ΔQP {dqp:.2e}"
+        );
         assert!(du <= 1e-12 && dobj <= 1e-12 && dqp <= 1e-12, "{qp:?}: {du:e} {dobj:e} {dqp:e}");
     }
     // Off the grid (t = 0.013 + i h): the cached tracker computes on the fly, so both agree exactly.
@@ -260,4 +272,3 @@ fn the_stage_grid_cache_equals_on_the_fly_stages() {
         assert_eq!(cached.step(t, &x).u, fly.step(t, &x).u, "off-grid t = {t}");
     }
 }
-

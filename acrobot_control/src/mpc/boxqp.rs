@@ -264,7 +264,11 @@ impl BoxQp {
     fn input_ok(&self) -> bool {
         let n = self.n;
         let finite = self.h.iter().chain(&self.g).all(|v| v.is_finite());
-        let bounds = self.lb.iter().zip(&self.ub).all(|(l, u)| !l.is_nan() && !u.is_nan() && l <= u && *l < f64::INFINITY && *u > f64::NEG_INFINITY);
+        let bounds = self
+            .lb
+            .iter()
+            .zip(&self.ub)
+            .all(|(l, u)| !l.is_nan() && !u.is_nan() && l <= u && *l < f64::INFINITY && *u > f64::NEG_INFINITY);
         if !(finite && bounds) {
             return false;
         }

@@ -76,7 +76,11 @@ impl std::str::FromStr for QpBackend {
 enum Solver {
     Own(BoxQp),
     /// Upper-triangular values of 2H (column j: rows 0..=j), b = [ub; −lb], and the solver.
-    Clarabel { p_vals: Vec<f64>, b: Vec<f64>, solver: Box<DefaultSolver<f64>> },
+    Clarabel {
+        p_vals: Vec<f64>,
+        b: Vec<f64>,
+        solver: Box<DefaultSolver<f64>>,
+    },
 }
 
 /// Preallocated buffers and the solver of the condensed QP.
@@ -301,7 +305,9 @@ impl CondensedQp {
     /// Change the iteration and time caps (used by tests to force failures).
     pub fn set_limits(&mut self, max_iter: u32, time_limit: f64) -> Result<(), MpcError> {
         match &mut self.solver {
-            Solver::Own(qp) => qp.set_settings(own_settings(max_iter, time_limit)).map_err(|e| MpcError::Solver(e.to_string())),
+            Solver::Own(qp) => {
+                qp.set_settings(own_settings(max_iter, time_limit)).map_err(|e| MpcError::Solver(e.to_string()))
+            }
             Solver::Clarabel { solver, .. } => {
                 let mut s = solver.settings().clone();
                 s.max_iter = max_iter;
