@@ -130,8 +130,11 @@ fn main() {
     let peer_cpu = peer["cpu_time_s"]["median"].as_f64().expect("peer cpu");
     let ours_median = crit.map_or(median, |c| c.max(median));
     let result = json!({
-        "benchmark": "one LTV-MPC step (stage grid cache + condensed QP, own solver), N = 20, h = 0.02 s, on the swing-up closed-loop states",
-        "backends_criterion_median_s": {"own_cache": own_crit, "clarabel_cache": clarabel_crit, "clarabel_on_the_fly": nocache_crit},
+        "benchmark": "one LTV-MPC step (stage grid cache + condensed QP, own solver), N = 20, h = 0.02 s, \
+                      on the swing-up closed-loop states",
+        "backends_criterion_median_s": {
+            "own_cache": own_crit, "clarabel_cache": clarabel_crit, "clarabel_on_the_fly": nocache_crit
+        },
         "ratio_clarabel_over_own": ratio(clarabel_crit, own_crit),
         "ratio_clarabel_on_the_fly_over_own": ratio(nocache_crit, own_crit),
         "ours_median_s": ours_median,

@@ -188,7 +188,8 @@ fn own_qp_solutions_equal_clarabel_on_the_swingup_qps() {
         x = plant.step(t, &x, c.u, h).unwrap();
     }
     eprintln!(
-        "{qps} MPC QPs: max |z_own − z_clarabel,polished| = {worst_z:.2e} (raw Clarabel 1e-12 tolerances: {worst_raw:.2e}), \
+        "{qps} MPC QPs: max |z_own − z_clarabel,polished| = {worst_z:.2e} \
+         (raw Clarabel 1e-12 tolerances: {worst_raw:.2e}), \
          max |J_own − J_clarabel| = {worst_obj:.2e}; \
          {with_active} with active bounds, {without_active} without; max {max_iter} active-set iterations"
     );
