@@ -520,7 +520,8 @@ fn cholesky_in_place(a: &mut [f64], m: usize, tiny: f64) -> bool {
             }
         }
         let d = a[j * m + j];
-        if !(d > tiny) {
+        // Also false for a NaN pivot.
+        if d.is_nan() || d <= tiny {
             return false;
         }
         let s = d.sqrt();

@@ -42,11 +42,13 @@
 //!
 //! **Stage grid cache.** Steps 1–4 depend only on τ_k, not on the measured state. When the step
 //! time is on the grid t_start + j h (to 1e-9 periods; the study's sampled loops call at t = i h),
-//! τ_k is taken as the grid time t_start + (j + k) h and the stage data (ū, A_d, B_d, d, x_ref) come
-//! from a table built once in [`MpcTracker::new`] for j = 0 … j_end + 1 (j_end: the reference's end;
-//! from j_end + 1 on, every τ ≥ t_end sees the held goal, so that entry stands for all later j). The
-//! table's entries are computed by the same function as the on-the-fly path, which is used for
-//! times off the grid or before t_start; the Riccati sweep reads its (A_d, B_d) from the table too.
+//! the stage data (ū, A_d, B_d, d, x_ref) of τ_k = t + k h come from a table built once in
+//! [`MpcTracker::new`] for j = 0 … j_end + 1 (j_end: the reference's end; from j_end + 1 on, every
+//! τ ≥ t_end sees the held goal, so that entry stands for all later j). The table is computed by
+//! the same functions as the on-the-fly path and keeps both one-sided values wherever an
+//! evaluation point sits on a knot of the reference (see [`grid`]), so a cached step equals the
+//! on-the-fly step to rounding (3.3e-13 in u measured along the swing-up). Times off the grid or
+//! before t_start are computed on the fly; the Riccati sweep reads its (A_d, B_d) from the table.
 //! The cache replaces, per step, 20 matrix exponentials, 20 RK4 defect flows and 40 reference
 //! evaluations (each up to 16 RK4 steps under the default `Flow` interpolation) by table reads.
 //!
@@ -120,7 +122,8 @@ pub struct MpcSettings {
     pub u_max: f64,
     /// Time cap of one QP solve [s].
     pub max_time_s: f64,
-    /// Iteration cap of one QP solve.
+    /// Iteration cap of one QP solve (interior-point iterations for Clarabel, subproblem
+    /// solves for the own solver).
     pub max_iter: u32,
     /// QP solver: `own` (warm-started active set, default) or `clarabel`.
     #[serde(default)]

@@ -22,12 +22,12 @@
 //! * **Own** ([`super::boxqp`]): the dense 2H and 2g are written into the warm-startable active-set
 //!   solver; the tracker passes the previous step's solution shifted by one period as the start.
 //! * **Clarabel**: solves min ½ zᵀ(2H)z + (2g)ᵀz subject to
-//! `b − A z ∈ ℝ₊^{2N}` with the fixed A = [I; −I] and b = [ub; −lb], i.e.
-//! lb_k ≤ du_k ≤ ub_k. P is stored as the dense upper triangle in CSC (column j
-//! holds rows 0..=j), so its sparsity pattern never changes and
-//! `update_P`/`update_q`/`update_b` overwrite values without allocating. The
-//! presolver and zero-dropping are disabled so updates are always accepted. Clarabel has no
-//! warm start (every solve begins at its own central point).
+//!   `b − A z ∈ ℝ₊^{2N}` with the fixed A = [I; −I] and b = [ub; −lb], i.e.
+//!   lb_k ≤ du_k ≤ ub_k. P is stored as the dense upper triangle in CSC (column j
+//!   holds rows 0..=j), so its sparsity pattern never changes and
+//!   `update_P`/`update_q`/`update_b` overwrite values without allocating. The
+//!   presolver and zero-dropping are disabled so updates are always accepted. Clarabel has no
+//!   warm start (every solve begins at its own central point).
 //!
 //! Both report through [`QpOutcome`] with the tracker's [`SolverStatus`].
 
@@ -74,7 +74,7 @@ impl std::str::FromStr for QpBackend {
 }
 
 enum Solver {
-    Own(BoxQp),
+    Own(Box<BoxQp>),
     /// Upper-triangular values of 2H (column j: rows 0..=j), b = [ub; −lb], and the solver.
     Clarabel {
         p_vals: Vec<f64>,
@@ -180,9 +180,9 @@ fn own_settings(max_iter: u32, time_limit: f64) -> BoxQpSettings {
 impl CondensedQp {
     pub fn new(n: usize, backend: QpBackend, max_iter: u32, time_limit: f64) -> Result<Self, MpcError> {
         let solver = match backend {
-            QpBackend::Own => Solver::Own(
+            QpBackend::Own => Solver::Own(Box::new(
                 BoxQp::new(n, own_settings(max_iter, time_limit)).map_err(|e| MpcError::Solver(e.to_string()))?,
-            ),
+            )),
             QpBackend::Clarabel => clarabel_solver(n, max_iter, time_limit)?,
         };
         let mut hd = vec![0.0; n * n];
