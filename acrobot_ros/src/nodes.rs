@@ -20,7 +20,7 @@ use std::str::FromStr;
 
 use acrobot_control::hybrid::{switch_level, Mode, Switcher, SwitcherSettings};
 use acrobot_control::lqr::{diag_q, LqrController};
-use acrobot_control::mpc::{MpcSettings, MpcTracker, Terminal};
+use acrobot_control::mpc::{MpcSettings, MpcTracker, QpBackend, Terminal};
 use acrobot_control::reference::Reference;
 use acrobot_control::trajectory::ReferenceTrajectory;
 use acrobot_rl::PolicyController;
@@ -153,6 +153,8 @@ pub struct MpcNodeParams {
     /// Time cap of one QP solve [s] (raise it for bit-reproducible lockstep runs on a busy machine).
     pub max_time_s: f64,
     pub max_iter: u32,
+    /// The QP solver: `own` (the warm-started box QP, `acrobot_control::mpc::boxqp`) or `clarabel`.
+    pub qp: QpBackend,
 }
 
 impl Default for MpcNodeParams {
@@ -167,6 +169,7 @@ impl Default for MpcNodeParams {
             u_max: d.u_max,
             max_time_s: d.max_time_s,
             max_iter: d.max_iter,
+            qp: d.qp,
         }
     }
 }
@@ -197,6 +200,7 @@ impl MpcNodeParams {
             u_max: self.u_max,
             max_time_s: self.max_time_s,
             max_iter: self.max_iter,
+            qp: self.qp,
         };
         s.validate().map_err(|e| bad(node, e))?;
         MpcTracker::new(reference, s).map_err(|e| bad(node, e))

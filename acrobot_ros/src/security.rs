@@ -39,7 +39,9 @@
 //! Security: unknown element" and the participant fails, and the wheel ships no
 //! `libdds_security_{auth,ac,crypto}` plugins, so no Cyclone peer can read our secured topics.
 
-use std::path::{Path, PathBuf};
+#[cfg(feature = "security")]
+use std::path::Path;
+use std::path::PathBuf;
 
 use crate::error::{Result, RosError};
 
