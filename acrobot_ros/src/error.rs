@@ -30,6 +30,9 @@ pub enum RosError {
     /// Invalid node settings.
     #[error("invalid settings for node {node}: {reason}")]
     Settings { node: String, reason: String },
+    /// A policy file that cannot drive the node (missing, corrupt, mismatched, wrong period).
+    #[error("policy {path}: {reason}")]
+    Policy { path: String, reason: String },
     /// A scenario or parameter file could not be read or parsed.
     #[error("cannot read {path}: {reason}")]
     File { path: String, reason: String },

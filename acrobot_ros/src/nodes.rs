@@ -320,24 +320,18 @@ impl RlNodeParams {
     /// ([`acrobot_rl::Policy::load`]), a discrete-action policy, or a period different from the policy's
     /// control period is refused before the node starts.
     pub fn load(&self, node: &str, period: f64) -> Result<PolicyController> {
-        let c = PolicyController::load(Path::new(&self.policy), self.mode(node)?)
-            .map_err(|e| RosError::File { path: self.policy.clone(), reason: e.to_string() })?;
+        let policy_err = |reason: String| RosError::Policy { path: self.policy.clone(), reason };
+        let c =
+            PolicyController::load(Path::new(&self.policy), self.mode(node)?).map_err(|e| policy_err(e.to_string()))?;
         let task = &c.policy().task;
         if !task.is_continuous() {
-            return Err(bad(
-                node,
-                format!("policy {} has a discrete action space; the node needs a torque policy", self.policy),
-            ));
+            return Err(policy_err("a discrete action space; the node needs a torque policy".into()));
         }
         let dt = task.acrobot.dt;
         if (dt - period).abs() > 1e-9 {
-            return Err(bad(
-                node,
-                format!(
-                    "policy {} was trained at a control period of {dt} s but the node runs at {period} s",
-                    self.policy
-                ),
-            ));
+            return Err(policy_err(format!(
+                "trained at a control period of {dt} s but node {node} runs at {period} s"
+            )));
         }
         Ok(c)
     }
