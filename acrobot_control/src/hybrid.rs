@@ -154,6 +154,17 @@ impl Switcher {
     pub fn settings(&self) -> &SwitcherSettings {
         &self.settings
     }
+    /// Change the inner switching level c_in between two decisions (a live parameter); the
+    /// outer level keeps its ratio to c_in (c_out = c_in · c_out,old / c_in,old), the mode and the
+    /// event history are kept. Invalid levels leave the switcher unchanged.
+    pub fn set_enter_level(&mut self, enter_level: f64) -> Result<(), HybridError> {
+        let mut s = self.settings.clone();
+        s.exit_level = enter_level * (s.exit_level / s.enter_level);
+        s.enter_level = enter_level;
+        s.validate()?;
+        self.settings = s;
+        Ok(())
+    }
     pub fn mode(&self) -> Mode {
         self.mode
     }

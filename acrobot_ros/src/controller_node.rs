@@ -28,6 +28,7 @@ use crate::error::{Result, RosError};
 use crate::names;
 use crate::node::LogLevel;
 use crate::node::{parameters_of, RosNode};
+use crate::params::{LiveController, NoLive, ParamSpec};
 use crate::qos;
 use crate::settings::{finite_pos, Timing};
 use crate::stamp::lockstep_time;
@@ -129,15 +130,35 @@ pub fn status_message(
     }
 }
 
-/// Run `controller` as node `node_name` until SIGINT/SIGTERM (or `idle_exit`).
+/// Run `controller` as node `node_name` until SIGINT/SIGTERM (or `idle_exit`); its parameters are
+/// the settings, all read-only.
 pub fn run_controller_node(
     node_name: &str,
     controller: &mut dyn Controller,
     settings: &ControllerNodeSettings,
 ) -> Result<ControllerNodeStats> {
+    run_live_controller_node(node_name, &mut NoLive(controller), settings, controller_spec(settings))
+}
+
+/// The parameters of a controller node's settings (all read-only); declare the controller's own
+/// parameters on it and make the live ones live ([`ParamSpec::declare`], [`ParamSpec::live`]).
+pub fn controller_spec(settings: &ControllerNodeSettings) -> ParamSpec {
+    ParamSpec::new(parameters_of(settings))
+}
+
+/// [`run_controller_node`] with live parameters: `spec` holds every parameter of the node and its
+/// rules; an accepted set reaches `controller.set_parameters` between two periods (before the next
+/// state is taken), never while `control` runs. A lockstep re-send of a state answered before the
+/// change is still answered from the cache (the same answer).
+pub fn run_live_controller_node(
+    node_name: &str,
+    controller: &mut dyn LiveController,
+    settings: &ControllerNodeSettings,
+    spec: ParamSpec,
+) -> Result<ControllerNodeStats> {
     settings.validate()?;
     let (effort_topic, status_topic) = settings.topics(node_name);
-    let mut node = RosNode::new(node_name, "/", parameters_of(settings))?;
+    let (mut node, inbox) = RosNode::with_parameters(node_name, "/", spec)?;
     let state_sub = node.subscription::<JointState>(&settings.state_topic, qos::state_reader())?;
     let effort_pub = node.publisher::<Float64>(&effort_topic, qos::command())?;
     let status_pub = node.publisher::<ControllerStatus>(&status_topic, qos::command())?;
@@ -150,6 +171,9 @@ pub fn run_controller_node(
     let mut last_state = Instant::now();
     let label = node_name.to_string();
     while !node.shutdown_requested() {
+        for line in inbox.apply(controller) {
+            node.log(LogLevel::Info, line);
+        }
         let js = match state_sub.recv_timeout(Duration::from_millis(100)) {
             Ok(Some(js)) => js,
             Ok(None) => {

@@ -58,6 +58,7 @@ pub mod keystore;
 pub mod launch;
 pub mod names;
 pub mod node;
+pub mod params;
 pub mod qos;
 pub mod raw;
 pub mod security;

@@ -1,5 +1,5 @@
 //! The common part of every node process: the ros2-client `Node` with its
-//! parameters declared, log lines on stderr and `/rosout` ([`RosNode::log`]), typed publishers/subscriptions with explicit QoS, the
+//! parameters served by [`crate::params`] (rules, live changes, the rmw_cyclonedds request header), log lines on stderr and `/rosout` ([`RosNode::log`]), typed publishers/subscriptions with explicit QoS, the
 //! parameter-service spinner, and SIGINT/SIGTERM → a shutdown flag.
 //!
 //! Type hashes: rmw_cyclonedds / rmw_fastrtps announce each endpoint's RIHS01 type hash as
@@ -25,6 +25,7 @@ use ros2_client::{Context, NodeName, NodeOptions, ParameterValue, Publisher, Qos
 use crate::env::{context, DdsEnv};
 use crate::error::{Result, RosError};
 use crate::names;
+use crate::params::{ParamInbox, ParamServer, ParamSpec};
 
 /// A settings struct turned into ROS parameters (`a.b` for nested tables).
 pub fn parameters_of(settings: &impl serde::Serialize) -> Vec<(String, ParameterValue)> {
@@ -70,23 +71,34 @@ pub struct RosNode {
     pub node: ros2_client::Node,
     name: String,
     shutdown: Arc<AtomicBool>,
+    // Declared last: dropped (its thread stopped) before the node.
+    _params: Option<ParamServer>,
 }
 
 impl RosNode {
     /// Open the participant (netns guard, ROS env vars), create node `name` in
-    /// `namespace` with `params` declared, start its spinner (parameter services,
-    /// graph events) on a thread, and install SIGINT/SIGTERM handlers.
+    /// `namespace` with `params` declared **read-only** (see [`crate::params::default_reason`]), start its
+    /// spinner (graph events) and its parameter services on threads, and install SIGINT/SIGTERM handlers.
     pub fn new(name: &str, namespace: &str, params: Vec<(String, ParameterValue)>) -> Result<Self> {
+        Ok(Self::with_parameters(name, namespace, ParamSpec::new(params))?.0)
+    }
+
+    /// [`Self::new`] with the node's parameter rules: the returned [`ParamInbox`] delivers the
+    /// live sets to the node loop (call [`ParamInbox::apply`] between periods).
+    pub fn with_parameters(name: &str, namespace: &str, spec: ParamSpec) -> Result<(Self, ParamInbox)> {
         let env = DdsEnv::from_env()?;
         let ctx = context(&env)?;
         let node_name = NodeName::new(namespace, name)
             .map_err(|e| RosError::Settings { node: name.into(), reason: format!("bad node name: {e:?}") })?;
-        let mut opts = NodeOptions::new().enable_rosout(true).start_parameter_services(true);
-        for (k, v) in params {
-            opts = opts.declare_parameter(&k, v);
-        }
+        // ros2-client's own services use the Enhanced mapping only; crate::params serves them instead.
+        let opts = NodeOptions::new().enable_rosout(true).start_parameter_services(false);
         let mut node =
             ctx.new_node(node_name, opts).map_err(|e| RosError::create(format!("node {name}"), format!("{e:?}")))?;
+        let shutdown = Arc::new(AtomicBool::new(false));
+        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+            signal_hook::flag::register(sig, Arc::clone(&shutdown)).map_err(RosError::Io)?;
+        }
+        let (server, inbox) = ParamServer::start(&ctx, &mut node, spec, Arc::clone(&shutdown))?;
         let spinner = node.spinner().map_err(|e| RosError::create("spinner", e))?;
         std::thread::Builder::new()
             .name(format!("{name}-spin"))
@@ -94,11 +106,7 @@ impl RosNode {
                 let _ = smol::block_on(spinner.spin());
             })
             .map_err(RosError::Io)?;
-        let shutdown = Arc::new(AtomicBool::new(false));
-        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-            signal_hook::flag::register(sig, Arc::clone(&shutdown)).map_err(RosError::Io)?;
-        }
-        Ok(Self { ctx, node, name: name.to_string(), shutdown })
+        Ok((Self { ctx, node, name: name.to_string(), shutdown, _params: Some(server) }, inbox))
     }
 
     /// Log one line: on stderr as `[name] msg`, and as `rcl_interfaces/msg/Log` on `/rosout`

@@ -34,6 +34,8 @@ use crate::error::{Result, RosError};
 use crate::names;
 use crate::node::LogLevel;
 use crate::node::{parameters_of, RosNode};
+use crate::params::{LiveParameters, ParamSpec};
+use ros2_client::ParameterValue;
 use crate::qos;
 use crate::settings::{finite_pos, Timing};
 use crate::stamp::lockstep_time;
@@ -53,6 +55,18 @@ pub trait ModeLogic: Send {
     fn decide(&mut self, t: f64, x: &State, available: &[bool]) -> Decision;
     /// Mode switches so far and the time of the last one.
     fn switches(&self) -> (u32, Option<f64>);
+    /// The live-parameter hook ([`crate::params::LiveParameters`]), called between two decisions.
+    fn set_parameters(&mut self, _changes: &[(String, ParameterValue)]) -> std::result::Result<(), String> {
+        Err("this switching rule has no live parameters".into())
+    }
+}
+
+struct LogicParams<'a>(&'a mut dyn ModeLogic);
+
+impl LiveParameters for LogicParams<'_> {
+    fn set_parameters(&mut self, changes: &[(String, ParameterValue)]) -> std::result::Result<(), String> {
+        self.0.set_parameters(changes)
+    }
 }
 
 /// Switcher settings (node parameters).
@@ -157,14 +171,25 @@ fn unavailable_reason(latest: Option<&ControllerStatus>, t: f64, stale_after: f6
     }
 }
 
-/// Run the switcher with `logic` until SIGINT/SIGTERM.
+/// Run the switcher with `logic` until SIGINT/SIGTERM; its parameters are the settings, all read-only.
 pub fn run_switcher_node(
     node_name: &str,
     logic: &mut dyn ModeLogic,
     settings: &SwitcherNodeSettings,
 ) -> Result<SwitcherStats> {
+    run_live_switcher_node(node_name, logic, settings, ParamSpec::new(parameters_of(settings)))
+}
+
+/// [`run_switcher_node`] with the node's parameter rules `spec`: accepted live sets reach
+/// [`ModeLogic::set_parameters`] between two decisions.
+pub fn run_live_switcher_node(
+    node_name: &str,
+    logic: &mut dyn ModeLogic,
+    settings: &SwitcherNodeSettings,
+    spec: ParamSpec,
+) -> Result<SwitcherStats> {
     settings.validate()?;
-    let mut node = RosNode::new(node_name, "/", parameters_of(settings))?;
+    let (mut node, inbox) = RosNode::with_parameters(node_name, "/", spec)?;
     let state_sub = node.subscription::<JointState>(&settings.state_topic, qos::state_reader())?;
     let topics = settings.status_topics();
     let mut cand_subs = Vec::new();
@@ -200,6 +225,9 @@ pub fn run_switcher_node(
         }
     };
     while !node.shutdown_requested() {
+        for line in inbox.apply(&mut LogicParams(&mut *logic)) {
+            node.log(LogLevel::Info, line);
+        }
         let js = match state_sub.recv_timeout(Duration::from_millis(100)) {
             Ok(Some(js)) => js,
             Ok(None) => {

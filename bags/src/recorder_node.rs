@@ -247,8 +247,10 @@ pub fn run_recorder_node(node_name: &str, p: &RecorderNodeParams) -> BagResult<R
         path: dir.clone(),
         source: std::io::Error::other(format!("DDS: {e}")),
     };
-    let env = acrobot_ros::env::DdsEnv::from_env().map_err(dds)?;
-    let ctx = acrobot_ros::env::context(&env).map_err(dds)?;
+    // A ROS node (parameter services, /rosout, ros_discovery_info) on the participant the raw readers use;
+    // every parameter is read-only (the topics and the bag are fixed when the bag is opened).
+    let node = acrobot_ros::node::RosNode::new(node_name, "/", acrobot_ros::node::parameters_of(p)).map_err(dds)?;
+    let ctx = node.ctx.clone();
     let subs = p
         .topics
         .iter()

@@ -17,10 +17,12 @@ use acrobot_control::lqr::{diag_q, LqrController};
 use acrobot_control::mpc::{MpcSettings, MpcTracker, Terminal};
 use acrobot_control::reference::Reference;
 use acrobot_control::trajectory::ReferenceTrajectory;
-use acrobot_ros::controller_node::{run_controller_node, ControllerNodeSettings};
+use acrobot_ros::controller_node::{controller_spec, run_live_controller_node, ControllerNodeSettings};
+use acrobot_ros::node::parameters_of;
+use acrobot_ros::params::{self, LiveParameters, ParamSpec, ParameterValue, Rebuild};
 use acrobot_ros::settings::{from_table, load_table, split_keys};
 use acrobot_ros::simulator::{run_simulator, SimulatorSettings};
-use acrobot_ros::switcher_node::{run_switcher_node, Decision, ModeLogic, SwitcherNodeSettings};
+use acrobot_ros::switcher_node::{run_live_switcher_node, Decision, ModeLogic, SwitcherNodeSettings};
 use acrobot_sim::{AcrobotParams, State};
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
@@ -189,6 +191,9 @@ impl ModeLogic for HybridLogic {
     fn switches(&self) -> (u32, Option<f64>) {
         (self.0.events().len() as u32, self.0.events().last().map(|e| e.t))
     }
+    fn set_parameters(&mut self, changes: &[(String, ParameterValue)]) -> Result<(), String> {
+        LiveParameters::set_parameters(&mut self.0, changes)
+    }
 }
 
 /// `constant` node: u(t, x) = value (may be `nan` or `inf` in TOML, for fault tests).
@@ -213,16 +218,25 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         "lqr" => {
             let node: ControllerNodeSettings = from_table(&name, split_keys::<ControllerNodeSettings>(&mut table))?;
             let p: LqrNodeParams = from_table(&name, table)?;
-            let q = diag_q(&p.q).context("lqr q")?;
-            let mut c = LqrController::upright(&p.params, &q, p.r, Some(p.u_max)).context("lqr design")?;
-            let st = run_controller_node(&name, &mut c, &node)?;
+            let design = |p: &LqrNodeParams| -> anyhow::Result<LqrController> {
+                let q = diag_q(&p.q).context("lqr q")?;
+                LqrController::upright(&p.params, &q, p.r, Some(p.u_max)).context("lqr design")
+            };
+            // Live q, r, u_max: the same design from the changed table (acrobot_ros::params::lqr_rules).
+            let spec = params::lqr_rules(controller_spec(&node).declare(parameters_of(&p)))?;
+            let n = name.clone();
+            let mut c = Rebuild::new(design(&p)?, toml::Table::try_from(&p)?, move |t: &toml::Table| {
+                design(&from_table(&n, t.clone()).map_err(|e| e.to_string())?).map_err(|e| format!("{e:#}"))
+            });
+            let st = run_live_controller_node(&name, &mut c, &node, spec)?;
             json!({"node": name, "kind": kind, "stats": st})
         }
         "mpc" => {
             let node: ControllerNodeSettings = from_table(&name, split_keys::<ControllerNodeSettings>(&mut table))?;
             let p: MpcNodeParams = from_table(&name, table)?;
             let mut c = p.build(node.period)?;
-            let st = run_controller_node(&name, &mut c, &node)?;
+            let spec = params::mpc_rules(controller_spec(&node).declare(parameters_of(&p)))?;
+            let st = run_live_controller_node(&name, &mut c, &node, spec)?;
             json!({"node": name, "kind": kind, "stats": st})
         }
         "hybrid" => {
@@ -235,8 +249,11 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             );
             let sw = p.switcher(node.period, node.u_max)?;
             eprintln!("[{name}] switching level c_in = {}", sw.enter_level);
+            // Declared: the level in use (estimated when enter_level = 0).
+            let declared = HybridNodeParams { enter_level: sw.enter_level, ..p };
+            let spec = ParamSpec::new(parameters_of(&node)).declare(parameters_of(&declared));
             let mut logic = HybridLogic(Switcher::new(sw)?);
-            let st = run_switcher_node(&name, &mut logic, &node)?;
+            let st = run_live_switcher_node(&name, &mut logic, &node, params::hybrid_rules(spec)?)?;
             json!({"node": name, "kind": kind, "stats": st})
         }
         "constant" => {
@@ -244,7 +261,8 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             let p: ConstantNodeParams = from_table(&name, table)?;
             // Bypass FnController's finiteness check on purpose: this node exists to send what it is told.
             let mut c = RawConstant { u: p.value };
-            let st = run_controller_node(&name, &mut c, &node)?;
+            let spec = params::constant_rules(controller_spec(&node).declare(parameters_of(&p)))?;
+            let st = run_live_controller_node(&name, &mut c, &node, spec)?;
             json!({"node": name, "kind": kind, "stats": st})
         }
         "recorder" => {
@@ -272,5 +290,17 @@ impl acrobot_sim::Controller for RawConstant {
     }
     fn name(&self) -> &str {
         "constant"
+    }
+}
+
+impl LiveParameters for RawConstant {
+    fn set_parameters(&mut self, changes: &[(String, ParameterValue)]) -> Result<(), String> {
+        for (k, v) in changes {
+            match (k.as_str(), v) {
+                ("value", ParameterValue::Double(u)) => self.u = *u,
+                _ => return Err(format!("`{k}` is not a live parameter of the constant node")),
+            }
+        }
+        Ok(())
     }
 }

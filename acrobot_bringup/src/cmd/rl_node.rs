@@ -12,7 +12,7 @@
 use std::path::Path;
 
 use acrobot_rl::PolicyController;
-use acrobot_ros::controller_node::{run_controller_node, ControllerNodeSettings};
+use acrobot_ros::controller_node::{controller_spec, run_live_controller_node, ControllerNodeSettings};
 use acrobot_ros::settings::{from_table, split_keys};
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
@@ -73,6 +73,8 @@ pub fn run(name: &str, mut table: toml::Table) -> anyhow::Result<Value> {
         node.status_topic = format!("/rl/{label}/status");
     }
     let mut c = load_policy(&p, node.period)?;
-    let st = run_controller_node(name, &mut c, &node)?;
+    // Every parameter read-only (acrobot_ros::params::rl_rules gives the reasons).
+    let spec = acrobot_ros::params::rl_rules(controller_spec(&node).declare(acrobot_ros::node::parameters_of(&p)));
+    let st = run_live_controller_node(name, &mut acrobot_ros::params::NoLive(&mut c), &node, spec)?;
     Ok(json!({"node": name, "kind": "rl", "policy": p.policy, "stats": st}))
 }

@@ -354,6 +354,17 @@ impl MpcTracker {
         self.qp.set_limits(max_iter, max_time_s)
     }
 
+    /// Change the torque limit between two steps (a live `u_max` parameter): the next step's
+    /// bounds are −u_max − ū_k ≤ du_k ≤ u_max − ū_k and its output is clamped to ±u_max; the
+    /// plan of the last solve is kept as it is (the next solve starts from the new bounds).
+    pub fn set_u_max(&mut self, u_max: f64) -> Result<(), MpcError> {
+        if !(u_max.is_finite() && u_max > 0.0) {
+            return Err(MpcError::InvalidSettings(format!("u_max = {u_max} must be finite and > 0")));
+        }
+        self.settings.u_max = u_max;
+        Ok(())
+    }
+
     /// One MPC step at time t from the measured state x.
     pub fn step(&mut self, t: f64, x: &State) -> Control {
         let start = Instant::now();
