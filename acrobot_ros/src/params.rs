@@ -338,7 +338,7 @@ impl ParamSpec {
             Rule::Live(check) => {
                 if std::mem::discriminant(&e.value) != std::mem::discriminant(value) {
                     return Err(format!(
-                        "wrong type: `{name}` is a {}, got a {} (write doubles with a decimal point, e.g. 2.0)",
+                        "wrong type: `{name}` is of type {}, got type {} (doubles need a decimal point: 2.0, not 2)",
                         type_name(&e.value),
                         type_name(value)
                     ));
