@@ -10,7 +10,7 @@ serdata.hpp `cdds_request_header_t {uint64_t guid; int64_t seq;}` serialized bef
 fields, in the same CDR stream): guid = this client's id, seq = 1, 2, 3, ...; a reply belongs to a
 request when its header echoes both.
 
-stdin: {"ops": [op...], "states": bool}. Ops, run in order:
+stdin: {"ops": [op...], "states": bool (subscribe rt/joint_states from the start)}. Ops, run in order:
   {"op": "wait", "node": N}                        wait until N's parameter services are matched
   {"op": "list", "node": N, "prefixes": [], "depth": 0}
   {"op": "get", "node": N, "names": [...]}
@@ -20,7 +20,9 @@ stdin: {"ops": [op...], "states": bool}. Ops, run in order:
   {"op": "atomic", "node": N, "parameters": [...]}
   {"op": "probe", "topic": T, "effort_topic": E, "k": k, "x": [4], "period": h}
         publish one JointState stamped k*h with state x on T, return the next Float64 on E
-  {"op": "wait_states", "n": n}                    wait until n JointStates arrived (with "states")
+  {"op": "subscribe_states"}                       subscribe rt/joint_states now (a lockstep simulator
+                                                   waiting for this reader starts its run)
+  {"op": "wait_states", "n": n}                    wait until n JointStates arrived
   {"op": "sleep", "s": s}
 Every op's result carries "states_before"/"states_after": how many /joint_states had arrived.
 Background: every rcl_interfaces/msg/ParameterEvent on rt/parameter_events; with "states", every
@@ -369,10 +371,15 @@ def main():
     reliable = Policy.Reliability.Reliable(duration(seconds=1))
     ev_reader = DataReader(dp, Topic(dp, "rt/parameter_events", ParameterEvent),
                            qos=Qos(reliable, Policy.Durability.Volatile, Policy.History.KeepLast(1000)))
-    js_reader = None
-    if plan.get("states"):
-        js_reader = DataReader(dp, Topic(dp, "rt/joint_states", JointState),
+    js = [None]
+
+    def subscribe_states():
+        if js[0] is None:
+            js[0] = DataReader(dp, Topic(dp, "rt/joint_states", JointState),
                                qos=Qos(reliable, Policy.Durability.Volatile, Policy.History.KeepLast(5000)))
+
+    if plan.get("states"):
+        subscribe_states()
     guid = int.from_bytes(os.urandom(8), "little") >> 1
     clients, probes, events, states, out = {}, {}, [], [], []
     seq = [0]
@@ -384,8 +391,8 @@ def main():
                                "new": [{"name": p.name, **from_value(p.value)} for p in e.new_parameters],
                                "changed": [{"name": p.name, **from_value(p.value)} for p in e.changed_parameters],
                                "deleted": [p.name for p in e.deleted_parameters]})
-        if js_reader is not None:
-            for s in js_reader.take(N=5000):
+        if js[0] is not None:
+            for s in js[0].take(N=5000):
                 if isinstance(s, JointState):
                     states.append({"sec": s.header.stamp.sec, "nanosec": s.header.stamp.nanosec,
                                    "effort": [num(x) for x in s.effort]})
@@ -473,6 +480,8 @@ def main():
                 if got is None:
                     raise RuntimeError("no effort answered the probe")
                 res["effort"] = num(got)
+            elif kind == "subscribe_states":
+                subscribe_states()
             elif kind == "wait_states":
                 t0 = time.monotonic()
                 while len(states) < op["n"] and time.monotonic() - t0 < op.get("timeout", 60.0):

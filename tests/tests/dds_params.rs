@@ -338,12 +338,18 @@ fn refused_sets_during_a_lockstep_run_leave_it_bit_identical() {
     );
     let bad = json!([dbl("u_max", json!("nan")), json!({"name": "u_max", "type": "integer", "value": 1}),
                      dbl("u_max", json!(-2.0)), dbl("period", json!(0.01)), dbl("nope", json!(1.0))]);
-    let mut ops = vec![json!({"op": "wait", "node": "lqr"}), json!({"op": "wait_states", "n": 1})];
+    // The simulator waits for two readers of /joint_states: the LQR and, once its services are
+    // matched, this client — so the run starts when the client is ready to send.
+    let mut ops = vec![
+        json!({"op": "wait", "node": "lqr"}),
+        json!({"op": "subscribe_states"}),
+        json!({"op": "wait_states", "n": 1}),
+    ];
     for _ in 0..8 {
         ops.push(json!({"op": "set", "node": "lqr", "parameters": bad}));
     }
-    ops.push(json!({"op": "wait_states", "n": 1501, "timeout": 120.0}));
-    let out = peer(domain, &json!({"ops": ops, "states": true}));
+    ops.push(json!({"op": "wait_states", "n": 1501, "timeout": 60.0}));
+    let out = peer(domain, &json!({"ops": ops}));
     let status = wait_child(&mut sim, Duration::from_secs(120), "simulator");
     assert!(status.success(), "simulator failed: {}", read_log(&dir, "simulator"));
     stop_child(&mut lqr);
@@ -352,12 +358,12 @@ fn refused_sets_during_a_lockstep_run_leave_it_bit_identical() {
     let n_states = out["joint_states"].as_array().unwrap().len();
     assert_eq!(run.t.len(), 1501);
     // The refusals happened while the run went on.
-    let during = ops[2..10]
+    let during = ops[3..11]
         .iter()
         .filter(|o| o["states_before"].as_u64().unwrap() >= 1 && (o["states_after"].as_u64().unwrap() as usize) < n_states)
         .count();
     assert!(during >= 1, "no set landed during the run: {ops:?}");
-    for o in &ops[2..10] {
+    for o in &ops[3..11] {
         assert!(results(o).iter().all(|(ok, _)| !ok), "{o}");
     }
     assert!(out["events"].as_array().unwrap().is_empty());
