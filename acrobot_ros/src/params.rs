@@ -206,7 +206,11 @@ impl Check {
     pub fn text(&self) -> String {
         match self {
             Check::Double { min, min_inclusive, max } => {
-                let lo = if min.is_finite() { format!("{} {min}", if *min_inclusive { ">=" } else { ">" }) } else { "".into() };
+                let lo = if min.is_finite() {
+                    format!("{} {min}", if *min_inclusive { ">=" } else { ">" })
+                } else {
+                    "".into()
+                };
                 let hi = if max.is_finite() { format!("<= {max}") } else { "".into() };
                 let parts: Vec<String> = ["finite".to_string(), lo, hi].into_iter().filter(|s| !s.is_empty()).collect();
                 parts.join(", ")
@@ -498,9 +502,7 @@ impl<C: Controller, F: Send> Controller for Rebuild<C, F> {
     }
 }
 
-impl<C: Controller, F: FnMut(&toml::Table) -> std::result::Result<C, String>> LiveParameters
-    for Rebuild<C, F>
-{
+impl<C: Controller, F: FnMut(&toml::Table) -> std::result::Result<C, String>> LiveParameters for Rebuild<C, F> {
     fn set_parameters(&mut self, changes: &[(String, ParameterValue)]) -> std::result::Result<(), String> {
         let mut t = self.table.clone();
         for (name, v) in changes {
@@ -557,7 +559,8 @@ impl LiveParameters for acrobot_control::hybrid::Switcher {
 /// redesigned by the same CARE solve as at start; `u_max` is the clamp |u| ≤ u_max), the plant
 /// model `params.*` read-only.
 pub fn lqr_rules(spec: ParamSpec) -> Result<ParamSpec> {
-    Ok(spec.live("q", Check::nonneg_array(4), "Q = diag(q); K is redesigned (CARE) for the next period")?
+    Ok(spec
+        .live("q", Check::nonneg_array(4), "Q = diag(q); K is redesigned (CARE) for the next period")?
         .live("r", Check::POSITIVE, "R; K is redesigned (CARE) for the next period")?
         .live("u_max", Check::POSITIVE, "torque limit: |u| <= u_max from the next period")?
         .read_only("params", "the LQR's plant model is fixed for a run (restart with --set params.<name>=...)"))
@@ -568,7 +571,8 @@ pub fn lqr_rules(spec: ParamSpec) -> Result<ParamSpec> {
 /// cost read-only (the condensed QP and the terminal Riccati sweep are built for them at start).
 pub fn mpc_rules(spec: ParamSpec) -> Result<ParamSpec> {
     let why = "the condensed QP and the terminal Riccati sweep along the reference are built for it at start";
-    Ok(spec.live("u_max", Check::POSITIVE, "torque limit of the next QP and its clamp")?
+    Ok(spec
+        .live("u_max", Check::POSITIVE, "torque limit of the next QP and its clamp")?
         .live("max_time_s", Check::POSITIVE, "time cap of the next QP solves [s]")?
         .live("max_iter", Check::Integer { min: 1, max: 100_000 }, "iteration cap of the next QP solves")?
         .read_only("trajectory", why)
@@ -583,7 +587,8 @@ pub fn mpc_rules(spec: ParamSpec) -> Result<ParamSpec> {
 /// LQR design and the basin estimate read-only.
 pub fn hybrid_rules(spec: ParamSpec) -> Result<ParamSpec> {
     let why = "S and the estimated switching level come from this LQR design at start";
-    Ok(spec.live("enter_level", Check::POSITIVE, "switching level c_in of the next decision (c_out keeps its ratio)")?
+    Ok(spec
+        .live("enter_level", Check::POSITIVE, "switching level c_in of the next decision (c_out keeps its ratio)")?
         .read_only("u_max", "the switching level was estimated from the basin of the LQR saturated at this u_max")
         .read_only("lqr_q", why)
         .read_only("lqr_r", why)
@@ -753,7 +758,7 @@ fn serve(s: &Servers, sh: &Shared, stop: &AtomicBool, shutdown: &AtomicBool) {
     let mut errors = 0u64;
     let mut report = |what: &str, e: String| {
         errors += 1;
-        if errors <= 5 || errors % 100 == 0 {
+        if errors <= 5 || errors.is_multiple_of(100) {
             eprintln!("[{}] parameter service {what}: {e} ({errors} so far)", sh.label);
         }
     };
@@ -813,11 +818,8 @@ fn serve(s: &Servers, sh: &Shared, stop: &AtomicBool, shutdown: &AtomicBool) {
             Ok(Some((id, req))) => {
                 busy = true;
                 // rclcpp's set_parameters: each parameter on its own, one result each.
-                let results = req
-                    .parameters
-                    .into_iter()
-                    .map(|p| set_many(sh, vec![(p.name, p.value.into())]).into())
-                    .collect();
+                let results =
+                    req.parameters.into_iter().map(|p| set_many(sh, vec![(p.name, p.value.into())]).into()).collect();
                 if let Err(e) = s.set.send_response(id, rcl::SetParametersResponse { results }) {
                     report("set reply", format!("{e:?}"));
                 }

@@ -35,10 +35,10 @@ use crate::names;
 use crate::node::LogLevel;
 use crate::node::{parameters_of, RosNode};
 use crate::params::{LiveParameters, ParamSpec};
-use ros2_client::ParameterValue;
 use crate::qos;
 use crate::settings::{finite_pos, Timing};
 use crate::stamp::lockstep_time;
+use ros2_client::ParameterValue;
 
 /// The decision a switching rule makes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

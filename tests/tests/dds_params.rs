@@ -276,8 +276,18 @@ fn live_lqr_parameters_change_the_torque() {
     let r = results(&ops[3]);
     assert_eq!(r.len(), 10);
     assert!(r.iter().all(|(ok, _)| !ok), "{r:?}");
-    let expect =
-        ["read-only: `period`", "finite", "wrong type", "wrong type", "out of range", "out of range", "3 entries", "finite", "unknown parameter", "read-only: `params.m1`"];
+    let expect = [
+        "read-only: `period`",
+        "finite",
+        "wrong type",
+        "wrong type",
+        "out of range",
+        "out of range",
+        "3 entries",
+        "finite",
+        "unknown parameter",
+        "read-only: `params.m1`",
+    ];
     for ((_, reason), want) in r.iter().zip(expect) {
         assert!(reason.contains(want), "reason `{reason}` should say `{want}`");
     }
@@ -289,15 +299,19 @@ fn live_lqr_parameters_change_the_torque() {
     assert_eq!(results(&ops[6]), vec![(true, String::new())], "{log}");
     let e4 = ops[7]["effort"].as_f64().unwrap();
     let p = AcrobotParams::default();
-    let q_rows: Vec<Vec<f64>> =
-        (0..4).map(|i| (0..4).map(|j| if i == j { q2[i] } else { 0.0 }).collect()).collect();
+    let q_rows: Vec<Vec<f64>> = (0..4).map(|i| (0..4).map(|j| if i == j { q2[i] } else { 0.0 }).collect()).collect();
     let reference = tests::peer::run_peer(
         "lqr_control.py",
         &[],
         Some(&json!({"params": serde_json::to_value(p).unwrap(), "cases": [{"q": q_rows, "r": 1.0}]}).to_string()),
     );
-    let k: Vec<f64> =
-        reference["cases"][0]["K"].as_array().unwrap().iter().flat_map(|r| r.as_array().unwrap().clone()).map(|v| v.as_f64().unwrap()).collect();
+    let k: Vec<f64> = reference["cases"][0]["K"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|r| r.as_array().unwrap().clone())
+        .map(|v| v.as_f64().unwrap())
+        .collect();
     let e = [X_PROBE[0] - std::f64::consts::PI, X_PROBE[1], X_PROBE[2], X_PROBE[3]];
     let u_ref: f64 = -(0..4).map(|i| k[i] * e[i]).sum::<f64>();
     assert!((e4 - u_ref).abs() <= 1e-6 * (1.0 + u_ref.abs()), "q = {q2:?}: effort {e4}, python-control {u_ref}");
@@ -336,8 +350,13 @@ fn refused_sets_during_a_lockstep_run_leave_it_bit_identical() {
             format!("trajectory_out=\"{}\"", traj.display()),
         ],
     );
-    let bad = json!([dbl("u_max", json!("nan")), json!({"name": "u_max", "type": "integer", "value": 1}),
-                     dbl("u_max", json!(-2.0)), dbl("period", json!(0.01)), dbl("nope", json!(1.0))]);
+    let bad = json!([
+        dbl("u_max", json!("nan")),
+        json!({"name": "u_max", "type": "integer", "value": 1}),
+        dbl("u_max", json!(-2.0)),
+        dbl("period", json!(0.01)),
+        dbl("nope", json!(1.0))
+    ]);
     // The simulator waits for two readers of /joint_states: the LQR and, once its services are
     // matched, this client — so the run starts when the client is ready to send.
     let mut ops = vec![
@@ -360,7 +379,9 @@ fn refused_sets_during_a_lockstep_run_leave_it_bit_identical() {
     // The refusals happened while the run went on.
     let during = ops[3..11]
         .iter()
-        .filter(|o| o["states_before"].as_u64().unwrap() >= 1 && (o["states_after"].as_u64().unwrap() as usize) < n_states)
+        .filter(|o| {
+            o["states_before"].as_u64().unwrap() >= 1 && (o["states_after"].as_u64().unwrap() as usize) < n_states
+        })
         .count();
     assert!(during >= 1, "no set landed during the run: {ops:?}");
     for o in &ops[3..11] {
