@@ -8,6 +8,9 @@
 //!   joiners, command/status topics Volatile) used on both ends.
 //! * [`node`]: a ros2-client `Node` with its settings declared as ROS parameters, typed
 //!   publishers/subscriptions, SIGINT/SIGTERM → clean stop.
+//! * [`params`]: the nodes' ROS 2 parameters — rules (live / read-only with a reason), the six
+//!   `rcl_interfaces` services with the rmw_cyclonedds request header, live sets applied between
+//!   periods through [`params::LiveParameters`], `/parameter_events`.
 //! * [`raw`]: **for the recorder** — [`raw::RawSubscription`] hands over each sample's serialized
 //!   bytes (CDR encapsulation header + payload, exactly as on the wire, no re-serialization) with
 //!   the writer's sequence number and timestamps.
