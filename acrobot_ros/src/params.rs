@@ -600,8 +600,13 @@ pub fn hybrid_rules(spec: ParamSpec) -> Result<ParamSpec> {
 
 /// The rules of the `constant` node: `value` live (any finite torque; start the node with
 /// `value = nan` for fault tests — a live set must be finite).
-pub fn constant_rules(spec: ParamSpec) -> Result<ParamSpec> {
-    spec.live("value", Check::FINITE, "the torque published from the next period")
+pub fn constant_rules(spec: ParamSpec, value: f64) -> Result<ParamSpec> {
+    // Declared explicitly: a JSON round trip (`node::parameters_of`) turns NaN and ±∞ into null.
+    spec.declare(vec![("value".into(), ParameterValue::Double(value))]).live(
+        "value",
+        Check::FINITE,
+        "the torque published from the next period",
+    )
 }
 
 /// The rules of the `rl` node: nothing live (the policy is loaded and checked at start: observation

@@ -261,7 +261,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             let p: ConstantNodeParams = from_table(&name, table)?;
             // Bypass FnController's finiteness check on purpose: this node exists to send what it is told.
             let mut c = RawConstant { u: p.value };
-            let spec = params::constant_rules(controller_spec(&node).declare(parameters_of(&p)))?;
+            let spec = params::constant_rules(controller_spec(&node).declare(parameters_of(&p)), p.value)?;
             let st = run_live_controller_node(&name, &mut c, &node, spec)?;
             json!({"node": name, "kind": kind, "stats": st})
         }
