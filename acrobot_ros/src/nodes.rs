@@ -266,6 +266,10 @@ impl ModeLogic for HybridLogic {
     fn switches(&self) -> (u32, Option<f64>) {
         (self.0.events().len() as u32, self.0.events().last().map(|e| e.t))
     }
+    /// Live `enter_level` ([`crate::params::hybrid_rules`]).
+    fn set_parameters(&mut self, changes: &[(String, ros2_client::ParameterValue)]) -> std::result::Result<(), String> {
+        crate::params::LiveParameters::set_parameters(&mut self.0, changes)
+    }
 }
 
 /// `constant` node: u(t, x) = value (may be `nan` or `inf` in TOML, for fault tests).
@@ -287,6 +291,19 @@ impl acrobot_sim::Controller for RawConstant {
     }
     fn name(&self) -> &str {
         "constant"
+    }
+}
+
+/// Live `value` ([`crate::params::constant_rules`]): the torque of the next period.
+impl crate::params::LiveParameters for RawConstant {
+    fn set_parameters(&mut self, changes: &[(String, ros2_client::ParameterValue)]) -> std::result::Result<(), String> {
+        for (k, v) in changes {
+            match (k.as_str(), v) {
+                ("value", ros2_client::ParameterValue::Double(u)) => self.u = *u,
+                _ => return Err(format!("`{k}` is not a live parameter of the constant node")),
+            }
+        }
+        Ok(())
     }
 }
 

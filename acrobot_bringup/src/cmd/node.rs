@@ -13,13 +13,15 @@
 use std::path::PathBuf;
 
 use acrobot_control::hybrid::Switcher;
-use acrobot_ros::controller_node::{run_controller_node, ControllerNodeSettings};
+use acrobot_ros::controller_node::{controller_spec, run_live_controller_node, ControllerNodeSettings};
+use acrobot_ros::node::parameters_of;
 use acrobot_ros::nodes::{
     ConstantNodeParams, HybridLogic, HybridNodeParams, LqrNodeParams, MpcNodeParams, NodeKind, RawConstant,
 };
+use acrobot_ros::params::{self, ParamSpec, Rebuild};
 use acrobot_ros::settings::{from_table, load_table, split_keys};
 use acrobot_ros::simulator::{run_simulator, SimulatorSettings};
-use acrobot_ros::switcher_node::{run_switcher_node, SwitcherNodeSettings};
+use acrobot_ros::switcher_node::{run_live_switcher_node, SwitcherNodeSettings};
 use serde_json::json;
 
 use crate::common::Common;
@@ -54,13 +56,21 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         }
         NodeKind::Lqr => {
             let node = controller_settings(&mut table)?;
-            let mut c = from_table::<LqrNodeParams>(&name, table)?.build(&name)?;
-            json!({"node": name, "kind": kind, "stats": run_controller_node(&name, &mut c, &node)?})
+            let p = from_table::<LqrNodeParams>(&name, table)?;
+            // Live q, r, u_max: the same design from the changed table (acrobot_ros::params::lqr_rules).
+            let spec = params::lqr_rules(controller_spec(&node).declare(parameters_of(&p)))?;
+            let n = name.clone();
+            let mut c = Rebuild::new(p.build(&name)?, toml::Table::try_from(&p)?, move |t: &toml::Table| {
+                from_table::<LqrNodeParams>(&n, t.clone()).and_then(|p| p.build(&n)).map_err(|e| e.to_string())
+            });
+            json!({"node": name, "kind": kind, "stats": run_live_controller_node(&name, &mut c, &node, spec)?})
         }
         NodeKind::Mpc => {
             let node = controller_settings(&mut table)?;
-            let mut c = from_table::<MpcNodeParams>(&name, table)?.build(&name, node.period)?;
-            json!({"node": name, "kind": kind, "stats": run_controller_node(&name, &mut c, &node)?})
+            let p = from_table::<MpcNodeParams>(&name, table)?;
+            let spec = params::mpc_rules(controller_spec(&node).declare(parameters_of(&p)))?;
+            let mut c = p.build(&name, node.period)?;
+            json!({"node": name, "kind": kind, "stats": run_live_controller_node(&name, &mut c, &node, spec)?})
         }
         NodeKind::Hybrid => {
             let node: SwitcherNodeSettings = from_table(&name, split_keys::<SwitcherNodeSettings>(&mut table))?;
@@ -72,15 +82,19 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             );
             let sw = p.switcher(&name, node.period, node.u_max)?;
             eprintln!("[{name}] switching level c_in = {}", sw.enter_level);
+            // Declared: the level in use (estimated when enter_level = 0); live (params::hybrid_rules).
+            let declared = HybridNodeParams { enter_level: sw.enter_level, ..p };
+            let spec = params::hybrid_rules(ParamSpec::new(parameters_of(&node)).declare(parameters_of(&declared)))?;
             let mut logic = HybridLogic(Switcher::new(sw)?);
-            json!({"node": name, "kind": kind, "stats": run_switcher_node(&name, &mut logic, &node)?})
+            json!({"node": name, "kind": kind, "stats": run_live_switcher_node(&name, &mut logic, &node, spec)?})
         }
         NodeKind::Constant => {
             let node = controller_settings(&mut table)?;
             let p: ConstantNodeParams = from_table(&name, table)?;
             // Bypasses FnController's finiteness check on purpose: this node exists to send what it is told.
             let mut c = RawConstant { u: p.value };
-            json!({"node": name, "kind": kind, "stats": run_controller_node(&name, &mut c, &node)?})
+            let spec = params::constant_rules(controller_spec(&node).declare(parameters_of(&p)), p.value)?;
+            json!({"node": name, "kind": kind, "stats": run_live_controller_node(&name, &mut c, &node, spec)?})
         }
         NodeKind::Recorder => {
             let p: bags::recorder_node::RecorderNodeParams = from_table(&name, table)?;

@@ -10,7 +10,7 @@
 //! or a node period different from the policy's control period
 //! ([`acrobot_ros::nodes::RlNodeParams::load`]).
 
-use acrobot_ros::controller_node::{run_controller_node, ControllerNodeSettings};
+use acrobot_ros::controller_node::{controller_spec, run_live_controller_node, ControllerNodeSettings};
 use acrobot_ros::nodes::RlNodeParams;
 use acrobot_ros::settings::{from_table, split_keys};
 use serde_json::{json, Value};
@@ -28,6 +28,8 @@ pub fn run(name: &str, mut table: toml::Table) -> anyhow::Result<Value> {
         node.status_topic = format!("/rl/{label}/status");
     }
     let mut c = p.load(name, node.period)?;
-    let st = run_controller_node(name, &mut c, &node)?;
+    // Every parameter read-only (acrobot_ros::params::rl_rules gives the reasons).
+    let spec = acrobot_ros::params::rl_rules(controller_spec(&node).declare(acrobot_ros::node::parameters_of(&p)));
+    let st = run_live_controller_node(name, &mut acrobot_ros::params::NoLive(&mut c), &node, spec)?;
     Ok(json!({"node": name, "kind": "rl", "policy": p.policy, "stats": st}))
 }
