@@ -36,7 +36,9 @@ PRIMITIVES = {
 def msg_path(pkg, name):
     if pkg == "acrobot_msgs":
         return ROOT / "acrobot_msgs" / "msg" / f"{name}.msg"
-    return pathlib.Path(sys.prefix) / "share" / pkg / "msg" / f"{name}.msg"
+    installed = pathlib.Path(sys.prefix) / "share" / pkg / "msg" / f"{name}.msg"
+    # tf2_msgs has no Jazzy wheel on PyPI: its verbatim Jazzy text from acrobot_msgs/upstream/.
+    return installed if installed.exists() else ROOT / "acrobot_msgs" / "upstream" / pkg / "msg" / f"{name}.msg"
 
 
 class Types:

@@ -67,8 +67,14 @@ def main():
         if pkg == "acrobot_msgs":
             out[full] = own(name)
         else:
-            text = (pathlib.Path(sys.prefix) / "share" / pkg / "msg" / f"{name}.msg").read_text(encoding="utf-8")
-            out[full] = describe(pkg, name, text) | {"text": text}
+            path = pathlib.Path(sys.prefix) / "share" / pkg / "msg" / f"{name}.msg"
+            if path.exists():
+                text = path.read_text(encoding="utf-8")
+                out[full] = describe(pkg, name, text) | {"text": text}
+            else:
+                # No Jazzy wheel on PyPI (tf2_msgs): our upstream text, its fields still parsed by rosidl.
+                text = (ROOT / "acrobot_msgs" / "upstream" / pkg / "msg" / f"{name}.msg").read_text(encoding="utf-8")
+                out[full] = describe(pkg, name, text) | {"text": None}
     print(json.dumps({"types": out}))
 
 

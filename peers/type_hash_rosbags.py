@@ -9,7 +9,12 @@
   ``rosidl_generator_type_description`` and hashed by its ``calculate_type_hash``; also the exact
   JSON text that function hashes, for diagnosing a mismatch;
 * ``jazzy``: for the standard types, the hash the Jazzy interface packages ship in
-  ``share/<pkg>/msg/<Type>.json`` (``type_hashes[0]``; built by colcon on the ROS build farm).
+  ``share/<pkg>/msg/<Type>.json`` (``type_hashes[0]``; built by colcon on the ROS build farm);
+* ``rosbags_jazzy``: the hash of the type in rosbags' bundled ROS 2 Jazzy typestore
+  (``Stores.ROS2_JAZZY``, rosbags' own copy of the Jazzy definitions), for the standard types.
+
+``tf2_msgs`` has no interface wheel on PyPI: its ``.msg`` text is taken from ``acrobot_msgs/upstream/``
+(``installed: false``), and its independent check is ``rosbags_jazzy``.
 
 stdin: ``{"types": ["std_msgs/msg/Header", "acrobot_msgs/msg/HybridStatus", ...]}``
 stdout: ``{"types": {name: {"rosbags", "rosidl", "rosidl_json", "jazzy"|null, "jazzy_all": {..}}},
@@ -44,7 +49,12 @@ OWN = "acrobot_msgs"
 def msg_path(pkg, name):
     if pkg == OWN:
         return ROOT / OWN / "msg" / f"{name}.msg"
-    return SHARE / pkg / "msg" / f"{name}.msg"
+    installed = SHARE / pkg / "msg" / f"{name}.msg"
+    return installed if installed.exists() else ROOT / OWN / "upstream" / pkg / "msg" / f"{name}.msg"
+
+
+def installed(pkg):
+    return (SHARE / pkg / "msg").is_dir()
 
 
 def closure(names):
@@ -81,7 +91,12 @@ def rosbags_hashes(texts):
 
 
 def idl_message(pkg, name, tmp):
-    if pkg == OWN:
+    if not installed(pkg) and pkg != OWN:
+        with contextlib.redirect_stdout(io.StringIO()):
+            base = ROOT / OWN / "upstream" / pkg
+            idl = convert_msg_to_idl(base, pkg, pathlib.Path("msg") / f"{name}.msg", pathlib.Path(tmp))
+        locator = IdlLocator(pathlib.Path(tmp), idl.name)
+    elif pkg == OWN:
         with contextlib.redirect_stdout(io.StringIO()):
             idl = convert_msg_to_idl(ROOT / OWN, OWN, pathlib.Path("msg") / f"{name}.msg", pathlib.Path(tmp))
         locator = IdlLocator(pathlib.Path(tmp), idl.name)
@@ -129,11 +144,15 @@ def main():
     texts = closure(req["types"])
     rb = rosbags_hashes(texts)
     ri = rosidl_hashes(texts)
+    jazzy_store = get_typestore(Stores.ROS2_JAZZY)
     out = {}
     for full in req["types"]:
         jazzy, jazzy_all = jazzy_hashes(full)
+        pkg = full.split("/")[0]
+        bundled = jazzy_store.hash_rihs01(full) if pkg != OWN and full in jazzy_store.fielddefs else None
         out[full] = {"rosbags": rb[full], "rosidl": ri[full][0], "rosidl_json": ri[full][1],
-                     "jazzy": jazzy, "jazzy_all": jazzy_all}
+                     "jazzy": jazzy, "jazzy_all": jazzy_all, "rosbags_jazzy": bundled,
+                     "installed": pkg == OWN or installed(pkg)}
     versions = {p: importlib.metadata.version(p) for p in ("rosbags", "ros-rosidl-generator-type-description",
                                                            "ros-std-msgs", "ros-sensor-msgs")}
     print(json.dumps({"types": out, "versions": versions}))

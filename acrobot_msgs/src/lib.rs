@@ -2,8 +2,9 @@
 //!
 //! * serde structs whose fields follow the `.msg` field order exactly (CDR has no field names, so the
 //!   order *is* the wire format): the standard `builtin_interfaces/Time`, `std_msgs/Header`,
-//!   `std_msgs/Float64`, `sensor_msgs/JointState`, `rosgraph_msgs/Clock`, and this project's
-//!   `acrobot_msgs/ControllerStatus` and `acrobot_msgs/HybridStatus`;
+//!   `std_msgs/Float64`, `sensor_msgs/JointState`, `rosgraph_msgs/Clock`, `geometry_msgs/{Vector3,
+//!   Quaternion, Transform, TransformStamped}` and `tf2_msgs/TFMessage` (`/tf`, `/tf_static`), and
+//!   this project's `acrobot_msgs/ControllerStatus` and `acrobot_msgs/HybridStatus`;
 //! * [`RosMessage`]: each type's ROS name (`sensor_msgs/msg/JointState`), DDS name
 //!   (`sensor_msgs::msg::dds_::JointState_`), `.msg` text and complete definition with dependencies
 //!   exactly as rosbag2 writes it into MCAP `ros2msg` schemas (see [`msgdef`]);
@@ -240,6 +241,74 @@ pub mod rosgraph_msgs {
     ros_message!(Clock, "rosgraph_msgs", "Clock", "../upstream/rosgraph_msgs/msg/Clock.msg");
 }
 
+/// `geometry_msgs` (the parts `/tf` needs).
+pub mod geometry_msgs {
+    use super::std_msgs::Header;
+    use super::*;
+
+    /// `geometry_msgs/Vector3`: a vector (here a translation) [m].
+    #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+    pub struct Vector3 {
+        pub x: f64,
+        pub y: f64,
+        pub z: f64,
+    }
+
+    /// `geometry_msgs/Quaternion` `x i + y j + z k + w` (the `.msg` defaults: the identity, `w = 1`).
+    #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+    pub struct Quaternion {
+        pub x: f64,
+        pub y: f64,
+        pub z: f64,
+        pub w: f64,
+    }
+
+    impl Default for Quaternion {
+        fn default() -> Self {
+            Self { x: 0.0, y: 0.0, z: 0.0, w: 1.0 }
+        }
+    }
+
+    /// `geometry_msgs/Transform`: the child frame's pose in the parent frame, `p_parent = R p_child + t`.
+    #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+    pub struct Transform {
+        pub translation: Vector3,
+        pub rotation: Quaternion,
+    }
+
+    /// `geometry_msgs/TransformStamped`: `header.frame_id` (parent) → `child_frame_id` at `header.stamp`.
+    #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+    pub struct TransformStamped {
+        pub header: Header,
+        pub child_frame_id: String,
+        pub transform: Transform,
+    }
+
+    ros_message!(Vector3, "geometry_msgs", "Vector3", "../upstream/geometry_msgs/msg/Vector3.msg");
+    ros_message!(Quaternion, "geometry_msgs", "Quaternion", "../upstream/geometry_msgs/msg/Quaternion.msg");
+    ros_message!(Transform, "geometry_msgs", "Transform", "../upstream/geometry_msgs/msg/Transform.msg");
+    ros_message!(
+        TransformStamped,
+        "geometry_msgs",
+        "TransformStamped",
+        "../upstream/geometry_msgs/msg/TransformStamped.msg"
+    );
+}
+
+/// `tf2_msgs`.
+pub mod tf2_msgs {
+    use super::geometry_msgs::TransformStamped;
+    use super::*;
+
+    /// `tf2_msgs/TFMessage`: the transforms on `/tf` and `/tf_static`.
+    #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+    pub struct TFMessage {
+        pub transforms: Vec<TransformStamped>,
+    }
+
+    ros_message!(TFMessage, "tf2_msgs", "TFMessage", "../upstream/tf2_msgs/msg/TFMessage.msg");
+}
+
 /// `rcl_interfaces` (the part the nodes publish: `/rosout`).
 pub mod rcl_interfaces {
     use super::builtin_interfaces::Time;
@@ -355,6 +424,8 @@ pub mod msg {
 }
 
 pub use builtin_interfaces::Time;
+pub use geometry_msgs::{Quaternion, Transform, TransformStamped, Vector3};
+pub use tf2_msgs::TFMessage;
 pub use msg::{ControllerStatus, HybridStatus};
 pub use rcl_interfaces::Log;
 pub use rosgraph_msgs::Clock;
@@ -366,7 +437,7 @@ fn info<T: RosMessage>() -> TypeInfo {
 }
 
 /// Every embedded type.
-pub fn all_types() -> [TypeInfo; 9] {
+pub fn all_types() -> [TypeInfo; 14] {
     [
         info::<Time>(),
         info::<Header>(),
@@ -375,13 +446,18 @@ pub fn all_types() -> [TypeInfo; 9] {
         info::<JointState>(),
         info::<Clock>(),
         info::<Log>(),
+        info::<Vector3>(),
+        info::<Quaternion>(),
+        info::<Transform>(),
+        info::<TransformStamped>(),
+        info::<TFMessage>(),
         info::<ControllerStatus>(),
         info::<HybridStatus>(),
     ]
 }
 
 /// `(package, Type, .msg text)` of every embedded type (the inputs of [`type_hash`]).
-pub fn all_msg_texts() -> [(&'static str, &'static str, &'static str); 9] {
+pub fn all_msg_texts() -> [(&'static str, &'static str, &'static str); 14] {
     fn t<T: RosMessage>() -> (&'static str, &'static str, &'static str) {
         (T::PACKAGE, T::NAME, T::MSG_TEXT)
     }
@@ -393,6 +469,11 @@ pub fn all_msg_texts() -> [(&'static str, &'static str, &'static str); 9] {
         t::<JointState>(),
         t::<Clock>(),
         t::<Log>(),
+        t::<Vector3>(),
+        t::<Quaternion>(),
+        t::<Transform>(),
+        t::<TransformStamped>(),
+        t::<TFMessage>(),
         t::<ControllerStatus>(),
         t::<HybridStatus>(),
     ]

@@ -111,6 +111,20 @@ fn cases() -> Vec<Case> {
             },
         ),
     ];
+    let tf = |parent: &str, child: &str, x: f64| TransformStamped {
+        header: Header::new(stamp(4, 20_000_000), parent),
+        child_frame_id: child.into(),
+        transform: Transform {
+            translation: Vector3 { x, y: 0.0, z: -1.0 },
+            rotation: Quaternion { x: 0.0, y: -0.3, z: 0.0, w: (1.0f64 - 0.09).sqrt() },
+        },
+    };
+    v.push(case("vector3", Vector3 { x: 1.0, y: -2.5, z: 1e-300 }));
+    v.push(case("quaternion default", Quaternion::default()));
+    v.push(case("transform", tf("a", "b", 0.5).transform));
+    v.push(case("transform_stamped", tf("base_link", "link1", 0.0)));
+    v.push(case("tf_message empty", TFMessage::default()));
+    v.push(case("tf_message acrobot", TFMessage { transforms: vec![tf("base_link", "link1", 0.0), tf("link1", "link2", 0.1)] }));
     // Header frame_id of every length 0..=9: the string end moves across all alignments.
     for n in 0..=9 {
         let s: String = "abcdefghij"[..n].to_string();
@@ -125,6 +139,7 @@ fn cases() -> Vec<Case> {
                 effort: vec![-(n as f64)],
             },
         ));
+        v.push(case(&format!("tf_message frame len {n}"), TFMessage { transforms: vec![tf(&s, &s, n as f64)] }));
         v.push(case(
             &format!("controller_status strings len {n}"),
             ControllerStatus {

@@ -35,6 +35,10 @@ fn case<T: RosMessage>(msg: T, deps: &[&str]) -> Case {
 
 const TIME: &str = "builtin_interfaces/msg/Time";
 const HEADER: &str = "std_msgs/msg/Header";
+const TFS: &str = "geometry_msgs/msg/TransformStamped";
+const TRANSFORM: &str = "geometry_msgs/msg/Transform";
+const V3: &str = "geometry_msgs/msg/Vector3";
+const QUAT: &str = "geometry_msgs/msg/Quaternion";
 
 fn cases() -> Vec<Case> {
     // mcap_ros2 reads builtin_interfaces/Time.sec as uint32, so stamps here are non-negative.
@@ -53,6 +57,19 @@ fn cases() -> Vec<Case> {
                 effort: vec![-1.0],
             },
             &[HEADER, TIME],
+        ),
+        case(
+            TFMessage {
+                transforms: vec![TransformStamped {
+                    header: Header::new(t(1, 20_000_000), "base_link"),
+                    child_frame_id: "link1".into(),
+                    transform: Transform {
+                        translation: Vector3 { x: 0.25, y: 0.0, z: -1.0 },
+                        rotation: Quaternion { x: 0.0, y: -0.6, z: 0.0, w: 0.8 },
+                    },
+                }],
+            },
+            &[TFS, HEADER, TIME, TRANSFORM, V3, QUAT],
         ),
         case(
             ControllerStatus {

@@ -61,6 +61,11 @@ fn field_order_texts_and_constants_match_rosidl() {
         fields_of::<Float64>(),
         fields_of::<JointState>(),
         fields_of::<Clock>(),
+        fields_of::<Vector3>(),
+        fields_of::<Quaternion>(),
+        fields_of::<Transform>(),
+        fields_of::<TransformStamped>(),
+        fields_of::<TFMessage>(),
         fields_of::<ControllerStatus>(),
         fields_of::<HybridStatus>(),
     ];

@@ -31,9 +31,14 @@ fn type_hashes_match_rosbags_rosidl_and_jazzy() {
         if ty.starts_with("acrobot_msgs/") {
             continue;
         }
-        // Standard types: Jazzy's shipped hash, for the type and every type its JSON lists.
-        match r["jazzy"].as_str() {
-            Some(j) if j == ours => {}
+        // Standard types: rosbags' own copy of the Jazzy types, and Jazzy's shipped hash (for the
+        // type and every type its JSON lists) where its package is installed.
+        if r["rosbags_jazzy"].as_str() != Some(ours.as_str()) {
+            failures.push(format!("{ty}: ours {ours}, rosbags' Jazzy typestore {}", r["rosbags_jazzy"]));
+        }
+        match (r["jazzy"].as_str(), r["installed"].as_bool()) {
+            (Some(j), _) if j == ours => {}
+            (None, Some(false)) => {}
             other => failures.push(format!("{ty}: ours {ours}, Jazzy's share/*.json {other:?}")),
         }
         for (name, h) in r["jazzy_all"].as_object().into_iter().flatten() {
