@@ -178,7 +178,7 @@ pub struct TopicSpec {
     pub ros_type: String,
     /// `state` or `command` (the [`crate::qos`] profile its writer offers), or `rosout`
     /// (ros2-client's `/rosout` writer: reliable, transient local, keep last 1, lifespan 10 s), or
-    /// `description` (`/robot_description`: reliable, transient local, keep last 1).
+    /// `description` (`/robot_description`, `/tf_static`: reliable, transient local, keep last 1).
     pub qos: String,
 }
 
@@ -217,6 +217,8 @@ pub fn graph_topics(s: &Scenario) -> Vec<TopicSpec> {
                     "state",
                 );
                 add(names::ROBOT_DESCRIPTION.into(), "std_msgs/msg/String", "description");
+                add(names::TF.into(), "tf2_msgs/msg/TFMessage", "state");
+                add(names::TF_STATIC.into(), "tf2_msgs/msg/TFMessage", "description");
                 if n.params.get("publish_clock").and_then(|v| v.as_bool()) != Some(false) {
                     add(str_param(n, "clock_topic").unwrap_or(names::CLOCK.into()), "rosgraph_msgs/msg/Clock", "state");
                 }
@@ -284,7 +286,7 @@ pub struct NodeEndpoints {
 ///
 /// | kind | publishes | subscribes |
 /// |---|---|---|
-/// | simulator | `joint_states_topic`, `clock_topic` (unless `publish_clock = false`) | `effort_topic`, `status_topic` |
+/// | simulator | `joint_states_topic`, `clock_topic`, `/robot_description`, `/tf[_static]` | `effort_topic`, `status_topic` |
 /// | hybrid (switcher) | `effort_topic`, `status_topic`, `hybrid_status_topic` | `state_topic`, each candidate's status topic |
 /// | rl | `effort_topic`, `status_topic` (default `/rl/<policy>/…`) | `state_topic` |
 /// | recorder | nothing | everything |
@@ -299,6 +301,8 @@ pub fn node_endpoints(s: &Scenario) -> Vec<NodeEndpoints> {
                     let mut p = vec![
                         str_param(n, "joint_states_topic").unwrap_or(names::JOINT_STATES.into()),
                         names::ROBOT_DESCRIPTION.into(),
+                        names::TF.into(),
+                        names::TF_STATIC.into(),
                     ];
                     if n.params.get("publish_clock").and_then(|v| v.as_bool()) != Some(false) {
                         p.push(str_param(n, "clock_topic").unwrap_or(names::CLOCK.into()));
@@ -656,7 +660,16 @@ effort_topic = "/acrobot/effort"
         let topics: Vec<String> = graph_topics(&s).into_iter().map(|t| t.name).collect();
         assert_eq!(
             topics,
-            vec!["/joint_states", "/robot_description", "/clock", "/rosout", "/acrobot/effort", "/lqr/status"]
+            vec![
+                "/joint_states",
+                "/robot_description",
+                "/tf",
+                "/tf_static",
+                "/clock",
+                "/rosout",
+                "/acrobot/effort",
+                "/lqr/status"
+            ]
         );
         let mut two = s.clone();
         two.nodes.push(two.nodes[0].clone());

@@ -11,6 +11,7 @@
 //! * [`raw`]: **for the recorder** — [`raw::RawSubscription`] hands over each sample's serialized
 //!   bytes (CDR encapsulation header + payload, exactly as on the wire, no re-serialization) with
 //!   the writer's sequence number and timestamps.
+//! * [`tf`]: `/tf` and `/tf_static` from the joint positions (robot_state_publisher's split).
 //! * [`simulator`], [`controller_node`], [`switcher_node`]: the node loops; the `acrobot node
 //!   <kind>` subcommand wires them to the libraries (LQR, MPC, `hybrid::Switcher`, policies).
 //! * [`security`]: DDS Security with the SROS2 conventions (`ROS_SECURITY_*`, enclaves), the
@@ -22,7 +23,7 @@
 //! # The node graph (defaults)
 //! | node | subscribes | publishes |
 //! |---|---|---|
-//! | simulator | `/acrobot/effort` (real time), `/acrobot/status` (lockstep) | `/joint_states`, `/clock` |
+//! | simulator | `/acrobot/effort` (real time), `/acrobot/status` (lockstep) | `/joint_states`, `/tf`, `/clock`; `/robot_description`, `/tf_static` (once) |
 //! | controller `<c>` (lqr, mpc, rl/…) | `/joint_states` | `/<c>/effort` (Float64), `/<c>/status` (ControllerStatus) |
 //! | hybrid switcher | `/joint_states`, `/<c>/status` of each candidate | `/acrobot/effort`, `/acrobot/status`, `/hybrid/status` |
 //!
@@ -65,5 +66,6 @@ pub mod settings;
 pub mod simulator;
 pub mod stamp;
 pub mod switcher_node;
+pub mod tf;
 
 pub use error::{Result, RosError};

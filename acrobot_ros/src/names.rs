@@ -14,6 +14,10 @@ pub const ROSOUT: &str = "/rosout";
 /// The URDF (`std_msgs/msg/String`, transient local), as robot_state_publisher publishes it.
 pub const ROBOT_DESCRIPTION: &str = "/robot_description";
 pub const JOINT_STATES: &str = "/joint_states";
+/// The moving joints' transforms (`tf2_msgs/msg/TFMessage`), one message per joint state.
+pub const TF: &str = "/tf";
+/// The fixed transforms (`tf2_msgs/msg/TFMessage`, transient local, keep last 1).
+pub const TF_STATIC: &str = "/tf_static";
 /// `/clock` (rosgraph_msgs/msg/Clock).
 pub const CLOCK: &str = "/clock";
 /// `/acrobot/effort` (std_msgs/msg/Float64): the torque command the simulator applies.

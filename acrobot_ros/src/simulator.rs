@@ -3,7 +3,10 @@
 //! Topics (defaults): publishes `/joint_states` (`sensor_msgs/JointState`,
 //! names `shoulder`, `elbow`; position = [θ1, θ2], velocity = [ω1, ω2],
 //! effort = [0, τ] where τ is the elbow torque held over the interval that
-//! ended at this sample, 0 at t = 0) and `/clock` (`rosgraph_msgs/Clock`);
+//! ended at this sample, 0 at t = 0), with each one `/tf` (`tf2_msgs/TFMessage`,
+//! the moving joints, same stamp; see [`crate::tf`]) and `/clock`
+//! (`rosgraph_msgs/Clock`); once at start `/robot_description` (the URDF) and
+//! `/tf_static` (the fixed link2 → tip), both transient local;
 //! subscribes `/acrobot/effort` (`std_msgs/Float64`, real-time mode) and
 //! `/acrobot/status` (`acrobot_msgs/ControllerStatus`, lockstep mode).
 //!
@@ -34,7 +37,7 @@
 
 use std::time::{Duration, Instant};
 
-use acrobot_msgs::{Clock, ControllerStatus, Float64, Header, JointState, RosString, Time};
+use acrobot_msgs::{Clock, ControllerStatus, Float64, Header, JointState, RosString, TFMessage, Time};
 use acrobot_sim::{AcrobotParams, Integrator, Plant, State};
 use serde::{Deserialize, Serialize};
 
@@ -241,6 +244,11 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
         .map_err(|e| RosError::Settings { node: node_name.into(), reason: format!("URDF: {e}") })?;
     let description_pub = node.publisher::<RosString>(names::ROBOT_DESCRIPTION, qos::description())?;
     description_pub.publish(RosString { data: description })?;
+    let tf_err =
+        |e: acrobot_sim::urdf::UrdfError| RosError::Settings { node: node_name.into(), reason: format!("tf: {e}") };
+    let tf_static_pub = node.publisher::<TFMessage>(names::TF_STATIC, qos::description())?;
+    tf_static_pub.publish(crate::tf::static_transforms(&settings.params).map_err(tf_err)?)?;
+    let tf_pub = node.publisher::<TFMessage>(names::TF, qos::state())?;
     let clock_pub =
         if settings.publish_clock { Some(node.publisher::<Clock>(&settings.clock_topic, qos::state())?) } else { None };
     let effort_sub = node.subscription::<Float64>(&settings.effort_topic, qos::command())?;
@@ -281,6 +289,8 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
     let publish = |x: &State, t: f64, u_prev: f64| -> Result<()> {
         let s = stamp(t);
         js_pub.publish(joint_state(x, s, u_prev))?;
+        // The plant's state is finite (Plant::step errors otherwise), so the transforms exist.
+        tf_pub.publish(crate::tf::dynamic_transforms(&settings.params, x, s).map_err(tf_err)?)?;
         if let Some(c) = &clock_pub {
             c.publish(Clock { clock: s })?;
         }

@@ -124,7 +124,10 @@ fn cases() -> Vec<Case> {
     v.push(case("transform", tf("a", "b", 0.5).transform));
     v.push(case("transform_stamped", tf("base_link", "link1", 0.0)));
     v.push(case("tf_message empty", TFMessage::default()));
-    v.push(case("tf_message acrobot", TFMessage { transforms: vec![tf("base_link", "link1", 0.0), tf("link1", "link2", 0.1)] }));
+    v.push(case(
+        "tf_message acrobot",
+        TFMessage { transforms: vec![tf("base_link", "link1", 0.0), tf("link1", "link2", 0.1)] },
+    ));
     // Header frame_id of every length 0..=9: the string end moves across all alignments.
     for n in 0..=9 {
         let s: String = "abcdefghij"[..n].to_string();
