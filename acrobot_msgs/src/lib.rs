@@ -425,12 +425,12 @@ pub mod msg {
 
 pub use builtin_interfaces::Time;
 pub use geometry_msgs::{Quaternion, Transform, TransformStamped, Vector3};
-pub use tf2_msgs::TFMessage;
 pub use msg::{ControllerStatus, HybridStatus};
 pub use rcl_interfaces::Log;
 pub use rosgraph_msgs::Clock;
 pub use sensor_msgs::JointState;
 pub use std_msgs::{Float64, Header, RosString};
+pub use tf2_msgs::TFMessage;
 
 fn info<T: RosMessage>() -> TypeInfo {
     TypeInfo { ros_type: T::ROS_TYPE, dds_type: T::DDS_TYPE, definition: T::DEFINITION }
