@@ -30,6 +30,9 @@
 //! as `{name, type, qos}` tables, see [`graph_topics`]), `run_dir` and
 //! `scenario_file`; it must subscribe with [`crate::raw::RawSubscription`]
 //! and stop cleanly on SIGINT. `acrobot node recorder` dispatches to it.
+//! A node of kind `foxglove` (the live view, `acrobot run --foxglove`, added through
+//! [`LaunchOptions::extra_nodes`]) is an observer like the recorder: started first, the same
+//! injected parameters, subscribes to everything, publishes nothing of the graph.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -138,7 +141,7 @@ impl Scenario {
             Timing::Lockstep => "lockstep",
             Timing::Realtime => "realtime",
         };
-        if spec.kind != "recorder" {
+        if !is_observer(&spec.kind) {
             p.entry("period").or_insert(toml::Value::Float(self.period));
             p.entry("timing").or_insert(toml::Value::String(timing.into()));
         }
@@ -150,7 +153,7 @@ impl Scenario {
                 let readers = self.nodes.iter().filter(|n| n.kind != "simulator").count();
                 p.entry("wait_subscribers").or_insert(toml::Value::Integer(readers as i64));
             }
-            "recorder" => {
+            "recorder" | "foxglove" => {
                 let topics = graph_topics(self)
                     .into_iter()
                     .map(|t| {
@@ -180,6 +183,11 @@ pub struct TopicSpec {
     /// (ros2-client's `/rosout` writer: reliable, transient local, keep last 1, lifespan 10 s), or
     /// `description` (`/robot_description`, `/tf_static`: reliable, transient local, keep last 1).
     pub qos: String,
+}
+
+/// Nodes that only watch the graph (the recorder, the Foxglove live view): no period or timing.
+fn is_observer(kind: &str) -> bool {
+    matches!(kind, "recorder" | "foxglove")
 }
 
 fn str_param(spec: &NodeSpec, key: &str) -> Option<String> {
@@ -249,7 +257,7 @@ pub fn graph_topics(s: &Scenario) -> Vec<TopicSpec> {
                     "command",
                 );
             }
-            "recorder" => continue,
+            "recorder" | "foxglove" => continue,
             _ => {
                 add(
                     str_param(n, "effort_topic").unwrap_or(format!("/{}/effort", n.name)),
@@ -342,7 +350,7 @@ pub fn node_endpoints(s: &Scenario) -> Vec<NodeEndpoints> {
                     ];
                     (p, vec![state(n)], false)
                 }
-                "recorder" => (Vec::new(), graph_topics(s).into_iter().map(|t| t.name).collect(), true),
+                "recorder" | "foxglove" => (Vec::new(), graph_topics(s).into_iter().map(|t| t.name).collect(), true),
                 _ => {
                     let p = vec![
                         str_param(n, "effort_topic").unwrap_or(format!("/{}/effort", n.name)),
@@ -392,6 +400,8 @@ pub struct LaunchOptions {
     pub exe: PathBuf,
     pub duration: Option<f64>,
     pub out: Option<PathBuf>,
+    /// Nodes added to the scenario's for this run (e.g. the `foxglove` live view).
+    pub extra_nodes: Vec<NodeSpec>,
 }
 
 struct Running {
@@ -468,6 +478,7 @@ pub fn launch_secured(
     if let Some(o) = &opts.out {
         sc.out = o.display().to_string();
     }
+    sc.nodes.extend(opts.extra_nodes.iter().cloned());
     sc.validate()?;
     if let Some(sec) = &security {
         let missing: Vec<&str> = sc
@@ -498,7 +509,7 @@ pub fn launch_secured(
     // Recorder first, controllers next, simulator last.
     let mut order: Vec<&NodeSpec> = sc.nodes.iter().collect();
     order.sort_by_key(|n| match n.kind.as_str() {
-        "recorder" => 0,
+        "recorder" | "foxglove" => 0,
         "simulator" => 2,
         _ => 1,
     });

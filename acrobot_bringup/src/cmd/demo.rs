@@ -58,7 +58,12 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     for (scenario, label) in RUNS {
         common.note(format!("running {scenario} over DDS ({} s simulated, lockstep)...", args.duration));
         let file = scenario_path(scenario);
-        let opts = LaunchOptions { exe: exe.clone(), duration: Some(args.duration), out: Some(args.bags.clone()) };
+        let opts = LaunchOptions {
+            exe: exe.clone(),
+            duration: Some(args.duration),
+            out: Some(args.bags.clone()),
+            extra_nodes: Vec::new(),
+        };
         let sec = args.secure.as_ref().map(|d| SecureLaunch { keystore: d.join(scenario), strategy: "Enforce".into() });
         match launch_secured(&file, &opts, sec.as_ref()) {
             Ok(report) => {

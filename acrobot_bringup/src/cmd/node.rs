@@ -252,6 +252,10 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             let r = bags::recorder_node::run_recorder_node(&name, &p)?;
             json!({"node": name, "kind": kind, "report": r})
         }
+        "foxglove" => {
+            let p: acrobot_foxglove::FoxgloveNodeParams = from_table(&name, table)?;
+            json!({"node": name, "kind": kind, "report": acrobot_foxglove::run_foxglove_node(&name, &p)?})
+        }
         "rl" => super::rl_node::run(&name, table)?,
         other => {
             anyhow::bail!("unknown node kind `{other}` (expected simulator, lqr, mpc, hybrid, constant, rl, recorder)")

@@ -3,10 +3,14 @@
 //! report every node's exit status (see `acrobot_ros::launch`). Exits non-zero
 //! when any node failed. `--secure KEYSTORE` runs every node with DDS Security, node `n` with
 //! enclave `/<n>` of the keystore (`acrobot keystore`), `ROS_SECURITY_STRATEGY=Enforce`.
+//! `--foxglove [--foxglove-port P]` adds a node of kind `foxglove` (`acrobot_foxglove`): the run
+//! served live to Foxglove on `ws://127.0.0.1:P` (default 8765). Not with `--secure`: the Foxglove
+//! WebSocket protocol has no authentication, so it would hand the secured graph's data to any
+//! local process.
 
 use std::path::PathBuf;
 
-use acrobot_ros::launch::{launch_secured, LaunchOptions, SecureLaunch};
+use acrobot_ros::launch::{launch_secured, LaunchOptions, NodeSpec, SecureLaunch};
 use anyhow::Context;
 
 use crate::common::Common;
@@ -21,6 +25,19 @@ pub struct Args {
     /// Run secured (DDS Security) with the enclaves of this SROS2 keystore.
     #[arg(long, value_name = "KEYSTORE")]
     pub secure: Option<PathBuf>,
+    /// Serve the run live to Foxglove (WebSocket server on 127.0.0.1).
+    #[arg(long)]
+    pub foxglove: bool,
+    /// Port of the Foxglove server (on 127.0.0.1; 0 = any free port).
+    #[arg(long, value_name = "P", default_value_t = acrobot_foxglove::DEFAULT_PORT, requires = "foxglove")]
+    pub foxglove_port: u16,
+}
+
+/// The `foxglove` node of `acrobot run --foxglove`.
+pub fn foxglove_node(port: u16) -> NodeSpec {
+    let mut params = toml::Table::new();
+    params.insert("port".into(), toml::Value::Integer(i64::from(port)));
+    NodeSpec { name: "foxglove".into(), kind: "foxglove".into(), params }
 }
 
 /// Resolve a scenario name to a file.
@@ -43,8 +60,18 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     // its default (`out`) the scenario's own `out` (normally `bags`) is used.
     let out = if common.out == std::path::Path::new("out") { None } else { Some(common.out.clone()) };
     let sec = args.secure.as_ref().map(|k| SecureLaunch { keystore: k.clone(), strategy: "Enforce".into() });
-    let report = launch_secured(&file, &LaunchOptions { exe, duration: args.duration, out }, sec.as_ref())
-        .with_context(|| format!("scenario {}", file.display()))?;
+    if args.foxglove && sec.is_some() {
+        return Err(acrobot_study::StudyError::BadField {
+            field: "--foxglove".into(),
+            reason: "not with --secure: the Foxglove WebSocket server has no authentication and would serve the \
+                     secured graph's data to any local process"
+                .into(),
+        }
+        .into());
+    }
+    let extra_nodes = if args.foxglove { vec![foxglove_node(args.foxglove_port)] } else { Vec::new() };
+    let opts = LaunchOptions { exe, duration: args.duration, out, extra_nodes };
+    let report = launch_secured(&file, &opts, sec.as_ref()).with_context(|| format!("scenario {}", file.display()))?;
     let value = serde_json::to_value(&report)?;
     common.emit(&value, || {
         let mut s = format!(
