@@ -52,4 +52,6 @@ fn bad_input_is_named_exits_2_and_writes_nothing() {
     )
     .unwrap();
     refused(&["run", file.to_str().unwrap()], "durration");
+    // The live view has no authentication: refused for a secured run, before any keystore check.
+    refused(&["run", "lqr_balance", "--foxglove", "--secure", "/nonexistent_keystore"], "--foxglove");
 }
