@@ -153,10 +153,13 @@ pub struct FoxgloveReport {
     pub stopped_by_signal: bool,
 }
 
+/// A latched channel's last message: the channel, its CDR bytes and log time [ns].
+type LastMessage = (Arc<RawChannel>, Vec<u8>, u64);
+
 /// The last message of each latched channel, replayed to every new subscriber.
 #[derive(Default)]
 struct Latch {
-    last: Mutex<HashMap<ChannelId, (Arc<RawChannel>, Vec<u8>, u64)>>,
+    last: Mutex<HashMap<ChannelId, LastMessage>>,
     sent: AtomicUsize,
 }
 
