@@ -30,6 +30,9 @@
 //! as `{name, type, qos}` tables, see [`graph_topics`]), `run_dir` and
 //! `scenario_file`; it must subscribe with [`crate::raw::RawSubscription`]
 //! and stop cleanly on SIGINT. `acrobot node recorder` dispatches to it.
+//! A node of kind `foxglove` (the live view, `acrobot run --foxglove`, added through
+//! [`LaunchOptions::extra_nodes`]) is an observer like the recorder: started first, the same
+//! injected parameters, subscribes to everything, publishes nothing of the graph.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -189,7 +192,7 @@ impl Scenario {
             Timing::Lockstep => "lockstep",
             Timing::Realtime => "realtime",
         };
-        if spec.kind != NodeKind::Recorder {
+        if !spec.kind.is_observer() {
             p.entry("period").or_insert(toml::Value::Float(self.period));
             p.entry("timing").or_insert(toml::Value::String(timing.into()));
         }
@@ -201,7 +204,7 @@ impl Scenario {
                 let readers = self.nodes.iter().filter(|n| n.kind != NodeKind::Simulator).count();
                 p.entry("wait_subscribers").or_insert(toml::Value::Integer(readers as i64));
             }
-            NodeKind::Recorder => {
+            NodeKind::Recorder | NodeKind::Foxglove => {
                 let topics = graph_topics(self)
                     .into_iter()
                     .map(|t| {
@@ -229,7 +232,7 @@ pub struct TopicSpec {
     pub ros_type: String,
     /// `state` or `command` (the [`crate::qos`] profile its writer offers), or `rosout`
     /// (ros2-client's `/rosout` writer: reliable, transient local, keep last 1, lifespan 10 s), or
-    /// `description` (`/robot_description`: reliable, transient local, keep last 1).
+    /// `description` (`/robot_description`, `/tf_static`: reliable, transient local, keep last 1).
     pub qos: String,
 }
 
@@ -254,6 +257,8 @@ pub fn graph_topics(s: &Scenario) -> Vec<TopicSpec> {
                     "state",
                 );
                 add(names::ROBOT_DESCRIPTION.into(), "std_msgs/msg/String", "description");
+                add(names::TF.into(), "tf2_msgs/msg/TFMessage", "state");
+                add(names::TF_STATIC.into(), "tf2_msgs/msg/TFMessage", "description");
                 if n.params.get("publish_clock").and_then(|v| v.as_bool()) != Some(false) {
                     add(str_param(n, "clock_topic").unwrap_or(names::CLOCK.into()), "rosgraph_msgs/msg/Clock", "state");
                 }
@@ -284,7 +289,7 @@ pub fn graph_topics(s: &Scenario) -> Vec<TopicSpec> {
                     "command",
                 );
             }
-            NodeKind::Recorder => continue,
+            NodeKind::Recorder | NodeKind::Foxglove => continue,
             NodeKind::Lqr | NodeKind::Mpc | NodeKind::Constant => {
                 add(
                     str_param(n, "effort_topic").unwrap_or(format!("/{}/effort", n.name)),
@@ -321,7 +326,7 @@ pub struct NodeEndpoints {
 ///
 /// | kind | publishes | subscribes |
 /// |---|---|---|
-/// | simulator | `joint_states_topic`, `clock_topic` (unless `publish_clock = false`) | `effort_topic`, `status_topic` |
+/// | simulator | `joint_states_topic`, `clock_topic`, `/robot_description`, `/tf[_static]` | `effort_topic`, `status_topic` |
 /// | hybrid (switcher) | `effort_topic`, `status_topic`, `hybrid_status_topic` | `state_topic`, each candidate's status topic |
 /// | rl | `effort_topic`, `status_topic` (default `/rl/<policy>/…`) | `state_topic` |
 /// | recorder | nothing | everything |
@@ -336,6 +341,8 @@ pub fn node_endpoints(s: &Scenario) -> Vec<NodeEndpoints> {
                     let mut p = vec![
                         str_param(n, "joint_states_topic").unwrap_or(names::JOINT_STATES.into()),
                         names::ROBOT_DESCRIPTION.into(),
+                        names::TF.into(),
+                        names::TF_STATIC.into(),
                     ];
                     if n.params.get("publish_clock").and_then(|v| v.as_bool()) != Some(false) {
                         p.push(str_param(n, "clock_topic").unwrap_or(names::CLOCK.into()));
@@ -375,7 +382,9 @@ pub fn node_endpoints(s: &Scenario) -> Vec<NodeEndpoints> {
                     ];
                     (p, vec![state(n)], false)
                 }
-                NodeKind::Recorder => (Vec::new(), graph_topics(s).into_iter().map(|t| t.name).collect(), true),
+                NodeKind::Recorder | NodeKind::Foxglove => {
+                    (Vec::new(), graph_topics(s).into_iter().map(|t| t.name).collect(), true)
+                }
                 NodeKind::Lqr | NodeKind::Mpc | NodeKind::Constant => {
                     let p = vec![
                         str_param(n, "effort_topic").unwrap_or(format!("/{}/effort", n.name)),
@@ -425,6 +434,8 @@ pub struct LaunchOptions {
     pub exe: PathBuf,
     pub duration: Option<f64>,
     pub out: Option<PathBuf>,
+    /// Nodes added to the scenario's for this run (e.g. the `foxglove` live view).
+    pub extra_nodes: Vec<NodeSpec>,
 }
 
 struct Running {
@@ -510,6 +521,7 @@ pub fn launch_scenario(
     if let Some(o) = &opts.out {
         sc.out = o.display().to_string();
     }
+    sc.nodes.extend(opts.extra_nodes.iter().cloned());
     sc.validate()?;
     if let Some(sec) = &security {
         check_enclaves(&sc, source, sec)?;
@@ -578,7 +590,7 @@ fn spawn_nodes(
 ) -> (Vec<Running>, Option<String>) {
     let mut order: Vec<&NodeSpec> = sc.nodes.iter().collect();
     order.sort_by_key(|n| match n.kind {
-        NodeKind::Recorder => 0,
+        NodeKind::Recorder | NodeKind::Foxglove => 0,
         NodeKind::Simulator => 2,
         _ => 1,
     });
@@ -741,7 +753,16 @@ effort_topic = "/acrobot/effort"
         let topics: Vec<String> = graph_topics(&s).into_iter().map(|t| t.name).collect();
         assert_eq!(
             topics,
-            vec!["/joint_states", "/robot_description", "/clock", "/rosout", "/acrobot/effort", "/lqr/status"]
+            vec![
+                "/joint_states",
+                "/robot_description",
+                "/tf",
+                "/tf_static",
+                "/clock",
+                "/rosout",
+                "/acrobot/effort",
+                "/lqr/status"
+            ]
         );
         let mut two = s.clone();
         two.nodes.push(two.nodes[0].clone());

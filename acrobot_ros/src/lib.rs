@@ -14,6 +14,7 @@
 //! * [`raw`]: **for the recorder** — [`raw::RawSubscription`] hands over each sample's serialized
 //!   bytes (CDR encapsulation header + payload, exactly as on the wire, no re-serialization) with
 //!   the writer's sequence number and timestamps.
+//! * [`tf`]: `/tf` and `/tf_static` from the joint positions (robot_state_publisher's split).
 //! * [`simulator`], [`controller_node`], [`switcher_node`]: the node loops.
 //! * [`nodes`]: the node kinds ([`nodes::NodeKind`]) and each kind's typed parameters with the
 //!   controller they build (LQR, MPC, `hybrid::Switcher`, policies); `acrobot node <kind>` and
@@ -27,7 +28,7 @@
 //! # The node graph (defaults)
 //! | node | subscribes | publishes |
 //! |---|---|---|
-//! | simulator | `/acrobot/effort` (real time), `/acrobot/status` (lockstep) | `/joint_states`, `/clock` |
+//! | simulator | `/acrobot/effort` (real time), `/acrobot/status` (lockstep) | `/joint_states`, `/tf`, `/clock`; `/robot_description`, `/tf_static` (once) |
 //! | controller `<c>` (lqr, mpc, rl/…) | `/joint_states` | `/<c>/effort` (Float64), `/<c>/status` (ControllerStatus) |
 //! | hybrid switcher | `/joint_states`, `/<c>/status` of each candidate | `/acrobot/effort`, `/acrobot/status`, `/hybrid/status` |
 //!
@@ -72,5 +73,6 @@ pub mod settings;
 pub mod simulator;
 pub mod stamp;
 pub mod switcher_node;
+pub mod tf;
 
 pub use error::{Result, RosError};

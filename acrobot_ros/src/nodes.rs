@@ -53,10 +53,12 @@ pub enum NodeKind {
     Rl,
     /// The MCAP recorder (`bags::recorder_node`).
     Recorder,
+    /// The Foxglove live view (`acrobot_foxglove`, `acrobot run --foxglove`).
+    Foxglove,
 }
 
 impl NodeKind {
-    pub const ALL: [NodeKind; 7] = [
+    pub const ALL: [NodeKind; 8] = [
         NodeKind::Simulator,
         NodeKind::Lqr,
         NodeKind::Mpc,
@@ -64,6 +66,7 @@ impl NodeKind {
         NodeKind::Constant,
         NodeKind::Rl,
         NodeKind::Recorder,
+        NodeKind::Foxglove,
     ];
 
     pub fn as_str(self) -> &'static str {
@@ -75,6 +78,7 @@ impl NodeKind {
             NodeKind::Constant => "constant",
             NodeKind::Rl => "rl",
             NodeKind::Recorder => "recorder",
+            NodeKind::Foxglove => "foxglove",
         }
     }
 
@@ -84,6 +88,12 @@ impl NodeKind {
             NodeKind::Hybrid => "hybrid_switcher",
             k => k.as_str(),
         }
+    }
+
+    /// A node that only watches the graph (the recorder, the Foxglove live view): started first,
+    /// subscribed to every topic, given no period or timing.
+    pub fn is_observer(self) -> bool {
+        matches!(self, NodeKind::Recorder | NodeKind::Foxglove)
     }
 
     /// A controller node: publishes an effort and a status for every state.

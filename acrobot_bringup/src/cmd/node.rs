@@ -101,6 +101,10 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             let r = bags::recorder_node::run_recorder_node(&name, &p)?;
             json!({"node": name, "kind": kind, "report": r})
         }
+        NodeKind::Foxglove => {
+            let p: acrobot_foxglove::FoxgloveNodeParams = from_table(&name, table)?;
+            json!({"node": name, "kind": kind, "report": acrobot_foxglove::run_foxglove_node(&name, &p)?})
+        }
         NodeKind::Rl => super::rl_node::run(&name, table)?,
     };
     common.emit(&out, || format!("node {name} ({kind}) stopped: {out}"));
