@@ -468,11 +468,17 @@ def main():
                 rd.take(N=100)
                 ns = round(op["k"] * op["period"] * 1e9)
                 x = op["x"]
-                w.write(JointState(header=Header(stamp=Time(sec=ns // 10**9, nanosec=ns % 10**9), frame_id=""),
+                state = JointState(header=Header(stamp=Time(sec=ns // 10**9, nanosec=ns % 10**9), frame_id=""),
                                    name=["shoulder", "elbow"], position=[x[0], x[1]], velocity=[x[2], x[3]],
-                                   effort=[]))
-                got = None
+                                   effort=[])
+                # Cyclone may match the node's reader before the node has matched this writer (then a volatile
+                # reader misses the first sample): resend the same stamp until answered. A controller answers a
+                # repeated stamp from its cache, so the answer is the same and no second control step runs.
+                got, sent = None, -1.0
                 while got is None and time.monotonic() - t0 < 30.0:
+                    if time.monotonic() - sent > 0.5:
+                        w.write(state)
+                        sent = time.monotonic()
                     for s in rd.take(N=10):
                         if isinstance(s, Float64):
                             got = s.data
