@@ -21,6 +21,16 @@
 //! c_in = safety · min{V(x₀) : x₀ not captured} — the largest sublevel set of V that
 //! contained no failed sample, shrunk by a safety factor.
 //!
+//! **Perturbed plants** ([`PlantSpread`], [`switch_level_on_plants`]). The basin above is the
+//! nominal plant's; a robust hybrid may instead measure it on plants drawn from a model-error
+//! range: sample i of each set runs on plant i mod K of K plants drawn with the seed, each the
+//! nominal plant with **one** parameter moved (as the robustness protocol moves them): m1·lc1
+//! (through lc1), I1, m2·lc2 (through lc2), m2 or I2 by a factor in `factor`, b1 or b2 set in
+//! `damping`, cf1 or cf2 set in `friction`, parameter and level uniform. The failed sample of
+//! lowest V now includes failures caused by the model error, so c_in shrinks to the set the
+//! nominal LQR recovers on those plants too. Same number of simulations as the nominal estimate
+//! (the plants share the samples), deterministic for a seed.
+//!
 //! [`HybridController`] = `Switcher` + swing-up controller + stabilizing controller,
 //! torque saturated at ±u_max (5 N·m).
 
@@ -360,6 +370,74 @@ pub struct BasinEstimate {
     pub samples_quarter: Vec<BasinSample>,
 }
 
+/// The model-error range of [`switch_level_on_plants`]: plants with one parameter moved.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlantSpread {
+    /// Number of plants K (≥ 1).
+    pub plants: usize,
+    /// Factor range (lo, hi) of m1·lc1, I1, m2·lc2, m2, I2 (0 < lo ≤ hi).
+    pub factor: (f64, f64),
+    /// Value range of the viscous damping b1, b2 [N·m·s].
+    pub damping: (f64, f64),
+    /// Value range of the Coulomb friction cf1, cf2 [N·m].
+    pub friction: (f64, f64),
+    /// Seed of the plant draws.
+    pub seed: u64,
+}
+
+impl Default for PlantSpread {
+    /// 16 plants over the robustness protocol's ranges (factor 0.75–1.25, b ∈ ±0.1, cf ∈ ±0.2).
+    fn default() -> Self {
+        Self { plants: 16, factor: (0.75, 1.25), damping: (-0.1, 0.1), friction: (-0.2, 0.2), seed: 0 }
+    }
+}
+
+impl PlantSpread {
+    pub fn validate(&self) -> Result<(), HybridError> {
+        let bad = |m: String| Err(HybridError::InvalidBasinSettings(m));
+        if self.plants == 0 {
+            return bad("plant_spread.plants must be >= 1".into());
+        }
+        let fin = |r: (f64, f64)| r.0.is_finite() && r.1.is_finite() && r.0 <= r.1;
+        if !(fin(self.factor) && self.factor.0 > 0.0) {
+            return bad(format!("plant_spread.factor = {:?} must be finite with 0 < lo <= hi", self.factor));
+        }
+        if !fin(self.damping) {
+            return bad(format!("plant_spread.damping = {:?} must be finite with lo <= hi", self.damping));
+        }
+        if !fin(self.friction) {
+            return bad(format!("plant_spread.friction = {:?} must be finite with lo <= hi", self.friction));
+        }
+        Ok(())
+    }
+
+    /// The K plants: each `nominal` with one of the nine parameters moved (uniform choice and level).
+    pub fn draw(&self, nominal: &AcrobotParams) -> Vec<AcrobotParams> {
+        let mut rng = Pcg64::seed_from_u64(self.seed);
+        let mut u = |r: (f64, f64)| if r.0 < r.1 { rng.gen_range(r.0..r.1) } else { r.0 };
+        (0..self.plants)
+            .map(|_| {
+                let mut p = *nominal;
+                let which = u((0.0, 9.0)).floor() as usize;
+                let (f, b, c) = (u(self.factor), u(self.damping), u(self.friction));
+                match which {
+                    0 => p.lc1 *= f,
+                    1 => p.i1 *= f,
+                    2 => p.lc2 *= f,
+                    3 => p.m2 *= f,
+                    4 => p.i2 *= f,
+                    5 => p.b1 = b,
+                    6 => p.b2 = b,
+                    7 => p.cf1 = c,
+                    _ => p.cf2 = c,
+                }
+                p
+            })
+            .collect()
+    }
+}
+
 /// Uniform sample in the region around x*.
 fn sample_in(region: &UprightRegion, x_eq: &State, rng: &mut Pcg64) -> State {
     State::new(
@@ -384,9 +462,24 @@ pub fn estimate_basin(
     seed: u64,
     settings: &BasinSettings,
 ) -> Result<BasinEstimate, HybridError> {
+    estimate_basin_over(std::slice::from_ref(plant), controller, region, x_eq, s_mat, n, seed, settings)
+}
+
+/// [`estimate_basin`] with sample i of each set run on `plants[i % plants.len()]`.
+#[allow(clippy::too_many_arguments)]
+pub fn estimate_basin_over(
+    plants: &[Plant],
+    controller: &mut dyn Controller,
+    region: &UprightRegion,
+    x_eq: &State,
+    s_mat: &Matrix4<f64>,
+    n: usize,
+    seed: u64,
+    settings: &BasinSettings,
+) -> Result<BasinEstimate, HybridError> {
     settings.validate()?;
-    if n == 0 {
-        return Err(HybridError::InvalidBasinSettings("need at least one sample".into()));
+    if n == 0 || plants.is_empty() {
+        return Err(HybridError::InvalidBasinSettings("need at least one sample and one plant".into()));
     }
     let quarter_scale = 0.25;
     let safety = 0.9;
@@ -397,9 +490,9 @@ pub fn estimate_basin(
     };
     let mut run = |reg: &UprightRegion, rng: &mut Pcg64| -> Vec<BasinSample> {
         (0..n)
-            .map(|_| {
+            .map(|i| {
                 let x0 = sample_in(reg, x_eq, rng);
-                let captured = is_captured(plant, controller, &x0, x_eq, settings);
+                let captured = is_captured(&plants[i % plants.len()], controller, &x0, x_eq, settings);
                 BasinSample { x0: [x0[0], x0[1], x0[2], x0[3]], v: v_of(&x0), captured }
             })
             .collect()
@@ -485,13 +578,41 @@ pub fn switch_level(
     grid: usize,
     fixed: Option<f64>,
 ) -> Result<SwitchLevel, HybridError> {
+    switch_level_on_plants(params, q, r, period, u_max, samples, seed, grid, fixed, None)
+}
+
+/// [`switch_level`] with the basin samples run on the plants of `spread` (None: the nominal
+/// plant, i.e. [`switch_level`]); the LQR is still designed on `params`, and the ω = 0 slice
+/// stays the nominal plant's.
+#[allow(clippy::too_many_arguments)]
+pub fn switch_level_on_plants(
+    params: &AcrobotParams,
+    q: &[f64; 4],
+    r: f64,
+    period: f64,
+    u_max: f64,
+    samples: usize,
+    seed: u64,
+    grid: usize,
+    fixed: Option<f64>,
+    spread: Option<&PlantSpread>,
+) -> Result<SwitchLevel, HybridError> {
     let err = |e: &dyn std::fmt::Display| HybridError::Design(e.to_string());
     let qm = diag_q(q).map_err(|e| err(&e))?;
     let (mut lqr, sol) = LqrController::upright_with_solution(params, &qm, r, Some(u_max)).map_err(|e| err(&e))?;
-    let plant = Plant::new(*params, Integrator::Rk4 { substeps: 10 }).map_err(|e| err(&e))?;
+    let integrator = Integrator::Rk4 { substeps: 10 };
+    let plant = Plant::new(*params, integrator).map_err(|e| err(&e))?;
+    let plants = match spread {
+        None => vec![plant],
+        Some(sp) => {
+            sp.validate()?;
+            let drawn = sp.draw(params).into_iter().map(|p| Plant::new(p, integrator).map_err(|e| err(&e)));
+            drawn.collect::<Result<Vec<_>, _>>()?
+        }
+    };
     let bs = BasinSettings { period, u_max, ..Default::default() };
     let region = UprightRegion::default();
-    let basin = estimate_basin(&plant, &mut lqr, &region, &upright(), &sol.s, samples.max(1), seed, &bs)?;
+    let basin = estimate_basin_over(&plants, &mut lqr, &region, &upright(), &sol.s, samples.max(1), seed, &bs)?;
     let slice = basin_slice(&plant, &mut lqr, &upright(), 2.0 * region.th1, 2.0 * region.th2, grid.max(2), &bs)?;
     let min_failed_slice = slice
         .iter()
@@ -551,6 +672,59 @@ mod tests {
         assert_eq!(sw.decide(1.0, &upright()), Mode::Stabilize);
         assert_eq!(sw.decide(1.05, &State::new(PI + 1.0, 0.0, 0.0, 0.0)), Mode::Stabilize);
         assert_eq!(sw.decide(1.2, &State::new(PI + 1.0, 0.0, 0.0, 0.0)), Mode::Swingup);
+    }
+
+    #[test]
+    fn plant_spread_moves_one_parameter_within_its_range_and_is_seeded() {
+        let nom = AcrobotParams::default();
+        let sp = PlantSpread { plants: 200, ..Default::default() };
+        let plants = sp.draw(&nom);
+        assert_eq!(plants, sp.draw(&nom));
+        assert_ne!(plants, PlantSpread { seed: 1, ..sp }.draw(&nom));
+        let mut moved_kinds = std::collections::BTreeSet::new();
+        for p in &plants {
+            let ratios = [p.lc1 / nom.lc1, p.i1 / nom.i1, p.lc2 / nom.lc2, p.m2 / nom.m2, p.i2 / nom.i2];
+            let values = [p.b1, p.b2, p.cf1, p.cf2];
+            let moved: Vec<usize> = (0..9)
+                .filter(|&k| if k < 5 { ratios[k] != 1.0 } else { values[k - 5] != 0.0 })
+                .collect();
+            assert_eq!(moved.len(), 1, "{p:?}");
+            let k = moved[0];
+            moved_kinds.insert(k);
+            match k {
+                0..=4 => assert!((0.75..=1.25).contains(&ratios[k])),
+                5 | 6 => assert!(values[k - 5].abs() <= 0.1),
+                _ => assert!(values[k - 5].abs() <= 0.2),
+            }
+            assert_eq!((p.m1, p.l1, p.l2, p.g), (nom.m1, nom.l1, nom.l2, nom.g));
+        }
+        assert_eq!(moved_kinds.len(), 9);
+        for bad in [
+            PlantSpread { plants: 0, ..sp },
+            PlantSpread { factor: (0.0, 1.0), ..sp },
+            PlantSpread { damping: (0.1, -0.1), ..sp },
+            PlantSpread { friction: (f64::NAN, 0.1), ..sp },
+        ] {
+            assert!(matches!(bad.validate(), Err(HybridError::InvalidBasinSettings(_))));
+        }
+    }
+
+    #[test]
+    fn switch_level_on_plants_none_is_the_nominal_level_and_a_spread_changes_the_samples() {
+        let p = AcrobotParams::default();
+        let q = [10.0, 10.0, 1.0, 1.0];
+        let nominal = switch_level(&p, &q, 1.0, 0.02, 5.0, 40, 0, 2, None).unwrap();
+        let none = switch_level_on_plants(&p, &q, 1.0, 0.02, 5.0, 40, 0, 2, None, None).unwrap();
+        assert_eq!(nominal.level, none.level);
+        let sp = PlantSpread { plants: 8, ..Default::default() };
+        let spread = switch_level_on_plants(&p, &q, 1.0, 0.02, 5.0, 40, 0, 2, None, Some(&sp)).unwrap();
+        // Same states (same seed), other plants: the verdicts differ somewhere.
+        let pairs = nominal.basin.samples_region.iter().zip(&spread.basin.samples_region);
+        assert!(pairs.clone().all(|(a, b)| a.x0 == b.x0));
+        assert!(pairs.clone().any(|(a, b)| a.captured != b.captured));
+        let bad = PlantSpread { plants: 0, ..sp };
+        let r = switch_level_on_plants(&p, &q, 1.0, 0.02, 5.0, 40, 0, 2, None, Some(&bad));
+        assert!(matches!(r, Err(HybridError::InvalidBasinSettings(_))));
     }
 
     #[test]

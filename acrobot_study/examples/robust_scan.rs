@@ -8,6 +8,8 @@
 //! * CRITERIA: comma-separated protocol criteria (default all; `none` skips the protocol);
 //! * STARTS: number of nominal perturbed starts (seed 1, ±0.05) to run first (default 0).
 //!
+//! `ROBUST_SCAN_LEVELS=N` evaluates on N levels per criterion instead of 21.
+//!
 //! Prints the scores and every failed level (criterion, parameter, level, successes/runs).
 
 use acrobot_study::design::{RobustOptions, TrackerKind};
@@ -87,6 +89,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         return diagnose(&design, spec);
     }
     let mut p = Protocol::default();
+    // ROBUST_SCAN_LEVELS: another level grid than the protocol's 21 (a check against tuning on its levels).
+    if let Ok(n) = std::env::var("ROBUST_SCAN_LEVELS") {
+        p.levels = n.parse()?;
+    }
     if crit != "all" {
         p.criteria = crit.split(',').map(|c| c.trim().parse::<Criterion>()).collect::<Result<_, _>>()?;
     }

@@ -22,7 +22,13 @@
 //!   ([`acrobot_control::fallback`]), then the saturated upright LQR through the same
 //!   switcher, all acting on the model-based state estimate
 //!   ([`acrobot_control::estimator`]: velocities from the exact positions, optional delay
-//!   predictor) instead of the raw noisy measurement.
+//!   predictor) instead of the raw noisy measurement. Their switch set can be measured on
+//!   perturbed plants (`plant_spread`, [`acrobot_control::hybrid::PlantSpread`]); measured, it
+//!   does not pay, so the default stays the nominal basin (see [`RobustOptions::plant_spread`]).
+//!   The fallback's θ2 gains are [`ROBUST_ENERGY_GAINS`].
+//!
+//! `mpc-lqr` and the robust hybrids share their design steps (reference, saturated LQR,
+//! switch level, switcher; the MPC settings) in one helper.
 //!
 //! Shipped artifacts (the trajectory and the policies) are found through [`artifact`].
 
@@ -33,7 +39,7 @@ use std::str::FromStr;
 use acrobot_control::energy::{EnergySettings, EnergySwingUp};
 use acrobot_control::estimator::{Estimated, EstimatorSettings, StateEstimator};
 use acrobot_control::fallback::{FallbackSettings, TrackOrEnergy};
-use acrobot_control::hybrid::{HybridController, HybridError, Switcher, SwitcherSettings};
+use acrobot_control::hybrid::{HybridController, HybridError, PlantSpread, Switcher, SwitcherSettings};
 use acrobot_control::lqr::{diag_q, LqrController};
 use acrobot_control::mpc::{MpcSettings, MpcTracker, Terminal};
 use acrobot_control::reference::Reference;
@@ -54,6 +60,24 @@ pub const ROBUST_TRAJECTORY: &str = "trajectories/swingup_T7_N140_u4.25.json";
 /// The robust hybrids' fallback threshold: chosen on the model criterion (0.6: 0.735,
 /// 1: 0.714, 2: 0.714, no fallback: 0.683).
 pub const ROBUST_FALLBACK_THRESHOLD: f64 = 0.6;
+/// The robust hybrids' energy fallback: PFL gains on θ2 (k_p, k_d), stiffer than the energy
+/// law's default (15, 1.5), so the fallback's θ2 holds closer to 0 while the plant's energy (not
+/// the model's) decides the orbit. Chosen on the model criterion of `tvlqr-lqr`, and checked on
+/// two other level grids so as not to tune on the protocol's 21 levels
+/// (`ROBUST_SCAN_LEVELS=N cargo run --release -p acrobot_study --example robust_scan -- tvlqr-lqr
+/// '{"energy":{"k_p":K_P,"k_d":K_D}}' model`, 2026-12-17), successes of the model runs:
+///
+/// | (k_p, k_d) | 17 levels (153 runs) | 21 (189) | 25 (225) |
+/// |---|---|---|---|
+/// | (15, 1.5), before | 108 | 139 (73.5 %) | 164 |
+/// | **(20, 2.0)** | **109** | **142 (75.1 %)** | **164** |
+/// | (25, 2.5) | 110 | 141 | 160 |
+///
+/// (20, 2) is the only one not below the old gains on any grid; the gain is small (+4 of 567
+/// runs over the three grids), so it is a margin, not a cure: the runs that still fail lose
+/// the reference on the final approach (m2, I2, m2·lc2 beyond about ±10 %) or stick-slip in
+/// the LQR (cf1 > 0.06).
+pub const ROBUST_ENERGY_GAINS: (f64, f64) = (20.0, 2.0);
 /// The shipped RL hybrid policies.
 pub const DEFAULT_SWINGUP_POLICY: &str = "policies/swingup_course";
 pub const DEFAULT_BALANCE_POLICY: &str = "policies/balance";
@@ -243,6 +267,75 @@ pub fn switch_level(
     )
 }
 
+/// What the model-based designs (`mpc-lqr` and the robust hybrids) share: the reference they
+/// track, the saturated LQR with its switch level, and the switcher.
+struct Common {
+    reference: Reference,
+    switch: SwitchLevel,
+    switcher: SwitcherSettings,
+}
+
+/// The switch-level inputs of a model-based design (its options' fields of the same names).
+struct SwitchInputs<'a> {
+    lqr_q: &'a [f64; 4],
+    lqr_r: f64,
+    period: f64,
+    u_max: f64,
+    basin_samples: usize,
+    basin_seed: u64,
+    basin_grid: usize,
+    enter_level: Option<f64>,
+    plant_spread: Option<&'a PlantSpread>,
+}
+
+/// The common design steps: load the reference, then the LQR, c_in and the switcher on its model.
+fn design_common(name: &str, trajectory: &Path, w: SwitchInputs) -> Result<Common> {
+    let err = |e: &dyn std::fmt::Display| StudyError::design(name, e);
+    positive("period", w.period)?;
+    let path = artifact(trajectory);
+    let traj = ReferenceTrajectory::load(&path).map_err(|e| StudyError::io(&path, e))?;
+    let reference = Reference::new(&traj).map_err(|e| err(&e))?;
+    let p = *reference.params();
+    let (samples, seed, grid, fixed) = (w.basin_samples, w.basin_seed, w.basin_grid, w.enter_level);
+    let switch = acrobot_control::hybrid::switch_level_on_plants(
+        &p,
+        w.lqr_q,
+        w.lqr_r,
+        w.period,
+        w.u_max,
+        samples,
+        seed,
+        grid,
+        fixed,
+        w.plant_spread,
+    )
+    .map_err(|e| match e {
+        HybridError::InvalidSettings(m) => StudyError::bad("enter_level", m),
+        HybridError::InvalidBasinSettings(m) => StudyError::bad("plant_spread", m),
+        e => err(&e),
+    })?;
+    let switcher = SwitcherSettings::new(switch.s, switch.level);
+    switcher.validate().map_err(|e| err(&e))?;
+    Ok(Common { reference, switch, switcher })
+}
+
+/// The LTV-MPC settings of a model-based design, validated.
+#[allow(clippy::too_many_arguments)]
+fn mpc_settings(
+    name: &str,
+    horizon: usize,
+    period: f64,
+    q: nalgebra::Matrix4<f64>,
+    r: f64,
+    terminal: Terminal,
+    u_max: f64,
+    max_time_s: f64,
+) -> Result<MpcSettings> {
+    let m = MpcSettings { horizon, period, q, r, terminal, u_max, max_time_s, ..Default::default() };
+    m.validate().map_err(|e| StudyError::design(name, e))?;
+    Ok(m)
+}
+
 /// The model-based hybrid, designed.
 pub struct MpcLqrDesign {
     pub options: MpcLqrOptions,
@@ -255,9 +348,19 @@ pub struct MpcLqrDesign {
 impl MpcLqrDesign {
     pub fn new(options: MpcLqrOptions) -> Result<Self> {
         let err = |e: &dyn std::fmt::Display| StudyError::design("mpc-lqr", e);
-        let path = artifact(&options.trajectory);
-        let traj = ReferenceTrajectory::load(&path).map_err(|e| StudyError::io(&path, e))?;
-        let reference = Reference::new(&traj).map_err(|e| err(&e))?;
+        let o = &options;
+        let inputs = SwitchInputs {
+            lqr_q: &o.lqr_q,
+            lqr_r: o.lqr_r,
+            period: o.period,
+            u_max: o.u_max,
+            basin_samples: o.basin_samples,
+            basin_seed: o.basin_seed,
+            basin_grid: o.basin_grid,
+            enter_level: o.enter_level,
+            plant_spread: None,
+        };
+        let Common { reference, switch, switcher } = design_common("mpc-lqr", &o.trajectory, inputs)?;
         let p = *reference.params();
         let q = diag_q(&options.q).map_err(|e| err(&e))?;
         let terminal = match options.terminal.as_str() {
@@ -270,31 +373,7 @@ impl MpcLqrDesign {
             },
             other => return Err(StudyError::bad("terminal", format!("`{other}`: expected sweep or lqr"))),
         };
-        let mpc = MpcSettings {
-            horizon: options.horizon,
-            period: options.period,
-            q,
-            r: options.r,
-            terminal,
-            u_max: options.u_max,
-            max_time_s: options.max_time_s,
-            ..Default::default()
-        };
-        mpc.validate().map_err(|e| err(&e))?;
-        let o = &options;
-        let switch = switch_level(
-            &p,
-            &o.lqr_q,
-            o.lqr_r,
-            o.period,
-            o.u_max,
-            o.basin_samples,
-            o.basin_seed,
-            o.basin_grid,
-            o.enter_level,
-        )?;
-        let switcher = SwitcherSettings::new(switch.s, switch.level);
-        switcher.validate().map_err(|e| err(&e))?;
+        let mpc = mpc_settings("mpc-lqr", o.horizon, o.period, q, o.r, terminal, o.u_max, o.max_time_s)?;
         Ok(Self { options, reference, mpc, switch, switcher })
     }
 }
@@ -330,6 +409,16 @@ pub struct RobustOptions {
     pub basin_grid: usize,
     /// A fixed c_in instead of the basin estimate.
     pub enter_level: Option<f64>,
+    /// Measure the basin on these perturbed plants instead of the nominal one (None: nominal,
+    /// the default). Measured on the model criterion of `tvlqr-lqr` (`robust_scan`, 2026-12-17):
+    /// the nominal basin gives c_in = 23.8 and 0.735; 16 plants over the protocol's ranges give
+    /// c_in = 0.30 and 0.577 (Coulomb friction keeps the LQR from converging to the 1e-2 capture
+    /// tolerance, so nearly every level counts as failed); half the ranges: c_in = 0.72, 0.619;
+    /// the full ranges without friction: 18.8, 0.714 (64 plants: 3.28, 0.651). Fixed levels
+    /// on the nominal design: c_in = 5: 0.661, 12: 0.693, 35: 0.735, 60: 0.720, 10¹²: 0.677.
+    /// A smaller switch set never paid: the model-error failures happen before the switch (the
+    /// tracker or the energy fallback miss the region), not in the LQR after it.
+    pub plant_spread: Option<PlantSpread>,
     pub energy: EnergySettings,
     pub fallback: FallbackSettings,
     /// The state estimator in front of the hybrid (None: the raw measurement).
@@ -364,7 +453,12 @@ impl Default for RobustOptions {
             basin_seed: 0,
             basin_grid: 41,
             enter_level: None,
-            energy: EnergySettings::default(),
+            plant_spread: None,
+            energy: EnergySettings {
+                k_p: ROBUST_ENERGY_GAINS.0,
+                k_d: ROBUST_ENERGY_GAINS.1,
+                ..EnergySettings::default()
+            },
             fallback: FallbackSettings { threshold: ROBUST_FALLBACK_THRESHOLD, ..FallbackSettings::default() },
             estimator: Some(EstimatorSettings::default()),
         }
@@ -391,12 +485,20 @@ impl RobustDesign {
             TrackerKind::Mpc => "mpc-lqr-robust",
         };
         let err = |e: &dyn std::fmt::Display| StudyError::design(name, e);
-        let path = artifact(&options.trajectory);
-        let traj = ReferenceTrajectory::load(&path).map_err(|e| StudyError::io(&path, e))?;
-        let reference = Reference::new(&traj).map_err(|e| err(&e))?;
-        let p = *reference.params();
         let o = &options;
-        positive("period", o.period)?;
+        let inputs = SwitchInputs {
+            lqr_q: &o.lqr_q,
+            lqr_r: o.lqr_r,
+            period: o.period,
+            u_max: o.u_max,
+            basin_samples: o.basin_samples,
+            basin_seed: o.basin_seed,
+            basin_grid: o.basin_grid,
+            enter_level: o.enter_level,
+            plant_spread: o.plant_spread.as_ref(),
+        };
+        let Common { reference, switch, switcher } = design_common(name, &o.trajectory, inputs)?;
+        let p = *reference.params();
         let q = diag_q(&o.q).map_err(|e| err(&e))?;
         let (mut tvlqr, mut mpc) = (None, None);
         match o.tracker {
@@ -406,10 +508,7 @@ impl RobustDesign {
             }
             TrackerKind::Mpc => {
                 let terminal = Terminal::RiccatiSweep { extension_s: 10.0 };
-                let (horizon, period, r, u_max, max_time_s) = (o.horizon, o.period, o.r, o.u_max, o.max_time_s);
-                let m = MpcSettings { horizon, period, q, r, terminal, u_max, max_time_s, ..Default::default() };
-                m.validate().map_err(|e| err(&e))?;
-                mpc = Some(m);
+                mpc = Some(mpc_settings(name, o.horizon, o.period, q, o.r, terminal, o.u_max, o.max_time_s)?);
             }
         }
         let energy = EnergySwingUp::new(p, EnergySettings { u_max: o.u_max, ..o.energy }).map_err(|e| err(&e))?;
@@ -417,10 +516,6 @@ impl RobustDesign {
         if let Some(e) = &o.estimator {
             e.validate().map_err(|e| err(&e))?;
         }
-        let (n, seed, grid) = (o.basin_samples, o.basin_seed, o.basin_grid);
-        let switch = switch_level(&p, &o.lqr_q, o.lqr_r, o.period, o.u_max, n, seed, grid, o.enter_level)?;
-        let switcher = SwitcherSettings::new(switch.s, switch.level);
-        switcher.validate().map_err(|e| err(&e))?;
         Ok(Self { options, reference, tvlqr, mpc, energy, switch, switcher })
     }
 
