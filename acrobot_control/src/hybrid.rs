@@ -685,9 +685,8 @@ mod tests {
         for p in &plants {
             let ratios = [p.lc1 / nom.lc1, p.i1 / nom.i1, p.lc2 / nom.lc2, p.m2 / nom.m2, p.i2 / nom.i2];
             let values = [p.b1, p.b2, p.cf1, p.cf2];
-            let moved: Vec<usize> = (0..9)
-                .filter(|&k| if k < 5 { ratios[k] != 1.0 } else { values[k - 5] != 0.0 })
-                .collect();
+            let moved: Vec<usize> =
+                (0..9).filter(|&k| if k < 5 { ratios[k] != 1.0 } else { values[k - 5] != 0.0 }).collect();
             assert_eq!(moved.len(), 1, "{p:?}");
             let k = moved[0];
             moved_kinds.insert(k);
