@@ -578,25 +578,33 @@ pub fn switch_level(
     grid: usize,
     fixed: Option<f64>,
 ) -> Result<SwitchLevel, HybridError> {
-    switch_level_on_plants(params, q, r, period, u_max, samples, seed, grid, fixed, None)
+    switch_level_on_plants(params, &SwitchLevelInputs { q, r, period, u_max, samples, seed, grid, fixed, spread: None })
 }
 
-/// [`switch_level`] with the basin samples run on the plants of `spread` (None: the nominal
+/// The inputs of [`switch_level_on_plants`]: the arguments of [`switch_level`] by name, and the
+/// perturbed plants.
+#[derive(Clone, Copy, Debug)]
+pub struct SwitchLevelInputs<'a> {
+    /// The LQR's Q = diag(`q`) and R = `r`.
+    pub q: &'a [f64; 4],
+    pub r: f64,
+    pub period: f64,
+    pub u_max: f64,
+    /// Basin samples per set, their seed, and the ω = 0 slice's grid.
+    pub samples: usize,
+    pub seed: u64,
+    pub grid: usize,
+    /// A fixed c_in instead of the estimate.
+    pub fixed: Option<f64>,
+    /// Run the basin samples on these plants (None: the nominal plant).
+    pub spread: Option<&'a PlantSpread>,
+}
+
+/// [`switch_level`] with the basin samples run on the plants of `w.spread` (None: the nominal
 /// plant, i.e. [`switch_level`]); the LQR is still designed on `params`, and the ω = 0 slice
 /// stays the nominal plant's.
-#[allow(clippy::too_many_arguments)]
-pub fn switch_level_on_plants(
-    params: &AcrobotParams,
-    q: &[f64; 4],
-    r: f64,
-    period: f64,
-    u_max: f64,
-    samples: usize,
-    seed: u64,
-    grid: usize,
-    fixed: Option<f64>,
-    spread: Option<&PlantSpread>,
-) -> Result<SwitchLevel, HybridError> {
+pub fn switch_level_on_plants(params: &AcrobotParams, w: &SwitchLevelInputs) -> Result<SwitchLevel, HybridError> {
+    let SwitchLevelInputs { q, r, period, u_max, samples, seed, grid, fixed, spread } = *w;
     let err = |e: &dyn std::fmt::Display| HybridError::Design(e.to_string());
     let qm = diag_q(q).map_err(|e| err(&e))?;
     let (mut lqr, sol) = LqrController::upright_with_solution(params, &qm, r, Some(u_max)).map_err(|e| err(&e))?;
@@ -713,16 +721,27 @@ mod tests {
         let p = AcrobotParams::default();
         let q = [10.0, 10.0, 1.0, 1.0];
         let nominal = switch_level(&p, &q, 1.0, 0.02, 5.0, 40, 0, 2, None).unwrap();
-        let none = switch_level_on_plants(&p, &q, 1.0, 0.02, 5.0, 40, 0, 2, None, None).unwrap();
+        let w = SwitchLevelInputs {
+            q: &q,
+            r: 1.0,
+            period: 0.02,
+            u_max: 5.0,
+            samples: 40,
+            seed: 0,
+            grid: 2,
+            fixed: None,
+            spread: None,
+        };
+        let none = switch_level_on_plants(&p, &w).unwrap();
         assert_eq!(nominal.level, none.level);
         let sp = PlantSpread { plants: 8, ..Default::default() };
-        let spread = switch_level_on_plants(&p, &q, 1.0, 0.02, 5.0, 40, 0, 2, None, Some(&sp)).unwrap();
+        let spread = switch_level_on_plants(&p, &SwitchLevelInputs { spread: Some(&sp), ..w }).unwrap();
         // Same states (same seed), other plants: the verdicts differ somewhere.
         let pairs = nominal.basin.samples_region.iter().zip(&spread.basin.samples_region);
         assert!(pairs.clone().all(|(a, b)| a.x0 == b.x0));
         assert!(pairs.clone().any(|(a, b)| a.captured != b.captured));
         let bad = PlantSpread { plants: 0, ..sp };
-        let r = switch_level_on_plants(&p, &q, 1.0, 0.02, 5.0, 40, 0, 2, None, Some(&bad));
+        let r = switch_level_on_plants(&p, &SwitchLevelInputs { spread: Some(&bad), ..w });
         assert!(matches!(r, Err(HybridError::InvalidBasinSettings(_))));
     }
 

@@ -5,7 +5,7 @@
 //! * [`ControllerKind::MpcLqr`] — the model-based hybrid: LTV-MPC tracking of the shipped
 //!   swing-up trajectory, then the saturated upright LQR once V = eᵀ S e ≤ c_in inside the
 //!   course region. c_in comes from the saturated LQR's sampled basin and its ω = 0 slice
-//!   ([`switch_level`], the function the DDS switcher node calls too). The basin samples
+//!   ([`acrobot_control::hybrid::switch_level`], the function the DDS switcher node calls too). The basin samples
 //!   have their own seed (`basin_seed`, default 0): the design does not change with the
 //!   seed of the evaluated starts.
 //! * [`ControllerKind::Rl`] — the RL hybrid: the course swing-up policy, then the
@@ -39,7 +39,9 @@ use std::str::FromStr;
 use acrobot_control::energy::{EnergySettings, EnergySwingUp};
 use acrobot_control::estimator::{Estimated, EstimatorSettings, StateEstimator};
 use acrobot_control::fallback::{FallbackSettings, TrackOrEnergy};
-use acrobot_control::hybrid::{HybridController, HybridError, PlantSpread, Switcher, SwitcherSettings};
+use acrobot_control::hybrid::{
+    HybridController, HybridError, PlantSpread, SwitchLevelInputs, Switcher, SwitcherSettings,
+};
 use acrobot_control::lqr::{diag_q, LqrController};
 use acrobot_control::mpc::{MpcSettings, MpcTracker, Terminal};
 use acrobot_control::reference::Reference;
@@ -246,27 +248,6 @@ impl Default for LqrOptions {
 /// The switching level (moved to [`acrobot_control::hybrid`], which the DDS switcher node shares).
 pub use acrobot_control::hybrid::{v_slice, SwitchLevel};
 
-/// [`acrobot_control::hybrid::switch_level`] with the study's error.
-#[allow(clippy::too_many_arguments)]
-pub fn switch_level(
-    params: &AcrobotParams,
-    q: &[f64; 4],
-    r: f64,
-    period: f64,
-    u_max: f64,
-    samples: usize,
-    seed: u64,
-    grid: usize,
-    fixed: Option<f64>,
-) -> Result<SwitchLevel> {
-    acrobot_control::hybrid::switch_level(params, q, r, period, u_max, samples, seed, grid, fixed).map_err(
-        |e| match e {
-            HybridError::InvalidSettings(m) => StudyError::bad("enter_level", m),
-            e => StudyError::design("mpc-lqr", &e),
-        },
-    )
-}
-
 /// What the model-based designs (`mpc-lqr` and the robust hybrids) share: the reference they
 /// track, the saturated LQR with its switch level, and the switcher.
 struct Common {
@@ -275,43 +256,35 @@ struct Common {
     switcher: SwitcherSettings,
 }
 
-/// The switch-level inputs of a model-based design (its options' fields of the same names).
-struct SwitchInputs<'a> {
-    lqr_q: &'a [f64; 4],
-    lqr_r: f64,
-    period: f64,
-    u_max: f64,
-    basin_samples: usize,
-    basin_seed: u64,
-    basin_grid: usize,
-    enter_level: Option<f64>,
-    plant_spread: Option<&'a PlantSpread>,
+/// The switch-level inputs of a model-based design's options `$o` (`MpcLqrOptions` and
+/// `RobustOptions` name these fields alike), with the perturbed plants `$spread`.
+macro_rules! switch_inputs {
+    ($o:expr, $spread:expr) => {
+        SwitchLevelInputs {
+            q: &$o.lqr_q,
+            r: $o.lqr_r,
+            period: $o.period,
+            u_max: $o.u_max,
+            samples: $o.basin_samples,
+            seed: $o.basin_seed,
+            grid: $o.basin_grid,
+            fixed: $o.enter_level,
+            spread: $spread,
+        }
+    };
 }
 
 /// The common design steps: load the reference, then the LQR, c_in and the switcher on its model.
-fn design_common(name: &str, trajectory: &Path, w: SwitchInputs) -> Result<Common> {
+fn design_common(name: &str, trajectory: &Path, w: SwitchLevelInputs) -> Result<Common> {
     let err = |e: &dyn std::fmt::Display| StudyError::design(name, e);
     positive("period", w.period)?;
     let path = artifact(trajectory);
     let traj = ReferenceTrajectory::load(&path).map_err(|e| StudyError::io(&path, e))?;
     let reference = Reference::new(&traj).map_err(|e| err(&e))?;
     let p = *reference.params();
-    let (samples, seed, grid, fixed) = (w.basin_samples, w.basin_seed, w.basin_grid, w.enter_level);
-    let switch = acrobot_control::hybrid::switch_level_on_plants(
-        &p,
-        w.lqr_q,
-        w.lqr_r,
-        w.period,
-        w.u_max,
-        samples,
-        seed,
-        grid,
-        fixed,
-        w.plant_spread,
-    )
-    .map_err(|e| match e {
+    let switch = acrobot_control::hybrid::switch_level_on_plants(&p, &w).map_err(|e| match e {
         HybridError::InvalidSettings(m) => StudyError::bad("enter_level", m),
-        HybridError::InvalidBasinSettings(m) => StudyError::bad("plant_spread", m),
+        HybridError::InvalidBasinSettings(m) if m.starts_with("plant_spread") => StudyError::bad("plant_spread", m),
         e => err(&e),
     })?;
     let switcher = SwitcherSettings::new(switch.s, switch.level);
@@ -349,17 +322,7 @@ impl MpcLqrDesign {
     pub fn new(options: MpcLqrOptions) -> Result<Self> {
         let err = |e: &dyn std::fmt::Display| StudyError::design("mpc-lqr", e);
         let o = &options;
-        let inputs = SwitchInputs {
-            lqr_q: &o.lqr_q,
-            lqr_r: o.lqr_r,
-            period: o.period,
-            u_max: o.u_max,
-            basin_samples: o.basin_samples,
-            basin_seed: o.basin_seed,
-            basin_grid: o.basin_grid,
-            enter_level: o.enter_level,
-            plant_spread: None,
-        };
+        let inputs = switch_inputs!(o, None);
         let Common { reference, switch, switcher } = design_common("mpc-lqr", &o.trajectory, inputs)?;
         let p = *reference.params();
         let q = diag_q(&options.q).map_err(|e| err(&e))?;
@@ -486,17 +449,7 @@ impl RobustDesign {
         };
         let err = |e: &dyn std::fmt::Display| StudyError::design(name, e);
         let o = &options;
-        let inputs = SwitchInputs {
-            lqr_q: &o.lqr_q,
-            lqr_r: o.lqr_r,
-            period: o.period,
-            u_max: o.u_max,
-            basin_samples: o.basin_samples,
-            basin_seed: o.basin_seed,
-            basin_grid: o.basin_grid,
-            enter_level: o.enter_level,
-            plant_spread: o.plant_spread.as_ref(),
-        };
+        let inputs = switch_inputs!(o, o.plant_spread.as_ref());
         let Common { reference, switch, switcher } = design_common(name, &o.trajectory, inputs)?;
         let p = *reference.params();
         let q = diag_q(&o.q).map_err(|e| err(&e))?;
