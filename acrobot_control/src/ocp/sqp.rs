@@ -454,183 +454,231 @@ struct WarmStart {
     delta: f64,
 }
 
-/// One SQP run from z; `cost_only_phase` as [`SqpSettings::cost_only_phase`]; the time cap
-/// counts from `start`. Returns the solution and the final multipliers and penalty.
-fn solve_from(
-    problem: &SwingUpProblem,
-    settings: &SqpSettings,
-    mut z: Vec<f64>,
+/// Why an iteration stopped the run: the final status and its message.
+type Stop = (OcpStatus, String);
+
+/// What the iteration does after a phase: go on to the next phase, or start the next
+/// iteration (penalty raised or step rejected).
+#[derive(PartialEq)]
+enum Flow {
+    Next,
+    Again,
+}
+
+/// The QP step of one iteration and the quantities the later phases test it with.
+struct QpStep {
+    /// The plain QP (no elastic variables) gave the step.
+    solved_plain: bool,
+    /// The tight-tolerance plain solver was chosen.
+    use_tight: bool,
+    /// max |λ| of the QP's own multipliers (bounded by μ in the elastic QP).
+    lam_max: f64,
+    /// ‖d_z‖∞.
+    dmax: f64,
+    /// ‖c + ∇cᵀd‖₁ = ‖p − n‖₁, the violation the QP model predicts after the step.
+    r_lin: f64,
+    /// The step reaches the trust radius.
+    tr_active: bool,
+}
+
+/// The state of one SQP run, laid out as an interior-point / PANOC engine: the iterate, the
+/// multipliers, penalty and trust radius, the QP workspaces and solvers, the buffers, and the
+/// counters. One method per phase of an iteration ([`Sqp::assemble`], [`Sqp::solve_subproblem`],
+/// [`Sqp::check_termination`], [`Sqp::check_optimality`], [`Sqp::trust_region_test`],
+/// [`Sqp::update_radius`], [`Sqp::accept`]); [`solve_from`] is the loop over them.
+struct Sqp<'a> {
+    problem: &'a SwingUpProblem,
+    settings: &'a SqpSettings,
+    ev: Evaluator<'a>,
     cost_only_phase: bool,
-    start: Instant,
-    warm: Option<WarmStart>,
-) -> Result<(OcpSolution, WarmStart), OcpError> {
-    let n = problem.intervals;
-    let h = problem.step();
-    let ev = Evaluator { problem, h, m: settings.substeps };
-    let mut ws = Workspace::new(n, true);
-    let mut wp = Workspace::new(n, false);
-    let nnz_a = wp.a.nzval.len();
-    let nnz_p = wp.p.nzval.len();
-    let mut plain_solver: Option<DefaultSolver<f64>> = None;
-    let mut plain_tight: Option<DefaultSolver<f64>> = None;
-    // Try the plain QP (no elastic variables) while the last QP step was linearly feasible.
-    let mut try_plain = false;
-    let mut plain_solves = 0usize;
-    let nz = 5 * n + 4;
-    let two_rh = 2.0 * problem.input_weight * h;
+    n: usize,
+    nz: usize,
+    h: f64,
+    /// 2 R h, the exact cost Hessian on every input.
+    two_rh: f64,
+    reg: f64,
+    rho_term: f64,
+    /// The Sℓ1QP (elastic) and plain workspaces; the plain one shares the first entries of A, P.
+    ws: Workspace,
+    wp: Workspace,
+    nnz_a: usize,
+    nnz_p: usize,
+    solver: Option<DefaultSolver<f64>>,
+    plain_solver: Option<DefaultSolver<f64>>,
+    plain_tight: Option<DefaultSolver<f64>>,
+    qp_settings: DefaultSettings<f64>,
+    tight_settings: DefaultSettings<f64>,
+    /// Try the plain QP (no elastic variables) while the last QP step was linearly feasible.
+    try_plain: bool,
+    z: Vec<f64>,
+    f: Vec<State>,
+    g: Vec<IntervalJacobian>,
+    g_new: Vec<IntervalJacobian>,
+    f_trial: Vec<State>,
+    c: Vec<f64>,
+    c_trial: Vec<f64>,
+    z_trial: Vec<f64>,
+    z_soc: Vec<f64>,
+    c_soc: Vec<f64>,
+    d: Vec<f64>,
+    lam: Vec<f64>,
+    /// (J, ‖c‖₁) of the last accepted iterates (non-monotone reference).
+    hist: Vec<(f64, f64)>,
+    blocks: Vec<Mat5>,
+    hk_used: Vec<Mat5>,
+    w_exact: Vec<Mat5>,
+    m_blk: Vec<Mat5>,
+    at_bound: Vec<bool>,
+    /// Particular solution δx_p of the linearized dynamics (δu = 0), k = 0..N−1, and at N.
+    dp: Vec<Vec4>,
+    dp_n: Vec4,
+    cost: f64,
+    v1: f64,
+    vinf: f64,
+    vterm: f64,
+    mu: f64,
+    delta: f64,
+    lam_valid: bool,
+    iterations: usize,
+    qp_iterations: usize,
+    plain_solves: usize,
+    soc_tries: usize,
+    soc_accepted: usize,
+    last_step: f64,
+}
 
-    let mut f = vec![State::zeros(); n];
-    let mut g = vec![IntervalJacobian::zeros(); n];
-    let mut g_new = vec![IntervalJacobian::zeros(); n];
-    let mut f_trial = vec![State::zeros(); n];
-    let mut c = vec![0.0; ws.m_eq];
-    let mut c_trial = vec![0.0; ws.m_eq];
-    let mut z_trial = vec![0.0; nz];
-    let mut z_soc = vec![0.0; nz];
-    let mut c_soc = vec![0.0; ws.m_eq];
-    let (mut soc_tries, mut soc_accepted) = (0usize, 0usize);
-    let mut d = vec![0.0; ws.nq];
-    let mut lam = vec![0.0; ws.m_eq];
-    let mut hist: Vec<(f64, f64)> = Vec::with_capacity(settings.nonmonotone_memory);
-    let reg = settings.regularization;
-    let mut blocks = vec![Mat5::from_diagonal(&Vec5::new(reg, reg, reg, reg, 0.0)); n];
-
-    ev.eval(&z, &mut f, Some(&mut g), &mut c);
-    let mut cost = ev.cost(&z);
-    let (mut v1, mut vinf, mut vterm) = norms(&c, n);
-    let mut mu = settings.penalty_init;
-    let mut solver: Option<DefaultSolver<f64>> = None;
-    let mut hk_used = vec![Mat5::zeros(); n];
-    let mut w_exact = vec![Mat5::zeros(); n];
-    let mut m_blk = vec![Mat5::zeros(); n];
-    let mut at_bound = vec![false; n];
-    let mut dp = vec![Vec4::zeros(); n];
-    let mut dp_n = Vec4::zeros();
-    let rho_term = settings.terminal_weight;
-    let mut delta = settings.initial_trust_radius;
-    let mut lam_valid = false;
-    if let Some(w) = &warm {
-        lam.copy_from_slice(&w.lam);
-        mu = w.mu;
-        delta = w.delta;
-        lam_valid = true;
-        try_plain = settings.plain_qp_first;
+impl<'a> Sqp<'a> {
+    /// Buffers and workspaces for N intervals, the iterate z evaluated (with Jacobians).
+    fn new(
+        problem: &'a SwingUpProblem,
+        settings: &'a SqpSettings,
+        z: Vec<f64>,
+        cost_only_phase: bool,
+        warm: Option<WarmStart>,
+    ) -> Self {
+        let n = problem.intervals;
+        let h = problem.step();
+        let ws = Workspace::new(n, true);
+        let wp = Workspace::new(n, false);
+        let (nnz_a, nnz_p) = (wp.a.nzval.len(), wp.p.nzval.len());
+        let nz = 5 * n + 4;
+        let reg = settings.regularization;
+        let qp_settings = DefaultSettings::<f64> {
+            verbose: false,
+            presolve_enable: false,
+            input_sparse_dropzeros: false,
+            max_iter: settings.qp_max_iterations,
+            time_limit: settings.max_duration.as_secs_f64(),
+            iterative_refinement_enable: settings.qp_iterative_refinement,
+            tol_gap_abs: settings.qp_tolerance,
+            tol_gap_rel: settings.qp_tolerance,
+            tol_feas: settings.qp_tolerance,
+            ..DefaultSettings::default()
+        };
+        let tight_settings = DefaultSettings::<f64> {
+            tol_gap_abs: settings.qp_tolerance_tight,
+            tol_gap_rel: settings.qp_tolerance_tight,
+            tol_feas: settings.qp_tolerance_tight,
+            ..qp_settings.clone()
+        };
+        let m_eq = ws.m_eq;
+        let nq = ws.nq;
+        let mut s = Self {
+            problem,
+            settings,
+            ev: Evaluator { problem, h, m: settings.substeps },
+            cost_only_phase,
+            n,
+            nz,
+            h,
+            two_rh: 2.0 * problem.input_weight * h,
+            reg,
+            rho_term: settings.terminal_weight,
+            ws,
+            wp,
+            nnz_a,
+            nnz_p,
+            solver: None,
+            plain_solver: None,
+            plain_tight: None,
+            qp_settings,
+            tight_settings,
+            try_plain: false,
+            z,
+            f: vec![State::zeros(); n],
+            g: vec![IntervalJacobian::zeros(); n],
+            g_new: vec![IntervalJacobian::zeros(); n],
+            f_trial: vec![State::zeros(); n],
+            c: vec![0.0; m_eq],
+            c_trial: vec![0.0; m_eq],
+            z_trial: vec![0.0; nz],
+            z_soc: vec![0.0; nz],
+            c_soc: vec![0.0; m_eq],
+            d: vec![0.0; nq],
+            lam: vec![0.0; m_eq],
+            hist: Vec::with_capacity(settings.nonmonotone_memory),
+            blocks: vec![Mat5::from_diagonal(&Vec5::new(reg, reg, reg, reg, 0.0)); n],
+            hk_used: vec![Mat5::zeros(); n],
+            w_exact: vec![Mat5::zeros(); n],
+            m_blk: vec![Mat5::zeros(); n],
+            at_bound: vec![false; n],
+            dp: vec![Vec4::zeros(); n],
+            dp_n: Vec4::zeros(),
+            cost: 0.0,
+            v1: 0.0,
+            vinf: 0.0,
+            vterm: 0.0,
+            mu: settings.penalty_init,
+            delta: settings.initial_trust_radius,
+            lam_valid: false,
+            iterations: 0,
+            qp_iterations: 0,
+            plain_solves: 0,
+            soc_tries: 0,
+            soc_accepted: 0,
+            last_step: f64::NAN,
+        };
+        s.ev.eval(&s.z, &mut s.f, Some(&mut s.g), &mut s.c);
+        s.cost = s.ev.cost(&s.z);
+        (s.v1, s.vinf, s.vterm) = norms(&s.c, n);
+        if let Some(w) = &warm {
+            s.lam.copy_from_slice(&w.lam);
+            s.mu = w.mu;
+            s.delta = w.delta;
+            s.lam_valid = true;
+            s.try_plain = settings.plain_qp_first;
+        }
+        s
     }
-    let mut iterations = 0usize;
-    let mut qp_iterations = 0usize;
-    let mut last_step = f64::NAN;
-    let mut status = OcpStatus::MaxIterations;
-    let mut message = String::new();
 
-    let qp_settings = DefaultSettings::<f64> {
-        verbose: false,
-        presolve_enable: false,
-        input_sparse_dropzeros: false,
-        max_iter: settings.qp_max_iterations,
-        time_limit: settings.max_duration.as_secs_f64(),
-        iterative_refinement_enable: settings.qp_iterative_refinement,
-        tol_gap_abs: settings.qp_tolerance,
-        tol_gap_rel: settings.qp_tolerance,
-        tol_feas: settings.qp_tolerance,
-        ..DefaultSettings::default()
-    };
-    let tight_settings = DefaultSettings::<f64> {
-        tol_gap_abs: settings.qp_tolerance_tight,
-        tol_gap_rel: settings.qp_tolerance_tight,
-        tol_feas: settings.qp_tolerance_tight,
-        ..qp_settings.clone()
-    };
+    /// One iteration: assemble, solve the QP, the termination and penalty tests, the
+    /// trust-region test on the merit, then accept or reject the step.
+    fn iterate(&mut self) -> Result<(), Stop> {
+        let reduced = self.assemble();
+        let step = self.solve_subproblem(reduced)?;
+        if self.check_termination(&step)? == Flow::Again {
+            return Ok(());
+        }
+        let pred = self.check_optimality(&step)?;
+        let (rho, dmax) = self.trust_region_test(&step, pred);
+        if self.update_radius(&step, rho, dmax, pred)? == Flow::Again {
+            return Ok(());
+        }
+        self.accept(dmax);
+        Ok(())
+    }
 
-    while iterations < settings.max_iterations {
-        if start.elapsed() > settings.max_duration {
-            status = OcpStatus::MaxTime;
-            message = format!(
-                "time cap of {:.3} s reached after {} iterations with constraint violation {:.3e}",
-                settings.max_duration.as_secs_f64(),
-                iterations,
-                vinf
-            );
-            break;
-        }
-        iterations += 1;
-        // --- assemble the QP (values only; patterns fixed) ---
-        // Far from feasibility (and before the penalty had to be raised) the constraint
-        // curvature is weighted by multipliers that mean little yet: cost-only model.
-        let cheap = cost_only_phase && vinf >= settings.cost_only_above_violation && mu <= settings.penalty_init;
-        let mut reduced = settings.hessian == HessianApprox::ExactReduced
-            && lam_valid
-            && !cheap
-            && vinf < settings.reduced_below_violation;
-        for k in 0..n {
-            let gk = &g[k];
-            for i in 0..4 {
-                for j in 0..5 {
-                    ws.a.nzval[ws.a_pos[20 * k + 5 * i + j]] = gk[(i, j)];
-                }
-            }
-            let reg_diag = || Mat5::from_diagonal(&Vec5::new(reg, reg, reg, reg, 0.0));
-            let lam_k = &lam[4 + 4 * k..8 + 4 * k];
-            let mut hk = match settings.hessian {
-                _ if !lam_valid => reg_diag(),
-                _ if cheap => Mat5::from_diagonal(&Vec5::new(reg, reg, reg, reg, reg)),
-                HessianApprox::BlockBfgs => blocks[k],
-                HessianApprox::CostOnly => reg_diag(),
-                HessianApprox::ExactConvexified | HessianApprox::ExactReduced => {
-                    constraint_curvature(problem, settings, &z, k, gk, lam_k, h)
-                }
-            };
-            if settings.hessian != HessianApprox::BlockBfgs
-                && settings.hessian != HessianApprox::CostOnly
-                && lam_valid
-                && !cheap
-                && !reduced
-            {
-                hk = convexified_block(&hk, reg, vinf < settings.clip_below_violation);
-            }
-            hk[(4, 4)] += two_rh;
-            hk_used[k] = hk;
-            ws.q[5 * k..5 * k + 4].fill(0.0);
-            ws.q[5 * k + 4] = two_rh * z[5 * k + 4];
-            ws.b[ws.m_eq + 2 * k] = (problem.u_max - z[5 * k + 4]).min(delta);
-            ws.b[ws.m_eq + 2 * k + 1] = (problem.u_max + z[5 * k + 4]).min(delta);
-        }
+    /// Assemble the QP (values only; patterns fixed): A's Jacobian blocks, the Hessian
+    /// blocks (convexified per the settings), q and b. Returns whether the reduced-Hessian
+    /// model is used this iteration.
+    fn assemble(&mut self) -> bool {
+        let (n, nz) = (self.n, self.nz);
+        let reduced = self.hessian_blocks();
         if reduced {
-            w_exact.copy_from_slice(&hk_used);
-            for (k, ab) in at_bound.iter_mut().enumerate() {
-                *ab = z[5 * k + 4].abs() >= problem.u_max * (1.0 - 1e-9);
-            }
-            let rep = convexify(&mut w_exact, &g, &at_bound, reg.max(1e-8), rho_term, &mut m_blk);
-            let mmax = rep.max_entry;
-            if rep.indefinite > 0 || !(mmax.is_finite() && mmax < 1e12) {
-                // Reduced Hessian not positive definite on the free inputs (still far from a
-                // local minimizer) or badly scaled: per-block eigenvalue mirroring this time.
-                reduced = false;
-                for hk in hk_used.iter_mut() {
-                    hk[(4, 4)] -= two_rh;
-                    *hk = convexified_block(hk, reg, vinf < settings.clip_below_violation);
-                    hk[(4, 4)] += two_rh;
-                }
-            } else {
-                hk_used.copy_from_slice(&m_blk);
-            }
+            self.reduced_gradient();
         }
-        if reduced {
-            // Particular solution of the linearized dynamics (δu = 0) and the gradient
-            // correction q += (W' − M) δw_p.
-            let mut dx = Vec4::new(-c[0], -c[1], -c[2], -c[3]);
-            for k in 0..n {
-                dp[k] = dx;
-                let wp = Vec5::new(dx[0], dx[1], dx[2], dx[3], 0.0);
-                let corr = (w_exact[k] - hk_used[k]) * wp;
-                for i in 0..5 {
-                    ws.q[5 * k + i] += corr[i];
-                }
-                let ck = Vec4::new(c[4 + 4 * k], c[5 + 4 * k], c[6 + 4 * k], c[7 + 4 * k]);
-                dx = g[k].fixed_view::<4, 4>(0, 0) * dx + ck;
-            }
-            dp_n = dx;
-        }
-        for (k, hk) in hk_used.iter().enumerate() {
+        let ws = &mut self.ws;
+        for (k, hk) in self.hk_used.iter().enumerate() {
             let mut idx = 0;
             for cc in 0..5 {
                 for r in 0..=cc {
@@ -643,339 +691,537 @@ fn solve_from(
         if reduced {
             // ½ρ‖δx_N − t‖² (t = x_goal − x_N = −c_T) with the correction ρ δx_{p,N}.
             for i in 0..4 {
-                ws.q[5 * n + i] = rho_term * (dp_n[i] + c[4 + 4 * n + i]);
+                ws.q[5 * n + i] = self.rho_term * (self.dp_n[i] + self.c[4 + 4 * n + i]);
             }
         }
-        ws.b[ws.m_tr..].fill(delta);
-        ws.q[nz..].fill(mu);
-        for (bi, ci) in ws.b[..ws.m_eq].iter_mut().zip(c.iter()) {
+        ws.b[ws.m_tr..].fill(self.delta);
+        ws.q[nz..].fill(self.mu);
+        for (bi, ci) in ws.b[..ws.m_eq].iter_mut().zip(self.c.iter()) {
             *bi = -ci;
         }
-        // --- solve it ---
-        // The plain QP first (when the last step was linearly consistent): if it is feasible
-        // with multipliers |λ| < 0.95 μ, its solution with p = n = 0 is also the solution of
-        // the elastic QP (exact ℓ1 penalty), so the iterates are the Sℓ1QP's at about half the
-        // QP size. Otherwise (infeasible, failed, or multipliers at the penalty) the elastic QP.
-        let mut solved_plain = false;
-        let use_tight = vinf < settings.tight_qp_below;
-        if try_plain || plain_solver.is_none() {
-            wp.a.nzval.copy_from_slice(&ws.a.nzval[..nnz_a]);
-            wp.p.nzval.copy_from_slice(&ws.p.nzval[..nnz_p]);
-            wp.q.copy_from_slice(&ws.q[..nz]);
-            wp.b[..wp.m_tr].copy_from_slice(&ws.b[..wp.m_tr]);
-            wp.b[wp.m_tr..].fill(delta);
-            if plain_solver.is_none() {
-                // Both plain solvers are set up on the first iteration (no allocation later).
-                plain_solver = DefaultSolver::new(&wp.p, &wp.q, &wp.a, &wp.b, &wp.cones, qp_settings.clone()).ok();
-                plain_tight = DefaultSolver::new(&wp.p, &wp.q, &wp.a, &wp.b, &wp.cones, tight_settings.clone()).ok();
-            }
-            // Near the solution the QP must be accurate to well below constraint_tol.
-            let chosen = if use_tight { plain_tight.as_mut() } else { plain_solver.as_mut() };
-            let pq = chosen.and_then(|s| s.update_data(&wp.p.nzval, &wp.q, &wp.a.nzval, &wp.b).ok().map(|_| s));
-            if let (Some(pq), true) = (pq, try_plain) {
-                pq.solve();
-                qp_iterations += pq.solution.iterations as usize;
-                if matches!(pq.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
-                    let lmax = pq.solution.z[..ws.m_eq].iter().fold(0.0f64, |a, v| a.max(v.abs()));
-                    if lmax >= 0.95 * mu && 2.0 * lmax <= settings.penalty_max && lmax.is_finite() {
-                        // Steering: the linearization is consistent and its multipliers are known,
-                        // so raise μ above them (exact-penalty threshold) instead of going elastic.
-                        mu = 2.0 * lmax;
-                        hist.clear();
-                    }
-                    if lmax < 0.95 * mu && pq.solution.x.iter().chain(pq.solution.z.iter()).all(|v| v.is_finite()) {
-                        d[..nz].copy_from_slice(&pq.solution.x);
-                        d[nz..].fill(0.0);
-                        lam.copy_from_slice(&pq.solution.z[..ws.m_eq]);
-                        solved_plain = true;
-                        plain_solves += 1;
-                    }
+        reduced
+    }
+
+    /// A's G_k entries, the Hessian blocks `hk_used`, the input gradient and input bounds;
+    /// with the reduced model the convexification of [`convexify`] (falling back to per-block
+    /// mirroring when it fails). Returns whether the reduced model is used.
+    fn hessian_blocks(&mut self) -> bool {
+        let (problem, settings, reg, two_rh) = (self.problem, self.settings, self.reg, self.two_rh);
+        let (vinf, z) = (self.vinf, &self.z);
+        // Far from feasibility (and before the penalty had to be raised) the constraint
+        // curvature is weighted by multipliers that mean little yet: cost-only model.
+        let cheap =
+            self.cost_only_phase && vinf >= settings.cost_only_above_violation && self.mu <= settings.penalty_init;
+        let mut reduced = settings.hessian == HessianApprox::ExactReduced
+            && self.lam_valid
+            && !cheap
+            && vinf < settings.reduced_below_violation;
+        let ws = &mut self.ws;
+        for k in 0..self.n {
+            let gk = &self.g[k];
+            for i in 0..4 {
+                for j in 0..5 {
+                    ws.a.nzval[ws.a_pos[20 * k + 5 * i + j]] = gk[(i, j)];
                 }
+            }
+            let reg_diag = || Mat5::from_diagonal(&Vec5::new(reg, reg, reg, reg, 0.0));
+            let lam_k = &self.lam[4 + 4 * k..8 + 4 * k];
+            let mut hk = match settings.hessian {
+                _ if !self.lam_valid => reg_diag(),
+                _ if cheap => Mat5::from_diagonal(&Vec5::new(reg, reg, reg, reg, reg)),
+                HessianApprox::BlockBfgs => self.blocks[k],
+                HessianApprox::CostOnly => reg_diag(),
+                HessianApprox::ExactConvexified | HessianApprox::ExactReduced => {
+                    constraint_curvature(problem, settings, z, k, gk, lam_k, self.h)
+                }
+            };
+            if settings.hessian != HessianApprox::BlockBfgs
+                && settings.hessian != HessianApprox::CostOnly
+                && self.lam_valid
+                && !cheap
+                && !reduced
+            {
+                hk = convexified_block(&hk, reg, vinf < settings.clip_below_violation);
+            }
+            hk[(4, 4)] += two_rh;
+            self.hk_used[k] = hk;
+            ws.q[5 * k..5 * k + 4].fill(0.0);
+            ws.q[5 * k + 4] = two_rh * z[5 * k + 4];
+            ws.b[ws.m_eq + 2 * k] = (problem.u_max - z[5 * k + 4]).min(self.delta);
+            ws.b[ws.m_eq + 2 * k + 1] = (problem.u_max + z[5 * k + 4]).min(self.delta);
+        }
+        if reduced {
+            self.w_exact.copy_from_slice(&self.hk_used);
+            for (k, ab) in self.at_bound.iter_mut().enumerate() {
+                *ab = z[5 * k + 4].abs() >= problem.u_max * (1.0 - 1e-9);
+            }
+            let rep =
+                convexify(&mut self.w_exact, &self.g, &self.at_bound, reg.max(1e-8), self.rho_term, &mut self.m_blk);
+            let mmax = rep.max_entry;
+            if rep.indefinite > 0 || !(mmax.is_finite() && mmax < 1e12) {
+                // Reduced Hessian not positive definite on the free inputs (still far from a
+                // local minimizer) or badly scaled: per-block eigenvalue mirroring this time.
+                reduced = false;
+                for hk in self.hk_used.iter_mut() {
+                    hk[(4, 4)] -= two_rh;
+                    *hk = convexified_block(hk, reg, vinf < settings.clip_below_violation);
+                    hk[(4, 4)] += two_rh;
+                }
+            } else {
+                self.hk_used.copy_from_slice(&self.m_blk);
             }
         }
+        reduced
+    }
+
+    /// Particular solution of the linearized dynamics (δu = 0) and the gradient
+    /// correction q += (W' − M) δw_p.
+    fn reduced_gradient(&mut self) {
+        let c = &self.c;
+        let mut dx = Vec4::new(-c[0], -c[1], -c[2], -c[3]);
+        for k in 0..self.n {
+            self.dp[k] = dx;
+            let wp = Vec5::new(dx[0], dx[1], dx[2], dx[3], 0.0);
+            let corr = (self.w_exact[k] - self.hk_used[k]) * wp;
+            for i in 0..5 {
+                self.ws.q[5 * k + i] += corr[i];
+            }
+            let ck = Vec4::new(c[4 + 4 * k], c[5 + 4 * k], c[6 + 4 * k], c[7 + 4 * k]);
+            dx = self.g[k].fixed_view::<4, 4>(0, 0) * dx + ck;
+        }
+        self.dp_n = dx;
+    }
+
+    /// Solve the QP subproblem into d and λ.
+    ///
+    /// The plain QP first (when the last step was linearly consistent): if it is feasible
+    /// with multipliers |λ| < 0.95 μ, its solution with p = n = 0 is also the solution of
+    /// the elastic QP (exact ℓ1 penalty), so the iterates are the Sℓ1QP's at about half the
+    /// QP size. Otherwise (infeasible, failed, or multipliers at the penalty) the elastic QP.
+    fn solve_subproblem(&mut self, reduced: bool) -> Result<QpStep, Stop> {
+        let use_tight = self.vinf < self.settings.tight_qp_below;
+        let solved_plain = self.solve_plain(use_tight);
         if !solved_plain {
-            let qp = match solver.as_mut() {
-                Some(s) => {
-                    if let Err(e) = s.update_data(&ws.p.nzval, &ws.q, &ws.a.nzval, &ws.b) {
-                        status = OcpStatus::NumericalError;
-                        message = format!("Clarabel rejected the data update: {e}");
-                        break;
-                    }
-                    s
-                }
-                None => match DefaultSolver::new(&ws.p, &ws.q, &ws.a, &ws.b, &ws.cones, qp_settings.clone()) {
-                    Ok(s) => solver.insert(s),
-                    Err(e) => {
-                        status = OcpStatus::NumericalError;
-                        message = format!("Clarabel setup failed: {e}");
-                        break;
-                    }
-                },
-            };
-            qp.solve();
-            qp_iterations += qp.solution.iterations as usize;
-            match qp.solution.status {
-                SolverStatus::Solved | SolverStatus::AlmostSolved => {}
-                other => {
-                    status = OcpStatus::NumericalError;
-                    message = format!("QP subproblem {iterations} ended with Clarabel status {other:?}");
-                    break;
-                }
-            }
-            d.copy_from_slice(&qp.solution.x);
-            lam.copy_from_slice(&qp.solution.z[..ws.m_eq]);
-            if d.iter().chain(lam.iter()).any(|v| !v.is_finite()) {
-                status = OcpStatus::NumericalError;
-                message = format!("QP subproblem {iterations} returned non-finite values");
-                break;
-            }
+            self.solve_elastic()?;
         }
         // The QP's own multipliers are bounded by the penalty (|y| ≤ μ): the penalty test uses them.
-        let lam_max = lam.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let lam_max = self.lam.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         if reduced {
-            // Map the convexified QP's dynamics multipliers to the exact model's:
-            // Aᵀ(λ − y) = −(W' − M)(d − d_p), swept backward over the −I blocks on x_{k+1}.
-            let mut delta_next = Vec4::from_fn(|i, _| rho_term * (d[5 * n + i] - dp_n[i]));
-            for k in (0..n).rev() {
-                let rk = (w_exact[k] - hk_used[k])
-                    * Vec5::new(
-                        d[5 * k] - dp[k][0],
-                        d[5 * k + 1] - dp[k][1],
-                        d[5 * k + 2] - dp[k][2],
-                        d[5 * k + 3] - dp[k][3],
-                        d[5 * k + 4],
-                    );
-                let a_k = g[k].fixed_view::<4, 4>(0, 0);
-                let rx = Vec4::new(rk[0], rk[1], rk[2], rk[3]);
-                // δ_k is the correction of row block k (delta_next); δ_{k-1} = r_{x,k} + A_kᵀ δ_k.
-                let prev = rx + a_k.transpose() * delta_next;
-                for i in 0..4 {
-                    lam[4 + 4 * k + i] += delta_next[i];
-                }
-                if k == 0 {
-                    for i in 0..4 {
-                        lam[i] -= prev[i];
-                    }
-                }
-                delta_next = prev;
-            }
+            self.map_multipliers();
         }
+        let (nz, m_eq, d) = (self.nz, self.ws.m_eq, &self.d);
         let dmax = d[..nz].iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        let m_eq = ws.m_eq;
         // ‖c + ∇cᵀd‖₁ = ‖p − n‖₁: the violation the QP model predicts after the step.
         let r_lin: f64 = (0..m_eq).map(|i| (d[nz + i] - d[nz + m_eq + i]).abs()).sum();
-        try_plain = settings.plain_qp_first && r_lin <= 1e-9 * (1.0 + v1);
-        last_step = dmax;
+        self.try_plain = self.settings.plain_qp_first && r_lin <= 1e-9 * (1.0 + self.v1);
+        self.last_step = dmax;
+        let tr_active = dmax >= 0.99 * self.delta;
+        Ok(QpStep { solved_plain, use_tight, lam_max, dmax, r_lin, tr_active })
+    }
 
-        // --- termination tests ---
-        let tr_active = dmax >= 0.99 * delta;
-        if dmax <= settings.step_tol && vinf <= settings.constraint_tol {
-            status = OcpStatus::Solved;
-            message =
-                format!("converged: constraint violation {vinf:.2e}, step {dmax:.2e} after {iterations} iterations");
-            break;
+    /// The plain QP (both plain solvers set up on the first iteration); true when it gave the
+    /// step. A consistent linearization with multipliers at the penalty raises μ (steering).
+    fn solve_plain(&mut self, use_tight: bool) -> bool {
+        let (nz, delta, settings) = (self.nz, self.delta, self.settings);
+        if !(self.try_plain || self.plain_solver.is_none()) {
+            return false;
         }
-        let no_progress = v1 - r_lin <= 1e-9 * (1.0 + v1);
-        if vinf > settings.constraint_tol && !tr_active && no_progress {
-            if mu >= settings.penalty_max {
-                status = OcpStatus::Infeasible;
-                message = format!(
-                    "infeasible: no input with |u| <= {} found that reaches the goal in T = {} s from x0; the SQP is stationary for \
-                     the l1 penalty at its cap mu = {:.1e} with constraint violation {:.3e} (terminal ||x_N - goal||_inf = {:.3e}), \
-                     a local minimizer of the violation (a local method cannot rule out a distant feasible solution)",
-                    problem.u_max, problem.horizon, mu, vinf, vterm
-                );
-                break;
+        let (ws, wp) = (&self.ws, &mut self.wp);
+        wp.a.nzval.copy_from_slice(&ws.a.nzval[..self.nnz_a]);
+        wp.p.nzval.copy_from_slice(&ws.p.nzval[..self.nnz_p]);
+        wp.q.copy_from_slice(&ws.q[..nz]);
+        wp.b[..wp.m_tr].copy_from_slice(&ws.b[..wp.m_tr]);
+        wp.b[wp.m_tr..].fill(delta);
+        if self.plain_solver.is_none() {
+            // Both plain solvers are set up on the first iteration (no allocation later).
+            let qs = self.qp_settings.clone();
+            self.plain_solver = DefaultSolver::new(&wp.p, &wp.q, &wp.a, &wp.b, &wp.cones, qs).ok();
+            let ts = self.tight_settings.clone();
+            self.plain_tight = DefaultSolver::new(&wp.p, &wp.q, &wp.a, &wp.b, &wp.cones, ts).ok();
+        }
+        // Near the solution the QP must be accurate to well below constraint_tol.
+        let chosen = if use_tight { self.plain_tight.as_mut() } else { self.plain_solver.as_mut() };
+        let pq = chosen.and_then(|s| s.update_data(&wp.p.nzval, &wp.q, &wp.a.nzval, &wp.b).ok().map(|_| s));
+        let (Some(pq), true) = (pq, self.try_plain) else {
+            return false;
+        };
+        pq.solve();
+        self.qp_iterations += pq.solution.iterations as usize;
+        if !matches!(pq.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
+            return false;
+        }
+        let m_eq = self.ws.m_eq;
+        let lmax = pq.solution.z[..m_eq].iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        if lmax >= 0.95 * self.mu && 2.0 * lmax <= settings.penalty_max && lmax.is_finite() {
+            // Steering: the linearization is consistent and its multipliers are known,
+            // so raise μ above them (exact-penalty threshold) instead of going elastic.
+            self.mu = 2.0 * lmax;
+            self.hist.clear();
+        }
+        if lmax < 0.95 * self.mu && pq.solution.x.iter().chain(pq.solution.z.iter()).all(|v| v.is_finite()) {
+            self.d[..nz].copy_from_slice(&pq.solution.x);
+            self.d[nz..].fill(0.0);
+            self.lam.copy_from_slice(&pq.solution.z[..m_eq]);
+            self.plain_solves += 1;
+            return true;
+        }
+        false
+    }
+
+    /// The elastic Sℓ1QP (solver set up on first use, then `update_data`).
+    fn solve_elastic(&mut self) -> Result<(), Stop> {
+        let ws = &self.ws;
+        let qp = match self.solver.as_mut() {
+            Some(s) => {
+                if let Err(e) = s.update_data(&ws.p.nzval, &ws.q, &ws.a.nzval, &ws.b) {
+                    return Err((OcpStatus::NumericalError, format!("Clarabel rejected the data update: {e}")));
+                }
+                s
             }
-            mu = (mu * 10.0).min(settings.penalty_max);
-            hist.clear();
-            continue;
+            None => match DefaultSolver::new(&ws.p, &ws.q, &ws.a, &ws.b, &ws.cones, self.qp_settings.clone()) {
+                Ok(s) => self.solver.insert(s),
+                Err(e) => return Err((OcpStatus::NumericalError, format!("Clarabel setup failed: {e}"))),
+            },
+        };
+        qp.solve();
+        self.qp_iterations += qp.solution.iterations as usize;
+        let iterations = self.iterations;
+        match qp.solution.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {}
+            other => {
+                let message = format!("QP subproblem {iterations} ended with Clarabel status {other:?}");
+                return Err((OcpStatus::NumericalError, message));
+            }
+        }
+        self.d.copy_from_slice(&qp.solution.x);
+        self.lam.copy_from_slice(&qp.solution.z[..ws.m_eq]);
+        if self.d.iter().chain(self.lam.iter()).any(|v| !v.is_finite()) {
+            let message = format!("QP subproblem {iterations} returned non-finite values");
+            return Err((OcpStatus::NumericalError, message));
+        }
+        Ok(())
+    }
+
+    /// Map the convexified QP's dynamics multipliers to the exact model's:
+    /// Aᵀ(λ − y) = −(W' − M)(d − d_p), swept backward over the −I blocks on x_{k+1}.
+    fn map_multipliers(&mut self) {
+        let (n, d, dp, lam) = (self.n, &self.d, &self.dp, &mut self.lam);
+        let mut delta_next = Vec4::from_fn(|i, _| self.rho_term * (d[5 * n + i] - self.dp_n[i]));
+        for k in (0..n).rev() {
+            let rk = (self.w_exact[k] - self.hk_used[k])
+                * Vec5::new(
+                    d[5 * k] - dp[k][0],
+                    d[5 * k + 1] - dp[k][1],
+                    d[5 * k + 2] - dp[k][2],
+                    d[5 * k + 3] - dp[k][3],
+                    d[5 * k + 4],
+                );
+            let a_k = self.g[k].fixed_view::<4, 4>(0, 0);
+            let rx = Vec4::new(rk[0], rk[1], rk[2], rk[3]);
+            // δ_k is the correction of row block k (delta_next); δ_{k-1} = r_{x,k} + A_kᵀ δ_k.
+            let prev = rx + a_k.transpose() * delta_next;
+            for i in 0..4 {
+                lam[4 + 4 * k + i] += delta_next[i];
+            }
+            if k == 0 {
+                for i in 0..4 {
+                    lam[i] -= prev[i];
+                }
+            }
+            delta_next = prev;
+        }
+    }
+
+    /// Termination tests on the step (converged, infeasible) and the penalty updates
+    /// (`Flow::Again` when μ was raised).
+    fn check_termination(&mut self, step: &QpStep) -> Result<Flow, Stop> {
+        let (settings, vinf, dmax, iterations) = (self.settings, self.vinf, step.dmax, self.iterations);
+        if dmax <= settings.step_tol && vinf <= settings.constraint_tol {
+            let message =
+                format!("converged: constraint violation {vinf:.2e}, step {dmax:.2e} after {iterations} iterations");
+            return Err((OcpStatus::Solved, message));
+        }
+        let no_progress = self.v1 - step.r_lin <= 1e-9 * (1.0 + self.v1);
+        if vinf > settings.constraint_tol && !step.tr_active && no_progress {
+            if self.mu >= settings.penalty_max {
+                let message = format!(
+                    "infeasible: no input with |u| <= {} found that reaches the goal in T = {} s from x0; \
+                     the SQP is stationary for the l1 penalty at its cap mu = {:.1e} with constraint violation {:.3e} \
+                     (terminal ||x_N - goal||_inf = {:.3e}), \
+                     a local minimizer of the violation (a local method cannot rule out a distant feasible solution)",
+                    self.problem.u_max, self.problem.horizon, self.mu, vinf, self.vterm
+                );
+                return Err((OcpStatus::Infeasible, message));
+            }
+            self.mu = (self.mu * 10.0).min(settings.penalty_max);
+            self.hist.clear();
+            return Ok(Flow::Again);
         }
 
         // Multipliers pinned at the elastic bound |λ| = μ near a stationary point of the
         // penalty mean μ is below the true multipliers: raise it.
         if vinf > settings.constraint_tol
-            && lam_max >= 0.95 * mu
+            && step.lam_max >= 0.95 * self.mu
             && dmax < settings.penalty_raise_step
-            && mu < settings.penalty_max
+            && self.mu < settings.penalty_max
         {
-            mu = (mu * 10.0).min(settings.penalty_max);
-            hist.clear();
-            continue;
+            self.mu = (self.mu * 10.0).min(settings.penalty_max);
+            self.hist.clear();
+            return Ok(Flow::Again);
         }
+        Ok(Flow::Next)
+    }
 
-        // --- trust-region test on the l1 merit φ = J + μ‖c‖₁ ---
-        // model m(d) = ∇Jᵀd + ½dᵀHd + μ‖c + ∇cᵀd‖₁; predicted reduction m(0) − m(d).
+    /// The model decrease of the l1 merit φ = J + μ‖c‖₁ and the optimality test on it.
+    ///
+    /// model m(d) = ∇Jᵀd + ½dᵀHd + μ‖c + ∇cᵀd‖₁; predicted reduction m(0) − m(d).
+    fn check_optimality(&self, step: &QpStep) -> Result<f64, Stop> {
+        let (d, settings, vinf) = (&self.d, self.settings, self.vinf);
         let mut gd = 0.0;
         let mut dhd = 0.0;
-        for k in 0..n {
-            gd += (0..5).map(|i| ws.q[5 * k + i] * d[5 * k + i]).sum::<f64>();
+        for k in 0..self.n {
+            gd += (0..5).map(|i| self.ws.q[5 * k + i] * d[5 * k + i]).sum::<f64>();
             let dk = Vec5::from_fn(|i, _| d[5 * k + i]);
-            dhd += dk.dot(&(hk_used[k] * dk));
+            dhd += dk.dot(&(self.hk_used[k] * dk));
         }
-        let pred = mu * (v1 - r_lin) - gd - 0.5 * dhd;
+        let pred = self.mu * (self.v1 - step.r_lin) - gd - 0.5 * dhd;
         // Optimality part of the model decrease: |∇Jᵀd| + dᵀHd → 0 at a KKT point.
         let opt = gd.abs() + dhd;
-        if vinf <= settings.constraint_tol && opt <= settings.optimality_tol * (1.0 + cost.abs()) {
-            status = OcpStatus::Solved;
-            message = format!(
-                "converged: constraint violation {vinf:.2e}, |grad J.d| + d.H.d = {opt:.2e} (step {dmax:.2e}) after {iterations} iterations"
+        if vinf <= settings.constraint_tol && opt <= settings.optimality_tol * (1.0 + self.cost.abs()) {
+            let (dmax, iterations) = (step.dmax, self.iterations);
+            let message = format!(
+                "converged: constraint violation {vinf:.2e}, |grad J.d| + d.H.d = {opt:.2e} (step {dmax:.2e}) \
+                 after {iterations} iterations"
             );
-            break;
+            return Err((OcpStatus::Solved, message));
         }
-        let phi = cost + mu * v1;
-        if hist.len() == settings.nonmonotone_memory {
-            hist.remove(0);
+        Ok(pred)
+    }
+
+    /// Trust-region test on the non-monotone merit: the trial point z + d (inputs clipped),
+    /// with the second-order correction when the plain step is rejected. Returns ρ =
+    /// ared / pred and the step's ‖d_z‖∞ (of the corrected step when that was accepted).
+    fn trust_region_test(&mut self, step: &QpStep, pred: f64) -> (f64, f64) {
+        let (n, nz, mu, u_max) = (self.n, self.nz, self.mu, self.problem.u_max);
+        let phi = self.cost + mu * self.v1;
+        if self.hist.len() == self.settings.nonmonotone_memory {
+            self.hist.remove(0);
         }
-        hist.push((cost, v1));
-        let phi_ref = hist.iter().map(|(cj, vj)| cj + mu * vj).fold(phi, f64::max);
+        self.hist.push((self.cost, self.v1));
+        let phi_ref = self.hist.iter().map(|(cj, vj)| cj + mu * vj).fold(phi, f64::max);
         for i in 0..nz {
-            z_trial[i] = z[i] + d[i];
+            self.z_trial[i] = self.z[i] + self.d[i];
         }
         for k in 0..n {
-            z_trial[5 * k + 4] = z_trial[5 * k + 4].clamp(-problem.u_max, problem.u_max);
+            self.z_trial[5 * k + 4] = self.z_trial[5 * k + 4].clamp(-u_max, u_max);
         }
-        ev.eval(&z_trial, &mut f_trial, None, &mut c_trial);
-        let cost_t = ev.cost(&z_trial);
-        let (v1_t, _, _) = norms(&c_trial, n);
+        self.ev.eval(&self.z_trial, &mut self.f_trial, None, &mut self.c_trial);
+        let cost_t = self.ev.cost(&self.z_trial);
+        let (v1_t, _, _) = norms(&self.c_trial, n);
         let phi_t = cost_t + mu * v1_t;
         let ared = phi_ref - phi_t;
-        let mut rho = if pred > 0.0 { ared / pred } else { -1.0 };
-        let mut dmax = dmax;
-        if !(phi_t.is_finite() && pred > 0.0 && rho >= 1e-4) && solved_plain && settings.second_order_correction {
-            // Second-order correction (against the Maratos effect): the same QP with the
-            // constraint constant c(z + d) − ∇c d, i.e. the step also removes the curvature
-            // part of the violation; accepted on the original model decrease.
-            for i in 0..4 {
-                wp.b[i] = -(c_trial[i] - d[i]);
-                wp.b[4 + 4 * n + i] = -(c_trial[4 + 4 * n + i] - d[5 * n + i]);
-            }
-            for k in 0..n {
-                let dk = Vec5::from_fn(|i, _| d[5 * k + i]);
-                let jd = g[k] * dk;
-                for i in 0..4 {
-                    wp.b[4 + 4 * k + i] = -(c_trial[4 + 4 * k + i] - (jd[i] - d[5 * (k + 1) + i]));
-                }
-            }
-            let chosen = if use_tight { plain_tight.as_mut() } else { plain_solver.as_mut() };
-            if let Some(pq) = chosen.and_then(|s| s.update_b(&wp.b).ok().map(|_| s)) {
-                pq.solve();
-                qp_iterations += pq.solution.iterations as usize;
-                soc_tries += 1;
-                if matches!(pq.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
-                    && pq.solution.x.iter().all(|v| v.is_finite())
-                {
-                    for i in 0..nz {
-                        z_soc[i] = z[i] + pq.solution.x[i];
-                    }
-                    for k in 0..n {
-                        z_soc[5 * k + 4] = z_soc[5 * k + 4].clamp(-problem.u_max, problem.u_max);
-                    }
-                    ev.eval(&z_soc, &mut f_trial, None, &mut c_soc);
-                    let (v1_s, _, _) = norms(&c_soc, n);
-                    let phi_s = ev.cost(&z_soc) + mu * v1_s;
-                    let rho_s = (phi_ref - phi_s) / pred;
-                    if phi_s.is_finite() && rho_s >= 1e-4 {
-                        soc_accepted += 1;
-                        d[..nz].copy_from_slice(&pq.solution.x);
-                        z_trial.copy_from_slice(&z_soc);
-                        rho = rho_s;
-                        dmax = d[..nz].iter().fold(0.0f64, |a, v| a.max(v.abs()));
-                    }
-                }
+        let rho = if pred > 0.0 { ared / pred } else { -1.0 };
+        if !(phi_t.is_finite() && pred > 0.0 && rho >= 1e-4)
+            && step.solved_plain
+            && self.settings.second_order_correction
+        {
+            if let Some(soc) = self.second_order_correction(step.use_tight, phi_ref, pred) {
+                return soc;
             }
         }
+        (rho, step.dmax)
+    }
+
+    /// Second-order correction (against the Maratos effect): the same QP with the
+    /// constraint constant c(z + d) − ∇c d, i.e. the step also removes the curvature
+    /// part of the violation; accepted on the original model decrease. Returns (ρ, ‖d_z‖∞)
+    /// of the corrected step when it passes (d and z_trial then hold it).
+    fn second_order_correction(&mut self, use_tight: bool, phi_ref: f64, pred: f64) -> Option<(f64, f64)> {
+        let (n, nz, mu, u_max) = (self.n, self.nz, self.mu, self.problem.u_max);
+        let (d, c_trial, wp) = (&mut self.d, &self.c_trial, &mut self.wp);
+        for i in 0..4 {
+            wp.b[i] = -(c_trial[i] - d[i]);
+            wp.b[4 + 4 * n + i] = -(c_trial[4 + 4 * n + i] - d[5 * n + i]);
+        }
+        for k in 0..n {
+            let dk = Vec5::from_fn(|i, _| d[5 * k + i]);
+            let jd = self.g[k] * dk;
+            for i in 0..4 {
+                wp.b[4 + 4 * k + i] = -(c_trial[4 + 4 * k + i] - (jd[i] - d[5 * (k + 1) + i]));
+            }
+        }
+        let chosen = if use_tight { self.plain_tight.as_mut() } else { self.plain_solver.as_mut() };
+        let pq = chosen.and_then(|s| s.update_b(&wp.b).ok().map(|_| s))?;
+        pq.solve();
+        self.qp_iterations += pq.solution.iterations as usize;
+        self.soc_tries += 1;
+        if !(matches!(pq.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
+            && pq.solution.x.iter().all(|v| v.is_finite()))
+        {
+            return None;
+        }
+        for i in 0..nz {
+            self.z_soc[i] = self.z[i] + pq.solution.x[i];
+        }
+        for k in 0..n {
+            self.z_soc[5 * k + 4] = self.z_soc[5 * k + 4].clamp(-u_max, u_max);
+        }
+        self.ev.eval(&self.z_soc, &mut self.f_trial, None, &mut self.c_soc);
+        let (v1_s, _, _) = norms(&self.c_soc, n);
+        let phi_s = self.ev.cost(&self.z_soc) + mu * v1_s;
+        let rho_s = (phi_ref - phi_s) / pred;
+        if !(phi_s.is_finite() && rho_s >= 1e-4) {
+            return None;
+        }
+        self.soc_accepted += 1;
+        d[..nz].copy_from_slice(&pq.solution.x);
+        self.z_trial.copy_from_slice(&self.z_soc);
+        Some((rho_s, d[..nz].iter().fold(0.0f64, |a, v| a.max(v.abs()))))
+    }
+
+    /// Reject (ρ < 1e-4 or NaN: shrink Δ, `Flow::Again`; a collapsed radius stops the run) or
+    /// keep the step and update Δ (shrink for ρ < 0.25, grow for ρ > 0.75 on the boundary).
+    fn update_radius(&mut self, step: &QpStep, rho: f64, dmax: f64, pred: f64) -> Result<Flow, Stop> {
+        let settings = self.settings;
         // (NaN-safe: a non-finite trial merit makes ρ NaN, which is rejected too.)
         if rho.is_nan() || rho < 1e-4 {
-            hist.pop();
-            delta = 0.25 * dmax.min(delta);
-            if delta < settings.min_step {
-                status = OcpStatus::NumericalError;
-                message = format!(
-                    "trust region collapsed below {:.1e} at iteration {iterations} (violation {vinf:.3e}, predicted reduction {pred:.3e})",
+            self.hist.pop();
+            self.delta = 0.25 * dmax.min(self.delta);
+            if self.delta < settings.min_step {
+                let (iterations, vinf) = (self.iterations, self.vinf);
+                let message = format!(
+                    "trust region collapsed below {:.1e} at iteration {iterations} \
+                     (violation {vinf:.3e}, predicted reduction {pred:.3e})",
                     settings.min_step
                 );
-                break;
+                return Err((OcpStatus::NumericalError, message));
             }
-            continue;
+            return Ok(Flow::Again);
         }
         if rho < 0.25 {
-            delta = 0.25 * dmax.min(delta);
-        } else if rho > 0.75 && tr_active {
-            delta = (2.0 * delta).min(settings.max_trust_radius);
+            self.delta = 0.25 * dmax.min(self.delta);
+        } else if rho > 0.75 && step.tr_active {
+            self.delta = (2.0 * self.delta).min(settings.max_trust_radius);
         }
+        Ok(Flow::Next)
+    }
+
+    /// Accept the trial point: re-linearize, update the BFGS blocks, the norms.
+    fn accept(&mut self, dmax: f64) {
+        let (n, z_trial) = (self.n, &self.z_trial);
         let alpha = 1.0;
-        // --- accept, re-linearize, update the Hessian blocks ---
-        ev.eval(&z_trial, &mut f, Some(&mut g_new), &mut c);
-        if settings.hessian == HessianApprox::BlockBfgs {
+        self.ev.eval(z_trial, &mut self.f, Some(&mut self.g_new), &mut self.c);
+        if self.settings.hessian == HessianApprox::BlockBfgs {
             for k in 0..n {
-                let s = Vec5::from_fn(|i, _| z_trial[5 * k + i] - z[5 * k + i]);
+                let s = Vec5::from_fn(|i, _| z_trial[5 * k + i] - self.z[5 * k + i]);
+                let lam = &self.lam;
                 let lk = nalgebra::Vector4::new(lam[4 + 4 * k], lam[5 + 4 * k], lam[6 + 4 * k], lam[7 + 4 * k]);
-                let y = (g_new[k] - g[k]).transpose() * lk;
-                damped_bfgs(&mut blocks[k], &s, &y);
+                let y = (self.g_new[k] - self.g[k]).transpose() * lk;
+                damped_bfgs(&mut self.blocks[k], &s, &y);
             }
         }
-        std::mem::swap(&mut g, &mut g_new);
-        z.copy_from_slice(&z_trial);
-        cost = ev.cost(&z);
-        (v1, vinf, vterm) = norms(&c, n);
-        last_step = alpha * dmax;
-        lam_valid = true;
+        std::mem::swap(&mut self.g, &mut self.g_new);
+        self.z.copy_from_slice(z_trial);
+        self.cost = self.ev.cost(&self.z);
+        (self.v1, self.vinf, self.vterm) = norms(&self.c, n);
+        self.last_step = alpha * dmax;
+        self.lam_valid = true;
     }
-    if status == OcpStatus::MaxIterations && message.is_empty() {
-        message = format!(
-            "iteration cap of {} reached with constraint violation {:.3e} (terminal {:.3e}){}",
-            settings.max_iterations,
-            vinf,
-            vterm,
-            if vterm > 1e-3 { " — large terminal violation: the horizon is probably too short" } else { "" }
-        );
-    }
-    let solve_time_s = start.elapsed().as_secs_f64();
 
-    let t = problem.knot_times();
-    let xs: Vec<[f64; 4]> = (0..=n).map(|k| [z[5 * k], z[5 * k + 1], z[5 * k + 2], z[5 * k + 3]]).collect();
-    let us: Vec<f64> = (0..n).map(|k| z[5 * k + 4]).collect();
-    let max_abs_u = us.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-    let validation = if settings.validate {
-        Some(resimulate_zoh(&problem.params, &t, &us, &problem.x0, &xs, &problem.goal, settings.validate_rtol)?)
-    } else {
-        None
-    };
-    let stats = serde_json::json!({
-        "status": status.as_str(),
-        "message": message,
-        "iterations": iterations,
-        "qp_iterations": qp_iterations,
-        "plain_qp_solves": plain_solves,
-        "second_order_corrections": {"tried": soc_tries, "accepted": soc_accepted},
-        "cost": cost,
-        "constraint_violation": vinf,
-        "terminal_violation": vterm,
-        "last_step": last_step,
-        "penalty": mu,
-        "solve_time_s": solve_time_s,
-        "terminal_error": validation.as_ref().map(|v| v.terminal_error),
-    });
-    let trajectory = zoh_trajectory(problem.params, t, xs, us, solver_json(problem, settings, stats));
-    let sol = OcpSolution {
-        status,
-        message,
-        iterations,
-        qp_iterations,
-        constraint_violation: vinf,
-        terminal_violation: vterm,
-        cost,
-        max_abs_u,
-        solve_time_s,
-        penalty: mu,
-        trajectory,
-        validation,
-    };
-    Ok((sol, WarmStart { lam, mu, delta }))
+    /// The solution (trajectory, validation, stats) and the warm start of a later run.
+    fn finish(
+        self,
+        status: OcpStatus,
+        mut message: String,
+        start: Instant,
+    ) -> Result<(OcpSolution, WarmStart), OcpError> {
+        let (problem, settings, n, z) = (self.problem, self.settings, self.n, &self.z);
+        let (vinf, vterm) = (self.vinf, self.vterm);
+        if status == OcpStatus::MaxIterations && message.is_empty() {
+            message = format!(
+                "iteration cap of {} reached with constraint violation {:.3e} (terminal {:.3e}){}",
+                settings.max_iterations,
+                vinf,
+                vterm,
+                if vterm > 1e-3 { " — large terminal violation: the horizon is probably too short" } else { "" }
+            );
+        }
+        let solve_time_s = start.elapsed().as_secs_f64();
+
+        let t = problem.knot_times();
+        let xs: Vec<[f64; 4]> = (0..=n).map(|k| [z[5 * k], z[5 * k + 1], z[5 * k + 2], z[5 * k + 3]]).collect();
+        let us: Vec<f64> = (0..n).map(|k| z[5 * k + 4]).collect();
+        let max_abs_u = us.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let validation = if settings.validate {
+            Some(resimulate_zoh(&problem.params, &t, &us, &problem.x0, &xs, &problem.goal, settings.validate_rtol)?)
+        } else {
+            None
+        };
+        let stats = serde_json::json!({
+            "status": status.as_str(),
+            "message": message,
+            "iterations": self.iterations,
+            "qp_iterations": self.qp_iterations,
+            "plain_qp_solves": self.plain_solves,
+            "second_order_corrections": {"tried": self.soc_tries, "accepted": self.soc_accepted},
+            "cost": self.cost,
+            "constraint_violation": vinf,
+            "terminal_violation": vterm,
+            "last_step": self.last_step,
+            "penalty": self.mu,
+            "solve_time_s": solve_time_s,
+            "terminal_error": validation.as_ref().map(|v| v.terminal_error),
+        });
+        let trajectory = zoh_trajectory(problem.params, t, xs, us, solver_json(problem, settings, stats));
+        let sol = OcpSolution {
+            status,
+            message,
+            iterations: self.iterations,
+            qp_iterations: self.qp_iterations,
+            constraint_violation: vinf,
+            terminal_violation: vterm,
+            cost: self.cost,
+            max_abs_u,
+            solve_time_s,
+            penalty: self.mu,
+            trajectory,
+            validation,
+        };
+        Ok((sol, WarmStart { lam: self.lam, mu: self.mu, delta: self.delta }))
+    }
 }
 
-/// The coarse grid of the refinement: [`SqpSettings::coarse_intervals`] if it divides N into
+/// One SQP run from z; `cost_only_phase` as [`SqpSettings::cost_only_phase`]; the time cap
+/// counts from `start`. Returns the solution and the final multipliers and penalty.
+fn solve_from(
+    problem: &SwingUpProblem,
+    settings: &SqpSettings,
+    z: Vec<f64>,
+    cost_only_phase: bool,
+    start: Instant,
+    warm: Option<WarmStart>,
+) -> Result<(OcpSolution, WarmStart), OcpError> {
+    let mut sqp = Sqp::new(problem, settings, z, cost_only_phase, warm);
+    let (status, message) = loop {
+        if sqp.iterations >= settings.max_iterations {
+            break (OcpStatus::MaxIterations, String::new());
+        }
+        if start.elapsed() > settings.max_duration {
+            let message = format!(
+                "time cap of {:.3} s reached after {} iterations with constraint violation {:.3e}",
+                settings.max_duration.as_secs_f64(),
+                sqp.iterations,
+                sqp.vinf
+            );
+            break (OcpStatus::MaxTime, message);
+        }
+        sqp.iterations += 1;
+        if let Err(stop) = sqp.iterate() {
+            break stop;
+        }
+    };
+    sqp.finish(status, message, start)
+}
 /// at least 2 fine intervals per coarse one, for the default guess only.
 fn coarse_grid(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGuess) -> Option<usize> {
     let nc = settings.coarse_intervals;
