@@ -16,7 +16,6 @@
 mod dds_common;
 
 use std::path::PathBuf;
-use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use dds_common::*;
@@ -27,24 +26,7 @@ use tests::peer::run_peer;
 fn rosout_and_robot_description_are_recorded() {
     require_netns();
     let dir = scratch("dds_rosout");
-    let scenario = tests::peer::workspace_root().join("acrobot_bringup/scenarios/lqr_balance.toml");
-    let mut child = Command::new(acrobot_exe())
-        .arg("--json")
-        .arg("--out")
-        .arg(dir.join("runs"))
-        .arg("run")
-        .arg(&scenario)
-        .arg("--duration")
-        .arg("2")
-        .env("ROS_DOMAIN_ID", "81")
-        .current_dir(tests::peer::workspace_root())
-        .stdin(Stdio::null())
-        .stdout(std::fs::File::create(dir.join("run.json")).unwrap())
-        .stderr(std::fs::File::create(dir.join("run.log")).unwrap())
-        .spawn()
-        .expect("start acrobot run");
-    let status = wait_child(&mut child, Duration::from_secs(120), "acrobot run lqr_balance");
-    let report = read_json(&dir.join("run.json"));
+    let (status, report, _log) = run_shipped(&dir, 81, "lqr_balance", 2.0, Duration::from_secs(120));
     assert!(
         status.success() && report["ok"] == true,
         "{status}\n{}\n{report}",

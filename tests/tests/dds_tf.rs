@@ -16,7 +16,6 @@ mod dds_common;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
-use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use dds_common::*;
@@ -52,23 +51,7 @@ fn stamp_key(m: &Value) -> (i64, i64) {
 fn recorded_tf_is_yourdfpy_forward_kinematics_and_the_tip_height() {
     require_netns();
     let dir = scratch("dds_tf");
-    let scenario = tests::peer::workspace_root().join("acrobot_bringup/scenarios/lqr_balance.toml");
-    let mut child = Command::new(acrobot_exe())
-        .args(["--json", "--out"])
-        .arg(dir.join("runs"))
-        .arg("run")
-        .arg(&scenario)
-        .args(["--duration", "2"])
-        .env("ROS_DOMAIN_ID", "83")
-        .current_dir(tests::peer::workspace_root())
-        .stdin(Stdio::null())
-        .stdout(std::fs::File::create(dir.join("run.json")).unwrap())
-        .stderr(std::fs::File::create(dir.join("run.log")).unwrap())
-        .spawn()
-        .expect("start acrobot run");
-    let status = wait_child(&mut child, Duration::from_secs(120), "acrobot run lqr_balance");
-    let report = read_json(&dir.join("run.json"));
-    let log = std::fs::read_to_string(dir.join("run.log")).unwrap_or_default();
+    let (status, report, log) = run_shipped(&dir, 83, "lqr_balance", 2.0, Duration::from_secs(120));
     assert!(status.success() && report["ok"] == true, "{status}\n{log}\n{report}");
     let bag_dir = PathBuf::from(report["run_dir"].as_str().expect("run_dir")).join("lqr_balance");
     let mcap = bags::reader::resolve_mcap(&bag_dir).expect("the recorder's MCAP");

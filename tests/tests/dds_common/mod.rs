@@ -155,6 +155,36 @@ pub fn run_scenario(
     (status, report, log)
 }
 
+/// Run the shipped scenario `acrobot_bringup/scenarios/<name>.toml` from the workspace root for `duration`
+/// simulated seconds (`acrobot --json --out <dir>/runs run … --duration D`) on DDS domain `domain`; returns
+/// (exit status, report JSON, stderr).
+pub fn run_shipped(
+    dir: &Path,
+    domain: u16,
+    name: &str,
+    duration: f64,
+    timeout: Duration,
+) -> (std::process::ExitStatus, serde_json::Value, String) {
+    let root = tests::peer::workspace_root();
+    let mut child = Command::new(acrobot_exe())
+        .args(["--json", "--out"])
+        .arg(dir.join("runs"))
+        .arg("run")
+        .arg(root.join("acrobot_bringup/scenarios").join(format!("{name}.toml")))
+        .arg("--duration")
+        .arg(duration.to_string())
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .current_dir(&root)
+        .stdin(Stdio::null())
+        .stdout(std::fs::File::create(dir.join("run.json")).expect("run stdout"))
+        .stderr(std::fs::File::create(dir.join("run.log")).expect("run stderr"))
+        .spawn()
+        .expect("start acrobot run");
+    let status = wait_child(&mut child, timeout, &format!("acrobot run {name}"));
+    let log = std::fs::read_to_string(dir.join("run.log")).unwrap_or_default();
+    (status, read_json(&dir.join("run.json")), log)
+}
+
 /// Max |a − b| over every state component.
 pub fn max_state_diff(a: &[[f64; 4]], b: &[acrobot_sim::State]) -> f64 {
     assert_eq!(a.len(), b.len(), "trajectory lengths differ");
