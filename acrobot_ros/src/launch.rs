@@ -33,9 +33,20 @@
 //! A node of kind `foxglove` (the live view, `acrobot run --foxglove`, added through
 //! [`LaunchOptions::extra_nodes`]) is an observer like the recorder: started first, the same
 //! injected parameters, subscribes to everything, publishes nothing of the graph.
+//!
+//! **Hosts** (`acrobot run --two-hosts`, `acrobot_wire`): every node has a host, `plant` or
+//! `brain` ([`HOSTS`]): by kind ([`default_host`]: simulator, recorder and foxglove on the plant,
+//! controllers and the switcher on the brain), or as named in the scenario's `[placement]` table
+//! (`node = "host"`; a name that is not a node of the scenario or not a host is an error of
+//! [`Scenario::validate`]). A single-host run ignores the placement. The two-host launcher passes
+//! each node's network namespace in [`LaunchOptions::node_netns`] (the child enters it with
+//! `setns(2)` before exec) and the environment every node needs in [`LaunchOptions::env`].
 
+use std::collections::BTreeMap;
+use std::os::fd::{AsRawFd, OwnedFd};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
@@ -118,6 +129,21 @@ pub struct Scenario {
     #[serde(default = "default_startup")]
     pub startup_timeout: f64,
     pub nodes: Vec<NodeSpec>,
+    /// Node name → host (`plant` or `brain`) for a two-host run; nodes not named go by [`default_host`].
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub placement: BTreeMap<String, String>,
+}
+
+/// The hosts of a two-host run.
+pub const HOSTS: [&str; 2] = ["plant", "brain"];
+
+/// Where a node of `kind` runs unless the scenario's `[placement]` says otherwise: the simulator and
+/// the observers (recorder, foxglove) on the plant, every controller and the switcher on the brain.
+pub fn default_host(kind: NodeKind) -> &'static str {
+    match kind {
+        NodeKind::Simulator | NodeKind::Recorder | NodeKind::Foxglove => "plant",
+        _ => "brain",
+    }
 }
 
 impl Scenario {
@@ -133,6 +159,7 @@ impl Scenario {
             grace: default_grace(),
             startup_timeout: default_startup(),
             nodes,
+            placement: BTreeMap::new(),
         }
     }
 
@@ -182,7 +209,20 @@ impl Scenario {
                 return bad(format!("node name `{}` used twice", n.name));
             }
         }
+        for (node, host) in &self.placement {
+            if !seen.contains(node) {
+                return bad(format!("placement.{node}: no node `{node}` in the scenario"));
+            }
+            if !HOSTS.contains(&host.as_str()) {
+                return bad(format!("placement.{node} = `{host}`: unknown host (hosts: {})", HOSTS.join(", ")));
+            }
+        }
         Ok(())
+    }
+
+    /// The host of node `spec` in a two-host run (`[placement]`, else [`default_host`]).
+    pub fn host_of(&self, spec: &NodeSpec) -> &str {
+        self.placement.get(&spec.name).map(String::as_str).unwrap_or_else(|| default_host(spec.kind))
     }
 
     /// The parameters node `spec` is started with (scenario values injected).
@@ -428,7 +468,7 @@ pub struct RunReport {
 }
 
 /// Launcher options.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct LaunchOptions {
     /// The executable that understands `node <kind>` (normally `std::env::current_exe()`).
     pub exe: PathBuf,
@@ -436,6 +476,10 @@ pub struct LaunchOptions {
     pub out: Option<PathBuf>,
     /// Nodes added to the scenario's for this run (e.g. the `foxglove` live view).
     pub extra_nodes: Vec<NodeSpec>,
+    /// Node name → the network namespace it is started in (two hosts); absent: the launcher's own.
+    pub node_netns: BTreeMap<String, Arc<OwnedFd>>,
+    /// Environment variables set for every node (e.g. `ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET`).
+    pub env: Vec<(String, String)>,
 }
 
 struct Running {
@@ -621,8 +665,12 @@ fn spawn_node(
     let log = run_dir.join("logs").join(format!("{}.log", spec.name));
     let json = run_dir.join("logs").join(format!("{}.json", spec.name));
     let mut cmd = Command::new(&opts.exe);
+    cmd.envs(opts.env.iter().map(|(k, v)| (k, v)));
     if let Some(sec) = security {
         cmd.envs(security_env(sec, &spec.name));
+    }
+    if let Some(ns) = opts.node_netns.get(&spec.name) {
+        enter_netns_before_exec(&mut cmd, ns.clone());
     }
     let child = cmd
         .arg("--json")
@@ -637,6 +685,23 @@ fn spawn_node(
         .stderr(std::fs::File::create(&log)?)
         .spawn()?;
     Ok(Running { spec: spec.clone(), child, log, json, killed: false })
+}
+
+/// The child of `cmd` enters the network namespace `ns` (an open `/proc/…/ns/net`) before exec.
+fn enter_netns_before_exec(cmd: &mut Command, ns: Arc<OwnedFd>) {
+    use std::os::unix::process::CommandExt;
+    let raw = ns.as_raw_fd();
+    // SAFETY: only setns(2) (async-signal-safe) runs between fork and exec; the descriptor is open in
+    // the parent (the Arc lives in the closure) and therefore in the forked child.
+    unsafe {
+        cmd.pre_exec(move || {
+            let _keep = &ns;
+            if libc::setns(raw, libc::CLONE_NEWNET) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
 }
 
 /// Wait (bounded) for the simulator, which ends the run; notes nodes that exit early.
@@ -768,5 +833,25 @@ effort_topic = "/acrobot/effort"
         two.nodes.push(two.nodes[0].clone());
         assert!(two.validate().is_err());
         assert!(toml::from_str::<Scenario>("name='x'\nduration=1\nbogus=2\nnodes=[]").is_err());
+    }
+
+    #[test]
+    fn placement() {
+        let mut s: Scenario = toml::from_str(SC).unwrap();
+        assert_eq!(s.host_of(&s.nodes[0]), "plant");
+        assert_eq!(s.host_of(&s.nodes[1]), "brain");
+        s.placement.insert("lqr".into(), "plant".into());
+        s.validate().unwrap();
+        assert_eq!(s.host_of(&s.nodes[1]), "plant");
+        let back: Scenario = toml::from_str(&s.to_toml().unwrap()).unwrap();
+        assert_eq!(back.placement, s.placement);
+        let mut unknown_node = s.clone();
+        unknown_node.placement.insert("ghost".into(), "brain".into());
+        let e = unknown_node.validate().unwrap_err().to_string();
+        assert!(e.contains("placement.ghost"), "{e}");
+        let mut unknown_host = s.clone();
+        unknown_host.placement.insert("lqr".into(), "moon".into());
+        let e = unknown_host.validate().unwrap_err().to_string();
+        assert!(e.contains("placement.lqr") && e.contains("unknown host"), "{e}");
     }
 }

@@ -63,6 +63,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             duration: Some(args.duration),
             out: Some(args.bags.clone()),
             extra_nodes: Vec::new(),
+            ..Default::default()
         };
         let sec = args.secure.as_ref().map(|d| SecureLaunch { keystore: d.join(scenario), strategy: "Enforce".into() });
         match launch_secured(&file, &opts, sec.as_ref()) {
