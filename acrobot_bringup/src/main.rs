@@ -10,6 +10,7 @@ mod cmd;
 mod common;
 mod logger;
 mod netns;
+mod two_hosts;
 
 use common::Common;
 

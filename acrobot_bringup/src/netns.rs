@@ -8,7 +8,8 @@
 //! re-runs the same command line under `unshare -n` with only `lo` up and multicast routed to it
 //! (exactly what `scripts/netns-run` does), sets `ACROBOT_NETNS=1`, and exits with the child's
 //! status; with `ACROBOT_ALLOW_HOST_NETWORK=1` (a user who runs a real ROS 2 graph across hosts
-//! and means it) it returns and the command goes on.
+//! and means it) it returns and the command goes on. [`ensure_private_netns_always`] (for
+//! `acrobot run --two-hosts`) re-runs unless already inside one, whatever the range.
 
 use std::process::Command;
 
@@ -24,6 +25,22 @@ pub fn ensure_private_netns() -> anyhow::Result<()> {
     {
         return Ok(());
     }
+    reexec_in_private_netns(&format!("ROS_AUTOMATIC_DISCOVERY_RANGE={}", env.discovery_range))
+}
+
+/// Continue only inside a private network namespace (`ACROBOT_NETNS=1`), whatever the discovery
+/// range: `acrobot run --two-hosts` makes its host namespaces there (never beside the host network;
+/// `ACROBOT_ALLOW_HOST_NETWORK` does not apply).
+pub fn ensure_private_netns_always() -> anyhow::Result<()> {
+    if std::env::var("ACROBOT_NETNS").as_deref() == Ok("1") {
+        return Ok(());
+    }
+    reexec_in_private_netns("two hosts")
+}
+
+/// Re-run this command line under `unshare -n` (loopback up, multicast routed to it,
+/// `ACROBOT_NETNS=1`) and exit with its status.
+fn reexec_in_private_netns(why: &str) -> anyhow::Result<()> {
     let exe =
         std::env::current_exe().context("cannot find the running executable to re-run it in a network namespace")?;
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -37,10 +54,7 @@ pub fn ensure_private_netns() -> anyhow::Result<()> {
         c
     };
     cmd.arg("-n").arg("sh").arg("-c").arg(script).arg(&exe).args(&args);
-    eprintln!(
-        "(ROS_AUTOMATIC_DISCOVERY_RANGE={}: starting DDS inside a private network namespace with only loopback)",
-        env.discovery_range
-    );
+    eprintln!("({why}: starting DDS inside a private network namespace with only loopback)");
     let status = match cmd.status() {
         Ok(s) => s,
         Err(e) => bail!(

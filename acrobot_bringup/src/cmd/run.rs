@@ -7,6 +7,9 @@
 //! served live to Foxglove on `ws://127.0.0.1:P` (default 8765). Not with `--secure`: the Foxglove
 //! WebSocket protocol has no authentication, so it would hand the secured graph's data to any
 //! local process.
+//! `--two-hosts [--delay-ms D] [--jitter-pct J] [--loss-pct P] [--wire-seed S]` runs the nodes on
+//! two hosts joined by an emulated wire (see [`crate::two_hosts`]); the JSON adds the recorded
+//! run's success by the study's definition and the wire's statistics.
 
 use std::path::PathBuf;
 
@@ -32,6 +35,29 @@ pub struct Args {
     /// Port of the Foxglove server (on 127.0.0.1; 0 = any free port).
     #[arg(long, value_name = "P", default_value_t = acrobot_foxglove::DEFAULT_PORT, requires = "foxglove")]
     pub foxglove_port: u16,
+    #[command(flatten)]
+    pub wire: TwoHostArgs,
+}
+
+/// `--two-hosts` and the wire's impairments (`acrobot_wire`).
+#[derive(clap::Args, Debug)]
+pub struct TwoHostArgs {
+    /// Run on two hosts ("plant": simulator, recorder; "brain": controllers, switcher; or the
+    /// scenario's `[placement]`) in network namespaces joined by an emulated wire.
+    #[arg(long)]
+    pub two_hosts: bool,
+    /// One-way delay of the wire [ms].
+    #[arg(long, value_name = "D", default_value_t = 0.0, requires = "two_hosts", allow_hyphen_values = true)]
+    pub delay_ms: f64,
+    /// Jitter: uniform on D ± J, J = this percentage of D (FIFO kept, no reordering).
+    #[arg(long, value_name = "J", default_value_t = 10.0, requires = "two_hosts", allow_hyphen_values = true)]
+    pub jitter_pct: f64,
+    /// Frame loss probability [%] (Bernoulli, each direction).
+    #[arg(long, value_name = "P", default_value_t = 0.0, requires = "two_hosts", allow_hyphen_values = true)]
+    pub loss_pct: f64,
+    /// Seed of the wire's loss and jitter draws.
+    #[arg(long, value_name = "S", default_value_t = 0, requires = "two_hosts")]
+    pub wire_seed: u64,
 }
 
 /// The `foxglove` node of `acrobot run --foxglove`.
@@ -68,8 +94,11 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         }
         .into());
     }
+    if args.wire.two_hosts {
+        return run_two_hosts(args, common, &file, exe, out, sec);
+    }
     let extra_nodes = if args.foxglove { vec![foxglove_node(args.foxglove_port)] } else { Vec::new() };
-    let opts = LaunchOptions { exe, duration: args.duration, out, extra_nodes };
+    let opts = LaunchOptions { exe, duration: args.duration, out, extra_nodes, ..Default::default() };
     let report = launch_secured(&file, &opts, sec.as_ref()).with_context(|| format!("scenario {}", file.display()))?;
     let value = serde_json::to_value(&report)?;
     common.emit(&value, || {
@@ -97,6 +126,49 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
                 .collect::<Vec<_>>()
                 .join("; ")
         );
+    }
+    Ok(())
+}
+
+/// `--two-hosts`: every input checked before anything starts, then the run on two hosts.
+fn run_two_hosts(
+    args: &Args,
+    common: &Common,
+    file: &std::path::Path,
+    exe: PathBuf,
+    out: Option<PathBuf>,
+    sec: Option<SecureLaunch>,
+) -> anyhow::Result<()> {
+    let w = &args.wire;
+    let cfg = crate::two_hosts::wire_config(w.delay_ms, w.jitter_pct, w.loss_pct, w.wire_seed)?;
+    if args.foxglove {
+        return Err(acrobot_study::StudyError::BadField {
+            field: "--foxglove".into(),
+            reason: "not with --two-hosts: the Foxglove server would listen inside the plant's namespace".into(),
+        }
+        .into());
+    }
+    let mut sc = acrobot_ros::launch::Scenario::load(file).with_context(|| format!("scenario {}", file.display()))?;
+    if let Some(d) = args.duration {
+        sc.duration = d;
+    }
+    if let Some(o) = &out {
+        sc.out = o.display().to_string();
+    }
+    crate::two_hosts::placement(&sc).with_context(|| format!("scenario {}", file.display()))?;
+    crate::netns::ensure_private_netns_always()?;
+    let opts = LaunchOptions { exe, ..Default::default() };
+    let r = crate::two_hosts::run(&sc, file, opts, sec.as_ref(), cfg)?;
+    common.emit(&serde_json::to_value(&r)?, || crate::two_hosts::summary(&r));
+    if !r.run.ok {
+        let bad: Vec<String> = r
+            .run
+            .nodes
+            .iter()
+            .filter(|n| !n.ok)
+            .map(|n| format!("{}: {}", n.name, n.problem.as_deref().unwrap_or("?")))
+            .collect();
+        anyhow::bail!("scenario {} on two hosts failed: {}", r.run.scenario, bad.join("; "));
     }
     Ok(())
 }
