@@ -18,12 +18,17 @@
 //! go (the switcher's exit set), the swing-up resumes here, with the energy law if the
 //! reference time is over.
 //!
+//! **Status**: while the energy law answers, the status is [`SolverStatus::Fallback`] (the answer
+//! is the fallback's, not the tracker's), so the run's metrics count the fallback steps
+//! (`non_ok_steps` in process; the bag's `fallback_steps` over DDS, where the `tvlqr` node's
+//! `/<node>/status` and the switcher's `/acrobot/status` carry it).
+//!
 //! Inputs: a non-finite state or time never panics; it is passed to the active controller,
 //! whose finite fallback and status are returned.
 
 use acrobot_sim::metrics::state_error;
 use acrobot_sim::model::State;
-use acrobot_sim::{Control, Controller, Mode};
+use acrobot_sim::{Control, Controller, Mode, SolverStatus};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -131,7 +136,18 @@ impl<T: Controller> Controller for TrackOrEnergy<T> {
         if self.lost_at.is_none() && self.is_lost(t, x) {
             self.lost_at = Some(t);
         }
-        let c = if self.lost_at.is_some() { self.energy.control(t, x) } else { self.tracker.control(t, x) };
+        let c = match self.lost_at {
+            // The energy law's answer is the fallback's: said so, unless the input was rejected.
+            Some(_) => {
+                let c = self.energy.control(t, x);
+                if c.status.is_ok() {
+                    c.with_status(SolverStatus::Fallback, c.solve_time_s)
+                } else {
+                    c
+                }
+            }
+            None => self.tracker.control(t, x),
+        };
         Control { mode: Mode::Swingup, ..c }
     }
     fn reset(&mut self) {
@@ -168,12 +184,14 @@ mod tests {
     #[test]
     fn tracks_until_the_error_or_the_time_runs_out() {
         let mut c = controller();
-        assert_eq!(c.control(0.0, &State::new(0.5, 0.0, 0.0, 0.0)).u, 0.25);
+        let first = c.control(0.0, &State::new(0.5, 0.0, 0.0, 0.0));
+        assert_eq!((first.u, first.status), (0.25, SolverStatus::NotApplicable));
         assert_eq!(c.lost_at(), None);
         // 1.2 rad away: lost, for good.
         let out = c.control(0.1, &State::new(1.2, 0.0, 0.0, 0.0));
         assert_eq!(c.lost_at(), Some(0.1));
         assert_eq!(out.mode, Mode::Swingup);
+        assert_eq!(out.status, SolverStatus::Fallback, "the fallback's answer says so");
         assert_ne!(out.u, 0.25);
         assert_ne!(c.control(0.2, &State::zeros()).u, 0.25);
         c.reset();

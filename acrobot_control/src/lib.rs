@@ -12,5 +12,6 @@ pub mod lqr;
 pub mod mpc;
 pub mod ocp;
 pub mod reference;
+pub mod robust;
 pub mod trajectory;
 pub mod tvlqr;

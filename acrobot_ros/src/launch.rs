@@ -41,6 +41,7 @@ use std::time::{Duration, Instant};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Result, RosError};
+use crate::estimator_node::ESTIMATED_JOINT_STATES;
 use crate::names;
 use crate::nodes::{rl_policy_label, NodeKind, DEFAULT_RL_POLICY};
 use crate::settings::Timing;
@@ -201,7 +202,13 @@ impl Scenario {
                 p.insert("duration".into(), toml::Value::Float(self.duration));
                 p.entry("trajectory_out")
                     .or_insert(toml::Value::String(run_dir.join("simulator_run.json").display().to_string()));
-                let readers = self.nodes.iter().filter(|n| n.kind != NodeKind::Simulator).count();
+                // The readers of the state topic: observers, and every node whose `state_topic` is it
+                // (the robust hybrid's controllers read the estimator's topic instead).
+                let js = str_param(spec, "joint_states_topic").unwrap_or(names::JOINT_STATES.into());
+                let reads = |n: &&NodeSpec| {
+                    n.kind.is_observer() || str_param(n, "state_topic").unwrap_or(names::JOINT_STATES.into()) == js
+                };
+                let readers = self.nodes.iter().filter(|n| n.kind != NodeKind::Simulator).filter(reads).count();
                 p.entry("wait_subscribers").or_insert(toml::Value::Integer(readers as i64));
             }
             NodeKind::Recorder | NodeKind::Foxglove => {
@@ -290,7 +297,11 @@ pub fn graph_topics(s: &Scenario) -> Vec<TopicSpec> {
                 );
             }
             NodeKind::Recorder | NodeKind::Foxglove => continue,
-            NodeKind::Lqr | NodeKind::Mpc | NodeKind::Constant => {
+            NodeKind::Estimator => {
+                let topic = str_param(n, "estimate_topic").unwrap_or(ESTIMATED_JOINT_STATES.into());
+                add(topic, "sensor_msgs/msg/JointState", "state");
+            }
+            NodeKind::Lqr | NodeKind::Mpc | NodeKind::Tvlqr | NodeKind::Constant => {
                 add(
                     str_param(n, "effort_topic").unwrap_or(format!("/{}/effort", n.name)),
                     "std_msgs/msg/Float64",
@@ -329,6 +340,7 @@ pub struct NodeEndpoints {
 /// | simulator | `joint_states_topic`, `clock_topic`, `/robot_description`, `/tf[_static]` | `effort_topic`, `status_topic` |
 /// | hybrid (switcher) | `effort_topic`, `status_topic`, `hybrid_status_topic` | `state_topic`, each candidate's status topic |
 /// | rl | `effort_topic`, `status_topic` (default `/rl/<policy>/…`) | `state_topic` |
+/// | estimator | `estimate_topic` (default `/estimated/joint_states`) | `state_topic` |
 /// | recorder | nothing | everything |
 /// | any controller | `effort_topic`, `status_topic` (default `/<name>/…`) | `state_topic` |
 pub fn node_endpoints(s: &Scenario) -> Vec<NodeEndpoints> {
@@ -385,7 +397,10 @@ pub fn node_endpoints(s: &Scenario) -> Vec<NodeEndpoints> {
                 NodeKind::Recorder | NodeKind::Foxglove => {
                     (Vec::new(), graph_topics(s).into_iter().map(|t| t.name).collect(), true)
                 }
-                NodeKind::Lqr | NodeKind::Mpc | NodeKind::Constant => {
+                NodeKind::Estimator => {
+                    (vec![str_param(n, "estimate_topic").unwrap_or(ESTIMATED_JOINT_STATES.into())], vec![state(n)], false)
+                }
+                NodeKind::Lqr | NodeKind::Mpc | NodeKind::Tvlqr | NodeKind::Constant => {
                     let p = vec![
                         str_param(n, "effort_topic").unwrap_or(format!("/{}/effort", n.name)),
                         str_param(n, "status_topic").unwrap_or(format!("/{}/status", n.name)),

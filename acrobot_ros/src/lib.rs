@@ -59,6 +59,7 @@
 pub mod controller_node;
 pub mod env;
 pub mod error;
+pub mod estimator_node;
 #[cfg(feature = "security")]
 pub mod keystore;
 pub mod launch;

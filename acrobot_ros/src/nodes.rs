@@ -5,10 +5,20 @@
 //! [`crate::controller_node::ControllerNodeSettings`] or
 //! [`crate::switcher_node::SwitcherNodeSettings`]: period, timing, topics) and the kind's own
 //! parameters, the structs of this module ([`LqrNodeParams`], [`MpcNodeParams`],
-//! [`HybridNodeParams`], [`ConstantNodeParams`], [`RlNodeParams`]; the recorder's live in
-//! `bags::recorder_node`). `acrobot node <kind>` splits the table with
+//! [`TvlqrNodeParams`], [`EstimatorNodeParams`], [`HybridNodeParams`], [`ConstantNodeParams`],
+//! [`RlNodeParams`]; the recorder's live in `bags::recorder_node`). `acrobot node <kind>` splits the table with
 //! [`crate::settings::split_keys`] and builds the controller with the `build` methods here, so the
 //! binary, the launcher and tests use one definition of every kind.
+//!
+//! **The robust hybrid** (`tvlqr-lqr` of the study, scenario `hybrid_tvlqr_lqr`) is four kinds:
+//! an `estimator` (reads `/joint_states`, publishes `/estimated/joint_states`), a `tvlqr`
+//! candidate and the `lqr` candidate reading the estimate, and the `hybrid` switcher reading it
+//! too. The pieces are built by [`acrobot_control::robust`], the functions the study's
+//! `RobustDesign` calls, so in lockstep the graph equals the in-process
+//! `Estimated(estimator, HybridController(Switcher, TrackOrEnergy(TVLQR, energy), LQR))` step for
+//! step (`tests/tests/dds_robust_lockstep.rs`). The one difference: the in-process hybrid calls
+//! only the active candidate, the graph calls both every period; TVLQR and the LQR are
+//! stateless and the fallback's state (lost or not) only matters if the stabilizer lets go.
 //!
 //! Tests and tools build scenarios as values: [`crate::launch::NodeSpec::new`] with
 //! [`crate::launch::NodeSpec::with`] (which stores only the fields that differ from the
@@ -18,11 +28,16 @@
 use std::path::Path;
 use std::str::FromStr;
 
+use acrobot_control::energy::EnergySettings;
+use acrobot_control::estimator::{EstimatorSettings, StateEstimator};
+use acrobot_control::fallback::{FallbackSettings, TrackOrEnergy};
 use acrobot_control::hybrid::{switch_level, Mode, Switcher, SwitcherSettings};
 use acrobot_control::lqr::{diag_q, LqrController};
 use acrobot_control::mpc::{MpcSettings, MpcTracker, QpBackend, Terminal};
 use acrobot_control::reference::Reference;
+use acrobot_control::robust;
 use acrobot_control::trajectory::ReferenceTrajectory;
+use acrobot_control::tvlqr::TvlqrController;
 use acrobot_rl::PolicyController;
 use acrobot_sim::{AcrobotParams, State};
 use serde::{Deserialize, Serialize};
@@ -45,6 +60,12 @@ pub enum NodeKind {
     Lqr,
     /// The LTV-MPC tracker of a reference trajectory ([`MpcNodeParams`]).
     Mpc,
+    /// The TVLQR tracker of a reference trajectory with the energy swing-up as its fallback
+    /// ([`TvlqrNodeParams`]): the robust hybrid's swing-up candidate.
+    Tvlqr,
+    /// The state estimator in front of a graph's controllers ([`EstimatorNodeParams`],
+    /// [`crate::estimator_node`]): publishes the estimated joint state.
+    Estimator,
     /// The hybrid switcher over `[swing-up, stabilize]` candidates ([`HybridNodeParams`]).
     Hybrid,
     /// A constant torque, finite or not (fault tests, [`ConstantNodeParams`]).
@@ -58,10 +79,12 @@ pub enum NodeKind {
 }
 
 impl NodeKind {
-    pub const ALL: [NodeKind; 8] = [
+    pub const ALL: [NodeKind; 10] = [
         NodeKind::Simulator,
         NodeKind::Lqr,
         NodeKind::Mpc,
+        NodeKind::Tvlqr,
+        NodeKind::Estimator,
         NodeKind::Hybrid,
         NodeKind::Constant,
         NodeKind::Rl,
@@ -74,6 +97,8 @@ impl NodeKind {
             NodeKind::Simulator => "simulator",
             NodeKind::Lqr => "lqr",
             NodeKind::Mpc => "mpc",
+            NodeKind::Tvlqr => "tvlqr",
+            NodeKind::Estimator => "estimator",
             NodeKind::Hybrid => "hybrid",
             NodeKind::Constant => "constant",
             NodeKind::Rl => "rl",
@@ -98,7 +123,7 @@ impl NodeKind {
 
     /// A controller node: publishes an effort and a status for every state.
     pub fn is_controller(self) -> bool {
-        matches!(self, NodeKind::Lqr | NodeKind::Mpc | NodeKind::Constant | NodeKind::Rl)
+        matches!(self, NodeKind::Lqr | NodeKind::Mpc | NodeKind::Tvlqr | NodeKind::Constant | NodeKind::Rl)
     }
 }
 
@@ -187,9 +212,7 @@ impl Default for MpcNodeParams {
 impl MpcNodeParams {
     /// The tracker these parameters describe, at the node's control `period`.
     pub fn build(&self, node: &str, period: f64) -> Result<MpcTracker> {
-        let traj = ReferenceTrajectory::load(Path::new(&self.trajectory))
-            .map_err(|e| RosError::File { path: self.trajectory.clone(), reason: e.to_string() })?;
-        let reference = Reference::new(&traj).map_err(|e| bad(node, format!("trajectory: {e}")))?;
+        let reference = load_reference(node, &self.trajectory)?;
         let q = diag_q(&self.q).map_err(|e| bad(node, format!("q: {e}")))?;
         let terminal = match self.terminal.as_str() {
             "sweep" => Terminal::RiccatiSweep { extension_s: 10.0 },
@@ -214,6 +237,166 @@ impl MpcNodeParams {
         };
         s.validate().map_err(|e| bad(node, e))?;
         MpcTracker::new(reference, s).map_err(|e| bad(node, e))
+    }
+}
+
+/// `tvlqr` node: the robust hybrid's swing-up candidate, the TVLQR of a reference trajectory
+/// with the energy swing-up as its fallback once it has lost the reference
+/// ([`acrobot_control::fallback::TrackOrEnergy`], built by [`acrobot_control::robust`] as the
+/// study's `tvlqr-lqr` builds it). The defaults are that design's. While the energy law answers,
+/// the node's status says `fallback`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TvlqrNodeParams {
+    /// Reference trajectory (the reduced-torque swing-up by default).
+    pub trajectory: String,
+    /// The TVLQR's Q = diag(q) and R.
+    pub q: [f64; 4],
+    pub r: f64,
+    /// The torque limit of the tracker and of the energy law [N·m].
+    pub u_max: f64,
+    /// Hand over to the energy swing-up when the tracker has lost the reference (false: TVLQR alone).
+    pub energy_fallback: bool,
+    /// Lost when max_i error_weights[i]·|e_i| > threshold, or t > T + grace_s.
+    pub error_weights: [f64; 4],
+    pub threshold: f64,
+    pub grace_s: f64,
+    /// The energy law's gains ([`acrobot_control::energy::EnergySettings`]).
+    pub k_e: f64,
+    pub k_p: f64,
+    pub k_d: f64,
+    pub kick_torque: f64,
+    pub kick_energy: f64,
+}
+
+impl Default for TvlqrNodeParams {
+    fn default() -> Self {
+        let (e, f) = (robust::energy_settings(), robust::fallback_settings());
+        Self {
+            trajectory: robust::TRAJECTORY.into(),
+            q: [10.0, 10.0, 1.0, 1.0],
+            r: 1.0,
+            u_max: 5.0,
+            energy_fallback: true,
+            error_weights: f.error_weights,
+            threshold: f.threshold,
+            grace_s: f.grace_s,
+            k_e: e.k_e,
+            k_p: e.k_p,
+            k_d: e.k_d,
+            kick_torque: e.kick_torque,
+            kick_energy: e.kick_energy,
+        }
+    }
+}
+
+/// What a `tvlqr` node runs: TVLQR alone, or with the energy fallback.
+pub enum TvlqrCandidate {
+    Tvlqr(TvlqrController),
+    WithFallback(Box<TrackOrEnergy<TvlqrController>>),
+}
+
+impl acrobot_sim::Controller for TvlqrCandidate {
+    fn control(&mut self, t: f64, x: &State) -> acrobot_sim::Control {
+        match self {
+            TvlqrCandidate::Tvlqr(c) => c.control(t, x),
+            TvlqrCandidate::WithFallback(c) => c.control(t, x),
+        }
+    }
+    fn reset(&mut self) {
+        match self {
+            TvlqrCandidate::Tvlqr(c) => c.reset(),
+            TvlqrCandidate::WithFallback(c) => c.reset(),
+        }
+    }
+    fn name(&self) -> &str {
+        match self {
+            TvlqrCandidate::Tvlqr(c) => c.name(),
+            TvlqrCandidate::WithFallback(c) => c.name(),
+        }
+    }
+}
+
+impl TvlqrNodeParams {
+    /// The energy law's settings these parameters describe.
+    pub fn energy_settings(&self) -> EnergySettings {
+        let (k_e, k_p, k_d) = (self.k_e, self.k_p, self.k_d);
+        EnergySettings { k_e, k_p, k_d, u_max: self.u_max, kick_torque: self.kick_torque, kick_energy: self.kick_energy }
+    }
+
+    /// When the tracker counts as lost.
+    pub fn fallback_settings(&self) -> FallbackSettings {
+        FallbackSettings { error_weights: self.error_weights, threshold: self.threshold, grace_s: self.grace_s }
+    }
+
+    /// The candidate these parameters describe (the energy law on the reference's model).
+    pub fn build(&self, node: &str) -> Result<TvlqrCandidate> {
+        let reference = load_reference(node, &self.trajectory)?;
+        let tvlqr = robust::tvlqr(&reference, &self.q, self.r, self.u_max).map_err(|e| bad(node, e))?;
+        if !self.energy_fallback {
+            return Ok(TvlqrCandidate::Tvlqr(tvlqr));
+        }
+        let energy =
+            robust::energy(reference.params(), &self.energy_settings(), self.u_max).map_err(|e| bad(node, e))?;
+        let c = robust::track_or_energy(&reference, tvlqr, energy, &self.fallback_settings()).map_err(|e| bad(node, e))?;
+        Ok(TvlqrCandidate::WithFallback(Box::new(c)))
+    }
+}
+
+fn load_reference(node: &str, trajectory: &str) -> Result<Reference> {
+    let traj = ReferenceTrajectory::load(Path::new(trajectory))
+        .map_err(|e| RosError::File { path: trajectory.to_string(), reason: e.to_string() })?;
+    Reference::new(&traj).map_err(|e| bad(node, format!("trajectory: {e}")))
+}
+
+/// `estimator` node: the state estimator's model and gains
+/// ([`acrobot_control::estimator::EstimatorSettings`]; the period is the node's). The defaults
+/// are the robust hybrids' (velocities from the positions, no delay compensation).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EstimatorNodeParams {
+    /// The estimator's plant model.
+    pub params: AcrobotParams,
+    /// α, β, γ of the observer.
+    pub position_gain: f64,
+    pub position_to_velocity_gain: f64,
+    pub velocity_gain: f64,
+    /// The measurement delay the predictor compensates [s].
+    pub delay_s: f64,
+    /// The actuator limit the recorded torques are clamped to [N·m].
+    pub u_max: f64,
+    /// RK4 steps per period of the model predictions.
+    pub substeps: usize,
+}
+
+impl Default for EstimatorNodeParams {
+    fn default() -> Self {
+        let d = EstimatorSettings::default();
+        Self {
+            params: AcrobotParams::default(),
+            position_gain: d.position_gain,
+            position_to_velocity_gain: d.position_to_velocity_gain,
+            velocity_gain: d.velocity_gain,
+            delay_s: d.delay_s,
+            u_max: d.u_max,
+            substeps: d.substeps,
+        }
+    }
+}
+
+impl EstimatorNodeParams {
+    /// The estimator these parameters describe, at the node's control `period`.
+    pub fn build(&self, node: &str, period: f64) -> Result<StateEstimator> {
+        let s = EstimatorSettings {
+            period,
+            position_gain: self.position_gain,
+            position_to_velocity_gain: self.position_to_velocity_gain,
+            velocity_gain: self.velocity_gain,
+            delay_s: self.delay_s,
+            u_max: self.u_max,
+            substeps: self.substeps,
+        };
+        robust::estimator(&self.params, &s, period, self.u_max).map_err(|e| bad(node, e))
     }
 }
 

@@ -582,6 +582,37 @@ pub fn mpc_rules(spec: ParamSpec) -> Result<ParamSpec> {
         .read_only("terminal", why))
 }
 
+/// The rules of the `tvlqr` node: nothing live (the Riccati ODE along the reference is solved for
+/// these weights and this limit at start; the fallback's settings decide when the tracker is lost,
+/// which a run must not change under it).
+pub fn tvlqr_rules(spec: ParamSpec) -> ParamSpec {
+    let why = "the TVLQR gains along the reference are solved for it at start";
+    let lost = "when the tracker counts as lost is part of the design fixed at start";
+    let energy = "the energy fallback is built at start (the study's tvlqr-lqr design)";
+    let mut spec = spec;
+    for k in ["trajectory", "q", "r", "u_max"] {
+        spec = spec.read_only(k, why);
+    }
+    for k in ["energy_fallback", "error_weights", "threshold", "grace_s"] {
+        spec = spec.read_only(k, lost);
+    }
+    for k in ["k_e", "k_p", "k_d", "kick_torque", "kick_energy"] {
+        spec = spec.read_only(k, energy);
+    }
+    spec
+}
+
+/// The rules of the `estimator` node: nothing live (the observer's estimate and its torque
+/// history were built with these gains and this model; a change mid-run has no in-process twin).
+pub fn estimator_rules(spec: ParamSpec) -> ParamSpec {
+    let why = "the estimate carried from period to period was built with it";
+    let mut spec = spec;
+    for k in ["position_gain", "position_to_velocity_gain", "velocity_gain", "delay_s", "u_max", "substeps"] {
+        spec = spec.read_only(k, why);
+    }
+    spec.read_only("params", "the estimator's model is fixed for a run (restart with --set params.<name>=...)")
+}
+
 /// The rules of the `hybrid` switcher node: `enter_level` (c_in of V(x) = eᵀ S e < c_in) live;
 /// `u_max` read-only (c_in was estimated from the basin of the LQR saturated at this u_max), the
 /// LQR design and the basin estimate read-only.

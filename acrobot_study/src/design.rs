@@ -37,8 +37,8 @@ use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
 use acrobot_control::energy::{EnergySettings, EnergySwingUp};
-use acrobot_control::estimator::{Estimated, EstimatorSettings, StateEstimator};
-use acrobot_control::fallback::{FallbackSettings, TrackOrEnergy};
+use acrobot_control::estimator::{Estimated, EstimatorSettings};
+use acrobot_control::fallback::FallbackSettings;
 use acrobot_control::hybrid::{
     HybridController, HybridError, PlantSpread, SwitchLevelInputs, Switcher, SwitcherSettings,
 };
@@ -46,7 +46,8 @@ use acrobot_control::lqr::{diag_q, LqrController};
 use acrobot_control::mpc::{MpcSettings, MpcTracker, Terminal};
 use acrobot_control::reference::Reference;
 use acrobot_control::trajectory::ReferenceTrajectory;
-use acrobot_control::tvlqr::{TvlqrController, TvlqrSettings};
+use acrobot_control::robust;
+use acrobot_control::tvlqr::TvlqrController;
 use acrobot_rl::hybrid_rl::{RlHybridSettings, RlPolicies};
 use acrobot_sim::{AcrobotParams, Controller, State};
 use serde::{Deserialize, Serialize};
@@ -55,31 +56,12 @@ use crate::error::{positive, Result, StudyError};
 
 /// The shipped swing-up reference.
 pub const DEFAULT_TRAJECTORY: &str = "trajectories/swingup_T5_N100.json";
-/// The reduced-torque swing-up reference of the robust hybrids: T = 7 s, N = 140,
-/// |u_ref| ≤ 4.25 N·m (the OCP at T = 5 s has no solution with |u| ≤ 4.25; T = 6 s has one,
-/// but scored lower on the model criterion: 0.62 against 0.71 for T = 7 s).
-pub const ROBUST_TRAJECTORY: &str = "trajectories/swingup_T7_N140_u4.25.json";
-/// The robust hybrids' fallback threshold: chosen on the model criterion (0.6: 0.735,
-/// 1: 0.714, 2: 0.714, no fallback: 0.683).
-pub const ROBUST_FALLBACK_THRESHOLD: f64 = 0.6;
-/// The robust hybrids' energy fallback: PFL gains on θ2 (k_p, k_d), stiffer than the energy
-/// law's default (15, 1.5), so the fallback's θ2 holds closer to 0 while the plant's energy (not
-/// the model's) decides the orbit. Chosen on the model criterion of `tvlqr-lqr`, and checked on
-/// two other level grids so as not to tune on the protocol's 21 levels
-/// (`ROBUST_SCAN_LEVELS=N cargo run --release -p acrobot_study --example robust_scan -- tvlqr-lqr
-/// '{"energy":{"k_p":K_P,"k_d":K_D}}' model`, 2026-12-17), successes of the model runs:
-///
-/// | (k_p, k_d) | 17 levels (153 runs) | 21 (189) | 25 (225) |
-/// |---|---|---|---|
-/// | (15, 1.5), before | 108 | 139 (73.5 %) | 164 |
-/// | **(20, 2.0)** | **109** | **142 (75.1 %)** | **164** |
-/// | (25, 2.5) | 110 | 141 | 160 |
-///
-/// (20, 2) is the only one not below the old gains on any grid; the gain is small (+4 of 567
-/// runs over the three grids), so it is a margin, not a cure: the runs that still fail lose
-/// the reference on the final approach (m2, I2, m2·lc2 beyond about ±10 %) or stick-slip in
-/// the LQR (cf1 > 0.06).
-pub const ROBUST_ENERGY_GAINS: (f64, f64) = (20.0, 2.0);
+/// The robust hybrids' reference, fallback threshold and energy gains (with their measurements)
+/// live in [`acrobot_control::robust`], which the DDS nodes build from too.
+pub use acrobot_control::robust::{
+    ENERGY_GAINS as ROBUST_ENERGY_GAINS, FALLBACK_THRESHOLD as ROBUST_FALLBACK_THRESHOLD,
+    TRAJECTORY as ROBUST_TRAJECTORY,
+};
 /// The shipped RL hybrid policies.
 pub const DEFAULT_SWINGUP_POLICY: &str = "policies/swingup_course";
 pub const DEFAULT_BALANCE_POLICY: &str = "policies/balance";
@@ -417,12 +399,8 @@ impl Default for RobustOptions {
             basin_grid: 41,
             enter_level: None,
             plant_spread: None,
-            energy: EnergySettings {
-                k_p: ROBUST_ENERGY_GAINS.0,
-                k_d: ROBUST_ENERGY_GAINS.1,
-                ..EnergySettings::default()
-            },
-            fallback: FallbackSettings { threshold: ROBUST_FALLBACK_THRESHOLD, ..FallbackSettings::default() },
+            energy: robust::energy_settings(),
+            fallback: robust::fallback_settings(),
             estimator: Some(EstimatorSettings::default()),
         }
     }
@@ -455,16 +433,13 @@ impl RobustDesign {
         let q = diag_q(&o.q).map_err(|e| err(&e))?;
         let (mut tvlqr, mut mpc) = (None, None);
         match o.tracker {
-            TrackerKind::Tvlqr => {
-                let s = TvlqrSettings { q, r: o.r, u_max: o.u_max, ..Default::default() };
-                tvlqr = Some(TvlqrController::new(reference.clone(), s).map_err(|e| err(&e))?);
-            }
+            TrackerKind::Tvlqr => tvlqr = Some(robust::tvlqr(&reference, &o.q, o.r, o.u_max).map_err(|e| err(&e))?),
             TrackerKind::Mpc => {
                 let terminal = Terminal::RiccatiSweep { extension_s: 10.0 };
                 mpc = Some(mpc_settings(name, o.horizon, o.period, q, o.r, terminal, o.u_max, o.max_time_s)?);
             }
         }
-        let energy = EnergySwingUp::new(p, EnergySettings { u_max: o.u_max, ..o.energy }).map_err(|e| err(&e))?;
+        let energy = robust::energy(&p, &o.energy, o.u_max).map_err(|e| err(&e))?;
         o.fallback.validate().map_err(|e| err(&e))?;
         if let Some(e) = &o.estimator {
             e.validate().map_err(|e| err(&e))?;
@@ -488,14 +463,13 @@ impl RobustDesign {
             (None, Some(m)) => Box::new(MpcTracker::new(self.reference.clone(), m.clone()).map_err(|e| err(&e))?),
             (None, None) => return Err(StudyError::design(self.kind().as_str(), "no tracker")),
         };
-        let swingup =
-            TrackOrEnergy::new(self.reference.clone(), tracker, self.energy, o.fallback).map_err(|e| err(&e))?;
+        let swingup = robust::track_or_energy(&self.reference, tracker, self.energy, &o.fallback).map_err(|e| err(&e))?;
         let switcher = Switcher::new(self.switcher.clone()).map_err(|e| err(&e))?;
         let hybrid = HybridController::new(switcher, swingup, self.switch.lqr, o.u_max).map_err(|e| err(&e))?;
         Ok(match &o.estimator {
             Some(s) => {
-                let s = EstimatorSettings { period: o.period, u_max: o.u_max, ..*s };
-                Box::new(Estimated::new(StateEstimator::new(*self.reference.params(), s).map_err(|e| err(&e))?, hybrid))
+                let est = robust::estimator(self.reference.params(), s, o.period, o.u_max).map_err(|e| err(&e))?;
+                Box::new(Estimated::new(est, hybrid))
             }
             None => Box::new(hybrid),
         })

@@ -17,7 +17,9 @@
 //!   samples (else of the controller mode in `ControllerStatus`);
 //! * **solve time**: count, mean, median, p95 and max of `ControllerStatus.solve_time`
 //!   over the answers of solvers (status other than `not_applicable`), or over all answers
-//!   when no controller reports a solver status.
+//!   when no controller reports a solver status;
+//! * **fallbacks**: per status topic, the periods answered with status `fallback` (e.g. the
+//!   robust hybrid's energy swing-up), and the periods the switcher fell back to zero torque.
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -167,6 +169,29 @@ pub struct RunMetrics {
     pub mode_switches: usize,
     /// Solve-time statistics in seconds.
     pub solve_time: Stats,
+    /// Periods answered by a fallback, per status topic: the distinct stamps whose `solver_status`
+    /// is `fallback` (a controller's safe input instead of its own answer, e.g. the robust
+    /// hybrid's energy swing-up once the TVLQR has lost the reference; on `/acrobot/status` the
+    /// applied ones). Topics without any are absent.
+    pub fallback_steps: BTreeMap<String, usize>,
+    /// Periods the hybrid switcher applied its own zero-torque fallback (distinct `HybridStatus`
+    /// stamps with `fallback` set: the chosen candidate was stale, missing or non-finite).
+    pub switcher_fallbacks: usize,
+}
+
+/// [`RunMetrics::fallback_steps`] and [`RunMetrics::switcher_fallbacks`] of a run: one count per
+/// stamp (a lockstep re-send repeats the answer).
+fn fallback_counts(run: &RunSeries) -> (BTreeMap<String, usize>, usize) {
+    let mut seen = std::collections::BTreeSet::new();
+    let mut per_topic = BTreeMap::new();
+    for s in run.status.iter().filter(|s| s.solver_status == "fallback") {
+        if seen.insert((s.topic.clone(), s.t.to_bits())) {
+            *per_topic.entry(s.topic.clone()).or_insert(0) += 1;
+        }
+    }
+    let mut stamps = std::collections::BTreeSet::new();
+    let switcher = run.hybrid.iter().filter(|h| h.fallback && stamps.insert(h.t.to_bits())).count();
+    (per_topic, switcher)
 }
 
 fn count_changes<'a>(modes: impl Iterator<Item = &'a str>) -> usize {
@@ -225,6 +250,7 @@ pub fn compute(run: &RunSeries, settings: &MetricsSettings) -> Result<RunMetrics
     } else {
         count_changes(run.status.iter().map(|s| s.mode.as_str()))
     };
+    let (fallback_steps, switcher_fallbacks) = fallback_counts(run);
     Ok(RunMetrics {
         label: run.label.clone(),
         file: run.path.display().to_string(),
@@ -255,6 +281,8 @@ pub fn compute(run: &RunSeries, settings: &MetricsSettings) -> Result<RunMetrics
                 Stats::of(run.status.iter().map(|s| s.solve_time_s))
             }
         },
+        fallback_steps,
+        switcher_fallbacks,
     })
 }
 
@@ -270,6 +298,41 @@ mod tests {
         assert_eq!(s.min, 1.0);
         assert!((s.p95 - 3.85).abs() < 1e-12);
         assert_eq!(Stats::of(std::iter::empty()).count, 0);
+    }
+
+    #[test]
+    fn fallbacks_are_counted_once_per_stamp_and_topic() {
+        let st = |t: f64, topic: &str, status: &str| StatusSample {
+            t,
+            topic: topic.into(),
+            controller: String::new(),
+            mode: "swingup".into(),
+            solve_time_s: 0.0,
+            solver_status: status.into(),
+        };
+        let hy = |t: f64, fallback: bool| HybridSample {
+            t,
+            mode: "swingup".into(),
+            active_candidate: String::new(),
+            switch_count: 0,
+            fallback,
+        };
+        let run = RunSeries {
+            status: vec![
+                st(0.0, "/tvlqr/status", "not_applicable"),
+                st(0.02, "/tvlqr/status", "fallback"),
+                st(0.02, "/tvlqr/status", "fallback"),
+                st(0.02, "/acrobot/status", "fallback"),
+                st(0.04, "/acrobot/status", "fallback"),
+            ],
+            hybrid: vec![hy(0.0, true), hy(0.0, true), hy(0.02, false), hy(0.04, true)],
+            ..Default::default()
+        };
+        let (per_topic, switcher) = fallback_counts(&run);
+        assert_eq!(per_topic.get("/tvlqr/status"), Some(&1));
+        assert_eq!(per_topic.get("/acrobot/status"), Some(&2));
+        assert_eq!(per_topic.len(), 2);
+        assert_eq!(switcher, 2);
     }
 
     #[test]

@@ -1,6 +1,8 @@
 //! `acrobot demo`: the main job. Runs the model-based hybrid (`hybrid_mpc_lqr`:
-//! MPC tracking of the shipped swing-up trajectory → saturated LQR) and the RL
-//! hybrid (`hybrid_rl`: swing-up policy → balancing policy) as ROS 2 node graphs
+//! MPC tracking of the shipped swing-up trajectory → saturated LQR), the RL
+//! hybrid (`hybrid_rl`: swing-up policy → balancing policy) and the robust
+//! model-based hybrid (`hybrid_tvlqr_lqr`: state estimator, TVLQR of the 4.25 N·m
+//! reference with the energy fallback → saturated LQR) as ROS 2 node graphs
 //! over DDS from the hanging-down state, each recorded to MCAP under `bags/runs/`,
 //! then writes the Task 6 comparison (three overlay figures + metrics table) and
 //! the full study report to `report/`, and prints a one-line verdict per controller.
@@ -35,17 +37,21 @@ pub struct Args {
     /// Skip the full study report (comparison only).
     #[arg(long)]
     pub no_report: bool,
-    /// Run both graphs secured (DDS Security, Enforce): DIR holds one SROS2 keystore per scenario,
-    /// `DIR/hybrid_mpc_lqr` and `DIR/hybrid_rl` (the two graphs share node names with different
-    /// permissions), each made by `acrobot keystore init DIR/<s>` and
+    /// Run every graph secured (DDS Security, Enforce): DIR holds one SROS2 keystore per scenario,
+    /// `DIR/hybrid_mpc_lqr`, `DIR/hybrid_rl` and `DIR/hybrid_tvlqr_lqr` (the graphs share node names
+    /// with different permissions), each made by `acrobot keystore init DIR/<s>` and
     /// `acrobot keystore enclave DIR/<s> --scenario <s>`.
     #[arg(long, value_name = "DIR")]
     pub secure: Option<PathBuf>,
 }
 
-/// The two controllers compared, with their scenario and the legend label.
-const RUNS: [(&str, &str); 2] =
-    [("hybrid_mpc_lqr", "model-based: MPC → LQR"), ("hybrid_rl", "RL: swing-up → balance policy")];
+/// The controllers compared, with their scenario and the legend label (the report's Task 6
+/// discussion pairs the first two).
+const RUNS: [(&str, &str); 3] = [
+    ("hybrid_mpc_lqr", "model-based: MPC → LQR"),
+    ("hybrid_rl", "RL: swing-up → balance policy"),
+    ("hybrid_tvlqr_lqr", "robust model-based: TVLQR → LQR"),
+];
 
 pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     anyhow::ensure!(args.duration.is_finite() && args.duration > 0.0, "--duration must be > 0, got {}", args.duration);
@@ -157,8 +163,14 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
 }
 
 /// One line per controller: the verdict of the study's success definition, when upright was
-/// first reached and from when it stayed.
+/// first reached and from when it stayed, and the periods the applied torque was a fallback
+/// (a controller's, e.g. the energy swing-up, or the switcher's zero torque) when there were any.
 pub fn verdict(m: &RunMetrics) -> String {
+    let applied = m.fallback_steps.get(APPLIED_STATUS).copied().unwrap_or(0);
+    let fallbacks = match (applied, m.switcher_fallbacks) {
+        (0, 0) => String::new(),
+        (a, s) => format!(", fallback torque in {a} period(s) ({s} the switcher's zero torque)"),
+    };
     let at = |v: Option<f64>| v.map_or("never".to_string(), |t| format!("at {t:.2} s"));
     let outcome = match m.failure {
         None => "SUCCESS".to_string(),
@@ -173,5 +185,8 @@ pub fn verdict(m: &RunMetrics) -> String {
         m.int_u2,
         m.peak_abs_u,
         m.mode_switches
-    )
+    ) + &fallbacks
 }
+
+/// The status topic of the applied command (the switcher's, `acrobot_ros::names::EFFORT_STATUS`).
+const APPLIED_STATUS: &str = acrobot_ros::names::EFFORT_STATUS;

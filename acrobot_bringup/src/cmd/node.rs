@@ -1,8 +1,9 @@
 //! `acrobot node <kind>`: run one ROS 2 node of the graph (what `ros2 run`
 //! users expect), as a thin wrapper over the libraries.
 //!
-//! Kinds: `simulator`, `lqr`, `mpc`, `hybrid` (the switcher), `constant` (a
-//! constant-torque controller node, for tests and demos). Parameters come from
+//! Kinds: `simulator`, `lqr`, `mpc`, `tvlqr` (TVLQR + energy fallback), `estimator` (the
+//! estimated joint state), `hybrid` (the switcher), `constant` (a constant-torque controller
+//! node, for tests and demos). Parameters come from
 //! `--params FILE.toml` (the table of the node's settings, the same keys as a
 //! scenario's `[nodes.params]`) with `--set key=value` overrides (TOML values,
 //! dotted keys). Every parameter is declared on the ROS node.
@@ -15,10 +16,12 @@ use std::path::PathBuf;
 use acrobot_control::hybrid::Switcher;
 use acrobot_ros::controller_node::{controller_spec, run_live_controller_node, ControllerNodeSettings};
 use acrobot_ros::node::parameters_of;
+use acrobot_ros::estimator_node::{estimator_spec, run_estimator_node, EstimatorNodeSettings};
 use acrobot_ros::nodes::{
-    ConstantNodeParams, HybridLogic, HybridNodeParams, LqrNodeParams, MpcNodeParams, NodeKind, RawConstant,
+    ConstantNodeParams, EstimatorNodeParams, HybridLogic, HybridNodeParams, LqrNodeParams, MpcNodeParams, NodeKind,
+    RawConstant, TvlqrNodeParams,
 };
-use acrobot_ros::params::{self, ParamSpec, Rebuild};
+use acrobot_ros::params::{self, NoLive, ParamSpec, Rebuild};
 use acrobot_ros::settings::{from_table, load_table, split_keys};
 use acrobot_ros::simulator::{run_simulator, SimulatorSettings};
 use acrobot_ros::switcher_node::{run_live_switcher_node, SwitcherNodeSettings};
@@ -28,7 +31,7 @@ use crate::common::Common;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Node kind: simulator | lqr | mpc | hybrid | constant | rl | recorder.
+    /// Node kind: simulator | lqr | mpc | tvlqr | estimator | hybrid | constant | rl | recorder | foxglove.
     pub kind: String,
     /// ROS node name (default: the kind; `hybrid` → `hybrid_switcher`).
     #[arg(long)]
@@ -71,6 +74,21 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             let spec = params::mpc_rules(controller_spec(&node).declare(parameters_of(&p)))?;
             let mut c = p.build(&name, node.period)?;
             json!({"node": name, "kind": kind, "stats": run_live_controller_node(&name, &mut c, &node, spec)?})
+        }
+        NodeKind::Tvlqr => {
+            let node = controller_settings(&mut table)?;
+            let p = from_table::<TvlqrNodeParams>(&name, table)?;
+            let spec = params::tvlqr_rules(controller_spec(&node).declare(parameters_of(&p)));
+            let mut c = p.build(&name)?;
+            let mut c = NoLive(&mut c);
+            json!({"node": name, "kind": kind, "stats": run_live_controller_node(&name, &mut c, &node, spec)?})
+        }
+        NodeKind::Estimator => {
+            let node: EstimatorNodeSettings = from_table(&name, split_keys::<EstimatorNodeSettings>(&mut table))?;
+            let p: EstimatorNodeParams = from_table(&name, table)?;
+            let mut est = p.build(&name, node.period)?;
+            let spec = estimator_spec(&node, &p);
+            json!({"node": name, "kind": kind, "stats": run_estimator_node(&name, &mut est, &node, spec)?})
         }
         NodeKind::Hybrid => {
             let node: SwitcherNodeSettings = from_table(&name, split_keys::<SwitcherNodeSettings>(&mut table))?;

@@ -361,6 +361,8 @@ mod tests {
             tip_height: crate::recorded::TipStats { min: -2.0, max: 2.0, mean: 0.0, final_value: 2.0 },
             mode_switches: 1,
             solve_time: Default::default(),
+            fallback_steps: Default::default(),
+            switcher_fallbacks: 0,
         };
         let runs = [m("mb", Some(4.0), 50.0, true), m("rl", Some(5.0), 100.0, false)];
         let sm = [
