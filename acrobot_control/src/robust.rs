@@ -123,7 +123,8 @@ mod tests {
     fn reference() -> Reference {
         let t: Vec<f64> = (0..=10).map(|k| k as f64 * 0.1).collect();
         let (x, u, hold) = (vec![[0.0; 4]; 11], vec![0.0; 10], Hold::Zoh);
-        let traj = ReferenceTrajectory { t, x, u, hold, params: AcrobotParams::default(), solver: serde_json::Value::Null };
+        let traj =
+            ReferenceTrajectory { t, x, u, hold, params: AcrobotParams::default(), solver: serde_json::Value::Null };
         Reference::new(&traj).unwrap()
     }
 
@@ -156,8 +157,9 @@ mod tests {
         let est = estimator(&AcrobotParams::default(), &EstimatorSettings::default(), 0.05, 4.0).unwrap();
         assert_eq!((est.settings().period, est.settings().u_max), (0.05, 4.0));
         let en = energy(&AcrobotParams::default(), &energy_settings(), 4.0).unwrap();
-        let mut c = track_or_energy(&reference(), tvlqr(&reference(), &[1.0; 4], 1.0, 4.0).unwrap(), en, &fallback_settings())
-            .unwrap();
+        let mut c =
+            track_or_energy(&reference(), tvlqr(&reference(), &[1.0; 4], 1.0, 4.0).unwrap(), en, &fallback_settings())
+                .unwrap();
         assert!(c.control(0.0, &State::zeros()).u.is_finite());
     }
 }

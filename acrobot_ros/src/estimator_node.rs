@@ -90,7 +90,10 @@ impl EstimatorNodeSettings {
         if self.state_topic == self.estimate_topic {
             return Err(RosError::Settings {
                 node: "estimator".into(),
-                reason: format!("estimate_topic = state_topic = {}: the estimate needs its own topic", self.state_topic),
+                reason: format!(
+                    "estimate_topic = state_topic = {}: the estimate needs its own topic",
+                    self.state_topic
+                ),
             });
         }
         Ok(())

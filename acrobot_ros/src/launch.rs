@@ -397,9 +397,11 @@ pub fn node_endpoints(s: &Scenario) -> Vec<NodeEndpoints> {
                 NodeKind::Recorder | NodeKind::Foxglove => {
                     (Vec::new(), graph_topics(s).into_iter().map(|t| t.name).collect(), true)
                 }
-                NodeKind::Estimator => {
-                    (vec![str_param(n, "estimate_topic").unwrap_or(ESTIMATED_JOINT_STATES.into())], vec![state(n)], false)
-                }
+                NodeKind::Estimator => (
+                    vec![str_param(n, "estimate_topic").unwrap_or(ESTIMATED_JOINT_STATES.into())],
+                    vec![state(n)],
+                    false,
+                ),
                 NodeKind::Lqr | NodeKind::Mpc | NodeKind::Tvlqr | NodeKind::Constant => {
                     let p = vec![
                         str_param(n, "effort_topic").unwrap_or(format!("/{}/effort", n.name)),

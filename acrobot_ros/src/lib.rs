@@ -29,10 +29,25 @@
 //! | node | subscribes | publishes |
 //! |---|---|---|
 //! | simulator | `/acrobot/effort` (real time), `/acrobot/status` (lockstep) | `/joint_states`, `/tf`, `/clock`; `/robot_description`, `/tf_static` (once) |
-//! | controller `<c>` (lqr, mpc, rl/…) | `/joint_states` | `/<c>/effort` (Float64), `/<c>/status` (ControllerStatus) |
+//! | controller `<c>` (lqr, mpc, tvlqr, rl/…) | `/joint_states` | `/<c>/effort` (Float64), `/<c>/status` (ControllerStatus) |
 //! | hybrid switcher | `/joint_states`, `/<c>/status` of each candidate | `/acrobot/effort`, `/acrobot/status`, `/hybrid/status` |
+//! | estimator | `/joint_states` | `/estimated/joint_states` (JointState, same stamp, the estimate x̃) |
 //!
 //! A controller that drives the plant alone publishes on `/acrobot/effort` and `/acrobot/status`.
+//!
+//! **The robust hybrid** (scenario `hybrid_tvlqr_lqr`, the study's `tvlqr-lqr`): the
+//! [`estimator_node`] reads `/joint_states` and publishes `/estimated/joint_states`; the `tvlqr`
+//! candidate (TVLQR + energy fallback, [`nodes::TvlqrNodeParams`]), the `lqr` candidate and the
+//! switcher read the estimate (`state_topic`); the launcher's simulator waits only for the readers of
+//! `/joint_states` (the estimator, the recorder). While the energy fallback answers, `/tvlqr/status`
+//! and the applied `/acrobot/status` say `fallback` (counted per topic in the bag's metrics,
+//! `fallback_steps`).
+//!
+//! ```text
+//! simulator ─/joint_states─▶ estimator ─/estimated/joint_states─┬─▶ tvlqr ─/tvlqr/status─┐
+//!     ▲                                                          ├─▶ lqr ───/lqr/status───┤
+//!     └──────────── /acrobot/status, /acrobot/effort ◀── hybrid_switcher ◀───────────────┘
+//! ```
 //!
 //! # The lockstep protocol (DDS run == in-process `simulate_sampled`, bit for bit)
 //! 1. The simulator waits until it has discovered its readers and the writer of its status topic.
@@ -50,7 +65,11 @@
 //!    `resend_interval` → the same state is published again; within `answer_timeout` → the run fails.
 //!
 //! f64 values travel unchanged through CDR, so every x_k, u_k equals the in-process value
-//! (`tests/tests/dds_lockstep.rs` checks ≤ 1e-9; the difference measured is 0).
+//! (`tests/tests/dds_lockstep.rs` checks ≤ 1e-9; the difference measured is 0;
+//! `tests/tests/dds_robust_lockstep.rs` checks the robust hybrid bit for bit: states, torques,
+//! modes and statuses). With an estimator in front, step 3 happens twice: the estimator answers
+//! the state with the estimate (same stamp, cached for re-sends), the controllers answer the
+//! estimate.
 //!
 //! # Real time
 //! The simulator steps at wall-clock period h, applies the latest valid `/acrobot/effort`, and

@@ -321,7 +321,14 @@ impl TvlqrNodeParams {
     /// The energy law's settings these parameters describe.
     pub fn energy_settings(&self) -> EnergySettings {
         let (k_e, k_p, k_d) = (self.k_e, self.k_p, self.k_d);
-        EnergySettings { k_e, k_p, k_d, u_max: self.u_max, kick_torque: self.kick_torque, kick_energy: self.kick_energy }
+        EnergySettings {
+            k_e,
+            k_p,
+            k_d,
+            u_max: self.u_max,
+            kick_torque: self.kick_torque,
+            kick_energy: self.kick_energy,
+        }
     }
 
     /// When the tracker counts as lost.
@@ -338,7 +345,8 @@ impl TvlqrNodeParams {
         }
         let energy =
             robust::energy(reference.params(), &self.energy_settings(), self.u_max).map_err(|e| bad(node, e))?;
-        let c = robust::track_or_energy(&reference, tvlqr, energy, &self.fallback_settings()).map_err(|e| bad(node, e))?;
+        let c =
+            robust::track_or_energy(&reference, tvlqr, energy, &self.fallback_settings()).map_err(|e| bad(node, e))?;
         Ok(TvlqrCandidate::WithFallback(Box::new(c)))
     }
 }

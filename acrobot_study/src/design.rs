@@ -45,8 +45,8 @@ use acrobot_control::hybrid::{
 use acrobot_control::lqr::{diag_q, LqrController};
 use acrobot_control::mpc::{MpcSettings, MpcTracker, Terminal};
 use acrobot_control::reference::Reference;
-use acrobot_control::trajectory::ReferenceTrajectory;
 use acrobot_control::robust;
+use acrobot_control::trajectory::ReferenceTrajectory;
 use acrobot_control::tvlqr::TvlqrController;
 use acrobot_rl::hybrid_rl::{RlHybridSettings, RlPolicies};
 use acrobot_sim::{AcrobotParams, Controller, State};
@@ -463,7 +463,8 @@ impl RobustDesign {
             (None, Some(m)) => Box::new(MpcTracker::new(self.reference.clone(), m.clone()).map_err(|e| err(&e))?),
             (None, None) => return Err(StudyError::design(self.kind().as_str(), "no tracker")),
         };
-        let swingup = robust::track_or_energy(&self.reference, tracker, self.energy, &o.fallback).map_err(|e| err(&e))?;
+        let swingup =
+            robust::track_or_energy(&self.reference, tracker, self.energy, &o.fallback).map_err(|e| err(&e))?;
         let switcher = Switcher::new(self.switcher.clone()).map_err(|e| err(&e))?;
         let hybrid = HybridController::new(switcher, swingup, self.switch.lqr, o.u_max).map_err(|e| err(&e))?;
         Ok(match &o.estimator {

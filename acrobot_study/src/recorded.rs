@@ -172,7 +172,9 @@ pub struct RunMetrics {
     /// Periods answered by a fallback, per status topic: the distinct stamps whose `solver_status`
     /// is `fallback` (a controller's safe input instead of its own answer, e.g. the robust
     /// hybrid's energy swing-up once the TVLQR has lost the reference; on `/acrobot/status` the
-    /// applied ones). Topics without any are absent.
+    /// applied ones). Topics without any are absent. Over DDS every candidate answers every
+    /// period, applied or not, so a candidate's topic also counts the fallbacks nobody applied
+    /// (the `tvlqr` candidate while the LQR balances, once its reference time is over).
     pub fallback_steps: BTreeMap<String, usize>,
     /// Periods the hybrid switcher applied its own zero-torque fallback (distinct `HybridStatus`
     /// stamps with `fallback` set: the chosen candidate was stale, missing or non-finite).

@@ -8,7 +8,7 @@
 //!   (LOCALHOST) not one packet may leave through the veth (tx counter of our end, rx counter of
 //!   the peer end, from `/proc/net/dev` of each namespace); with `SUBNET` some must (so the
 //!   counting can fail).
-//! * `demo_runs_as_an_unprivileged_user`: `acrobot --json demo` (its defaults: both hybrids over
+//! * `demo_runs_as_an_unprivileged_user`: `acrobot --json demo` (its defaults: the three hybrids over
 //!   DDS for 30 s simulated, then the comparison and the study report) as uid/gid 65534 (`setpriv`),
 //!   without `ACROBOT_NETNS` / `ACROBOT_ALLOW_HOST_NETWORK`, in a fresh namespace whose `lo` looks
 //!   like a host's (up, no MULTICAST flag, no multicast route), writing bags and report to a temp
@@ -190,7 +190,7 @@ fn demo_runs_as_an_unprivileged_user() {
         .unwrap_or_else(|e| panic!("demo --json is not JSON ({e}):\n{stdout}"));
     assert_eq!(v["problems"].as_array().map(Vec::len), Some(0), "{v}");
     let runs = v["runs"].as_array().expect("runs");
-    assert_eq!(runs.len(), 2, "{v}");
+    assert_eq!(runs.len(), 3, "{v}");
     for r in runs {
         assert_eq!(r["ok"], true, "{r}");
         let run_dir = PathBuf::from(r["run_dir"].as_str().expect("run_dir"));

@@ -2,9 +2,9 @@
 //! (`peers/dds_params_cyclone.py`) calling the `rcl_interfaces` services the way
 //! `ros2 param` does under rmw_cyclonedds (its request header, its topic and type names).
 //!
-//! 1. Every kind (simulator, lqr, mpc, hybrid, rl, constant, recorder) lists, gets (the values it
-//!    was started with), describes, and answers sets: the live ones are applied and reported on
-//!    `/parameter_events`, the refused ones say why (`read-only: …`) and change nothing.
+//! 1. Every kind (simulator, lqr, mpc, tvlqr, estimator, hybrid, rl, constant, recorder) lists,
+//!    gets (the values it was started with), describes, and answers sets: the live ones are
+//!    applied and reported on `/parameter_events`, the refused ones say why (`read-only: …`) and change nothing.
 //! 2. A live change changes the torque: lowering the LQR's `u_max` clips the effort it answers to the
 //!    new limit, and new weights `q` give the gain python-control's `lqr` computes for them.
 //! 3. Bad values (NaN, wrong type, out of range, unknown name, read-only `period`) sent to the LQR
@@ -66,6 +66,7 @@ fn kinds(dir: &std::path::Path) -> Vec<Kind> {
     let root = tests::peer::workspace_root();
     let policy = root.join("policies/balance").display().to_string();
     let trajectory = root.join("trajectories/swingup_T5_N100.json").display().to_string();
+    let robust_trajectory = root.join(acrobot_control::robust::TRAJECTORY).display().to_string();
     vec![
         Kind {
             kind: "simulator",
@@ -93,6 +94,24 @@ fn kinds(dir: &std::path::Path) -> Vec<Kind> {
             live: Some(("u_max", json!(3.5))),
             nan_target: Some("u_max"),
             refused: "period",
+        },
+        Kind {
+            kind: "tvlqr",
+            name: "tvlqr",
+            sets: vec![format!("trajectory=\"{robust_trajectory}\""), "threshold=0.5".into()],
+            started: vec![("threshold", d(0.5)), ("k_p", d(20.0))],
+            live: None,
+            nan_target: None,
+            refused: "threshold",
+        },
+        Kind {
+            kind: "estimator",
+            name: "estimator",
+            sets: vec!["velocity_gain=0.25".into()],
+            started: vec![("velocity_gain", d(0.25)), ("period", d(0.02))],
+            live: None,
+            nan_target: None,
+            refused: "delay_s",
         },
         Kind {
             kind: "hybrid",

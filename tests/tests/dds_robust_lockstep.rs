@@ -204,7 +204,7 @@ fn shipped_robust_scenario_equals_the_in_process_design() {
     let reference = run_one(&design, &study, &State::zeros(), 0, 0).expect("in-process run");
 
     let dir = scratch("dds_robust_shipped");
-    let dds = run_graph(&dir, &text, 91);
+    let dds = run_graph(&dir, &text, 96);
     assert_bit_equal(&dds, &reference);
     assert!(!reference.metrics.events.is_empty(), "the hybrid switched to stabilize");
     // The one success definition, in process and on the recording.
@@ -276,7 +276,7 @@ fn fallback_over_dds_is_counted_and_equal() {
     assert!(!fallbacks.is_empty(), "the energy fallback never answered: the test would not exercise it");
 
     let dir = scratch("dds_robust_fallback");
-    let dds = run_graph(&dir, &sc.to_toml().unwrap(), 92);
+    let dds = run_graph(&dir, &sc.to_toml().unwrap(), 97);
     assert_bit_equal(&dds, &reference);
     // The candidate's own status says `fallback` wherever the in-process swing-up half answered with
     // the energy law (while swinging up; in `stabilize` the in-process hybrid does not call it).
@@ -289,7 +289,11 @@ fn fallback_over_dds_is_counted_and_equal() {
     assert_eq!(m.fallback_steps.get("/acrobot/status").copied(), Some(fallbacks.len()), "{:?}", m.fallback_steps);
     assert!(m.fallback_steps.get("/tvlqr/status").copied().unwrap_or(0) >= fallbacks.len());
     assert_eq!(m.switcher_fallbacks, 0, "the switcher itself never fell back");
-    assert_eq!(m.success, reference.metrics.success, "same verdict: {:?} vs {:?}", m.failure, reference.metrics.verdict);
+    assert_eq!(
+        m.success, reference.metrics.success,
+        "same verdict: {:?} vs {:?}",
+        m.failure, reference.metrics.verdict
+    );
     eprintln!(
         "heavy m2, threshold {TIGHT_THRESHOLD}: {} steps bit-equal, fallback from t = {:.2} s for {} period(s), \
          events {:?}, success {} (recorded {}), wall {} s",

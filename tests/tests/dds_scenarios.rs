@@ -1,6 +1,6 @@
 //! Every shipped scenario does what its description says, judged over DDS in lockstep with
 //! the study's one success definition on its recording (`bags::metrics` →
-//! `acrobot_study::success::judge`): the two hybrids and the LQR balance succeed (end near
+//! `acrobot_study::success::judge`): the three hybrids and the LQR balance succeed (end near
 //! upright, the last 10 s in the course region, a hybrid in `stabilize`); the MPC tracker
 //! alone reaches the course region by the end of the reference (5 s). Inside `scripts/netns-run`.
 
@@ -42,8 +42,9 @@ fn description(name: &str) -> String {
 #[test]
 fn shipped_scenarios_do_what_they_say() {
     require_netns();
-    for (i, name) in ["lqr_balance", "hybrid_mpc_lqr", "hybrid_rl"].into_iter().enumerate() {
-        let (report, run) = run_shipped(name, 71 + i as u16);
+    let hybrids = ["lqr_balance", "hybrid_mpc_lqr", "hybrid_rl", "hybrid_tvlqr_lqr"];
+    for (name, domain) in hybrids.into_iter().zip([71, 72, 73, 76]) {
+        let (report, run) = run_shipped(name, domain);
         let m = compute(&run, &MetricsSettings::default()).unwrap();
         eprintln!(
             "{name} ({}): success {} reached {:?} stayed from {:?} over {:.1} s",

@@ -1,7 +1,7 @@
-//! One truth: `acrobot demo --json` (both hybrids over DDS in lockstep, recorded), the bag
+//! One truth: `acrobot demo --json` (the three hybrids over DDS in lockstep, recorded), the bag
 //! metrics of its recordings, `acrobot report` on those bags, and `acrobot hybrid
-//! [--controller rl] --json` in process all give the same verdicts and times for the same
-//! runs — every one through `acrobot_study::success::judge`.
+//! [--controller rl|tvlqr-lqr] --json` in process all give the same verdicts and times for the
+//! same runs — every one through `acrobot_study::success::judge`.
 //!
 //! The demo's runs start hanging down, like `acrobot hybrid --starts 1`; the seeded batch of
 //! `acrobot hybrid --starts N --seed S` must give the success rate of the report's tables.
@@ -46,11 +46,11 @@ fn cli_report_demo_and_bags_agree() {
     let demo = acrobot(&["--json", "demo", "--report", &d("report"), "--bags", &d("bags")], 61);
     assert!(demo["problems"].as_array().is_some_and(|p| p.is_empty()), "demo problems: {}", demo["problems"]);
     let bag_metrics = demo["metrics"].as_array().expect("demo metrics");
-    assert_eq!(bag_metrics.len(), 2, "two recorded runs");
+    assert_eq!(bag_metrics.len(), 3, "three recorded runs");
     let verdicts: Vec<&str> =
         demo["verdicts"].as_array().expect("verdicts").iter().map(|v| v.as_str().unwrap()).collect();
 
-    for (i, (controller, period)) in [("mpc-lqr", 0.02), ("rl", 0.05)].into_iter().enumerate() {
+    for (i, (controller, period)) in [("mpc-lqr", 0.02), ("rl", 0.05), ("tvlqr-lqr", 0.02)].into_iter().enumerate() {
         let cli = acrobot(&["--json", "--out", &d(controller), "hybrid", "--controller", controller, "--no-gif"], 62);
         let bag = &bag_metrics[i];
         // The one definition, three ways: in process, from the DDS bag, and the demo's line.

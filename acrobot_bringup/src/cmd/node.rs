@@ -15,8 +15,8 @@ use std::path::PathBuf;
 
 use acrobot_control::hybrid::Switcher;
 use acrobot_ros::controller_node::{controller_spec, run_live_controller_node, ControllerNodeSettings};
-use acrobot_ros::node::parameters_of;
 use acrobot_ros::estimator_node::{estimator_spec, run_estimator_node, EstimatorNodeSettings};
+use acrobot_ros::node::parameters_of;
 use acrobot_ros::nodes::{
     ConstantNodeParams, EstimatorNodeParams, HybridLogic, HybridNodeParams, LqrNodeParams, MpcNodeParams, NodeKind,
     RawConstant, TvlqrNodeParams,
