@@ -252,7 +252,7 @@ mod tests {
         let mut ref_est = StateEstimator::new(p, s).unwrap();
         let mut stats = EstimatorNodeStats::default();
         let ys = [[0.1, -0.2, 0.7, 0.3], [0.12, -0.19, 0.9, 0.1], [0.15, -0.17, 1.1, -0.2], [0.19, -0.16, 1.0, 0.0]];
-        let us = [1.5, -7.0, 2.0, 0.0];
+        let us: [f64; 4] = [1.5, -7.0, 2.0, 0.0];
         let mut prev = None;
         for (k, y) in ys.iter().enumerate() {
             let t = k as f64 * 0.02;

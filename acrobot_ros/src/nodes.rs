@@ -292,7 +292,7 @@ impl Default for TvlqrNodeParams {
 
 /// What a `tvlqr` node runs: TVLQR alone, or with the energy fallback.
 pub enum TvlqrCandidate {
-    Tvlqr(TvlqrController),
+    Tvlqr(Box<TvlqrController>),
     WithFallback(Box<TrackOrEnergy<TvlqrController>>),
 }
 
@@ -341,7 +341,7 @@ impl TvlqrNodeParams {
         let reference = load_reference(node, &self.trajectory)?;
         let tvlqr = robust::tvlqr(&reference, &self.q, self.r, self.u_max).map_err(|e| bad(node, e))?;
         if !self.energy_fallback {
-            return Ok(TvlqrCandidate::Tvlqr(tvlqr));
+            return Ok(TvlqrCandidate::Tvlqr(Box::new(tvlqr)));
         }
         let energy =
             robust::energy(reference.params(), &self.energy_settings(), self.u_max).map_err(|e| bad(node, e))?;

@@ -41,7 +41,7 @@ fn root() -> PathBuf {
     tests::peer::workspace_root()
 }
 
-fn node<'a>(sc: &'a Scenario, kind: NodeKind) -> &'a NodeSpec {
+fn node(sc: &Scenario, kind: NodeKind) -> &NodeSpec {
     sc.nodes.iter().find(|n| n.kind == kind).unwrap_or_else(|| panic!("{SCENARIO}.toml has no {kind} node"))
 }
 
