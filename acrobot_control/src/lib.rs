@@ -10,6 +10,7 @@ pub mod hybrid;
 pub mod linearize;
 pub mod lqr;
 pub mod mpc;
+pub mod nmpc;
 pub mod ocp;
 pub mod reference;
 pub mod trajectory;
