@@ -19,7 +19,10 @@ Same cost, horizon, period and bounds as the Rust LTV-MPC:
 
 Usage:
   mpc_casadi.py track < request.json     (request: reference, horizon, period, q, r,
-                                           u_max, duration, [x0], [p], [max_steps])
+                                           u_max, duration, [x0], [p], [max_steps], [substeps])
+  mpc_casadi.py solve < request.json     (one NMPC problem solved to IPOPT tol 1e-12 at a fixed
+                                           state: reference, horizon, period, substeps, q, r, u_max,
+                                           t0, x0, [p]; prints u_0..u_{N-1}, x_0..x_N, cost)
   mpc_casadi.py make-reference [T] [N]   (swing-up OCP: min ∫u² dt, x(0) = 0,
                                            x(T) = upright, |u| ≤ 5, zoh; prints the
                                            trajectory JSON format)
@@ -156,6 +159,7 @@ def track(req):
     plant_p = req.get("plant_params", ref.p)
     P = np.array(req["p"], float) if req.get("p") is not None else care_goal(ref, Q, R)
     steps = int(round(duration / h))
+    substeps = int(req.get("substeps", 2))
     if req.get("max_steps") is not None:
         steps = min(steps, int(req["max_steps"]))
 
@@ -167,7 +171,7 @@ def track(req):
     UB = ca.MX.sym("UB", N)
     xs = ca.MX.sym("xs", 4)
     us = ca.MX.sym("us")
-    F = ca.Function("F", [xs, us], [rk4_ca(lambda a, b: dyn_ca(a, b, ref.p), xs, us, h, 2)])
+    F = ca.Function("F", [xs, us], [rk4_ca(lambda a, b: dyn_ca(a, b, ref.p), xs, us, h, substeps)])
     J = 0
     g = [X[:, 0] - X0]
     for k in range(N):
@@ -245,6 +249,41 @@ def track(req):
     }
 
 
+def solve_once(req):
+    """The NMPC problem of one step, solved to convergence (the same NLP as `track`)."""
+    ref = Ref(req["reference"])
+    N, h, sub = int(req["horizon"]), float(req["period"]), int(req["substeps"])
+    Q, R, umax = np.array(req["q"], float), float(req["r"]), float(req["u_max"])
+    t0 = float(req["t0"])
+    P = np.array(req["p"], float) if req.get("p") is not None else care_goal(ref, Q, R)
+    xr = np.array([ref.x_at(t0 + k * h) for k in range(N + 1)]).T
+    ubar = np.array([ref.u_mean(t0 + k * h, t0 + (k + 1) * h) for k in range(N)])
+    x = np.array(req["x0"], float)
+    x[0] = xr[0, 0] + wrap(x[0] - xr[0, 0])
+    x[1] = xr[1, 0] + wrap(x[1] - xr[1, 0])
+    opti = ca.Opti()
+    X = opti.variable(4, N + 1)
+    U = opti.variable(N)
+    F = lambda a, b: rk4_ca(lambda s, v: dyn_ca(s, v, ref.p), a, b, h, sub)
+    J = 0
+    for k in range(N):
+        e = X[:, k] - xr[:, k]
+        J += h * (ca.mtimes([e.T, Q, e]) + R * (U[k] - ubar[k]) ** 2)
+        opti.subject_to(X[:, k + 1] == F(X[:, k], U[k]))
+    eN = X[:, N] - xr[:, N]
+    J += ca.mtimes([eN.T, P, eN])
+    opti.minimize(J)
+    opti.subject_to(X[:, 0] == x)
+    opti.subject_to(opti.bounded(-umax, U, umax))
+    opti.set_initial(X, xr)
+    opti.set_initial(U, np.clip(ubar, -umax, umax))
+    opti.solver("ipopt", {"print_time": 0}, {"print_level": 0, "sb": "yes", "max_iter": 500, "tol": 1e-12})
+    sol = opti.solve()
+    return {"u": np.array(sol.value(U)).ravel().tolist(), "x": np.array(sol.value(X)).T.tolist(),
+            "cost": float(sol.value(J)), "status": opti.stats()["return_status"],
+            "iterations": int(opti.stats()["iter_count"]), "p": P.tolist()}
+
+
 def make_reference(T=5.0, N=100):
     p = {"m1": 1.0, "m2": 1.0, "l1": 1.0, "l2": 1.0, "lc1": 0.5, "lc2": 0.5, "I1": 1.0, "I2": 1.0, "g": 9.81}
     h = T / N
@@ -282,6 +321,8 @@ def main():
     mode = sys.argv[1] if len(sys.argv) > 1 else "track"
     if mode == "track":
         out = track(json.load(sys.stdin))
+    elif mode == "solve":
+        out = solve_once(json.load(sys.stdin))
     elif mode == "make-reference":
         T = float(sys.argv[2]) if len(sys.argv) > 2 else 5.0
         N = int(sys.argv[3]) if len(sys.argv) > 3 else 100

@@ -340,6 +340,11 @@ impl NmpcController {
         (&self.us, &self.xs)
     }
 
+    /// The terminal weight P(τ_N) of the last prepared horizon.
+    pub fn terminal_weight(&self) -> &Matrix4<f64> {
+        &self.window.terminal
+    }
+
     /// Force the QP caps (tests of the failure path).
     pub fn set_qp_limits(&mut self, max_qp_iter: u32, max_time_s: Option<f64>) -> Result<(), NmpcError> {
         let s = NmpcSettings { max_qp_iter, max_time_s, ..self.settings.clone() };
