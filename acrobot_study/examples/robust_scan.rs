@@ -2,7 +2,7 @@
 //!
 //! `cargo run --release -p acrobot_study --example robust_scan -- KIND [PATCH] [CRITERIA] [STARTS]`
 //!
-//! * KIND: `tvlqr-lqr` or `mpc-lqr-robust` (the defaults of [`RobustOptions::with_tracker`]);
+//! * KIND: `tvlqr-lqr`, `mpc-lqr-robust` or `nmpc-lqr` (the defaults of [`RobustOptions::with_tracker`]);
 //! * PATCH: a JSON object merged over those options (nested objects merged key by key),
 //!   e.g. `{"estimator": null}` or `{"fallback": {"threshold": 0.8}}`;
 //! * CRITERIA: comma-separated protocol criteria (default all; `none` skips the protocol);
@@ -62,6 +62,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let tracker = match kind {
         "tvlqr-lqr" => TrackerKind::Tvlqr,
         "mpc-lqr-robust" => TrackerKind::Mpc,
+        "nmpc-lqr" => TrackerKind::Nmpc,
         other => return Err(format!("unknown kind {other}").into()),
     };
     let mut opts = serde_json::to_value(RobustOptions::with_tracker(tracker))?;

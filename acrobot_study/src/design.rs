@@ -27,6 +27,11 @@
 //!   does not pay, so the default stays the nominal basin (see [`RobustOptions::plant_spread`]).
 //!   The fallback's θ2 gains are [`ROBUST_ENERGY_GAINS`].
 //!
+//! * [`ControllerKind::NmpcLqr`] — the same robust hybrid with the online re-planning NMPC
+//!   ([`acrobot_control::nmpc`]: one SQP real-time iteration per period on the full nonlinear
+//!   model, horizon 1 s, terminal cost from the reference's TVLQR S) as the tracker (`nmpc-lqr`,
+//!   [`TrackerKind::Nmpc`]).
+//!
 //! `mpc-lqr` and the robust hybrids share their design steps (reference, saturated LQR,
 //! switch level, switcher; the MPC settings) in one helper.
 //!
@@ -44,6 +49,7 @@ use acrobot_control::hybrid::{
 };
 use acrobot_control::lqr::{diag_q, LqrController};
 use acrobot_control::mpc::{MpcSettings, MpcTracker, Terminal};
+use acrobot_control::nmpc::{NmpcController, NmpcSettings};
 use acrobot_control::reference::Reference;
 use acrobot_control::trajectory::ReferenceTrajectory;
 use acrobot_control::tvlqr::{TvlqrController, TvlqrSettings};
@@ -113,15 +119,18 @@ pub enum ControllerKind {
     TvlqrLqr,
     #[serde(rename = "mpc-lqr-robust")]
     MpcLqrRobust,
+    #[serde(rename = "nmpc-lqr")]
+    NmpcLqr,
 }
 
 impl ControllerKind {
-    pub const ALL: [ControllerKind; 5] = [
+    pub const ALL: [ControllerKind; 6] = [
         ControllerKind::MpcLqr,
         ControllerKind::Rl,
         ControllerKind::Lqr,
         ControllerKind::TvlqrLqr,
         ControllerKind::MpcLqrRobust,
+        ControllerKind::NmpcLqr,
     ];
 
     pub fn as_str(&self) -> &'static str {
@@ -131,6 +140,7 @@ impl ControllerKind {
             ControllerKind::Lqr => "lqr",
             ControllerKind::TvlqrLqr => "tvlqr-lqr",
             ControllerKind::MpcLqrRobust => "mpc-lqr-robust",
+            ControllerKind::NmpcLqr => "nmpc-lqr",
         }
     }
 
@@ -142,6 +152,7 @@ impl ControllerKind {
             ControllerKind::Lqr => "saturated LQR (from a perturbed upright)",
             ControllerKind::TvlqrLqr => "robust model-based: TVLQR (4.25 N·m reference) + energy fallback → LQR",
             ControllerKind::MpcLqrRobust => "robust model-based: MPC (4.25 N·m reference) + energy fallback → LQR",
+            ControllerKind::NmpcLqr => "robust model-based: RTI NMPC (4.25 N·m reference) + energy fallback → LQR",
         }
     }
 }
@@ -149,7 +160,7 @@ impl ControllerKind {
 impl FromStr for ControllerKind {
     type Err = StudyError;
     fn from_str(s: &str) -> Result<Self> {
-        let known = "mpc-lqr, rl, lqr, tvlqr-lqr or mpc-lqr-robust";
+        let known = "mpc-lqr, rl, lqr, tvlqr-lqr, mpc-lqr-robust or nmpc-lqr";
         Self::ALL
             .into_iter()
             .find(|k| k.as_str() == s)
@@ -347,9 +358,11 @@ impl MpcLqrDesign {
 pub enum TrackerKind {
     Tvlqr,
     Mpc,
+    /// The RTI NMPC ([`acrobot_control::nmpc`]).
+    Nmpc,
 }
 
-/// Options of the robust model-based hybrids (`tvlqr-lqr`, `mpc-lqr-robust`).
+/// Options of the robust model-based hybrids (`tvlqr-lqr`, `mpc-lqr-robust`, `nmpc-lqr`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RobustOptions {
@@ -359,10 +372,10 @@ pub struct RobustOptions {
     pub period: f64,
     /// The actuator limit the tracker and the LQR may use (the reference uses less).
     pub u_max: f64,
-    /// Tracker weights (TVLQR: Q, R of the Riccati ODE; MPC: stage Q, R).
+    /// Tracker weights (TVLQR: Q, R of the Riccati ODE; MPC, NMPC: stage Q, R).
     pub q: [f64; 4],
     pub r: f64,
-    /// MPC horizon and QP time cap (tracker `mpc` only).
+    /// MPC / NMPC horizon and QP time cap (trackers `mpc`, `nmpc`).
     pub horizon: usize,
     pub max_time_s: f64,
     pub lqr_q: [f64; 4],
@@ -395,6 +408,10 @@ impl RobustOptions {
         match tracker {
             TrackerKind::Tvlqr => d,
             TrackerKind::Mpc => Self { tracker, q: [10.0, 10.0, 1.0, 1.0], r: 0.1, ..d },
+            TrackerKind::Nmpc => {
+                let n = NmpcSettings::default();
+                Self { tracker, q: [10.0, 10.0, 1.0, 1.0], r: n.r, horizon: n.horizon, ..d }
+            }
         }
     }
 }
@@ -428,6 +445,16 @@ impl Default for RobustOptions {
     }
 }
 
+impl From<TrackerKind> for ControllerKind {
+    fn from(t: TrackerKind) -> Self {
+        match t {
+            TrackerKind::Tvlqr => ControllerKind::TvlqrLqr,
+            TrackerKind::Mpc => ControllerKind::MpcLqrRobust,
+            TrackerKind::Nmpc => ControllerKind::NmpcLqr,
+        }
+    }
+}
+
 /// A robust model-based hybrid, designed.
 pub struct RobustDesign {
     pub options: RobustOptions,
@@ -436,6 +463,8 @@ pub struct RobustDesign {
     pub tvlqr: Option<TvlqrController>,
     /// The MPC settings (tracker `mpc`).
     pub mpc: Option<MpcSettings>,
+    /// The NMPC settings (tracker `nmpc`).
+    pub nmpc: Option<NmpcSettings>,
     pub energy: EnergySwingUp,
     pub switch: SwitchLevel,
     pub switcher: SwitcherSettings,
@@ -443,17 +472,14 @@ pub struct RobustDesign {
 
 impl RobustDesign {
     pub fn new(options: RobustOptions) -> Result<Self> {
-        let name = match options.tracker {
-            TrackerKind::Tvlqr => "tvlqr-lqr",
-            TrackerKind::Mpc => "mpc-lqr-robust",
-        };
+        let name = ControllerKind::from(options.tracker).as_str();
         let err = |e: &dyn std::fmt::Display| StudyError::design(name, e);
         let o = &options;
         let inputs = switch_inputs!(o, o.plant_spread.as_ref());
         let Common { reference, switch, switcher } = design_common(name, &o.trajectory, inputs)?;
         let p = *reference.params();
         let q = diag_q(&o.q).map_err(|e| err(&e))?;
-        let (mut tvlqr, mut mpc) = (None, None);
+        let (mut tvlqr, mut mpc, mut nmpc) = (None, None, None);
         match o.tracker {
             TrackerKind::Tvlqr => {
                 let s = TvlqrSettings { q, r: o.r, u_max: o.u_max, ..Default::default() };
@@ -463,30 +489,36 @@ impl RobustDesign {
                 let terminal = Terminal::RiccatiSweep { extension_s: 10.0 };
                 mpc = Some(mpc_settings(name, o.horizon, o.period, q, o.r, terminal, o.u_max, o.max_time_s)?);
             }
+            TrackerKind::Nmpc => {
+                let (horizon, period, u_max, max_time_s) = (o.horizon, o.period, o.u_max, Some(o.max_time_s));
+                let s = NmpcSettings { horizon, period, q, r: o.r, u_max, max_time_s, ..NmpcSettings::default() };
+                s.validate().map_err(|e| err(&e))?;
+                nmpc = Some(s);
+            }
         }
         let energy = EnergySwingUp::new(p, EnergySettings { u_max: o.u_max, ..o.energy }).map_err(|e| err(&e))?;
         o.fallback.validate().map_err(|e| err(&e))?;
         if let Some(e) = &o.estimator {
             e.validate().map_err(|e| err(&e))?;
         }
-        Ok(Self { options, reference, tvlqr, mpc, energy, switch, switcher })
+        Ok(Self { options, reference, tvlqr, mpc, nmpc, energy, switch, switcher })
     }
 
     pub fn kind(&self) -> ControllerKind {
-        match self.options.tracker {
-            TrackerKind::Tvlqr => ControllerKind::TvlqrLqr,
-            TrackerKind::Mpc => ControllerKind::MpcLqrRobust,
-        }
+        self.options.tracker.into()
     }
 
     /// A fresh controller: estimator → switcher(tracker-or-energy, LQR).
     pub fn build(&self) -> Result<Box<dyn Controller>> {
         let err = |e: &dyn std::fmt::Display| StudyError::design(self.kind().as_str(), e);
         let o = &self.options;
-        let tracker: Box<dyn Controller> = match (&self.tvlqr, &self.mpc) {
-            (Some(t), _) => Box::new(t.clone()),
-            (None, Some(m)) => Box::new(MpcTracker::new(self.reference.clone(), m.clone()).map_err(|e| err(&e))?),
-            (None, None) => return Err(StudyError::design(self.kind().as_str(), "no tracker")),
+        let tracker: Box<dyn Controller> = match (&self.tvlqr, &self.mpc, &self.nmpc) {
+            (Some(t), _, _) => Box::new(t.clone()),
+            (None, Some(m), _) => Box::new(MpcTracker::new(self.reference.clone(), m.clone()).map_err(|e| err(&e))?),
+            (None, None, Some(n)) => {
+                Box::new(NmpcController::new(self.reference.clone(), n.clone()).map_err(|e| err(&e))?)
+            }
+            (None, None, None) => return Err(StudyError::design(self.kind().as_str(), "no tracker")),
         };
         let swingup =
             TrackOrEnergy::new(self.reference.clone(), tracker, self.energy, o.fallback).map_err(|e| err(&e))?;
@@ -545,6 +577,7 @@ impl Design {
             ControllerKind::Lqr => Self::lqr(LqrOptions::default(), AcrobotParams::default()),
             ControllerKind::TvlqrLqr => Self::robust(RobustOptions::with_tracker(TrackerKind::Tvlqr)),
             ControllerKind::MpcLqrRobust => Self::robust(RobustOptions::with_tracker(TrackerKind::Mpc)),
+            ControllerKind::NmpcLqr => Self::robust(RobustOptions::with_tracker(TrackerKind::Nmpc)),
         }
     }
 

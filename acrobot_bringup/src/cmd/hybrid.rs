@@ -34,7 +34,7 @@ use crate::common::{parse_list, Common};
 pub struct Args {
     #[command(flatten)]
     pub mpc: MpcArgs,
-    /// Swing-up/stabilize pair: `mpc-lqr`, `rl`, `tvlqr-lqr` or `mpc-lqr-robust`.
+    /// Swing-up/stabilize pair: `mpc-lqr`, `rl`, `tvlqr-lqr`, `mpc-lqr-robust` or `nmpc-lqr`.
     #[arg(long, default_value = "mpc-lqr")]
     pub controller: String,
     /// Number of runs: 1 = from hanging down; N > 1 adds uniform perturbations of every component.
@@ -92,6 +92,9 @@ pub struct Args {
     /// A fixed switch level c_in instead of the basin estimate (robust hybrids).
     #[arg(long)]
     pub enter_level: Option<f64>,
+    /// `nmpc-lqr`: the NMPC horizon N (periods; default 50 = 1 s at h = 0.02 s).
+    #[arg(long)]
+    pub nmpc_horizon: Option<usize>,
     /// Skip the GIF (faster).
     #[arg(long)]
     pub no_gif: bool,
@@ -139,8 +142,12 @@ pub fn design(args: &Args) -> anyhow::Result<Design> {
             };
             Design::Rl(Box::new(RlDesign::new(o)?))
         }
-        ControllerKind::TvlqrLqr | ControllerKind::MpcLqrRobust => {
-            let tracker = if kind == ControllerKind::TvlqrLqr { TrackerKind::Tvlqr } else { TrackerKind::Mpc };
+        ControllerKind::TvlqrLqr | ControllerKind::MpcLqrRobust | ControllerKind::NmpcLqr => {
+            let tracker = match kind {
+                ControllerKind::TvlqrLqr => TrackerKind::Tvlqr,
+                ControllerKind::MpcLqrRobust => TrackerKind::Mpc,
+                _ => TrackerKind::Nmpc,
+            };
             Design::robust(robust_options(args, tracker, lqr_q, lqr_r)?)?
         }
         ControllerKind::Lqr => anyhow::bail!(acrobot_study::StudyError::bad(
@@ -160,6 +167,9 @@ fn robust_options(args: &Args, tracker: TrackerKind, lqr_q: [f64; 4], lqr_r: f64
     o.enter_level = args.enter_level;
     if tracker == TrackerKind::Mpc {
         o.horizon = args.mpc.horizon;
+    }
+    if let (TrackerKind::Nmpc, Some(n)) = (tracker, args.nmpc_horizon) {
+        o.horizon = n;
     }
     if let Some(t) = &args.robust_trajectory {
         o.trajectory = t.clone();

@@ -25,7 +25,10 @@ use crate::tvlqr::TvlqrGains;
 pub(super) enum TerminalSource {
     Fixed(Matrix4<f64>),
     /// TVLQR S on its grid before T, `after` (the upright LQR's S) from T on.
-    Tvlqr { gains: TvlqrGains, after: Matrix4<f64> },
+    Tvlqr {
+        gains: TvlqrGains,
+        after: Matrix4<f64>,
+    },
 }
 
 impl TerminalSource {

@@ -406,7 +406,8 @@ impl NmpcController {
 
     /// A_k, B_k, the affine terms c_k = d_k + e_{k+1} − A_k e_k − B_k w_k, the bounds and w.
     fn linearize(&mut self) {
-        let (n, h, m, u_max) = (self.settings.horizon, self.settings.period, self.settings.substeps, self.settings.u_max);
+        let (n, h, m, u_max) =
+            (self.settings.horizon, self.settings.period, self.settings.substeps, self.settings.u_max);
         let w = &self.window;
         for k in 0..n {
             let (f, a, b) = shooting::flow_and_sensitivities(&self.model, &self.xs[k], self.us[k], h, m);
@@ -507,7 +508,8 @@ impl NmpcController {
     /// Iterate the SQP at a fixed (t, x) (no shift) from the current plan (a cold start when there is
     /// none for t) until max_k |δu_k| ≤ tol or `max_iter` iterations; a failed QP stops it.
     pub fn solve_to_convergence(&mut self, t: f64, x: &State, max_iter: usize, tol: f64) -> Convergence {
-        let mut out = Convergence { iterations: 0, converged: false, last_step: f64::NAN, status: SolverStatus::Fallback };
+        let mut out =
+            Convergence { iterations: 0, converged: false, last_step: f64::NAN, status: SolverStatus::Fallback };
         for _ in 0..max_iter {
             let c = self.step(t, x);
             out.iterations += 1;
@@ -562,7 +564,10 @@ mod tests {
             (NmpcSettings { substeps: 0, ..d.clone() }, "substeps"),
             (NmpcSettings { q: -Matrix4::identity(), ..d.clone() }, "q"),
             (NmpcSettings { r: 0.0, ..d.clone() }, "r"),
-            (NmpcSettings { terminal: NmpcTerminal::Fixed { p: Matrix4::from_element(f64::NAN) }, ..d.clone() }, "terminal.p"),
+            (
+                NmpcSettings { terminal: NmpcTerminal::Fixed { p: Matrix4::from_element(f64::NAN) }, ..d.clone() },
+                "terminal.p",
+            ),
             (NmpcSettings { u_max: -1.0, ..d.clone() }, "u_max"),
             (NmpcSettings { max_qp_iter: 0, ..d.clone() }, "max_qp_iter"),
             (NmpcSettings { max_time_s: Some(0.0), ..d.clone() }, "max_time_s"),

@@ -276,7 +276,7 @@ fn robustness_section(
     writeln!(
         md,
         "Each criterion varied alone in {} levels while the controller keeps its nominal design, every run from the controller's nominal start, {} s, judged by the one success definition \
-         (`acrobot robustness --controller mpc-lqr,rl,tvlqr-lqr,mpc-lqr-robust,lqr` prints the same table). Model: m1·lc1, I1, m2·lc2, m2, I2 at 0.75–1.25×, b1, b2 ∈ [−0.1, 0.1], cf1, cf2 ∈ [−0.2, 0.2]; \
+         (`acrobot robustness --controller mpc-lqr,rl,tvlqr-lqr,mpc-lqr-robust,nmpc-lqr,lqr` prints the same table). Model: m1·lc1, I1, m2·lc2, m2, I2 at 0.75–1.25×, b1, b2 ∈ [−0.1, 0.1], cf1, cf2 ∈ [−0.2, 0.2]; \
          velocity noise σ ∈ [0, 0.5] rad/s and torque noise σ ∈ [0, 1.1] N·m ({} runs per level, a level succeeds when more than half do); torque response k ∈ [0.1, 2]; delay ∈ [0, 0.04] s. \
          Overall = the mean of the five. The leaderboard's row is its published best (its plant, 6 N·m limit, 10 s runs and any-time ε success differ from the course's).\n",
         p.levels,
@@ -369,10 +369,11 @@ pub fn study_sections(
     if o.robustness {
         // The two shipped hybrids first (their facts go to the discussion), then the robust
         // model-based routes and the saturated LQR, each with its row.
-        let others = [ControllerKind::TvlqrLqr, ControllerKind::MpcLqrRobust, ControllerKind::Lqr]
-            .into_iter()
-            .map(Design::default_for)
-            .collect::<Result<Vec<_>>>()?;
+        let others =
+            [ControllerKind::TvlqrLqr, ControllerKind::MpcLqrRobust, ControllerKind::NmpcLqr, ControllerKind::Lqr]
+                .into_iter()
+                .map(Design::default_for)
+                .collect::<Result<Vec<_>>>()?;
         let designs: Vec<&Design> = mb_design.iter().chain(rl_design.iter()).chain(others.iter()).collect();
         let mut refs: Vec<&mut crate::report::discussion::ControllerFacts> = controllers.iter_mut().collect();
         extra.push(robustness_section(fig_dir, &designs, &mut refs)?);
