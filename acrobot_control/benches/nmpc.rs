@@ -117,8 +117,9 @@ fn main() {
     let peer_median = peer["solve_time_s"]["median"].as_f64().expect("peer median");
     let peer_cpu = peer["cpu_time_s"]["median"].as_f64().expect("peer cpu");
     let result = json!({
-        "benchmark": "one RTI NMPC step (shift, RK4 sensitivities, condensed Gauss-Newton QP on the own active-set \
-                      solver), N = 50, h = 0.02 s (1 s horizon), 2 RK4 substeps, on the T = 5 s swing-up closed-loop states",
+        "benchmark": "one RTI NMPC step (shift, RK4 sensitivities, condensed Gauss-Newton QP on the own \
+                      active-set solver), N = 50, h = 0.02 s (1 s horizon), 2 RK4 substeps, on the T = 5 s \
+                      swing-up closed-loop states",
         "horizon_s": horizon_s,
         "criterion_median_s": {"own": own_crit, "clarabel": clarabel_crit},
         "ratio_clarabel_over_own": own_crit.zip(clarabel_crit).map(|(a, b)| b / a),

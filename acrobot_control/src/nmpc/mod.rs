@@ -3,7 +3,7 @@
 //! **Problem** (horizon N intervals of the control period h, τ_k = t + k h, measured state x̂):
 //!
 //! ```text
-//! min  Σ_{k<N} h [ (x_k − x_ref(τ_k))ᵀ Q (x_k − x_ref(τ_k)) + R (u_k − ū_k)² ] + (x_N − x_ref(τ_N))ᵀ P(τ_N) (x_N − x_ref(τ_N))
+//! min  Σ_{k<N} h [ e_kᵀ Q e_k + R (u_k − ū_k)² ] + e_Nᵀ P(τ_N) e_N,     e_k = x_k − x_ref(τ_k)
 //! s.t. x_0 = x̂,   x_{k+1} = F(x_k, u_k),   |u_k| ≤ u_max
 //! ```
 //!
@@ -16,7 +16,7 @@
 //! **One RTI per control period.** The primal (x̄_0 … x̄_N, ū_0 … ū_{N−1}) is kept between steps.
 //!
 //! 1. *Preparation* ([`NmpcController::prepare`], needs t only): shift the previous primal by one
-//!    period (x̄_k ← x̄_{k+1}, ū_k ← ū_{k+1}, ū_{N−1} kept, x̄_N ← F(x̄_N, ū_{N−1})) — the warm start;
+//!    period (x̄_k ← x̄_{k+1}, ū_k ← ū_{k+1}, ū_{N−1} kept, x̄_N ← F(x̄_N, ū_{N−1})): the warm start;
 //!    linearize the multiple-shooting constraints at it with the exact RK4 sensitivities,
 //!    x_{k+1} ≈ F̄_k + A_k δx_k + B_k δu_k, defect d_k = F̄_k − x̄_{k+1}.
 //! 2. *Feedback* ([`NmpcController::feedback`], needs x̂): condense with δx_0 = x̂ − x̄_0 and
@@ -35,8 +35,10 @@
 //! shifted plan: at a converged, unperturbed RTI it is the solution, one subproblem solve), or by
 //! Clarabel (setting `qp`). The full step gives the new primal: u_k = u_ref,k + v_k and x̄_k =
 //! x_ref(τ_k) + z_k along the linear prediction (the shooting gaps close over the next iterations,
-//! as in every SQP-RTI). The QP's time is ~all of a step: the preparation's 4·M·N model
-//! evaluations are a few µs; both times are reported ([`NmpcStepInfo`]).
+//! as in every SQP-RTI). Both phase times are reported ([`NmpcStepInfo`]); measured on the
+//! swing-up (`benches/nmpc.rs`, N = 50, M = 2): preparation median 0.058 ms (4·M·N = 400 model
+//! evaluations with Jacobians), feedback 0.081 ms, so a real-time loop that runs `prepare` right
+//! after sending u_0 answers a new measurement in the feedback time alone.
 //!
 //! **Converged solution.** [`NmpcController::solve_to_convergence`] repeats the iteration at a
 //! fixed (t, x̂) without shifting: a plain Gauss–Newton SQP on the same problem, used by the tests
