@@ -459,12 +459,12 @@ impl NmpcController {
         let w = &self.window;
         let mut z = *z0;
         let mut step: f64 = 0.0;
-        for k in 0..self.settings.horizon {
+        for (k, &v_k) in v.iter().enumerate() {
             self.xs[k] = w.xr[k] + z;
-            let u_new = w.ubar[k] + v[k];
+            let u_new = w.ubar[k] + v_k;
             step = step.max((u_new - self.us[k]).abs());
             self.us[k] = u_new;
-            z = self.ad[k] * z + self.bd[k] * v[k] + self.affine[k];
+            z = self.ad[k] * z + self.bd[k] * v_k + self.affine[k];
         }
         self.xs[self.settings.horizon] = w.xr[self.settings.horizon] + z;
         step
