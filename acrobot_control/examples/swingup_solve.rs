@@ -3,9 +3,9 @@
 //!
 //! Knobs for experiments (environment variables): `HORIZON`, `INTERVALS`, `WARM` (a saved
 //! trajectory as the initial guess), `HESS=block|bfgs` (Hessian variant), `RED_BELOW`, `RHO`,
-//! `TIGHT`, `PRS`, `MU0`, `TR0`, `QPTOL`, `CHEAP_BELOW` (the [`SqpSettings`] fields of those names), `NOSOC=1` and
+//! `TIGHT`, `PRS`, `QP=clarabel` (the QP solver), `MU0`, `TR0`, `QPTOL`, `CHEAP_BELOW` (the [`SqpSettings`] fields of those names), `NOSOC=1` and
 //! `NOCHEAP=1` (no cost-only globalization phase).
-use acrobot_control::ocp::{solve, HessianApprox, InitialGuess, SqpSettings, SwingUpProblem};
+use acrobot_control::ocp::{solve, HessianApprox, InitialGuess, QpSolver, SqpSettings, SwingUpProblem};
 
 fn main() {
     let repeats: usize = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(5);
@@ -52,6 +52,9 @@ fn main() {
     if std::env::var_os("NOCHEAP").is_some() {
         settings.cost_only_phase = false;
     }
+    if std::env::var("QP").as_deref() == Ok("clarabel") {
+        settings.qp_solver = QpSolver::Clarabel;
+    }
     if let Ok(v) = std::env::var("MU0") {
         settings.penalty_init = v.parse().expect("MU0");
     }
@@ -68,11 +71,12 @@ fn main() {
     for _ in 0..repeats {
         match solve(&problem, &settings, &guess) {
             Ok(s) => println!(
-                "{:?} cost {:.9} iterations {} qp_iterations {} time {:.1} ms: {}",
+                "{:?} cost {:.9} iterations {} qp_iterations {} (fallbacks {}) time {:.1} ms: {}",
                 s.status,
                 s.cost,
                 s.iterations,
                 s.qp_iterations,
+                s.trajectory.solver["stats"]["qp_fallbacks"],
                 s.solve_time_s * 1e3,
                 s.message
             ),

@@ -98,6 +98,7 @@
 //! The optimizer is a library: results are [`ReferenceTrajectory`] values; no files, no CLI.
 
 mod convexify;
+pub mod riccati_qp;
 pub mod horizon;
 pub mod sqp;
 pub mod transcription;
@@ -236,6 +237,17 @@ pub enum HessianApprox {
     CostOnly,
 }
 
+/// Which solver solves the SQP's QP subproblems.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum QpSolver {
+    /// Clarabel (sparse LDLᵀ interior point on the assembled CSC QP, `update_data` reuse).
+    Clarabel,
+    /// The project's Riccati interior point ([`riccati_qp`]): the same QPs, O(N) per
+    /// iteration; an elastic QP it does not solve is handed to Clarabel (counted as a fallback).
+    Riccati,
+}
+
 /// SQP settings (defaults via `Default`, checked by [`SqpSettings::validate`]).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct SqpSettings {
@@ -299,7 +311,9 @@ pub struct SqpSettings {
     pub max_trust_radius: f64,
     /// Number of past merit values in the non-monotone reference (1 = monotone).
     pub nonmonotone_memory: usize,
-    /// Clarabel iteration cap per QP.
+    /// QP subproblem solver. Default [`QpSolver::Riccati`] (measured faster; BENCHMARKS.md).
+    pub qp_solver: QpSolver,
+    /// Interior-point iteration cap per QP (either solver).
     pub qp_max_iterations: u32,
     /// Clarabel's iterative refinement of each KKT solve. Off by default: on this problem it
     /// changes neither the iterates' count nor the answer (to 1e-13) and costs ~35 % of the time.
@@ -352,6 +366,7 @@ impl Default for SqpSettings {
             initial_trust_radius: 0.25,
             max_trust_radius: 100.0,
             nonmonotone_memory: 4,
+            qp_solver: QpSolver::Riccati,
             qp_max_iterations: 200,
             qp_iterative_refinement: false,
             qp_tolerance: 1e-6,
@@ -425,6 +440,13 @@ impl SqpSettings {
                 "max_trust_radius = {} is below initial_trust_radius = {}",
                 self.max_trust_radius, self.initial_trust_radius
             ));
+        }
+        if self.qp_solver == QpSolver::Riccati {
+            for (name, v) in [("qp_tolerance", self.qp_tolerance), ("qp_tolerance_tight", self.qp_tolerance_tight)] {
+                if !(1e-14..=1e-2).contains(&v) {
+                    return bad(format!("{name} = {v} must be in [1e-14, 1e-2] with qp_solver = riccati"));
+                }
+            }
         }
         if self.nonmonotone_memory == 0 {
             return bad("nonmonotone_memory must be >= 1".into());

@@ -29,11 +29,12 @@ use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, S
 use nalgebra::SMatrix;
 
 use super::convexify::{convexify, Mat5};
+use super::riccati_qp::{OcpQp, RiccatiQp, RiccatiQpSettings, RiccatiQpStatus};
 use super::transcription::{interval_map, interval_map_jac, IntervalJacobian};
 use super::validate::resimulate_zoh;
 use super::{
-    solver_json, zoh_trajectory, HessianApprox, InitialGuess, OcpError, OcpSolution, OcpStatus, SqpSettings,
-    SwingUpProblem,
+    solver_json, zoh_trajectory, HessianApprox, InitialGuess, OcpError, OcpSolution, OcpStatus, QpSolver,
+    SqpSettings, SwingUpProblem,
 };
 use crate::trajectory::Hold;
 
@@ -447,6 +448,21 @@ fn solve_direct(
     Ok(second)
 }
 
+thread_local! {
+    /// QPs recorded by [`capture_qps`] (off unless a capture is running on this thread).
+    static CAPTURE: std::cell::RefCell<Option<Vec<OcpQp>>> = const { std::cell::RefCell::new(None) };
+}
+
+/// Run `f` (e.g. a [`solve`] with [`crate::ocp::QpSolver::Riccati`]) and return every
+/// structured QP the SQP handed to the Riccati solver on this thread meanwhile, in order
+/// (for tests comparing the QP solvers on the QPs of real iterations; allocates per QP).
+pub fn capture_qps<T>(f: impl FnOnce() -> T) -> (T, Vec<OcpQp>) {
+    CAPTURE.with_borrow_mut(|c| *c = Some(Vec::new()));
+    let out = f();
+    let qps = CAPTURE.with_borrow_mut(|c| c.take()).unwrap_or_default();
+    (out, qps)
+}
+
 /// Multipliers, penalty and trust radius carried into a run (grid refinement).
 struct WarmStart {
     lam: Vec<f64>,
@@ -510,6 +526,13 @@ struct Sqp<'a> {
     tight_settings: DefaultSettings<f64>,
     /// Try the plain QP (no elastic variables) while the last QP step was linearly feasible.
     try_plain: bool,
+    /// The structured QP of this iteration and the Riccati solver ([`QpSolver::Riccati`]).
+    rqp: OcpQp,
+    riccati: Option<RiccatiQp>,
+    riccati_settings: RiccatiQpSettings,
+    riccati_tight: RiccatiQpSettings,
+    /// Elastic QPs the Riccati solver did not solve (handed to Clarabel).
+    qp_fallbacks: usize,
     z: Vec<f64>,
     f: Vec<State>,
     g: Vec<IntervalJacobian>,
@@ -583,6 +606,13 @@ impl<'a> Sqp<'a> {
         };
         let m_eq = ws.m_eq;
         let nq = ws.nq;
+        let riccati_settings = RiccatiQpSettings {
+            max_iterations: settings.qp_max_iterations,
+            tolerance: settings.qp_tolerance,
+            ..RiccatiQpSettings::default()
+        };
+        let riccati_tight = RiccatiQpSettings { tolerance: settings.qp_tolerance_tight, ..riccati_settings };
+        let use_riccati = settings.qp_solver == QpSolver::Riccati;
         let mut s = Self {
             problem,
             settings,
@@ -604,6 +634,11 @@ impl<'a> Sqp<'a> {
             qp_settings,
             tight_settings,
             try_plain: false,
+            rqp: OcpQp::zeros(if use_riccati { n } else { 1 }),
+            riccati: use_riccati.then(|| RiccatiQp::new(n)),
+            riccati_settings,
+            riccati_tight,
+            qp_fallbacks: 0,
             z,
             f: vec![State::zeros(); n],
             g: vec![IntervalJacobian::zeros(); n],
@@ -699,7 +734,26 @@ impl<'a> Sqp<'a> {
         for (bi, ci) in ws.b[..ws.m_eq].iter_mut().zip(self.c.iter()) {
             *bi = -ci;
         }
+        if self.riccati.is_some() {
+            self.fill_structured();
+        }
         reduced
+    }
+
+    /// The structured form of the assembled QP for the Riccati solver: the same blocks,
+    /// gradient and rows; the input bounds and the trust region as the box.
+    fn fill_structured(&mut self) {
+        let (n, nz, delta, ws, qp) = (self.n, self.nz, self.delta, &self.ws, &mut self.rqp);
+        qp.hess.copy_from_slice(&self.hk_used);
+        qp.jac.copy_from_slice(&self.g);
+        qp.grad.copy_from_slice(&ws.q[..nz]);
+        qp.rhs.copy_from_slice(&ws.b[..ws.m_eq]);
+        qp.lower.fill(-delta);
+        qp.upper.fill(delta);
+        for k in 0..n {
+            qp.upper[5 * k + 4] = ws.b[ws.m_eq + 2 * k];
+            qp.lower[5 * k + 4] = -ws.b[ws.m_eq + 2 * k + 1];
+        }
     }
 
     /// A's G_k entries, the Hessian blocks `hk_used`, the input gradient and input bounds;
@@ -823,6 +877,9 @@ impl<'a> Sqp<'a> {
     /// step. A consistent linearization with multipliers at the penalty raises μ (steering).
     fn solve_plain(&mut self, use_tight: bool) -> bool {
         let (nz, delta, settings) = (self.nz, self.delta, self.settings);
+        if self.riccati.is_some() {
+            return self.try_plain && self.solve_plain_riccati(use_tight);
+        }
         if !(self.try_plain || self.plain_solver.is_none()) {
             return false;
         }
@@ -868,8 +925,66 @@ impl<'a> Sqp<'a> {
         false
     }
 
-    /// The elastic Sℓ1QP (solver set up on first use, then `update_data`).
+    /// Solve the structured QP with the Riccati solver (plain for `None`, elastic with the
+    /// penalty otherwise); `None` when the Clarabel path is selected. Captured QPs are recorded.
+    fn run_riccati(&mut self, penalty: Option<f64>, tight: bool) -> Option<RiccatiQpStatus> {
+        let rs = self.riccati.as_mut()?;
+        self.rqp.penalty = penalty;
+        CAPTURE.with_borrow_mut(|c| {
+            if let Some(v) = c.as_mut() {
+                v.push(self.rqp.clone());
+            }
+        });
+        let rset = if tight { &self.riccati_tight } else { &self.riccati_settings };
+        let status = rs.solve(&self.rqp, rset);
+        self.qp_iterations += rs.iterations as usize;
+        Some(status)
+    }
+
+    /// The plain QP with the Riccati solver; the same acceptance and steering as the Clarabel path.
+    fn solve_plain_riccati(&mut self, use_tight: bool) -> bool {
+        let (nz, settings) = (self.nz, self.settings);
+        if self.run_riccati(None, use_tight) != Some(RiccatiQpStatus::Solved) {
+            return false;
+        }
+        let Some(rs) = self.riccati.as_ref() else {
+            return false;
+        };
+        let lmax = rs.y.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        if lmax >= 0.95 * self.mu && 2.0 * lmax <= settings.penalty_max && lmax.is_finite() {
+            self.mu = 2.0 * lmax;
+            self.hist.clear();
+        }
+        if lmax < 0.95 * self.mu {
+            self.d[..nz].copy_from_slice(&rs.d);
+            self.d[nz..].fill(0.0);
+            self.lam.copy_from_slice(&rs.y);
+            self.plain_solves += 1;
+            return true;
+        }
+        false
+    }
+
+    /// The elastic Sℓ1QP: with the Riccati solver, falling back to Clarabel when it does not
+    /// end Solved (counted in `qp_fallbacks`).
     fn solve_elastic(&mut self) -> Result<(), Stop> {
+        let (nz, m_eq) = (self.nz, self.ws.m_eq);
+        if let Some(status) = self.run_riccati(Some(self.mu), false) {
+            let rs = self.riccati.as_ref().expect("run_riccati ran it");
+            if status == RiccatiQpStatus::Solved {
+                self.d[..nz].copy_from_slice(&rs.d);
+                self.d[nz..nz + m_eq].copy_from_slice(&rs.p);
+                self.d[nz + m_eq..].copy_from_slice(&rs.nn);
+                self.lam.copy_from_slice(&rs.y);
+                return Ok(());
+            }
+            self.qp_fallbacks += 1;
+        }
+        self.solve_elastic_clarabel()
+    }
+
+    /// The elastic Sℓ1QP with Clarabel (solver set up on first use, then `update_data`).
+    fn solve_elastic_clarabel(&mut self) -> Result<(), Stop> {
         let ws = &self.ws;
         let qp = match self.solver.as_mut() {
             Some(s) => {
@@ -1038,7 +1153,7 @@ impl<'a> Sqp<'a> {
     /// of the corrected step when it passes (d and z_trial then hold it).
     fn second_order_correction(&mut self, use_tight: bool, phi_ref: f64, pred: f64) -> Option<(f64, f64)> {
         let (n, nz, mu, u_max) = (self.n, self.nz, self.mu, self.problem.u_max);
-        let (d, c_trial, wp) = (&mut self.d, &self.c_trial, &mut self.wp);
+        let (d, c_trial, wp) = (&self.d, &self.c_trial, &mut self.wp);
         for i in 0..4 {
             wp.b[i] = -(c_trial[i] - d[i]);
             wp.b[4 + 4 * n + i] = -(c_trial[4 + 4 * n + i] - d[5 * n + i]);
@@ -1050,18 +1165,28 @@ impl<'a> Sqp<'a> {
                 wp.b[4 + 4 * k + i] = -(c_trial[4 + 4 * k + i] - (jd[i] - d[5 * (k + 1) + i]));
             }
         }
-        let chosen = if use_tight { self.plain_tight.as_mut() } else { self.plain_solver.as_mut() };
-        let pq = chosen.and_then(|s| s.update_b(&wp.b).ok().map(|_| s))?;
-        pq.solve();
-        self.qp_iterations += pq.solution.iterations as usize;
-        self.soc_tries += 1;
-        if !(matches!(pq.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
-            && pq.solution.x.iter().all(|v| v.is_finite()))
-        {
-            return None;
-        }
+        let x: &[f64] = if self.riccati.is_some() {
+            self.rqp.rhs.copy_from_slice(&wp.b[..wp.m_eq]);
+            self.soc_tries += 1;
+            if self.run_riccati(None, use_tight) != Some(RiccatiQpStatus::Solved) {
+                return None;
+            }
+            &self.riccati.as_ref()?.d
+        } else {
+            let chosen = if use_tight { self.plain_tight.as_mut() } else { self.plain_solver.as_mut() };
+            let pq = chosen.and_then(|s| s.update_b(&wp.b).ok().map(|_| s))?;
+            pq.solve();
+            self.qp_iterations += pq.solution.iterations as usize;
+            self.soc_tries += 1;
+            if !(matches!(pq.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
+                && pq.solution.x.iter().all(|v| v.is_finite()))
+            {
+                return None;
+            }
+            &pq.solution.x
+        };
         for i in 0..nz {
-            self.z_soc[i] = self.z[i] + pq.solution.x[i];
+            self.z_soc[i] = self.z[i] + x[i];
         }
         for k in 0..n {
             self.z_soc[5 * k + 4] = self.z_soc[5 * k + 4].clamp(-u_max, u_max);
@@ -1074,9 +1199,10 @@ impl<'a> Sqp<'a> {
             return None;
         }
         self.soc_accepted += 1;
-        d[..nz].copy_from_slice(&pq.solution.x);
+        let dmax = x.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        self.d[..nz].copy_from_slice(x);
         self.z_trial.copy_from_slice(&self.z_soc);
-        Some((rho_s, d[..nz].iter().fold(0.0f64, |a, v| a.max(v.abs()))))
+        Some((rho_s, dmax))
     }
 
     /// Reject (ρ < 1e-4 or NaN: shrink Δ, `Flow::Again`; a collapsed radius stops the run) or
@@ -1163,6 +1289,8 @@ impl<'a> Sqp<'a> {
             "iterations": self.iterations,
             "qp_iterations": self.qp_iterations,
             "plain_qp_solves": self.plain_solves,
+            "qp_solver": settings.qp_solver,
+            "qp_fallbacks": self.qp_fallbacks,
             "second_order_corrections": {"tried": self.soc_tries, "accepted": self.soc_accepted},
             "cost": self.cost,
             "constraint_violation": vinf,

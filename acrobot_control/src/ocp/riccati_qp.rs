@@ -1,0 +1,991 @@
+//! The project's own structure-exploiting QP solver for the SQP subproblems: a primal-dual
+//! interior-point method (Mehrotra predictor-corrector) whose Newton system is solved by a
+//! backward Riccati recursion in O(N) per iteration (after HPIPM / acados; nx = 4, nu = 1).
+//!
+//! **Problem** (the multiple-shooting QP of [`crate::ocp::sqp`], with w_k = (x_k, u_k)):
+//!
+//! ```text
+//! min   Σ_k ½ w_kᵀ H_k w_k + q_kᵀ w_k + ½ x_Nᵀ H_N x_N + q_Nᵀ x_N  [+ μ Σ_i (p_i + n_i)]
+//! s.t.  x_0                         [− p + n] = b_I          (initial rows, dual y_I)
+//!       A_k x_k + B_k u_k − x_{k+1} [− p + n] = b_k          (dynamics rows, dual y_k)
+//!       x_N                         [− p + n] = b_T          (terminal rows, dual y_T)
+//!       l ≤ (w, x_N) ≤ h,   [p, n ≥ 0]
+//! ```
+//!
+//! The bracketed elastic variables (one pair per equality row) are present when
+//! [`OcpQp::penalty`] is `Some(μ)` (the Sℓ1QP), absent otherwise (the plain QP). The sign
+//! convention is Clarabel's: H d + q + Cᵀy + z_h − z_l = 0, so y are the SQP's λ.
+//!
+//! **Newton system.** With box slacks s_h = h − d, s_l = d − l and their duals, eliminating
+//! the slack and dual steps leaves the diagonal Φ = z_h/s_h + z_l/s_l on the Hessian; for the
+//! elastic pair, the dual equations give z_p = μ − y, z_n = μ + y and eliminating Δp, Δn
+//! leaves a *negative* diagonal −D, D = p/z_p + n/z_n, on every equality row (D = 0 in the
+//! plain QP):
+//!
+//! ```text
+//! [ H + Φ   Cᵀ ] [Δd]   [g]
+//! [ C      −D  ] [Δy] = [ρ]
+//! ```
+//!
+//! **Riccati recursion.** Backward, with the ansatz y_{k−1} = P_k Δx_k − s_k + M_k Δy_T
+//! (P_N = H_N + Φ_N, s_N = g_N, M_N = I from the x_N rows): the dynamics row gives
+//! y_k = P̃ G w − s̃ + M̃ y_T with P̃ = (I + P D_k)⁻¹ P, s̃ = (I + P D_k)⁻¹(s + P ρ_k),
+//! M̃ = (I + P D_k)⁻¹ M (the soft dynamics of the elastic rows; exactly P, s + Pρ, M when D = 0),
+//! and the stage rows become
+//!
+//! ```text
+//! Ĥ w_k = ĝ + m̂ Δy_T + [I; 0] y_{k−1},   Ĥ = H_k + Φ_k + Gᵀ P̃ G,   ĝ = g_k + Gᵀ s̃,   m̂ = −Gᵀ M̃
+//! u_k = (ĝ_u + m̂_u Δy_T − Ĥ_ux x_k) / Ĥ_uu
+//! P_k = Ĥ_xx − Ĥ_xu Ĥ_ux / Ĥ_uu,   s_k = ĝ_x − Ĥ_xu ĝ_u / Ĥ_uu,   M_k = Ĥ_xu m̂_u / Ĥ_uu − m̂_x.
+//! ```
+//!
+//! The terminal rows are **hard** in the plain QP (D_T = 0), where a Riccati start P_N = ∞
+//! would be needed; instead Δy_T is kept as a 4-parameter unknown: the forward pass is affine
+//! in it, x_N = a_N + F_N Δy_T (F_N from a forward sweep of the sensitivities, part of the
+//! factorization), and the terminal row (F_N − D_T) Δy_T = ρ_T − a_N is a 4×4 solve. The
+//! initial row gives (I + D_I P_0) Δx_0 = ρ_I + D_I s_0 − D_I M_0 Δy_T. One factorization
+//! (≈ N small dense 4×4 / 5×5 products and a 4×4 inverse per stage when elastic) serves the
+//! predictor and the corrector right-hand sides.
+//!
+//! **Iteration** (Mehrotra): residuals, termination test, factorization, affine direction
+//! (σ = 0), centering σ = (τ_aff / τ)³, combined direction with the second-order term
+//! Δs_aff Δz_aff, step 0.99 of the largest one keeping every slack and dual positive. It
+//! stops [`RiccatiQpStatus::Solved`] when the relative primal and dual residuals and the total
+//! complementarity (relative to 1 + |objective|) are below `tolerance`;
+//! [`RiccatiQpStatus::MaxIterations`] at the cap (e.g. an infeasible plain QP, whose primal
+//! residual cannot vanish); [`RiccatiQpStatus::NumericalError`] when a pivot Ĥ_uu is not
+//! positive, the 4×4 systems are singular, or a value is not finite. Every buffer is allocated
+//! in [`RiccatiQp::new`]; [`RiccatiQp::solve`] allocates nothing.
+
+use nalgebra::{Matrix4, SMatrix, Vector4};
+use thiserror::Error;
+
+use super::transcription::IntervalJacobian;
+
+type Mat5 = SMatrix<f64, 5, 5>;
+type Vec5 = SMatrix<f64, 5, 1>;
+type Mat54 = SMatrix<f64, 5, 4>;
+
+/// Bad QP data or solver settings (the message names the field).
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum RiccatiQpError {
+    #[error("invalid Riccati-QP setting `{field}`: {reason}")]
+    InvalidSettings { field: &'static str, reason: String },
+    #[error("invalid Riccati-QP data `{field}`: {reason}")]
+    InvalidData { field: &'static str, reason: String },
+}
+
+/// Settings of [`RiccatiQp`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RiccatiQpSettings {
+    /// Interior-point iteration cap, ≥ 1. Default 100.
+    pub max_iterations: u32,
+    /// Relative primal/dual residual and complementarity tolerance, in [1e-14, 1e-2]. Default 1e-8.
+    pub tolerance: f64,
+    /// Fraction of the step to the boundary, in [0.5, 1). Default 0.99.
+    pub step_fraction: f64,
+}
+
+impl Default for RiccatiQpSettings {
+    fn default() -> Self {
+        Self { max_iterations: 100, tolerance: 1e-8, step_fraction: 0.99 }
+    }
+}
+
+impl RiccatiQpSettings {
+    pub fn validate(&self) -> Result<(), RiccatiQpError> {
+        let bad = |field, reason: String| Err(RiccatiQpError::InvalidSettings { field, reason });
+        if self.max_iterations == 0 {
+            return bad("max_iterations", "must be >= 1".into());
+        }
+        if !(self.tolerance.is_finite() && (1e-14..=1e-2).contains(&self.tolerance)) {
+            return bad("tolerance", format!("{} must be in [1e-14, 1e-2]", self.tolerance));
+        }
+        if !(self.step_fraction.is_finite() && (0.5..1.0).contains(&self.step_fraction)) {
+            return bad("step_fraction", format!("{} must be in [0.5, 1)", self.step_fraction));
+        }
+        Ok(())
+    }
+}
+
+/// How a solve ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RiccatiQpStatus {
+    /// Residuals and complementarity below the tolerance.
+    Solved,
+    /// The cap was reached (an infeasible plain QP ends here: its primal residual cannot vanish).
+    MaxIterations,
+    /// A non-positive Riccati pivot, a singular 4×4 system or a non-finite value.
+    NumericalError,
+}
+
+/// The QP data (see the module docs); sizes fixed by `intervals` = N.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OcpQp {
+    pub intervals: usize,
+    /// H_k over (x_k, u_k), symmetric positive semidefinite, N blocks.
+    pub hess: Vec<Mat5>,
+    /// H_N over x_N, symmetric positive semidefinite.
+    pub hess_terminal: Matrix4<f64>,
+    /// [A_k B_k], N blocks.
+    pub jac: Vec<IntervalJacobian>,
+    /// q = [q_0, …, q_{N−1}, q_N] (5N + 4).
+    pub grad: Vec<f64>,
+    /// b = [b_I, b_0, …, b_{N−1}, b_T] (4N + 8).
+    pub rhs: Vec<f64>,
+    /// l and h on (w_0, …, w_{N−1}, x_N) (5N + 4 each), l < h.
+    pub lower: Vec<f64>,
+    pub upper: Vec<f64>,
+    /// `Some(μ)`: the elastic variables with cost μ (Sℓ1QP); `None`: the plain QP.
+    pub penalty: Option<f64>,
+}
+
+impl OcpQp {
+    /// All-zero data for N intervals (bounds ±1, plain).
+    pub fn zeros(intervals: usize) -> Self {
+        let (nv, m) = (5 * intervals + 4, 4 * intervals + 8);
+        Self {
+            intervals,
+            hess: vec![Mat5::zeros(); intervals],
+            hess_terminal: Matrix4::zeros(),
+            jac: vec![IntervalJacobian::zeros(); intervals],
+            grad: vec![0.0; nv],
+            rhs: vec![0.0; m],
+            lower: vec![-1.0; nv],
+            upper: vec![1.0; nv],
+            penalty: None,
+        }
+    }
+
+    /// Sizes, finiteness, l < h, μ > 0.
+    pub fn validate(&self) -> Result<(), RiccatiQpError> {
+        let n = self.intervals;
+        let bad = |field, reason: String| Err(RiccatiQpError::InvalidData { field, reason });
+        if n == 0 {
+            return bad("intervals", "must be >= 1".into());
+        }
+        let (nv, m) = (5 * n + 4, 4 * n + 8);
+        for (field, len, want) in [
+            ("hess", self.hess.len(), n),
+            ("jac", self.jac.len(), n),
+            ("grad", self.grad.len(), nv),
+            ("rhs", self.rhs.len(), m),
+            ("lower", self.lower.len(), nv),
+            ("upper", self.upper.len(), nv),
+        ] {
+            if len != want {
+                return bad(field, format!("has {len} entries, expected {want}"));
+            }
+        }
+        fn finite<'a>(mut v: impl Iterator<Item = &'a f64>) -> bool {
+            v.all(|a| a.is_finite())
+        }
+        if !finite(self.hess.iter().flat_map(|h| h.iter())) || !finite(self.hess_terminal.iter()) {
+            return bad("hess", "non-finite entry".into());
+        }
+        if !finite(self.jac.iter().flat_map(|g| g.iter())) {
+            return bad("jac", "non-finite entry".into());
+        }
+        for (field, v) in [("grad", &self.grad), ("rhs", &self.rhs), ("lower", &self.lower), ("upper", &self.upper)] {
+            if !finite(v.iter()) {
+                return bad(field, "non-finite entry".into());
+            }
+        }
+        if let Some(i) = (0..nv).find(|&i| self.lower[i] >= self.upper[i]) {
+            return bad("lower", format!("lower[{i}] = {} is not below upper = {}", self.lower[i], self.upper[i]));
+        }
+        if let Some(mu) = self.penalty {
+            if !(mu.is_finite() && mu > 0.0) {
+                return bad("penalty", format!("{mu} must be finite and > 0"));
+            }
+        }
+        Ok(())
+    }
+
+    /// ½ dᵀHd + qᵀd + μ Σ(p + n) at (d, p, n) (p, n ignored for the plain QP).
+    pub fn objective(&self, d: &[f64], p: &[f64], nn: &[f64]) -> f64 {
+        let n = self.intervals;
+        let mut obj = 0.0;
+        for k in 0..n {
+            let w = Vec5::from_column_slice(&d[5 * k..5 * k + 5]);
+            obj += 0.5 * w.dot(&(self.hess[k] * w));
+        }
+        let xn = Vector4::from_column_slice(&d[5 * n..5 * n + 4]);
+        obj += 0.5 * xn.dot(&(self.hess_terminal * xn));
+        obj += self.grad.iter().zip(d).map(|(a, b)| a * b).sum::<f64>();
+        if let Some(mu) = self.penalty {
+            obj += mu * (p.iter().sum::<f64>() + nn.iter().sum::<f64>());
+        }
+        obj
+    }
+
+    /// The same QP in Clarabel's standard form (for the comparison tests and the selectable
+    /// Clarabel path): variables [d, p, n], rows [equalities; d ≤ h; −d ≤ −l; −p ≤ 0; −n ≤ 0].
+    /// Returns (P upper triangular, q, A, b, equality count, inequality count).
+    pub fn to_clarabel(&self) -> ClarabelForm {
+        use clarabel::algebra::CscMatrix;
+        let n = self.intervals;
+        let (nv, m) = (5 * n + 4, 4 * n + 8);
+        let ne = if self.penalty.is_some() { m } else { 0 };
+        let ncol = nv + 2 * ne;
+        let (mut pc, mut pr, mut pv) = (vec![0usize], Vec::new(), Vec::new());
+        for c in 0..ncol {
+            if c < 5 * n {
+                let (k, j) = (c / 5, c % 5);
+                for r in 0..=j {
+                    pr.push(5 * k + r);
+                    pv.push(self.hess[k][(r, j)]);
+                }
+            } else if c < nv {
+                let j = c - 5 * n;
+                for r in 0..=j {
+                    pr.push(5 * n + r);
+                    pv.push(self.hess_terminal[(r, j)]);
+                }
+            }
+            pc.push(pr.len());
+        }
+        let p = CscMatrix::new(ncol, ncol, pc, pr, pv);
+        let mut q = self.grad.clone();
+        q.extend(std::iter::repeat_n(self.penalty.unwrap_or(0.0), 2 * ne));
+        let m_in = 2 * nv + 2 * ne;
+        let (mut ac, mut ar, mut av) = (vec![0usize], Vec::new(), Vec::new());
+        for c in 0..nv {
+            let (k, j) = (c / 5, c % 5);
+            if c < 5 * n {
+                if j < 4 {
+                    // x_k: +1 in the initial row (k = 0) or −1 in dynamics row k − 1.
+                    let (row, v) = if k == 0 { (j, 1.0) } else { (4 + 4 * (k - 1) + j, -1.0) };
+                    ar.push(row);
+                    av.push(v);
+                }
+                for i in 0..4 {
+                    ar.push(4 + 4 * k + i);
+                    av.push(self.jac[k][(i, j)]);
+                }
+            } else {
+                let j = c - 5 * n;
+                ar.extend([4 + 4 * (n - 1) + j, 4 + 4 * n + j]);
+                av.extend([-1.0, 1.0]);
+            }
+            ar.extend([m + c, m + nv + c]);
+            av.extend([1.0, -1.0]);
+            ac.push(ar.len());
+        }
+        for (sign, off) in [(-1.0, 0usize), (1.0, ne)] {
+            for i in 0..ne {
+                ar.extend([i, m + 2 * nv + off + i]);
+                av.extend([sign, -1.0]);
+                ac.push(ar.len());
+            }
+        }
+        let a = CscMatrix::new(m + m_in, ncol, ac, ar, av);
+        let mut b = self.rhs.clone();
+        b.extend_from_slice(&self.upper);
+        b.extend(self.lower.iter().map(|v| -v));
+        b.extend(std::iter::repeat_n(0.0, 2 * ne));
+        ClarabelForm { p, q, a, b, equalities: m, inequalities: m_in }
+    }
+}
+
+/// Clarabel's standard form of an [`OcpQp`] (see [`OcpQp::to_clarabel`]).
+pub struct ClarabelForm {
+    pub p: clarabel::algebra::CscMatrix<f64>,
+    pub q: Vec<f64>,
+    pub a: clarabel::algebra::CscMatrix<f64>,
+    pub b: Vec<f64>,
+    pub equalities: usize,
+    pub inequalities: usize,
+}
+
+/// Per-stage factorization of the Newton system (see the module docs).
+struct Factor {
+    /// (I + P_{k+1} D_k)⁻¹.
+    minv: Vec<Matrix4<f64>>,
+    ptil: Vec<Matrix4<f64>>,
+    mtil: Vec<Matrix4<f64>>,
+    hhat: Vec<Mat5>,
+    mhat: Vec<Mat54>,
+    /// P_k, k = 0..=N.
+    pmat: Vec<Matrix4<f64>>,
+    m0: Matrix4<f64>,
+    /// (I + D_I P_0)⁻¹.
+    x0inv: Matrix4<f64>,
+    /// (F_N − D_T)⁻¹.
+    tinv: Matrix4<f64>,
+    /// s̃_k and ĝ_k of the current right-hand side.
+    stil: Vec<Vector4<f64>>,
+    ghat: Vec<Vec5>,
+}
+
+/// The interior-point solver (workspace for N intervals) and its last solution.
+pub struct RiccatiQp {
+    n: usize,
+    /// Primal step d (5N + 4).
+    pub d: Vec<f64>,
+    /// Equality duals y (4N + 8), Clarabel's sign convention.
+    pub y: Vec<f64>,
+    /// Elastic variables p, n (4N + 8 each; zero for the plain QP).
+    pub p: Vec<f64>,
+    pub nn: Vec<f64>,
+    /// Interior-point iterations of the last solve.
+    pub iterations: u32,
+    pub status: RiccatiQpStatus,
+    su: Vec<f64>,
+    zu: Vec<f64>,
+    sl: Vec<f64>,
+    zl: Vec<f64>,
+    zp: Vec<f64>,
+    zn: Vec<f64>,
+    // residuals
+    rd: Vec<f64>,
+    re: Vec<f64>,
+    ru: Vec<f64>,
+    rl: Vec<f64>,
+    rp: Vec<f64>,
+    rn: Vec<f64>,
+    phi: Vec<f64>,
+    dd: Vec<f64>,
+    // Newton directions (affine ones kept for the corrector)
+    dx: Dir,
+    aff: Dir,
+    g: Vec<f64>,
+    rho: Vec<f64>,
+    /// Refinement buffers: residuals and corrections.
+    rg: Vec<f64>,
+    rr: Vec<f64>,
+    cd: Vec<f64>,
+    cy: Vec<f64>,
+    f: Factor,
+}
+
+/// Iterative-refinement passes per Newton solve (each stops early once the residual is at rounding).
+const REFINE_STEPS: usize = 3;
+
+/// One Newton direction.
+#[derive(Clone)]
+struct Dir {
+    d: Vec<f64>,
+    y: Vec<f64>,
+    su: Vec<f64>,
+    zu: Vec<f64>,
+    sl: Vec<f64>,
+    zl: Vec<f64>,
+    p: Vec<f64>,
+    zp: Vec<f64>,
+    nn: Vec<f64>,
+    zn: Vec<f64>,
+}
+
+impl Dir {
+    fn new(nv: usize, m: usize) -> Self {
+        Self {
+            d: vec![0.0; nv],
+            y: vec![0.0; m],
+            su: vec![0.0; nv],
+            zu: vec![0.0; nv],
+            sl: vec![0.0; nv],
+            zl: vec![0.0; nv],
+            p: vec![0.0; m],
+            zp: vec![0.0; m],
+            nn: vec![0.0; m],
+            zn: vec![0.0; m],
+        }
+    }
+}
+
+/// Largest α ≤ 1 with v + α dv ≥ 0.
+fn max_step(v: &[f64], dv: &[f64], mut alpha: f64) -> f64 {
+    for (a, b) in v.iter().zip(dv) {
+        if *b < 0.0 {
+            alpha = alpha.min(-a / b);
+        }
+    }
+    alpha
+}
+
+fn inf_norm(v: &[f64]) -> f64 {
+    v.iter().fold(0.0f64, |a, b| a.max(b.abs()))
+}
+
+fn v4(v: &[f64], i: usize) -> Vector4<f64> {
+    Vector4::new(v[i], v[i + 1], v[i + 2], v[i + 3])
+}
+
+impl RiccatiQp {
+    /// Buffers for N intervals.
+    pub fn new(intervals: usize) -> Self {
+        let n = intervals;
+        let (nv, m) = (5 * n + 4, 4 * n + 8);
+        let z4 = Matrix4::zeros();
+        Self {
+            n,
+            d: vec![0.0; nv],
+            y: vec![0.0; m],
+            p: vec![0.0; m],
+            nn: vec![0.0; m],
+            iterations: 0,
+            status: RiccatiQpStatus::MaxIterations,
+            su: vec![0.0; nv],
+            zu: vec![0.0; nv],
+            sl: vec![0.0; nv],
+            zl: vec![0.0; nv],
+            zp: vec![0.0; m],
+            zn: vec![0.0; m],
+            rd: vec![0.0; nv],
+            re: vec![0.0; m],
+            ru: vec![0.0; nv],
+            rl: vec![0.0; nv],
+            rp: vec![0.0; m],
+            rn: vec![0.0; m],
+            phi: vec![0.0; nv],
+            dd: vec![0.0; m],
+            dx: Dir::new(nv, m),
+            aff: Dir::new(nv, m),
+            g: vec![0.0; nv],
+            rho: vec![0.0; m],
+            rg: vec![0.0; nv],
+            rr: vec![0.0; m],
+            cd: vec![0.0; nv],
+            cy: vec![0.0; m],
+            f: Factor {
+                minv: vec![z4; n],
+                ptil: vec![z4; n],
+                mtil: vec![z4; n],
+                hhat: vec![Mat5::zeros(); n],
+                mhat: vec![Mat54::zeros(); n],
+                pmat: vec![z4; n + 1],
+                m0: z4,
+                x0inv: z4,
+                tinv: z4,
+                stil: vec![Vector4::zeros(); n],
+                ghat: vec![Vec5::zeros(); n],
+            },
+        }
+    }
+
+    /// Number of intervals this workspace was built for.
+    pub fn intervals(&self) -> usize {
+        self.n
+    }
+
+    /// Solve `qp` (which must match the workspace size; data are checked by [`OcpQp::validate`]
+    /// in debug builds only — the SQP fills them from checked values). The solution is in
+    /// `d`, `y`, `p`, `nn`; the status is returned and kept in `status`.
+    pub fn solve(&mut self, qp: &OcpQp, settings: &RiccatiQpSettings) -> RiccatiQpStatus {
+        debug_assert!(qp.validate().is_ok(), "{:?}", qp.validate());
+        debug_assert_eq!(qp.intervals, self.n);
+        self.status = self.run(qp, settings);
+        self.status
+    }
+
+    fn run(&mut self, qp: &OcpQp, settings: &RiccatiQpSettings) -> RiccatiQpStatus {
+        let (nv, m) = (5 * self.n + 4, 4 * self.n + 8);
+        let elastic = qp.penalty.is_some();
+        let mu = qp.penalty.unwrap_or(0.0);
+        self.initial_point(qp);
+        let n_ineq = (2 * nv + if elastic { 2 * m } else { 0 }) as f64;
+        let scale_b = 1.0 + inf_norm(&qp.rhs);
+        let scale_box = 1.0 + inf_norm(&qp.lower).max(inf_norm(&qp.upper));
+        let scale_q = 1.0 + inf_norm(&qp.grad) + mu;
+        self.iterations = 0;
+        loop {
+            self.residuals(qp);
+            let comp = self.complementarity(elastic);
+            let obj = qp.objective(&self.d, &self.p, &self.nn);
+            let pres = (inf_norm(&self.re) / scale_b).max(inf_norm(&self.ru).max(inf_norm(&self.rl)) / scale_box);
+            let mut dres = inf_norm(&self.rd);
+            if elastic {
+                dres = dres.max(inf_norm(&self.rp)).max(inf_norm(&self.rn));
+            }
+            dres /= scale_q;
+            if !(pres.is_finite() && dres.is_finite() && comp.is_finite() && obj.is_finite()) {
+                return RiccatiQpStatus::NumericalError;
+            }
+            let tol = settings.tolerance;
+            if std::env::var_os("RQP_DEBUG").is_some() {
+                eprintln!("it {} pres {pres:.2e} dres {dres:.2e} comp {comp:.2e} obj {obj:.6e}", self.iterations);
+            }
+            if pres <= tol && dres <= tol && comp <= tol * (1.0 + obj.abs()) {
+                return RiccatiQpStatus::Solved;
+            }
+            if self.iterations >= settings.max_iterations {
+                return RiccatiQpStatus::MaxIterations;
+            }
+            self.iterations += 1;
+            let tau = comp / n_ineq;
+            if !self.factor(qp) {
+                return RiccatiQpStatus::NumericalError;
+            }
+            // Predictor (affine scaling).
+            if !self.direction(qp, 0.0, false) {
+                return RiccatiQpStatus::NumericalError;
+            }
+            std::mem::swap(&mut self.aff, &mut self.dx);
+            let a_aff = self.step_length(&self.aff, elastic, 1.0);
+            let comp_aff = self.complementarity_after(&self.aff, a_aff, elastic);
+            let sigma = (comp_aff / comp).clamp(0.0, 1.0).powi(3);
+            // Corrector.
+            if !self.direction(qp, sigma * tau, true) {
+                return RiccatiQpStatus::NumericalError;
+            }
+            let alpha = self.step_length(&self.dx, elastic, 1.0 / settings.step_fraction) * settings.step_fraction;
+            if std::env::var_os("RQP_DEBUG").is_some() {
+                eprintln!("   a_aff {a_aff:.2e} sigma {sigma:.2e} alpha {alpha:.2e}");
+            }
+            self.take_step(alpha.min(1.0), elastic);
+        }
+    }
+
+    /// d in the middle of the box where 0 is not well inside it, slacks from the box, unit
+    /// box duals; elastic p = n = 1 with z_p = z_n = μ (y = 0).
+    fn initial_point(&mut self, qp: &OcpQp) {
+        for i in 0..self.d.len() {
+            let (l, h) = (qp.lower[i], qp.upper[i]);
+            let margin = 0.1 * (h - l);
+            self.d[i] = if l + margin < 0.0 && 0.0 < h - margin { 0.0 } else { 0.5 * (l + h) };
+            self.su[i] = h - self.d[i];
+            self.sl[i] = self.d[i] - l;
+            self.zu[i] = 1.0;
+            self.zl[i] = 1.0;
+        }
+        self.y.fill(0.0);
+        let mu = qp.penalty.unwrap_or(0.0);
+        let e = if qp.penalty.is_some() { 1.0 } else { 0.0 };
+        self.p.fill(e);
+        self.nn.fill(e);
+        self.zp.fill(mu);
+        self.zn.fill(mu);
+    }
+
+    /// Σ s z over all complementarity pairs.
+    fn complementarity(&self, elastic: bool) -> f64 {
+        let mut c: f64 = self.su.iter().zip(&self.zu).map(|(a, b)| a * b).sum();
+        c += self.sl.iter().zip(&self.zl).map(|(a, b)| a * b).sum::<f64>();
+        if elastic {
+            c += self.p.iter().zip(&self.zp).map(|(a, b)| a * b).sum::<f64>();
+            c += self.nn.iter().zip(&self.zn).map(|(a, b)| a * b).sum::<f64>();
+        }
+        c
+    }
+
+    fn complementarity_after(&self, dir: &Dir, a: f64, elastic: bool) -> f64 {
+        let pair = |s: &[f64], ds: &[f64], z: &[f64], dz: &[f64]| -> f64 {
+            (0..s.len()).map(|i| (s[i] + a * ds[i]) * (z[i] + a * dz[i])).sum()
+        };
+        let mut c = pair(&self.su, &dir.su, &self.zu, &dir.zu) + pair(&self.sl, &dir.sl, &self.zl, &dir.zl);
+        if elastic {
+            c += pair(&self.p, &dir.p, &self.zp, &dir.zp) + pair(&self.nn, &dir.nn, &self.zn, &dir.zn);
+        }
+        c
+    }
+
+    fn step_length(&self, dir: &Dir, elastic: bool, cap: f64) -> f64 {
+        let mut a = cap;
+        a = max_step(&self.su, &dir.su, a);
+        a = max_step(&self.zu, &dir.zu, a);
+        a = max_step(&self.sl, &dir.sl, a);
+        a = max_step(&self.zl, &dir.zl, a);
+        if elastic {
+            a = max_step(&self.p, &dir.p, a);
+            a = max_step(&self.zp, &dir.zp, a);
+            a = max_step(&self.nn, &dir.nn, a);
+            a = max_step(&self.zn, &dir.zn, a);
+        }
+        a
+    }
+
+    fn take_step(&mut self, a: f64, elastic: bool) {
+        let dir = &self.dx;
+        let axpy = |v: &mut [f64], dv: &[f64]| v.iter_mut().zip(dv).for_each(|(x, dx)| *x += a * dx);
+        axpy(&mut self.d, &dir.d);
+        axpy(&mut self.y, &dir.y);
+        axpy(&mut self.su, &dir.su);
+        axpy(&mut self.zu, &dir.zu);
+        axpy(&mut self.sl, &dir.sl);
+        axpy(&mut self.zl, &dir.zl);
+        if elastic {
+            axpy(&mut self.p, &dir.p);
+            axpy(&mut self.zp, &dir.zp);
+            axpy(&mut self.nn, &dir.nn);
+            axpy(&mut self.zn, &dir.zn);
+        }
+    }
+
+    /// r_d = Hd + q + Cᵀy + z_h − z_l, r_e = Cd [− p + n] − b, r_h = d + s_h − h,
+    /// r_l = d − s_l − l, r_p = μ − y − z_p, r_n = μ + y − z_n.
+    fn residuals(&mut self, qp: &OcpQp) {
+        let n = self.n;
+        let (d, y) = (&self.d, &self.y);
+        for k in 0..n {
+            let w = Vec5::from_column_slice(&d[5 * k..5 * k + 5]);
+            let yk = v4(y, 4 + 4 * k);
+            let hw = qp.hess[k] * w + qp.jac[k].transpose() * yk;
+            let yprev = if k == 0 { v4(y, 0) } else { -v4(y, 4 * k) };
+            for i in 0..5 {
+                let xi = if i < 4 { yprev[i] } else { 0.0 };
+                self.rd[5 * k + i] = hw[i] + xi + qp.grad[5 * k + i];
+            }
+            let gw = qp.jac[k] * w;
+            for i in 0..4 {
+                self.re[4 + 4 * k + i] = gw[i] - d[5 * (k + 1) + i] - qp.rhs[4 + 4 * k + i];
+            }
+        }
+        let xn = v4(d, 5 * n);
+        let hx = qp.hess_terminal * xn;
+        for i in 0..4 {
+            self.rd[5 * n + i] = hx[i] + qp.grad[5 * n + i] - y[4 * n + i] + y[4 * n + 4 + i];
+            self.re[i] = d[i] - qp.rhs[i];
+            self.re[4 + 4 * n + i] = d[5 * n + i] - qp.rhs[4 + 4 * n + i];
+        }
+        for i in 0..d.len() {
+            self.rd[i] += self.zu[i] - self.zl[i];
+            self.ru[i] = d[i] + self.su[i] - qp.upper[i];
+            self.rl[i] = d[i] - self.sl[i] - qp.lower[i];
+        }
+        if let Some(mu) = qp.penalty {
+            for i in 0..self.y.len() {
+                self.re[i] += -self.p[i] + self.nn[i];
+                self.rp[i] = mu - y[i] - self.zp[i];
+                self.rn[i] = mu + y[i] - self.zn[i];
+            }
+        }
+    }
+
+    /// The Riccati factorization of the Newton matrix at the current iterate (Φ and D from
+    /// the slacks and duals). False on a non-positive pivot or a singular 4×4 system.
+    fn factor(&mut self, qp: &OcpQp) -> bool {
+        let n = self.n;
+        let elastic = qp.penalty.is_some();
+        for i in 0..self.phi.len() {
+            self.phi[i] = self.zu[i] / self.su[i] + self.zl[i] / self.sl[i];
+        }
+        if elastic {
+            for i in 0..self.dd.len() {
+                self.dd[i] = self.p[i] / self.zp[i] + self.nn[i] / self.zn[i];
+            }
+        } else {
+            self.dd.fill(0.0);
+        }
+        let f = &mut self.f;
+        let eye = Matrix4::<f64>::identity();
+        let mut pm = qp.hess_terminal + Matrix4::from_diagonal(&v4(&self.phi, 5 * n));
+        let mut mm = eye;
+        f.pmat[n] = pm;
+        for k in (0..n).rev() {
+            let gk = &qp.jac[k];
+            if elastic {
+                let dk = Matrix4::from_diagonal(&v4(&self.dd, 4 + 4 * k));
+                let Some(minv) = (eye + pm * dk).try_inverse() else {
+                    return false;
+                };
+                let pt = minv * pm;
+                f.minv[k] = minv;
+                f.ptil[k] = (pt + pt.transpose()) * 0.5;
+                f.mtil[k] = minv * mm;
+            } else {
+                f.minv[k] = eye;
+                f.ptil[k] = pm;
+                f.mtil[k] = mm;
+            }
+            let mut hh = qp.hess[k] + gk.transpose() * f.ptil[k] * gk;
+            for i in 0..5 {
+                hh[(i, i)] += self.phi[5 * k + i];
+            }
+            let huu = hh[(4, 4)];
+            if !(huu.is_finite() && huu > 0.0) {
+                return false;
+            }
+            let mh = -(gk.transpose() * f.mtil[k]);
+            let hxu = hh.fixed_view::<4, 1>(0, 4).into_owned();
+            let kt = mh.fixed_view::<1, 4>(4, 0) / huu;
+            let pk = hh.fixed_view::<4, 4>(0, 0) - hxu * hxu.transpose() / huu;
+            pm = (pk + pk.transpose()) * 0.5;
+            mm = hxu * kt - mh.fixed_view::<4, 4>(0, 0);
+            f.hhat[k] = hh;
+            f.mhat[k] = mh;
+            f.pmat[k] = pm;
+        }
+        f.m0 = mm;
+        let di = Matrix4::from_diagonal(&v4(&self.dd, 0));
+        let Some(x0inv) = (eye + di * f.pmat[0]).try_inverse() else {
+            return false;
+        };
+        f.x0inv = x0inv;
+        // Forward sensitivities of the state to Δy_T.
+        let mut fx = -(x0inv * di * f.m0);
+        for k in 0..n {
+            let hh = &f.hhat[k];
+            let fu = (f.mhat[k].fixed_view::<1, 4>(4, 0) - hh.fixed_view::<1, 4>(4, 0) * fx) / hh[(4, 4)];
+            let mut fw = Mat54::zeros();
+            fw.fixed_view_mut::<4, 4>(0, 0).copy_from(&fx);
+            fw.fixed_view_mut::<1, 4>(4, 0).copy_from(&fu);
+            let gf = qp.jac[k] * fw;
+            if elastic {
+                let fy = f.ptil[k] * gf + f.mtil[k];
+                let dk = Matrix4::from_diagonal(&v4(&self.dd, 4 + 4 * k));
+                fx = gf - dk * fy;
+            } else {
+                fx = gf;
+            }
+        }
+        let dt = Matrix4::from_diagonal(&v4(&self.dd, 4 + 4 * n));
+        let Some(tinv) = (fx - dt).try_inverse() else {
+            return false;
+        };
+        f.tinv = tinv;
+        f.tinv.iter().all(|v| v.is_finite())
+    }
+
+    /// Solve the Newton system for right-hand sides built with the centering target
+    /// `target` (σ τ) and, when `corrector`, the second-order term of the affine direction;
+    /// the result is in `self.dx`. False when it is not finite.
+    fn direction(&mut self, qp: &OcpQp, target: f64, corrector: bool) -> bool {
+        let nv = self.d.len();
+        let elastic = qp.penalty.is_some();
+        let aff = &self.aff;
+        // Box: r_c = s z − target (+ Δs_aff Δz_aff).
+        for i in 0..nv {
+            let (mut rcu, mut rcl) = (self.su[i] * self.zu[i] - target, self.sl[i] * self.zl[i] - target);
+            if corrector {
+                rcu += aff.su[i] * aff.zu[i];
+                rcl += aff.sl[i] * aff.zl[i];
+            }
+            self.g[i] = -self.rd[i] + (rcu - self.zu[i] * self.ru[i]) / self.su[i]
+                + (-rcl - self.zl[i] * self.rl[i]) / self.sl[i];
+            self.dx.su[i] = rcu; // stash the complementarity residuals
+            self.dx.sl[i] = rcl;
+        }
+        for i in 0..self.y.len() {
+            self.rho[i] = -self.re[i];
+            if elastic {
+                let (mut rcp, mut rcn) = (self.p[i] * self.zp[i] - target, self.nn[i] * self.zn[i] - target);
+                if corrector {
+                    rcp += aff.p[i] * aff.zp[i];
+                    rcn += aff.nn[i] * aff.zn[i];
+                }
+                self.rho[i] += (-rcp - self.p[i] * self.rp[i]) / self.zp[i] - (-rcn - self.nn[i] * self.rn[i]) / self.zn[i];
+                self.dx.p[i] = rcp;
+                self.dx.nn[i] = rcn;
+            }
+        }
+        self.riccati_solve(qp);
+        let dir = &mut self.dx;
+        for i in 0..nv {
+            let (rcu, rcl) = (dir.su[i], dir.sl[i]);
+            dir.su[i] = -self.ru[i] - dir.d[i];
+            dir.zu[i] = (-rcu - self.zu[i] * dir.su[i]) / self.su[i];
+            // r_l = d − s_l − l: Δs_l = Δd + r_l.
+            dir.sl[i] = dir.d[i] + self.rl[i];
+            dir.zl[i] = (-rcl - self.zl[i] * dir.sl[i]) / self.sl[i];
+        }
+        if elastic {
+            for i in 0..self.y.len() {
+                let (rcp, rcn) = (dir.p[i], dir.nn[i]);
+                dir.zp[i] = self.rp[i] - dir.y[i];
+                dir.p[i] = (-rcp - self.p[i] * dir.zp[i]) / self.zp[i];
+                dir.zn[i] = self.rn[i] + dir.y[i];
+                dir.nn[i] = (-rcn - self.nn[i] * dir.zn[i]) / self.zn[i];
+            }
+        }
+        dir.d.iter().chain(dir.y.iter()).all(|v| v.is_finite())
+    }
+
+    /// [H+Φ, Cᵀ; C, −D] [Δd; Δy] = [g; ρ] by the factorization (backward s̃, ĝ; two forward
+    /// passes around the 4×4 terminal solve) into `dx.d`, `dx.y`.
+    fn riccati_solve(&mut self, qp: &OcpQp) {
+        let (f, dd) = (&mut self.f, &self.dd);
+        Self::substitute(f, qp, dd, &self.g, &self.rho, &mut self.dx.d, &mut self.dx.y);
+        // Iterative refinement on the unfactored system: the Riccati quantities lose accuracy
+        // when Φ and D spread over many decades near the end of the iteration.
+        let scale = 1.0 + inf_norm(&self.g).max(inf_norm(&self.rho));
+        let mut res = Self::kkt_residual(qp, &self.phi, dd, &self.g, &self.rho, &self.dx, &mut self.rg, &mut self.rr);
+        for _ in 0..REFINE_STEPS {
+            if res <= 1e-14 * scale {
+                break;
+            }
+            Self::substitute(f, qp, dd, &self.rg, &self.rr, &mut self.cd, &mut self.cy);
+            for (a, b) in self.dx.d.iter_mut().zip(&self.cd) {
+                *a += b;
+            }
+            for (a, b) in self.dx.y.iter_mut().zip(&self.cy) {
+                *a += b;
+            }
+            let prev = res;
+            res = Self::kkt_residual(qp, &self.phi, dd, &self.g, &self.rho, &self.dx, &mut self.rg, &mut self.rr);
+            if res > 0.5 * prev {
+                break;
+            }
+        }
+    }
+
+    /// r_g = g − (H + Φ)Δd − CᵀΔy and r_ρ = ρ − CΔd + DΔy into `rg`, `rr`; returns their ∞-norm.
+    #[allow(clippy::too_many_arguments)]
+    fn kkt_residual(
+        qp: &OcpQp,
+        phi: &[f64],
+        dd: &[f64],
+        g: &[f64],
+        rho: &[f64],
+        dir: &Dir,
+        rg: &mut [f64],
+        rr: &mut [f64],
+    ) -> f64 {
+        let n = qp.intervals;
+        let (d, y) = (&dir.d, &dir.y);
+        for k in 0..n {
+            let w = Vec5::from_column_slice(&d[5 * k..5 * k + 5]);
+            let yk = v4(y, 4 + 4 * k);
+            let hw = qp.hess[k] * w + qp.jac[k].transpose() * yk;
+            let yprev = if k == 0 { v4(y, 0) } else { -v4(y, 4 * k) };
+            for i in 0..5 {
+                let xi = if i < 4 { yprev[i] } else { 0.0 };
+                rg[5 * k + i] = g[5 * k + i] - hw[i] - xi - phi[5 * k + i] * d[5 * k + i];
+            }
+            let gw = qp.jac[k] * w;
+            for i in 0..4 {
+                let r = 4 + 4 * k + i;
+                rr[r] = rho[r] - (gw[i] - d[5 * (k + 1) + i] - dd[r] * y[r]);
+            }
+        }
+        let xn = v4(d, 5 * n);
+        let hx = qp.hess_terminal * xn;
+        for i in 0..4 {
+            let c = 5 * n + i;
+            rg[c] = g[c] - hx[i] - phi[c] * d[c] + y[4 * n + i] - y[4 * n + 4 + i];
+            rr[i] = rho[i] - (d[i] - dd[i] * y[i]);
+            let t = 4 + 4 * n + i;
+            rr[t] = rho[t] - (d[c] - dd[t] * y[t]);
+        }
+        inf_norm(rg).max(inf_norm(rr))
+    }
+
+    /// The substitution passes of one right-hand side (g, ρ) through the factorization.
+    fn substitute(f: &mut Factor, qp: &OcpQp, dd: &[f64], g: &[f64], rho: &[f64], dvec: &mut [f64], yvec: &mut [f64]) {
+        let n = qp.intervals;
+        let mut s = v4(g, 5 * n);
+        for k in (0..n).rev() {
+            let gk = &qp.jac[k];
+            let st = f.minv[k] * (s + f.pmat[k + 1] * v4(rho, 4 + 4 * k));
+            let gh = Vec5::from_column_slice(&g[5 * k..5 * k + 5]) + gk.transpose() * st;
+            let hh = &f.hhat[k];
+            let hxu = hh.fixed_view::<4, 1>(0, 4);
+            s = gh.fixed_rows::<4>(0) - hxu * (gh[4] / hh[(4, 4)]);
+            f.stil[k] = st;
+            f.ghat[k] = gh;
+        }
+        let s0 = s;
+        let di = Matrix4::from_diagonal(&v4(dd, 0));
+        let x0_base = v4(rho, 0) + di * s0;
+        let forward = |yt: &Vector4<f64>, d: &mut [f64], y: &mut [f64], write: bool| -> Vector4<f64> {
+            let mut x = f.x0inv * (x0_base - di * (f.m0 * yt));
+            for k in 0..n {
+                let hh = &f.hhat[k];
+                let mh = &f.mhat[k];
+                let gh = &f.ghat[k];
+                let mut num = gh[4];
+                for j in 0..4 {
+                    num += mh[(4, j)] * yt[j] - hh[(4, j)] * x[j];
+                }
+                let u = num / hh[(4, 4)];
+                let w = Vec5::new(x[0], x[1], x[2], x[3], u);
+                let gw = qp.jac[k] * w;
+                let yk = f.ptil[k] * gw - f.stil[k] + f.mtil[k] * yt;
+                if write {
+                    d[5 * k..5 * k + 5].copy_from_slice(w.as_slice());
+                    y[4 + 4 * k..8 + 4 * k].copy_from_slice(yk.as_slice());
+                }
+                let dk = v4(dd, 4 + 4 * k);
+                x = gw - v4(rho, 4 + 4 * k) - dk.component_mul(&yk);
+            }
+            x
+        };
+        let a_n = forward(&Vector4::zeros(), dvec, yvec, false);
+        let yt = f.tinv * (v4(rho, 4 + 4 * n) - a_n);
+        let xn = forward(&yt, dvec, yvec, true);
+        dvec[5 * n..5 * n + 4].copy_from_slice(xn.as_slice());
+        yvec[4 + 4 * n..8 + 4 * n].copy_from_slice(yt.as_slice());
+        let x0 = v4(dvec, 0);
+        let yi = -(f.pmat[0] * x0 - s0 + f.m0 * yt);
+        yvec[..4].copy_from_slice(yi.as_slice());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, DVector};
+
+    fn dense(c: &clarabel::algebra::CscMatrix<f64>) -> DMatrix<f64> {
+        let mut d = DMatrix::zeros(c.m, c.n);
+        for j in 0..c.n {
+            for idx in c.colptr[j]..c.colptr[j + 1] {
+                d[(c.rowval[idx], j)] += c.nzval[idx];
+            }
+        }
+        d
+    }
+
+    fn lcg(seed: &mut u64) -> f64 {
+        *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((*seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+
+    /// The Riccati solve of the Newton system equals a dense LU solve of the same KKT matrix.
+    #[test]
+    fn riccati_solve_matches_dense_kkt() {
+        let mut seed = 7u64;
+        for (n, elastic) in [(6, false), (3, true), (10, true), (10, false)] {
+            let mut qp = OcpQp::zeros(n);
+            for k in 0..n {
+                let l = Mat5::from_fn(|_, _| lcg(&mut seed));
+                qp.hess[k] = l * l.transpose();
+                qp.jac[k] = IntervalJacobian::from_fn(|i, j| if i == j { 1.0 } else { 0.0 } + 0.2 * lcg(&mut seed));
+            }
+            if elastic {
+                qp.penalty = Some(3.0);
+            }
+            let (nv, m) = (5 * n + 4, 4 * n + 8);
+            let mut s = RiccatiQp::new(n);
+            for i in 0..nv {
+                s.su[i] = 1.0;
+                s.zu[i] = 0.1 + lcg(&mut seed).abs();
+                s.sl[i] = 1.0;
+                s.zl[i] = 0.0;
+                s.g[i] = lcg(&mut seed);
+            }
+            for i in 0..m {
+                s.p[i] = if elastic { 0.1 + lcg(&mut seed).abs() } else { 0.0 };
+                s.zp[i] = 1.0;
+                s.nn[i] = 0.0;
+                s.zn[i] = 1.0;
+                s.rho[i] = lcg(&mut seed);
+            }
+            assert!(s.factor(&qp));
+            s.riccati_solve(&qp);
+            let f = qp.to_clarabel();
+            let a = dense(&f.a);
+            let mut kkt = DMatrix::<f64>::zeros(nv + m, nv + m);
+            let pd = dense(&f.p);
+            for i in 0..nv {
+                for j in 0..nv {
+                    kkt[(i, j)] = if i <= j { pd[(i, j)] } else { pd[(j, i)] };
+                }
+                kkt[(i, i)] += s.phi[i];
+            }
+            for r in 0..m {
+                for c in 0..nv {
+                    kkt[(nv + r, c)] = a[(r, c)];
+                    kkt[(c, nv + r)] = a[(r, c)];
+                }
+                kkt[(nv + r, nv + r)] = -s.dd[r];
+            }
+            let rhs = DVector::from_iterator(nv + m, s.g.iter().chain(s.rho.iter()).copied());
+            let sol = kkt.lu().solve(&rhs).expect("nonsingular");
+            let err_d = (0..nv).map(|i| (sol[i] - s.dx.d[i]).abs()).fold(0.0, f64::max);
+            let err_y = (0..m).map(|i| (sol[nv + i] - s.dx.y[i]).abs()).fold(0.0, f64::max);
+            assert!(err_d < 1e-9 && err_y < 1e-9, "N = {n}, elastic {elastic}: d {err_d:.2e}, y {err_y:.2e}");
+        }
+    }
+}
+

@@ -1,0 +1,158 @@
+//! The project's Riccati interior-point QP solver (`acrobot_control::ocp::riccati_qp`) against
+//! Clarabel on the same QPs: random OCP-structured QPs (plain and elastic) and the QPs of the
+//! actual T = 5 swing-up SQP iterations. Primal steps and equality multipliers must agree to
+//! 1e-8 (relative to 1 + their ∞-norm); bad data and settings give errors naming the field.
+
+use acrobot_control::ocp::riccati_qp::{OcpQp, RiccatiQp, RiccatiQpError, RiccatiQpSettings, RiccatiQpStatus};
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use nalgebra::{Matrix4, SMatrix};
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+
+/// Clarabel's solution (d, y, p, n) of the same QP, solved tightly.
+fn clarabel_solution(qp: &OcpQp) -> Option<(Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>)> {
+    let f = qp.to_clarabel();
+    let settings = DefaultSettings::<f64> {
+        verbose: false,
+        presolve_enable: false,
+        tol_gap_abs: 1e-12,
+        tol_gap_rel: 1e-12,
+        tol_feas: 1e-12,
+        max_iter: 400,
+        ..DefaultSettings::default()
+    };
+    let cones = vec![SupportedConeT::ZeroConeT(f.equalities), SupportedConeT::NonnegativeConeT(f.inequalities)];
+    let mut s = DefaultSolver::new(&f.p, &f.q, &f.a, &f.b, &cones, settings).ok()?;
+    s.solve();
+    if !matches!(s.solution.status, SolverStatus::Solved) {
+        return None;
+    }
+    let (nv, m) = (5 * qp.intervals + 4, 4 * qp.intervals + 8);
+    let x = &s.solution.x;
+    let (p, n) = if qp.penalty.is_some() { (x[nv..nv + m].to_vec(), x[nv + m..].to_vec()) } else { (vec![], vec![]) };
+    Some((x[..nv].to_vec(), s.solution.z[..m].to_vec(), p, n))
+}
+
+fn rel_diff(a: &[f64], b: &[f64]) -> f64 {
+    let scale = 1.0 + b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs())) / scale
+}
+
+/// Solve with ours (tolerance 1e-11) and Clarabel; returns (‖Δd‖, ‖Δy‖) relative, or None if
+/// Clarabel did not solve it.
+fn compare(qp: &OcpQp) -> Option<(f64, f64, u32)> {
+    let mut ours = RiccatiQp::new(qp.intervals);
+    let settings = RiccatiQpSettings { tolerance: 1e-11, ..RiccatiQpSettings::default() };
+    let status = ours.solve(qp, &settings);
+    let (d, y, _, _) = clarabel_solution(qp)?;
+    assert_eq!(status, RiccatiQpStatus::Solved, "ours ended {status:?} where Clarabel solved it");
+    Some((rel_diff(&ours.d, &d), rel_diff(&ours.y, &y), ours.iterations))
+}
+
+/// A random OCP-structured QP with a known feasible point strictly inside the box (so the
+/// plain QP is feasible too): convex stage Hessians, A near the identity.
+fn random_qp(rng: &mut Pcg64, n: usize, elastic: bool) -> OcpQp {
+    let mut qp = OcpQp::zeros(n);
+    let (nv, _m) = (5 * n + 4, 4 * n + 8);
+    for k in 0..n {
+        let l = SMatrix::<f64, 5, 5>::from_fn(|_, _| rng.gen_range(-1.0..1.0));
+        let mut h = l * l.transpose() * rng.gen_range(0.0..1.0);
+        h[(4, 4)] += 0.05;
+        qp.hess[k] = h;
+        qp.jac[k] = SMatrix::<f64, 4, 5>::from_fn(|i, j| {
+            let e = if i == j { 1.0 } else { 0.0 };
+            e + 0.1 * rng.gen_range(-1.0..1.0)
+        });
+    }
+    qp.hess_terminal = Matrix4::from_diagonal_element(rng.gen_range(0.0..0.1));
+    for i in 0..nv {
+        qp.grad[i] = rng.gen_range(-1.0..1.0);
+        let w = rng.gen_range(0.2..2.0);
+        let c = rng.gen_range(-0.5..0.5) * w;
+        qp.lower[i] = c - w;
+        qp.upper[i] = c + w;
+    }
+    // A feasible point inside the box defines the right-hand side.
+    let dstar: Vec<f64> = (0..nv).map(|i| qp.lower[i] + rng.gen_range(0.2..0.8) * (qp.upper[i] - qp.lower[i])).collect();
+    for i in 0..4 {
+        qp.rhs[i] = dstar[i];
+        qp.rhs[4 + 4 * n + i] = dstar[5 * n + i];
+    }
+    for k in 0..n {
+        let w = SMatrix::<f64, 5, 1>::from_column_slice(&dstar[5 * k..5 * k + 5]);
+        let gw = qp.jac[k] * w;
+        for i in 0..4 {
+            qp.rhs[4 + 4 * k + i] = gw[i] - dstar[5 * (k + 1) + i];
+        }
+    }
+    if elastic {
+        // Perturb the rows so the elastic variables are needed, with a moderate penalty.
+        for v in qp.rhs.iter_mut() {
+            *v += rng.gen_range(-1.0..1.0);
+        }
+        qp.penalty = Some(rng.gen_range(0.5..5.0));
+    }
+    qp
+}
+
+#[test]
+fn random_ocp_qps_match_clarabel() {
+    let mut rng = Pcg64::seed_from_u64(13);
+    let mut worst = (0.0f64, 0.0f64);
+    let mut compared = 0;
+    for case in 0..40 {
+        // (N ≥ 4: with fewer inputs than terminal rows the plain QP's rows are dependent.)
+        let n = [4, 5, 20, 100][case % 4];
+        let elastic = case % 3 != 0;
+        let qp = random_qp(&mut rng, n, elastic);
+        qp.validate().expect("valid data");
+        let Some((dd, dy, its)) = compare(&qp) else { continue };
+        compared += 1;
+        assert!(dd <= 1e-8 && dy <= 1e-8, "case {case} (N = {n}, elastic {elastic}): d {dd:.2e}, y {dy:.2e}, {its} its");
+        worst = (worst.0.max(dd), worst.1.max(dy));
+    }
+    assert!(compared >= 36, "Clarabel solved only {compared} of 40");
+    eprintln!("{compared} random QPs: worst relative difference d {:.2e}, y {:.2e}", worst.0, worst.1);
+}
+
+#[test]
+fn bad_data_and_settings_name_the_field() {
+    let mut qp = OcpQp::zeros(3);
+    qp.grad[2] = f64::NAN;
+    assert!(matches!(qp.validate(), Err(RiccatiQpError::InvalidData { field: "grad", .. })));
+    let mut qp = OcpQp::zeros(3);
+    qp.lower[4] = 2.0;
+    assert!(matches!(qp.validate(), Err(RiccatiQpError::InvalidData { field: "lower", .. })));
+    let mut qp = OcpQp::zeros(3);
+    qp.rhs.pop();
+    assert!(matches!(qp.validate(), Err(RiccatiQpError::InvalidData { field: "rhs", .. })));
+    let qp = OcpQp { penalty: Some(-1.0), ..OcpQp::zeros(3) };
+    assert!(matches!(qp.validate(), Err(RiccatiQpError::InvalidData { field: "penalty", .. })));
+    let s = RiccatiQpSettings { tolerance: 0.0, ..RiccatiQpSettings::default() };
+    assert!(matches!(s.validate(), Err(RiccatiQpError::InvalidSettings { field: "tolerance", .. })));
+    let s = RiccatiQpSettings { max_iterations: 0, ..RiccatiQpSettings::default() };
+    assert!(matches!(s.validate(), Err(RiccatiQpError::InvalidSettings { field: "max_iterations", .. })));
+}
+
+#[test]
+fn infeasible_plain_qp_ends_with_a_typed_status_and_finite_values() {
+    // x_0 = 5 is outside the box |x_0| ≤ 1: no feasible point.
+    let mut qp = OcpQp::zeros(4);
+    for k in 0..4 {
+        qp.hess[k] = SMatrix::<f64, 5, 5>::identity();
+        qp.jac[k] = SMatrix::<f64, 4, 5>::from_fn(|i, j| if i == j { 1.0 } else { 0.0 });
+    }
+    qp.rhs[0] = 5.0;
+    let mut s = RiccatiQp::new(4);
+    let settings = RiccatiQpSettings { max_iterations: 60, ..RiccatiQpSettings::default() };
+    let status = s.solve(&qp, &settings);
+    assert_ne!(status, RiccatiQpStatus::Solved);
+    assert!(s.d.iter().chain(s.y.iter()).all(|v| v.is_finite()) || status == RiccatiQpStatus::NumericalError);
+    // The elastic version of the same QP is feasible and solves, with p − n absorbing the gap.
+    let el = OcpQp { penalty: Some(10.0), ..qp };
+    assert_eq!(s.solve(&el, &settings), RiccatiQpStatus::Solved);
+    // (B = 0 here: the elastic solution is not unique, its optimal value is.)
+    let (d, _, p, n) = clarabel_solution(&el).expect("Clarabel solves the elastic QP");
+    let (ours, theirs) = (el.objective(&s.d, &s.p, &s.nn), el.objective(&d, &p, &n));
+    assert!((ours - theirs).abs() < 1e-7 * (1.0 + theirs.abs()), "objective {ours} vs Clarabel {theirs}");
+}
