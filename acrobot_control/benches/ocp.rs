@@ -1,13 +1,16 @@
 //! Issue 3 speed: T = 5 s, N = 100 swing-up from the default (linear-interpolation) guess,
 //! timed by criterion, with CasADi + IPOPT (peers/ocp_casadi.py) and python-control
 //! `solve_ocp` (peers/ocp_pycontrol.py) timed in the same run; the ratios are printed on
-//! stderr and written to target/criterion/ocp_peers.json.
+//! stderr and written to target/criterion/ocp_peers.json. The default QP solver choice is
+//! `QpSolver::RiccatiPlain` (Riccati interior point for the plain QPs, Clarabel for the elastic
+//! ones); the same solve with the Riccati solver on every QP and with Clarabel on every QP is
+//! timed in the same run too, and the machine's load average is recorded with the numbers.
 
 use std::path::PathBuf;
 use std::process::Command;
 use std::time::Instant;
 
-use acrobot_control::ocp::{solve, InitialGuess, OcpStatus, SqpSettings, SwingUpProblem};
+use acrobot_control::ocp::{solve, InitialGuess, OcpStatus, QpSolver, SqpSettings, SwingUpProblem};
 use criterion::{criterion_group, criterion_main, Criterion};
 
 fn root() -> PathBuf {
@@ -39,25 +42,40 @@ fn bench(c: &mut Criterion) {
     group.finish();
 
     // Our median over a few solves, measured the same way as the peers (wall clock per solve).
-    let mut ours: Vec<f64> = (0..5)
-        .map(|_| {
-            let t0 = Instant::now();
-            let _ = solve(&problem, &settings, &InitialGuess::LinearInterpolation).expect("valid");
-            t0.elapsed().as_secs_f64()
-        })
-        .collect();
-    ours.sort_by(f64::total_cmp);
-    let ours_med = ours[ours.len() / 2];
+    let median = |settings: &SqpSettings, runs: usize| -> f64 {
+        let mut t: Vec<f64> = (0..runs)
+            .map(|_| {
+                let t0 = Instant::now();
+                let _ = solve(&problem, settings, &InitialGuess::LinearInterpolation).expect("valid");
+                t0.elapsed().as_secs_f64()
+            })
+            .collect();
+        t.sort_by(f64::total_cmp);
+        t[t.len() / 2]
+    };
+    let ours_med = median(&settings, 21);
+    let clarabel_settings = SqpSettings { qp_solver: QpSolver::Clarabel, ..settings.clone() };
+    let clarabel_med = median(&clarabel_settings, 5);
+    let all_riccati = SqpSettings { qp_solver: QpSolver::Riccati, ..settings.clone() };
+    let all_riccati_med = median(&all_riccati, 21);
+    let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     let full = solve(&problem, &SqpSettings::default(), &InitialGuess::LinearInterpolation).expect("valid");
     let casadi = peer("ocp_casadi.py", &["--horizon", "5", "--intervals", "100", "--repeat", "3"]);
     let pyc = peer("ocp_pycontrol.py", &["--horizon", "5"]);
     let get = |v: &Option<serde_json::Value>, k: &str| v.as_ref().and_then(|v| v[k].as_f64()).unwrap_or(f64::NAN);
     let report = serde_json::json!({
-        "ours": {"median_s": ours_med, "cost": full.cost, "terminal_error": full.terminal_error(), "iterations": full.iterations},
+        "ours": {"median_s": ours_med, "cost": full.cost, "terminal_error": full.terminal_error(), "iterations": full.iterations,
+                 "qp_iterations": full.qp_iterations, "qp_solver": settings.qp_solver},
+        "ours_clarabel_qp": {"median_s": clarabel_med},
+        "ours_riccati_all_qps": {"median_s": all_riccati_med,
+                                 "speedup_vs_casadi": get(&casadi, "solve_time_s") / all_riccati_med},
+        "load_average": load.trim(),
         "casadi_ipopt": {"median_s": get(&casadi, "solve_time_s"), "cost": get(&casadi, "cost"), "terminal_error": get(&casadi, "terminal_error")},
         "python_control": {"time_s": get(&pyc, "solve_time_s"), "cost": get(&pyc, "cost"), "terminal_error": get(&pyc, "terminal_error"), "success": pyc.as_ref().map(|v| v["success"].clone())},
         "speedup_vs_casadi": get(&casadi, "solve_time_s") / ours_med,
         "speedup_vs_python_control": get(&pyc, "solve_time_s") / ours_med,
+        "speedup_riccati_vs_clarabel_qp": clarabel_med / ours_med,
+        "goals": {"median_le_10ms": ours_med <= 0.010, "speedup_vs_casadi_ge_50": get(&casadi, "solve_time_s") / ours_med >= 50.0},
     });
     eprintln!("{}", serde_json::to_string_pretty(&report).expect("json"));
     let dir = root().join("target/criterion");

@@ -3,14 +3,15 @@
 //! from the same start: every allocation outside the loop (setup, Clarabel construction on
 //! iteration 1, result assembly) is common to both, so the difference is what iterations 4..8
 //! allocate. Clarabel's own `solve()` on a reused solver is measured separately (its timer
-//! bookkeeping allocates a little); the SQP loop may allocate no more than that. The
+//! bookkeeping allocates a little); the SQP loop may allocate no more than that (the Clarabel
+//! tests select `QpSolver::Clarabel`; with the default Riccati QP solver nothing may allocate). The
 //! coarse-grid stage is switched off here: with it, each of the two stages is such a loop,
 //! with its own setup between them.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use acrobot_control::ocp::{self, InitialGuess, OcpStatus, SqpSettings, SwingUpProblem};
+use acrobot_control::ocp::{self, InitialGuess, OcpStatus, QpSolver, SqpSettings, SwingUpProblem};
 
 struct Counting;
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
@@ -34,10 +35,11 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static A: Counting = Counting;
 
-fn allocations(max_iterations: usize) -> (usize, usize) {
+fn allocations(max_iterations: usize, qp_solver: QpSolver) -> (usize, usize) {
     let problem = SwingUpProblem::default();
     // One SQP run (no coarse-grid stage: each stage is its own loop with its own first iteration).
-    let settings = SqpSettings { max_iterations, validate: false, coarse_intervals: 0, ..SqpSettings::default() };
+    let settings =
+        SqpSettings { max_iterations, validate: false, coarse_intervals: 0, qp_solver, ..SqpSettings::default() };
     let before = ALLOCS.load(Ordering::Relaxed);
     let sol = ocp::solve(&problem, &settings, &InitialGuess::LinearInterpolation).expect("valid");
     let after = ALLOCS.load(Ordering::Relaxed);
@@ -74,8 +76,8 @@ fn clarabel_resolve_allocations() -> usize {
 fn sqp_iterations_do_not_allocate_beyond_clarabel() {
     let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let per_qp = clarabel_resolve_allocations();
-    let (a3, _) = allocations(3);
-    let (a8, _) = allocations(8);
+    let (a3, _) = allocations(3, QpSolver::Clarabel);
+    let (a8, _) = allocations(8, QpSolver::Clarabel);
     let extra = a8 as i64 - a3 as i64;
     eprintln!("allocations: 3 iterations {a3}, 8 iterations {a8}; Clarabel re-solve alone {per_qp}");
     assert!(
@@ -94,8 +96,13 @@ fn plain_qp_iterations_do_not_allocate_beyond_clarabel() {
     let per_qp = clarabel_resolve_allocations();
     let plain = |it: usize| -> (usize, u64) {
         let problem = SwingUpProblem::default();
-        let settings =
-            SqpSettings { max_iterations: it, validate: false, coarse_intervals: 0, ..SqpSettings::default() };
+        let settings = SqpSettings {
+            max_iterations: it,
+            validate: false,
+            coarse_intervals: 0,
+            qp_solver: QpSolver::Clarabel,
+            ..SqpSettings::default()
+        };
         let before = ALLOCS.load(Ordering::Relaxed);
         let sol = ocp::solve(&problem, &settings, &InitialGuess::LinearInterpolation).expect("valid");
         let after = ALLOCS.load(Ordering::Relaxed);
@@ -114,4 +121,20 @@ fn plain_qp_iterations_do_not_allocate_beyond_clarabel() {
         "iterations 19..24 allocated {extra} times, Clarabel accounts for {}",
         18 * per_qp
     );
+}
+
+/// With the Riccati QP solver on every QP nothing allocates inside the loop at all, over the
+/// early elastic iterations and the later plain ones (no Clarabel fallback happens here). With
+/// the default (`RiccatiPlain`) the elastic QPs go to Clarabel, which the Clarabel tests above
+/// bound.
+#[test]
+fn riccati_sqp_iterations_do_not_allocate() {
+    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let (a3, _) = allocations(3, QpSolver::Riccati);
+    let (a8, _) = allocations(8, QpSolver::Riccati);
+    let (a18, _) = allocations(18, QpSolver::Riccati);
+    let (a24, _) = allocations(24, QpSolver::Riccati);
+    eprintln!("Riccati allocations: 3 iterations {a3}, 8 {a8}, 18 {a18}, 24 {a24}");
+    assert_eq!(a8, a3, "iterations 4..8 allocated {} times", a8 as i64 - a3 as i64);
+    assert_eq!(a24, a18, "iterations 19..24 allocated {} times", a24 as i64 - a18 as i64);
 }

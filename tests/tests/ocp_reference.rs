@@ -3,7 +3,7 @@
 
 use std::time::{Duration, Instant};
 
-use acrobot_control::ocp::{self, InitialGuess, OcpError, OcpStatus, SqpSettings, SwingUpProblem};
+use acrobot_control::ocp::{self, InitialGuess, OcpError, OcpStatus, QpSolver, SqpSettings, SwingUpProblem};
 use tests::peer::run_peer;
 
 fn check_against_casadi(horizon: f64) {
@@ -137,4 +137,64 @@ fn coarse_grid_refinement_matches_the_direct_solve_and_falls_back() {
     assert_eq!(b.status, OcpStatus::Solved, "{}", b.message);
     assert!(b.message.contains("on the fine grid directly"), "{}", b.message);
     assert!(b.trajectory.solver["stats"]["coarse"].is_string(), "{}", b.trajectory.solver["stats"]);
+}
+
+/// Issue 13: the full T = 5 solve with each QP solver choice (Riccati for the plain QPs, the
+/// default; Riccati for all QPs; Clarabel) reaches IPOPT's cost to 1e-6 relative, the two agree with each
+/// other and with the shipped `trajectories/swingup_T5_N100.json` to 1e-6, and neither needed
+/// the Clarabel fallback of the Riccati path.
+#[test]
+fn t5_cost_with_either_qp_solver_matches_casadi_and_the_shipped_file() {
+    let problem = SwingUpProblem::default();
+    let peer = run_peer("ocp_casadi.py", &["--horizon".into(), "5".into(), "--intervals".into(), "100".into()], None);
+    assert!(peer["success"].as_bool().unwrap_or(false), "IPOPT: {}", peer["status"]);
+    let casadi = peer["cost"].as_f64().expect("peer cost");
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("root").to_path_buf();
+    let shipped =
+        acrobot_control::trajectory::ReferenceTrajectory::load(&root.join("trajectories/swingup_T5_N100.json"))
+            .expect("shipped trajectory");
+    let shipped_cost = shipped.solver["stats"]["cost"].as_f64().expect("shipped cost");
+    let mut costs = Vec::new();
+    for qp_solver in [QpSolver::RiccatiPlain, QpSolver::Riccati, QpSolver::Clarabel] {
+        let settings = SqpSettings { qp_solver, ..SqpSettings::default() };
+        let sol = ocp::solve(&problem, &settings, &InitialGuess::LinearInterpolation).expect("valid");
+        assert_eq!(sol.status, OcpStatus::Solved, "{qp_solver:?}: {}", sol.message);
+        assert_eq!(sol.trajectory.solver["stats"]["qp_fallbacks"], 0, "{qp_solver:?}");
+        for (what, reference) in [("casadi", casadi), ("shipped file", shipped_cost)] {
+            let rel = (sol.cost - reference).abs() / reference;
+            assert!(rel <= 1e-6, "{qp_solver:?}: cost {} vs {what} {reference} (rel {rel:.2e})", sol.cost);
+        }
+        assert!(sol.terminal_error() <= 1e-3, "{qp_solver:?}: terminal error {}", sol.terminal_error());
+        eprintln!(
+            "{qp_solver:?}: cost {} (casadi {casadi}, shipped {shipped_cost}), {} SQP / {} QP iterations",
+            sol.cost, sol.iterations, sol.qp_iterations
+        );
+        costs.push(sol.cost);
+    }
+    for c in &costs[..2] {
+        assert!((c - costs[2]).abs() <= 1e-6 * costs[2], "riccati {c} vs clarabel {}", costs[2]);
+    }
+}
+
+/// QP solves that cannot succeed (one interior-point iteration allowed) end the SQP with a
+/// typed status and finite numbers: the Riccati path hands each failed elastic QP to Clarabel
+/// (counted), which fails too, so the run reports NumericalError instead of panicking.
+#[test]
+fn failing_qp_solves_give_a_typed_status_not_a_panic() {
+    let problem = SwingUpProblem { intervals: 40, ..SwingUpProblem::default() };
+    let settings =
+        SqpSettings { qp_max_iterations: 1, validate: false, qp_solver: QpSolver::Riccati, ..SqpSettings::default() };
+    let sol = ocp::solve(&problem, &settings, &InitialGuess::LinearInterpolation).expect("valid");
+    assert_eq!(sol.status, OcpStatus::NumericalError, "{}", sol.message);
+    assert!(sol.message.contains("QP subproblem"), "{}", sol.message);
+    assert!(
+        sol.trajectory.solver["stats"]["qp_fallbacks"].as_u64().unwrap_or(0) >= 1,
+        "{}",
+        sol.trajectory.solver["stats"]
+    );
+    assert!(sol.cost.is_finite() && sol.constraint_violation.is_finite());
+    assert!(sol.trajectory.u.iter().all(|u| u.is_finite()));
+    let bad = SqpSettings { qp_tolerance: 0.5, ..SqpSettings::default() };
+    let e = ocp::solve(&problem, &bad, &InitialGuess::LinearInterpolation).unwrap_err();
+    assert!(matches!(&e, OcpError::InvalidSettings(m) if m.contains("qp_tolerance")), "{e}");
 }

@@ -1,4 +1,6 @@
-//! Swing-up trajectory optimization (course Task 3.1): direct multiple shooting + SQP on Clarabel.
+//! Swing-up trajectory optimization (course Task 3.1): direct multiple shooting + SQP whose QP
+//! subproblems are solved by the project's Riccati interior point ([`riccati_qp`]; by default
+//! for the plain QPs) and/or by Clarabel ([`SqpSettings::qp_solver`]).
 //!
 //! The continuous problem is
 //!
@@ -20,9 +22,14 @@
 //! s.t.         c(z) + ∇c(z)ᵀ d = p − n,   p, n ≥ 0,   |u_k + d_{u,k}| ≤ u_max,   ‖d‖∞ ≤ Δ
 //! ```
 //!
-//! with Clarabel (sparse upper-triangular P in CSC, one solver object reused through
-//! `update_data`). c stacks the initial condition, the N shooting defects and the terminal
-//! condition; its Jacobian is exact (analytic RK4 sensitivities). The elastic variables p, n
+//! with the Riccati interior point of [`riccati_qp`] (the QP's stage structure — 5×5 Hessian
+//! blocks, 4×5 dynamics Jacobians, box bounds, elastic pairs as a diagonal on the equality
+//! rows — makes each interior-point iteration O(N); by default it solves the plain QPs, with
+//! [`QpSolver::Riccati`] the elastic ones too, an elastic QP it does not solve being handed to
+//! Clarabel and counted in the stats as `qp_fallbacks`) or with Clarabel (sparse
+//! upper-triangular P in CSC, one solver object reused through `update_data`); tests compare
+//! the two on the SQP's own QPs (plain ones to 1e-8). c stacks the initial condition, the N shooting
+//! defects and the terminal condition; its Jacobian is exact (analytic RK4 sensitivities). The elastic variables p, n
 //! keep every QP feasible, so the iteration minimizes the exact penalty φ(z) = J(z) + μ‖c(z)‖₁:
 //! a step is accepted when ρ = (φ_ref − φ(z + d)) / (m(0) − m(d)) ≥ 1e-4, with m the QP model
 //! and φ_ref the largest of the last few merit values (non-monotone, against the Maratos
@@ -98,8 +105,8 @@
 //! The optimizer is a library: results are [`ReferenceTrajectory`] values; no files, no CLI.
 
 mod convexify;
-pub mod riccati_qp;
 pub mod horizon;
+pub mod riccati_qp;
 pub mod sqp;
 pub mod transcription;
 pub mod validate;
@@ -243,9 +250,14 @@ pub enum HessianApprox {
 pub enum QpSolver {
     /// Clarabel (sparse LDLᵀ interior point on the assembled CSC QP, `update_data` reuse).
     Clarabel,
-    /// The project's Riccati interior point ([`riccati_qp`]): the same QPs, O(N) per
-    /// iteration; an elastic QP it does not solve is handed to Clarabel (counted as a fallback).
+    /// The project's Riccati interior point ([`riccati_qp`]) for every QP: the same QPs, O(N)
+    /// per iteration; an elastic QP it does not solve is handed to Clarabel (counted as a
+    /// fallback). Its elastic-QP solutions agree with Clarabel's only to ≈ 1e-4..1e-8 (it stalls
+    /// near tolerance 1e-8 when many elastic pairs are active; tests/tests/ocp_riccati_qp.rs).
     Riccati,
+    /// The Riccati interior point for the plain QPs and their second-order corrections (tested
+    /// against Clarabel to 1e-8 on the SQP's own QPs), Clarabel for the elastic Sℓ1QPs.
+    RiccatiPlain,
 }
 
 /// SQP settings (defaults via `Default`, checked by [`SqpSettings::validate`]).
@@ -311,7 +323,8 @@ pub struct SqpSettings {
     pub max_trust_radius: f64,
     /// Number of past merit values in the non-monotone reference (1 = monotone).
     pub nonmonotone_memory: usize,
-    /// QP subproblem solver. Default [`QpSolver::Riccati`] (measured faster; BENCHMARKS.md).
+    /// QP subproblem solver. Default [`QpSolver::RiccatiPlain`]: the fastest choice whose QP
+    /// solutions are tested against Clarabel's to 1e-8 (BENCHMARKS.md has all three timed).
     pub qp_solver: QpSolver,
     /// Interior-point iteration cap per QP (either solver).
     pub qp_max_iterations: u32,
@@ -366,7 +379,7 @@ impl Default for SqpSettings {
             initial_trust_radius: 0.25,
             max_trust_radius: 100.0,
             nonmonotone_memory: 4,
-            qp_solver: QpSolver::Riccati,
+            qp_solver: QpSolver::RiccatiPlain,
             qp_max_iterations: 200,
             qp_iterative_refinement: false,
             qp_tolerance: 1e-6,
@@ -441,7 +454,7 @@ impl SqpSettings {
                 self.max_trust_radius, self.initial_trust_radius
             ));
         }
-        if self.qp_solver == QpSolver::Riccati {
+        if self.qp_solver != QpSolver::Clarabel {
             for (name, v) in [("qp_tolerance", self.qp_tolerance), ("qp_tolerance_tight", self.qp_tolerance_tight)] {
                 if !(1e-14..=1e-2).contains(&v) {
                     return bad(format!("{name} = {v} must be in [1e-14, 1e-2] with qp_solver = riccati"));
@@ -537,8 +550,21 @@ pub(crate) fn solver_json(
     settings: &SqpSettings,
     stats: serde_json::Value,
 ) -> serde_json::Value {
+    let method = match settings.qp_solver {
+        QpSolver::Clarabel => {
+            "direct multiple shooting (RK4 substeps, zero-order hold) + trust-region Sl1QP with Clarabel QPs"
+        }
+        QpSolver::Riccati => {
+            "direct multiple shooting (RK4 substeps, zero-order hold) + trust-region Sl1QP with Riccati \
+             interior-point QPs"
+        }
+        QpSolver::RiccatiPlain => {
+            "direct multiple shooting (RK4 substeps, zero-order hold) + trust-region Sl1QP with Riccati \
+             interior-point plain QPs and Clarabel elastic QPs"
+        }
+    };
     serde_json::json!({
-        "method": "direct multiple shooting (RK4 substeps, zero-order hold) + trust-region Sl1QP with Clarabel QPs",
+        "method": method,
         "problem": {
             "horizon": problem.horizon,
             "intervals": problem.intervals,

@@ -346,6 +346,11 @@ pub struct RiccatiQp {
     rn: Vec<f64>,
     phi: Vec<f64>,
     dd: Vec<f64>,
+    /// 1/s_h, 1/s_l, 1/z_p, 1/z_n of the current iterate.
+    isu: Vec<f64>,
+    isl: Vec<f64>,
+    izp: Vec<f64>,
+    izn: Vec<f64>,
     // Newton directions (affine ones kept for the corrector)
     dx: Dir,
     aff: Dir,
@@ -440,6 +445,10 @@ impl RiccatiQp {
             rn: vec![0.0; m],
             phi: vec![0.0; nv],
             dd: vec![0.0; m],
+            isu: vec![0.0; nv],
+            isl: vec![0.0; nv],
+            izp: vec![0.0; m],
+            izn: vec![0.0; m],
             dx: Dir::new(nv, m),
             aff: Dir::new(nv, m),
             g: vec![0.0; nv],
@@ -503,9 +512,6 @@ impl RiccatiQp {
                 return RiccatiQpStatus::NumericalError;
             }
             let tol = settings.tolerance;
-            if std::env::var_os("RQP_DEBUG").is_some() {
-                eprintln!("it {} pres {pres:.2e} dres {dres:.2e} comp {comp:.2e} obj {obj:.6e}", self.iterations);
-            }
             if pres <= tol && dres <= tol && comp <= tol * (1.0 + obj.abs()) {
                 return RiccatiQpStatus::Solved;
             }
@@ -530,9 +536,6 @@ impl RiccatiQp {
                 return RiccatiQpStatus::NumericalError;
             }
             let alpha = self.step_length(&self.dx, elastic, 1.0 / settings.step_fraction) * settings.step_fraction;
-            if std::env::var_os("RQP_DEBUG").is_some() {
-                eprintln!("   a_aff {a_aff:.2e} sigma {sigma:.2e} alpha {alpha:.2e}");
-            }
             self.take_step(alpha.min(1.0), elastic);
         }
     }
@@ -658,11 +661,13 @@ impl RiccatiQp {
         let n = self.n;
         let elastic = qp.penalty.is_some();
         for i in 0..self.phi.len() {
-            self.phi[i] = self.zu[i] / self.su[i] + self.zl[i] / self.sl[i];
+            (self.isu[i], self.isl[i]) = (1.0 / self.su[i], 1.0 / self.sl[i]);
+            self.phi[i] = self.zu[i] * self.isu[i] + self.zl[i] * self.isl[i];
         }
         if elastic {
             for i in 0..self.dd.len() {
-                self.dd[i] = self.p[i] / self.zp[i] + self.nn[i] / self.zn[i];
+                (self.izp[i], self.izn[i]) = (1.0 / self.zp[i], 1.0 / self.zn[i]);
+                self.dd[i] = self.p[i] * self.izp[i] + self.nn[i] * self.izn[i];
             }
         } else {
             self.dd.fill(0.0);
@@ -751,8 +756,9 @@ impl RiccatiQp {
                 rcu += aff.su[i] * aff.zu[i];
                 rcl += aff.sl[i] * aff.zl[i];
             }
-            self.g[i] = -self.rd[i] + (rcu - self.zu[i] * self.ru[i]) / self.su[i]
-                + (-rcl - self.zl[i] * self.rl[i]) / self.sl[i];
+            self.g[i] = -self.rd[i]
+                + (rcu - self.zu[i] * self.ru[i]) * self.isu[i]
+                + (-rcl - self.zl[i] * self.rl[i]) * self.isl[i];
             self.dx.su[i] = rcu; // stash the complementarity residuals
             self.dx.sl[i] = rcl;
         }
@@ -764,28 +770,29 @@ impl RiccatiQp {
                     rcp += aff.p[i] * aff.zp[i];
                     rcn += aff.nn[i] * aff.zn[i];
                 }
-                self.rho[i] += (-rcp - self.p[i] * self.rp[i]) / self.zp[i] - (-rcn - self.nn[i] * self.rn[i]) / self.zn[i];
+                self.rho[i] +=
+                    (-rcp - self.p[i] * self.rp[i]) * self.izp[i] - (-rcn - self.nn[i] * self.rn[i]) * self.izn[i];
                 self.dx.p[i] = rcp;
                 self.dx.nn[i] = rcn;
             }
         }
-        self.riccati_solve(qp);
+        self.riccati_solve(qp, corrector);
         let dir = &mut self.dx;
         for i in 0..nv {
             let (rcu, rcl) = (dir.su[i], dir.sl[i]);
             dir.su[i] = -self.ru[i] - dir.d[i];
-            dir.zu[i] = (-rcu - self.zu[i] * dir.su[i]) / self.su[i];
+            dir.zu[i] = (-rcu - self.zu[i] * dir.su[i]) * self.isu[i];
             // r_l = d − s_l − l: Δs_l = Δd + r_l.
             dir.sl[i] = dir.d[i] + self.rl[i];
-            dir.zl[i] = (-rcl - self.zl[i] * dir.sl[i]) / self.sl[i];
+            dir.zl[i] = (-rcl - self.zl[i] * dir.sl[i]) * self.isl[i];
         }
         if elastic {
             for i in 0..self.y.len() {
                 let (rcp, rcn) = (dir.p[i], dir.nn[i]);
                 dir.zp[i] = self.rp[i] - dir.y[i];
-                dir.p[i] = (-rcp - self.p[i] * dir.zp[i]) / self.zp[i];
+                dir.p[i] = (-rcp - self.p[i] * dir.zp[i]) * self.izp[i];
                 dir.zn[i] = self.rn[i] + dir.y[i];
-                dir.nn[i] = (-rcn - self.nn[i] * dir.zn[i]) / self.zn[i];
+                dir.nn[i] = (-rcn - self.nn[i] * dir.zn[i]) * self.izn[i];
             }
         }
         dir.d.iter().chain(dir.y.iter()).all(|v| v.is_finite())
@@ -793,9 +800,12 @@ impl RiccatiQp {
 
     /// [H+Φ, Cᵀ; C, −D] [Δd; Δy] = [g; ρ] by the factorization (backward s̃, ĝ; two forward
     /// passes around the 4×4 terminal solve) into `dx.d`, `dx.y`.
-    fn riccati_solve(&mut self, qp: &OcpQp) {
+    fn riccati_solve(&mut self, qp: &OcpQp, refine: bool) {
         let (f, dd) = (&mut self.f, &self.dd);
         Self::substitute(f, qp, dd, &self.g, &self.rho, &mut self.dx.d, &mut self.dx.y);
+        if !refine {
+            return;
+        }
         // Iterative refinement on the unfactored system: the Riccati quantities lose accuracy
         // when Φ and D spread over many decades near the end of the iteration.
         let scale = 1.0 + inf_norm(&self.g).max(inf_norm(&self.rho));
@@ -863,10 +873,12 @@ impl RiccatiQp {
     /// The substitution passes of one right-hand side (g, ρ) through the factorization.
     fn substitute(f: &mut Factor, qp: &OcpQp, dd: &[f64], g: &[f64], rho: &[f64], dvec: &mut [f64], yvec: &mut [f64]) {
         let n = qp.intervals;
+        let elastic = qp.penalty.is_some();
         let mut s = v4(g, 5 * n);
         for k in (0..n).rev() {
             let gk = &qp.jac[k];
-            let st = f.minv[k] * (s + f.pmat[k + 1] * v4(rho, 4 + 4 * k));
+            let sp = s + f.pmat[k + 1] * v4(rho, 4 + 4 * k);
+            let st = if elastic { f.minv[k] * sp } else { sp };
             let gh = Vec5::from_column_slice(&g[5 * k..5 * k + 5]) + gk.transpose() * st;
             let hh = &f.hhat[k];
             let hxu = hh.fixed_view::<4, 1>(0, 4);
@@ -895,8 +907,10 @@ impl RiccatiQp {
                     d[5 * k..5 * k + 5].copy_from_slice(w.as_slice());
                     y[4 + 4 * k..8 + 4 * k].copy_from_slice(yk.as_slice());
                 }
-                let dk = v4(dd, 4 + 4 * k);
-                x = gw - v4(rho, 4 + 4 * k) - dk.component_mul(&yk);
+                x = gw - v4(rho, 4 + 4 * k);
+                if elastic {
+                    x -= v4(dd, 4 + 4 * k).component_mul(&yk);
+                }
             }
             x
         };
@@ -962,7 +976,7 @@ mod tests {
                 s.rho[i] = lcg(&mut seed);
             }
             assert!(s.factor(&qp));
-            s.riccati_solve(&qp);
+            s.riccati_solve(&qp, true);
             let f = qp.to_clarabel();
             let a = dense(&f.a);
             let mut kkt = DMatrix::<f64>::zeros(nv + m, nv + m);
@@ -988,4 +1002,3 @@ mod tests {
         }
     }
 }
-

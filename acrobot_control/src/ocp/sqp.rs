@@ -33,8 +33,8 @@ use super::riccati_qp::{OcpQp, RiccatiQp, RiccatiQpSettings, RiccatiQpStatus};
 use super::transcription::{interval_map, interval_map_jac, IntervalJacobian};
 use super::validate::resimulate_zoh;
 use super::{
-    solver_json, zoh_trajectory, HessianApprox, InitialGuess, OcpError, OcpSolution, OcpStatus, QpSolver,
-    SqpSettings, SwingUpProblem,
+    solver_json, zoh_trajectory, HessianApprox, InitialGuess, OcpError, OcpSolution, OcpStatus, QpSolver, SqpSettings,
+    SwingUpProblem,
 };
 use crate::trajectory::Hold;
 
@@ -364,6 +364,7 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
             "status": coarse.status.as_str(),
             "iterations": coarse.iterations,
             "qp_iterations": coarse.qp_iterations,
+            "qp_fallbacks": coarse.trajectory.solver["stats"]["qp_fallbacks"],
             "cost": coarse.cost,
         });
         if coarse.status != OcpStatus::Solved {
@@ -612,7 +613,7 @@ impl<'a> Sqp<'a> {
             ..RiccatiQpSettings::default()
         };
         let riccati_tight = RiccatiQpSettings { tolerance: settings.qp_tolerance_tight, ..riccati_settings };
-        let use_riccati = settings.qp_solver == QpSolver::Riccati;
+        let use_riccati = settings.qp_solver != QpSolver::Clarabel;
         let mut s = Self {
             problem,
             settings,
@@ -965,11 +966,12 @@ impl<'a> Sqp<'a> {
         false
     }
 
-    /// The elastic Sℓ1QP: with the Riccati solver, falling back to Clarabel when it does not
-    /// end Solved (counted in `qp_fallbacks`).
+    /// The elastic Sℓ1QP: with the Riccati solver under [`QpSolver::Riccati`], falling back to
+    /// Clarabel when it does not end Solved (counted in `qp_fallbacks`); else with Clarabel.
     fn solve_elastic(&mut self) -> Result<(), Stop> {
         let (nz, m_eq) = (self.nz, self.ws.m_eq);
-        if let Some(status) = self.run_riccati(Some(self.mu), false) {
+        let riccati_elastic = self.settings.qp_solver == QpSolver::Riccati;
+        if let Some(status) = riccati_elastic.then(|| self.run_riccati(Some(self.mu), false)).flatten() {
             let rs = self.riccati.as_ref().expect("run_riccati ran it");
             if status == RiccatiQpStatus::Solved {
                 self.d[..nz].copy_from_slice(&rs.d);
