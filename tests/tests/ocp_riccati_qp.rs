@@ -14,8 +14,11 @@ use nalgebra::{Matrix4, SMatrix};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 
+/// (d, y, p, n).
+type QpSolution = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>);
+
 /// Clarabel's solution (d, y, p, n) of the same QP, solved tightly.
-fn clarabel_solution(qp: &OcpQp) -> Option<(Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>)> {
+fn clarabel_solution(qp: &OcpQp) -> Option<QpSolution> {
     let f = qp.to_clarabel();
     let settings = DefaultSettings::<f64> {
         verbose: false,

@@ -615,6 +615,7 @@ impl RiccatiQp {
         }
     }
 
+    #[allow(clippy::needless_range_loop)] // several arrays indexed alike
     /// r_d = Hd + q + Cᵀy + z_h − z_l, r_e = Cd [− p + n] − b, r_h = d + s_h − h,
     /// r_l = d − s_l − l, r_p = μ − y − z_p, r_n = μ + y − z_n.
     fn residuals(&mut self, qp: &OcpQp) {

@@ -1187,8 +1187,8 @@ impl<'a> Sqp<'a> {
             }
             &pq.solution.x
         };
-        for i in 0..nz {
-            self.z_soc[i] = self.z[i] + x[i];
+        for ((zs, z), xi) in self.z_soc.iter_mut().zip(&self.z).zip(x) {
+            *zs = z + xi;
         }
         for k in 0..n {
             self.z_soc[5 * k + 4] = self.z_soc[5 * k + 4].clamp(-u_max, u_max);
