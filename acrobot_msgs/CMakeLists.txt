@@ -12,6 +12,7 @@ find_package(std_msgs REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ControllerStatus.msg"
   "msg/HybridStatus.msg"
+  "msg/SimulatorStatus.msg"
   DEPENDENCIES builtin_interfaces std_msgs
 )
 

@@ -4,7 +4,8 @@
 //!   order *is* the wire format): the standard `builtin_interfaces/Time`, `std_msgs/Header`,
 //!   `std_msgs/Float64`, `sensor_msgs/JointState`, `rosgraph_msgs/Clock`, `geometry_msgs/{Vector3,
 //!   Quaternion, Transform, TransformStamped}` and `tf2_msgs/TFMessage` (`/tf`, `/tf_static`), and
-//!   this project's `acrobot_msgs/ControllerStatus` and `acrobot_msgs/HybridStatus`;
+//!   this project's `acrobot_msgs/ControllerStatus`, `acrobot_msgs/HybridStatus` and
+//!   `acrobot_msgs/SimulatorStatus`;
 //! * [`RosMessage`]: each type's ROS name (`sensor_msgs/msg/JointState`), DDS name
 //!   (`sensor_msgs::msg::dds_::JointState_`), `.msg` text and complete definition with dependencies
 //!   exactly as rosbag2 writes it into MCAP `ros2msg` schemas (see [`msgdef`]);
@@ -420,12 +421,28 @@ pub mod msg {
     }
 
     ros_message!(ControllerStatus, "acrobot_msgs", "ControllerStatus", "../msg/ControllerStatus.msg");
+    /// `acrobot_msgs/SimulatorStatus`: the real-time simulator's timing per published state
+    /// (see `msg/SimulatorStatus.msg`).
+    #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+    pub struct SimulatorStatus {
+        pub header: Header,
+        pub stale: bool,
+        pub stale_time: f64,
+        pub effort: f64,
+        pub answered_stamps: Vec<Time>,
+        pub latency: Vec<f64>,
+        pub missed_deadline: bool,
+        pub missed_deadlines: u64,
+        pub stale_periods: u64,
+    }
+
     ros_message!(HybridStatus, "acrobot_msgs", "HybridStatus", "../msg/HybridStatus.msg");
+    ros_message!(SimulatorStatus, "acrobot_msgs", "SimulatorStatus", "../msg/SimulatorStatus.msg");
 }
 
 pub use builtin_interfaces::Time;
 pub use geometry_msgs::{Quaternion, Transform, TransformStamped, Vector3};
-pub use msg::{ControllerStatus, HybridStatus};
+pub use msg::{ControllerStatus, HybridStatus, SimulatorStatus};
 pub use rcl_interfaces::Log;
 pub use rosgraph_msgs::Clock;
 pub use sensor_msgs::JointState;
@@ -437,7 +454,7 @@ fn info<T: RosMessage>() -> TypeInfo {
 }
 
 /// Every embedded type.
-pub fn all_types() -> [TypeInfo; 14] {
+pub fn all_types() -> [TypeInfo; 15] {
     [
         info::<Time>(),
         info::<Header>(),
@@ -453,11 +470,12 @@ pub fn all_types() -> [TypeInfo; 14] {
         info::<TFMessage>(),
         info::<ControllerStatus>(),
         info::<HybridStatus>(),
+        info::<SimulatorStatus>(),
     ]
 }
 
 /// `(package, Type, .msg text)` of every embedded type (the inputs of [`type_hash`]).
-pub fn all_msg_texts() -> [(&'static str, &'static str, &'static str); 14] {
+pub fn all_msg_texts() -> [(&'static str, &'static str, &'static str); 15] {
     fn t<T: RosMessage>() -> (&'static str, &'static str, &'static str) {
         (T::PACKAGE, T::NAME, T::MSG_TEXT)
     }
@@ -476,6 +494,7 @@ pub fn all_msg_texts() -> [(&'static str, &'static str, &'static str); 14] {
         t::<TFMessage>(),
         t::<ControllerStatus>(),
         t::<HybridStatus>(),
+        t::<SimulatorStatus>(),
     ]
 }
 

@@ -16,7 +16,9 @@
 //! x = [position(shoulder), position(elbow), velocity(shoulder), velocity(elbow)],
 //! looked up by joint name. A malformed JointState (missing joints, wrong
 //! array lengths) is answered with zero torque and status `invalid_input`
-//! (counted), never a panic.
+//! (counted), never a panic. In real time a node that falls behind answers the newest state
+//! only (the states queued behind it are skipped and counted): an answer to an old state is of
+//! no use to the plant.
 
 use std::time::{Duration, Instant};
 
@@ -103,6 +105,8 @@ pub fn state_of(js: &JointState) -> std::result::Result<State, String> {
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct ControllerNodeStats {
     pub answered: u64,
+    /// Real time: queued states skipped because a newer one was waiting.
+    pub skipped: u64,
     pub repeated: u64,
     pub invalid_states: u64,
     pub undecodable: u64,
@@ -128,6 +132,20 @@ pub fn status_message(
         solver_status: ControllerStatus::solver_status_code(name).unwrap_or(ControllerStatus::SOLVER_FALLBACK),
         solver_status_name: name.to_string(),
     }
+}
+
+/// Real time: the newest of `first` and the samples queued behind it (`skipped` counts the others).
+pub(crate) fn newest<M: acrobot_msgs::RosMessage + 'static>(
+    sub: &crate::node::TypedSubscription<M>,
+    first: M,
+    skipped: &mut u64,
+) -> M {
+    let mut latest = first;
+    while let Ok(Some(m)) = sub.take() {
+        *skipped += 1;
+        latest = m;
+    }
+    latest
 }
 
 /// Run `controller` as node `node_name` until SIGINT/SIGTERM (or `idle_exit`); its parameters are
@@ -175,6 +193,8 @@ pub fn run_live_controller_node(
             node.log(LogLevel::Info, line);
         }
         let js = match state_sub.recv_timeout(Duration::from_millis(100)) {
+            // Real time: answer the newest state; states queued behind it are skipped (counted).
+            Ok(Some(js)) if settings.timing == Timing::Realtime => newest(&state_sub, js, &mut stats.skipped),
             Ok(Some(js)) => js,
             Ok(None) => {
                 if settings.idle_exit > 0.0 && last_state.elapsed().as_secs_f64() > settings.idle_exit {

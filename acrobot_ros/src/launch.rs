@@ -33,6 +33,17 @@
 //! A node of kind `foxglove` (the live view, `acrobot run --foxglove`, added through
 //! [`LaunchOptions::extra_nodes`]) is an observer like the recorder: started first, the same
 //! injected parameters, subscribes to everything, publishes nothing of the graph.
+//!
+//! **Real time** (`timing = "realtime"`): the simulator also publishes `/simulator/status`
+//! (`acrobot_msgs/SimulatorStatus`, recorded like every graph topic) and, when the scenario has
+//! brain nodes, waits for the command writer before stepping (`wait_command`); a switcher waits
+//! for its candidates at most half a period (`candidate_wait`), unless the scenario sets these.
+//! [`Scenario::validate`] checks the simulator's settings as it will be started (rate,
+//! staleness, …) before any process starts.
+//!
+//! **Groups** ([`Group`]): the plant (simulator, recorder, Foxglove view) and the brain
+//! (controllers, switcher). [`RunningScenario`] is the handle of a started run that can stop a
+//! group (SIGKILL: a lost host; or SIGINT) and start it again mid-run.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -182,7 +193,21 @@ impl Scenario {
                 return bad(format!("node name `{}` used twice", n.name));
             }
         }
+        // The simulator's settings as it will be started (rate, staleness, steps…), before any process starts.
+        if let Some(sim) = self.nodes.iter().find(|n| n.kind == NodeKind::Simulator) {
+            let p = self.node_params(sim, Path::new("run"), Path::new("scenario.toml"));
+            let settings: crate::simulator::SimulatorSettings = crate::settings::from_table(&sim.name, p)?;
+            settings.validate().map_err(|e| match e {
+                RosError::Settings { reason, .. } => RosError::Settings { node: sim.name.clone(), reason },
+                e => e,
+            })?;
+        }
         Ok(())
+    }
+
+    /// The timing node `spec` runs with: its own `timing` parameter, else the scenario's.
+    pub fn node_timing(&self, spec: &NodeSpec) -> Timing {
+        spec.params.get("timing").and_then(|v| v.as_str()).and_then(|t| t.parse().ok()).unwrap_or(self.timing)
     }
 
     /// The parameters node `spec` is started with (scenario values injected).
@@ -196,8 +221,17 @@ impl Scenario {
             p.entry("period").or_insert(toml::Value::Float(self.period));
             p.entry("timing").or_insert(toml::Value::String(timing.into()));
         }
+        let realtime = self.node_timing(spec) == Timing::Realtime;
         match spec.kind {
+            NodeKind::Hybrid if realtime => {
+                // Real time: wait for the candidates' answers to a state at most half a period.
+                p.entry("candidate_wait").or_insert(toml::Value::Float(0.5 * self.period));
+            }
             NodeKind::Simulator => {
+                if realtime && self.nodes.iter().any(|n| group_of(n.kind) == Group::Brain) {
+                    // Real time: start stepping once the command writer is matched (no stale start).
+                    p.entry("wait_command").or_insert(toml::Value::Boolean(true));
+                }
                 p.insert("duration".into(), toml::Value::Float(self.duration));
                 p.entry("trajectory_out")
                     .or_insert(toml::Value::String(run_dir.join("simulator_run.json").display().to_string()));
@@ -261,6 +295,13 @@ pub fn graph_topics(s: &Scenario) -> Vec<TopicSpec> {
                 add(names::TF_STATIC.into(), "tf2_msgs/msg/TFMessage", "description");
                 if n.params.get("publish_clock").and_then(|v| v.as_bool()) != Some(false) {
                     add(str_param(n, "clock_topic").unwrap_or(names::CLOCK.into()), "rosgraph_msgs/msg/Clock", "state");
+                }
+                if s.node_timing(n) == Timing::Realtime {
+                    add(
+                        str_param(n, "sim_status_topic").unwrap_or(names::SIMULATOR_STATUS.into()),
+                        "acrobot_msgs/msg/SimulatorStatus",
+                        "command",
+                    );
                 }
             }
             NodeKind::Hybrid => {
@@ -347,6 +388,9 @@ pub fn node_endpoints(s: &Scenario) -> Vec<NodeEndpoints> {
                     if n.params.get("publish_clock").and_then(|v| v.as_bool()) != Some(false) {
                         p.push(str_param(n, "clock_topic").unwrap_or(names::CLOCK.into()));
                     }
+                    if s.node_timing(n) == Timing::Realtime {
+                        p.push(str_param(n, "sim_status_topic").unwrap_or(names::SIMULATOR_STATUS.into()));
+                    }
                     let sub = vec![
                         str_param(n, "effort_topic").unwrap_or(names::EFFORT.into()),
                         str_param(n, "status_topic").unwrap_or(names::EFFORT_STATUS.into()),
@@ -423,6 +467,8 @@ pub struct RunReport {
     pub ok: bool,
     pub wall_s: f64,
     pub nodes: Vec<NodeOutcome>,
+    /// Node instances ended mid-run by [`RunningScenario::stop_group`] (a restarted node also appears in `nodes`).
+    pub stopped: Vec<NodeOutcome>,
     /// The keystore of a secured run (`acrobot run --secure`), each node with enclave `/<name>`.
     pub secured: Option<String>,
 }
@@ -510,54 +556,218 @@ pub fn launch_scenario(
     opts: &LaunchOptions,
     security: Option<&SecureLaunch>,
 ) -> Result<RunReport> {
-    let security = match security {
-        None => None,
-        Some(s) => Some(SecureLaunch { keystore: std::path::absolute(&s.keystore)?, strategy: s.strategy.clone() }),
-    };
-    let mut sc = scenario.clone();
-    if let Some(d) = opts.duration {
-        sc.duration = d;
+    Ok(RunningScenario::start(scenario, source, opts, security)?.finish())
+}
+
+/// The two groups of a scenario's nodes, the two "hosts" of a distributed run: the **plant**
+/// (simulator, recorder, Foxglove view) and the **brain** (the controllers and the switcher).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Group {
+    Plant,
+    Brain,
+}
+
+/// The group of a node kind.
+pub fn group_of(kind: NodeKind) -> Group {
+    match kind {
+        NodeKind::Simulator | NodeKind::Recorder | NodeKind::Foxglove => Group::Plant,
+        NodeKind::Lqr | NodeKind::Mpc | NodeKind::Hybrid | NodeKind::Constant | NodeKind::Rl => Group::Brain,
     }
-    if let Some(o) = &opts.out {
-        sc.out = o.display().to_string();
+}
+
+/// How [`RunningScenario::stop_group`] stops its nodes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stop {
+    /// SIGKILL: the host is lost (nothing is flushed, nothing said on the graph).
+    Kill,
+    /// SIGINT, then SIGKILL after the scenario's `grace`.
+    Interrupt,
+}
+
+/// A scenario whose nodes are running: [`RunningScenario::start`] spawns every node (as
+/// [`launch_scenario`] does), [`RunningScenario::stop_group`] / [`RunningScenario::start_group`]
+/// take a group of nodes away and bring it back mid-run (the lost-host tests), and
+/// [`RunningScenario::finish`] waits for the simulator, stops the rest and reports. A restarted
+/// node `n` gets the same parameter file and logs to `logs/<n>.restart<i>.{log,json}`; the
+/// instances a `stop_group` ended are reported in [`RunReport::stopped`] and do not fail the run.
+pub struct RunningScenario {
+    sc: Scenario,
+    run_dir: PathBuf,
+    scenario_file: PathBuf,
+    opts: LaunchOptions,
+    security: Option<SecureLaunch>,
+    running: Vec<Running>,
+    statuses: Vec<Option<std::process::ExitStatus>>,
+    start: Instant,
+    spawn_err: Option<String>,
+    stopped: Vec<NodeOutcome>,
+    restarts: std::collections::BTreeMap<String, usize>,
+}
+
+impl RunningScenario {
+    /// Validate, make the run directory, start every node (recorder first, simulator last).
+    pub fn start(
+        scenario: &Scenario,
+        source: Option<&Path>,
+        opts: &LaunchOptions,
+        security: Option<&SecureLaunch>,
+    ) -> Result<Self> {
+        let security = match security {
+            None => None,
+            Some(s) => {
+                Some(SecureLaunch { keystore: std::path::absolute(&s.keystore)?, strategy: s.strategy.clone() })
+            }
+        };
+        let mut sc = scenario.clone();
+        if let Some(d) = opts.duration {
+            sc.duration = d;
+        }
+        if let Some(o) = &opts.out {
+            sc.out = o.display().to_string();
+        }
+        sc.nodes.extend(opts.extra_nodes.iter().cloned());
+        sc.validate()?;
+        if let Some(sec) = &security {
+            check_enclaves(&sc, source, sec)?;
+        }
+        let stamp =
+            std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_millis()).unwrap_or(0);
+        let run_dir = PathBuf::from(&sc.out).join(format!("{}_{}", sc.name, stamp));
+        std::fs::create_dir_all(run_dir.join("params"))?;
+        std::fs::create_dir_all(run_dir.join("logs"))?;
+        let scenario_file = run_dir.join("scenario.toml");
+        match source {
+            Some(f) => std::fs::copy(f, &scenario_file).map(|_| ())?,
+            None => std::fs::write(&scenario_file, scenario.to_toml()?)?,
+        }
+        let start = Instant::now();
+        let (running, spawn_err) = spawn_nodes(&sc, &run_dir, &scenario_file, opts, security.as_ref());
+        let statuses = vec![None; running.len()];
+        Ok(Self {
+            sc,
+            run_dir,
+            scenario_file,
+            opts: opts.clone(),
+            security,
+            running,
+            statuses,
+            start,
+            spawn_err,
+            stopped: Vec::new(),
+            restarts: Default::default(),
+        })
     }
-    sc.nodes.extend(opts.extra_nodes.iter().cloned());
-    sc.validate()?;
-    if let Some(sec) = &security {
-        check_enclaves(&sc, source, sec)?;
+
+    /// The run directory (`<out>/<name>_<ms>/`).
+    pub fn run_dir(&self) -> &Path {
+        &self.run_dir
     }
-    let stamp = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_millis()).unwrap_or(0);
-    let run_dir = PathBuf::from(&sc.out).join(format!("{}_{}", sc.name, stamp));
-    std::fs::create_dir_all(run_dir.join("params"))?;
-    std::fs::create_dir_all(run_dir.join("logs"))?;
-    let scenario_file = run_dir.join("scenario.toml");
-    match source {
-        Some(f) => std::fs::copy(f, &scenario_file).map(|_| ())?,
-        None => std::fs::write(&scenario_file, scenario.to_toml()?)?,
+
+    /// The scenario as run (options applied).
+    pub fn scenario(&self) -> &Scenario {
+        &self.sc
     }
-    let start = Instant::now();
-    let (mut running, spawn_err) = spawn_nodes(&sc, &run_dir, &scenario_file, opts, security.as_ref());
-    let mut statuses: Vec<Option<std::process::ExitStatus>> = vec![None; running.len()];
-    if spawn_err.is_none() {
-        wait_for_simulator(&sc, &mut running, &mut statuses, start);
+
+    /// Names and process ids of the running nodes of `group`.
+    pub fn pids(&self, group: Group) -> Vec<(String, u32)> {
+        self.running
+            .iter()
+            .zip(&self.statuses)
+            .filter(|(r, st)| st.is_none() && group_of(r.spec.kind) == group)
+            .map(|(r, _)| (r.spec.name.clone(), r.child.id()))
+            .collect()
     }
-    stop_all(&mut running, &mut statuses, sc.grace);
-    let outcomes: Vec<NodeOutcome> = running.iter().zip(statuses).map(|(r, st)| outcome(r, st, sc.grace)).collect();
-    let ok = spawn_err.is_none() && outcomes.iter().all(|o| o.ok);
-    if let Some(e) = &spawn_err {
-        eprintln!("[launch] {e}");
+
+    /// The simulator has exited (the run is over).
+    pub fn simulator_done(&mut self) -> bool {
+        self.running.iter_mut().any(|r| r.spec.kind == NodeKind::Simulator && matches!(r.child.try_wait(), Ok(Some(_))))
     }
-    for o in &outcomes {
-        eprintln!("[launch] {:<18} {:<10} {}", o.name, o.kind, o.problem.as_deref().unwrap_or("ok"));
+
+    /// Stop every running node of `group`; returns how each ended (also kept in [`RunReport::stopped`]).
+    pub fn stop_group(&mut self, group: Group, how: Stop) -> Vec<NodeOutcome> {
+        let idx: Vec<usize> = (0..self.running.len())
+            .filter(|&i| self.statuses[i].is_none() && group_of(self.running[i].spec.kind) == group)
+            .collect();
+        for &i in &idx {
+            let sig = if how == Stop::Kill { libc::SIGKILL } else { libc::SIGINT };
+            send_signal(&self.running[i].child, sig);
+        }
+        let deadline = Instant::now() + Duration::from_secs_f64(if how == Stop::Kill { 5.0 } else { self.sc.grace });
+        for &i in &idx {
+            let r = &mut self.running[i];
+            self.statuses[i] = wait_deadline(&mut r.child, deadline).or_else(|| {
+                let _ = r.child.kill();
+                r.killed = how == Stop::Interrupt;
+                r.child.wait().ok()
+            });
+        }
+        let mut out = Vec::new();
+        for i in idx.into_iter().rev() {
+            let r = self.running.remove(i);
+            let st = self.statuses.remove(i);
+            let mut o = outcome(&r, st, self.sc.grace);
+            if how == Stop::Kill {
+                // Killed on purpose: not a failure of the node.
+                o.ok = true;
+                o.problem = None;
+            }
+            out.push(o);
+        }
+        out.reverse();
+        eprintln!("[launch] stopped {group:?}: {}", out.iter().map(|o| o.name.as_str()).collect::<Vec<_>>().join(", "));
+        self.stopped.extend(out.iter().cloned());
+        out
     }
-    Ok(RunReport {
-        scenario: sc.name.clone(),
-        run_dir: run_dir.display().to_string(),
-        ok,
-        wall_s: start.elapsed().as_secs_f64(),
-        nodes: outcomes,
-        secured: security.map(|s| s.keystore.display().to_string()),
-    })
+
+    /// Start again every node of `group` that is not running (same parameters, new log files).
+    pub fn start_group(&mut self, group: Group) -> Result<()> {
+        let specs: Vec<NodeSpec> = self
+            .sc
+            .nodes
+            .iter()
+            .filter(|n| group_of(n.kind) == group)
+            .filter(|n| !self.running.iter().zip(&self.statuses).any(|(r, st)| r.spec.name == n.name && st.is_none()))
+            .cloned()
+            .collect();
+        for spec in specs {
+            let gen = self.restarts.entry(spec.name.clone()).or_insert(0);
+            *gen += 1;
+            let tag = format!("{}.restart{gen}", spec.name);
+            let r = spawn_node(&self.sc, &spec, &self.run_dir, &self.scenario_file, &self.opts, self.security.as_ref(), &tag)?;
+            eprintln!("[launch] restarted {} ({}) pid {}", spec.name, spec.kind, r.child.id());
+            self.running.push(r);
+            self.statuses.push(None);
+        }
+        Ok(())
+    }
+
+    /// Wait for the simulator (bounded), stop every other node, report.
+    pub fn finish(mut self) -> RunReport {
+        let sc = &self.sc;
+        if self.spawn_err.is_none() {
+            wait_for_simulator(sc, &mut self.running, &mut self.statuses, self.start);
+        }
+        stop_all(&mut self.running, &mut self.statuses, sc.grace);
+        let outcomes: Vec<NodeOutcome> =
+            self.running.iter().zip(self.statuses.iter().copied()).map(|(r, st)| outcome(r, st, sc.grace)).collect();
+        let ok = self.spawn_err.is_none() && outcomes.iter().all(|o| o.ok);
+        if let Some(e) = &self.spawn_err {
+            eprintln!("[launch] {e}");
+        }
+        for o in &outcomes {
+            eprintln!("[launch] {:<18} {:<10} {}", o.name, o.kind, o.problem.as_deref().unwrap_or("ok"));
+        }
+        RunReport {
+            scenario: sc.name.clone(),
+            run_dir: self.run_dir.display().to_string(),
+            ok,
+            wall_s: self.start.elapsed().as_secs_f64(),
+            nodes: outcomes,
+            stopped: self.stopped,
+            secured: self.security.map(|s| s.keystore.display().to_string()),
+        }
+    }
 }
 
 /// Every node of a secured launch needs its enclave in the keystore.
@@ -596,7 +806,7 @@ fn spawn_nodes(
     });
     let mut running: Vec<Running> = Vec::new();
     for spec in order {
-        match spawn_node(sc, spec, run_dir, scenario_file, opts, security) {
+        match spawn_node(sc, spec, run_dir, scenario_file, opts, security, &spec.name) {
             Ok(r) => {
                 eprintln!("[launch] started {} ({}) pid {}", spec.name, spec.kind, r.child.id());
                 running.push(r);
@@ -607,6 +817,7 @@ fn spawn_nodes(
     (running, None)
 }
 
+#[allow(clippy::too_many_arguments)]
 fn spawn_node(
     sc: &Scenario,
     spec: &NodeSpec,
@@ -614,12 +825,13 @@ fn spawn_node(
     scenario_file: &Path,
     opts: &LaunchOptions,
     security: Option<&SecureLaunch>,
+    log_name: &str,
 ) -> Result<Running> {
     let params = sc.node_params(spec, run_dir, scenario_file);
     let pfile = run_dir.join("params").join(format!("{}.toml", spec.name));
     std::fs::write(&pfile, toml::to_string(&params).map_err(|e| RosError::Launch(e.to_string()))?)?;
-    let log = run_dir.join("logs").join(format!("{}.log", spec.name));
-    let json = run_dir.join("logs").join(format!("{}.json", spec.name));
+    let log = run_dir.join("logs").join(format!("{log_name}.log"));
+    let json = run_dir.join("logs").join(format!("{log_name}.json"));
     let mut cmd = Command::new(&opts.exe);
     if let Some(sec) = security {
         cmd.envs(security_env(sec, &spec.name));

@@ -53,8 +53,11 @@
 //! (`tests/tests/dds_lockstep.rs` checks ≤ 1e-9; the difference measured is 0).
 //!
 //! # Real time
-//! The simulator steps at wall-clock period h, applies the latest valid `/acrobot/effort`, and
-//! zero torque when none arrived for `command_timeout` (counted, logged); states keep flowing.
+//! The simulator integrates in wall-clock time with a fine step (1 ms), publishes the state at a
+//! rate, holds the latest valid command (the switcher's `/acrobot/status`, which names the state it
+//! answers), and applies zero torque while that command is stale (older than `stale_periods`
+//! periods; counted, logged, on `/simulator/status`); states keep flowing. Latency, missed
+//! deadlines and stale periods are recorded per state (see [`simulator`]).
 
 pub mod controller_node;
 pub mod env;

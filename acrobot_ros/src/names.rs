@@ -24,6 +24,8 @@ pub const CLOCK: &str = "/clock";
 pub const EFFORT: &str = "/acrobot/effort";
 /// `/acrobot/status` (acrobot_msgs/msg/ControllerStatus): the lockstep companion of [`EFFORT`].
 pub const EFFORT_STATUS: &str = "/acrobot/status";
+/// `/simulator/status` (acrobot_msgs/msg/SimulatorStatus): the real-time simulator's timing and staleness.
+pub const SIMULATOR_STATUS: &str = "/simulator/status";
 /// `/hybrid/status` (acrobot_msgs/msg/HybridStatus).
 pub const HYBRID_STATUS: &str = "/hybrid/status";
 

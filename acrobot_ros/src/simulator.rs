@@ -19,10 +19,32 @@
 //! same rule as `simulate_sampled`), a finite one is clamped to ±`u_max`
 //! (counted in `clamped`). Undecodable samples are counted, never fatal.
 //!
-//! **Real-time mode**: one step per period of wall time; the latest command
-//! received is applied; when no valid command arrived for `command_timeout`
-//! seconds, zero torque is applied (each such episode counted in `timeouts`,
-//! the steps in `steps_without_command`) and the states keep flowing.
+//! **Real-time mode** (`timing = "realtime"`): the plant is integrated in wall-clock time with a
+//! fine internal step δ = `realtime_step` (default 1 ms): fine step j covers [jδ, (j+1)δ] and
+//! starts no earlier than wall time `loop start + jδ` (the loop sleeps to each deadline; when
+//! it is late it catches up without sleeping). `/joint_states` is published every
+//! h_pub = 1/`rate` seconds of that time (default `rate` = 1/`period`, so the stamps are the
+//! lockstep grid t_k = k·h_pub), together with `acrobot_msgs/SimulatorStatus` on `sim_status_topic`
+//! (same stamp). Commands apply with **zero-order hold**: the latest valid command is held from
+//! the fine step after its arrival until the next one. Commands are taken from the status topic
+//! (`ControllerStatus`: `effort` and `state_stamp`, the state it answers); the bare Float64 on
+//! `effort_topic` is used only by a graph that never sends a status.
+//!
+//! Staleness: with s the stamp of the state the newest command answers (a Float64 counts as
+//! answering the state published just before it arrived; before any command s = 0), the command
+//! is **stale** at time t when t − s > L, L = `stale_periods`·`period` (default 3 periods).
+//! While stale the simulator applies zero torque (each fresh → stale change counted in
+//! `timeouts` and logged), sets `stale` in its status, and resumes the held command as soon as
+//! a fresh one arrives.
+//!
+//! Timing, per published state k (stamp t_k): the **latency** of state k is the wall time from
+//! its stamp (loop start + t_k) to the arrival of the first command answering it; a **missed
+//! deadline** is a state with no answer within h_pub (decided when state k+1 is published);
+//! a **stale period** is an interval (t_{k−1}, t_k] with any stale time. The status message of
+//! state k lists the answers that arrived in (t_{k−1}, t_k] with their latencies, so the bag holds
+//! every latency once; `SimRun::latency_us` summarizes them and `CommandStats` counts the rest.
+//! The effort reported with sample k (and `SimRun::u[k−1]`) is the mean torque over
+//! (t_{k−1}, t_k] (so Σ u·h is the exact impulse).
 //!
 //! **Lockstep mode** (the protocol): after discovery (at least
 //! `wait_subscribers` readers on `/joint_states` and one writer on the status
@@ -37,7 +59,9 @@
 
 use std::time::{Duration, Instant};
 
-use acrobot_msgs::{Clock, ControllerStatus, Float64, Header, JointState, RosString, TFMessage, Time};
+use acrobot_msgs::{
+    Clock, ControllerStatus, Float64, Header, JointState, RosString, SimulatorStatus, TFMessage, Time,
+};
 use acrobot_sim::{AcrobotParams, Integrator, Plant, State};
 use serde::{Deserialize, Serialize};
 
@@ -66,8 +90,12 @@ pub struct SimulatorSettings {
     pub x0: [f64; 4],
     /// Actuator limit [N·m].
     pub u_max: f64,
-    /// Real time: no valid command for this long → zero torque [s].
-    pub command_timeout: f64,
+    /// Real time: a command answering a state older than `stale_periods`·`period` is stale → zero torque.
+    pub stale_periods: f64,
+    /// Real time: publish rate of `/joint_states` [Hz] (absent → 1/`period`).
+    pub rate: Option<f64>,
+    /// Real time: the fine internal integration step [s] (1/`rate` must be a whole number of steps).
+    pub realtime_step: f64,
     /// Publish `/clock`.
     pub publish_clock: bool,
     /// Readers of the state topic to discover before starting.
@@ -86,6 +114,8 @@ pub struct SimulatorSettings {
     pub clock_topic: String,
     pub effort_topic: String,
     pub status_topic: String,
+    /// Real time: the simulator's own status (`acrobot_msgs/SimulatorStatus`, one per state).
+    pub sim_status_topic: String,
     /// Write the run (t, x, u and the counters) as JSON here at the end.
     pub trajectory_out: Option<String>,
 }
@@ -100,7 +130,9 @@ impl Default for SimulatorSettings {
             timing: Timing::Lockstep,
             x0: [0.0; 4],
             u_max: 5.0,
-            command_timeout: 0.1,
+            stale_periods: 3.0,
+            rate: None,
+            realtime_step: 0.001,
             publish_clock: true,
             wait_subscribers: 1,
             wait_command: false,
@@ -112,6 +144,7 @@ impl Default for SimulatorSettings {
             clock_topic: names::CLOCK.into(),
             effort_topic: names::EFFORT.into(),
             status_topic: names::EFFORT_STATUS.into(),
+            sim_status_topic: names::SIMULATOR_STATUS.into(),
             trajectory_out: None,
         }
     }
@@ -125,7 +158,14 @@ impl SimulatorSettings {
         finite_pos(n, "period", self.period)?;
         finite_nonneg(n, "duration", self.duration)?;
         finite_pos(n, "u_max", self.u_max)?;
-        finite_pos(n, "command_timeout", self.command_timeout)?;
+        finite_pos(n, "stale_periods", self.stale_periods)?;
+        finite_pos(n, "realtime_step", self.realtime_step)?;
+        if let Some(r) = self.rate {
+            finite_pos(n, "rate", r)?;
+        }
+        if self.timing == Timing::Realtime {
+            self.publish_every()?;
+        }
         finite_pos(n, "discovery_timeout", self.discovery_timeout)?;
         finite_pos(n, "answer_timeout", self.answer_timeout)?;
         finite_pos(n, "resend_interval", self.resend_interval)?;
@@ -136,19 +176,47 @@ impl SimulatorSettings {
         if self.timing == Timing::Lockstep && self.duration == 0.0 {
             return Err(RosError::Settings { node: n.into(), reason: "lockstep needs duration > 0".into() });
         }
-        for t in [&self.joint_states_topic, &self.clock_topic, &self.effort_topic, &self.status_topic] {
+        for t in [&self.joint_states_topic, &self.clock_topic, &self.effort_topic, &self.status_topic, &self.sim_status_topic]
+        {
             names::dds_topic_name(t)?;
         }
         Ok(())
     }
 
-    /// Number of control steps.
+    /// Number of control steps (real time: published intervals of 1/`rate`).
     pub fn steps(&self) -> Option<usize> {
+        let h = if self.timing == Timing::Realtime { self.publish_interval() } else { self.period };
         if self.duration == 0.0 {
             None
         } else {
-            Some((self.duration / self.period).round() as usize)
+            Some((self.duration / h).round() as usize)
         }
+    }
+
+    /// Real time: the interval between two published states, 1/`rate` (default `period`) [s].
+    pub fn publish_interval(&self) -> f64 {
+        self.rate.map(|r| 1.0 / r).unwrap_or(self.period)
+    }
+
+    /// Real time: the staleness limit L = `stale_periods`·`period` [s].
+    pub fn stale_limit(&self) -> f64 {
+        self.stale_periods * self.period
+    }
+
+    /// Real time: fine steps per published interval (1/`rate` must be a whole number of `realtime_step`s).
+    pub fn publish_every(&self) -> Result<usize> {
+        let h = self.publish_interval();
+        let n = (h / self.realtime_step).round();
+        if n < 1.0 || (n * self.realtime_step - h).abs() > 1e-9 * h.max(1.0) {
+            return Err(RosError::Settings {
+                node: "simulator".into(),
+                reason: format!(
+                    "realtime_step = {} must divide the publish interval 1/rate = {h} s into whole steps",
+                    self.realtime_step
+                ),
+            });
+        }
+        Ok(n as usize)
     }
 }
 
@@ -160,10 +228,15 @@ pub struct CommandStats {
     pub rejected_non_finite: u64,
     pub clamped: u64,
     pub undecodable: u64,
-    /// Real time: episodes where the command timed out (zero torque applied).
+    /// Real time: fresh → stale changes of the command (zero torque applied from then on).
     pub timeouts: u64,
-    /// Real time: steps run with zero torque because no valid command was fresh.
+    /// Real time: published intervals with any fine step at zero torque for lack of a fresh command
+    /// (stale, or none received yet).
     pub steps_without_command: u64,
+    /// Real time: intervals with stale time > 0 (see the module docs).
+    pub stale_periods: u64,
+    /// Real time: states not answered within one publish interval.
+    pub missed_deadlines: u64,
     /// Lockstep: states re-published because the answer was late.
     pub resends: u64,
     /// Set when SIGINT/SIGTERM ended the run early.
@@ -186,9 +259,12 @@ pub struct SimRun {
     pub discovery_wall_s: f64,
     /// Lockstep: per-step round trip, state published → answering command received [µs].
     pub roundtrip_us: Option<RoundTrip>,
+    /// Real time: latency from each state's stamp to the arrival of its first answer [µs].
+    pub latency_us: Option<RoundTrip>,
 }
 
-/// Distribution of the lockstep round trips (simulator → controller(s) → simulator).
+/// Distribution of the lockstep round trips (simulator → controller(s) → simulator), or of the
+/// real-time latencies.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct RoundTrip {
     pub n: usize,
@@ -253,9 +329,15 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
         if settings.publish_clock { Some(node.publisher::<Clock>(&settings.clock_topic, qos::state())?) } else { None };
     let effort_sub = node.subscription::<Float64>(&settings.effort_topic, qos::command())?;
     let status_sub = node.subscription::<ControllerStatus>(&settings.status_topic, qos::command())?;
+    let lockstep = settings.timing == Timing::Lockstep;
+    // Before discovery, so the recorder matches it before the first sample.
+    let sim_status_pub = if lockstep {
+        None
+    } else {
+        Some(node.publisher::<SimulatorStatus>(&settings.sim_status_topic, qos::command())?)
+    };
 
     let t0 = Instant::now();
-    let lockstep = settings.timing == Timing::Lockstep;
     let cmd_topic = if lockstep { settings.status_topic.clone() } else { settings.effort_topic.clone() };
     let need_cmd = lockstep || settings.wait_command;
     let what = format!(
@@ -283,148 +365,22 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
         format!("discovered {what} after {:.3} s; running {:?}", run.discovery_wall_s, settings.timing),
     );
 
-    let h = settings.period;
-    let mut x: State = State::from(settings.x0);
-    let mut u_prev = 0.0;
-    let publish = |x: &State, t: f64, u_prev: f64| -> Result<()> {
-        let s = stamp(t);
-        js_pub.publish(joint_state(x, s, u_prev))?;
-        // The plant's state is finite (Plant::step errors otherwise), so the transforms exist.
-        tf_pub.publish(crate::tf::dynamic_transforms(&settings.params, x, s).map_err(tf_err)?)?;
-        if let Some(c) = &clock_pub {
-            c.publish(Clock { clock: s })?;
-        }
-        Ok(())
-    };
+    let out = Outputs { js: &js_pub, tf: &tf_pub, clock: clock_pub.as_ref(), params: &settings.params, node: node_name };
     let loop_start = Instant::now();
-    let mut last_cmd: Option<(f64, Instant)> = None;
-    let mut in_timeout = true;
-    let mut k = 0usize;
-    let mut trips: Vec<f64> = Vec::new();
-    loop {
-        if settings.steps().is_some_and(|n| k >= n) {
-            break;
+    let x = match &sim_status_pub {
+        None => run_lockstep(&node, settings, &plant, &out, &status_sub, &mut run)?,
+        Some(p) => {
+            let subs = Commands { effort: &effort_sub, status: &status_sub };
+            run_realtime(&node, settings, &plant, &out, p, subs, &mut run, loop_start)?
         }
-        if node.shutdown_requested() {
-            run.stats.interrupted = true;
-            break;
-        }
-        let t = k as f64 * h;
-        let u_raw: Option<f64> = if lockstep {
-            publish(&x, t, u_prev)?;
-            let want = stamp(t);
-            let sent = Instant::now();
-            let mut last_send = sent;
-            let mut answer = None;
-            while answer.is_none() {
-                if node.shutdown_requested() {
-                    break;
-                }
-                let wait = Duration::from_secs_f64(settings.resend_interval)
-                    .saturating_sub(last_send.elapsed())
-                    .max(Duration::from_micros(100));
-                match status_sub.recv_timeout(wait.min(Duration::from_millis(100))) {
-                    Ok(Some(st)) => {
-                        if st.state_stamp == want {
-                            trips.push(sent.elapsed().as_secs_f64() * 1e6);
-                            run.stats.commands_received += 1;
-                            answer = Some(st.effort);
-                        }
-                    }
-                    Ok(None) => {
-                        if sent.elapsed().as_secs_f64() > settings.answer_timeout {
-                            return Err(RosError::LockstepTimeout { t, seconds: settings.answer_timeout });
-                        }
-                        if last_send.elapsed().as_secs_f64() >= settings.resend_interval {
-                            publish(&x, t, u_prev)?;
-                            last_send = Instant::now();
-                            run.stats.resends += 1;
-                        }
-                    }
-                    Err(e) => {
-                        run.stats.undecodable += 1;
-                        node.log(LogLevel::Error, format!("{e}"));
-                    }
-                }
-            }
-            if answer.is_none() {
-                run.stats.interrupted = true;
-                break;
-            }
-            answer
-        } else {
-            // Real time: sleep to the step's deadline, then take every waiting command.
-            let deadline = loop_start + Duration::from_secs_f64(t);
-            while Instant::now() < deadline && !node.shutdown_requested() {
-                std::thread::sleep((deadline - Instant::now()).min(Duration::from_millis(50)));
-            }
-            loop {
-                match effort_sub.take() {
-                    Ok(Some(m)) => {
-                        run.stats.commands_received += 1;
-                        let (u, rejected, clamped) = sanitize(m.data, settings.u_max);
-                        if rejected {
-                            run.stats.rejected_non_finite += 1;
-                            node.log(LogLevel::Warn, format!("rejected non-finite command {} at t = {t:.3}", m.data));
-                        } else {
-                            if clamped {
-                                run.stats.clamped += 1;
-                            }
-                            last_cmd = Some((u, Instant::now()));
-                        }
-                    }
-                    Ok(None) => break,
-                    Err(e) => {
-                        run.stats.undecodable += 1;
-                        node.log(LogLevel::Error, format!("{e}"));
-                    }
-                }
-            }
-            let fresh = last_cmd.filter(|(_, at)| at.elapsed().as_secs_f64() <= settings.command_timeout);
-            match fresh {
-                Some((u, _)) => {
-                    in_timeout = false;
-                    Some(u)
-                }
-                None => {
-                    if !in_timeout {
-                        run.stats.timeouts += 1;
-                        node.log(LogLevel::Warn, format!("command timeout at t = {t:.3}: applying zero torque"));
-                        in_timeout = true;
-                    }
-                    run.stats.steps_without_command += 1;
-                    Some(0.0)
-                }
-            }
-        };
-        let Some(u_raw) = u_raw else { break };
-        let (u, rejected, clamped) = sanitize(u_raw, settings.u_max);
-        if lockstep {
-            if rejected {
-                run.stats.rejected_non_finite += 1;
-                node.log(LogLevel::Warn, format!("rejected non-finite command {u_raw} at t = {t:.3}"));
-            }
-            if clamped {
-                run.stats.clamped += 1;
-            }
-        }
-        if !lockstep {
-            publish(&x, t, u_prev)?;
-        }
-        run.t.push(t);
-        run.x.push([x[0], x[1], x[2], x[3]]);
-        run.u.push(u);
-        x = plant.step(t, &x, u, h)?;
-        u_prev = u;
-        k += 1;
-    }
+    };
+    let h = if lockstep { settings.period } else { settings.publish_interval() };
+    let k = run.stats.steps;
     let t_end = k as f64 * h;
     run.t.push(t_end);
     run.x.push([x[0], x[1], x[2], x[3]]);
-    run.stats.steps = k;
     run.loop_wall_s = loop_start.elapsed().as_secs_f64();
-    run.roundtrip_us = RoundTrip::of(trips);
-    publish(&x, t_end, u_prev)?;
+    out.publish(&x, t_end, run.u.last().copied().unwrap_or(0.0))?;
     if settings.linger > 0.0 {
         std::thread::sleep(Duration::from_secs_f64(settings.linger));
     }
@@ -435,6 +391,295 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
     }
     node.log(LogLevel::Info, format!("done: {}", serde_json::to_string(&run.stats).unwrap_or_default()));
     Ok(run)
+}
+
+/// The publishers of one state sample.
+struct Outputs<'a> {
+    js: &'a crate::node::TypedPublisher<JointState>,
+    tf: &'a crate::node::TypedPublisher<TFMessage>,
+    clock: Option<&'a crate::node::TypedPublisher<Clock>>,
+    params: &'a AcrobotParams,
+    node: &'a str,
+}
+
+impl Outputs<'_> {
+    /// `/joint_states` (effort = the torque over the interval that ended here), `/tf`, `/clock`.
+    fn publish(&self, x: &State, t: f64, u_prev: f64) -> Result<()> {
+        let s = stamp(t);
+        self.js.publish(joint_state(x, s, u_prev))?;
+        // The plant's state is finite (Plant::step errors otherwise), so the transforms exist.
+        let tf = crate::tf::dynamic_transforms(self.params, x, s)
+            .map_err(|e| RosError::Settings { node: self.node.into(), reason: format!("tf: {e}") })?;
+        self.tf.publish(tf)?;
+        if let Some(c) = self.clock {
+            c.publish(Clock { clock: s })?;
+        }
+        Ok(())
+    }
+}
+
+/// The lockstep protocol (module docs); returns the final state, `run` filled.
+fn run_lockstep(
+    node: &RosNode,
+    settings: &SimulatorSettings,
+    plant: &Plant,
+    out: &Outputs,
+    status_sub: &crate::node::TypedSubscription<ControllerStatus>,
+    run: &mut SimRun,
+) -> Result<State> {
+    let h = settings.period;
+    let mut x: State = State::from(settings.x0);
+    let mut u_prev = 0.0;
+    let mut k = 0usize;
+    let mut trips: Vec<f64> = Vec::new();
+    while settings.steps().is_none_or(|n| k < n) {
+        if node.shutdown_requested() {
+            run.stats.interrupted = true;
+            break;
+        }
+        let t = k as f64 * h;
+        out.publish(&x, t, u_prev)?;
+        let want = stamp(t);
+        let sent = Instant::now();
+        let mut last_send = sent;
+        let mut answer = None;
+        while answer.is_none() {
+            if node.shutdown_requested() {
+                break;
+            }
+            let wait = Duration::from_secs_f64(settings.resend_interval)
+                .saturating_sub(last_send.elapsed())
+                .max(Duration::from_micros(100));
+            match status_sub.recv_timeout(wait.min(Duration::from_millis(100))) {
+                Ok(Some(st)) => {
+                    if st.state_stamp == want {
+                        trips.push(sent.elapsed().as_secs_f64() * 1e6);
+                        run.stats.commands_received += 1;
+                        answer = Some(st.effort);
+                    }
+                }
+                Ok(None) => {
+                    if sent.elapsed().as_secs_f64() > settings.answer_timeout {
+                        return Err(RosError::LockstepTimeout { t, seconds: settings.answer_timeout });
+                    }
+                    if last_send.elapsed().as_secs_f64() >= settings.resend_interval {
+                        out.publish(&x, t, u_prev)?;
+                        last_send = Instant::now();
+                        run.stats.resends += 1;
+                    }
+                }
+                Err(e) => {
+                    run.stats.undecodable += 1;
+                    node.log(LogLevel::Error, format!("{e}"));
+                }
+            }
+        }
+        let Some(u_raw) = answer else {
+            run.stats.interrupted = true;
+            break;
+        };
+        let (u, rejected, clamped) = sanitize(u_raw, settings.u_max);
+        if rejected {
+            run.stats.rejected_non_finite += 1;
+            node.log(LogLevel::Warn, format!("rejected non-finite command {u_raw} at t = {t:.3}"));
+        }
+        if clamped {
+            run.stats.clamped += 1;
+        }
+        run.t.push(t);
+        run.x.push([x[0], x[1], x[2], x[3]]);
+        run.u.push(u);
+        x = plant.step(t, &x, u, h)?;
+        u_prev = u;
+        k += 1;
+    }
+    run.stats.steps = k;
+    run.roundtrip_us = RoundTrip::of(trips);
+    Ok(x)
+}
+
+/// The command subscriptions of the real-time loop.
+struct Commands<'a> {
+    effort: &'a crate::node::TypedSubscription<Float64>,
+    status: &'a crate::node::TypedSubscription<ControllerStatus>,
+}
+
+/// The command state of the real-time loop: the held command and the per-state latencies.
+struct Held {
+    /// The held torque (sanitized) and the stamp [s] of the state it answers.
+    cmd: Option<(f64, f64)>,
+    /// A status has been received: bare Float64 commands are ignored from then on.
+    stamped: bool,
+    /// Latency of the first answer to state k [s] (None: not answered yet).
+    latency: Vec<Option<f64>>,
+    /// Answers that arrived since the last published state: (state stamp, latency).
+    arrived: Vec<(Time, f64)>,
+}
+
+impl Held {
+    /// Take a command of torque `raw` answering the state stamped `s` [s]; a newer answer replaces the held one.
+    fn accept(&mut self, raw: f64, s: f64, settings: &SimulatorSettings, stats: &mut CommandStats) {
+        stats.commands_received += 1;
+        let (u, rejected, clamped) = sanitize(raw, settings.u_max);
+        if rejected {
+            stats.rejected_non_finite += 1;
+            return;
+        }
+        if clamped {
+            stats.clamped += 1;
+        }
+        if self.cmd.is_none_or(|(_, held)| s >= held) {
+            self.cmd = Some((u, s));
+        }
+    }
+
+    /// Note the first answer to the state stamped `st` (latency = arrival − stamp).
+    fn note_latency(&mut self, st: Time, h: f64, now: f64) {
+        let Some(k) = crate::stamp::step_index(&st, h) else { return };
+        if let Some(slot) = self.latency.get_mut(k as usize) {
+            if slot.is_none() {
+                let l = now - st.as_secs_f64();
+                *slot = Some(l);
+                self.arrived.push((st, l));
+            }
+        }
+    }
+}
+
+/// Real-time mode (module docs): wall-clock paced fine steps, zero-order hold, staleness, timing.
+#[allow(clippy::too_many_arguments)]
+fn run_realtime(
+    node: &RosNode,
+    settings: &SimulatorSettings,
+    plant: &Plant,
+    out: &Outputs,
+    sim_status: &crate::node::TypedPublisher<SimulatorStatus>,
+    subs: Commands,
+    run: &mut SimRun,
+    loop_start: Instant,
+) -> Result<State> {
+    let h = settings.publish_interval();
+    let every = settings.publish_every()?;
+    let dt = settings.realtime_step;
+    let limit = settings.stale_limit();
+    let steps = settings.steps();
+    let mut held = Held { cmd: None, stamped: false, latency: Vec::new(), arrived: Vec::new() };
+    let mut x: State = State::from(settings.x0);
+    let (mut u_sum, mut stale_time, mut starved, mut stale) = (0.0, 0.0, false, false);
+    let mut j = 0usize;
+    let now = || loop_start.elapsed().as_secs_f64();
+    loop {
+        let t = j as f64 * dt;
+        // Wait for this fine step's deadline, taking stamped answers as they arrive (precise latency).
+        let deadline = loop_start + Duration::from_secs_f64(t);
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match subs.status.recv_timeout(left.min(Duration::from_millis(50))) {
+                Ok(Some(st)) => {
+                    let at = now();
+                    held.stamped = true;
+                    held.note_latency(st.state_stamp, h, at);
+                    held.accept(st.effort, st.state_stamp.as_secs_f64(), settings, &mut run.stats);
+                }
+                Ok(None) => {}
+                Err(e) => {
+                    run.stats.undecodable += 1;
+                    node.log(LogLevel::Error, format!("{e}"));
+                }
+            }
+            if Instant::now() >= deadline || node.shutdown_requested() {
+                break;
+            }
+        }
+        loop {
+            match subs.effort.take() {
+                Ok(Some(m)) if !held.stamped => {
+                    // A bare command answers the state published last before it arrived.
+                    let at = now();
+                    let s = ((at / h).floor() * h).min(t);
+                    held.accept(m.data, s, settings, &mut run.stats);
+                }
+                Ok(Some(_)) => {}
+                Ok(None) => break,
+                Err(e) => {
+                    run.stats.undecodable += 1;
+                    node.log(LogLevel::Error, format!("{e}"));
+                }
+            }
+        }
+        if j % every == 0 {
+            let k = j / every;
+            if k > 0 {
+                // Close interval (t_{k−1}, t_k]: mean torque, timing, staleness.
+                let u_mean = u_sum / every as f64;
+                run.u.push(u_mean);
+                let missed = held.latency.get(k - 1).is_none_or(|l| l.is_none_or(|l| l > h));
+                run.stats.missed_deadlines += u64::from(missed);
+                run.stats.stale_periods += u64::from(stale_time > 0.0);
+                run.stats.steps_without_command += u64::from(starved);
+                let (answered_stamps, latency) = held.arrived.drain(..).unzip();
+                let u_now = current_torque(&held, t, limit);
+                sim_status.publish(SimulatorStatus {
+                    header: Header { stamp: stamp(t), frame_id: String::new() },
+                    stale: u_now.is_none() && t > limit,
+                    stale_time,
+                    effort: u_now.unwrap_or(0.0),
+                    answered_stamps,
+                    latency,
+                    missed_deadline: missed,
+                    missed_deadlines: run.stats.missed_deadlines,
+                    stale_periods: run.stats.stale_periods,
+                })?;
+                (u_sum, stale_time, starved) = (0.0, 0.0, false);
+            }
+            run.stats.steps = k;
+            if steps.is_some_and(|n| k >= n) {
+                break;
+            }
+            if node.shutdown_requested() {
+                run.stats.interrupted = true;
+                break;
+            }
+            out.publish(&x, t, run.u.last().copied().unwrap_or(0.0))?;
+            run.t.push(t);
+            run.x.push([x[0], x[1], x[2], x[3]]);
+            held.latency.push(None);
+        }
+        let u = match current_torque(&held, t, limit) {
+            Some(u) => {
+                if stale {
+                    node.log(LogLevel::Info, format!("fresh commands again at t = {t:.3}"));
+                    stale = false;
+                }
+                u
+            }
+            None => {
+                starved = true;
+                if t > limit {
+                    stale_time += dt;
+                    if !stale {
+                        run.stats.timeouts += 1;
+                        node.log(
+                            LogLevel::Warn,
+                            format!("command timeout at t = {t:.3} (stale > {limit} s): applying zero torque"),
+                        );
+                        stale = true;
+                    }
+                }
+                0.0
+            }
+        };
+        u_sum += u;
+        x = plant.step(t, &x, u, dt)?;
+        j += 1;
+    }
+    run.latency_us = RoundTrip::of(held.latency.iter().flatten().map(|l| l * 1e6).collect());
+    Ok(x)
+}
+
+/// The held torque at time t, None when there is none or it is stale (answers a state older than `limit`).
+fn current_torque(held: &Held, t: f64, limit: f64) -> Option<f64> {
+    held.cmd.filter(|(_, s)| t - s <= limit + 1e-9).map(|(u, _)| u)
 }
 
 #[cfg(test)]

@@ -149,6 +149,8 @@ impl SwitcherNodeSettings {
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct SwitcherStats {
     pub decisions: u64,
+    /// Real time: queued states skipped because a newer one was waiting.
+    pub skipped: u64,
     pub fallbacks: u64,
     pub repeated: u64,
     pub invalid_states: u64,
@@ -229,6 +231,10 @@ pub fn run_live_switcher_node(
             node.log(LogLevel::Info, line);
         }
         let js = match state_sub.recv_timeout(Duration::from_millis(100)) {
+            // Real time: decide on the newest state (queued older ones are skipped, counted).
+            Ok(Some(js)) if settings.timing == Timing::Realtime => {
+                crate::controller_node::newest(&state_sub, js, &mut stats.skipped)
+            }
             Ok(Some(js)) => js,
             Ok(None) => {
                 drain(&mut latest, &mut stats);

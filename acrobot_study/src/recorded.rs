@@ -17,7 +17,13 @@
 //!   samples (else of the controller mode in `ControllerStatus`);
 //! * **solve time**: count, mean, median, p95 and max of `ControllerStatus.solve_time`
 //!   over the answers of solvers (status other than `not_applicable`), or over all answers
-//!   when no controller reports a solver status.
+//!   when no controller reports a solver status;
+//! * **timing** (real-time runs, `acrobot_msgs/SimulatorStatus` samples, see the simulator node):
+//!   the latency state stamp → arrival of its answer at the simulator, over every answered state
+//!   (median v[⌊n/2⌋] of the sorted v, p99 by nearest rank ⌈0.99·n⌉, max), the missed deadlines (states not answered
+//!   within one publish interval) and the stale periods (intervals in which the simulator applied
+//!   zero torque because the command was stale), counted over the samples. A lockstep bag has
+//!   none (`timing` is None).
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -52,6 +58,20 @@ pub struct HybridSample {
     pub fallback: bool,
 }
 
+/// One simulator status sample (real time): what happened in the interval that ended at `t`.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct SimStatusSample {
+    pub t: f64,
+    /// Zero torque applied at `t` because the command is stale.
+    pub stale: bool,
+    /// Stale seconds in the interval.
+    pub stale_time: f64,
+    /// Latencies of the answers that arrived in the interval [s].
+    pub latency: Vec<f64>,
+    /// The previous state was not answered within one interval.
+    pub missed_deadline: bool,
+}
+
 /// The typed content of one recorded run.
 #[derive(Clone, Debug, Default)]
 pub struct RunSeries {
@@ -69,6 +89,8 @@ pub struct RunSeries {
     pub effort_cmd: Vec<(f64, f64)>,
     pub status: Vec<StatusSample>,
     pub hybrid: Vec<HybridSample>,
+    /// The real-time simulator's status samples (empty for lockstep runs).
+    pub sim_status: Vec<SimStatusSample>,
     pub params: AcrobotParams,
     /// MCAP metadata records by name.
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
@@ -167,6 +189,46 @@ pub struct RunMetrics {
     pub mode_switches: usize,
     /// Solve-time statistics in seconds.
     pub solve_time: Stats,
+    /// Real-time runs: latency, missed deadlines, stale periods (None without simulator status samples).
+    pub timing: Option<TimingMetrics>,
+}
+
+/// The timing of a real-time run (module docs).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct TimingMetrics {
+    /// Answered states.
+    pub answered: usize,
+    /// Latency state stamp → answer at the simulator [s].
+    pub latency_median_s: f64,
+    pub latency_p99_s: f64,
+    pub latency_max_s: f64,
+    pub missed_deadlines: usize,
+    pub stale_periods: usize,
+    /// Total time at zero torque for a stale command [s].
+    pub stale_time_s: f64,
+}
+
+impl TimingMetrics {
+    /// The timing of a run's simulator status samples (None when there are none).
+    pub fn of(samples: &[SimStatusSample]) -> Option<Self> {
+        if samples.is_empty() {
+            return None;
+        }
+        let mut v: Vec<f64> = samples.iter().flat_map(|s| s.latency.iter().copied()).filter(|l| l.is_finite()).collect();
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        let at = |rank: usize| if n == 0 { f64::NAN } else { v[rank.clamp(1, n) - 1] };
+        Some(Self {
+            answered: n,
+            // v[⌊n/2⌋], as the simulator's own summary (`RoundTrip`).
+            latency_median_s: at(n / 2 + 1),
+            latency_p99_s: at((0.99 * n as f64).ceil() as usize),
+            latency_max_s: at(n),
+            missed_deadlines: samples.iter().filter(|s| s.missed_deadline).count(),
+            stale_periods: samples.iter().filter(|s| s.stale_time > 0.0).count(),
+            stale_time_s: samples.iter().map(|s| s.stale_time).sum(),
+        })
+    }
 }
 
 fn count_changes<'a>(modes: impl Iterator<Item = &'a str>) -> usize {
@@ -255,6 +317,7 @@ pub fn compute(run: &RunSeries, settings: &MetricsSettings) -> Result<RunMetrics
                 Stats::of(run.status.iter().map(|s| s.solve_time_s))
             }
         },
+        timing: TimingMetrics::of(&run.sim_status),
     })
 }
 
@@ -270,6 +333,24 @@ mod tests {
         assert_eq!(s.min, 1.0);
         assert!((s.p95 - 3.85).abs() < 1e-12);
         assert_eq!(Stats::of(std::iter::empty()).count, 0);
+    }
+
+    #[test]
+    fn timing_by_hand() {
+        let s = |lat: &[f64], missed: bool, stale_time: f64| SimStatusSample {
+            t: 0.0,
+            stale: stale_time > 0.0,
+            stale_time,
+            latency: lat.to_vec(),
+            missed_deadline: missed,
+        };
+        let samples = [s(&[0.003, 0.001], false, 0.0), s(&[], true, 0.01), s(&[0.002], false, 0.02)];
+        let m = TimingMetrics::of(&samples).unwrap();
+        assert_eq!((m.answered, m.missed_deadlines, m.stale_periods), (3, 1, 2));
+        assert_eq!((m.latency_median_s, m.latency_p99_s, m.latency_max_s), (0.002, 0.003, 0.003));
+        assert!((m.stale_time_s - 0.03).abs() < 1e-15);
+        assert!(TimingMetrics::of(&[]).is_none());
+        assert!(TimingMetrics::of(&[s(&[], true, 0.0)]).unwrap().latency_median_s.is_nan());
     }
 
     #[test]

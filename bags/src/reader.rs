@@ -12,6 +12,7 @@
 //! * `/acrobot/effort` (`std_msgs/Float64`): the commanded torque, at log time;
 //! * `acrobot_msgs/ControllerStatus` topics: controller, mode, solve time, solver status;
 //! * `acrobot_msgs/HybridStatus` topics: hybrid mode and switch count;
+//! * `acrobot_msgs/SimulatorStatus` (real time): staleness, latencies, missed deadlines;
 //! * MCAP metadata records (run, scenario, plant parameters, …); the plant
 //!   parameters (`plant_parameters` record, one key per field) default to the
 //!   course model when absent.
@@ -22,10 +23,10 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use acrobot_msgs::{ControllerStatus, Float64, HybridStatus, JointState, RosMessage};
+use acrobot_msgs::{ControllerStatus, Float64, HybridStatus, JointState, RosMessage, SimulatorStatus};
 use acrobot_sim::{AcrobotParams, State};
 
-pub use acrobot_study::recorded::{HybridSample, RunSeries, StatusSample};
+pub use acrobot_study::recorded::{HybridSample, RunSeries, SimStatusSample, StatusSample};
 
 use crate::error::{BagError, BagResult};
 use crate::scan::{read_strict, Scan};
@@ -114,6 +115,7 @@ impl ReadRun for RunSeries {
         let mut effort_raw: Vec<(u64, f64)> = Vec::new();
         let mut status_raw: Vec<(f64, StatusSample)> = Vec::new();
         let mut hybrid_raw: Vec<(f64, HybridSample)> = Vec::new();
+        let mut sim_raw: Vec<(f64, SimStatusSample)> = Vec::new();
         let mut joint_idx: Option<(usize, usize)> = None;
         for (k, m) in scan.messages.iter().enumerate() {
             let Some(ch) = scan.channel(m.channel_id) else { continue };
@@ -167,6 +169,19 @@ impl ReadRun for RunSeries {
                         },
                     ));
                 }
+                s if s == SimulatorStatus::ROS_TYPE => {
+                    let msg: SimulatorStatus = decode(path, &ch.topic, k, m.log_time, &m.data)?;
+                    sim_raw.push((
+                        msg.header.stamp.as_secs_f64(),
+                        SimStatusSample {
+                            t: 0.0,
+                            stale: msg.stale,
+                            stale_time: msg.stale_time,
+                            latency: msg.latency,
+                            missed_deadline: msg.missed_deadline,
+                        },
+                    ));
+                }
                 _ => {}
             }
         }
@@ -194,6 +209,13 @@ impl ReadRun for RunSeries {
             effort_cmd: effort_raw.into_iter().map(|(lt, u)| ((lt.saturating_sub(log0)) as f64 * 1e-9, u)).collect(),
             status: status.collect(),
             hybrid: hybrid.collect(),
+            sim_status: sim_raw
+                .into_iter()
+                .map(|(ts, mut s)| {
+                    s.t = ts - t0;
+                    s
+                })
+                .collect(),
             params: params_from(&metadata),
             metadata,
             counts: scan.counts(),

@@ -95,7 +95,7 @@ fn killed_controller_means_zero_torque_and_the_states_keep_flowing() {
         &[
             "timing=\"realtime\"".into(),
             "duration=3.0".into(),
-            "command_timeout=0.1".into(),
+            "stale_periods=5".into(),
             "wait_subscribers=1".into(),
             "wait_command=true".into(),
             format!("trajectory_out=\"{}\"", traj.display()),
@@ -119,8 +119,10 @@ fn killed_controller_means_zero_torque_and_the_states_keep_flowing() {
     let last = run.u.iter().rposition(|u| *u == 1.0).unwrap();
     assert!(first < 20, "first command applied at step {first}");
     assert!((40..110).contains(&last), "last command at step {last} (killed ~1 s in)");
-    // After the kill and the 0.1 s timeout (≤ 6 steps at 50 Hz + scheduling slack), zero torque to the end.
-    assert!(run.u[last + 1..].iter().all(|u| *u == 0.0));
+    // After the kill and the 0.1 s staleness limit (5 periods), zero torque to the end; u[k] is the mean
+    // torque over a period (1 ms zero-order-hold steps), so the period in which the command goes stale is
+    // partly driven.
+    assert!(run.u[last + 1] < 1.0 && run.u[last + 2..].iter().all(|u| *u == 0.0), "{:?}", &run.u[last..]);
     assert!(run.u.len() - last > 30);
     let log = read_log(&dir, "simulator");
     assert!(log.contains("command timeout"), "{log}");

@@ -110,6 +110,21 @@ fn cases() -> Vec<Case> {
                 fallback_detail: "mpc answer 0.5 s old (limit 0.1 s)".into(),
             },
         ),
+        case("simulator_status empty", SimulatorStatus::default()),
+        case(
+            "simulator_status answers",
+            SimulatorStatus {
+                header: Header::new(stamp(3, 40_000_000), ""),
+                stale: true,
+                stale_time: 0.013,
+                effort: -0.0,
+                answered_stamps: vec![stamp(3, 0), stamp(3, 20_000_000)],
+                latency: vec![0.031, 1.25e-4],
+                missed_deadline: true,
+                missed_deadlines: 17,
+                stale_periods: u64::MAX - 1,
+            },
+        ),
     ];
     let tf = |parent: &str, child: &str, x: f64| TransformStamped {
         header: Header::new(stamp(4, 20_000_000), parent),

@@ -68,6 +68,7 @@ fn field_order_texts_and_constants_match_rosidl() {
         fields_of::<TFMessage>(),
         fields_of::<ControllerStatus>(),
         fields_of::<HybridStatus>(),
+        fields_of::<SimulatorStatus>(),
     ];
     let req = json!({"types": ours.iter().map(|(t, _, _)| *t).collect::<Vec<_>>()});
     let out = run_peer("msgdef_rosidl.py", &[], Some(&req.to_string()));

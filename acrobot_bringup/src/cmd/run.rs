@@ -7,12 +7,24 @@
 //! served live to Foxglove on `ws://127.0.0.1:P` (default 8765). Not with `--secure`: the Foxglove
 //! WebSocket protocol has no authentication, so it would hand the secured graph's data to any
 //! local process.
+//!
+//! Real time: `--realtime` runs the scenario in wall-clock time (the simulator's real-time mode:
+//! fine internal step, zero-order hold, zero torque after `--stale-periods` periods without a
+//! fresh command, states at `--rate`; lockstep stays the default and the exact mode). After each
+//! run the bag is read back and measured by the study (`acrobot_study::recorded`): the JSON
+//! (`--json`) and the text carry the run's success by the one definition and, in real time, the
+//! latency state → effort (median, p99, max), missed deadlines and stale periods. `--runs N`
+//! repeats the run N times and prints the success rate and the latency pooled over every run
+//! (the real-time measurement of BENCHMARKS.md). Bad values (a rate of 0, a negative or
+//! non-finite staleness) are refused before any process starts (exit 2, the field named).
 
 use std::path::PathBuf;
 
-use acrobot_ros::launch::{launch_secured, LaunchOptions, NodeSpec, SecureLaunch};
+use acrobot_ros::launch::{launch_scenario, LaunchOptions, NodeSpec, RunReport, Scenario, SecureLaunch};
 use acrobot_ros::nodes::NodeKind;
+use acrobot_ros::settings::Timing;
 use anyhow::Context;
+use bags::reader::ReadRun;
 
 use crate::common::Common;
 
@@ -32,6 +44,25 @@ pub struct Args {
     /// Port of the Foxglove server (on 127.0.0.1; 0 = any free port).
     #[arg(long, value_name = "P", default_value_t = acrobot_foxglove::DEFAULT_PORT, requires = "foxglove")]
     pub foxglove_port: u16,
+    #[command(flatten)]
+    pub realtime: RealtimeArgs,
+}
+
+/// Real-time options of `acrobot run` (grouped).
+#[derive(clap::Args, Debug)]
+pub struct RealtimeArgs {
+    /// Run in wall-clock time (the simulator's real-time mode) instead of lockstep.
+    #[arg(long)]
+    pub realtime: bool,
+    /// Real time: publish rate of /joint_states [Hz] (default 1/period).
+    #[arg(long, value_name = "HZ", requires = "realtime")]
+    pub rate: Option<f64>,
+    /// Real time: zero torque after this many control periods without a fresh command (default 3).
+    #[arg(long, value_name = "P", requires = "realtime", allow_negative_numbers = true)]
+    pub stale_periods: Option<f64>,
+    /// Run the scenario this many times and summarize (success rate, pooled latency).
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub runs: usize,
 }
 
 /// The `foxglove` node of `acrobot run --foxglove`.
@@ -52,6 +83,110 @@ pub fn scenario_path(s: &str) -> PathBuf {
     PathBuf::from("acrobot_bringup/scenarios").join(format!("{s}.toml"))
 }
 
+/// The scenario as this command runs it (real-time options applied to it and its simulator).
+fn scenario_for(file: &std::path::Path, rt: &RealtimeArgs) -> anyhow::Result<Scenario> {
+    let mut sc = Scenario::load(file).with_context(|| format!("scenario {}", file.display()))?;
+    if rt.runs == 0 {
+        return Err(acrobot_study::StudyError::BadField { field: "--runs".into(), reason: "must be >= 1".into() }.into());
+    }
+    if rt.realtime {
+        sc.timing = Timing::Realtime;
+        for n in sc.nodes.iter_mut() {
+            n.params.remove("timing");
+            if n.kind == NodeKind::Simulator {
+                if let Some(r) = rt.rate {
+                    n.params.insert("rate".into(), toml::Value::Float(r));
+                }
+                if let Some(p) = rt.stale_periods {
+                    n.params.insert("stale_periods".into(), toml::Value::Float(p));
+                }
+            }
+        }
+    }
+    sc.validate().with_context(|| format!("scenario {}", file.display()))?;
+    Ok(sc)
+}
+
+/// One run: the launcher's report, and the study's metrics of its bag (when it has one).
+#[derive(serde::Serialize)]
+struct Measured {
+    #[serde(flatten)]
+    report: RunReport,
+    metrics: Option<bags::metrics::RunMetrics>,
+    /// Why there are no metrics.
+    metrics_error: Option<String>,
+    #[serde(skip)]
+    latencies: Vec<f64>,
+}
+
+fn measure(report: RunReport) -> Measured {
+    let bag = std::path::Path::new(&report.run_dir).join(&report.scenario);
+    let read = bags::reader::RunSeries::read(&bag)
+        .map_err(|e| e.to_string())
+        .and_then(|r| bags::metrics::compute(&r, &Default::default()).map(|m| (r, m)).map_err(|e| e.to_string()));
+    match read {
+        Ok((run, m)) => {
+            let latencies = run.sim_status.iter().flat_map(|s| s.latency.iter().copied()).collect();
+            Measured { report, metrics: Some(m), metrics_error: None, latencies }
+        }
+        Err(e) => Measured { report, metrics: None, metrics_error: Some(e), latencies: Vec::new() },
+    }
+}
+
+fn describe(m: &Measured) -> String {
+    let r = &m.report;
+    let mut s = format!(
+        "scenario {} → {} ({:.2} s wall): {}\n",
+        r.scenario,
+        r.run_dir,
+        r.wall_s,
+        if r.ok { "ok" } else { "FAILED" }
+    );
+    for n in &r.nodes {
+        s.push_str(&format!("  {:<18} {:<10} {}\n", n.name, n.kind, n.problem.as_deref().unwrap_or("ok")));
+    }
+    if let Some(mt) = &m.metrics {
+        s.push_str(&format!(
+            "  success {} ({}), ∫u² dt = {:.3}\n",
+            mt.success,
+            mt.failure.as_ref().map(|f| format!("{f:?}")).unwrap_or_else(|| "all conditions met".into()),
+            mt.int_u2
+        ));
+        if let Some(t) = &mt.timing {
+            s.push_str(&format!(
+                "  latency median {:.3} ms, p99 {:.3} ms, max {:.3} ms over {} states; {} missed deadlines, {} stale \
+                 periods\n",
+                t.latency_median_s * 1e3,
+                t.latency_p99_s * 1e3,
+                t.latency_max_s * 1e3,
+                t.answered,
+                t.missed_deadlines,
+                t.stale_periods
+            ));
+        }
+    }
+    s
+}
+
+/// The summary of `--runs N`: success rate and the latency pooled over every run.
+fn summary(runs: &[Measured]) -> serde_json::Value {
+    let n = runs.len();
+    let successes = runs.iter().filter(|m| m.report.ok && m.metrics.as_ref().is_some_and(|x| x.success)).count();
+    let pooled = acrobot_ros::simulator::RoundTrip::of(runs.iter().flat_map(|m| m.latencies.iter().map(|l| l * 1e3)).collect());
+    let timing = |f: fn(&acrobot_study::recorded::TimingMetrics) -> usize| -> usize {
+        runs.iter().filter_map(|m| m.metrics.as_ref().and_then(|x| x.timing.as_ref())).map(f).sum()
+    };
+    serde_json::json!({
+        "runs": n,
+        "successes": successes,
+        "success_rate": successes as f64 / n as f64,
+        "failed_launches": runs.iter().filter(|m| !m.report.ok).count(),
+        "latency_ms": pooled,
+        "missed_deadlines": timing(|t| t.missed_deadlines),
+        "stale_periods": timing(|t| t.stale_periods),
+    })
+}
+
 pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let file = scenario_path(&args.scenario);
     let exe = std::env::current_exe().context("cannot locate the acrobot executable")?;
@@ -68,35 +203,54 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         }
         .into());
     }
+    let sc = scenario_for(&file, &args.realtime)?;
     let extra_nodes = if args.foxglove { vec![foxglove_node(args.foxglove_port)] } else { Vec::new() };
     let opts = LaunchOptions { exe, duration: args.duration, out, extra_nodes };
-    let report = launch_secured(&file, &opts, sec.as_ref()).with_context(|| format!("scenario {}", file.display()))?;
-    let value = serde_json::to_value(&report)?;
-    common.emit(&value, || {
-        let mut s = format!(
-            "scenario {} → {} ({:.2} s wall): {}\n",
-            report.scenario,
-            report.run_dir,
-            report.wall_s,
-            if report.ok { "ok" } else { "FAILED" }
-        );
-        for n in &report.nodes {
-            s.push_str(&format!("  {:<18} {:<10} {}\n", n.name, n.kind, n.problem.as_deref().unwrap_or("ok")));
+    // The file is copied into the run as it is, unless the real-time options changed the scenario.
+    let source = (!args.realtime.realtime).then_some(file.as_path());
+    let rt = &args.realtime;
+    let mut runs = Vec::new();
+    for i in 0..rt.runs {
+        let report =
+            launch_scenario(&sc, source, &opts, sec.as_ref()).with_context(|| format!("scenario {}", file.display()))?;
+        let m = measure(report);
+        if rt.runs > 1 {
+            eprintln!("[run {}/{}] {}", i + 1, rt.runs, describe(&m).trim_end());
         }
-        s
-    });
-    if !report.ok {
-        anyhow::bail!(
-            "scenario {} failed: {}",
-            report.scenario,
-            report
-                .nodes
-                .iter()
-                .filter(|n| !n.ok)
-                .map(|n| format!("{}: {}", n.name, n.problem.as_deref().unwrap_or("?")))
-                .collect::<Vec<_>>()
-                .join("; ")
-        );
+        runs.push(m);
+    }
+    if rt.runs == 1 {
+        let m = &runs[0];
+        common.emit(&serde_json::to_value(m)?, || describe(m));
+    } else {
+        let sum = summary(&runs);
+        let value = serde_json::json!({ "summary": sum, "runs": runs });
+        common.emit(&value, || {
+            let l = &sum["latency_ms"];
+            format!(
+                "{}: {} / {} runs succeeded ({:.0} %); latency median {} ms, p99 {} ms, max {} ms over {} states; \
+                 {} missed deadlines, {} stale periods\n",
+                sc.name,
+                sum["successes"],
+                sum["runs"],
+                100.0 * sum["success_rate"].as_f64().unwrap_or(0.0),
+                l["median"],
+                l["p99"],
+                l["max"],
+                l["n"],
+                sum["missed_deadlines"],
+                sum["stale_periods"]
+            )
+        });
+    }
+    let failed: Vec<String> = runs
+        .iter()
+        .filter(|m| !m.report.ok)
+        .flat_map(|m| m.report.nodes.iter().filter(|n| !n.ok))
+        .map(|n| format!("{}: {}", n.name, n.problem.as_deref().unwrap_or("?")))
+        .collect();
+    if !failed.is_empty() {
+        anyhow::bail!("scenario {} failed: {}", sc.name, failed.join("; "));
     }
     Ok(())
 }

@@ -314,6 +314,7 @@ mod tests {
                     fallback: false,
                 })
                 .collect(),
+            sim_status: vec![],
             params: acrobot_sim::AcrobotParams::default(),
             metadata: Default::default(),
             counts: Default::default(),
@@ -361,6 +362,7 @@ mod tests {
             tip_height: crate::recorded::TipStats { min: -2.0, max: 2.0, mean: 0.0, final_value: 2.0 },
             mode_switches: 1,
             solve_time: Default::default(),
+            timing: None,
         };
         let runs = [m("mb", Some(4.0), 50.0, true), m("rl", Some(5.0), 100.0, false)];
         let sm = [

@@ -1,0 +1,182 @@
+//! Real-time runs over DDS on one host (inside `scripts/netns-run`).
+//!
+//! * `mpc_hybrid_succeeds_in_real_time_and_the_timing_is_in_the_metrics`: `acrobot run
+//!   hybrid_mpc_lqr --realtime --json` (20 s) succeeds by the one success definition, and the
+//!   latency / missed deadlines / stale periods the metrics read from the bag's
+//!   `/simulator/status` equal what the simulator itself counted (`simulator_run.json`).
+//! * `lost_brain_zero_torque_then_recovery`: the RL hybrid in real time; mid-balance every brain
+//!   process (controllers, switcher) is SIGKILLed through `acrobot_ros::launch::RunningScenario`;
+//!   from the bag: the simulator kept publishing every state, applied zero torque within the
+//!   staleness limit of the last answered state and said so (`stale`); the acrobot falls; the
+//!   brain is restarted with no other step, swings it up again and the run ends in success (the
+//!   study's definition). The bag is read by the independent readers (Python `mcap` +
+//!   `mcap_ros2`, `rosbags`): same counts on every topic as ours, the stale flags and applied
+//!   torques they decode agree with the bag-side analysis.
+
+mod dds_common;
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use acrobot_ros::launch::{Group, LaunchOptions, RunningScenario, Scenario, Stop};
+use acrobot_ros::settings::Timing;
+use bags::reader::ReadRun;
+use dds_common::*;
+
+fn root() -> PathBuf {
+    tests::peer::workspace_root()
+}
+
+#[test]
+fn mpc_hybrid_succeeds_in_real_time_and_the_timing_is_in_the_metrics() {
+    require_netns();
+    let dir = scratch("dds_realtime_mpc");
+    let mut child = std::process::Command::new(acrobot_exe())
+        .args(["--json", "--out"])
+        .arg(dir.join("runs"))
+        .args(["run", "hybrid_mpc_lqr", "--realtime", "--duration", "20"])
+        .env("ROS_DOMAIN_ID", "41")
+        .current_dir(root())
+        .stdin(std::process::Stdio::null())
+        .stdout(std::fs::File::create(dir.join("run.json")).unwrap())
+        .stderr(std::fs::File::create(dir.join("run.log")).unwrap())
+        .spawn()
+        .unwrap();
+    let status = wait_child(&mut child, Duration::from_secs(120), "acrobot run --realtime");
+    let log = std::fs::read_to_string(dir.join("run.log")).unwrap_or_default();
+    assert!(status.success(), "{log}");
+    let out = read_json(&dir.join("run.json"));
+    let m = &out["metrics"];
+    assert_eq!(m["success"], true, "{m}");
+    let timing = &m["timing"];
+    let sim = read_json(&Path::new(out["run_dir"].as_str().unwrap()).join("simulator_run.json"));
+    assert_eq!(sim["timing"], "realtime");
+    let lat = &sim["latency_us"];
+    assert_eq!(timing["answered"], lat["n"], "{timing} vs {lat}");
+    assert!(lat["n"].as_u64().unwrap() >= 990, "almost every one of the 1000 states answered: {lat}");
+    for (bag_key, sim_key) in [("latency_median_s", "median"), ("latency_p99_s", "p99"), ("latency_max_s", "max")] {
+        let (b, s) = (timing[bag_key].as_f64().unwrap(), lat[sim_key].as_f64().unwrap() * 1e-6);
+        assert!((b - s).abs() <= 1e-9 * s.max(1e-3), "{bag_key}: bag {b} vs simulator {s}");
+        assert!(b > 0.0 && b < 0.02, "{bag_key} = {b} s");
+    }
+    assert_eq!(timing["missed_deadlines"], sim["stats"]["missed_deadlines"]);
+    assert_eq!(timing["stale_periods"], sim["stats"]["stale_periods"]);
+    eprintln!("real-time hybrid_mpc_lqr (20 s): {timing}");
+}
+
+/// Poll `file` until it contains `needle` (bounded).
+fn wait_for_text(file: &Path, needle: &str, timeout: Duration) {
+    let start = Instant::now();
+    while !std::fs::read_to_string(file).unwrap_or_default().contains(needle) {
+        assert!(start.elapsed() < timeout, "{} never said `{needle}`", file.display());
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn lost_brain_zero_torque_then_recovery() {
+    require_netns();
+    let dir = scratch("dds_realtime_brain");
+    // One DDS domain for this test's children (the other test passes its own to its child).
+    let mut sc = Scenario::load(&root().join("acrobot_bringup/scenarios/hybrid_rl.toml")).unwrap();
+    sc.timing = Timing::Realtime;
+    // Brain lost at 12 s for 3 s (the acrobot falls), restarted; 36 s leave the RL hybrid time to swing up again.
+    let (kill_at, outage, duration) = (12.0, 3.0, 36.0);
+    sc.duration = duration;
+    sc.out = dir.join("runs").display().to_string();
+    for n in sc.nodes.iter_mut() {
+        if n.kind == acrobot_ros::nodes::NodeKind::Simulator {
+            // No idle exits; keep every other default (stale_periods = 3).
+            n.params.insert("linger".into(), toml::Value::Float(0.5));
+        }
+    }
+    std::env::set_var("ROS_DOMAIN_ID", "42");
+    let opts = LaunchOptions { exe: acrobot_exe(), duration: None, out: None, extra_nodes: Vec::new() };
+    let mut run = RunningScenario::start(&sc, None, &opts, None).unwrap();
+    let sim_log = run.run_dir().join("logs/simulator.log");
+    wait_for_text(&sim_log, "running", Duration::from_secs(60));
+    let t0 = Instant::now();
+    std::thread::sleep(Duration::from_secs_f64(kill_at));
+    let brain = run.pids(Group::Brain);
+    assert_eq!(brain.len(), 3, "{brain:?}");
+    let killed = run.stop_group(Group::Brain, Stop::Kill);
+    let killed_at = t0.elapsed().as_secs_f64();
+    assert!(killed.iter().all(|o| o.signal == Some(9)), "{killed:?}");
+    std::thread::sleep(Duration::from_secs_f64(outage));
+    run.start_group(Group::Brain).unwrap();
+    let restarted_at = t0.elapsed().as_secs_f64();
+    assert!(!run.simulator_done(), "the simulator ran on without its brain");
+    let report = run.finish();
+    let names = |v: &[acrobot_ros::launch::NodeOutcome]| v.iter().map(|o| o.name.clone()).collect::<Vec<_>>();
+    assert!(report.ok, "{:#?}", report.nodes);
+    assert_eq!(report.stopped.len(), 3, "{:?}", names(&report.stopped));
+    eprintln!("brain killed at ~{killed_at:.2} s, restarted at ~{restarted_at:.2} s (wall, from the simulator's start)");
+
+    // The bag, by our reader and the study's metrics.
+    let bag = Path::new(&report.run_dir).join(&sc.name);
+    let series = bags::reader::RunSeries::read(&bag).unwrap();
+    let metrics = bags::metrics::compute(&series, &Default::default()).unwrap();
+    let h = sc.period;
+    let steps = (duration / h).round() as usize;
+    assert_eq!(series.t.len(), steps + 1, "a state for every period, none lost: {}", series.t.len());
+    for (k, t) in series.t.iter().enumerate() {
+        assert!((t - k as f64 * h).abs() < 1e-6, "state {k} at {t}: the simulator kept publishing");
+    }
+    // The last state answered before the outage, and the first fresh answer after it.
+    let stale_from = series.sim_status.iter().find(|s| s.stale).map(|s| s.t).expect("the simulator said `stale`");
+    let last_before: f64 = series
+        .sim_status
+        .iter()
+        .filter(|s| s.t <= stale_from && !s.latency.is_empty())
+        .map(|s| s.t)
+        .fold(0.0, f64::max);
+    // Statuses list answers of the interval that ended at t; the newest answered state is ≤ that t.
+    let limit = 3.0 * h;
+    assert!(
+        stale_from - last_before <= limit + 2.0 * h + 1e-9,
+        "stale at {stale_from} s, last answer in the interval ending {last_before} s (limit {limit} s)"
+    );
+    let fresh_again = series
+        .sim_status
+        .iter()
+        .find(|s| s.t > stale_from && !s.stale && !s.latency.is_empty())
+        .map(|s| s.t)
+        .expect("fresh commands after the restart");
+    // Zero torque (the mean over each period) from one period after `stale` until the restart.
+    for (k, t) in series.t.iter().enumerate() {
+        if *t > stale_from + h + 1e-9 && *t < fresh_again - 1e-9 {
+            assert_eq!(series.u_applied[k], 0.0, "torque at t = {t} during the outage");
+        }
+    }
+    let outage_s = fresh_again - stale_from;
+    assert!(outage_s > outage * 0.8, "stale for {outage_s} s");
+    // It fell (left the capture region during the outage) and was swung up again: success at the end.
+    let region = acrobot_study::success::SuccessCriterion::default().region;
+    let fell = series.t.iter().zip(&series.x).any(|(t, x)| *t > stale_from && *t < fresh_again && !region.contains(x));
+    assert!(fell, "the acrobot should fall during a {outage} s outage");
+    assert!(metrics.success, "{metrics:#?}");
+    let timing = metrics.timing.expect("timing in a real-time bag");
+    assert!(timing.stale_periods as f64 >= outage * 0.8 / h, "{timing:?}");
+    eprintln!("lost brain: stale from {stale_from:.2} s to {fresh_again:.2} s; {timing:?}");
+
+    // The independent readers: the same counts as ours on every topic, and the stale flags and
+    // torques they decode.
+    let mcap = bags::reader::resolve_mcap(&bag).unwrap();
+    let py = tests::peer::run_peer("mcap_read.py", &[mcap.display().to_string(), bag.display().to_string()], None);
+    for (topic, n) in &series.counts {
+        for reader in ["mcap", "rosbags_mcap", "rosbags_dir"] {
+            assert_eq!(py[reader]["counts"][topic].as_u64(), Some(*n), "{reader} {topic}");
+        }
+    }
+    let statuses = py["mcap"]["messages"]["/simulator/status"].as_array().unwrap();
+    assert_eq!(statuses.len(), series.sim_status.len());
+    for (m, s) in statuses.iter().zip(&series.sim_status) {
+        assert_eq!(m["stale"].as_bool(), Some(s.stale));
+        assert_eq!(m["latency"].as_array().map(|a| a.len()), Some(s.latency.len()));
+    }
+    let js = py["mcap"]["messages"]["/joint_states"].as_array().unwrap();
+    assert_eq!(js.len(), series.t.len());
+    for (m, u) in js.iter().zip(&series.u_applied) {
+        assert_eq!(m["effort"][1].as_f64(), Some(*u));
+    }
+}
