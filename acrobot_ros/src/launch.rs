@@ -615,9 +615,7 @@ impl RunningScenario {
     ) -> Result<Self> {
         let security = match security {
             None => None,
-            Some(s) => {
-                Some(SecureLaunch { keystore: std::path::absolute(&s.keystore)?, strategy: s.strategy.clone() })
-            }
+            Some(s) => Some(SecureLaunch { keystore: std::path::absolute(&s.keystore)?, strategy: s.strategy.clone() }),
         };
         let mut sc = scenario.clone();
         if let Some(d) = opts.duration {
@@ -734,7 +732,15 @@ impl RunningScenario {
             let gen = self.restarts.entry(spec.name.clone()).or_insert(0);
             *gen += 1;
             let tag = format!("{}.restart{gen}", spec.name);
-            let r = spawn_node(&self.sc, &spec, &self.run_dir, &self.scenario_file, &self.opts, self.security.as_ref(), &tag)?;
+            let r = spawn_node(
+                &self.sc,
+                &spec,
+                &self.run_dir,
+                &self.scenario_file,
+                &self.opts,
+                self.security.as_ref(),
+                &tag,
+            )?;
             eprintln!("[launch] restarted {} ({}) pid {}", spec.name, spec.kind, r.child.id());
             self.running.push(r);
             self.statuses.push(None);

@@ -59,9 +59,7 @@
 
 use std::time::{Duration, Instant};
 
-use acrobot_msgs::{
-    Clock, ControllerStatus, Float64, Header, JointState, RosString, SimulatorStatus, TFMessage, Time,
-};
+use acrobot_msgs::{Clock, ControllerStatus, Float64, Header, JointState, RosString, SimulatorStatus, TFMessage, Time};
 use acrobot_sim::{AcrobotParams, Integrator, Plant, State};
 use serde::{Deserialize, Serialize};
 
@@ -176,8 +174,13 @@ impl SimulatorSettings {
         if self.timing == Timing::Lockstep && self.duration == 0.0 {
             return Err(RosError::Settings { node: n.into(), reason: "lockstep needs duration > 0".into() });
         }
-        for t in [&self.joint_states_topic, &self.clock_topic, &self.effort_topic, &self.status_topic, &self.sim_status_topic]
-        {
+        for t in [
+            &self.joint_states_topic,
+            &self.clock_topic,
+            &self.effort_topic,
+            &self.status_topic,
+            &self.sim_status_topic,
+        ] {
             names::dds_topic_name(t)?;
         }
         Ok(())
@@ -365,7 +368,8 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
         format!("discovered {what} after {:.3} s; running {:?}", run.discovery_wall_s, settings.timing),
     );
 
-    let out = Outputs { js: &js_pub, tf: &tf_pub, clock: clock_pub.as_ref(), params: &settings.params, node: node_name };
+    let out =
+        Outputs { js: &js_pub, tf: &tf_pub, clock: clock_pub.as_ref(), params: &settings.params, node: node_name };
     let loop_start = Instant::now();
     let x = match &sim_status_pub {
         None => run_lockstep(&node, settings, &plant, &out, &status_sub, &mut run)?,

@@ -214,7 +214,8 @@ impl TimingMetrics {
         if samples.is_empty() {
             return None;
         }
-        let mut v: Vec<f64> = samples.iter().flat_map(|s| s.latency.iter().copied()).filter(|l| l.is_finite()).collect();
+        let mut v: Vec<f64> =
+            samples.iter().flat_map(|s| s.latency.iter().copied()).filter(|l| l.is_finite()).collect();
         v.sort_by(f64::total_cmp);
         let n = v.len();
         let at = |rank: usize| if n == 0 { f64::NAN } else { v[rank.clamp(1, n) - 1] };

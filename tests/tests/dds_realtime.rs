@@ -116,7 +116,9 @@ fn lost_brain_zero_torque_then_recovery() {
     let names = |v: &[acrobot_ros::launch::NodeOutcome]| v.iter().map(|o| o.name.clone()).collect::<Vec<_>>();
     assert!(report.ok, "{:#?}", report.nodes);
     assert_eq!(report.stopped.len(), 3, "{:?}", names(&report.stopped));
-    eprintln!("brain killed at ~{killed_at:.2} s, restarted at ~{restarted_at:.2} s (wall, from the simulator's start)");
+    eprintln!(
+        "brain killed at ~{killed_at:.2} s, restarted at ~{restarted_at:.2} s (wall, from the simulator's start)"
+    );
 
     // The bag, by our reader and the study's metrics.
     let bag = Path::new(&report.run_dir).join(&sc.name);

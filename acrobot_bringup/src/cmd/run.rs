@@ -87,7 +87,9 @@ pub fn scenario_path(s: &str) -> PathBuf {
 fn scenario_for(file: &std::path::Path, rt: &RealtimeArgs) -> anyhow::Result<Scenario> {
     let mut sc = Scenario::load(file).with_context(|| format!("scenario {}", file.display()))?;
     if rt.runs == 0 {
-        return Err(acrobot_study::StudyError::BadField { field: "--runs".into(), reason: "must be >= 1".into() }.into());
+        return Err(
+            acrobot_study::StudyError::BadField { field: "--runs".into(), reason: "must be >= 1".into() }.into()
+        );
     }
     if rt.realtime {
         sc.timing = Timing::Realtime;
@@ -172,7 +174,8 @@ fn describe(m: &Measured) -> String {
 fn summary(runs: &[Measured]) -> serde_json::Value {
     let n = runs.len();
     let successes = runs.iter().filter(|m| m.report.ok && m.metrics.as_ref().is_some_and(|x| x.success)).count();
-    let pooled = acrobot_ros::simulator::RoundTrip::of(runs.iter().flat_map(|m| m.latencies.iter().map(|l| l * 1e3)).collect());
+    let pooled =
+        acrobot_ros::simulator::RoundTrip::of(runs.iter().flat_map(|m| m.latencies.iter().map(|l| l * 1e3)).collect());
     let timing = |f: fn(&acrobot_study::recorded::TimingMetrics) -> usize| -> usize {
         runs.iter().filter_map(|m| m.metrics.as_ref().and_then(|x| x.timing.as_ref())).map(f).sum()
     };
@@ -211,8 +214,8 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let rt = &args.realtime;
     let mut runs = Vec::new();
     for i in 0..rt.runs {
-        let report =
-            launch_scenario(&sc, source, &opts, sec.as_ref()).with_context(|| format!("scenario {}", file.display()))?;
+        let report = launch_scenario(&sc, source, &opts, sec.as_ref())
+            .with_context(|| format!("scenario {}", file.display()))?;
         let m = measure(report);
         if rt.runs > 1 {
             eprintln!("[run {}/{}] {}", i + 1, rt.runs, describe(&m).trim_end());
