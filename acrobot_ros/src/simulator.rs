@@ -715,6 +715,20 @@ mod tests {
         assert!(bad.validate().is_err());
         let bad = SimulatorSettings { effort_topic: "effort".into(), ..Default::default() };
         assert!(bad.validate().is_err());
+        let rt = SimulatorSettings { timing: Timing::Realtime, ..Default::default() };
+        assert_eq!((rt.publish_every().unwrap(), rt.steps(), rt.stale_limit()), (20, Some(500), 3.0 * 0.02));
+        let fast = SimulatorSettings { rate: Some(100.0), ..rt.clone() };
+        assert_eq!((fast.publish_every().unwrap(), fast.steps()), (10, Some(1000)));
+        for bad in [
+            SimulatorSettings { rate: Some(0.0), ..rt.clone() },
+            SimulatorSettings { rate: Some(33.0), ..rt.clone() },
+            SimulatorSettings { stale_periods: -1.0, ..rt.clone() },
+            SimulatorSettings { stale_periods: f64::INFINITY, ..rt.clone() },
+            SimulatorSettings { realtime_step: 0.0, ..rt.clone() },
+        ] {
+            let e = bad.validate().unwrap_err().to_string();
+            assert!(["rate", "stale_periods", "realtime_step"].iter().any(|f| e.contains(f)), "{e}");
+        }
         let s: SimulatorSettings =
             toml::from_str("period = 0.01\ntiming = \"realtime\"\n[integrator]\nkind = \"rk4\"\nsubsteps = 4\n")
                 .unwrap();

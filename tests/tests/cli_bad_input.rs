@@ -52,6 +52,11 @@ fn bad_input_is_named_exits_2_and_writes_nothing() {
     )
     .unwrap();
     refused(&["run", file.to_str().unwrap()], "durration");
+    // Real time: a rate of 0, a negative or non-finite staleness, before any process starts.
+    refused(&["run", "hybrid_rl", "--realtime", "--rate", "0"], "rate");
+    refused(&["run", "hybrid_rl", "--realtime", "--stale-periods", "-1"], "stale_periods");
+    refused(&["run", "hybrid_rl", "--realtime", "--stale-periods", "nan"], "stale_periods");
+    refused(&["run", "hybrid_rl", "--realtime", "--runs", "0"], "--runs");
     // The live view has no authentication: refused for a secured run, before any keystore check.
     refused(&["run", "lqr_balance", "--foxglove", "--secure", "/nonexistent_keystore"], "--foxglove");
 }
