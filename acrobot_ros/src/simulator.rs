@@ -611,7 +611,7 @@ fn run_realtime(
                 }
             }
         }
-        if j % every == 0 {
+        if j.is_multiple_of(every) {
             let k = j / every;
             if k > 0 {
                 // Close interval (t_{k−1}, t_k]: mean torque, timing, staleness.
