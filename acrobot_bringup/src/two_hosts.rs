@@ -63,10 +63,11 @@ pub fn placement(sc: &Scenario) -> anyhow::Result<BTreeMap<String, Host>> {
         .collect()
 }
 
-/// Run `sc` (overrides already applied, validated) on two hosts.
+/// Run `sc` (overrides already applied, validated) on two hosts; `source` is the scenario file
+/// copied into the run when `sc` is that file unchanged (else `sc` itself is written).
 pub fn run(
     sc: &Scenario,
-    source: &Path,
+    source: Option<&Path>,
     mut opts: LaunchOptions,
     security: Option<&SecureLaunch>,
     cfg: WireConfig,
@@ -77,7 +78,7 @@ pub fn run(
         opts.node_netns.insert(node.clone(), hosts.ns(*host).fd());
     }
     opts.env.push(("ROS_AUTOMATIC_DISCOVERY_RANGE".into(), "SUBNET".into()));
-    let report = launch_scenario(sc, Some(source), &opts, security);
+    let report = launch_scenario(sc, source, &opts, security);
     let wire = hosts.stop();
     let report = report?;
     let (metrics, problem) = match measure(&report) {

@@ -20,6 +20,12 @@
 //!   when no controller reports a solver status;
 //! * **fallbacks**: per status topic, the periods answered with status `fallback` (e.g. the
 //!   robust hybrid's energy swing-up), and the periods the switcher fell back to zero torque.
+//! * **timing** (real-time runs, `acrobot_msgs/SimulatorStatus` samples, see the simulator node):
+//!   the latency state stamp → arrival of its answer at the simulator, over every answered state
+//!   (median v[⌊n/2⌋] of the sorted v, p99 by nearest rank ⌈0.99·n⌉, max), the missed deadlines (states not answered
+//!   within one publish interval) and the stale periods (intervals in which the simulator applied
+//!   zero torque because the command was stale), counted over the samples. A lockstep bag has
+//!   none (`timing` is None).
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -54,6 +60,20 @@ pub struct HybridSample {
     pub fallback: bool,
 }
 
+/// One simulator status sample (real time): what happened in the interval that ended at `t`.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct SimStatusSample {
+    pub t: f64,
+    /// Zero torque applied at `t` because the command is stale.
+    pub stale: bool,
+    /// Stale seconds in the interval.
+    pub stale_time: f64,
+    /// Latencies of the answers that arrived in the interval [s].
+    pub latency: Vec<f64>,
+    /// The previous state was not answered within one interval.
+    pub missed_deadline: bool,
+}
+
 /// The typed content of one recorded run.
 #[derive(Clone, Debug, Default)]
 pub struct RunSeries {
@@ -71,6 +91,8 @@ pub struct RunSeries {
     pub effort_cmd: Vec<(f64, f64)>,
     pub status: Vec<StatusSample>,
     pub hybrid: Vec<HybridSample>,
+    /// The real-time simulator's status samples (empty for lockstep runs).
+    pub sim_status: Vec<SimStatusSample>,
     pub params: AcrobotParams,
     /// MCAP metadata records by name.
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
@@ -179,6 +201,8 @@ pub struct RunMetrics {
     /// Periods the hybrid switcher applied its own zero-torque fallback (distinct `HybridStatus`
     /// stamps with `fallback` set: the chosen candidate was stale, missing or non-finite).
     pub switcher_fallbacks: usize,
+    /// Real-time runs: latency, missed deadlines, stale periods (None without simulator status samples).
+    pub timing: Option<TimingMetrics>,
 }
 
 /// [`RunMetrics::fallback_steps`] and [`RunMetrics::switcher_fallbacks`] of a run: one count per
@@ -194,6 +218,45 @@ fn fallback_counts(run: &RunSeries) -> (BTreeMap<String, usize>, usize) {
     let mut stamps = std::collections::BTreeSet::new();
     let switcher = run.hybrid.iter().filter(|h| h.fallback && stamps.insert(h.t.to_bits())).count();
     (per_topic, switcher)
+}
+
+/// The timing of a real-time run (module docs).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct TimingMetrics {
+    /// Answered states.
+    pub answered: usize,
+    /// Latency state stamp → answer at the simulator [s].
+    pub latency_median_s: f64,
+    pub latency_p99_s: f64,
+    pub latency_max_s: f64,
+    pub missed_deadlines: usize,
+    pub stale_periods: usize,
+    /// Total time at zero torque for a stale command [s].
+    pub stale_time_s: f64,
+}
+
+impl TimingMetrics {
+    /// The timing of a run's simulator status samples (None when there are none).
+    pub fn of(samples: &[SimStatusSample]) -> Option<Self> {
+        if samples.is_empty() {
+            return None;
+        }
+        let mut v: Vec<f64> =
+            samples.iter().flat_map(|s| s.latency.iter().copied()).filter(|l| l.is_finite()).collect();
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        let at = |rank: usize| if n == 0 { f64::NAN } else { v[rank.clamp(1, n) - 1] };
+        Some(Self {
+            answered: n,
+            // v[⌊n/2⌋], as the simulator's own summary (`RoundTrip`).
+            latency_median_s: at(n / 2 + 1),
+            latency_p99_s: at((0.99 * n as f64).ceil() as usize),
+            latency_max_s: at(n),
+            missed_deadlines: samples.iter().filter(|s| s.missed_deadline).count(),
+            stale_periods: samples.iter().filter(|s| s.stale_time > 0.0).count(),
+            stale_time_s: samples.iter().map(|s| s.stale_time).sum(),
+        })
+    }
 }
 
 fn count_changes<'a>(modes: impl Iterator<Item = &'a str>) -> usize {
@@ -285,6 +348,7 @@ pub fn compute(run: &RunSeries, settings: &MetricsSettings) -> Result<RunMetrics
         },
         fallback_steps,
         switcher_fallbacks,
+        timing: TimingMetrics::of(&run.sim_status),
     })
 }
 
@@ -335,6 +399,24 @@ mod tests {
         assert_eq!(per_topic.get("/acrobot/status"), Some(&2));
         assert_eq!(per_topic.len(), 2);
         assert_eq!(switcher, 2);
+    }
+
+    #[test]
+    fn timing_by_hand() {
+        let s = |lat: &[f64], missed: bool, stale_time: f64| SimStatusSample {
+            t: 0.0,
+            stale: stale_time > 0.0,
+            stale_time,
+            latency: lat.to_vec(),
+            missed_deadline: missed,
+        };
+        let samples = [s(&[0.003, 0.001], false, 0.0), s(&[], true, 0.01), s(&[0.002], false, 0.02)];
+        let m = TimingMetrics::of(&samples).unwrap();
+        assert_eq!((m.answered, m.missed_deadlines, m.stale_periods), (3, 1, 2));
+        assert_eq!((m.latency_median_s, m.latency_p99_s, m.latency_max_s), (0.002, 0.003, 0.003));
+        assert!((m.stale_time_s - 0.03).abs() < 1e-15);
+        assert!(TimingMetrics::of(&[]).is_none());
+        assert!(TimingMetrics::of(&[s(&[], true, 0.0)]).unwrap().latency_median_s.is_nan());
     }
 
     #[test]

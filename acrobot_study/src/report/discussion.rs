@@ -314,6 +314,7 @@ mod tests {
                     fallback: false,
                 })
                 .collect(),
+            sim_status: vec![],
             params: acrobot_sim::AcrobotParams::default(),
             metadata: Default::default(),
             counts: Default::default(),
@@ -363,6 +364,7 @@ mod tests {
             solve_time: Default::default(),
             fallback_steps: Default::default(),
             switcher_fallbacks: 0,
+            timing: None,
         };
         let runs = [m("mb", Some(4.0), 50.0, true), m("rl", Some(5.0), 100.0, false)];
         let sm = [
