@@ -361,6 +361,14 @@ pub struct RiccatiQp {
     rr: Vec<f64>,
     cd: Vec<f64>,
     cy: Vec<f64>,
+    /// Polish: activity of each bound (−1 lower, +1 upper, 0 free) and elastic row (+1: p > 0,
+    /// y = μ; −1: n > 0, y = −μ; 0 hard), and the interior-point d, y it starts from.
+    act_v: Vec<i8>,
+    act_r: Vec<i8>,
+    keep_d: Vec<f64>,
+    keep_y: Vec<f64>,
+    /// Whether the last solve's solution is the polished one.
+    pub polished: bool,
     f: Factor,
 }
 
@@ -457,6 +465,11 @@ impl RiccatiQp {
             rr: vec![0.0; m],
             cd: vec![0.0; nv],
             cy: vec![0.0; m],
+            act_v: vec![0; nv],
+            act_r: vec![0; m],
+            keep_d: vec![0.0; nv],
+            keep_y: vec![0.0; m],
+            polished: false,
             f: Factor {
                 minv: vec![z4; n],
                 ptil: vec![z4; n],
@@ -485,6 +498,10 @@ impl RiccatiQp {
         debug_assert!(qp.validate().is_ok(), "{:?}", qp.validate());
         debug_assert_eq!(qp.intervals, self.n);
         self.status = self.run(qp, settings);
+        self.polished = false;
+        if self.status == RiccatiQpStatus::Solved && qp.penalty.is_some() {
+            self.polished = self.polish(qp);
+        }
         self.status
     }
 
@@ -659,7 +676,6 @@ impl RiccatiQp {
     /// The Riccati factorization of the Newton matrix at the current iterate (Φ and D from
     /// the slacks and duals). False on a non-positive pivot or a singular 4×4 system.
     fn factor(&mut self, qp: &OcpQp) -> bool {
-        let n = self.n;
         let elastic = qp.penalty.is_some();
         for i in 0..self.phi.len() {
             (self.isu[i], self.isl[i]) = (1.0 / self.su[i], 1.0 / self.sl[i]);
@@ -673,6 +689,13 @@ impl RiccatiQp {
         } else {
             self.dd.fill(0.0);
         }
+        self.factor_diagonals(qp)
+    }
+
+    /// The Riccati factorization with the diagonals Φ = `phi` and D = `dd` as they are.
+    fn factor_diagonals(&mut self, qp: &OcpQp) -> bool {
+        let n = self.n;
+        let elastic = qp.penalty.is_some();
         let f = &mut self.f;
         let eye = Matrix4::<f64>::identity();
         let mut pm = qp.hess_terminal + Matrix4::from_diagonal(&v4(&self.phi, 5 * n));
@@ -923,6 +946,219 @@ impl RiccatiQp {
         let x0 = v4(dvec, 0);
         let yi = -(f.pmat[0] * x0 - s0 + f.m0 * yt);
         yvec[..4].copy_from_slice(yi.as_slice());
+    }
+}
+
+/// Polish (see [`RiccatiQp::polish`]): the weight standing in for an infinite diagonal
+/// (times 1 + max |H|), the proximal weight on the free variables and hard rows, the
+/// refinement passes, and the relative KKT tolerance the polished point must meet.
+const POLISH_BIG: f64 = 1e7;
+const POLISH_PROX: f64 = 1e-7;
+const POLISH_REFINE: usize = 25;
+/// Active-set corrections tried when the polished point fails the KKT test.
+const POLISH_ATTEMPTS: usize = 4;
+const POLISH_TOL: f64 = 1e-10;
+
+impl RiccatiQp {
+    /// Crossover from the interior-point iterate of an elastic QP to the exact solution of its
+    /// identified active set (as OSQP's polish). A bound is active when its dual exceeds its
+    /// slack (z > s); an elastic row is *active* with y = +μ when p > z_p (−μ when n > z_n),
+    /// else hard (p = n = 0). The active set's equality-constrained QP
+    ///
+    /// ```text
+    /// (H + δI) d + Cᵀ y = −q + δ d_ip   on the free variables,   d_i = l_i or h_i on the active ones,
+    /// C_i d − δ y_i = b_i − δ y_ip,i    on the hard rows,        y_i = ±μ on the active rows,
+    /// ```
+    ///
+    /// (δ a tiny proximal weight about the interior-point d_ip, y_ip, which only pins the
+    /// directions the QP leaves free, e.g. x_N between two active elastic rows) is solved by the
+    /// same Riccati recursion with Φ_i = β on the active bounds and D_i = β on the active rows
+    /// (β ≫ ‖H‖, right-hand sides β l_i, β h_i, b_i − β(±μ)), then iterative refinement against
+    /// the exact (β = ∞) rows drives the O(‖H‖/β) regularization error to rounding. The point
+    /// is accepted only if it satisfies the QP's KKT conditions to `POLISH_TOL`: the box, the hard
+    /// rows (|y_i| ≤ μ), p = (C d − b)_i ≥ 0 on the +μ rows (n ≥ 0 on the −μ rows), stationarity
+    /// on the free variables and dual signs z = −(Hd + q + Cᵀy)_i on the active bounds
+    /// (complementarity holds by construction); otherwise the interior-point point is kept.
+    /// Returns whether the polished point was accepted. Allocates nothing.
+    #[allow(clippy::needless_range_loop)] // several arrays indexed alike
+    fn polish(&mut self, qp: &OcpQp) -> bool {
+        let Some(mu) = qp.penalty else {
+            return false;
+        };
+        let (nv, m) = (self.d.len(), self.y.len());
+        let hmax =
+            qp.hess.iter().flat_map(|h| h.iter()).chain(qp.hess_terminal.iter()).fold(0.0f64, |a, v| a.max(v.abs()));
+        let (big, prox) = (POLISH_BIG * (1.0 + hmax), POLISH_PROX * (1.0 + hmax));
+        self.keep_d.copy_from_slice(&self.d);
+        self.keep_y.copy_from_slice(&self.y);
+        for i in 0..nv {
+            self.act_v[i] = if self.zu[i] > self.su[i] {
+                1
+            } else if self.zl[i] > self.sl[i] {
+                -1
+            } else {
+                0
+            };
+        }
+        for i in 0..m {
+            self.act_r[i] = if self.p[i] > self.zp[i] {
+                1
+            } else if self.nn[i] > self.zn[i] {
+                -1
+            } else {
+                0
+            };
+        }
+        for _ in 0..POLISH_ATTEMPTS {
+            for i in 0..nv {
+                (self.phi[i], self.g[i]) = match self.act_v[i] {
+                    1 => (big, big * qp.upper[i]),
+                    -1 => (big, big * qp.lower[i]),
+                    _ => (prox, -qp.grad[i] + prox * self.keep_d[i]),
+                };
+            }
+            for i in 0..m {
+                let s = f64::from(self.act_r[i]);
+                (self.dd[i], self.rho[i]) =
+                    if s != 0.0 { (big, qp.rhs[i] - big * s * mu) } else { (prox, qp.rhs[i] - prox * self.keep_y[i]) };
+            }
+            if !self.factor_diagonals(qp) {
+                return false;
+            }
+            self.polish_refine(qp);
+            match self.polish_accept(qp, mu) {
+                Some(true) => return true,
+                Some(false) => {}
+                None => return false,
+            }
+        }
+        false
+    }
+
+    /// Solve the active-set system and refine against its exact rows (keeping the best iterate).
+    fn polish_refine(&mut self, qp: &OcpQp) {
+        Self::substitute(&mut self.f, qp, &self.dd, &self.g, &self.rho, &mut self.dx.d, &mut self.dx.y);
+        let mut res = self.polish_residual(qp);
+        for _ in 0..POLISH_REFINE {
+            Self::substitute(&mut self.f, qp, &self.dd, &self.rg, &self.rr, &mut self.cd, &mut self.cy);
+            self.dx.d.iter_mut().zip(&self.cd).for_each(|(a, b)| *a += b);
+            self.dx.y.iter_mut().zip(&self.cy).for_each(|(a, b)| *a += b);
+            let prev = res;
+            res = self.polish_residual(qp);
+            if res.partial_cmp(&prev) != Some(std::cmp::Ordering::Less) {
+                // Worse (or not finite): undo the last correction and stop.
+                self.dx.d.iter_mut().zip(&self.cd).for_each(|(a, b)| *a -= b);
+                self.dx.y.iter_mut().zip(&self.cy).for_each(|(a, b)| *a -= b);
+                break;
+            }
+            if res > 0.9 * prev {
+                break;
+            }
+        }
+    }
+
+    /// Residual of the exact active-set system (β = ∞ rows, δ = 0) at `dx` into `rg`, `rr`; its
+    /// ∞-norm. (The factorization keeps δ, so the refinement converges to the unregularized
+    /// solution where it is unique and leaves the free directions at the interior-point values.)
+    fn polish_residual(&mut self, qp: &OcpQp) -> f64 {
+        Self::kkt_residual(qp, &self.phi, &self.dd, &self.g, &self.rho, &self.dx, &mut self.rg, &mut self.rr);
+        for i in 0..self.d.len() {
+            if self.act_v[i] != 0 {
+                self.rg[i] = self.g[i] - self.phi[i] * self.dx.d[i];
+            } else {
+                self.rg[i] += self.phi[i] * (self.dx.d[i] - self.keep_d[i]);
+            }
+        }
+        for i in 0..self.y.len() {
+            if self.act_r[i] != 0 {
+                self.rr[i] = self.rho[i] - qp.rhs[i] + self.dd[i] * self.dx.y[i];
+            } else {
+                self.rr[i] += self.dd[i] * (self.keep_y[i] - self.dx.y[i]);
+            }
+        }
+        inf_norm(&self.rg).max(inf_norm(&self.rr))
+    }
+
+    /// The KKT test of the polished point (see [`RiccatiQp::polish`]); on success it replaces
+    /// d, y, p, n.
+    #[allow(clippy::needless_range_loop)] // several arrays indexed alike
+    fn polish_accept(&mut self, qp: &OcpQp, mu: f64) -> Option<bool> {
+        let (nv, m) = (self.d.len(), self.y.len());
+        for i in 0..nv {
+            match self.act_v[i] {
+                1 => self.dx.d[i] = qp.upper[i],
+                -1 => self.dx.d[i] = qp.lower[i],
+                _ => {}
+            }
+        }
+        for i in 0..m {
+            if self.act_r[i] != 0 {
+                self.dx.y[i] = f64::from(self.act_r[i]) * mu;
+            }
+        }
+        // rg = −(Hd + q + Cᵀy) = z_h − z_l, rr = b − Cd.
+        self.phi.fill(0.0);
+        self.dd.fill(0.0);
+        self.g.iter_mut().zip(&qp.grad).for_each(|(a, b)| *a = -b);
+        self.rho.copy_from_slice(&qp.rhs);
+        Self::kkt_residual(qp, &self.phi, &self.dd, &self.g, &self.rho, &self.dx, &mut self.rg, &mut self.rr);
+        let tol_q = POLISH_TOL * (1.0 + inf_norm(&qp.grad) + mu);
+        let tol_b = POLISH_TOL * (1.0 + inf_norm(&qp.rhs));
+        let tol_box = POLISH_TOL * (1.0 + inf_norm(&qp.lower).max(inf_norm(&qp.upper)));
+        let (mut failed, mut changed) = (false, false);
+        // A violated condition fails the test; where it names a better active set (a bound or
+        // an elastic sign with the wrong dual sign released, a violated bound or |y| > μ made
+        // active), that set is tried next.
+        for i in 0..nv {
+            let (z, d) = (self.rg[i], self.dx.d[i]);
+            if !(z.is_finite() && d.is_finite()) {
+                return None;
+            }
+            let next = match self.act_v[i] {
+                1 if z < -tol_q => 0,
+                -1 if z > tol_q => 0,
+                0 if d > qp.upper[i] + tol_box => 1,
+                0 if d < qp.lower[i] - tol_box => -1,
+                0 if z.abs() > tol_q => 0,
+                _ => continue,
+            };
+            failed = true;
+            changed |= next != self.act_v[i];
+            self.act_v[i] = next;
+        }
+        for i in 0..m {
+            let (r, y) = (self.rr[i], self.dx.y[i]);
+            if !(r.is_finite() && y.is_finite()) {
+                return None;
+            }
+            let next = match self.act_r[i] {
+                1 if r > tol_b => 0,
+                -1 if r < -tol_b => 0,
+                0 if y > mu + tol_q => 1,
+                0 if y < -mu - tol_q => -1,
+                0 if r.abs() > tol_b => 0,
+                _ => continue,
+            };
+            failed = true;
+            changed |= next != self.act_r[i];
+            self.act_r[i] = next;
+        }
+        if failed {
+            return changed.then_some(false);
+        }
+        for i in 0..nv {
+            self.d[i] = self.dx.d[i].clamp(qp.lower[i], qp.upper[i]);
+        }
+        self.y.copy_from_slice(&self.dx.y);
+        for i in 0..m {
+            let r = self.rr[i];
+            (self.p[i], self.nn[i]) = match self.act_r[i] {
+                1 => ((-r).max(0.0), 0.0),
+                -1 => (0.0, r.max(0.0)),
+                _ => (0.0, 0.0),
+            };
+        }
+        Some(true)
     }
 }
 
