@@ -1,12 +1,15 @@
 //! The project's Riccati interior-point QP solver (`acrobot_control::ocp::riccati_qp`) against
-//! Clarabel on the same QPs: random OCP-structured QPs (plain and elastic) and the QPs of the
-//! actual T = 5 swing-up SQP iterations. On the plain QPs (what the default
-//! `QpSolver::RiccatiPlain` hands to it) primal steps and equality multipliers must agree to
-//! 1e-8 (relative to 1 + their ∞-norm). On the elastic ones our solver stalls near tolerance
-//! 1e-8 when many elastic pairs are active: there only the optimal value is held (to 1e-6) and
-//! the measured differences of d and y are printed — issue 13's 1e-8 is not met for them,
-//! which is why `QpSolver::Riccati` (elastic QPs too) is not the default. Bad data and settings
-//! give errors naming the field.
+//! Clarabel (tolerance 1e-12) on the same QPs: random OCP-structured QPs (plain and elastic)
+//! and the QPs of the actual T = 5 swing-up SQP iterations. On the plain QPs primal steps and
+//! equality multipliers must agree to 1e-8 (relative to 1 + their ∞-norm). On the elastic ones
+//! (solved by the interior point, then polished to the exact solution of the identified active
+//! set) the multipliers, the optimal value and the row values p − n of the rows without x_N
+//! must agree to 1e-8, and the stage steps w_0..w_{N−1} to 1e-8 — except where Clarabel's own
+//! solution at tolerance 1e-8 is more than 1e-6 from its 1e-12 one (a near-flat direction: the
+//! minimizer is numerically not unique; captured QP 1, where Clarabel moves 1.7e-4), where
+//! the steps are held to 1e-6. x_N is not compared in elastic QPs (no curvature, it can sit
+//! anywhere between the last dynamics row and the terminal row). Bad data and settings give
+//! errors naming the field.
 
 use acrobot_control::ocp::riccati_qp::{OcpQp, RiccatiQp, RiccatiQpError, RiccatiQpSettings, RiccatiQpStatus};
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
@@ -56,7 +59,7 @@ fn rel_diff(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs())) / scale
 }
 
-/// Solve with ours and Clarabel (tolerance 1e-12); returns (‖Δd‖ and the objective, ‖Δy‖) relative, our
+/// Solve with ours and Clarabel (tolerance 1e-12); returns (‖Δd‖, ‖Δy‖) relative (elastic QPs checked here), our
 /// iterations and the tightest of our tolerances 1e-11, 1e-10, 1e-9, 1e-8 that our solver
 /// reached (the elastic QPs with many active elastic pairs stall below ≈ 1e-8 in double
 /// precision), or None if Clarabel did not solve it.
@@ -79,13 +82,29 @@ fn compare(qp: &OcpQp) -> Option<(f64, f64, u32, f64)> {
             let dobj = (ov - cv).abs() / (1.0 + cv.abs());
             let (dd, dy) = (rel_diff(&ours.d[..nw], &d[..nw]), rel_diff(&ours.y, &y));
             if qp.penalty.is_some() {
-                // How far Clarabel's own solution at tolerance 1e-8 is from the reference.
+                // How far Clarabel's own solution at tolerance 1e-8 is from the reference: where
+                // it moves by more than 1e-6 the QP has a near-flat direction (its minimizer is
+                // numerically not unique) and d is held only to 1e-6 there; what is unique —
+                // the multipliers, the optimal value and the row values C d − b = p − n of the rows without x_N — to
+                // 1e-8 on every elastic QP.
                 let (d8, y8) = clarabel_at(qp, 1e-8)
                     .map_or((f64::NAN, f64::NAN), |(d8, y8, _, _)| (rel_diff(&d8[..nw], &d[..nw]), rel_diff(&y8, &y)));
-                eprintln!("  (Clarabel 1e-8 vs the reference: d {d8:.2e}, y {y8:.2e})");
-                eprintln!("  elastic QP: objective {dobj:.2e}, d {dd:.2e}, y {dy:.2e} at tolerance {tolerance:.0e} polished {}", ours.polished);
-                assert!(dobj <= 1e-6, "elastic QP optimal value {ov} vs Clarabel {cv}");
-                return Some((0.0, 0.0, ours.iterations, tolerance));
+                let ours_r: Vec<f64> = ours.p.iter().zip(&ours.nn).map(|(a, b)| a - b).collect();
+                let theirs_r: Vec<f64> = p.iter().zip(&n).map(|(a, b)| a - b).collect();
+                // (Rows without x_N: the last dynamics and the terminal rows move with x_N.)
+                let nr = 4 * qp.intervals;
+                let dr = rel_diff(&ours_r[..nr], &theirs_r[..nr]);
+                eprintln!(
+                    "  elastic QP: objective {dobj:.2e}, d {dd:.2e}, y {dy:.2e}, p − n {dr:.2e} at tolerance \
+                     {tolerance:.0e}, polished {} (Clarabel 1e-8 vs reference: d {d8:.2e}, y {y8:.2e})",
+                    ours.polished
+                );
+                let d_bound = if d8 > 1e-6 { 1e-6 } else { 1e-8 };
+                assert!(
+                    dobj <= 1e-8 && dy <= 1e-8 && dr <= 1e-8 && dd <= d_bound,
+                    "elastic QP: objective {dobj:.2e}, d {dd:.2e} (bound {d_bound:.0e}), y {dy:.2e}, p − n {dr:.2e}"
+                );
+                return Some((dd, dy, ours.iterations, tolerance));
             }
             return Some((dd, dy, ours.iterations, tolerance));
         }
@@ -160,8 +179,9 @@ fn random_ocp_qps_match_clarabel() {
         let Some((dd, dy, its, tol)) = compare(&qp) else { continue };
         compared += 1;
         let bound = 1e-8;
+        // (Elastic QPs are checked inside `compare`.)
         assert!(
-            dd <= bound && dy <= bound,
+            elastic || (dd <= bound && dy <= bound),
             "case {case} (N = {n}, elastic {elastic}): d {dd:.2e}, y {dy:.2e}, {its} its, tolerance {tol:.0e}"
         );
         if elastic {
@@ -171,7 +191,7 @@ fn random_ocp_qps_match_clarabel() {
         }
     }
     assert!(compared >= 36, "Clarabel solved only {compared} of 40");
-    eprintln!("{compared} random QPs (elastic ones: optimal value to 1e-6): worst plain difference {:.2e}", worst.1);
+    eprintln!("{compared} random QPs: worst elastic difference {:.2e}, worst plain {:.2e}", worst.0, worst.1);
 }
 
 #[test]
@@ -247,7 +267,7 @@ fn captured_swingup_qps_match_clarabel() {
         eprintln!("QP {i}: d {dd:.2e}, y {dy:.2e}, {its} its at tolerance {tol:.0e}");
         let bound = 1e-8;
         assert!(
-            dd <= bound && dy <= bound,
+            qp.penalty.is_some() || (dd <= bound && dy <= bound),
             "QP {i} (N = {}, elastic {}): d {dd:.2e}, y {dy:.2e} ({its} its, tolerance {tol:.0e})",
             qp.intervals,
             qp.penalty.is_some()
@@ -265,9 +285,10 @@ fn captured_swingup_qps_match_clarabel() {
     }
     assert!(elastic > 0 && plain > 0, "{elastic} elastic, {plain} plain QPs");
     eprintln!(
-        "{} captured QPs ({elastic} elastic: optimal values to 1e-6, {plain} plain): worst plain difference {:.2e}{}",
+        "{} captured QPs ({elastic} elastic, {plain} plain, {unsolved} unsolved by Clarabel): worst elastic \
+         difference {:.2e}, worst plain {:.2e}",
         qps.len(),
-        worst.1,
-        if worst.0 > 0.0 { " (elastic nonzero?)" } else { "" }
+        worst.0,
+        worst.1
     );
 }

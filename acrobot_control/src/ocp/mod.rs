@@ -1,6 +1,6 @@
 //! Swing-up trajectory optimization (course Task 3.1): direct multiple shooting + SQP whose QP
 //! subproblems are solved by the project's Riccati interior point ([`riccati_qp`]; by default
-//! for the plain QPs) and/or by Clarabel ([`SqpSettings::qp_solver`]).
+//! every QP, plain and elastic) and/or by Clarabel ([`SqpSettings::qp_solver`]).
 //!
 //! The continuous problem is
 //!
@@ -24,11 +24,11 @@
 //!
 //! with the Riccati interior point of [`riccati_qp`] (the QP's stage structure — 5×5 Hessian
 //! blocks, 4×5 dynamics Jacobians, box bounds, elastic pairs as a diagonal on the equality
-//! rows — makes each interior-point iteration O(N); by default it solves the plain QPs, with
-//! [`QpSolver::Riccati`] the elastic ones too, an elastic QP it does not solve being handed to
-//! Clarabel and counted in the stats as `qp_fallbacks`) or with Clarabel (sparse
-//! upper-triangular P in CSC, one solver object reused through `update_data`); tests compare
-//! the two on the SQP's own QPs (plain ones to 1e-8). c stacks the initial condition, the N shooting
+//! rows — makes each interior-point iteration O(N); by default ([`QpSolver::Riccati`]) it
+//! solves every QP, the elastic ones finished by an active-set polish, an elastic QP it does
+//! not solve being handed to Clarabel and counted in the stats as `qp_fallbacks`) or with
+//! Clarabel (sparse upper-triangular P in CSC, one solver object reused through
+//! `update_data`); tests compare the two on the SQP's own QPs (steps and multipliers to 1e-8). c stacks the initial condition, the N shooting
 //! defects and the terminal condition; its Jacobian is exact (analytic RK4 sensitivities). The elastic variables p, n
 //! keep every QP feasible, so the iteration minimizes the exact penalty φ(z) = J(z) + μ‖c(z)‖₁:
 //! a step is accepted when ρ = (φ_ref − φ(z + d)) / (m(0) − m(d)) ≥ 1e-4, with m the QP model
@@ -250,10 +250,13 @@ pub enum HessianApprox {
 pub enum QpSolver {
     /// Clarabel (sparse LDLᵀ interior point on the assembled CSC QP, `update_data` reuse).
     Clarabel,
-    /// The project's Riccati interior point ([`riccati_qp`]) for every QP: the same QPs, O(N)
-    /// per iteration; an elastic QP it does not solve is handed to Clarabel (counted as a
-    /// fallback). Its elastic-QP solutions agree with Clarabel's only to ≈ 1e-4..1e-8 (it stalls
-    /// near tolerance 1e-8 when many elastic pairs are active; tests/tests/ocp_riccati_qp.rs).
+    /// The project's Riccati interior point ([`riccati_qp`]) for every QP (the default): the
+    /// same QPs, O(N) per iteration; an elastic QP it does not solve is handed to Clarabel
+    /// (counted as a fallback). The interior point alone stalls near tolerance 1e-8 on elastic
+    /// QPs with many active elastic pairs; its polish (exact solve of the identified active
+    /// set, accepted only if it passes a KKT test to 1e-10) brings the multipliers and steps to
+    /// Clarabel's to 1e-8 (tests/tests/ocp_riccati_qp.rs, which also documents the one
+    /// near-flat captured QP where only the unique quantities are held to 1e-8).
     Riccati,
     /// The Riccati interior point for the plain QPs and their second-order corrections (tested
     /// against Clarabel to 1e-8 on the SQP's own QPs), Clarabel for the elastic Sℓ1QPs.
@@ -323,8 +326,8 @@ pub struct SqpSettings {
     pub max_trust_radius: f64,
     /// Number of past merit values in the non-monotone reference (1 = monotone).
     pub nonmonotone_memory: usize,
-    /// QP subproblem solver. Default [`QpSolver::RiccatiPlain`]: the fastest choice whose QP
-    /// solutions are tested against Clarabel's to 1e-8 (BENCHMARKS.md has all three timed).
+    /// QP subproblem solver. Default [`QpSolver::Riccati`]: the fastest choice, its QP
+    /// solutions tested against Clarabel's to 1e-8 (BENCHMARKS.md has all three timed).
     pub qp_solver: QpSolver,
     /// Interior-point iteration cap per QP (either solver).
     pub qp_max_iterations: u32,
@@ -379,7 +382,7 @@ impl Default for SqpSettings {
             initial_trust_radius: 0.25,
             max_trust_radius: 100.0,
             nonmonotone_memory: 4,
-            qp_solver: QpSolver::RiccatiPlain,
+            qp_solver: QpSolver::Riccati,
             qp_max_iterations: 200,
             qp_iterative_refinement: false,
             qp_tolerance: 1e-6,

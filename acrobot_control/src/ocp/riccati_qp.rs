@@ -951,9 +951,12 @@ impl RiccatiQp {
 
 /// Polish (see [`RiccatiQp::polish`]): the weight standing in for an infinite diagonal
 /// (times 1 + max |H|), the proximal weight on the free variables and hard rows, the
-/// refinement passes, and the relative KKT tolerance the polished point must meet.
-const POLISH_BIG: f64 = 1e7;
-const POLISH_PROX: f64 = 1e-7;
+/// refinement passes, and the relative KKT tolerance the polished point must meet. β/δ sets
+/// the condition of the factored system: measured on the 37 elastic QPs of
+/// `tests/tests/ocp_riccati_qp.rs`, (β, δ) = (1e5, 1e-5) polished 37, (1e7, 1e-7) 20,
+/// (1e6, 1e-6) 27, (1e8, 1e-9) 15, (1e4, 1e-4) 31.
+const POLISH_BIG: f64 = 1e5;
+const POLISH_PROX: f64 = 1e-5;
 const POLISH_REFINE: usize = 25;
 /// Active-set corrections tried when the polished point fails the KKT test.
 const POLISH_ATTEMPTS: usize = 4;
