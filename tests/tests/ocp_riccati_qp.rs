@@ -236,6 +236,35 @@ fn infeasible_plain_qp_ends_with_a_typed_status_and_finite_values() {
     assert!((ours - theirs).abs() < 1e-7 * (1.0 + theirs.abs()), "objective {ours} vs Clarabel {theirs}");
 }
 
+/// Plain QPs Clarabel reports primal infeasible (random QPs with perturbed rows, no elastic
+/// variables) end `Stalled` after about `STALL_ITERATIONS`, well before the cap of 200.
+#[test]
+fn infeasible_plain_qps_end_stalled_before_the_cap() {
+    use acrobot_control::ocp::riccati_qp::STALL_ITERATIONS;
+    let mut rng = Pcg64::seed_from_u64(29);
+    let mut infeasible = 0;
+    for case in 0..12 {
+        let n = [5, 20, 100][case % 3];
+        let qp = OcpQp { penalty: None, ..random_qp(&mut rng, n, true) };
+        let f = qp.to_clarabel();
+        let cones = vec![SupportedConeT::ZeroConeT(f.equalities), SupportedConeT::NonnegativeConeT(f.inequalities)];
+        let cs = DefaultSettings::<f64> { verbose: false, ..DefaultSettings::default() };
+        let mut c = DefaultSolver::new(&f.p, &f.q, &f.a, &f.b, &cones, cs).expect("Clarabel setup");
+        c.solve();
+        if !matches!(c.solution.status, SolverStatus::PrimalInfeasible) {
+            continue;
+        }
+        infeasible += 1;
+        let mut s = RiccatiQp::new(n);
+        let settings = RiccatiQpSettings { max_iterations: 200, ..RiccatiQpSettings::default() };
+        let st = s.solve(&qp, &settings);
+        eprintln!("case {case} (N = {n}): Clarabel primal infeasible; ours {st:?} after {} iterations", s.iterations);
+        assert_eq!(st, RiccatiQpStatus::Stalled, "case {case}");
+        assert!(s.iterations < 4 * STALL_ITERATIONS, "case {case}: {} iterations", s.iterations);
+    }
+    assert!(infeasible >= 6, "only {infeasible} of 12 random perturbed QPs infeasible");
+}
+
 /// Every QP of the actual T = 5, N = 100 swing-up SQP (coarse N = 20 stage and the N = 100
 /// refinement, plain and elastic, second-order corrections included), captured from the
 /// iterations and solved again by both solvers.

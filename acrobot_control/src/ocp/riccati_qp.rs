@@ -52,8 +52,9 @@
 //! Δs_aff Δz_aff, step 0.99 of the largest one keeping every slack and dual positive. It
 //! stops [`RiccatiQpStatus::Solved`] when the relative primal and dual residuals and the total
 //! complementarity (relative to 1 + |objective|) are below `tolerance`;
-//! [`RiccatiQpStatus::MaxIterations`] at the cap (e.g. an infeasible plain QP, whose primal
-//! residual cannot vanish); [`RiccatiQpStatus::NumericalError`] when a pivot Ĥ_uu is not
+//! [`RiccatiQpStatus::MaxIterations`] at the cap; [`RiccatiQpStatus::Stalled`] when a plain
+//! QP's primal residual has not halved over [`STALL_ITERATIONS`] iterations (an infeasible plain
+//! QP, whose primal residual cannot vanish); [`RiccatiQpStatus::NumericalError`] when a pivot Ĥ_uu is not
 //! positive, the 4×4 systems are singular, or a value is not finite. Every buffer is allocated
 //! in [`RiccatiQp::new`]; [`RiccatiQp::solve`] allocates nothing.
 
@@ -113,11 +114,20 @@ impl RiccatiQpSettings {
 pub enum RiccatiQpStatus {
     /// Residuals and complementarity below the tolerance.
     Solved,
-    /// The cap was reached (an infeasible plain QP ends here: its primal residual cannot vanish).
+    /// The cap was reached.
     MaxIterations,
     /// A non-positive Riccati pivot, a singular 4×4 system or a non-finite value.
     NumericalError,
+    /// Plain QP only: the primal residual did not halve over [`STALL_ITERATIONS`] iterations
+    /// (an infeasible plain QP, whose residual tends to a positive limit; a feasible one
+    /// converges in ≈ 7..15 iterations here), so the caller can go elastic without running to
+    /// the cap.
+    Stalled,
 }
+
+/// Iterations without the primal residual halving after which a plain QP ends
+/// [`RiccatiQpStatus::Stalled`].
+pub const STALL_ITERATIONS: u32 = 25;
 
 /// The QP data (see the module docs); sizes fixed by `intervals` = N.
 #[derive(Clone, Debug, PartialEq)]
@@ -515,6 +525,7 @@ impl RiccatiQp {
         let scale_box = 1.0 + inf_norm(&qp.lower).max(inf_norm(&qp.upper));
         let scale_q = 1.0 + inf_norm(&qp.grad) + mu;
         self.iterations = 0;
+        let (mut best_pres, mut best_it) = (f64::INFINITY, 0u32);
         loop {
             self.residuals(qp);
             let comp = self.complementarity(elastic);
@@ -534,6 +545,11 @@ impl RiccatiQp {
             }
             if self.iterations >= settings.max_iterations {
                 return RiccatiQpStatus::MaxIterations;
+            }
+            if pres < 0.5 * best_pres {
+                (best_pres, best_it) = (pres, self.iterations);
+            } else if !elastic && self.iterations - best_it >= STALL_ITERATIONS {
+                return RiccatiQpStatus::Stalled;
             }
             self.iterations += 1;
             let tau = comp / n_ineq;
