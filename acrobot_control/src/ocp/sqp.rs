@@ -17,6 +17,12 @@
 //! solver object built on the first iteration is reused with `update_data` (no new
 //! allocation by this module inside the loop after that).
 //!
+//! By default ([`crate::ocp::QpSolver::Riccati`]) the same QPs, plain and elastic, go to the
+//! structured interior point of [`super::riccati_qp`] instead (elastic solutions polished to the
+//! exact active-set solution); the assembled Clarabel form is kept for the fallback (an elastic
+//! QP the Riccati solver does not solve) and for `QpSolver::Clarabel`. A plain QP it does not
+//! solve (e.g. `Stalled`: infeasible) sends the iteration to the elastic QP as with Clarabel.
+//!
 //! The model decrease is
 //! pred = μ(‖c‖₁ − ‖p − n‖₁) − ∇Jᵀd − ½dᵀHd and the step is accepted when
 //! (max_{j<m} φ_μ(z_{i−j}) − φ_μ(z + d)) / pred ≥ 1e-4.
