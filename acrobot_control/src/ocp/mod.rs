@@ -28,8 +28,8 @@
 //! solves every QP, the elastic ones finished by an active-set polish, an elastic QP it does
 //! not solve being handed to Clarabel and counted in the stats as `qp_fallbacks`) or with
 //! Clarabel (sparse upper-triangular P in CSC, one solver object reused through
-//! `update_data`); tests compare the two on the SQP's own QPs (steps and multipliers to 1e-8). c stacks the initial condition, the N shooting
-//! defects and the terminal condition; its Jacobian is exact (analytic RK4 sensitivities). The elastic variables p, n
+//! `update_data`); tests compare the two on the SQP's own QPs (steps and multipliers to 1e-8).
+//! c stacks the initial condition, the N shooting defects and the terminal condition; its Jacobian is exact (analytic RK4 sensitivities). The elastic variables p, n
 //! keep every QP feasible, so the iteration minimizes the exact penalty φ(z) = J(z) + μ‖c(z)‖₁:
 //! a step is accepted when ρ = (φ_ref − φ(z + d)) / (m(0) − m(d)) ≥ 1e-4, with m the QP model
 //! and φ_ref the largest of the last few merit values (non-monotone, against the Maratos
