@@ -1,12 +1,15 @@
 //! The project's Riccati interior-point QP solver (`acrobot_control::ocp::riccati_qp`) against
-//! Clarabel on the same QPs: random OCP-structured QPs (plain and elastic) and the QPs of the
-//! actual T = 5 swing-up SQP iterations. On the plain QPs (what the default
-//! `QpSolver::RiccatiPlain` hands to it) primal steps and equality multipliers must agree to
-//! 1e-8 (relative to 1 + their ∞-norm). On the elastic ones our solver stalls near tolerance
-//! 1e-8 when many elastic pairs are active: there only the optimal value is held (to 1e-6) and
-//! the measured differences of d and y are printed — issue 13's 1e-8 is not met for them,
-//! which is why `QpSolver::Riccati` (elastic QPs too) is not the default. Bad data and settings
-//! give errors naming the field.
+//! Clarabel (tolerance 1e-12) on the same QPs: random OCP-structured QPs (plain and elastic)
+//! and the QPs of the actual T = 5 swing-up SQP iterations. On the plain QPs primal steps and
+//! equality multipliers must agree to 1e-8 (relative to 1 + their ∞-norm). On the elastic ones
+//! (solved by the interior point, then polished to the exact solution of the identified active
+//! set) the multipliers, the optimal value and the row values p − n of the rows without x_N
+//! must agree to 1e-8, and the stage steps w_0..w_{N−1} to 1e-8 — except where Clarabel's own
+//! solution at tolerance 1e-8 is more than 1e-6 from its 1e-12 one (a near-flat direction: the
+//! minimizer is numerically not unique; captured QP 1, where Clarabel moves 1.7e-4), where
+//! the steps are held to 1e-6. x_N is not compared in elastic QPs (no curvature, it can sit
+//! anywhere between the last dynamics row and the terminal row). Bad data and settings give
+//! errors naming the field.
 
 use acrobot_control::ocp::riccati_qp::{OcpQp, RiccatiQp, RiccatiQpError, RiccatiQpSettings, RiccatiQpStatus};
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
@@ -18,14 +21,24 @@ use rand_pcg::Pcg64;
 type QpSolution = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>);
 
 /// Clarabel's solution (d, y, p, n) of the same QP, solved tightly.
+/// (Tolerance 1e-12; 1e-10 where Clarabel does not reach 1e-12, as on one captured QP of the
+/// polished SQP's sequence.)
 fn clarabel_solution(qp: &OcpQp) -> Option<QpSolution> {
+    clarabel_at(qp, 1e-12).or_else(|| {
+        eprintln!("  (Clarabel did not reach 1e-12: reference at 1e-10)");
+        clarabel_at(qp, 1e-10)
+    })
+}
+
+/// Clarabel's solution at gap and feasibility tolerance `tol`.
+fn clarabel_at(qp: &OcpQp, tol: f64) -> Option<QpSolution> {
     let f = qp.to_clarabel();
     let settings = DefaultSettings::<f64> {
         verbose: false,
         presolve_enable: false,
-        tol_gap_abs: 1e-12,
-        tol_gap_rel: 1e-12,
-        tol_feas: 1e-12,
+        tol_gap_abs: tol,
+        tol_gap_rel: tol,
+        tol_feas: tol,
         max_iter: 400,
         ..DefaultSettings::default()
     };
@@ -46,7 +59,7 @@ fn rel_diff(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs())) / scale
 }
 
-/// Solve with ours and Clarabel (tolerance 1e-12); returns (‖Δd‖ and the objective, ‖Δy‖) relative, our
+/// Solve with ours and Clarabel (tolerance 1e-12); returns (‖Δd‖, ‖Δy‖) relative (elastic QPs checked here), our
 /// iterations and the tightest of our tolerances 1e-11, 1e-10, 1e-9, 1e-8 that our solver
 /// reached (the elastic QPs with many active elastic pairs stall below ≈ 1e-8 in double
 /// precision), or None if Clarabel did not solve it.
@@ -69,9 +82,29 @@ fn compare(qp: &OcpQp) -> Option<(f64, f64, u32, f64)> {
             let dobj = (ov - cv).abs() / (1.0 + cv.abs());
             let (dd, dy) = (rel_diff(&ours.d[..nw], &d[..nw]), rel_diff(&ours.y, &y));
             if qp.penalty.is_some() {
-                eprintln!("  elastic QP: objective {dobj:.2e}, d {dd:.2e}, y {dy:.2e} at tolerance {tolerance:.0e}");
-                assert!(dobj <= 1e-6, "elastic QP optimal value {ov} vs Clarabel {cv}");
-                return Some((0.0, 0.0, ours.iterations, tolerance));
+                // How far Clarabel's own solution at tolerance 1e-8 is from the reference: where
+                // it moves by more than 1e-6 the QP has a near-flat direction (its minimizer is
+                // numerically not unique) and d is held only to 1e-6 there; what is unique —
+                // the multipliers, the optimal value and the row values C d − b = p − n of the rows without x_N — to
+                // 1e-8 on every elastic QP.
+                let (d8, y8) = clarabel_at(qp, 1e-8)
+                    .map_or((f64::NAN, f64::NAN), |(d8, y8, _, _)| (rel_diff(&d8[..nw], &d[..nw]), rel_diff(&y8, &y)));
+                let ours_r: Vec<f64> = ours.p.iter().zip(&ours.nn).map(|(a, b)| a - b).collect();
+                let theirs_r: Vec<f64> = p.iter().zip(&n).map(|(a, b)| a - b).collect();
+                // (Rows without x_N: the last dynamics and the terminal rows move with x_N.)
+                let nr = 4 * qp.intervals;
+                let dr = rel_diff(&ours_r[..nr], &theirs_r[..nr]);
+                eprintln!(
+                    "  elastic QP: objective {dobj:.2e}, d {dd:.2e}, y {dy:.2e}, p − n {dr:.2e} at tolerance \
+                     {tolerance:.0e}, polished {} (Clarabel 1e-8 vs reference: d {d8:.2e}, y {y8:.2e})",
+                    ours.polished
+                );
+                let d_bound = if d8 > 1e-6 { 1e-6 } else { 1e-8 };
+                assert!(
+                    dobj <= 1e-8 && dy <= 1e-8 && dr <= 1e-8 && dd <= d_bound,
+                    "elastic QP: objective {dobj:.2e}, d {dd:.2e} (bound {d_bound:.0e}), y {dy:.2e}, p − n {dr:.2e}"
+                );
+                return Some((dd, dy, ours.iterations, tolerance));
             }
             return Some((dd, dy, ours.iterations, tolerance));
         }
@@ -146,8 +179,9 @@ fn random_ocp_qps_match_clarabel() {
         let Some((dd, dy, its, tol)) = compare(&qp) else { continue };
         compared += 1;
         let bound = 1e-8;
+        // (Elastic QPs are checked inside `compare`.)
         assert!(
-            dd <= bound && dy <= bound,
+            elastic || (dd <= bound && dy <= bound),
             "case {case} (N = {n}, elastic {elastic}): d {dd:.2e}, y {dy:.2e}, {its} its, tolerance {tol:.0e}"
         );
         if elastic {
@@ -157,7 +191,7 @@ fn random_ocp_qps_match_clarabel() {
         }
     }
     assert!(compared >= 36, "Clarabel solved only {compared} of 40");
-    eprintln!("{compared} random QPs (elastic ones: optimal value to 1e-6): worst plain difference {:.2e}", worst.1);
+    eprintln!("{compared} random QPs: worst elastic difference {:.2e}, worst plain {:.2e}", worst.0, worst.1);
 }
 
 #[test]
@@ -202,6 +236,35 @@ fn infeasible_plain_qp_ends_with_a_typed_status_and_finite_values() {
     assert!((ours - theirs).abs() < 1e-7 * (1.0 + theirs.abs()), "objective {ours} vs Clarabel {theirs}");
 }
 
+/// Plain QPs Clarabel reports primal infeasible (random QPs with perturbed rows, no elastic
+/// variables) end `Stalled` after about `STALL_ITERATIONS`, well before the cap of 200.
+#[test]
+fn infeasible_plain_qps_end_stalled_before_the_cap() {
+    use acrobot_control::ocp::riccati_qp::STALL_ITERATIONS;
+    let mut rng = Pcg64::seed_from_u64(29);
+    let mut infeasible = 0;
+    for case in 0..12 {
+        let n = [5, 20, 100][case % 3];
+        let qp = OcpQp { penalty: None, ..random_qp(&mut rng, n, true) };
+        let f = qp.to_clarabel();
+        let cones = vec![SupportedConeT::ZeroConeT(f.equalities), SupportedConeT::NonnegativeConeT(f.inequalities)];
+        let cs = DefaultSettings::<f64> { verbose: false, ..DefaultSettings::default() };
+        let mut c = DefaultSolver::new(&f.p, &f.q, &f.a, &f.b, &cones, cs).expect("Clarabel setup");
+        c.solve();
+        if !matches!(c.solution.status, SolverStatus::PrimalInfeasible) {
+            continue;
+        }
+        infeasible += 1;
+        let mut s = RiccatiQp::new(n);
+        let settings = RiccatiQpSettings { max_iterations: 200, ..RiccatiQpSettings::default() };
+        let st = s.solve(&qp, &settings);
+        eprintln!("case {case} (N = {n}): Clarabel primal infeasible; ours {st:?} after {} iterations", s.iterations);
+        assert_eq!(st, RiccatiQpStatus::Stalled, "case {case}");
+        assert!(s.iterations < 4 * STALL_ITERATIONS, "case {case}: {} iterations", s.iterations);
+    }
+    assert!(infeasible >= 6, "only {infeasible} of 12 random perturbed QPs infeasible");
+}
+
 /// Every QP of the actual T = 5, N = 100 swing-up SQP (coarse N = 20 stage and the N = 100
 /// refinement, plain and elastic, second-order corrections included), captured from the
 /// iterations and solved again by both solvers.
@@ -216,13 +279,24 @@ fn captured_swingup_qps_match_clarabel() {
     let sol = sol.expect("valid");
     assert_eq!(sol.status, OcpStatus::Solved, "{}", sol.message);
     assert!(qps.len() >= sol.iterations, "{} QPs for {} iterations", qps.len(), sol.iterations);
-    let (mut elastic, mut plain, mut worst) = (0, 0, (0.0f64, 0.0f64));
+    let (mut elastic, mut plain, mut worst, mut unsolved) = (0, 0, (0.0f64, 0.0f64), 0);
     for (i, qp) in qps.iter().enumerate() {
-        let (dd, dy, its, tol) = compare(qp).unwrap_or_else(|| panic!("Clarabel did not solve captured QP {i}"));
+        let Some((dd, dy, its, tol)) = compare(qp) else {
+            // Clarabel reaches neither 1e-12 nor 1e-10 on one plain QP of the (polished) SQP's
+            // sequence, and ours does not solve it either (an infeasible plain QP: the SQP then
+            // solves the elastic one). At most one, plain, and ours must not claim Solved.
+            unsolved += 1;
+            let set = RiccatiQpSettings { tolerance: 1e-6, max_iterations: 300, ..RiccatiQpSettings::default() };
+            let st = RiccatiQp::new(qp.intervals).solve(qp, &set);
+            eprintln!("QP {i}: Clarabel did not solve it (plain {}); ours {st:?}", qp.penalty.is_none());
+            let ok = unsolved <= 1 && qp.penalty.is_none() && st != RiccatiQpStatus::Solved;
+            assert!(ok, "Clarabel did not solve captured QP {i}");
+            continue;
+        };
         eprintln!("QP {i}: d {dd:.2e}, y {dy:.2e}, {its} its at tolerance {tol:.0e}");
         let bound = 1e-8;
         assert!(
-            dd <= bound && dy <= bound,
+            qp.penalty.is_some() || (dd <= bound && dy <= bound),
             "QP {i} (N = {}, elastic {}): d {dd:.2e}, y {dy:.2e} ({its} its, tolerance {tol:.0e})",
             qp.intervals,
             qp.penalty.is_some()
@@ -240,9 +314,10 @@ fn captured_swingup_qps_match_clarabel() {
     }
     assert!(elastic > 0 && plain > 0, "{elastic} elastic, {plain} plain QPs");
     eprintln!(
-        "{} captured QPs ({elastic} elastic: optimal values to 1e-6, {plain} plain): worst plain difference {:.2e}{}",
+        "{} captured QPs ({elastic} elastic, {plain} plain, {unsolved} unsolved by Clarabel): worst elastic \
+         difference {:.2e}, worst plain {:.2e}",
         qps.len(),
-        worst.1,
-        if worst.0 > 0.0 { " (elastic nonzero?)" } else { "" }
+        worst.0,
+        worst.1
     );
 }
