@@ -35,7 +35,7 @@ enum Command {
     Gym(cmd::gym::Args),
     /// Task 5: PPO `rl train`, `rl eval`, `rl task52`.
     Rl(cmd::rl::Args),
-    /// Task 3.1: minimum-effort swing-up trajectory (multiple shooting + SQP on Clarabel), or the shortest feasible horizon.
+    /// Task 3.1: minimum-effort swing-up trajectory (multiple shooting + SQP, Riccati interior-point QPs), or the shortest feasible horizon.
     Swingup(cmd::swingup::Args),
     /// Recorded bags: `recover FILE`, `animate FILE --out run.gif`, `info FILE`.
     Bag(cmd::bag::Args),

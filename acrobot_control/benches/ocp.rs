@@ -2,8 +2,8 @@
 //! timed by criterion, with CasADi + IPOPT (peers/ocp_casadi.py) and python-control
 //! `solve_ocp` (peers/ocp_pycontrol.py) timed in the same run; the ratios are printed on
 //! stderr and written to target/criterion/ocp_peers.json. The default QP solver choice is
-//! `QpSolver::RiccatiPlain` (Riccati interior point for the plain QPs, Clarabel for the elastic
-//! ones); the same solve with the Riccati solver on every QP and with Clarabel on every QP is
+//! `QpSolver::Riccati` (the Riccati interior point on every QP); the same solve with
+//! `QpSolver::RiccatiPlain` (Clarabel for the elastic QPs) and with Clarabel on every QP is
 //! timed in the same run too, and the machine's load average is recorded with the numbers.
 
 use std::path::PathBuf;
@@ -56,8 +56,8 @@ fn bench(c: &mut Criterion) {
     let ours_med = median(&settings, 21);
     let clarabel_settings = SqpSettings { qp_solver: QpSolver::Clarabel, ..settings.clone() };
     let clarabel_med = median(&clarabel_settings, 5);
-    let all_riccati = SqpSettings { qp_solver: QpSolver::Riccati, ..settings.clone() };
-    let all_riccati_med = median(&all_riccati, 21);
+    let riccati_plain = SqpSettings { qp_solver: QpSolver::RiccatiPlain, ..settings.clone() };
+    let riccati_plain_med = median(&riccati_plain, 21);
     let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     let full = solve(&problem, &SqpSettings::default(), &InitialGuess::LinearInterpolation).expect("valid");
     let casadi = peer("ocp_casadi.py", &["--horizon", "5", "--intervals", "100", "--repeat", "3"]);
@@ -67,8 +67,8 @@ fn bench(c: &mut Criterion) {
         "ours": {"median_s": ours_med, "cost": full.cost, "terminal_error": full.terminal_error(), "iterations": full.iterations,
                  "qp_iterations": full.qp_iterations, "qp_solver": settings.qp_solver},
         "ours_clarabel_qp": {"median_s": clarabel_med},
-        "ours_riccati_all_qps": {"median_s": all_riccati_med,
-                                 "speedup_vs_casadi": get(&casadi, "solve_time_s") / all_riccati_med},
+        "ours_riccati_plain_qps": {"median_s": riccati_plain_med,
+                                   "speedup_vs_casadi": get(&casadi, "solve_time_s") / riccati_plain_med},
         "load_average": load.trim(),
         "casadi_ipopt": {"median_s": get(&casadi, "solve_time_s"), "cost": get(&casadi, "cost"), "terminal_error": get(&casadi, "terminal_error")},
         "python_control": {"time_s": get(&pyc, "solve_time_s"), "cost": get(&pyc, "cost"), "terminal_error": get(&pyc, "terminal_error"), "success": pyc.as_ref().map(|v| v["success"].clone())},

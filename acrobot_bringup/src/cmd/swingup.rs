@@ -1,5 +1,6 @@
 //! `acrobot swingup`: Task 3.1 — the minimum-effort swing-up by direct multiple shooting
-//! and SQP on Clarabel ([`acrobot_control::ocp`]), validated by an RK45 replay, plotted
+//! and SQP (Riccati interior-point QPs, Clarabel selectable; [`acrobot_control::ocp`]), validated by an
+//! RK45 replay, plotted
 //! (four states, u(t) with its bounds) and animated; `--min-horizon` bisects for the
 //! shortest feasible T instead.
 

@@ -298,7 +298,7 @@ fn task3(c: &mut Ctx, p: &AcrobotParams) -> Result<()> {
     writeln!(
         c.md,
         "Multiple shooting over T = {} s with N = {} intervals (zero-order hold, |u| ≤ {} N·m), minimizing ∫ u² dt from hanging down to upright, \
-         solved by SQP on Clarabel: status **{}** after {} SQP iterations ({} QP iterations, {:.2} s). Cost ∫u² dt = **{:.3}**, max |u| = **{:.3} N·m**, \
+         solved by SQP (Riccati interior-point QPs): status **{}** after {} SQP iterations ({} QP iterations, {:.2} s). Cost ∫u² dt = **{:.3}**, max |u| = **{:.3} N·m**, \
          constraint violation {:.1e}, terminal error of the RK45 replay of the input {:.2e}.\n",
         problem.horizon,
         problem.intervals,
