@@ -8,10 +8,11 @@
 //!   process (controllers, switcher) is SIGKILLed through `acrobot_ros::launch::RunningScenario`;
 //!   from the bag: the simulator kept publishing every state, applied zero torque within the
 //!   staleness limit of the last answered state and said so (`stale`); the brain is restarted with
-//!   no other step and the run ends in success (the study's definition; the RL hybrid swings up
-//!   again when the acrobot has left the capture region). The bag is read by the independent readers (Python `mcap` +
-//!   `mcap_ros2`, `rosbags`): same counts on every topic as ours, the stale flags and applied
-//!   torques they decode agree with the bag-side analysis.
+//!   no other step and the run ends in success (the study's definition). The acrobot is started near
+//!   upright and the outage is short, so it does not fall: recovery after a fall is measured by hand in
+//!   BENCHMARKS.md ("Real-time runs over DDS"), it is not reliable yet. The bag is read by the
+//!   independent readers (Python `mcap` + `mcap_ros2`, `rosbags`): same counts on every topic as ours,
+//!   the stale flags and applied torques they decode agree with the bag-side analysis.
 
 mod dds_common;
 
