@@ -21,20 +21,8 @@ use acrobot_control::trajectory::ReferenceTrajectory;
 use acrobot_sim::{simulate_sampled, Integrator, Plant, SampledOptions, State};
 use criterion::Criterion;
 use serde_json::{json, Value};
-use tests::bench::{criterion_median_s, run_peer_json};
+use tests::bench::{criterion_median_s, pct, run_peer_json, thread_cpu_s};
 use tests::peer::workspace_root as root;
-
-/// CPU time of this thread [s] (excludes time the scheduler gave to other processes).
-fn thread_cpu_s() -> f64 {
-    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
-    // SAFETY: clock_gettime writes into the timespec we own.
-    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
-}
-
-fn pct(sorted: &[f64], p: f64) -> f64 {
-    sorted[((p * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1]
-}
 
 fn main() {
     let path = root().join("trajectories/swingup_T5_N100.json");

@@ -85,6 +85,19 @@ pub mod peer {
 pub mod bench {
     use serde_json::Value;
 
+    /// CPU time of this thread [s] (excludes time the scheduler gave to other processes).
+    pub fn thread_cpu_s() -> f64 {
+        let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+        // SAFETY: clock_gettime writes into the timespec we own.
+        unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+        ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+    }
+
+    /// The p-quantile of sorted samples by nearest rank (⌈p·n⌉-th smallest).
+    pub fn pct(sorted: &[f64], p: f64) -> f64 {
+        sorted[((p * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1]
+    }
+
     /// One BLAS/OpenMP thread for the peer: our solvers are single-threaded, and on a
     /// shared machine threaded BLAS on 4×4 matrices only adds contention.
     pub const SINGLE_THREAD_BLAS: [(&str, &str); 3] =
