@@ -239,6 +239,46 @@ fn lyapunov(a: &Matrix4<f64>, c: &Matrix4<f64>) -> Option<Matrix4<f64>> {
     Some(out)
 }
 
+/// Newton steps in incremental (defect-correction) form from S: with A_S = A − G S and the
+/// residual matrix ℛ(S) = Aᵀ S + S A − S G S + Q, solve A_Sᵀ Δ + Δ A_S = −ℛ(S) and take
+/// S + Δ (since ℛ(S + Δ) = ℛ(S) + A_Sᵀ Δ + Δ A_S − Δ G Δ). This is the Newton–Kleinman step
+/// written for the correction: Δ is small, so the Lyapunov solve's rounding error scales with
+/// ‖Δ‖ instead of ‖S‖ and the residual keeps falling where the full-S form stalls (near-double
+/// closed-loop poles make that Lyapunov system ill-conditioned). Returns the best (S, residual).
+fn refine_incremental(
+    a: &Matrix4<f64>,
+    b: &Vector4<f64>,
+    q: &Matrix4<f64>,
+    r: f64,
+    s: Matrix4<f64>,
+    res: f64,
+) -> (Matrix4<f64>, f64) {
+    let (mut s, mut best, mut best_res) = (s, s, res);
+    for _ in 0..6 {
+        if best_res <= 4.0 * f64::EPSILON {
+            break;
+        }
+        let sb = s * b;
+        let ats = a.transpose() * s;
+        let resid = ats + ats.transpose() - sb * sb.transpose() / r + q;
+        let acl = a - b * (sb.transpose() / r);
+        let Some(delta) = lyapunov(&acl, &(0.5 * (resid + resid.transpose()))) else { break };
+        let next = s + delta;
+        let next = 0.5 * (next + next.transpose());
+        let next_res = care_residual(a, b, q, r, &next);
+        if !next_res.is_finite() {
+            break;
+        }
+        s = next;
+        if next_res < best_res {
+            (best, best_res) = (next, next_res);
+        } else {
+            break;
+        }
+    }
+    (best, best_res)
+}
+
 #[inline]
 fn sym_index(i: usize, j: usize) -> usize {
     let (i, j) = if i <= j { (i, j) } else { (j, i) };
@@ -409,7 +449,7 @@ fn solve_care(
             break;
         }
     }
-    let (s, res) = (best, best_res);
+    let (s, res) = refine_incremental(a, b, q, r, best, best_res);
     if res.is_nan() || res > settings.max_residual {
         return Err(LqrError::NoConvergence { iterations: settings.max_sign_iterations + iterations, residual: res });
     }
@@ -606,6 +646,7 @@ fn solve_spectral(
         }
     }
     let (s, res) = best?;
+    let (s, res) = refine_incremental(a, b, q, r, s, res);
     if res.is_nan() || res > settings.max_residual {
         return None;
     }

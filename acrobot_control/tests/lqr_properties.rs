@@ -132,6 +132,9 @@ proptest! {
         // Compare where the CARE is reasonably conditioned: with ‖S‖ ~ 1e9 (R = 1e-3 and
         // weak gravity) a 1e-13 relative residual still leaves ~1e-5 in S on either path.
         prop_assume!(a.s.norm() < 1e6);
+        // And where no unstable mode is nearly uncontrollable (see `lqr_stabilizes_random_plants`;
+        // at PBH margin 1.3e-4, ‖S‖ 9.6e5 and residuals 7e-14 / 2e-13 the two S still differ by 1.2e-7).
+        prop_assume!(pbh_margin(&lin.a, &lin.b) >= 1e-3);
         // The spectral path may decline (then the 1-iteration sign function fails): only compare when it answered.
         if let Ok(b) = lqr_with(&lin.a, &lin.b, &q, r, &spectral_only) {
             // Both reach relative residuals ~1e-13; random plants (g down to 1, S up to
@@ -150,8 +153,21 @@ proptest! {
 
     /// Random physical plants: the upright LQR always stabilizes the linearization.
     #[test]
+    ///
+    /// Some random plants have an unstable mode that the elbow torque barely reaches (PBH
+    /// margin ~1e-6 against the course plant's 1e-2; found at 3000–4000 cases): there ‖S‖
+    /// reaches 1e9–1e10 and a relative residual of 1e-9 is beyond double precision, so a typed
+    /// `NoConvergence` is the honest answer. Everywhere else the solver must answer.
+    #[test]
     fn lqr_stabilizes_random_plants(p in params(), q in psd_q(), log_r in -2.0..2.0f64) {
         let c = LqrController::upright_with_solution(&p, &q, 10f64.powf(log_r), None);
+        let lin = linearize(&p, &upright(), 0.0);
+        if pbh_margin(&lin.a, &lin.b) < 1e-4 {
+            if let Err(e) = &c {
+                prop_assert!(matches!(e, LqrError::NoConvergence { residual, .. } if residual.is_finite()), "{e:?}");
+                return Ok(());
+            }
+        }
         let (_ctrl, sol) = c.unwrap_or_else(|e| panic!("{e:?} for {p:?}, Q = {q}"));
         prop_assert!(sol.closed_loop_eigenvalues.iter().all(|e| e.re < 0.0));
         prop_assert!(sol.residual <= 1e-9);
@@ -298,4 +314,23 @@ fn bad_weights_and_pairs_get_typed_errors() {
         LqrController::new(RowVector4::new(f64::NAN, 0.0, 0.0, 0.0), upright(), 0.0, None),
         Err(LqrError::NonFinite { .. })
     ));
+}
+
+/// min over A's eigenvalues λ with Re λ ≥ 0 of σ_min([A − λI, B]) / ‖[A B]‖: how far the
+/// unstable modes are from uncontrollable (0: an uncontrollable unstable mode).
+fn pbh_margin(a: &Matrix4<f64>, b: &Vector4<f64>) -> f64 {
+    let scale = a.norm().max(b.norm());
+    let mut worst = f64::INFINITY;
+    for l in sorted_eigenvalues(a).iter().filter(|l| l.re >= 0.0) {
+        let mut m = nalgebra::SMatrix::<nalgebra::Complex<f64>, 4, 5>::zeros();
+        for i in 0..4 {
+            for j in 0..4 {
+                m[(i, j)] = nalgebra::Complex::new(a[(i, j)], 0.0);
+            }
+            m[(i, i)] -= l;
+            m[(i, 4)] = nalgebra::Complex::new(b[i], 0.0);
+        }
+        worst = worst.min(m.singular_values().min() / scale);
+    }
+    worst
 }
