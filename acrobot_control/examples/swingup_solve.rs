@@ -5,7 +5,11 @@
 //! trajectory as the initial guess), `HESS=block|bfgs` (Hessian variant), `RED_BELOW`, `RHO`,
 //! `TIGHT`, `PRS`, `QP=clarabel` (the QP solver), `MU0`, `TR0`, `QPTOL`, `CHEAP_BELOW` (the [`SqpSettings`] fields of those names), `NOSOC=1` and
 //! `NOCHEAP=1` (no cost-only globalization phase).
-use acrobot_control::ocp::{solve, HessianApprox, InitialGuess, QpSolver, SqpSettings, SwingUpProblem};
+//!
+//! Built with `--features phase-timing` it also prints where the time of the solves went
+//! (per SQP stage and phase, [`acrobot_control::ocp::timing`]), averaged over the repeats
+//! after the first.
+use acrobot_control::ocp::{solve, timing, HessianApprox, InitialGuess, QpSolver, SqpSettings, SwingUpProblem};
 
 fn main() {
     let repeats: usize = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(5);
@@ -68,8 +72,22 @@ fn main() {
         Some(t) => InitialGuess::Trajectory(t),
         None => InitialGuess::LinearInterpolation,
     };
-    for _ in 0..repeats {
-        match solve(&problem, &settings, &guess) {
+    let mut table = timing::PhaseTimes::default();
+    let mut total = 0.0;
+    for rep in 0..repeats {
+        timing::take();
+        let result = solve(&problem, &settings, &guess);
+        let t = timing::take();
+        if rep > 0 || repeats == 1 {
+            for s in 0..timing::STAGES {
+                for p in 0..timing::PHASES {
+                    table.seconds[s][p] += t.seconds[s][p];
+                    table.calls[s][p] += t.calls[s][p];
+                }
+            }
+            total += result.as_ref().map_or(0.0, |s| s.solve_time_s);
+        }
+        match result {
             Ok(s) => println!(
                 "{:?} cost {:.9} iterations {} qp_iterations {} (fallbacks {}) time {:.1} ms: {}",
                 s.status,
@@ -83,4 +101,36 @@ fn main() {
             Err(e) => println!("error: {e}"),
         }
     }
+    if timing::ENABLED {
+        print_table(&table, total, repeats.saturating_sub(1).max(1));
+    }
+}
+
+/// Milliseconds per solve by stage and phase, and what no timer covered.
+fn print_table(table: &timing::PhaseTimes, total: f64, solves: usize) {
+    let per = 1e3 / solves as f64;
+    println!("ms per solve (mean of {solves}; calls per solve in parentheses); whole solve {:.2} ms", total * per);
+    println!(
+        "{:>8} {:>14} {:>14} {:>14} {:>14} {:>14} {:>14} {:>8}",
+        "stage", "setup", "jacobian", "hessian", "qp", "trial", "refine", "sum"
+    );
+    let mut timed = 0.0;
+    for (s, name) in ["coarse", "fine", "direct"].iter().enumerate() {
+        let row: f64 = table.seconds[s].iter().sum();
+        timed += row;
+        let cells: Vec<String> = (0..timing::PHASES)
+            .map(|p| format!("{:.2} ({:.0})", table.seconds[s][p] * per, table.calls[s][p] as f64 / solves as f64))
+            .collect();
+        println!(
+            "{name:>8} {:>14} {:>14} {:>14} {:>14} {:>14} {:>14} {:>8.2}",
+            cells[0],
+            cells[1],
+            cells[2],
+            cells[3],
+            cells[4],
+            cells[5],
+            row * per
+        );
+    }
+    println!("untimed (assembly, termination tests, multiplier maps, stats): {:.2} ms", (total - timed) * per);
 }

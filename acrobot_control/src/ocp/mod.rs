@@ -108,6 +108,7 @@ mod convexify;
 pub mod horizon;
 pub mod riccati_qp;
 pub mod sqp;
+pub mod timing;
 pub mod transcription;
 pub mod validate;
 

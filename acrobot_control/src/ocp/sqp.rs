@@ -36,6 +36,7 @@ use nalgebra::SMatrix;
 
 use super::convexify::{convexify, Mat5};
 use super::riccati_qp::{OcpQp, RiccatiQp, RiccatiQpSettings, RiccatiQpStatus};
+use super::timing::{self, Phase, Stage};
 use super::transcription::{interval_map, interval_map_jac, IntervalJacobian};
 use super::validate::resimulate_zoh;
 use super::{
@@ -363,6 +364,7 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
         let coarse_problem = SwingUpProblem { intervals: nc, ..problem.clone() };
         let coarse_settings = SqpSettings { validate: false, restart_on_infeasible: false, ..settings.clone() };
         let zc = initial_point(&coarse_problem, guess)?;
+        timing::set_stage(Stage::Coarse);
         let (coarse, coarse_warm) =
             solve_from(&coarse_problem, &coarse_settings, zc, settings.cost_only_phase, start, None)?;
         let coarse_stats = serde_json::json!({
@@ -380,7 +382,8 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
                 format!("coarse N = {nc} solve ended {}", coarse.status.as_str()),
             ));
         } else {
-            let (zf, lamf) = refine(problem, settings, &coarse, &coarse_warm.lam, nc);
+            timing::set_stage(Stage::Fine);
+            let (zf, lamf) = timing::time(Phase::Refine, || refine(problem, settings, &coarse, &coarse_warm.lam, nc));
             let warm = WarmStart { lam: lamf, mu: coarse_warm.mu, delta: settings.refine_trust_radius };
             let (mut fine, _) = solve_from(problem, settings, zf, false, start, Some(warm))?;
             if fine.status == OcpStatus::Solved {
@@ -393,6 +396,7 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
             earlier = Some((coarse.iterations + fine.iterations, coarse.qp_iterations + fine.qp_iterations, note));
         }
     }
+    timing::set_stage(Stage::Direct);
     let mut sol = solve_direct(problem, settings, guess, start)?;
     if let Some((its, qp_its, note)) = earlier {
         // The failed refinement's work counts too.
@@ -715,7 +719,7 @@ impl<'a> Sqp<'a> {
     /// model is used this iteration.
     fn assemble(&mut self) -> bool {
         let (n, nz) = (self.n, self.nz);
-        let reduced = self.hessian_blocks();
+        let reduced = timing::time(Phase::Hessian, || self.hessian_blocks());
         if reduced {
             self.reduced_gradient();
         }
@@ -909,7 +913,7 @@ impl<'a> Sqp<'a> {
         let (Some(pq), true) = (pq, self.try_plain) else {
             return false;
         };
-        pq.solve();
+        timing::time(Phase::Qp, || pq.solve());
         self.qp_iterations += pq.solution.iterations as usize;
         if !matches!(pq.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
             return false;
@@ -943,7 +947,7 @@ impl<'a> Sqp<'a> {
             }
         });
         let rset = if tight { &self.riccati_tight } else { &self.riccati_settings };
-        let status = rs.solve(&self.rqp, rset);
+        let status = timing::time(Phase::Qp, || rs.solve(&self.rqp, rset));
         self.qp_iterations += rs.iterations as usize;
         Some(status)
     }
@@ -1006,7 +1010,7 @@ impl<'a> Sqp<'a> {
                 Err(e) => return Err((OcpStatus::NumericalError, format!("Clarabel setup failed: {e}"))),
             },
         };
-        qp.solve();
+        timing::time(Phase::Qp, || qp.solve());
         self.qp_iterations += qp.solution.iterations as usize;
         let iterations = self.iterations;
         match qp.solution.status {
@@ -1138,7 +1142,7 @@ impl<'a> Sqp<'a> {
         for k in 0..n {
             self.z_trial[5 * k + 4] = self.z_trial[5 * k + 4].clamp(-u_max, u_max);
         }
-        self.ev.eval(&self.z_trial, &mut self.f_trial, None, &mut self.c_trial);
+        timing::time(Phase::Trial, || self.ev.eval(&self.z_trial, &mut self.f_trial, None, &mut self.c_trial));
         let cost_t = self.ev.cost(&self.z_trial);
         let (v1_t, _, _) = norms(&self.c_trial, n);
         let phi_t = cost_t + mu * v1_t;
@@ -1183,7 +1187,7 @@ impl<'a> Sqp<'a> {
         } else {
             let chosen = if use_tight { self.plain_tight.as_mut() } else { self.plain_solver.as_mut() };
             let pq = chosen.and_then(|s| s.update_b(&wp.b).ok().map(|_| s))?;
-            pq.solve();
+            timing::time(Phase::Qp, || pq.solve());
             self.qp_iterations += pq.solution.iterations as usize;
             self.soc_tries += 1;
             if !(matches!(pq.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
@@ -1199,7 +1203,7 @@ impl<'a> Sqp<'a> {
         for k in 0..n {
             self.z_soc[5 * k + 4] = self.z_soc[5 * k + 4].clamp(-u_max, u_max);
         }
-        self.ev.eval(&self.z_soc, &mut self.f_trial, None, &mut self.c_soc);
+        timing::time(Phase::Trial, || self.ev.eval(&self.z_soc, &mut self.f_trial, None, &mut self.c_soc));
         let (v1_s, _, _) = norms(&self.c_soc, n);
         let phi_s = self.ev.cost(&self.z_soc) + mu * v1_s;
         let rho_s = (phi_ref - phi_s) / pred;
@@ -1244,7 +1248,7 @@ impl<'a> Sqp<'a> {
     fn accept(&mut self, dmax: f64) {
         let (n, z_trial) = (self.n, &self.z_trial);
         let alpha = 1.0;
-        self.ev.eval(z_trial, &mut self.f, Some(&mut self.g_new), &mut self.c);
+        timing::time(Phase::Jacobian, || self.ev.eval(z_trial, &mut self.f, Some(&mut self.g_new), &mut self.c));
         if self.settings.hessian == HessianApprox::BlockBfgs {
             for k in 0..n {
                 let s = Vec5::from_fn(|i, _| z_trial[5 * k + i] - self.z[5 * k + i]);
@@ -1337,7 +1341,7 @@ fn solve_from(
     start: Instant,
     warm: Option<WarmStart>,
 ) -> Result<(OcpSolution, WarmStart), OcpError> {
-    let mut sqp = Sqp::new(problem, settings, z, cost_only_phase, warm);
+    let mut sqp = timing::time(Phase::Setup, || Sqp::new(problem, settings, z, cost_only_phase, warm));
     let (status, message) = loop {
         if sqp.iterations >= settings.max_iterations {
             break (OcpStatus::MaxIterations, String::new());
