@@ -26,7 +26,7 @@
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
+use nalgebra::{Matrix2, Matrix4, Matrix5, Vector2, Vector4};
 
 use crate::params::AcrobotParams;
 
@@ -219,6 +219,14 @@ pub fn jacobians(p: &AcrobotParams, x: &State, u: f64) -> (Matrix4<f64>, Vector4
 /// hundreds of turns: up to ~2e-13 normwise at |θ| ~ 1000 rad).
 #[inline]
 pub fn dynamics_and_jacobians(p: &AcrobotParams, x: &State, u: f64) -> (State, Matrix4<f64>, Vector4<f64>) {
+    let (f, a, b, _) = dynamics_derivatives(p, x, u);
+    (f, a, b)
+}
+
+/// f, A, B as [`dynamics_and_jacobians`] (bit-identical: the same function), and the
+/// [`Curvature`] data that second derivatives of f need, from the same trigonometry.
+#[inline]
+pub fn dynamics_derivatives(p: &AcrobotParams, x: &State, u: f64) -> (State, Matrix4<f64>, Vector4<f64>, Curvature) {
     let (th1, th2, omega1, omega2) = (x[0], x[1], x[2], x[3]);
     let AcrobotParams { m1, m2, l1, lc1, lc2, i1, i2, g, .. } = *p;
     let (s2, c2) = th2.sin_cos();
@@ -272,7 +280,106 @@ pub fn dynamics_and_jacobians(p: &AcrobotParams, x: &State, u: f64) -> (State, M
         a[(3, j)] = -(n01 * c0 + n11 * c1);
     }
     let b = Vector4::new(0.0, 0.0, n01, n11);
-    (f, a, b)
+    let (fc1, fc2) = p.friction_curvature(w1, w2);
+    let curv = Curvature {
+        k,
+        grav1: (m1 * lc1 + m2 * l1) * g,
+        grav2: m2 * lc2 * g,
+        s2,
+        c2,
+        sin1: c1_shift,
+        sin12: c12_shift,
+        w1,
+        w2,
+        minv: [n00, n01, n11],
+        qdd: [th1_dd, th2_dd],
+        dqdd: [[a[(2, 0)], a[(2, 1)], a[(2, 2)], a[(2, 3)], n01], [a[(3, 0)], a[(3, 1)], a[(3, 2)], a[(3, 3)], n11]],
+        friction: [fc1, fc2],
+    };
+    (f, a, b, curv)
+}
+
+/// What [`Curvature::weighted_hessian`] needs of f at one (x, u): the trigonometry, M⁻¹, q̈
+/// and ∂q̈/∂(x, u) of [`dynamics_derivatives`].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Curvature {
+    /// k = m2 l1 lc2.
+    k: f64,
+    /// (m1 lc1 + m2 l1) g and m2 lc2 g.
+    grav1: f64,
+    grav2: f64,
+    s2: f64,
+    c2: f64,
+    /// sin θ1 and sin(θ1 + θ2).
+    sin1: f64,
+    sin12: f64,
+    w1: f64,
+    w2: f64,
+    /// M⁻¹ = [[n00, n01], [n01, n11]].
+    minv: [f64; 3],
+    qdd: [f64; 2],
+    /// Rows ∂θ̈1/∂(θ1, θ2, ω1, ω2, u) and ∂θ̈2/∂(…).
+    dqdd: [[f64; 5]; 2],
+    /// F1''(ω1), F2''(ω2) of the friction.
+    friction: [f64; 2],
+}
+
+impl Curvature {
+    /// The Hessian ∇²_{(x,u)} (νᵀ f(x, u)) (5×5, symmetric; variables θ1, θ2, ω1, ω2, u).
+    ///
+    /// Only q̈ = M(θ2)⁻¹ r, r = [0, u] − h(q, q̇) − F(q̇), is nonlinear. Differentiating
+    /// M q̈ = r twice (M depends on θ2 only, M' = ∂M/∂θ2, M'' = ∂²M/∂θ2², D = ∂q̈/∂(x, u)):
+    ///
+    /// ```text
+    /// M ∂²q̈/∂a∂b = ∂²r/∂a∂b − [a = b = θ2] M'' q̈ − [a = θ2] M' D_b − [b = θ2] M' D_a
+    /// ```
+    ///
+    /// so with η = M⁻¹ [ν3, ν4] and w = M' η,
+    /// H_ab = −ηᵀ ∂²(h + F)/∂a∂b − [a = b = θ2] ηᵀ M'' q̈ − [a = θ2] wᵀ D_b − [b = θ2] wᵀ D_a,
+    /// where M' = −k s2 [[2, 1], [1, 0]], M'' = −k c2 [[2, 1], [1, 0]] and the nonzero second
+    /// derivatives of h = [−k (ω2² + 2 ω1 ω2) s2 + G1 sin θ1 + G2 sin(θ1 + θ2),
+    /// k ω1² s2 + G2 sin(θ1 + θ2)] are
+    ///
+    /// ```text
+    /// ∂²/∂θ1²   = −[G1 sin θ1 + G2 S12, G2 S12],   ∂²/∂θ1∂θ2 = −G2 S12 [1, 1]   (S12 = sin(θ1 + θ2))
+    /// ∂²/∂θ2²   = [k (ω2² + 2 ω1 ω2) s2 − G2 S12, −k ω1² s2 − G2 S12]
+    /// ∂²/∂θ2∂ω1 = [−2 k ω2 c2, 2 k ω1 c2],   ∂²/∂θ2∂ω2 = [−2 k (ω1 + ω2) c2, 0]
+    /// ∂²/∂ω1²   = [0, 2 k s2],   ∂²/∂ω1∂ω2 = [−2 k s2, 0],   ∂²/∂ω2² = [−2 k s2, 0]
+    /// ```
+    ///
+    /// and F adds F1''(ω1) to ∂²/∂ω1² of the first row and F2''(ω2) to ∂²/∂ω2² of the second.
+    pub fn weighted_hessian(&self, nu: &Vector4<f64>) -> Matrix5<f64> {
+        let Curvature { k, grav1, grav2, s2, c2, sin1, sin12, w1, w2, .. } = *self;
+        let [n00, n01, n11] = self.minv;
+        let (e0, e1) = (n00 * nu[2] + n01 * nu[3], n01 * nu[2] + n11 * nu[3]);
+        let g12 = grav2 * sin12;
+        let mut hm = Matrix5::zeros();
+        hm[(0, 0)] = e0 * (grav1 * sin1 + g12) + e1 * g12;
+        hm[(0, 1)] = (e0 + e1) * g12;
+        hm[(1, 1)] = -e0 * (k * (w2 * w2 + 2.0 * w1 * w2) * s2 - g12) + e1 * (k * w1 * w1 * s2 + g12);
+        hm[(1, 2)] = 2.0 * k * c2 * (w2 * e0 - w1 * e1);
+        hm[(1, 3)] = 2.0 * k * (w1 + w2) * c2 * e0;
+        hm[(2, 2)] = -2.0 * k * s2 * e1 - e0 * self.friction[0];
+        hm[(2, 3)] = 2.0 * k * s2 * e0;
+        hm[(3, 3)] = 2.0 * k * s2 * e0 - e1 * self.friction[1];
+        // θ2 terms of M(θ2): w = M' η, ηᵀ M'' q̈.
+        let (wa, wb) = (-k * s2 * (2.0 * e0 + e1), -k * s2 * e0);
+        let [qa, qb] = self.qdd;
+        hm[(1, 1)] += k * c2 * (e0 * (2.0 * qa + qb) + e1 * qa);
+        // Upper triangle: row θ2 for b ≥ θ2 (twice on the diagonal), column θ2 for b = θ1.
+        let wd = |b: usize| wa * self.dqdd[0][b] + wb * self.dqdd[1][b];
+        hm[(0, 1)] -= wd(0);
+        hm[(1, 1)] -= 2.0 * wd(1);
+        for b in 2..5 {
+            hm[(1, b)] -= wd(b);
+        }
+        for r in 0..5 {
+            for c in 0..r {
+                hm[(r, c)] = hm[(c, r)];
+            }
+        }
+        hm
+    }
 }
 
 /// The rounding error r = (a − π/2) − t of t = fl(a − π/2) (Knuth's TwoSum, exact).
@@ -379,6 +486,75 @@ mod tests {
         eprintln!(
             "worst normwise relative difference: A {worst_a:e} (|θ| <= 100 rad), {worst_far:e} (beyond), B {worst_b:e}"
         );
+    }
+
+    /// The analytic ∇²(νᵀf) against central differences of the analytic Jacobian [A | B]ᵀν
+    /// (step 1e-5 relative): course and random parameters, with and without damping and
+    /// Coulomb friction, |θ| ≤ 2π, |ω| ≤ 10, random ν. Normwise relative difference ≤ 1e-6
+    /// (the differences' truncation error is ~ε² ≈ 1e-10 relative, their rounding ~1e-11 / ε²).
+    #[test]
+    fn weighted_hessian_matches_differences_of_the_jacobian() {
+        let mut rng = Pcg64::seed_from_u64(0x2d_0e55);
+        let mut worst = 0.0_f64;
+        for i in 0..4_000 {
+            let mut p = AcrobotParams::default();
+            if i % 2 == 1 {
+                p.m1 = rng.gen_range(0.2..3.0);
+                p.m2 = rng.gen_range(0.2..3.0);
+                p.l1 = rng.gen_range(0.3..2.0);
+                p.lc1 = rng.gen_range(0.1..1.0);
+                p.lc2 = rng.gen_range(0.1..1.0);
+                p.i1 = rng.gen_range(0.05..2.0);
+                p.i2 = rng.gen_range(0.05..2.0);
+            }
+            if i % 3 == 1 {
+                (p.b1, p.b2) = (rng.gen_range(0.0..0.5), rng.gen_range(0.0..0.5));
+                (p.cf1, p.cf2) = (rng.gen_range(0.0..0.5), rng.gen_range(0.0..0.5));
+            }
+            let two_pi = 2.0 * PI;
+            let x = State::new(
+                rng.gen_range(-two_pi..two_pi),
+                rng.gen_range(-two_pi..two_pi),
+                rng.gen_range(-10.0..10.0),
+                rng.gen_range(-10.0..10.0),
+            );
+            let u = rng.gen_range(-5.0..5.0);
+            let nu = Vector4::new(
+                rng.gen_range(-3.0..3.0),
+                rng.gen_range(-3.0..3.0),
+                rng.gen_range(-3.0..3.0),
+                rng.gen_range(-3.0..3.0),
+            );
+            let (_, _, _, curv) = dynamics_derivatives(&p, &x, u);
+            let hm = curv.weighted_hessian(&nu);
+            let grad = |x: &State, u: f64| {
+                let (_, a, b) = dynamics_and_jacobians(&p, x, u);
+                let g = a.transpose() * nu;
+                [g[0], g[1], g[2], g[3], b.dot(&nu)]
+            };
+            let mut fd = Matrix5::zeros();
+            for j in 0..5 {
+                let w = if j < 4 { x[j] } else { u };
+                let eps = 1e-5 * (1.0 + w.abs());
+                let (mut xp, mut xm, mut up, mut um) = (x, x, u, u);
+                if j < 4 {
+                    xp[j] += eps;
+                    xm[j] -= eps;
+                } else {
+                    up += eps;
+                    um -= eps;
+                }
+                let (gp, gm) = (grad(&xp, up), grad(&xm, um));
+                for r in 0..5 {
+                    fd[(r, j)] = (gp[r] - gm[r]) / (2.0 * eps);
+                }
+            }
+            assert_eq!(hm, hm.transpose(), "not symmetric");
+            let rel = (hm - fd).amax() / fd.amax().max(1e-3);
+            assert!(rel <= 1e-6, "x = {x:?}, u = {u}, nu = {nu:?}, {p:?}: rel {rel:e}\n{hm}\nvs\n{fd}");
+            worst = worst.max(rel);
+        }
+        eprintln!("worst normwise relative difference of the curvature: {worst:e}");
     }
 
     /// (mantissa, exponent) with value = mantissa · 2^exponent, exactly.

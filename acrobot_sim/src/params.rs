@@ -147,4 +147,13 @@ impl AcrobotParams {
         let s = |b: f64, cf: f64, w: f64| b + 100.0 * cf / (1.0 + (100.0 * w) * (100.0 * w));
         (s(self.b1, self.cf1, w1), s(self.b2, self.cf2, w2))
     }
+
+    /// ∂²F/∂ω² (diagonal): −2·10⁶ cfᵢ ωᵢ / (1 + (100 ωᵢ)²)² (the viscous part is linear).
+    pub fn friction_curvature(&self, w1: f64, w2: f64) -> (f64, f64) {
+        let c = |cf: f64, w: f64| {
+            let a = 1.0 + (100.0 * w) * (100.0 * w);
+            -2.0e6 * cf * w / (a * a)
+        };
+        (c(self.cf1, w1), c(self.cf2, w2))
+    }
 }

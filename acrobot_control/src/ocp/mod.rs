@@ -105,6 +105,7 @@
 //! The optimizer is a library: results are [`ReferenceTrajectory`] values; no files, no CLI.
 
 mod convexify;
+pub mod curvature;
 pub mod horizon;
 pub mod riccati_qp;
 pub mod sqp;

@@ -35,6 +35,7 @@ use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, S
 use nalgebra::SMatrix;
 
 use super::convexify::{convexify, Mat5};
+use super::curvature::IntervalCurvature;
 use super::riccati_qp::{OcpQp, RiccatiQp, RiccatiQpSettings, RiccatiQpStatus};
 use super::timing::{self, Phase, Stage};
 use super::transcription::{interval_map, interval_map_jac, IntervalJacobian};
@@ -296,39 +297,7 @@ fn damped_bfgs(b: &mut Mat5, s: &Vec5, y: &Vec5) {
     }
 }
 
-/// ∇²_{(x_k,u_k)} (λ_kᵀF(x_k, u_k)) by forward differences of the analytic Jacobian
-/// (column j: (G(w + ε e_j) − G(w))ᵀ λ / ε), symmetrized.
-fn constraint_curvature(
-    problem: &SwingUpProblem,
-    settings: &SqpSettings,
-    z: &[f64],
-    k: usize,
-    gk: &IntervalJacobian,
-    lam: &[f64],
-    h: f64,
-) -> Mat5 {
-    let l = nalgebra::Vector4::new(lam[0], lam[1], lam[2], lam[3]);
-    let base = gk.transpose() * l;
-    let mut hm = Mat5::zeros();
-    let x = xk(z, k);
-    let u = z[5 * k + 4];
-    for j in 0..5 {
-        let w = if j < 4 { x[j] } else { u };
-        let eps = 1e-6 * (1.0 + w.abs());
-        let (mut xp, mut up) = (x, u);
-        if j < 4 {
-            xp[j] += eps;
-        } else {
-            up += eps;
-        }
-        let (_, gp) = interval_map_jac(&problem.params, &xp, up, h, settings.substeps);
-        let col = (gp.transpose() * l - base) / eps;
-        hm.set_column(j, &col);
-    }
-    (hm + hm.transpose()) * 0.5
-}
-
-/// [`constraint_curvature`] made positive definite by replacing every eigenvalue σ with
+/// The constraint curvature ([`IntervalCurvature`]) made positive definite by replacing every eigenvalue σ with
 /// max(|σ|, δ) (mirroring), or with max(σ, δ) (clipping) when `clip`.
 fn convexified_block(sym: &Mat5, reg: f64, clip: bool) -> Mat5 {
     let eig = sym.symmetric_eigen();
@@ -559,6 +528,8 @@ struct Sqp<'a> {
     /// (J, ‖c‖₁) of the last accepted iterates (non-monotone reference).
     hist: Vec<(f64, f64)>,
     blocks: Vec<Mat5>,
+    /// Buffers of the exact constraint curvature.
+    curv: IntervalCurvature,
     hk_used: Vec<Mat5>,
     w_exact: Vec<Mat5>,
     m_blk: Vec<Mat5>,
@@ -664,6 +635,7 @@ impl<'a> Sqp<'a> {
             lam: vec![0.0; m_eq],
             hist: Vec::with_capacity(settings.nonmonotone_memory),
             blocks: vec![Mat5::from_diagonal(&Vec5::new(reg, reg, reg, reg, 0.0)); n],
+            curv: IntervalCurvature::new(settings.substeps),
             hk_used: vec![Mat5::zeros(); n],
             w_exact: vec![Mat5::zeros(); n],
             m_blk: vec![Mat5::zeros(); n],
@@ -797,7 +769,9 @@ impl<'a> Sqp<'a> {
                 HessianApprox::BlockBfgs => self.blocks[k],
                 HessianApprox::CostOnly => reg_diag(),
                 HessianApprox::ExactConvexified | HessianApprox::ExactReduced => {
-                    constraint_curvature(problem, settings, z, k, gk, lam_k, self.h)
+                    let lam = nalgebra::Vector4::new(lam_k[0], lam_k[1], lam_k[2], lam_k[3]);
+                    let u = z[5 * k + 4];
+                    self.curv.eval(&problem.params, &xk(z, k), u, self.h, settings.substeps, &lam).2
                 }
             };
             if settings.hessian != HessianApprox::BlockBfgs
