@@ -1,7 +1,7 @@
 //! Solve the course swing-up (T = 5 s, N = 100, |u| ≤ 5) from the default guess a few times
 //! and print the solver statistics: `cargo run --release -p acrobot_control --example swingup_solve [repeats]`.
 //!
-//! Knobs for experiments (environment variables): `HORIZON`, `INTERVALS`, `WARM` (a saved
+//! Knobs for experiments (environment variables): `HORIZON`, `INTERVALS`, `UMAX`, `WARM` (a saved
 //! trajectory as the initial guess), `HESS=block|bfgs` (Hessian variant), `RED_BELOW`, `RHO`,
 //! `TIGHT`, `PRS`, `QP=clarabel` (the QP solver), `MU0`, `TR0`, `QPTOL`, `CHEAP_BELOW` (the [`SqpSettings`] fields of those names), `NOSOC=1` and
 //! `NOCHEAP=1` (no cost-only globalization phase).
@@ -31,6 +31,9 @@ fn main() {
     }
     if let Ok(v) = std::env::var("PRS") {
         settings.penalty_raise_step = v.parse().expect("PRS");
+    }
+    if let Ok(v) = std::env::var("UMAX") {
+        problem.u_max = v.parse().expect("UMAX");
     }
     if let Ok(v) = std::env::var("INTERVALS") {
         problem.intervals = v.parse().expect("INTERVALS");
@@ -74,9 +77,13 @@ fn main() {
     };
     let mut table = timing::PhaseTimes::default();
     let mut total = 0.0;
+    let (mut walls, mut cpus) = (Vec::new(), Vec::new());
     for rep in 0..repeats {
         timing::take();
+        let cpu0 = tests::bench::thread_cpu_s();
         let result = solve(&problem, &settings, &guess);
+        cpus.push(tests::bench::thread_cpu_s() - cpu0);
+        walls.push(result.as_ref().map_or(f64::NAN, |s| s.solve_time_s));
         let t = timing::take();
         if rep > 0 || repeats == 1 {
             for s in 0..timing::STAGES {
@@ -101,6 +108,12 @@ fn main() {
             Err(e) => println!("error: {e}"),
         }
     }
+    let med = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        (v[v.len() / 2] * 1e3, v[0] * 1e3)
+    };
+    let ((wm, wmin), (cm, cmin)) = (med(&mut walls), med(&mut cpus));
+    println!("{repeats} solves: wall median {wm:.2} ms (min {wmin:.2}), thread CPU median {cm:.2} ms (min {cmin:.2})");
     if timing::ENABLED {
         print_table(&table, total, repeats.saturating_sub(1).max(1));
     }

@@ -42,46 +42,41 @@ struct StageRecord {
     curv: Curvature,
 }
 
-/// Buffers of [`IntervalCurvature::eval`] for a given number of substeps (no allocation per call).
+/// The stage records of every interval of one linearization point (no allocation per call):
+/// [`IntervalCurvature::forward`] is the Jacobian sweep of interval k that also records its
+/// stages, [`IntervalCurvature::hessian`] the backward sweep for any multiplier afterwards, so
+/// the SQP's Jacobian evaluation at an accepted point already does the forward half of every
+/// later Hessian at that point.
 pub struct IntervalCurvature {
+    substeps: usize,
     stages: Vec<StageRecord>,
 }
 
 impl IntervalCurvature {
-    /// Buffers for `substeps` RK4 substeps per interval.
-    pub fn new(substeps: usize) -> Self {
-        Self { stages: vec![StageRecord::default(); 4 * substeps] }
+    /// Records for `intervals` intervals of `substeps` RK4 substeps.
+    pub fn new(intervals: usize, substeps: usize) -> Self {
+        Self { substeps, stages: vec![StageRecord::default(); 4 * substeps * intervals.max(1)] }
     }
 
-    /// F(x, u), its Jacobian G = [∂F/∂x, ∂F/∂u] (bit-identical to
-    /// [`super::transcription::interval_map_jac`]) and the Hessian ∇²_{(x,u)} λᵀF (symmetric 5×5).
-    pub fn eval(
-        &mut self,
-        p: &AcrobotParams,
-        x: &State,
-        u: f64,
-        h: f64,
-        substeps: usize,
-        lam: &Vector4<f64>,
-    ) -> (State, IntervalJacobian, Mat5) {
-        if self.stages.len() < 4 * substeps {
-            self.stages.resize(4 * substeps, StageRecord::default());
-        }
+    /// F(x, u) and its Jacobian G = [∂F/∂x, ∂F/∂u] (bit-identical to
+    /// [`super::transcription::interval_map_jac`]) of interval `k`, recording its stages.
+    pub fn forward(&mut self, k: usize, p: &AcrobotParams, x: &State, u: f64, h: f64) -> (State, IntervalJacobian) {
+        let substeps = self.substeps;
         let hs = h / substeps as f64;
         let mut y = *x;
         let mut s = IntervalJacobian::zeros();
         for i in 0..4 {
             s[(i, i)] = 1.0;
         }
-        let stages = &mut self.stages;
+        let stages = &mut self.stages[4 * substeps * k..4 * substeps * (k + 1)];
         let mut stage = |idx: usize, y: &State, s: &IntervalJacobian| -> (State, IntervalJacobian) {
-            let (k, a, b, curv) = dynamics_derivatives(p, y, u);
+            let (kv, a, b, curv) = dynamics_derivatives(p, y, u);
             let mut dk = a * s;
             for i in 0..4 {
                 dk[(i, 4)] += b[i];
             }
             stages[idx] = StageRecord { s: *s, a, curv };
-            (k, dk)
+            (kv, dk)
         };
         for m in 0..substeps {
             let base = 4 * m;
@@ -92,12 +87,15 @@ impl IntervalCurvature {
             y += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (hs / 6.0);
             s += (d1 + d2 * 2.0 + d3 * 2.0 + d4) * (hs / 6.0);
         }
-        let hess = self.backward(substeps, hs, lam);
-        (y, s, hess)
+        (y, s)
     }
 
-    /// The backward sweep of the module docs over the recorded stages.
-    fn backward(&self, substeps: usize, hs: f64, lam: &Vector4<f64>) -> Mat5 {
+    /// ∇²_{(x,u)} λᵀF of interval `k` (symmetric 5×5) at the point of its last
+    /// [`IntervalCurvature::forward`]: the backward sweep of the module docs.
+    pub fn hessian(&self, k: usize, h: f64, lam: &Vector4<f64>) -> Mat5 {
+        let substeps = self.substeps;
+        let hs = h / substeps as f64;
+        let stages = &self.stages[4 * substeps * k..4 * substeps * (k + 1)];
         let mut hess = Mat5::zeros();
         let mut ybar = *lam;
         let add = |hess: &mut Mat5, rec: &StageRecord, nu: &Vector4<f64>| {
@@ -108,7 +106,7 @@ impl IntervalCurvature {
             *hess += st.transpose() * (q * st);
         };
         for m in (0..substeps).rev() {
-            let r = &self.stages[4 * m..4 * m + 4];
+            let r = &stages[4 * m..4 * m + 4];
             let out = ybar;
             let nu4 = out * (hs / 6.0);
             let t4 = r[3].a.transpose() * nu4;
@@ -142,7 +140,7 @@ mod tests {
             seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             lo + (hi - lo) * ((seed >> 11) as f64 / (1u64 << 53) as f64)
         };
-        let mut ws = IntervalCurvature::new(1);
+        let mut ws = IntervalCurvature::new(1, 4);
         let mut worst = 0.0_f64;
         for case in 0..300 {
             let mut p = AcrobotParams::default();
@@ -152,8 +150,10 @@ mod tests {
             let x = State::new(rnd(-4.0, 4.0), rnd(-4.0, 4.0), rnd(-8.0, 8.0), rnd(-8.0, 8.0));
             let u = rnd(-5.0, 5.0);
             let lam = Vector4::new(rnd(-20.0, 20.0), rnd(-20.0, 20.0), rnd(-5.0, 5.0), rnd(-5.0, 5.0));
-            let (h, m) = if case % 2 == 0 { (0.05, 4) } else { (0.25, 4) };
-            let (f, g, hess) = ws.eval(&p, &x, u, h, m, &lam);
+            let h = if case % 2 == 0 { 0.05 } else { 0.25 };
+            let m = 4;
+            let (f, g) = ws.forward(0, &p, &x, u, h);
+            let hess = ws.hessian(0, h, &lam);
             let (fr, gr) = interval_map_jac(&p, &x, u, h, m);
             assert_eq!(f, fr, "F differs from interval_map_jac");
             assert_eq!(g, gr, "G differs from interval_map_jac");

@@ -43,9 +43,10 @@
 //!
 //! **Hessian** (default [`HessianApprox::ExactReduced`]): the exact Lagrangian Hessian is block
 //! diagonal over the shooting intervals, W_k = ∇²(R h u_k²) + ∇²_{(x_k,u_k)} λ_kᵀF(x_k, u_k). The
-//! cost part is exact; the constraint curvature is the exact Hessian of λ_kᵀF up to forward
-//! differences of the analytic Jacobian (step 1e-6). Clarabel needs a convex QP, and W_k is
-//! indefinite. The iteration goes through three models:
+//! cost part is exact; so is the constraint curvature, the Hessian of λ_kᵀF of the RK4 map by
+//! forward-over-reverse differentiation with the analytic second derivatives of the model
+//! ([`curvature`]; the Jacobian sweep at an accepted point records the stages, the Hessian is
+//! then one backward sweep). The QP needs to be convex, and W_k is indefinite. The iteration goes through three models:
 //! 1. **Cost-only** while ‖c‖∞ ≥ `cost_only_above_violation` (1e-4) and μ is still
 //!    `penalty_init`: ∇²J plus `regularization`·I, no constraint curvature. So far from
 //!    feasibility the multipliers mean little, and their convexified curvature mostly
@@ -234,8 +235,7 @@ impl SwingUpProblem {
 pub enum HessianApprox {
     /// Exact cost Hessian + per-interval Powell-damped BFGS for the constraint curvature.
     BlockBfgs,
-    /// Exact cost Hessian + per-interval Hessian of λ_kᵀF_k from forward differences of the
-    /// analytic Jacobian, convexified block by block by eigenvalue mirroring (|σ|, floored at
+    /// Exact cost Hessian + per-interval exact Hessian of λ_kᵀF_k ([`curvature`]), convexified block by block by eigenvalue mirroring (|σ|, floored at
     /// `regularization`; clipped below `clip_below_violation`).
     ExactConvexified,
     /// As `ExactConvexified` while ‖c‖∞ ≥ `reduced_below_violation`; below it the exact blocks

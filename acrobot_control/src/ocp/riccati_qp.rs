@@ -85,11 +85,19 @@ pub struct RiccatiQpSettings {
     pub tolerance: f64,
     /// Fraction of the step to the boundary, in [0.5, 1). Default 0.99.
     pub step_fraction: f64,
+    /// Plain QPs get iterative refinement of the corrector's Newton solve only when
+    /// `tolerance` is below this (elastic QPs always do: without it they stalled at 200
+    /// iterations). Default 1e-7: the SQP's plain QPs at its default tolerance 1e-6 skip it (on
+    /// the T = 5 swing-up the iterates and iteration counts are unchanged, ~6 % of the solve's
+    /// CPU time saved), its tight ones (1e-10) keep it. Unrefined, a random N = 100 plain QP
+    /// solved to 1e-9 was 1.7e-6 from Clarabel's solution (refined: within the 1e-8 of
+    /// `tests/tests/ocp_riccati_qp.rs`), so the refinement is what makes tight solves accurate.
+    pub refine_plain_below: f64,
 }
 
 impl Default for RiccatiQpSettings {
     fn default() -> Self {
-        Self { max_iterations: 100, tolerance: 1e-8, step_fraction: 0.99 }
+        Self { max_iterations: 100, tolerance: 1e-8, step_fraction: 0.99, refine_plain_below: 1e-7 }
     }
 }
 
@@ -379,6 +387,8 @@ pub struct RiccatiQp {
     keep_y: Vec<f64>,
     /// Whether the last solve's solution is the polished one.
     pub polished: bool,
+    /// Whether the running solve refines plain QPs ([`RiccatiQpSettings::refine_plain_below`]).
+    refine_plain: bool,
     f: Factor,
 }
 
@@ -417,14 +427,27 @@ impl Dir {
     }
 }
 
-/// Largest α ≤ 1 with v + α dv ≥ 0.
-fn max_step(v: &[f64], dv: &[f64], mut alpha: f64) -> f64 {
-    for (a, b) in v.iter().zip(dv) {
-        if *b < 0.0 {
-            alpha = alpha.min(-a / b);
+/// Largest α ≤ `alpha` with v + α dv ≥ 0 (v > 0). Branch-free so that it vectorizes: for
+/// dv < 0 the bound is −v/dv, else +∞ (the division by a non-negative dv is never used).
+fn max_step(v: &[f64], dv: &[f64], alpha: f64) -> f64 {
+    let n = v.len().min(dv.len());
+    let (v, dv) = (&v[..n], &dv[..n]);
+    let mut lanes = [alpha; 4];
+    let (vc, dc) = (v.chunks_exact(4), dv.chunks_exact(4));
+    let (vr, dr) = (vc.remainder(), dc.remainder());
+    for (a, b) in vc.zip(dc) {
+        for j in 0..4 {
+            let t = if b[j] < 0.0 { -a[j] / b[j] } else { f64::INFINITY };
+            lanes[j] = if t < lanes[j] { t } else { lanes[j] };
         }
     }
-    alpha
+    let mut out = lanes.iter().fold(alpha, |m, &l| if l < m { l } else { m });
+    for (a, b) in vr.iter().zip(dr) {
+        if *b < 0.0 {
+            out = out.min(-a / b);
+        }
+    }
+    out
 }
 
 fn inf_norm(v: &[f64]) -> f64 {
@@ -480,6 +503,7 @@ impl RiccatiQp {
             keep_d: vec![0.0; nv],
             keep_y: vec![0.0; m],
             polished: false,
+            refine_plain: false,
             f: Factor {
                 minv: vec![z4; n],
                 ptil: vec![z4; n],
@@ -516,6 +540,7 @@ impl RiccatiQp {
     }
 
     fn run(&mut self, qp: &OcpQp, settings: &RiccatiQpSettings) -> RiccatiQpStatus {
+        self.refine_plain = settings.tolerance < settings.refine_plain_below;
         let (nv, m) = (5 * self.n + 4, 4 * self.n + 8);
         let elastic = qp.penalty.is_some();
         let mu = qp.penalty.unwrap_or(0.0);
@@ -789,18 +814,25 @@ impl RiccatiQp {
         let nv = self.d.len();
         let elastic = qp.penalty.is_some();
         let aff = &self.aff;
-        // Box: r_c = s z − target (+ Δs_aff Δz_aff).
-        for i in 0..nv {
-            let (mut rcu, mut rcl) = (self.su[i] * self.zu[i] - target, self.sl[i] * self.zl[i] - target);
-            if corrector {
-                rcu += aff.su[i] * aff.zu[i];
-                rcl += aff.sl[i] * aff.zl[i];
+        // Box: r_c = s z − target (+ Δs_aff Δz_aff). Slices cut to nv so the loop has no bounds
+        // checks (and vectorizes).
+        {
+            let (su, zu, sl, zl) = (&self.su[..nv], &self.zu[..nv], &self.sl[..nv], &self.zl[..nv]);
+            let (rd, ru, rl, isu, isl) =
+                (&self.rd[..nv], &self.ru[..nv], &self.rl[..nv], &self.isu[..nv], &self.isl[..nv]);
+            let (asu, azu, asl, azl) = (&aff.su[..nv], &aff.zu[..nv], &aff.sl[..nv], &aff.zl[..nv]);
+            let g = &mut self.g[..nv];
+            let (dsu, dsl) = (&mut self.dx.su[..nv], &mut self.dx.sl[..nv]);
+            for i in 0..nv {
+                let (mut rcu, mut rcl) = (su[i] * zu[i] - target, sl[i] * zl[i] - target);
+                if corrector {
+                    rcu += asu[i] * azu[i];
+                    rcl += asl[i] * azl[i];
+                }
+                g[i] = -rd[i] + (rcu - zu[i] * ru[i]) * isu[i] + (-rcl - zl[i] * rl[i]) * isl[i];
+                dsu[i] = rcu; // stash the complementarity residuals
+                dsl[i] = rcl;
             }
-            self.g[i] = -self.rd[i]
-                + (rcu - self.zu[i] * self.ru[i]) * self.isu[i]
-                + (-rcl - self.zl[i] * self.rl[i]) * self.isl[i];
-            self.dx.su[i] = rcu; // stash the complementarity residuals
-            self.dx.sl[i] = rcl;
         }
         for i in 0..self.y.len() {
             self.rho[i] = -self.re[i];
@@ -816,15 +848,23 @@ impl RiccatiQp {
                 self.dx.nn[i] = rcn;
             }
         }
-        self.riccati_solve(qp, corrector);
+        // Iterative refinement of the corrector: always on elastic QPs (without it they stall),
+        // on plain QPs only below `refine_plain_below`.
+        self.riccati_solve(qp, corrector && (elastic || self.refine_plain));
         let dir = &mut self.dx;
-        for i in 0..nv {
-            let (rcu, rcl) = (dir.su[i], dir.sl[i]);
-            dir.su[i] = -self.ru[i] - dir.d[i];
-            dir.zu[i] = (-rcu - self.zu[i] * dir.su[i]) * self.isu[i];
-            // r_l = d − s_l − l: Δs_l = Δd + r_l.
-            dir.sl[i] = dir.d[i] + self.rl[i];
-            dir.zl[i] = (-rcl - self.zl[i] * dir.sl[i]) * self.isl[i];
+        {
+            let (zu, zl, ru, rl, isu, isl) =
+                (&self.zu[..nv], &self.zl[..nv], &self.ru[..nv], &self.rl[..nv], &self.isu[..nv], &self.isl[..nv]);
+            let (dd, dsu, dzu, dsl, dzl) =
+                (&dir.d[..nv], &mut dir.su[..nv], &mut dir.zu[..nv], &mut dir.sl[..nv], &mut dir.zl[..nv]);
+            for i in 0..nv {
+                let (rcu, rcl) = (dsu[i], dsl[i]);
+                dsu[i] = -ru[i] - dd[i];
+                dzu[i] = (-rcu - zu[i] * dsu[i]) * isu[i];
+                // r_l = d − s_l − l: Δs_l = Δd + r_l.
+                dsl[i] = dd[i] + rl[i];
+                dzl[i] = (-rcl - zl[i] * dsl[i]) * isl[i];
+            }
         }
         if elastic {
             for i in 0..self.y.len() {

@@ -38,7 +38,7 @@ use super::convexify::{convexify, Mat5};
 use super::curvature::IntervalCurvature;
 use super::riccati_qp::{OcpQp, RiccatiQp, RiccatiQpSettings, RiccatiQpStatus};
 use super::timing::{self, Phase, Stage};
-use super::transcription::{interval_map, interval_map_jac, IntervalJacobian};
+use super::transcription::{interval_map, IntervalJacobian};
 use super::validate::resimulate_zoh;
 use super::{
     solver_json, zoh_trajectory, HessianApprox, InitialGuess, OcpError, OcpSolution, OcpStatus, QpSolver, SqpSettings,
@@ -240,14 +240,21 @@ impl Evaluator<'_> {
         (0..self.problem.intervals).map(|k| r * z[5 * k + 4] * z[5 * k + 4]).sum()
     }
 
-    /// Fills `f` (and `g` if given); writes the constraint vector c into `c`.
-    fn eval(&self, z: &[f64], f: &mut [State], g: Option<&mut [IntervalJacobian]>, c: &mut [f64]) {
+    /// Fills `f` (and `g` if given, recording the stages for the exact curvature); writes the
+    /// constraint vector c into `c`.
+    fn eval(
+        &self,
+        z: &[f64],
+        f: &mut [State],
+        g: Option<(&mut [IntervalJacobian], &mut IntervalCurvature)>,
+        c: &mut [f64],
+    ) {
         let pb = self.problem;
         let n = pb.intervals;
         match g {
-            Some(g) => {
+            Some((g, curv)) => {
                 for k in 0..n {
-                    let (fk, gk) = interval_map_jac(&pb.params, &xk(z, k), z[5 * k + 4], self.h, self.m);
+                    let (fk, gk) = curv.forward(k, &pb.params, &xk(z, k), z[5 * k + 4], self.h);
                     f[k] = fk;
                     g[k] = gk;
                 }
@@ -635,7 +642,7 @@ impl<'a> Sqp<'a> {
             lam: vec![0.0; m_eq],
             hist: Vec::with_capacity(settings.nonmonotone_memory),
             blocks: vec![Mat5::from_diagonal(&Vec5::new(reg, reg, reg, reg, 0.0)); n],
-            curv: IntervalCurvature::new(settings.substeps),
+            curv: IntervalCurvature::new(n, settings.substeps),
             hk_used: vec![Mat5::zeros(); n],
             w_exact: vec![Mat5::zeros(); n],
             m_blk: vec![Mat5::zeros(); n],
@@ -656,7 +663,7 @@ impl<'a> Sqp<'a> {
             soc_accepted: 0,
             last_step: f64::NAN,
         };
-        s.ev.eval(&s.z, &mut s.f, Some(&mut s.g), &mut s.c);
+        s.ev.eval(&s.z, &mut s.f, Some((&mut s.g, &mut s.curv)), &mut s.c);
         s.cost = s.ev.cost(&s.z);
         (s.v1, s.vinf, s.vterm) = norms(&s.c, n);
         if let Some(w) = &warm {
@@ -770,8 +777,7 @@ impl<'a> Sqp<'a> {
                 HessianApprox::CostOnly => reg_diag(),
                 HessianApprox::ExactConvexified | HessianApprox::ExactReduced => {
                     let lam = nalgebra::Vector4::new(lam_k[0], lam_k[1], lam_k[2], lam_k[3]);
-                    let u = z[5 * k + 4];
-                    self.curv.eval(&problem.params, &xk(z, k), u, self.h, settings.substeps, &lam).2
+                    self.curv.hessian(k, self.h, &lam)
                 }
             };
             if settings.hessian != HessianApprox::BlockBfgs
@@ -1222,7 +1228,8 @@ impl<'a> Sqp<'a> {
     fn accept(&mut self, dmax: f64) {
         let (n, z_trial) = (self.n, &self.z_trial);
         let alpha = 1.0;
-        timing::time(Phase::Jacobian, || self.ev.eval(z_trial, &mut self.f, Some(&mut self.g_new), &mut self.c));
+        let g_new = Some((&mut self.g_new[..], &mut self.curv));
+        timing::time(Phase::Jacobian, || self.ev.eval(z_trial, &mut self.f, g_new, &mut self.c));
         if self.settings.hessian == HessianApprox::BlockBfgs {
             for k in 0..n {
                 let s = Vec5::from_fn(|i, _| z_trial[5 * k + i] - self.z[5 * k + i]);
