@@ -235,8 +235,9 @@ impl SwingUpProblem {
 pub enum HessianApprox {
     /// Exact cost Hessian + per-interval Powell-damped BFGS for the constraint curvature.
     BlockBfgs,
-    /// Exact cost Hessian + per-interval exact Hessian of λ_kᵀF_k ([`curvature`]), convexified block by block by eigenvalue mirroring (|σ|, floored at
-    /// `regularization`; clipped below `clip_below_violation`).
+    /// Exact cost Hessian + per-interval exact Hessian of λ_kᵀF_k ([`curvature`]), convexified
+    /// block by block by eigenvalue mirroring (|σ|, floored at `regularization`; clipped below
+    /// `clip_below_violation`).
     ExactConvexified,
     /// As `ExactConvexified` while ‖c‖∞ ≥ `reduced_below_violation`; below it the exact blocks
     /// convexified without changing the reduced Hessian (Verschueren et al. 2017). The module
