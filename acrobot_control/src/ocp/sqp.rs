@@ -35,8 +35,10 @@ use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, S
 use nalgebra::SMatrix;
 
 use super::convexify::{convexify, Mat5};
+use super::curvature::IntervalCurvature;
 use super::riccati_qp::{OcpQp, RiccatiQp, RiccatiQpSettings, RiccatiQpStatus};
-use super::transcription::{interval_map, interval_map_jac, IntervalJacobian};
+use super::timing::{self, Phase, Stage};
+use super::transcription::{interval_map, IntervalJacobian};
 use super::validate::resimulate_zoh;
 use super::{
     solver_json, zoh_trajectory, HessianApprox, InitialGuess, OcpError, OcpSolution, OcpStatus, QpSolver, SqpSettings,
@@ -238,14 +240,21 @@ impl Evaluator<'_> {
         (0..self.problem.intervals).map(|k| r * z[5 * k + 4] * z[5 * k + 4]).sum()
     }
 
-    /// Fills `f` (and `g` if given); writes the constraint vector c into `c`.
-    fn eval(&self, z: &[f64], f: &mut [State], g: Option<&mut [IntervalJacobian]>, c: &mut [f64]) {
+    /// Fills `f` (and `g` if given, recording the stages for the exact curvature); writes the
+    /// constraint vector c into `c`.
+    fn eval(
+        &self,
+        z: &[f64],
+        f: &mut [State],
+        g: Option<(&mut [IntervalJacobian], &mut IntervalCurvature)>,
+        c: &mut [f64],
+    ) {
         let pb = self.problem;
         let n = pb.intervals;
         match g {
-            Some(g) => {
+            Some((g, curv)) => {
                 for k in 0..n {
-                    let (fk, gk) = interval_map_jac(&pb.params, &xk(z, k), z[5 * k + 4], self.h, self.m);
+                    let (fk, gk) = curv.forward(k, &pb.params, &xk(z, k), z[5 * k + 4], self.h);
                     f[k] = fk;
                     g[k] = gk;
                 }
@@ -295,39 +304,7 @@ fn damped_bfgs(b: &mut Mat5, s: &Vec5, y: &Vec5) {
     }
 }
 
-/// ∇²_{(x_k,u_k)} (λ_kᵀF(x_k, u_k)) by forward differences of the analytic Jacobian
-/// (column j: (G(w + ε e_j) − G(w))ᵀ λ / ε), symmetrized.
-fn constraint_curvature(
-    problem: &SwingUpProblem,
-    settings: &SqpSettings,
-    z: &[f64],
-    k: usize,
-    gk: &IntervalJacobian,
-    lam: &[f64],
-    h: f64,
-) -> Mat5 {
-    let l = nalgebra::Vector4::new(lam[0], lam[1], lam[2], lam[3]);
-    let base = gk.transpose() * l;
-    let mut hm = Mat5::zeros();
-    let x = xk(z, k);
-    let u = z[5 * k + 4];
-    for j in 0..5 {
-        let w = if j < 4 { x[j] } else { u };
-        let eps = 1e-6 * (1.0 + w.abs());
-        let (mut xp, mut up) = (x, u);
-        if j < 4 {
-            xp[j] += eps;
-        } else {
-            up += eps;
-        }
-        let (_, gp) = interval_map_jac(&problem.params, &xp, up, h, settings.substeps);
-        let col = (gp.transpose() * l - base) / eps;
-        hm.set_column(j, &col);
-    }
-    (hm + hm.transpose()) * 0.5
-}
-
-/// [`constraint_curvature`] made positive definite by replacing every eigenvalue σ with
+/// The constraint curvature ([`IntervalCurvature`]) made positive definite by replacing every eigenvalue σ with
 /// max(|σ|, δ) (mirroring), or with max(σ, δ) (clipping) when `clip`.
 fn convexified_block(sym: &Mat5, reg: f64, clip: bool) -> Mat5 {
     let eig = sym.symmetric_eigen();
@@ -363,6 +340,7 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
         let coarse_problem = SwingUpProblem { intervals: nc, ..problem.clone() };
         let coarse_settings = SqpSettings { validate: false, restart_on_infeasible: false, ..settings.clone() };
         let zc = initial_point(&coarse_problem, guess)?;
+        timing::set_stage(Stage::Coarse);
         let (coarse, coarse_warm) =
             solve_from(&coarse_problem, &coarse_settings, zc, settings.cost_only_phase, start, None)?;
         let coarse_stats = serde_json::json!({
@@ -380,7 +358,8 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
                 format!("coarse N = {nc} solve ended {}", coarse.status.as_str()),
             ));
         } else {
-            let (zf, lamf) = refine(problem, settings, &coarse, &coarse_warm.lam, nc);
+            timing::set_stage(Stage::Fine);
+            let (zf, lamf) = timing::time(Phase::Refine, || refine(problem, settings, &coarse, &coarse_warm.lam, nc));
             let warm = WarmStart { lam: lamf, mu: coarse_warm.mu, delta: settings.refine_trust_radius };
             let (mut fine, _) = solve_from(problem, settings, zf, false, start, Some(warm))?;
             if fine.status == OcpStatus::Solved {
@@ -393,6 +372,7 @@ pub fn solve(problem: &SwingUpProblem, settings: &SqpSettings, guess: &InitialGu
             earlier = Some((coarse.iterations + fine.iterations, coarse.qp_iterations + fine.qp_iterations, note));
         }
     }
+    timing::set_stage(Stage::Direct);
     let mut sol = solve_direct(problem, settings, guess, start)?;
     if let Some((its, qp_its, note)) = earlier {
         // The failed refinement's work counts too.
@@ -555,6 +535,8 @@ struct Sqp<'a> {
     /// (J, ‖c‖₁) of the last accepted iterates (non-monotone reference).
     hist: Vec<(f64, f64)>,
     blocks: Vec<Mat5>,
+    /// Buffers of the exact constraint curvature.
+    curv: IntervalCurvature,
     hk_used: Vec<Mat5>,
     w_exact: Vec<Mat5>,
     m_blk: Vec<Mat5>,
@@ -660,6 +642,7 @@ impl<'a> Sqp<'a> {
             lam: vec![0.0; m_eq],
             hist: Vec::with_capacity(settings.nonmonotone_memory),
             blocks: vec![Mat5::from_diagonal(&Vec5::new(reg, reg, reg, reg, 0.0)); n],
+            curv: IntervalCurvature::new(n, settings.substeps),
             hk_used: vec![Mat5::zeros(); n],
             w_exact: vec![Mat5::zeros(); n],
             m_blk: vec![Mat5::zeros(); n],
@@ -680,7 +663,7 @@ impl<'a> Sqp<'a> {
             soc_accepted: 0,
             last_step: f64::NAN,
         };
-        s.ev.eval(&s.z, &mut s.f, Some(&mut s.g), &mut s.c);
+        s.ev.eval(&s.z, &mut s.f, Some((&mut s.g, &mut s.curv)), &mut s.c);
         s.cost = s.ev.cost(&s.z);
         (s.v1, s.vinf, s.vterm) = norms(&s.c, n);
         if let Some(w) = &warm {
@@ -715,7 +698,7 @@ impl<'a> Sqp<'a> {
     /// model is used this iteration.
     fn assemble(&mut self) -> bool {
         let (n, nz) = (self.n, self.nz);
-        let reduced = self.hessian_blocks();
+        let reduced = timing::time(Phase::Hessian, || self.hessian_blocks());
         if reduced {
             self.reduced_gradient();
         }
@@ -793,7 +776,8 @@ impl<'a> Sqp<'a> {
                 HessianApprox::BlockBfgs => self.blocks[k],
                 HessianApprox::CostOnly => reg_diag(),
                 HessianApprox::ExactConvexified | HessianApprox::ExactReduced => {
-                    constraint_curvature(problem, settings, z, k, gk, lam_k, self.h)
+                    let lam = nalgebra::Vector4::new(lam_k[0], lam_k[1], lam_k[2], lam_k[3]);
+                    self.curv.hessian(k, self.h, &lam)
                 }
             };
             if settings.hessian != HessianApprox::BlockBfgs
@@ -909,7 +893,7 @@ impl<'a> Sqp<'a> {
         let (Some(pq), true) = (pq, self.try_plain) else {
             return false;
         };
-        pq.solve();
+        timing::time(Phase::Qp, || pq.solve());
         self.qp_iterations += pq.solution.iterations as usize;
         if !matches!(pq.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
             return false;
@@ -943,7 +927,7 @@ impl<'a> Sqp<'a> {
             }
         });
         let rset = if tight { &self.riccati_tight } else { &self.riccati_settings };
-        let status = rs.solve(&self.rqp, rset);
+        let status = timing::time(Phase::Qp, || rs.solve(&self.rqp, rset));
         self.qp_iterations += rs.iterations as usize;
         Some(status)
     }
@@ -1006,7 +990,7 @@ impl<'a> Sqp<'a> {
                 Err(e) => return Err((OcpStatus::NumericalError, format!("Clarabel setup failed: {e}"))),
             },
         };
-        qp.solve();
+        timing::time(Phase::Qp, || qp.solve());
         self.qp_iterations += qp.solution.iterations as usize;
         let iterations = self.iterations;
         match qp.solution.status {
@@ -1138,7 +1122,7 @@ impl<'a> Sqp<'a> {
         for k in 0..n {
             self.z_trial[5 * k + 4] = self.z_trial[5 * k + 4].clamp(-u_max, u_max);
         }
-        self.ev.eval(&self.z_trial, &mut self.f_trial, None, &mut self.c_trial);
+        timing::time(Phase::Trial, || self.ev.eval(&self.z_trial, &mut self.f_trial, None, &mut self.c_trial));
         let cost_t = self.ev.cost(&self.z_trial);
         let (v1_t, _, _) = norms(&self.c_trial, n);
         let phi_t = cost_t + mu * v1_t;
@@ -1183,7 +1167,7 @@ impl<'a> Sqp<'a> {
         } else {
             let chosen = if use_tight { self.plain_tight.as_mut() } else { self.plain_solver.as_mut() };
             let pq = chosen.and_then(|s| s.update_b(&wp.b).ok().map(|_| s))?;
-            pq.solve();
+            timing::time(Phase::Qp, || pq.solve());
             self.qp_iterations += pq.solution.iterations as usize;
             self.soc_tries += 1;
             if !(matches!(pq.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
@@ -1199,7 +1183,7 @@ impl<'a> Sqp<'a> {
         for k in 0..n {
             self.z_soc[5 * k + 4] = self.z_soc[5 * k + 4].clamp(-u_max, u_max);
         }
-        self.ev.eval(&self.z_soc, &mut self.f_trial, None, &mut self.c_soc);
+        timing::time(Phase::Trial, || self.ev.eval(&self.z_soc, &mut self.f_trial, None, &mut self.c_soc));
         let (v1_s, _, _) = norms(&self.c_soc, n);
         let phi_s = self.ev.cost(&self.z_soc) + mu * v1_s;
         let rho_s = (phi_ref - phi_s) / pred;
@@ -1244,7 +1228,8 @@ impl<'a> Sqp<'a> {
     fn accept(&mut self, dmax: f64) {
         let (n, z_trial) = (self.n, &self.z_trial);
         let alpha = 1.0;
-        self.ev.eval(z_trial, &mut self.f, Some(&mut self.g_new), &mut self.c);
+        let g_new = Some((&mut self.g_new[..], &mut self.curv));
+        timing::time(Phase::Jacobian, || self.ev.eval(z_trial, &mut self.f, g_new, &mut self.c));
         if self.settings.hessian == HessianApprox::BlockBfgs {
             for k in 0..n {
                 let s = Vec5::from_fn(|i, _| z_trial[5 * k + i] - self.z[5 * k + i]);
@@ -1337,7 +1322,7 @@ fn solve_from(
     start: Instant,
     warm: Option<WarmStart>,
 ) -> Result<(OcpSolution, WarmStart), OcpError> {
-    let mut sqp = Sqp::new(problem, settings, z, cost_only_phase, warm);
+    let mut sqp = timing::time(Phase::Setup, || Sqp::new(problem, settings, z, cost_only_phase, warm));
     let (status, message) = loop {
         if sqp.iterations >= settings.max_iterations {
             break (OcpStatus::MaxIterations, String::new());
