@@ -55,6 +55,8 @@ enum Command {
     Demo(cmd::demo::Args),
     /// Launch a scenario (`lqr_balance`, `mpc_track`, `hybrid_mpc_lqr`, or a TOML file) as separate node processes.
     Run(cmd::run::Args),
+    /// Issue 16: the two-host real-time sweep (success, ∫u² dt, latency against wire delay and loss).
+    Sweep(cmd::sweep::Args),
     /// DDS Security keystore (SROS2 layout): `keystore init DIR`, `keystore enclave DIR [NAME..] --scenario S`.
     Keystore(cmd::keystore::Args),
 }
@@ -79,6 +81,7 @@ fn main() {
         Command::Demo(a) => cmd::demo::run(a, &cli.common),
         Command::Run(a) => cmd::run::run(a, &cli.common),
         Command::Keystore(a) => cmd::keystore::run(a, &cli.common),
+        Command::Sweep(a) => cmd::sweep::run(a, &cli.common),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

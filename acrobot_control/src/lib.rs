@@ -8,6 +8,7 @@ pub mod estimator;
 pub mod fallback;
 pub mod hybrid;
 pub mod linearize;
+pub mod margins;
 pub mod lqr;
 pub mod mpc;
 pub mod nmpc;

@@ -29,6 +29,7 @@ pub mod robustness;
 pub mod runner;
 pub mod scenario;
 pub mod success;
+pub mod sweep;
 
 pub use design::{ControllerKind, Design};
 pub use error::{Result, StudyError};

@@ -15,5 +15,6 @@ pub mod rl;
 pub mod rl_node;
 pub mod robustness;
 pub mod run;
+pub mod sweep;
 pub mod swingup;
 pub mod track;

@@ -3,7 +3,9 @@
 //! `DIR/figures/`), every number computed while it is generated, in process, by `acrobot_study::report`
 //! (Tasks 1–6 and the robustness section; see there). This command reads the bags and prints.
 //!
-//! Task 6 needs at least two recorded bags.
+//! Task 6 needs at least two recorded bags. `--sweep DIR` (an `acrobot sweep` result) fills the
+//! "Two hosts" section's table and plot; without it the section has the LQR delay margin and says
+//! how to make a sweep.
 
 use std::path::PathBuf;
 
@@ -39,6 +41,12 @@ pub struct Args {
     /// Skip the robustness protocol section (it takes about a minute for the MPC hybrid).
     #[arg(long)]
     pub no_robustness: bool,
+    /// A two-host sweep result for the "Two hosts" section (`acrobot sweep --out DIR`: DIR or DIR/sweep.json).
+    #[arg(long, value_name = "SWEEP_JSON")]
+    pub sweep: Option<PathBuf>,
+    /// Leave out the "Two hosts" section.
+    #[arg(long)]
+    pub no_two_hosts: bool,
 }
 
 pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
@@ -58,6 +66,8 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         study: Some(study),
         ocp: !args.no_ocp,
         generated_at: bags::writer::utc_stamp(bags::writer::now_ns()),
+        two_hosts: !args.no_two_hosts,
+        sweep: args.sweep.clone(),
         ..Default::default()
     };
     let rep = generate(&opts)?;

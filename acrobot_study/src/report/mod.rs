@@ -38,6 +38,7 @@ use acrobot_viz::{HLine, Panel, Series};
 pub mod compare;
 pub mod discussion;
 pub mod sections;
+pub mod two_hosts;
 
 pub use sections::{study_sections, ExtraSection, StudyOptions};
 
@@ -68,6 +69,10 @@ pub struct ReportOptions {
     /// starts, robustness, basins, what each controller needed); without them the
     /// discussion uses the bags alone.
     pub facts: Option<StudyFacts>,
+    /// The "Two hosts" section (the LQR loop's delay margin, and the sweep when `sweep` is given).
+    pub two_hosts: bool,
+    /// A two-host sweep result (`sweep.json` or its folder, from `acrobot sweep --out DIR`).
+    pub sweep: Option<PathBuf>,
 }
 
 impl Default for ReportOptions {
@@ -81,6 +86,8 @@ impl Default for ReportOptions {
             params: AcrobotParams::default(),
             extra: Vec::new(),
             facts: None,
+            two_hosts: false,
+            sweep: None,
         }
     }
 }
@@ -387,6 +394,15 @@ pub fn generate(opts: &ReportOptions) -> Result<ReportOutput> {
         body.figures.extend(e.figures.iter().cloned());
         body.numbers.insert(e.name.clone(), e.numbers.clone());
         body.sections.push(e.name.clone());
+    }
+    if opts.two_hosts {
+        let sweep = opts.sweep.as_ref().map(|p| crate::sweep::read(p).map(|r| (r, p.clone()))).transpose()?;
+        let e = two_hosts::two_hosts_section(&p, sweep.as_ref().map(|(r, f)| (r, f.as_path())), &body.fig_dir)?;
+        body.md += &e.markdown;
+        body.md += "\n";
+        body.figures.extend(e.figures);
+        body.numbers.insert(e.name.clone(), e.numbers);
+        body.sections.push(e.name);
     }
     if opts.runs.len() >= 2 {
         task6(&mut body, &opts.runs, &opts.out_dir, facts.as_ref())?;
