@@ -225,7 +225,13 @@ pub fn upright_lqr_margins(
     let continuous = loop_margins(&lin.a, &lin.b, &sol.k, &s)?;
     let sampled = sampled_loop_margins(&lin.a, &lin.b, &sol.k, period, &s)?;
     let sampling_uses_s = continuous.delay_margin_s() - sampled.delay_margin_s();
-    Ok(LqrMargins { k: [sol.k[0], sol.k[1], sol.k[2], sol.k[3]], continuous, period_s: period, sampled, sampling_uses_s })
+    Ok(LqrMargins {
+        k: [sol.k[0], sol.k[1], sol.k[2], sol.k[3]],
+        continuous,
+        period_s: period,
+        sampled,
+        sampling_uses_s,
+    })
 }
 
 #[cfg(test)]

@@ -232,7 +232,8 @@ fn mean(v: impl Iterator<Item = f64>) -> Option<f64> {
 
 fn aggregate(spec: &SweepSpec, (scenario, d, p): &(String, f64, f64), results: Vec<RunOutcome>) -> Cell {
     let successes = results.iter().filter(|r| r.success).count();
-    let mut lat: Vec<f64> = results.iter().flat_map(|r| r.latencies_ms.iter().copied()).filter(|l| l.is_finite()).collect();
+    let mut lat: Vec<f64> =
+        results.iter().flat_map(|r| r.latencies_ms.iter().copied()).filter(|l| l.is_finite()).collect();
     lat.sort_by(f64::total_cmp);
     let ok = || results.iter().filter(|r| r.success);
     Cell {

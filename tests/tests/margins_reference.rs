@@ -42,7 +42,11 @@ fn upright_lqr_margins_match_python_control() {
             let peer = run_peer("margins_control.py", &[], Some(&req.to_string()));
             let s = MarginSettings::default();
             let what = format!("Q {q:?}, R {r}");
-            compare(&loop_margins(&lin.a, &lin.b, &k, &s).unwrap(), &peer["continuous"], &format!("{what}, continuous"));
+            compare(
+                &loop_margins(&lin.a, &lin.b, &k, &s).unwrap(),
+                &peer["continuous"],
+                &format!("{what}, continuous"),
+            );
             let sampled = sampled_loop_margins(&lin.a, &lin.b, &k, period, &s).unwrap();
             compare(&sampled, &peer["sampled"], &format!("{what}, ZOH {period} s"));
         }

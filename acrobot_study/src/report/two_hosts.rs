@@ -70,7 +70,8 @@ pub fn two_hosts_section(
     md += "\nThe loop over two hosts carries the round trip state → effort (twice the one-way delay plus \
            the graph's own latency) on top of the sampling, so the linear prediction is that the balance \
            breaks once that round trip exceeds the sampled delay margin.\n\n";
-    numbers.insert("lqr_margins".into(), serde_json::to_value(&margins).map_err(|e| StudyError::Figure(e.to_string()))?);
+    numbers
+        .insert("lqr_margins".into(), serde_json::to_value(&margins).map_err(|e| StudyError::Figure(e.to_string()))?);
     match sweep {
         None => {
             md += "No sweep result was given. Make one (inside `scripts/netns-run`, real time, a few minutes) \
