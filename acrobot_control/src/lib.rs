@@ -9,6 +9,7 @@ pub mod fallback;
 pub mod hybrid;
 pub mod linearize;
 pub mod lqr;
+pub mod margins;
 pub mod mpc;
 pub mod nmpc;
 pub mod ocp;
