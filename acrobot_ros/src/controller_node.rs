@@ -134,20 +134,6 @@ pub fn status_message(
     }
 }
 
-/// Real time: the newest of `first` and the samples queued behind it (`skipped` counts the others).
-pub(crate) fn newest<M: acrobot_msgs::RosMessage + 'static>(
-    sub: &crate::node::TypedSubscription<M>,
-    first: M,
-    skipped: &mut u64,
-) -> M {
-    let mut latest = first;
-    while let Ok(Some(m)) = sub.take() {
-        *skipped += 1;
-        latest = m;
-    }
-    latest
-}
-
 /// Run `controller` as node `node_name` until SIGINT/SIGTERM (or `idle_exit`); its parameters are
 /// the settings, all read-only.
 pub fn run_controller_node(
@@ -188,13 +174,14 @@ pub fn run_live_controller_node(
     let mut cache: Option<(Time, Control)> = None;
     let mut last_state = Instant::now();
     let label = node_name.to_string();
+    let mut trace = crate::trace::HopTrace::from_env(node_name);
+    let realtime = settings.timing == Timing::Realtime;
     while !node.shutdown_requested() {
         for line in inbox.apply(controller) {
             node.log(LogLevel::Info, line);
         }
-        let js = match state_sub.recv_timeout(Duration::from_millis(100)) {
-            // Real time: answer the newest state; states queued behind it are skipped (counted).
-            Ok(Some(js)) if settings.timing == Timing::Realtime => newest(&state_sub, js, &mut stats.skipped),
+        // Real time: answer the newest state; states queued behind it are skipped (counted).
+        let js = match state_sub.recv_next(Duration::from_millis(100), realtime, |_| stats.skipped += 1) {
             Ok(Some(js)) => js,
             Ok(None) => {
                 if settings.idle_exit > 0.0 && last_state.elapsed().as_secs_f64() > settings.idle_exit {
@@ -210,6 +197,7 @@ pub fn run_live_controller_node(
         };
         last_state = Instant::now();
         let s = js.header.stamp;
+        trace.mark("recv", &s);
         let c = match &cache {
             Some((cs, c)) if *cs == s => {
                 stats.repeated += 1;
@@ -235,6 +223,7 @@ pub fn run_live_controller_node(
         };
         effort_pub.publish(Float64 { data: c.u })?;
         status_pub.publish(status_message(&label, &c, s, s, stats.answered + stats.repeated - 1))?;
+        trace.mark("sent", &s);
     }
     node.log(LogLevel::Info, format!("stopped: {}", serde_json::to_string(&stats).unwrap_or_default()));
     Ok(stats)

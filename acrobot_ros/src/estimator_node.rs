@@ -24,6 +24,11 @@
 //! shifted by one call; the estimator's state is the same before every `update`, so lockstep runs
 //! are bit-identical to the in-process hybrid.
 //!
+//! **Real time**: like the controllers, the node estimates only the newest state waiting
+//! ([`crate::node::TypedSubscription::recv_next`]); for each state skipped it still records the torque
+//! that state reports (`record(t_{m−1}, effort_m[elbow])`, in order), so the next `update` predicts
+//! over the gap with the torques the plant had. Skipped states are counted (`skipped`).
+//!
 //! Time: as in [`crate::controller_node`] (lockstep: t = round(stamp/period)·period). A repeated
 //! stamp (a lockstep re-send) is answered from the cache without touching the estimator. A
 //! malformed JointState is passed on unchanged (the readers reject it and answer their safe
@@ -104,6 +109,9 @@ impl EstimatorNodeSettings {
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct EstimatorNodeStats {
     pub answered: u64,
+    /// Real time: queued states not estimated because a newer one was waiting (their torques are
+    /// still recorded).
+    pub skipped: u64,
     pub repeated: u64,
     /// Malformed joint states passed on unchanged.
     pub invalid_states: u64,
@@ -179,8 +187,12 @@ pub fn run_estimator_node(
     let mut cache: Option<(Time, JointState)> = None;
     let mut previous_t: Option<f64> = None;
     let mut last_state = Instant::now();
+    let mut trace = crate::trace::HopTrace::from_env(node_name);
+    let realtime = settings.timing == Timing::Realtime;
+    let mut behind: Vec<JointState> = Vec::new();
     while !node.shutdown_requested() {
-        let js = match state_sub.recv_timeout(Duration::from_millis(100)) {
+        // Real time: estimate the newest state only (the receive helper the controllers use).
+        let js = match state_sub.recv_next(Duration::from_millis(100), realtime, |m| behind.push(m)) {
             Ok(Some(js)) => js,
             Ok(None) => {
                 if settings.idle_exit > 0.0 && last_state.elapsed().as_secs_f64() > settings.idle_exit {
@@ -196,6 +208,16 @@ pub fn run_estimator_node(
         };
         last_state = Instant::now();
         let s = js.header.stamp;
+        trace.mark("recv", &s);
+        // The skipped states' torques were applied all the same: record them in order, so the
+        // prediction over the longer gap integrates the torques the plant had.
+        for m in behind.drain(..) {
+            if let Some(tp) = previous_t {
+                estimator.record(tp, applied_torque(&m));
+            }
+            previous_t = Some(m.header.stamp.as_secs_f64());
+            stats.skipped += 1;
+        }
         let out = match &cache {
             Some((cs, out)) if *cs == s => {
                 stats.repeated += 1;
@@ -217,6 +239,7 @@ pub fn run_estimator_node(
             }
         };
         estimate_pub.publish(out)?;
+        trace.mark("sent", &s);
     }
     node.log(LogLevel::Info, format!("stopped: {}", serde_json::to_string(&stats).unwrap_or_default()));
     Ok(stats)

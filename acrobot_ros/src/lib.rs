@@ -97,5 +97,6 @@ pub mod simulator;
 pub mod stamp;
 pub mod switcher_node;
 pub mod tf;
+pub mod trace;
 
 pub use error::{Result, RosError};

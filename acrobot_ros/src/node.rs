@@ -260,6 +260,21 @@ impl<M: RosMessage + 'static> TypedSubscription<M> {
         smol::block_on(fut)
     }
 
+    /// One receive step of a node loop: the next sample within `timeout` (None on timeout). With
+    /// `newest` (real time) it is the newest of the samples waiting, and the older ones are handed to
+    /// `skipped` in arrival order (a node that fell behind answers the newest state only: an answer
+    /// to an old state is of no use to the plant; the estimator still records the torques the
+    /// skipped states carry). Lockstep (`newest = false`) takes the samples one by one.
+    pub fn recv_next(&self, timeout: Duration, newest: bool, mut skipped: impl FnMut(M)) -> Result<Option<M>> {
+        let Some(mut latest) = self.recv_timeout(timeout)? else { return Ok(None) };
+        if newest {
+            while let Ok(Some(m)) = self.take() {
+                skipped(std::mem::replace(&mut latest, m));
+            }
+        }
+        Ok(Some(latest))
+    }
+
     pub fn topic(&self) -> &str {
         &self.topic
     }

@@ -467,6 +467,11 @@ impl ModeLogic for HybridLogic {
     fn switches(&self) -> (u32, Option<f64>) {
         (self.0.events().len() as u32, self.0.events().last().map(|e| e.t))
     }
+    /// The rule on a copy of the switcher (its state untouched), the stabilizer available.
+    fn needs(&self, t: f64, x: &State) -> Option<usize> {
+        let m = self.0.clone().decide_with(t, x, true);
+        Some(if m == Mode::Stabilize { 1 } else { 0 })
+    }
     /// Live `enter_level` ([`crate::params::hybrid_rules`]).
     fn set_parameters(&mut self, changes: &[(String, ros2_client::ParameterValue)]) -> std::result::Result<(), String> {
         crate::params::LiveParameters::set_parameters(&mut self.0, changes)

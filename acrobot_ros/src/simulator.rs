@@ -375,7 +375,8 @@ pub fn run_simulator(node_name: &str, settings: &SimulatorSettings) -> Result<Si
         None => run_lockstep(&node, settings, &plant, &out, &status_sub, &mut run)?,
         Some(p) => {
             let subs = Commands { effort: &effort_sub, status: &status_sub };
-            run_realtime(&node, settings, &plant, &out, p, subs, &mut run, loop_start)?
+            let mut trace = crate::trace::HopTrace::from_env(node_name);
+            run_realtime(&node, settings, &plant, &out, p, subs, &mut run, loop_start, &mut trace)?
         }
     };
     let h = if lockstep { settings.period } else { settings.publish_interval() };
@@ -537,16 +538,18 @@ impl Held {
         }
     }
 
-    /// Note the first answer to the state stamped `st` (latency = arrival − stamp).
-    fn note_latency(&mut self, st: Time, h: f64, now: f64) {
-        let Some(k) = crate::stamp::step_index(&st, h) else { return };
+    /// Note the first answer to the state stamped `st` (latency = arrival − stamp); true if it is.
+    fn note_latency(&mut self, st: Time, h: f64, now: f64) -> bool {
+        let Some(k) = crate::stamp::step_index(&st, h) else { return false };
         if let Some(slot) = self.latency.get_mut(k as usize) {
             if slot.is_none() {
                 let l = now - st.as_secs_f64();
                 *slot = Some(l);
                 self.arrived.push((st, l));
+                return true;
             }
         }
+        false
     }
 }
 
@@ -561,7 +564,10 @@ fn run_realtime(
     subs: Commands,
     run: &mut SimRun,
     loop_start: Instant,
+    trace: &mut crate::trace::HopTrace,
 ) -> Result<State> {
+    // CLOCK_MONOTONIC of the loop start (Instant is that clock on Linux): the `due` times of the trace.
+    let start_ns = crate::trace::mono_ns() - loop_start.elapsed().as_nanos() as i64;
     let h = settings.publish_interval();
     let every = settings.publish_every()?;
     let dt = settings.realtime_step;
@@ -582,7 +588,9 @@ fn run_realtime(
                 Ok(Some(st)) => {
                     let at = now();
                     held.stamped = true;
-                    held.note_latency(st.state_stamp, h, at);
+                    if held.note_latency(st.state_stamp, h, at) {
+                        trace.mark("cmd", &st.state_stamp);
+                    }
                     held.accept(st.effort, st.state_stamp.as_secs_f64(), settings, &mut run.stats);
                 }
                 Ok(None) => {}
@@ -613,6 +621,9 @@ fn run_realtime(
         }
         if j.is_multiple_of(every) {
             let k = j / every;
+            // The status of the interval that ends here goes out after the state (the state first:
+            // the controllers wait for it, nobody waits for the status).
+            let mut closing = None;
             if k > 0 {
                 // Close interval (t_{k−1}, t_k]: mean torque, timing, staleness.
                 let u_mean = u_sum / every as f64;
@@ -623,7 +634,7 @@ fn run_realtime(
                 run.stats.steps_without_command += u64::from(starved);
                 let (answered_stamps, latency) = held.arrived.drain(..).unzip();
                 let u_now = current_torque(&held, t, limit);
-                sim_status.publish(SimulatorStatus {
+                closing = Some(SimulatorStatus {
                     header: Header { stamp: stamp(t), frame_id: String::new() },
                     stale: u_now.is_none() && t > limit,
                     stale_time,
@@ -633,18 +644,26 @@ fn run_realtime(
                     missed_deadline: missed,
                     missed_deadlines: run.stats.missed_deadlines,
                     stale_periods: run.stats.stale_periods,
-                })?;
+                });
                 (u_sum, stale_time, starved) = (0.0, 0.0, false);
             }
             run.stats.steps = k;
-            if steps.is_some_and(|n| k >= n) {
+            let last = steps.is_some_and(|n| k >= n);
+            if last || node.shutdown_requested() {
+                run.stats.interrupted = !last;
+                if let Some(st) = closing {
+                    sim_status.publish(st)?;
+                }
                 break;
             }
-            if node.shutdown_requested() {
-                run.stats.interrupted = true;
-                break;
-            }
+            let s = stamp(t);
+            trace.mark_at("due", &s, start_ns + (t * 1e9).round() as i64);
+            trace.mark("pub", &s);
             out.publish(&x, t, run.u.last().copied().unwrap_or(0.0))?;
+            trace.mark("pubbed", &s);
+            if let Some(st) = closing {
+                sim_status.publish(st)?;
+            }
             run.t.push(t);
             run.x.push([x[0], x[1], x[2], x[3]]);
             held.latency.push(None);

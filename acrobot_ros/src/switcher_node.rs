@@ -38,6 +38,7 @@ use crate::params::{LiveParameters, ParamSpec};
 use crate::qos;
 use crate::settings::{finite_pos, Timing};
 use crate::stamp::lockstep_time;
+use crate::trace::HopTrace;
 use ros2_client::ParameterValue;
 
 /// The decision a switching rule makes.
@@ -55,6 +56,11 @@ pub trait ModeLogic: Send {
     fn decide(&mut self, t: f64, x: &State, available: &[bool]) -> Decision;
     /// Mode switches so far and the time of the last one.
     fn switches(&self) -> (u32, Option<f64>);
+    /// The candidate [`Self::decide`] would pick at (t, x) with every candidate available, without
+    /// changing the rule's state; None = unknown (the switcher then waits for every candidate).
+    fn needs(&self, _t: f64, _x: &State) -> Option<usize> {
+        None
+    }
     /// The live-parameter hook ([`crate::params::LiveParameters`]), called between two decisions.
     fn set_parameters(&mut self, _changes: &[(String, ParameterValue)]) -> std::result::Result<(), String> {
         Err("this switching rule has no live parameters".into())
@@ -81,6 +87,14 @@ pub struct SwitcherNodeSettings {
     pub candidate_status_topics: Vec<String>,
     /// Wait this long for all candidates' answers to a state [s] (lockstep: long; real time: < period).
     pub candidate_wait: f64,
+    /// Real time: wait only for the candidate the rule needs ([`ModeLogic::needs`]) instead of all of
+    /// them (lockstep always waits for all).
+    pub wait_needed_only: bool,
+    /// Before creating its command writers, wait at most this long for a writer on every
+    /// candidate's status topic [s] (the simulator waits for the command writer, so the first state
+    /// finds the candidates matched); on timeout the switcher logs the missing ones and runs (their
+    /// answers count as missing).
+    pub candidate_discovery_timeout: f64,
     /// An answer older than this (relative to the state's time) is stale [s].
     pub stale_after: f64,
     pub u_max: f64,
@@ -98,6 +112,8 @@ impl Default for SwitcherNodeSettings {
             candidates: vec!["mpc".into(), "lqr".into()],
             candidate_status_topics: Vec::new(),
             candidate_wait: 5.0,
+            wait_needed_only: true,
+            candidate_discovery_timeout: 10.0,
             stale_after: 0.05,
             u_max: 5.0,
             state_topic: names::JOINT_STATES.into(),
@@ -113,6 +129,7 @@ impl SwitcherNodeSettings {
         let n = "switcher";
         finite_pos(n, "period", self.period)?;
         finite_pos(n, "candidate_wait", self.candidate_wait)?;
+        finite_pos(n, "candidate_discovery_timeout", self.candidate_discovery_timeout)?;
         finite_pos(n, "stale_after", self.stale_after)?;
         finite_pos(n, "u_max", self.u_max)?;
         if self.candidates.is_empty() {
@@ -173,6 +190,33 @@ fn unavailable_reason(latest: Option<&ControllerStatus>, t: f64, stale_after: f6
     }
 }
 
+/// The trace event of candidate i's answer ([`crate::trace`]).
+fn cand_event(i: usize) -> &'static str {
+    ["cand0", "cand1", "cand2", "cand3"].get(i).copied().unwrap_or("candN")
+}
+
+/// Wait (bounded by `candidate_discovery_timeout`) until every candidate's status topic has a
+/// writer; log the ones still missing after it.
+fn wait_for_candidates(node: &RosNode, settings: &SwitcherNodeSettings, topics: &[String]) {
+    let limit = Duration::from_secs_f64(settings.candidate_discovery_timeout);
+    let what = format!("a writer on each of {topics:?}");
+    let started = Instant::now();
+    match node.wait_until(limit, &what, |n| topics.iter().all(|t| n.publisher_count(t) >= 1)) {
+        Ok(true) => node.log(
+            LogLevel::Info,
+            format!("candidates matched after {:.3} s: {:?}", started.elapsed().as_secs_f64(), settings.candidates),
+        ),
+        Ok(false) => {}
+        Err(_) => {
+            let missing: Vec<&String> = topics.iter().filter(|t| node.publisher_count(t) == 0).collect();
+            node.log(
+                LogLevel::Warn,
+                format!("no writer on {missing:?} after {limit:?}: running; their answers count as missing"),
+            );
+        }
+    }
+}
+
 /// Run the switcher with `logic` until SIGINT/SIGTERM; its parameters are the settings, all read-only.
 pub fn run_switcher_node(
     node_name: &str,
@@ -198,20 +242,24 @@ pub fn run_live_switcher_node(
     for t in &topics {
         cand_subs.push(node.subscription::<ControllerStatus>(t, qos::command())?);
     }
+    wait_for_candidates(&node, settings, &topics);
     let effort_pub = node.publisher::<Float64>(&settings.effort_topic, qos::command())?;
     let status_pub = node.publisher::<ControllerStatus>(&settings.status_topic, qos::command())?;
     let hybrid_pub = node.publisher::<HybridStatus>(&settings.hybrid_status_topic, qos::command())?;
     node.log(LogLevel::Info, format!("switcher over {:?}", settings.candidates));
+    let realtime = settings.timing == Timing::Realtime;
+    let mut trace = crate::trace::HopTrace::from_env(node_name);
     let n = settings.candidates.len();
     let mut latest: Vec<Option<ControllerStatus>> = vec![None; n];
     let mut stats = SwitcherStats::default();
     let mut cache: HashMap<Time, (ControllerStatus, HybridStatus, f64)> = HashMap::new();
     let mut last_stamp: Option<Time> = None;
-    let drain = |latest: &mut Vec<Option<ControllerStatus>>, stats: &mut SwitcherStats| {
+    let drain = |latest: &mut Vec<Option<ControllerStatus>>, stats: &mut SwitcherStats, trace: &mut HopTrace| {
         for (i, sub) in cand_subs.iter().enumerate() {
             loop {
                 match sub.take() {
                     Ok(Some(st)) => {
+                        trace.mark(cand_event(i), &st.state_stamp);
                         let newer = latest[i].as_ref().is_none_or(|l| st.state_stamp >= l.state_stamp);
                         if newer {
                             latest[i] = Some(st);
@@ -230,14 +278,11 @@ pub fn run_live_switcher_node(
         for line in inbox.apply(&mut LogicParams(&mut *logic)) {
             node.log(LogLevel::Info, line);
         }
-        let js = match state_sub.recv_timeout(Duration::from_millis(100)) {
-            // Real time: decide on the newest state (queued older ones are skipped, counted).
-            Ok(Some(js)) if settings.timing == Timing::Realtime => {
-                crate::controller_node::newest(&state_sub, js, &mut stats.skipped)
-            }
+        // Real time: decide on the newest state (queued older ones are skipped, counted).
+        let js = match state_sub.recv_next(Duration::from_millis(100), realtime, |_| stats.skipped += 1) {
             Ok(Some(js)) => js,
             Ok(None) => {
-                drain(&mut latest, &mut stats);
+                drain(&mut latest, &mut stats, &mut trace);
                 continue;
             }
             Err(e) => {
@@ -247,6 +292,7 @@ pub fn run_live_switcher_node(
             }
         };
         let s = js.header.stamp;
+        trace.mark("recv", &s);
         if last_stamp == Some(s) {
             if let Some((cs, hs, u)) = cache.get(&s) {
                 stats.repeated += 1;
@@ -260,19 +306,30 @@ pub fn run_live_switcher_node(
             Timing::Lockstep => lockstep_time(&s, settings.period).unwrap_or(s.as_secs_f64()),
             Timing::Realtime => s.as_secs_f64(),
         };
-        // Wait for every candidate's answer to this stamp (bounded).
+        // Wait for the answers to this stamp (bounded): of every candidate, or in real time of the
+        // one the rule needs (the others' latest answers count while they are fresh).
+        let x = state_of(&js);
+        let needed = match (&x, realtime && settings.wait_needed_only) {
+            (Ok(x), true) => logic.needs(t, x).filter(|i| *i < n),
+            _ => None,
+        };
         let start = Instant::now();
         loop {
-            drain(&mut latest, &mut stats);
-            let all = latest.iter().all(|l| l.as_ref().is_some_and(|l| l.state_stamp >= s));
+            drain(&mut latest, &mut stats, &mut trace);
+            let has = |l: &Option<ControllerStatus>| l.as_ref().is_some_and(|l| l.state_stamp >= s);
+            let done = match needed {
+                Some(i) => has(&latest[i]),
+                None => latest.iter().all(has),
+            };
             let left = Duration::from_secs_f64(settings.candidate_wait).saturating_sub(start.elapsed());
-            if all || left.is_zero() || node.shutdown_requested() {
+            if done || left.is_zero() || node.shutdown_requested() {
                 break;
             }
-            // Block on the first candidate still missing this stamp.
-            let i = latest.iter().position(|l| l.as_ref().is_none_or(|l| l.state_stamp < s)).unwrap_or(0);
+            // Block on the (first) candidate still missing this stamp.
+            let i = needed.unwrap_or_else(|| latest.iter().position(|l| !has(l)).unwrap_or(0));
             match cand_subs[i].recv_timeout(left.min(Duration::from_millis(100))) {
                 Ok(Some(st)) => {
+                    trace.mark(cand_event(i), &st.state_stamp);
                     if latest[i].as_ref().is_none_or(|l| st.state_stamp >= l.state_stamp) {
                         latest[i] = Some(st);
                     }
@@ -287,7 +344,6 @@ pub fn run_live_switcher_node(
         let reasons: Vec<Option<(u8, String)>> =
             latest.iter().map(|l| unavailable_reason(l.as_ref(), t, settings.stale_after)).collect();
         let available: Vec<bool> = reasons.iter().map(Option::is_none).collect();
-        let x = state_of(&js);
         let (decision, fallback) = match &x {
             Ok(x) => {
                 let d = logic.decide(t, x, &available);
@@ -372,8 +428,10 @@ pub fn run_live_switcher_node(
             solver_status: code,
             solver_status_name: name,
         };
+        trace.mark("decided", &s);
         effort_pub.publish(Float64 { data: u })?;
         status_pub.publish(cs.clone())?;
+        trace.mark("sent", &s);
         hybrid_pub.publish(hs.clone())?;
         cache.clear();
         cache.insert(s, (cs, hs, u));

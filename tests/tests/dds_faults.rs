@@ -197,6 +197,8 @@ kind = "hybrid"
 [nodes.params]
 candidates = ["mpc", "lqr"]
 candidate_wait = 0.05
+# "mpc" never comes: do not wait the default 10 s for its writer before starting.
+candidate_discovery_timeout = 1.0
 enter_level = 1.0
 [[nodes]]
 name = "simulator"

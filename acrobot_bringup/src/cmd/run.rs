@@ -89,6 +89,77 @@ pub struct RealtimeArgs {
     /// Run the scenario this many times and summarize (success rate, pooled latency).
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub runs: usize,
+    /// Real time: every node timestamps each state on CLOCK_MONOTONIC (`acrobot_ros::trace`); the
+    /// output adds the latency broken down per DDS hop and per node, pooled over the runs.
+    #[arg(long, requires = "realtime")]
+    pub hop_trace: bool,
+}
+
+/// The segments of the chain sim → (estimator →) candidates → switcher → sim, as pairs of trace
+/// events `node.event` ([`acrobot_ros::trace`]).
+fn hop_pairs(sc: &Scenario) -> Vec<(String, String)> {
+    let sim = sc.nodes.iter().find(|n| n.kind == NodeKind::Simulator).map(|n| n.name.clone()).unwrap_or_default();
+    let est = sc.nodes.iter().find(|n| n.kind == NodeKind::Estimator).map(|n| n.name.clone());
+    let sw = sc.nodes.iter().find(|n| n.kind == NodeKind::Hybrid);
+    let e = |n: &str, ev: &str| format!("{n}.{ev}");
+    let mut v = vec![(e(&sim, "due"), e(&sim, "pub")), (e(&sim, "pub"), e(&sim, "pubbed"))];
+    let upstream = match &est {
+        Some(es) => {
+            v.push((e(&sim, "pub"), e(es, "recv")));
+            v.push((e(es, "recv"), e(es, "sent")));
+            e(es, "sent")
+        }
+        None => e(&sim, "pub"),
+    };
+    let cands: Vec<String> = sw
+        .and_then(|s| s.params.get("candidates"))
+        .and_then(|c| c.as_array())
+        .map(|a| a.iter().filter_map(|x| x.as_str().map(String::from)).collect())
+        .unwrap_or_default();
+    let brains = sc.nodes.iter().filter(|n| acrobot_ros::launch::group_of(n.kind) == acrobot_ros::launch::Group::Brain);
+    for c in brains.filter(|n| !matches!(n.kind, NodeKind::Hybrid | NodeKind::Estimator)) {
+        v.push((upstream.clone(), e(&c.name, "recv")));
+        v.push((e(&c.name, "recv"), e(&c.name, "sent")));
+        match (sw, cands.iter().position(|x| *x == c.name)) {
+            (Some(s), Some(i)) => v.push((e(&c.name, "sent"), e(&s.name, &format!("cand{i}")))),
+            _ => v.push((e(&c.name, "sent"), e(&sim, "cmd"))),
+        }
+    }
+    if let Some(s) = sw {
+        v.push((upstream.clone(), e(&s.name, "recv")));
+        v.push((e(&s.name, "recv"), e(&s.name, "decided")));
+        v.push((e(&s.name, "decided"), e(&s.name, "sent")));
+        v.push((e(&s.name, "sent"), e(&sim, "cmd")));
+    }
+    v.push((e(&sim, "due"), e(&sim, "cmd")));
+    v
+}
+
+/// The per-hop breakdown of the trace directories `dirs` (pooled).
+fn hop_breakdown(sc: &Scenario, dirs: &[PathBuf]) -> anyhow::Result<Vec<acrobot_ros::trace::Segment>> {
+    let mut pooled: acrobot_ros::trace::Events = Default::default();
+    for (i, d) in dirs.iter().enumerate() {
+        // Stamps repeat across runs: offset each run's stamps by i·10⁶ s.
+        let off = i as i64 * 1_000_000_000_000_000;
+        for (k, m) in acrobot_ros::trace::read_dir(d).with_context(|| format!("hop trace {}", d.display()))? {
+            pooled.entry(k).or_default().extend(m.into_iter().map(|(s, t)| (s + off, t)));
+        }
+    }
+    Ok(hop_pairs(sc)
+        .into_iter()
+        .flat_map(|(a, b)| acrobot_ros::trace::breakdown(&pooled, &[a, b]))
+        .collect())
+}
+
+fn describe_hops(segs: &[acrobot_ros::trace::Segment]) -> String {
+    let mut s = String::from("  per hop (µs): median / p99 / max over n states\n");
+    for g in segs {
+        s.push_str(&format!(
+            "    {:<28} → {:<28} {:>8.1} / {:>8.1} / {:>9.1}  n = {}\n",
+            g.from, g.to, g.us.median, g.us.p99, g.us.max, g.us.n
+        ));
+    }
+    s
 }
 
 /// The `foxglove` node of `acrobot run --foxglove`.
@@ -237,12 +308,25 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     }
     let sc = scenario_for(&file, &args.realtime)?;
     let extra_nodes = if args.foxglove { vec![foxglove_node(args.foxglove_port)] } else { Vec::new() };
-    let opts = LaunchOptions { exe, duration: args.duration, out, extra_nodes, ..Default::default() };
+    let trace_root = args.realtime.hop_trace.then(|| {
+        let base = out.clone().unwrap_or_else(|| PathBuf::from(&sc.out));
+        let t = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_millis()).unwrap_or(0);
+        base.join(format!("hop_trace_{}_{t}", sc.name))
+    });
+    let mut opts = LaunchOptions { exe, duration: args.duration, out, extra_nodes, ..Default::default() };
     // The file is copied into the run as it is, unless the real-time options changed the scenario.
     let source = (!args.realtime.realtime).then_some(file.as_path());
     let rt = &args.realtime;
     let mut runs = Vec::new();
+    let mut trace_dirs = Vec::new();
     for i in 0..rt.runs {
+        if let Some(root) = &trace_root {
+            let d = std::path::absolute(root.join(format!("run{i}")))?;
+            std::fs::create_dir_all(&d).with_context(|| format!("hop trace {}", d.display()))?;
+            opts.env.retain(|(k, _)| k != acrobot_ros::trace::ENV);
+            opts.env.push((acrobot_ros::trace::ENV.into(), d.display().to_string()));
+            trace_dirs.push(d);
+        }
         let report = launch_scenario(&sc, source, &opts, sec.as_ref())
             .with_context(|| format!("scenario {}", file.display()))?;
         let m = measure(report);
@@ -251,12 +335,21 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         }
         runs.push(m);
     }
+    let hops = if trace_dirs.is_empty() { None } else { Some(hop_breakdown(&sc, &trace_dirs)?) };
+    let hop_text = hops.as_deref().map(describe_hops).unwrap_or_default();
     if rt.runs == 1 {
         let m = &runs[0];
-        common.emit(&serde_json::to_value(m)?, || describe(m));
+        let mut v = serde_json::to_value(m)?;
+        if let Some(h) = &hops {
+            v["hops_us"] = serde_json::to_value(h)?;
+        }
+        common.emit(&v, || describe(m) + &hop_text);
     } else {
         let sum = summary(&runs);
-        let value = serde_json::json!({ "summary": sum, "runs": runs });
+        let mut value = serde_json::json!({ "summary": sum, "runs": runs });
+        if let Some(h) = &hops {
+            value["hops_us"] = serde_json::to_value(h)?;
+        }
         common.emit(&value, || {
             let l = &sum["latency_ms"];
             format!(
@@ -272,7 +365,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
                 l["n"],
                 sum["missed_deadlines"],
                 sum["stale_periods"]
-            )
+            ) + &hop_text
         });
     }
     let failed: Vec<String> = runs
