@@ -62,6 +62,36 @@ fn flatten(prefix: &str, v: &serde_json::Value, out: &mut Vec<(String, Parameter
     out.push((prefix.to_string(), pv));
 }
 
+/// The environment variable asking a node for real-time scheduling (`acrobot run --rt-priority P`).
+pub const RT_PRIORITY_ENV: &str = "ACROBOT_RT_PRIORITY";
+
+/// With [`RT_PRIORITY_ENV`] = P (1–99) set: `SCHED_FIFO` at priority P for the calling thread, so
+/// for every thread it creates afterwards (Linux threads inherit the policy): the node loop and
+/// its DDS participant's event loop then preempt the machine's ordinary (`SCHED_OTHER`) work, as
+/// a real controller's loop would. The nodes block on their inputs and timers (no busy loop), and
+/// the kernel keeps 5 % of each second for other work (`sched_rt_runtime_us`). None when unset;
+/// an error (bad value, no permission) leaves the node at normal priority (logged by the caller).
+fn apply_rt_priority() -> Option<std::result::Result<i32, String>> {
+    let v = std::env::var(RT_PRIORITY_ENV).ok().filter(|v| !v.is_empty())?;
+    let p = match v.parse::<i32>() {
+        Ok(p) if (1..=99).contains(&p) => p,
+        _ => return Some(Err(format!("`{v}` is not a priority in 1..=99"))),
+    };
+    Some(set_fifo(p).map(|_| p))
+}
+
+/// `SCHED_FIFO` priority `p` for the calling thread.
+fn set_fifo(p: i32) -> std::result::Result<(), String> {
+    let param = libc::sched_param { sched_priority: p };
+    // SAFETY: sched_setscheduler(2) on the calling thread (pid 0) with a valid sched_param.
+    let r = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+    if r == 0 {
+        Ok(())
+    } else {
+        Err(format!("sched_setscheduler: {}", std::io::Error::last_os_error()))
+    }
+}
+
 /// One running node.
 pub struct RosNode {
     pub ctx: Context,
@@ -83,6 +113,8 @@ impl RosNode {
     /// [`Self::new`] with the node's parameter rules: the returned [`ParamInbox`] delivers the
     /// live sets to the node loop (call [`ParamInbox::apply`] between periods).
     pub fn with_parameters(name: &str, namespace: &str, spec: ParamSpec) -> Result<(Self, ParamInbox)> {
+        // Before the participant: its threads (event loop, discovery) inherit the policy.
+        let rt = apply_rt_priority();
         let env = DdsEnv::from_env()?;
         let ctx = context(&env)?;
         let node_name = NodeName::new(namespace, name)
@@ -103,7 +135,17 @@ impl RosNode {
                 let _ = smol::block_on(spinner.spin());
             })
             .map_err(RosError::Io)?;
-        Ok((Self { ctx, node, name: name.to_string(), shutdown, _params: Some(server) }, inbox))
+        let me = Self { ctx, node, name: name.to_string(), shutdown, _params: Some(server) };
+        match rt {
+            Some(Ok(p)) => {
+                // The node loop one level above its DDS threads: woken by its reader, it preempts them.
+                let top = set_fifo((p + 1).min(99)).map(|_| (p + 1).min(99)).unwrap_or(p);
+                me.log(LogLevel::Info, format!("{RT_PRIORITY_ENV}: SCHED_FIFO priority {p} (node loop {top})"))
+            }
+            Some(Err(e)) => me.log(LogLevel::Warn, format!("{RT_PRIORITY_ENV}: {e}; running at normal priority")),
+            None => {}
+        }
+        Ok((me, inbox))
     }
 
     /// Log one line: on stderr as `[name] msg`, and as `rcl_interfaces/msg/Log` on `/rosout`

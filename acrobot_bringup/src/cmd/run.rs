@@ -93,6 +93,10 @@ pub struct RealtimeArgs {
     /// output adds the latency broken down per DDS hop and per node, pooled over the runs.
     #[arg(long, requires = "realtime")]
     pub hop_trace: bool,
+    /// Real time: run every node with SCHED_FIFO priority P (1–99; `acrobot_ros::node`), so the
+    /// graph preempts the machine's other work. Default: normal scheduling.
+    #[arg(long, value_name = "P", requires = "realtime", allow_negative_numbers = true)]
+    pub rt_priority: Option<i64>,
 }
 
 /// The segments of the chain sim → (estimator →) candidates → switcher → sim, as pairs of trace
@@ -314,6 +318,16 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         base.join(format!("hop_trace_{}_{t}", sc.name))
     });
     let mut opts = LaunchOptions { exe, duration: args.duration, out, extra_nodes, ..Default::default() };
+    if let Some(p) = args.realtime.rt_priority {
+        if !(1..=99).contains(&p) {
+            return Err(acrobot_study::StudyError::BadField {
+                field: "--rt-priority".into(),
+                reason: format!("{p} must be in 1..=99"),
+            }
+            .into());
+        }
+        opts.env.push((acrobot_ros::node::RT_PRIORITY_ENV.into(), p.to_string()));
+    }
     // The file is copied into the run as it is, unless the real-time options changed the scenario.
     let source = (!args.realtime.realtime).then_some(file.as_path());
     let rt = &args.realtime;
