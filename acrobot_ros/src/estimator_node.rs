@@ -170,6 +170,24 @@ fn estimate(
     }
 }
 
+/// Real time: the states skipped behind the newest one. Their torques were applied all the same:
+/// record them in order (`record(t_{m−1}, effort_m)`), so the next update's prediction over the
+/// longer gap integrates the torques the plant had; `previous_t` becomes the last skipped time.
+fn record_skipped(
+    estimator: &mut StateEstimator,
+    previous_t: &mut Option<f64>,
+    skipped: &mut Vec<JointState>,
+    stats: &mut EstimatorNodeStats,
+) {
+    for m in skipped.drain(..) {
+        if let Some(tp) = *previous_t {
+            estimator.record(tp, applied_torque(&m));
+        }
+        *previous_t = Some(m.header.stamp.as_secs_f64());
+        stats.skipped += 1;
+    }
+}
+
 /// Run `estimator` as node `node_name` until SIGINT/SIGTERM (or `idle_exit`); `spec` holds the
 /// node's parameters (all read-only: the estimator's state depends on every one of them).
 pub fn run_estimator_node(
@@ -209,15 +227,7 @@ pub fn run_estimator_node(
         last_state = Instant::now();
         let s = js.header.stamp;
         trace.mark("recv", &s);
-        // The skipped states' torques were applied all the same: record them in order, so the
-        // prediction over the longer gap integrates the torques the plant had.
-        for m in behind.drain(..) {
-            if let Some(tp) = previous_t {
-                estimator.record(tp, applied_torque(&m));
-            }
-            previous_t = Some(m.header.stamp.as_secs_f64());
-            stats.skipped += 1;
-        }
+        record_skipped(estimator, &mut previous_t, &mut behind, &mut stats);
         let out = match &cache {
             Some((cs, out)) if *cs == s => {
                 stats.repeated += 1;
@@ -292,6 +302,41 @@ mod tests {
             assert_eq!(out.effort, vec![0.0, held]);
         }
         assert_eq!(stats.rejected + stats.invalid_states, 0);
+    }
+
+    #[test]
+    fn skipped_states_record_their_torques() {
+        // The node sees y0, skips y1 (queued behind y2), estimates y2; the estimator must hold
+        // exactly the commands of a run that saw all three: record(t0, u01), record(t1, u12).
+        let (p, s) = (AcrobotParams::default(), EstimatorSettings::default());
+        let mut node_est = StateEstimator::new(p, s).unwrap();
+        let mut all_est = StateEstimator::new(p, s).unwrap();
+        let ys = [[0.1, -0.2, 0.7, 0.3], [0.12, -0.19, 0.9, 0.1], [0.15, -0.17, 1.1, -0.2]];
+        let held = [0.0, 1.5, -2.0];
+        let at = |k: usize| {
+            let mut m = js(ys[k], held[k]);
+            m.header.stamp = crate::stamp::stamp(k as f64 * 0.02);
+            m
+        };
+        let mut stats = EstimatorNodeStats::default();
+        let mut prev = None;
+        estimate(&mut node_est, prev, 0.0, &at(0), &mut stats).unwrap();
+        prev = Some(0.0);
+        record_skipped(&mut node_est, &mut prev, &mut vec![at(1)], &mut stats);
+        assert_eq!((prev, stats.skipped), (Some(0.02), 1));
+        let got = state_of(&estimate(&mut node_est, prev, 0.04, &at(2), &mut stats).unwrap()).unwrap();
+        all_est.update(0.0, &State::from(ys[0])).unwrap();
+        all_est.record(0.0, held[1]);
+        all_est.record(0.02, held[2]);
+        let want = all_est.update(0.04, &State::from(ys[2])).unwrap();
+        for i in 0..4 {
+            assert_eq!(got[i].to_bits(), want[i].to_bits(), "component {i}");
+        }
+        // Not recording the skipped torque (the old behaviour) gives another estimate.
+        let mut lossy = StateEstimator::new(p, s).unwrap();
+        lossy.update(0.0, &State::from(ys[0])).unwrap();
+        lossy.record(0.0, held[2]);
+        assert_ne!(lossy.update(0.04, &State::from(ys[2])).unwrap(), want);
     }
 
     #[test]

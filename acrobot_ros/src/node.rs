@@ -1,6 +1,9 @@
 //! The common part of every node process: the ros2-client `Node` with its
 //! parameters served by [`crate::params`] (rules, live changes, the rmw_cyclonedds request header), log lines on stderr and `/rosout` ([`RosNode::log`]), typed publishers/subscriptions with explicit QoS, the
 //! parameter-service spinner, and SIGINT/SIGTERM → a shutdown flag.
+//! With `ACROBOT_RT_PRIORITY=P` (`acrobot run --rt-priority P`) the node runs `SCHED_FIFO`: its
+//! DDS threads at P, its node loop at P + 1 ([`RT_PRIORITY_ENV`]). [`TypedSubscription::recv_next`]
+//! is the one receive step of the node loops (real time: the newest sample, the skipped ones counted).
 //!
 //! Type hashes: rmw_cyclonedds / rmw_fastrtps announce each endpoint's RIHS01 type hash as
 //! `typehash=RIHS01_<hex>;` in its DDS USER_DATA QoS. So do these endpoints: rustdds 0.15.1 could not send

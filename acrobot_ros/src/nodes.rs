@@ -581,6 +581,24 @@ mod tests {
     use super::*;
 
     #[test]
+    fn hybrid_logic_needs_is_the_decision_without_changing_the_rule() {
+        use acrobot_control::hybrid::{Switcher, SwitcherSettings};
+        let settings = SwitcherSettings::new(nalgebra::Matrix4::identity(), 0.01);
+        let mut logic = HybridLogic(Switcher::new(settings).unwrap());
+        let up = State::new(std::f64::consts::PI, 0.0, 0.0, 0.0);
+        let down = State::zeros();
+        // Hanging down: the swing-up candidate; upright: the stabilizer (and the rule still in swing-up).
+        assert_eq!(logic.needs(0.0, &down), Some(0));
+        assert_eq!(logic.needs(0.0, &up), Some(1));
+        assert_eq!((logic.0.mode(), logic.switches().0), (Mode::Swingup, 0));
+        for (t, x) in [(0.0, down), (0.02, up), (0.04, up), (1.0, down)] {
+            let need = logic.needs(t, &x);
+            let d = logic.decide(t, &x, &[true, true]);
+            assert_eq!(need, Some(d.candidate), "t = {t}");
+        }
+    }
+
+    #[test]
     fn kinds_round_trip_and_unknown_kind_is_named() {
         for k in NodeKind::ALL {
             assert_eq!(k.as_str().parse::<NodeKind>().unwrap(), k);

@@ -24,8 +24,10 @@
 //! starts no earlier than wall time `loop start + jδ` (the loop sleeps to each deadline; when
 //! it is late it catches up without sleeping). `/joint_states` is published every
 //! h_pub = 1/`rate` seconds of that time (default `rate` = 1/`period`, so the stamps are the
-//! lockstep grid t_k = k·h_pub), together with `acrobot_msgs/SimulatorStatus` on `sim_status_topic`
-//! (same stamp). Commands apply with **zero-order hold**: the latest valid command is held from
+//! lockstep grid t_k = k·h_pub), followed by `acrobot_msgs/SimulatorStatus` on `sim_status_topic`
+//! (same stamp; written after the state, which the controllers wait for). With
+//! `ACROBOT_HOP_TRACE` set the loop records each state's `due`, `pub`, `pubbed` and first `cmd`
+//! times ([`crate::trace`]). Commands apply with **zero-order hold**: the latest valid command is held from
 //! the fine step after its arrival until the next one. Commands are taken from the status topic
 //! (`ControllerStatus`: `effort` and `state_stamp`, the state it answers); the bare Float64 on
 //! `effort_topic` is used only by a graph that never sends a status.

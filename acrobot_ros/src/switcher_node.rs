@@ -20,7 +20,19 @@
 //! says so (`fallback = true`, `fallback_reason` STALE / MISSING / NON_FINITE,
 //! a readable `fallback_detail`). In lockstep `candidate_wait` is long (every
 //! candidate answers every state), so the decision and the torque equal the
-//! in-process hybrid's; in real time it is a fraction of the period.
+//! in-process hybrid's; in real time it is a fraction of the period, and (`wait_needed_only`, the
+//! default) the switcher waits only for the candidate the rule will pick ([`ModeLogic::needs`]: the
+//! rule on a copy of its state, every candidate available); the others' latest answers count while
+//! they are fresh (`stale_after`). So the command goes out as soon as the one answer it applies has
+//! arrived, not after the slower of the candidates.
+//!
+//! **Start-up**: the switcher subscribes its inputs, then waits (at most
+//! `candidate_discovery_timeout`) until every candidate's status topic has a matched writer, and
+//! only then creates its command writers. The simulator waits for the command writer before its
+//! first state, so the first state finds the switcher matched to its candidates (the start-up race
+//! of a lossy two-host link: a switcher that had not yet discovered a candidate answered its first
+//! states with the MISSING fallback). A candidate that never appears is logged and counted as
+//! missing, as before.
 
 use std::collections::HashMap;
 use std::time::{Duration, Instant};

@@ -11,11 +11,11 @@
 //! | node | event | when |
 //! |---|---|---|
 //! | simulator | `due` | the wall time the state is stamped with (loop start + t_k) |
-//! | simulator | `pub` / `pubbed` | before / after its `/joint_states` write (`/tf`, `/clock` follow) |
+//! | simulator | `pub` / `pubbed` | before its `/joint_states` write / after it and the `/tf`, `/clock` writes |
 //! | simulator | `cmd` | the first command answering s arrives |
 //! | estimator, controller | `recv` / `sent` | the state taken / the answer written (both writes) |
 //! | switcher | `recv` | the state taken |
-//! | switcher | `cand<i>` | candidate i's answer to s taken |
+//! | switcher | `cand<i>` | candidate i's answer to s taken (in real time a candidate the rule does not need is taken only at the next state: its segment then spans a period) |
 //! | switcher | `decided` / `sent` | the decision made / the command written |
 //!
 //! [`breakdown`] joins the files by stamp and gives, for every consecutive pair of events
@@ -57,7 +57,8 @@ pub struct HopTrace {
 impl HopTrace {
     /// Trace node `node` when [`ENV`] is set (and non-empty), else a no-op.
     pub fn from_env(node: &str) -> Self {
-        let file = std::env::var_os(ENV).filter(|d| !d.is_empty()).map(|d| PathBuf::from(d).join(format!("{node}.csv")));
+        let file =
+            std::env::var_os(ENV).filter(|d| !d.is_empty()).map(|d| PathBuf::from(d).join(format!("{node}.csv")));
         Self { file, events: Vec::new() }
     }
 

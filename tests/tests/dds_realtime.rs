@@ -1,9 +1,15 @@
-//! Real-time runs over DDS on one host (inside `scripts/netns-run`).
+//! Real-time runs over DDS on one host (inside `scripts/netns-run`), every node at SCHED_FIFO
+//! priority ([`RT_PRIORITY`]).
 //!
 //! * `mpc_hybrid_succeeds_in_real_time_and_the_timing_is_in_the_metrics`: `acrobot run
 //!   hybrid_mpc_lqr --realtime --json` (20 s) succeeds by the one success definition, and the
 //!   latency / missed deadlines / stale periods the metrics read from the bag's
 //!   `/simulator/status` equal what the simulator itself counted (`simulator_run.json`).
+//! * `robust_hybrid_in_real_time_with_the_hop_trace`: `acrobot run hybrid_tvlqr_lqr --realtime
+//!   --hop-trace` (estimator → TVLQR / LQR → switcher, the estimator skipping to the newest state)
+//!   succeeds; the per-hop breakdown has every segment of the chain for nearly every state, and its
+//!   end-to-end segment (the simulator's `due` → `cmd`, on CLOCK_MONOTONIC) agrees with the latency
+//!   the bag holds (the simulator's own clock): the trace is aligned with what the metrics measure.
 //! * `lost_brain_zero_torque_then_recovery`: the MPC → LQR hybrid in real time; mid-balance every brain
 //!   process (controllers, switcher) is SIGKILLed through `acrobot_ros::launch::RunningScenario`;
 //!   from the bag: the simulator kept publishing every state, applied zero torque within the
@@ -32,6 +38,12 @@ fn root() -> PathBuf {
 /// each other (measured in the full suite: a spurious mode switch, a switcher that took > 20 s to start).
 static ONE_GRAPH_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
+/// The graphs run with SCHED_FIFO (`acrobot run --rt-priority`): on a loaded 2-core machine a
+/// real-time graph at normal priority is starved (measured at load 18–22: 1 of 5 `hybrid_mpc_lqr`
+/// runs succeeded, latency p99 228 ms; BENCHMARKS.md). Where the priority is not permitted the
+/// nodes say so in their logs and run at normal priority.
+const RT_PRIORITY: &str = "50";
+
 #[test]
 fn mpc_hybrid_succeeds_in_real_time_and_the_timing_is_in_the_metrics() {
     require_netns();
@@ -40,7 +52,7 @@ fn mpc_hybrid_succeeds_in_real_time_and_the_timing_is_in_the_metrics() {
     let mut child = std::process::Command::new(acrobot_exe())
         .args(["--json", "--out"])
         .arg(dir.join("runs"))
-        .args(["run", "hybrid_mpc_lqr", "--realtime", "--duration", "20"])
+        .args(["run", "hybrid_mpc_lqr", "--realtime", "--duration", "20", "--rt-priority", RT_PRIORITY])
         .env("ROS_DOMAIN_ID", "41")
         .current_dir(root())
         .stdin(std::process::Stdio::null())
@@ -69,6 +81,62 @@ fn mpc_hybrid_succeeds_in_real_time_and_the_timing_is_in_the_metrics() {
     assert_eq!(timing["missed_deadlines"], sim["stats"]["missed_deadlines"]);
     assert_eq!(timing["stale_periods"], sim["stats"]["stale_periods"]);
     eprintln!("real-time hybrid_mpc_lqr (20 s): {timing}");
+}
+
+#[test]
+fn robust_hybrid_in_real_time_with_the_hop_trace() {
+    require_netns();
+    let _one = ONE_GRAPH_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = scratch("dds_realtime_robust");
+    let mut child = std::process::Command::new(acrobot_exe())
+        .args(["--json", "--out"])
+        .arg(dir.join("runs"))
+        .args([
+            "run",
+            "hybrid_tvlqr_lqr",
+            "--realtime",
+            "--duration",
+            "20",
+            "--hop-trace",
+            "--rt-priority",
+            RT_PRIORITY,
+        ])
+        .env("ROS_DOMAIN_ID", "43")
+        .current_dir(root())
+        .stdin(std::process::Stdio::null())
+        .stdout(std::fs::File::create(dir.join("run.json")).unwrap())
+        .stderr(std::fs::File::create(dir.join("run.log")).unwrap())
+        .spawn()
+        .unwrap();
+    let status = wait_child(&mut child, Duration::from_secs(150), "acrobot run hybrid_tvlqr_lqr --realtime");
+    let log = std::fs::read_to_string(dir.join("run.log")).unwrap_or_default();
+    assert!(status.success(), "{log}");
+    let out = read_json(&dir.join("run.json"));
+    let m = &out["metrics"];
+    assert_eq!(m["success"], true, "{m}");
+    let hops = out["hops_us"].as_array().expect("hops_us");
+    let seg = |a: &str, b: &str| {
+        hops.iter().find(|h| h["from"] == a && h["to"] == b).unwrap_or_else(|| panic!("no segment {a} → {b}: {hops:?}"))
+    };
+    for (a, b) in [
+        ("simulator.pub", "estimator.recv"),
+        ("estimator.recv", "estimator.sent"),
+        ("estimator.sent", "tvlqr.recv"),
+        ("estimator.sent", "lqr.recv"),
+        ("estimator.sent", "hybrid_switcher.recv"),
+        ("hybrid_switcher.recv", "hybrid_switcher.decided"),
+        ("hybrid_switcher.sent", "simulator.cmd"),
+    ] {
+        let n = seg(a, b)["us"]["n"].as_u64().unwrap();
+        assert!(n >= 900, "{a} → {b}: {n} of 1000 states");
+    }
+    let total = &seg("simulator.due", "simulator.cmd")["us"];
+    let timing = &m["timing"];
+    let (trace_ms, bag_ms) =
+        (total["median"].as_f64().unwrap() * 1e-3, timing["latency_median_s"].as_f64().unwrap() * 1e3);
+    assert!((trace_ms - bag_ms).abs() < 0.1, "trace due → cmd median {trace_ms} ms vs the bag's {bag_ms} ms");
+    assert_eq!(total["n"], timing["answered"], "{total} vs {timing}");
+    eprintln!("real-time hybrid_tvlqr_lqr (20 s): {timing}; hops {}", serde_json::to_string(hops).unwrap());
 }
 
 /// Poll `file` until it contains `needle` (bounded).
@@ -109,7 +177,8 @@ fn lost_brain_zero_torque_then_recovery() {
         }
     }
     std::env::set_var("ROS_DOMAIN_ID", "42");
-    let opts = LaunchOptions { exe: acrobot_exe(), ..Default::default() };
+    let env = vec![(acrobot_ros::node::RT_PRIORITY_ENV.to_string(), RT_PRIORITY.to_string())];
+    let opts = LaunchOptions { exe: acrobot_exe(), env, ..Default::default() };
     let mut run = RunningScenario::start(&sc, None, &opts, None).unwrap();
     let sim_log = run.run_dir().join("logs/simulator.log");
     wait_for_text(&sim_log, "running", Duration::from_secs(120));

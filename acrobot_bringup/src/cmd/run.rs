@@ -20,6 +20,11 @@
 //! repeats the run N times and prints the success rate and the latency pooled over every run
 //! (the real-time measurement of BENCHMARKS.md). Bad values (a rate of 0, a negative or
 //! non-finite staleness) are refused before any process starts (exit 2, the field named).
+//! `--hop-trace` (real time) has every node timestamp each state on CLOCK_MONOTONIC
+//! (`acrobot_ros::trace`, files under `<out>/hop_trace_<scenario>_<ms>/run<i>/`) and adds the
+//! latency per DDS hop and per node (`hops_us` in the JSON). `--rt-priority P` (real time) runs
+//! every node with SCHED_FIFO priority P (`acrobot_ros::node::RT_PRIORITY_ENV`; a node that may not
+//! says so in its log and runs at normal priority).
 
 use std::path::PathBuf;
 
@@ -149,10 +154,7 @@ fn hop_breakdown(sc: &Scenario, dirs: &[PathBuf]) -> anyhow::Result<Vec<acrobot_
             pooled.entry(k).or_default().extend(m.into_iter().map(|(s, t)| (s + off, t)));
         }
     }
-    Ok(hop_pairs(sc)
-        .into_iter()
-        .flat_map(|(a, b)| acrobot_ros::trace::breakdown(&pooled, &[a, b]))
-        .collect())
+    Ok(hop_pairs(sc).into_iter().flat_map(|(a, b)| acrobot_ros::trace::breakdown(&pooled, &[a, b])).collect())
 }
 
 fn describe_hops(segs: &[acrobot_ros::trace::Segment]) -> String {
