@@ -74,7 +74,9 @@ pub const RT_PRIORITY_ENV: &str = "ACROBOT_RT_PRIORITY";
 /// a real controller's loop would. The nodes block on their inputs and timers (no busy loop), and
 /// the kernel keeps 5 % of each second for other work (`sched_rt_runtime_us`). None when unset;
 /// an error (bad value, no permission) leaves the node at normal priority (logged by the caller).
-fn apply_rt_priority() -> Option<std::result::Result<i32, String>> {
+/// `acrobot node` calls it first thing too, so a node's start-up work (e.g. the switcher's basin
+/// estimate) runs at that priority: a brain restarted on a loaded machine answers sooner.
+pub fn apply_rt_priority() -> Option<std::result::Result<i32, String>> {
     let v = std::env::var(RT_PRIORITY_ENV).ok().filter(|v| !v.is_empty())?;
     let p = match v.parse::<i32>() {
         Ok(p) if (1..=99).contains(&p) => p,

@@ -45,6 +45,8 @@ pub struct Args {
 }
 
 pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
+    // Real-time priority (ACROBOT_RT_PRIORITY) before the node's start-up work; RosNode logs the outcome.
+    let _ = acrobot_ros::node::apply_rt_priority();
     let mut table = load_table(args.params.as_deref(), &args.set)?;
     let kind: NodeKind = args.kind.parse()?;
     let name = args.name.clone().unwrap_or_else(|| kind.default_name().to_string());
