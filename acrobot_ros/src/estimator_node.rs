@@ -24,6 +24,11 @@
 //! shifted by one call; the estimator's state is the same before every `update`, so lockstep runs
 //! are bit-identical to the in-process hybrid.
 //!
+//! **Real time**: like the controllers, the node estimates only the newest state waiting
+//! ([`crate::node::TypedSubscription::recv_next`]); for each state skipped it still records the torque
+//! that state reports (`record(t_{m−1}, effort_m[elbow])`, in order), so the next `update` predicts
+//! over the gap with the torques the plant had. Skipped states are counted (`skipped`).
+//!
 //! Time: as in [`crate::controller_node`] (lockstep: t = round(stamp/period)·period). A repeated
 //! stamp (a lockstep re-send) is answered from the cache without touching the estimator. A
 //! malformed JointState is passed on unchanged (the readers reject it and answer their safe
@@ -104,6 +109,9 @@ impl EstimatorNodeSettings {
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct EstimatorNodeStats {
     pub answered: u64,
+    /// Real time: queued states not estimated because a newer one was waiting (their torques are
+    /// still recorded).
+    pub skipped: u64,
     pub repeated: u64,
     /// Malformed joint states passed on unchanged.
     pub invalid_states: u64,
@@ -162,6 +170,24 @@ fn estimate(
     }
 }
 
+/// Real time: the states skipped behind the newest one. Their torques were applied all the same:
+/// record them in order (`record(t_{m−1}, effort_m)`), so the next update's prediction over the
+/// longer gap integrates the torques the plant had; `previous_t` becomes the last skipped time.
+fn record_skipped(
+    estimator: &mut StateEstimator,
+    previous_t: &mut Option<f64>,
+    skipped: &mut Vec<JointState>,
+    stats: &mut EstimatorNodeStats,
+) {
+    for m in skipped.drain(..) {
+        if let Some(tp) = *previous_t {
+            estimator.record(tp, applied_torque(&m));
+        }
+        *previous_t = Some(m.header.stamp.as_secs_f64());
+        stats.skipped += 1;
+    }
+}
+
 /// Run `estimator` as node `node_name` until SIGINT/SIGTERM (or `idle_exit`); `spec` holds the
 /// node's parameters (all read-only: the estimator's state depends on every one of them).
 pub fn run_estimator_node(
@@ -179,8 +205,12 @@ pub fn run_estimator_node(
     let mut cache: Option<(Time, JointState)> = None;
     let mut previous_t: Option<f64> = None;
     let mut last_state = Instant::now();
+    let mut trace = crate::trace::HopTrace::from_env(node_name);
+    let realtime = settings.timing == Timing::Realtime;
+    let mut behind: Vec<JointState> = Vec::new();
     while !node.shutdown_requested() {
-        let js = match state_sub.recv_timeout(Duration::from_millis(100)) {
+        // Real time: estimate the newest state only (the receive helper the controllers use).
+        let js = match state_sub.recv_next(Duration::from_millis(100), realtime, |m| behind.push(m)) {
             Ok(Some(js)) => js,
             Ok(None) => {
                 if settings.idle_exit > 0.0 && last_state.elapsed().as_secs_f64() > settings.idle_exit {
@@ -196,6 +226,8 @@ pub fn run_estimator_node(
         };
         last_state = Instant::now();
         let s = js.header.stamp;
+        trace.mark("recv", &s);
+        record_skipped(estimator, &mut previous_t, &mut behind, &mut stats);
         let out = match &cache {
             Some((cs, out)) if *cs == s => {
                 stats.repeated += 1;
@@ -217,6 +249,7 @@ pub fn run_estimator_node(
             }
         };
         estimate_pub.publish(out)?;
+        trace.mark("sent", &s);
     }
     node.log(LogLevel::Info, format!("stopped: {}", serde_json::to_string(&stats).unwrap_or_default()));
     Ok(stats)
@@ -269,6 +302,41 @@ mod tests {
             assert_eq!(out.effort, vec![0.0, held]);
         }
         assert_eq!(stats.rejected + stats.invalid_states, 0);
+    }
+
+    #[test]
+    fn skipped_states_record_their_torques() {
+        // The node sees y0, skips y1 (queued behind y2), estimates y2; the estimator must hold
+        // exactly the commands of a run that saw all three: record(t0, u01), record(t1, u12).
+        let (p, s) = (AcrobotParams::default(), EstimatorSettings::default());
+        let mut node_est = StateEstimator::new(p, s).unwrap();
+        let mut all_est = StateEstimator::new(p, s).unwrap();
+        let ys = [[0.1, -0.2, 0.7, 0.3], [0.12, -0.19, 0.9, 0.1], [0.15, -0.17, 1.1, -0.2]];
+        let held = [0.0, 1.5, -2.0];
+        let at = |k: usize| {
+            let mut m = js(ys[k], held[k]);
+            m.header.stamp = crate::stamp::stamp(k as f64 * 0.02);
+            m
+        };
+        let mut stats = EstimatorNodeStats::default();
+        let mut prev = None;
+        estimate(&mut node_est, prev, 0.0, &at(0), &mut stats).unwrap();
+        prev = Some(0.0);
+        record_skipped(&mut node_est, &mut prev, &mut vec![at(1)], &mut stats);
+        assert_eq!((prev, stats.skipped), (Some(0.02), 1));
+        let got = state_of(&estimate(&mut node_est, prev, 0.04, &at(2), &mut stats).unwrap()).unwrap();
+        all_est.update(0.0, &State::from(ys[0])).unwrap();
+        all_est.record(0.0, held[1]);
+        all_est.record(0.02, held[2]);
+        let want = all_est.update(0.04, &State::from(ys[2])).unwrap();
+        for i in 0..4 {
+            assert_eq!(got[i].to_bits(), want[i].to_bits(), "component {i}");
+        }
+        // Not recording the skipped torque (the old behaviour) gives another estimate.
+        let mut lossy = StateEstimator::new(p, s).unwrap();
+        lossy.update(0.0, &State::from(ys[0])).unwrap();
+        lossy.record(0.0, held[2]);
+        assert_ne!(lossy.update(0.04, &State::from(ys[2])).unwrap(), want);
     }
 
     #[test]

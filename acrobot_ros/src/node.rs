@@ -1,6 +1,9 @@
 //! The common part of every node process: the ros2-client `Node` with its
 //! parameters served by [`crate::params`] (rules, live changes, the rmw_cyclonedds request header), log lines on stderr and `/rosout` ([`RosNode::log`]), typed publishers/subscriptions with explicit QoS, the
 //! parameter-service spinner, and SIGINT/SIGTERM → a shutdown flag.
+//! With `ACROBOT_RT_PRIORITY=P` (`acrobot run --rt-priority P`) the node runs `SCHED_FIFO`: its
+//! DDS threads at P, its node loop at P + 1 ([`RT_PRIORITY_ENV`]). [`TypedSubscription::recv_next`]
+//! is the one receive step of the node loops (real time: the newest sample, the skipped ones counted).
 //!
 //! Type hashes: rmw_cyclonedds / rmw_fastrtps announce each endpoint's RIHS01 type hash as
 //! `typehash=RIHS01_<hex>;` in its DDS USER_DATA QoS. So do these endpoints: rustdds 0.15.1 could not send
@@ -62,6 +65,38 @@ fn flatten(prefix: &str, v: &serde_json::Value, out: &mut Vec<(String, Parameter
     out.push((prefix.to_string(), pv));
 }
 
+/// The environment variable asking a node for real-time scheduling (`acrobot run --rt-priority P`).
+pub const RT_PRIORITY_ENV: &str = "ACROBOT_RT_PRIORITY";
+
+/// With [`RT_PRIORITY_ENV`] = P (1–99) set: `SCHED_FIFO` at priority P for the calling thread, so
+/// for every thread it creates afterwards (Linux threads inherit the policy): the node loop and
+/// its DDS participant's event loop then preempt the machine's ordinary (`SCHED_OTHER`) work, as
+/// a real controller's loop would. The nodes block on their inputs and timers (no busy loop), and
+/// the kernel keeps 5 % of each second for other work (`sched_rt_runtime_us`). None when unset;
+/// an error (bad value, no permission) leaves the node at normal priority (logged by the caller).
+/// `acrobot node` calls it first thing too, so a node's start-up work (e.g. the switcher's basin
+/// estimate) runs at that priority: a brain restarted on a loaded machine answers sooner.
+pub fn apply_rt_priority() -> Option<std::result::Result<i32, String>> {
+    let v = std::env::var(RT_PRIORITY_ENV).ok().filter(|v| !v.is_empty())?;
+    let p = match v.parse::<i32>() {
+        Ok(p) if (1..=99).contains(&p) => p,
+        _ => return Some(Err(format!("`{v}` is not a priority in 1..=99"))),
+    };
+    Some(set_fifo(p).map(|_| p))
+}
+
+/// `SCHED_FIFO` priority `p` for the calling thread.
+fn set_fifo(p: i32) -> std::result::Result<(), String> {
+    let param = libc::sched_param { sched_priority: p };
+    // SAFETY: sched_setscheduler(2) on the calling thread (pid 0) with a valid sched_param.
+    let r = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+    if r == 0 {
+        Ok(())
+    } else {
+        Err(format!("sched_setscheduler: {}", std::io::Error::last_os_error()))
+    }
+}
+
 /// One running node.
 pub struct RosNode {
     pub ctx: Context,
@@ -83,6 +118,8 @@ impl RosNode {
     /// [`Self::new`] with the node's parameter rules: the returned [`ParamInbox`] delivers the
     /// live sets to the node loop (call [`ParamInbox::apply`] between periods).
     pub fn with_parameters(name: &str, namespace: &str, spec: ParamSpec) -> Result<(Self, ParamInbox)> {
+        // Before the participant: its threads (event loop, discovery) inherit the policy.
+        let rt = apply_rt_priority();
         let env = DdsEnv::from_env()?;
         let ctx = context(&env)?;
         let node_name = NodeName::new(namespace, name)
@@ -103,7 +140,17 @@ impl RosNode {
                 let _ = smol::block_on(spinner.spin());
             })
             .map_err(RosError::Io)?;
-        Ok((Self { ctx, node, name: name.to_string(), shutdown, _params: Some(server) }, inbox))
+        let me = Self { ctx, node, name: name.to_string(), shutdown, _params: Some(server) };
+        match rt {
+            Some(Ok(p)) => {
+                // The node loop one level above its DDS threads: woken by its reader, it preempts them.
+                let top = set_fifo((p + 1).min(99)).map(|_| (p + 1).min(99)).unwrap_or(p);
+                me.log(LogLevel::Info, format!("{RT_PRIORITY_ENV}: SCHED_FIFO priority {p} (node loop {top})"))
+            }
+            Some(Err(e)) => me.log(LogLevel::Warn, format!("{RT_PRIORITY_ENV}: {e}; running at normal priority")),
+            None => {}
+        }
+        Ok((me, inbox))
     }
 
     /// Log one line: on stderr as `[name] msg`, and as `rcl_interfaces/msg/Log` on `/rosout`
@@ -258,6 +305,21 @@ impl<M: RosMessage + 'static> TypedSubscription<M> {
             }
         };
         smol::block_on(fut)
+    }
+
+    /// One receive step of a node loop: the next sample within `timeout` (None on timeout). With
+    /// `newest` (real time) it is the newest of the samples waiting, and the older ones are handed to
+    /// `skipped` in arrival order (a node that fell behind answers the newest state only: an answer
+    /// to an old state is of no use to the plant; the estimator still records the torques the
+    /// skipped states carry). Lockstep (`newest = false`) takes the samples one by one.
+    pub fn recv_next(&self, timeout: Duration, newest: bool, mut skipped: impl FnMut(M)) -> Result<Option<M>> {
+        let Some(mut latest) = self.recv_timeout(timeout)? else { return Ok(None) };
+        if newest {
+            while let Ok(Some(m)) = self.take() {
+                skipped(std::mem::replace(&mut latest, m));
+            }
+        }
+        Ok(Some(latest))
     }
 
     pub fn topic(&self) -> &str {
