@@ -38,7 +38,6 @@ use serde::{Deserialize, Serialize};
 use crate::acrobot::{AcrobotConfig, StartDistribution};
 use crate::env::{Action, Env, Info, ResetOptions, Space, Transition};
 use crate::error::RlError;
-use crate::task::{RewardConfig, TaskConfig};
 
 /// The balancing task's name.
 pub const BALANCE: &str = "balance";
@@ -276,6 +275,14 @@ impl CourseTask {
         Ok(())
     }
 
+    /// The balancing policy that judges captures, if the objective names one.
+    pub fn capture_policy(&self) -> Option<&str> {
+        match &self.objective {
+            Objective::SwingUp(CourseSwingUpReward { capture_policy: Some(d), .. }) => Some(d.as_str()),
+            _ => None,
+        }
+    }
+
     /// Draw a start from the mixture (None when there is no mixture).
     pub fn sample_start(&self, rng: &mut Pcg64) -> Option<[f64; 4]> {
         if self.starts.is_empty() {
@@ -327,20 +334,26 @@ pub fn swingup_reward(cfg: &CourseSwingUpReward, params: &AcrobotParams, x: &Sta
     (r, captured)
 }
 
-/// The balancer that judges captures ([`CourseSwingUpReward::capture_policy`]).
-struct CaptureJudge {
-    controller: crate::policy_file::PolicyController,
-    plant: acrobot_sim::Plant,
-    settings: acrobot_control::hybrid::BasinSettings,
+/// Judges a capture of the swing-up task ([`CourseSwingUpReward::capture_policy`]): does the
+/// balancer, started at x, hold it? The wrapper does not load policies itself: whoever builds
+/// the env stack hands it a judge (`acrobot_rl::hybrid_rl::PolicyJudge` runs a balancing
+/// policy on the plant), so this layer depends on neither policy files nor the hybrid.
+pub trait CaptureJudge: Send {
+    fn holds(&mut self, x: &State) -> bool;
 }
 
-impl CaptureJudge {
-    /// The balancer, started at x, keeps the state inside the course region for the whole
-    /// run and ends within `tol` of upright — what the hybrid's success needs after a switch
-    /// (no excursion out of the region).
-    fn holds(&mut self, x: &State) -> bool {
-        crate::hybrid_rl::holds_in_region(&self.plant, &mut self.controller, x, &self.settings)
-    }
+/// Makes one [`CaptureJudge`] per env (a vectorized env needs one each: judges are stateful).
+pub type JudgeFactory = std::sync::Arc<dyn Fn() -> Box<dyn CaptureJudge> + Send + Sync>;
+
+/// What the course layer does when the task names a `capture_policy`.
+pub enum Judging {
+    /// Judge captures with this judge.
+    With(Box<dyn CaptureJudge>),
+    /// No judge is at hand: building the stack is an error naming the field.
+    Required,
+    /// Only the spaces of the stack are wanted (e.g. checking a policy file against its
+    /// task): captures are left unjudged.
+    ShapesOnly,
 }
 
 /// The wrapper applying a [`CourseTask`] on top of an env stack.
@@ -349,32 +362,22 @@ pub struct CourseWrapper<E> {
     task: CourseTask,
     params: AcrobotParams,
     rng: Pcg64,
-    judge: Option<CaptureJudge>,
+    judge: Option<Box<dyn CaptureJudge>>,
 }
 
 impl<E: Env> CourseWrapper<E> {
-    pub fn new(env: E, task: CourseTask, params: AcrobotParams) -> Result<Self, RlError> {
+    /// `judging` is consulted only when the objective names a `capture_policy`.
+    pub fn new(env: E, task: CourseTask, params: AcrobotParams, judging: Judging) -> Result<Self, RlError> {
         task.validate()?;
-        let judge = match &task.objective {
-            Objective::SwingUp(CourseSwingUpReward { capture_policy: Some(dir), .. }) => {
-                // Relative paths: from the working directory, else from the workspace root.
-                let mut path = std::path::PathBuf::from(dir);
-                if path.is_relative() && !path.exists() {
-                    if let Some(root) = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent() {
-                        path = root.join(dir);
-                    }
-                }
-                let (policy, _) = crate::policy_file::Policy::load(&path)?;
-                let period = policy.task.acrobot.dt;
-                let plant = acrobot_sim::Plant::new(params, acrobot_sim::Integrator::Rk4 { substeps: 10 })?;
-                let settings = crate::hybrid_rl::basin_settings(period, COURSE_U_MAX);
-                Some(CaptureJudge {
-                    controller: crate::policy_file::PolicyController::new(policy, acrobot_sim::Mode::Stabilize),
-                    plant,
-                    settings,
-                })
+        let judge = match (task.capture_policy(), judging) {
+            (None, _) | (Some(_), Judging::ShapesOnly) => None,
+            (Some(_), Judging::With(j)) => Some(j),
+            (Some(dir), Judging::Required) => {
+                return Err(RlError::InvalidConfig(format!(
+                    "course.objective.capture_policy = `{dir}`: this task judges captures with a balancing \
+                     policy; the caller must hand the env a capture judge (TaskConfig::build_judged)"
+                )))
             }
-            _ => None,
         };
         Ok(Self { env, task, params, rng: Pcg64::seed_from_u64(0), judge })
     }
@@ -470,76 +473,21 @@ pub fn anywhere_box(weight: f64) -> StartComponent {
     StartComponent::Box { weight, center: [PI, 0.0, 0.0, 0.0], half_width: [PI, PI, 2.0, 2.0] }
 }
 
-/// The course tasks by name: `balance`, `swingup-course`.
-pub fn preset(name: &str) -> Option<TaskConfig> {
-    let base = |n: &str, course: CourseTask, center: [f64; 4]| TaskConfig {
-        name: n.into(),
-        acrobot: course_acrobot(StartDistribution::Box { center, half_width: [0.0; 4] }),
-        max_episode_steps: Some(COURSE_EPISODE_STEPS),
-        torque_limit: Some(COURSE_U_MAX),
-        reward: RewardConfig::Gym,
-        course: Some(course),
-    };
-    match name {
-        BALANCE => Some(base(
-            name,
-            CourseTask {
-                objective: Objective::Balance(BalanceReward::default()),
-                starts: vec![region_box(0.4, 0.1), region_box(0.3, 0.25), region_box(0.3, 0.5)],
-            },
-            [PI, 0.0, 0.0, 0.0],
-        )),
-        SWINGUP_COURSE => {
-            // Capture = the course region (the switcher's outer gate); the episode ends there
-            // with the bonus. Starts: hanging down with small perturbations (the task).
-            let reward = CourseSwingUpReward {
-                capture: UprightRegion::default(),
-                capture_bonus: 100.0,
-                terminate_on_capture: true,
-                ..Default::default()
-            };
-            let mut t = base(
-                name,
-                CourseTask { objective: Objective::SwingUp(reward), starts: vec![hanging_box(1.0)] },
-                [0.0; 4],
-            );
-            t.max_episode_steps = Some(SWINGUP_EPISODE_STEPS);
-            Some(t)
-        }
-        SWINGUP_HELD => {
-            // swingup-course, but a capture pays the full bonus only when the shipped
-            // balancing policy (policies/balance) holds the state; otherwise 20.
-            let mut t = preset(SWINGUP_COURSE)?;
-            t.name = name.into();
-            if let Some(CourseTask { objective: Objective::SwingUp(r), .. }) = t.course.as_mut() {
-                r.capture_policy = Some("policies/balance".into());
-                r.uncaught_bonus = 20.0;
-            }
-            Some(t)
-        }
-        _ => None,
-    }
-}
-
-/// A task from a JSON file (a serialized [`TaskConfig`], e.g. `policies/balance/task.json`
-/// with the recorded swing-up arrival states in its start mixture); validated.
-pub fn load_task_file(path: &std::path::Path) -> Result<TaskConfig, RlError> {
-    let text = std::fs::read_to_string(path).map_err(|e| RlError::io(path, e))?;
-    let t: TaskConfig = serde_json::from_str(&text)
-        .map_err(|e| RlError::InvalidConfig(format!("task file {}: {e}", path.display())))?;
-    t.validate()?;
-    Ok(t)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::task::{course_preset as preset, TaskConfig};
 
     #[test]
     fn presets_build_and_step() {
         for n in COURSE_TASKS {
             let t = TaskConfig::preset(n).unwrap();
-            let mut env = t.build().unwrap();
+            let mut env = if t.needs_judge() {
+                assert!(t.build().is_err(), "{n}: a judged task without a judge must not build");
+                t.build_judged(Box::new(Verdict(true))).unwrap()
+            } else {
+                t.build().unwrap()
+            };
             let (o, info) = env.reset(Some(3), &ResetOptions::default()).unwrap();
             assert_eq!(o.len(), 6);
             let (_, r, _, _, _) = env.step(Action::Continuous(1.0)).unwrap();
@@ -549,6 +497,29 @@ mod tests {
             assert_eq!(back, t);
             let _ = info;
         }
+    }
+
+    /// A judge with a fixed verdict.
+    struct Verdict(bool);
+    impl CaptureJudge for Verdict {
+        fn holds(&mut self, _: &State) -> bool {
+            self.0
+        }
+    }
+
+    #[test]
+    fn the_callers_judge_decides_the_capture_bonus() {
+        let t = TaskConfig::preset(SWINGUP_HELD).unwrap();
+        let reward_at_capture = |held: bool| {
+            let mut env = t.build_judged(Box::new(Verdict(held))).unwrap();
+            env.reset(Some(1), &ResetOptions::at([PI, 0.0, 0.0, 0.0])).unwrap();
+            let (_, r, term, _, info) = env.step(Action::Continuous(0.0)).unwrap();
+            assert!(term);
+            (r, info.success)
+        };
+        let ((r_held, s_held), (r_dropped, s_dropped)) = (reward_at_capture(true), reward_at_capture(false));
+        assert!(s_held && !s_dropped);
+        assert!((r_held - r_dropped - (100.0 - 20.0)).abs() < 1e-9, "{r_held} vs {r_dropped}");
     }
 
     #[test]

@@ -29,8 +29,10 @@ use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use crate::course_task::{CaptureJudge, JudgeFactory, COURSE_U_MAX};
 use crate::error::RlError;
 use crate::policy_file::{Policy, PolicyController};
+use crate::task::TaskConfig;
 
 /// Errors of the RL hybrid.
 #[derive(Debug, Error)]
@@ -345,4 +347,53 @@ pub fn arrival_level(
     }
     let level = if min_failed.is_finite() { safety * min_failed } else { max_v };
     Ok((level, ok as f64 / n as f64, n))
+}
+
+/// The capture judge of the `swingup-held` tasks: the balancing policy, started at the
+/// captured state, keeps it inside the course region for 5 s and ends within 0.05 of upright
+/// ([`holds_in_region`], ±5 N·m, the plant with 10 RK4 substeps).
+pub struct PolicyJudge {
+    controller: PolicyController,
+    plant: Plant,
+    settings: BasinSettings,
+}
+
+impl PolicyJudge {
+    pub fn new(balancer: Policy, params: AcrobotParams) -> Result<Self, RlError> {
+        let settings = basin_settings(balancer.task.acrobot.dt, COURSE_U_MAX);
+        let plant = Plant::new(params, Integrator::Rk4 { substeps: 10 })?;
+        Ok(Self { controller: PolicyController::new(balancer, Mode::Stabilize), plant, settings })
+    }
+}
+
+impl CaptureJudge for PolicyJudge {
+    fn holds(&mut self, x: &State) -> bool {
+        holds_in_region(&self.plant, &mut self.controller, x, &self.settings)
+    }
+}
+
+/// The judge factory a task needs (None when it judges no captures): the policy directory
+/// `course.objective.capture_policy` is loaded once, as given when it exists from the working
+/// directory, else relative to `root` (the caller's base for relative paths).
+pub fn judge_factory(task: &TaskConfig, root: Option<&Path>) -> Result<Option<JudgeFactory>, RlError> {
+    let Some(dir) = task.course.as_ref().and_then(|c| c.capture_policy()) else { return Ok(None) };
+    let mut path = std::path::PathBuf::from(dir);
+    if let (true, Some(r)) = (path.is_relative() && !path.exists(), root) {
+        path = r.join(dir);
+    }
+    let (balancer, _) = Policy::load(&path)?;
+    let params = task.acrobot.params;
+    PolicyJudge::new(balancer.clone(), params)?;
+    Ok(Some(std::sync::Arc::new(move || {
+        Box::new(PolicyJudge::new(balancer.clone(), params).expect("checked when the factory was made"))
+            as Box<dyn CaptureJudge>
+    })))
+}
+
+/// Builds `task`'s env stack with a judge from `judges` when there is one.
+pub fn build_env(task: &TaskConfig, judges: Option<&JudgeFactory>) -> Result<Box<dyn crate::env::Env>, RlError> {
+    match judges {
+        Some(f) => task.build_judged(f()),
+        None => task.build(),
+    }
 }

@@ -19,11 +19,13 @@ use std::ops::Range;
 
 use rand::Rng;
 use rand_distr::StandardNormal;
+use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
 
 use crate::env::{Action, Space};
 use crate::error::RlError;
 use crate::nn::{self, Layer, Real};
+use crate::task::TaskConfig;
 
 /// The action distribution and how its samples become env actions.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -385,6 +387,88 @@ impl<T: Real> ActorCritic<T> {
             }
         }
         sums
+    }
+}
+
+/// VecNormalize observation statistics.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ObsNorm {
+    pub mean: Vec<f64>,
+    pub var: Vec<f64>,
+    pub count: f64,
+    pub epsilon: f64,
+    pub clip_obs: f64,
+}
+
+/// Reusable buffers for [`Policy::act_in`].
+#[derive(Clone, Debug, Default)]
+pub struct ActScratch {
+    ws: Workspace<f32>,
+    obs: Vec<f32>,
+    samples: Vec<(f32, f32)>,
+}
+
+/// A runnable policy: network, observation normalization, and the task it acts in.
+#[derive(Clone, Debug)]
+pub struct Policy {
+    pub net: ActorCritic<f32>,
+    pub obs_norm: Option<ObsNorm>,
+    pub task: TaskConfig,
+}
+
+impl Policy {
+    /// Deterministic (or sampled) action for one raw observation.
+    pub fn act(&self, obs: &[f32], deterministic: bool, rng: &mut Pcg64) -> Result<Action, RlError> {
+        self.act_in(obs, deterministic, rng, &mut ActScratch::default())
+    }
+
+    /// [`Policy::act`] reusing buffers (no allocation after the first call).
+    pub fn act_in(
+        &self,
+        obs: &[f32],
+        deterministic: bool,
+        rng: &mut Pcg64,
+        s: &mut ActScratch,
+    ) -> Result<Action, RlError> {
+        if obs.len() != self.net.obs_dim {
+            return Err(RlError::InvalidInput(format!(
+                "observation has {} values, policy expects {}",
+                obs.len(),
+                self.net.obs_dim
+            )));
+        }
+        if obs.iter().any(|v| !v.is_finite()) {
+            return Err(RlError::InvalidInput("observation is not finite".into()));
+        }
+        if s.ws.pi_acts.len() != self.net.pi.len() + 1 {
+            s.ws = self.net.workspace();
+        }
+        s.obs.clear();
+        s.obs.extend_from_slice(obs);
+        if let Some(n) = &self.obs_norm {
+            normalize_with(&n.mean, &n.var, n.epsilon, n.clip_obs, obs, &mut s.obs);
+        }
+        self.net.forward(&s.obs, 1, &mut s.ws, false);
+        self.net.sample(&s.ws, 1, deterministic, rng, &mut s.samples);
+        Ok(self.net.dist.to_env_action(s.samples[0].0 as f64))
+    }
+
+    /// Torque an action means in this task.
+    pub fn torque(&self, a: Action) -> f64 {
+        match a {
+            Action::Discrete(i) => self.task.acrobot.avail_torque.get(i).copied().unwrap_or(0.0),
+            Action::Continuous(u) => u,
+        }
+    }
+}
+
+/// `clip((o − μ)/√(σ² + ε), ±clip)` row by row, computed in float64, stored as float32.
+pub fn normalize_with(mean: &[f64], var: &[f64], eps: f64, clip: f64, obs: &[f32], out: &mut [f32]) {
+    let d = mean.len();
+    for (o, r) in obs.chunks(d).zip(out.chunks_mut(d)) {
+        for j in 0..d {
+            r[j] = ((o[j] as f64 - mean[j]) / (var[j] + eps).sqrt()).clamp(-clip, clip) as f32;
+        }
     }
 }
 

@@ -28,26 +28,17 @@ use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 
 use crate::acrobot;
-use crate::env::{Action, ResetOptions};
+use crate::env::{Env, ResetOptions};
 use crate::error::RlError;
 use crate::nn::Layer;
+pub use crate::policy::{ActScratch, ObsNorm, Policy};
 use crate::policy::{ActionDist, ActorCritic};
 use crate::task::TaskConfig;
-use crate::vec_env::normalize_with;
+use crate::wrappers::HistoryStack;
 
 pub const FORMAT: &str = "acrobot-rl-policy/1";
 pub const WEIGHTS_FILE: &str = "policy.safetensors";
 pub const SIDECAR_FILE: &str = "policy.json";
-
-/// VecNormalize observation statistics.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ObsNorm {
-    pub mean: Vec<f64>,
-    pub var: Vec<f64>,
-    pub count: f64,
-    pub epsilon: f64,
-    pub clip_obs: f64,
-}
 
 /// How a policy was trained (sidecar `training`).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -56,7 +47,9 @@ pub struct TrainingInfo {
     pub seed: u64,
     pub timesteps: u64,
     pub wall_s: f64,
-    pub ppo: Option<crate::ppo::PpoConfig>,
+    /// The PPO hyperparameters (a serialized `ppo::PpoConfig`; kept as JSON so that the
+    /// policy-file layer does not depend on the trainer).
+    pub ppo: Option<Value>,
     pub final_ep_rew_mean: Option<f64>,
     /// Warm start (`acrobot rl train --init-policy DIR`): the directory and how that policy was
     /// trained, so a fine-tuned policy still records its whole lineage.
@@ -69,22 +62,6 @@ pub struct TrainingInfo {
 pub struct InitPolicy {
     pub dir: String,
     pub training: Box<TrainingInfo>,
-}
-
-/// Reusable buffers for [`Policy::act_in`].
-#[derive(Clone, Debug, Default)]
-pub struct ActScratch {
-    ws: crate::policy::Workspace<f32>,
-    obs: Vec<f32>,
-    samples: Vec<(f32, f32)>,
-}
-
-/// A runnable policy: network, observation normalization, and the task it acts in.
-#[derive(Clone, Debug)]
-pub struct Policy {
-    pub net: ActorCritic<f32>,
-    pub obs_norm: Option<ObsNorm>,
-    pub task: TaskConfig,
 }
 
 fn tensor_names(net: &ActorCritic<f32>) -> Vec<(String, Layer, bool)> {
@@ -102,50 +79,6 @@ fn tensor_names(net: &ActorCritic<f32>) -> Vec<(String, Layer, bool)> {
 }
 
 impl Policy {
-    /// Deterministic (or sampled) action for one raw observation.
-    pub fn act(&self, obs: &[f32], deterministic: bool, rng: &mut Pcg64) -> Result<Action, RlError> {
-        self.act_in(obs, deterministic, rng, &mut ActScratch::default())
-    }
-
-    /// [`Policy::act`] reusing buffers (no allocation after the first call).
-    pub fn act_in(
-        &self,
-        obs: &[f32],
-        deterministic: bool,
-        rng: &mut Pcg64,
-        s: &mut ActScratch,
-    ) -> Result<Action, RlError> {
-        if obs.len() != self.net.obs_dim {
-            return Err(RlError::InvalidInput(format!(
-                "observation has {} values, policy expects {}",
-                obs.len(),
-                self.net.obs_dim
-            )));
-        }
-        if obs.iter().any(|v| !v.is_finite()) {
-            return Err(RlError::InvalidInput("observation is not finite".into()));
-        }
-        if s.ws.pi_acts.len() != self.net.pi.len() + 1 {
-            s.ws = self.net.workspace();
-        }
-        s.obs.clear();
-        s.obs.extend_from_slice(obs);
-        if let Some(n) = &self.obs_norm {
-            normalize_with(&n.mean, &n.var, n.epsilon, n.clip_obs, obs, &mut s.obs);
-        }
-        self.net.forward(&s.obs, 1, &mut s.ws, false);
-        self.net.sample(&s.ws, 1, deterministic, rng, &mut s.samples);
-        Ok(self.net.dist.to_env_action(s.samples[0].0 as f64))
-    }
-
-    /// Torque an action means in this task.
-    pub fn torque(&self, a: Action) -> f64 {
-        match a {
-            Action::Discrete(i) => self.task.acrobot.avail_torque.get(i).copied().unwrap_or(0.0),
-            Action::Continuous(u) => u,
-        }
-    }
-
     /// Write `policy.safetensors` + `policy.json` into `dir`.
     pub fn save(&self, dir: &Path, training: &TrainingInfo) -> Result<(), RlError> {
         std::fs::create_dir_all(dir).map_err(|e| RlError::io(dir, e))?;
@@ -188,7 +121,17 @@ impl Policy {
             "weights": WEIGHTS_FILE,
             "dtype": "float32",
             "obs_dim": self.net.obs_dim,
-            "observation": "float32 [cos th1, sin th1, cos th2, sin th2, dth1, dth2] (Gymnasium Acrobot-v1)",
+            "observation": observation_doc(&self.task),
+            "observation_history": self.task.observation_history.map(|k| json!({
+                "k": k,
+                "layout": "[o_t, o_(t-1), ..., o_(t-k+1), u_(t-1), u_(t-2), ..., u_(t-k)]: the k last 6-vector observations, newest first, then the k torques commanded before each of them (N·m, the clipped action; u_(t-1) led to o_t)",
+                "reset": "at the first step every observation slot holds o_0 and every torque slot 0",
+                "numpy": "obs = np.concatenate([o for o in reversed(last_k_obs)] + [np.array(list(reversed(last_k_u)), np.float32)]) then the recipe below"
+            })),
+            "disturbances": self.task.randomization.as_ref().map(|_| json!({
+                "delay": "trained with the measurement delay drawn per episode from task.randomization.delay_s (the observation is the delayed, noisy measurement); nothing to do at run time but feed the measured state",
+                "randomization": "task.randomization: per-episode plant factors and disturbances (see acrobot_rl::randomize)"
+            })),
             "architecture": {"policy": "ActorCriticPolicy (MlpPolicy)", "pi": self.net.pi_arch, "vf": self.net.vf_arch, "activation": "tanh", "layer": "y = W x + b, W [out, in]"},
             "activation": "tanh",
             "distribution": self.net.dist,
@@ -249,7 +192,7 @@ impl Policy {
         let training: TrainingInfo =
             serde_json::from_value(side.get("training").cloned().unwrap_or(Value::Null)).unwrap_or_default();
         // the task's env must agree with the network
-        let env = task.build().map_err(|e| RlError::policy(&spath, format!("task does not build: {e}")))?;
+        let env = task.build_for_shapes().map_err(|e| RlError::policy(&spath, format!("task does not build: {e}")))?;
         if env.obs_dim() != obs_dim {
             return Err(RlError::policy(
                 &spath,
@@ -315,6 +258,15 @@ impl Policy {
     }
 }
 
+/// The sidecar's `observation` text for a task.
+fn observation_doc(task: &TaskConfig) -> String {
+    let one = "float32 [cos th1, sin th1, cos th2, sin th2, dth1, dth2] (Gymnasium Acrobot-v1)";
+    match task.observation_history {
+        None => one.into(),
+        Some(k) => format!("float32, {} values: the last {k} observations {one}, newest first, then the {k} torques before them (see observation_history)", 7 * k),
+    }
+}
+
 /// One recorded episode.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Episode {
@@ -330,6 +282,10 @@ pub struct Episode {
     pub rewards: Vec<f64>,
 }
 
+/// Builds the env stack a policy is run in (its task; with a capture judge when the task
+/// needs one — the caller makes it, see `hybrid_rl::judge_factory`).
+pub type EnvMaker<'a> = &'a (dyn Fn() -> Result<Box<dyn Env>, RlError> + Sync);
+
 /// Run one episode of `policy` in its task, env reset with `seed` (or from `start`).
 pub fn run_episode(
     policy: &Policy,
@@ -338,7 +294,19 @@ pub fn run_episode(
     deterministic: bool,
     record: bool,
 ) -> Result<Episode, RlError> {
-    let mut env = policy.task.build()?;
+    run_episode_in(policy, &|| policy.task.build(), seed, start, deterministic, record)
+}
+
+/// [`run_episode`] in the env `make_env` builds.
+pub fn run_episode_in(
+    policy: &Policy,
+    make_env: EnvMaker,
+    seed: u64,
+    start: Option<[f64; 4]>,
+    deterministic: bool,
+    record: bool,
+) -> Result<Episode, RlError> {
+    let mut env = make_env()?;
     let mut rng = Pcg64::seed_from_u64(seed ^ 0x5eed);
     let opts = ResetOptions { state: start, ..Default::default() };
     let (mut obs, info) = env.reset(Some(seed), &opts)?;
@@ -384,12 +352,23 @@ pub struct EvalResult {
 }
 
 pub fn evaluate(policy: &Policy, episodes: usize, seed: u64, deterministic: bool) -> Result<EvalResult, RlError> {
+    evaluate_in(policy, &|| policy.task.build(), episodes, seed, deterministic)
+}
+
+/// [`evaluate`] in the env `make_env` builds.
+pub fn evaluate_in(
+    policy: &Policy,
+    make_env: EnvMaker,
+    episodes: usize,
+    seed: u64,
+    deterministic: bool,
+) -> Result<EvalResult, RlError> {
     if episodes == 0 {
         return Err(RlError::InvalidConfig("episodes must be > 0".into()));
     }
     let eps: Vec<Episode> = (0..episodes as u64)
         .into_par_iter()
-        .map(|i| run_episode(policy, seed + i, None, deterministic, false))
+        .map(|i| run_episode_in(policy, make_env, seed + i, None, deterministic, false))
         .collect::<Result<_, _>>()?;
     let n = eps.len() as f64;
     let rewards: Vec<f64> = eps.iter().map(|e| e.reward).collect();
@@ -409,19 +388,40 @@ pub fn evaluate(policy: &Policy, episodes: usize, seed: u64, deterministic: bool
 /// A policy as an [`acrobot_sim::Controller`]: state → the task's observation (incl.
 /// normalization) → deterministic action → torque. The mode string is the caller's
 /// (e.g. `"swingup"`, `"stabilize"`).
+///
+/// A policy with an observation history (`task.observation_history = k`) is fed the stack of
+/// its last k observations and torques ([`HistoryStack`]); the stack starts afresh (every slot
+/// the current observation, torques 0) on [`Controller::reset`], on the first call, and when
+/// the calls are not consecutive periods (t does not advance by about one period — e.g. a
+/// hybrid handing control back to this mode later).
 pub struct PolicyController {
     policy: Policy,
     mode: Mode,
     name: String,
     rng: Pcg64,
     obs: Vec<f32>,
+    stacked: Vec<f32>,
+    history: Option<HistoryStack>,
+    last: Option<(f64, f32)>,
     scratch: ActScratch,
 }
 
 impl PolicyController {
     pub fn new(policy: Policy, mode: Mode) -> Self {
         let name = format!("rl:{}", policy.task.name);
-        Self { policy, mode, name, rng: Pcg64::seed_from_u64(0), obs: vec![0.0; 6], scratch: ActScratch::default() }
+        let history = policy.task.observation_history.and_then(|k| HistoryStack::new(k, 6).ok());
+        let stacked = vec![0.0; history.as_ref().map_or(6, HistoryStack::dim)];
+        Self {
+            policy,
+            mode,
+            name,
+            rng: Pcg64::seed_from_u64(0),
+            obs: vec![0.0; 6],
+            stacked,
+            history,
+            last: None,
+            scratch: ActScratch::default(),
+        }
     }
     pub fn load(path: &Path, mode: Mode) -> Result<Self, RlError> {
         Ok(Self::new(Policy::load(path)?.0, mode))
@@ -429,27 +429,48 @@ impl PolicyController {
     pub fn policy(&self) -> &Policy {
         &self.policy
     }
-    /// The torque for a state (typed error on bad input).
+    /// The torque for a state (typed error on bad input); successive calls are successive
+    /// periods for a history policy.
     pub fn torque(&mut self, x: &State) -> Result<f64, RlError> {
+        let t = self.last.map_or(0.0, |(t, _)| t + self.policy.task.acrobot.dt);
+        self.torque_at(t, x)
+    }
+    /// The torque for the state measured at time t.
+    pub fn torque_at(&mut self, t: f64, x: &State) -> Result<f64, RlError> {
         if x.iter().any(|v| !v.is_finite()) {
             return Err(RlError::InvalidInput("state is not finite".into()));
         }
         acrobot::observation(&[x[0], x[1], x[2], x[3]], &mut self.obs);
-        let a = self.policy.act_in(&self.obs, true, &mut self.rng, &mut self.scratch)?;
-        Ok(self.policy.torque(a))
+        let dt = self.policy.task.acrobot.dt;
+        if let Some(h) = self.history.as_mut() {
+            match self.last {
+                Some((t0, u)) if (t - t0 - dt).abs() < 0.5 * dt => h.push(u, &self.obs),
+                _ => h.reset(&self.obs),
+            }
+            h.write(&mut self.stacked);
+        } else {
+            self.stacked.copy_from_slice(&self.obs);
+        }
+        let a = self.policy.act_in(&self.stacked, true, &mut self.rng, &mut self.scratch)?;
+        let u = self.policy.torque(a);
+        self.last = Some((t, u as f32));
+        Ok(u)
     }
 }
 
 impl Controller for PolicyController {
-    fn control(&mut self, _t: f64, x: &State) -> Control {
+    fn control(&mut self, t: f64, x: &State) -> Control {
         let t0 = std::time::Instant::now();
-        match self.torque(x) {
+        match self.torque_at(t, x) {
             Ok(u) => Control::new(u, self.mode).with_status(SolverStatus::NotApplicable, t0.elapsed().as_secs_f64()),
             Err(_) => Control::new(0.0, self.mode).with_status(SolverStatus::InvalidInput, 0.0),
         }
     }
     fn name(&self) -> &str {
         &self.name
+    }
+    fn reset(&mut self) {
+        self.last = None;
     }
 }
 

@@ -230,10 +230,21 @@ struct Buffer {
 
 impl Ppo {
     pub fn new(cfg: PpoConfig, task: TaskConfig) -> Result<Self, RlError> {
+        let t = task.clone();
+        Self::with_envs(cfg, task, move |_| t.build())
+    }
+
+    /// [`Ppo::new`] with the caller building env `i` of the vectorized env (e.g. a task whose
+    /// captures are judged by a policy: `task.build_judged(judge())`).
+    pub fn with_envs(
+        cfg: PpoConfig,
+        task: TaskConfig,
+        make_env: impl FnMut(usize) -> Result<Box<dyn crate::env::Env>, RlError>,
+    ) -> Result<Self, RlError> {
         cfg.validate()?;
         task.validate()?;
         let mut rng = Pcg64::seed_from_u64(cfg.seed);
-        let mut venv = VecEnv::new(cfg.n_envs, |_| task.build())?;
+        let mut venv = VecEnv::new(cfg.n_envs, make_env)?;
         let d = venv.obs_dim();
         let dist = ActionDist::for_space(&venv.env(0).action_space());
         if let ActionDist::DiagGaussian { low, .. } = &dist {
@@ -534,7 +545,7 @@ impl Ppo {
     /// Errors (typed, nothing is changed) when the policy's network layout (observation size,
     /// hidden sizes, action distribution) differs from this learner's, or when exactly one of the
     /// two uses observation normalization.
-    pub fn warm_start(&mut self, p: &crate::policy_file::Policy) -> Result<(), RlError> {
+    pub fn warm_start(&mut self, p: &crate::policy::Policy) -> Result<(), RlError> {
         let (a, b) = (&self.policy, &p.net);
         if a.obs_dim != b.obs_dim
             || a.pi_arch != b.pi_arch
@@ -579,8 +590,8 @@ impl Ppo {
     }
 
     /// Observation normalization (mean, var) if VecNormalize is on.
-    pub fn obs_norm(&self) -> Option<crate::policy_file::ObsNorm> {
-        self.norm.as_ref().map(|n| crate::policy_file::ObsNorm {
+    pub fn obs_norm(&self) -> Option<crate::policy::ObsNorm> {
+        self.norm.as_ref().map(|n| crate::policy::ObsNorm {
             mean: n.obs_rms.mean.clone(),
             var: n.obs_rms.var.clone(),
             count: n.obs_rms.count,
@@ -590,8 +601,8 @@ impl Ppo {
     }
 
     /// The current policy as a runnable policy.
-    pub fn to_policy(&self) -> crate::policy_file::Policy {
-        crate::policy_file::Policy { net: self.policy.clone(), obs_norm: self.obs_norm(), task: self.task.clone() }
+    pub fn to_policy(&self) -> crate::policy::Policy {
+        crate::policy::Policy { net: self.policy.clone(), obs_norm: self.obs_norm(), task: self.task.clone() }
     }
 }
 

@@ -6,9 +6,21 @@
 use serde::{Deserialize, Serialize};
 
 use crate::acrobot::{AcrobotConfig, AcrobotEnv, StartDistribution};
+use std::f64::consts::PI;
+
+use acrobot_sim::metrics::UprightRegion;
+
+use crate::course_task::{
+    course_acrobot, hanging_box, region_box, BalanceReward, CaptureJudge, CourseSwingUpReward, CourseTask,
+    CourseWrapper, Judging, Objective, BALANCE, COURSE_EPISODE_STEPS, COURSE_TASKS, COURSE_U_MAX, SWINGUP_COURSE,
+    SWINGUP_EPISODE_STEPS, SWINGUP_HELD,
+};
 use crate::env::Env;
 use crate::error::RlError;
-use crate::wrappers::{ContinuousAction, OcpReward, OcpRewardConfig, SwingUpReward, SwingUpRewardConfig, TimeLimit};
+use crate::randomize::{Curriculum, Randomization, RandomizedAcrobot};
+use crate::wrappers::{
+    ContinuousAction, ObsHistory, OcpReward, OcpRewardConfig, SwingUpReward, SwingUpRewardConfig, TimeLimit,
+};
 
 /// Which reward wrapper sits on top.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -34,7 +46,15 @@ pub struct TaskConfig {
     pub reward: RewardConfig,
     /// Course-plant task layer (balance / swing-up, issue 8) on top of the stack.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub course: Option<crate::course_task::CourseTask>,
+    pub course: Option<CourseTask>,
+    /// Domain randomization (issue 14): the base env becomes [`RandomizedAcrobot`] on the
+    /// course plant, with per-episode plant parameters, sensor and actuator disturbances.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub randomization: Option<Randomization>,
+    /// Observation history k ≥ 1: the policy sees the last k observations and the k torques
+    /// before them ([`crate::wrappers::HistoryStack`]); `None`: the plain observation.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub observation_history: Option<usize>,
 }
 
 impl Default for TaskConfig {
@@ -46,6 +66,8 @@ impl Default for TaskConfig {
             torque_limit: None,
             reward: RewardConfig::Gym,
             course: None,
+            randomization: None,
+            observation_history: None,
         }
     }
 }
@@ -63,6 +85,8 @@ pub const TASKS: &[&str] = &[
     "balance",
     "swingup-course",
     "swingup-held",
+    "balance-dr",
+    "swingup-dr",
 ];
 
 impl TaskConfig {
@@ -100,9 +124,10 @@ impl TaskConfig {
                 RewardConfig::SwingUp(SwingUpRewardConfig { keep_base_termination: false, ..Default::default() }),
             )),
             "swingup-notebook" => Ok(continuous(name, RewardConfig::SwingUp(SwingUpRewardConfig::default()))),
-            n if n.ends_with(".json") => crate::course_task::load_task_file(std::path::Path::new(n)),
-            n if crate::course_task::COURSE_TASKS.contains(&n) => {
-                crate::course_task::preset(n).ok_or_else(|| RlError::UnknownTask(n.into(), TASKS.join(", ")))
+            n if n.ends_with(".json") => load_task_file(std::path::Path::new(n)),
+            BALANCE_DR | SWINGUP_DR => dr_preset(name),
+            n if COURSE_TASKS.contains(&n) => {
+                course_preset(n).ok_or_else(|| RlError::UnknownTask(n.into(), TASKS.join(", ")))
             }
             other => Err(RlError::UnknownTask(other.into(), TASKS.join(", "))),
         }
@@ -110,6 +135,17 @@ impl TaskConfig {
 
     pub fn validate(&self) -> Result<(), RlError> {
         self.acrobot.validate()?;
+        if self.observation_history == Some(0) {
+            return Err(RlError::InvalidConfig("observation_history must be >= 1 (1 = the last observation)".into()));
+        }
+        if let Some(r) = &self.randomization {
+            r.validate()?;
+            if self.torque_limit.is_none() {
+                return Err(RlError::InvalidConfig(
+                    "randomization needs a continuous torque action (torque_limit)".into(),
+                ));
+            }
+        }
         if self.max_episode_steps == Some(0) {
             return Err(RlError::InvalidConfig("max_episode_steps must be > 0".into()));
         }
@@ -128,10 +164,37 @@ impl TaskConfig {
         self.torque_limit.is_some()
     }
 
-    /// Build the env stack.
+    /// True when the task's captures are judged by a balancing policy
+    /// (`course.objective.capture_policy`): build it with [`TaskConfig::build_judged`].
+    pub fn needs_judge(&self) -> bool {
+        self.course.as_ref().is_some_and(|c| c.capture_policy().is_some())
+    }
+
+    /// Build the env stack (an error naming `course.objective.capture_policy` when the task
+    /// needs a capture judge).
     pub fn build(&self) -> Result<Box<dyn Env>, RlError> {
+        self.build_with(Judging::Required)
+    }
+
+    /// Build the env stack with the capture judge the caller made (ignored when the task
+    /// has no `capture_policy`).
+    pub fn build_judged(&self, judge: Box<dyn CaptureJudge>) -> Result<Box<dyn Env>, RlError> {
+        self.build_with(Judging::With(judge))
+    }
+
+    /// Build the env stack for its spaces only (observation size, action space): captures
+    /// are not judged. Used to check a policy file against its task.
+    pub fn build_for_shapes(&self) -> Result<Box<dyn Env>, RlError> {
+        self.build_with(Judging::ShapesOnly)
+    }
+
+    /// Build the env stack; `judging` as [`CourseWrapper::new`] takes it.
+    pub fn build_with(&self, judging: Judging) -> Result<Box<dyn Env>, RlError> {
         self.validate()?;
-        let base = AcrobotEnv::new(self.acrobot.clone())?;
+        let base: Box<dyn Env> = match &self.randomization {
+            Some(r) => Box::new(RandomizedAcrobot::new(self.acrobot.clone(), r.clone())?),
+            None => Box::new(AcrobotEnv::new(self.acrobot.clone())?),
+        };
         let limited: Box<dyn Env> = match self.max_episode_steps {
             Some(n) => Box::new(TimeLimit::new(base, n)?),
             None => Box::new(base),
@@ -145,9 +208,13 @@ impl TaskConfig {
             RewardConfig::Ocp(c) => Box::new(OcpReward::new(acted, c.clone())?),
             RewardConfig::SwingUp(c) => Box::new(SwingUpReward::new(acted, c.clone())?),
         };
-        Ok(match &self.course {
-            Some(c) => Box::new(crate::course_task::CourseWrapper::new(rewarded, c.clone(), self.acrobot.params)?),
+        let coursed: Box<dyn Env> = match &self.course {
+            Some(c) => Box::new(CourseWrapper::new(rewarded, c.clone(), self.acrobot.params, judging)?),
             None => rewarded,
+        };
+        Ok(match self.observation_history {
+            Some(k) => Box::new(ObsHistory::new(coursed, k)?),
+            None => coursed,
         })
     }
 
@@ -158,4 +225,93 @@ impl TaskConfig {
             StartDistribution::Box { center, .. } => *center,
         }
     }
+}
+
+/// The course tasks by name: `balance`, `swingup-course`.
+pub fn course_preset(name: &str) -> Option<TaskConfig> {
+    let base = |n: &str, course: CourseTask, center: [f64; 4]| TaskConfig {
+        name: n.into(),
+        acrobot: course_acrobot(StartDistribution::Box { center, half_width: [0.0; 4] }),
+        max_episode_steps: Some(COURSE_EPISODE_STEPS),
+        torque_limit: Some(COURSE_U_MAX),
+        reward: RewardConfig::Gym,
+        course: Some(course),
+        randomization: None,
+        observation_history: None,
+    };
+    match name {
+        BALANCE => Some(base(
+            name,
+            CourseTask {
+                objective: Objective::Balance(BalanceReward::default()),
+                starts: vec![region_box(0.4, 0.1), region_box(0.3, 0.25), region_box(0.3, 0.5)],
+            },
+            [PI, 0.0, 0.0, 0.0],
+        )),
+        SWINGUP_COURSE => {
+            // Capture = the course region (the switcher's outer gate); the episode ends there
+            // with the bonus. Starts: hanging down with small perturbations (the task).
+            let reward = CourseSwingUpReward {
+                capture: UprightRegion::default(),
+                capture_bonus: 100.0,
+                terminate_on_capture: true,
+                ..Default::default()
+            };
+            let mut t = base(
+                name,
+                CourseTask { objective: Objective::SwingUp(reward), starts: vec![hanging_box(1.0)] },
+                [0.0; 4],
+            );
+            t.max_episode_steps = Some(SWINGUP_EPISODE_STEPS);
+            Some(t)
+        }
+        SWINGUP_HELD => {
+            // swingup-course, but a capture pays the full bonus only when the shipped
+            // balancing policy (policies/balance) holds the state; otherwise 20.
+            let mut t = course_preset(SWINGUP_COURSE)?;
+            t.name = name.into();
+            if let Some(CourseTask { objective: Objective::SwingUp(r), .. }) = t.course.as_mut() {
+                r.capture_policy = Some("policies/balance".into());
+                r.uncaught_bonus = 20.0;
+            }
+            Some(t)
+        }
+        _ => None,
+    }
+}
+
+/// A task from a JSON file (a serialized [`TaskConfig`], e.g. `policies/balance/task.json`
+/// with the recorded swing-up arrival states in its start mixture); validated.
+pub fn load_task_file(path: &std::path::Path) -> Result<TaskConfig, RlError> {
+    let text = std::fs::read_to_string(path).map_err(|e| RlError::io(path, e))?;
+    let t: TaskConfig = serde_json::from_str(&text)
+        .map_err(|e| RlError::InvalidConfig(format!("task file {}: {e}", path.display())))?;
+    t.validate()?;
+    Ok(t)
+}
+
+/// The domain-randomized balancing task (issue 14).
+pub const BALANCE_DR: &str = "balance-dr";
+/// The domain-randomized `swingup-held` task (issue 14).
+pub const SWINGUP_DR: &str = "swingup-dr";
+
+/// The randomization of the `*-dr` presets: the protocol's ranges, each dimension drawn in
+/// 30 % of the episodes (so most episodes move a few things at once, some none), the ranges
+/// growing from 30 % to full over each env's first 1 000 episodes.
+pub fn dr_randomization() -> Randomization {
+    Randomization {
+        p_active: 0.3,
+        curriculum: Some(Curriculum { start_scale: 0.3, episodes: 1000 }),
+        ..Randomization::default()
+    }
+}
+
+/// `balance-dr` and `swingup-dr`: `balance` and `swingup-held` with [`dr_randomization`]
+/// (plain 6-vector observation, so the shipped nominal policies can be fine-tuned from).
+fn dr_preset(name: &str) -> Result<TaskConfig, RlError> {
+    let base = if name == BALANCE_DR { BALANCE } else { SWINGUP_HELD };
+    let mut t = course_preset(base).ok_or_else(|| RlError::UnknownTask(name.into(), TASKS.join(", ")))?;
+    t.name = name.into();
+    t.randomization = Some(dr_randomization());
+    Ok(t)
 }

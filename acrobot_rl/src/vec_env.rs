@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::env::{Action, Env, ResetOptions};
 use crate::error::RlError;
+use crate::policy::normalize_with;
 
 /// One finished episode (SB3 `Monitor`'s `info["episode"]`).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -277,15 +278,5 @@ impl VecNormalize {
             return;
         }
         normalize_with(&self.obs_rms.mean, &self.obs_rms.var, self.epsilon, self.clip_obs, obs, out);
-    }
-}
-
-/// `clip((o − μ)/√(σ² + ε), ±clip)` row by row, computed in float64, stored as float32.
-pub fn normalize_with(mean: &[f64], var: &[f64], eps: f64, clip: f64, obs: &[f32], out: &mut [f32]) {
-    let d = mean.len();
-    for (o, r) in obs.chunks(d).zip(out.chunks_mut(d)) {
-        for j in 0..d {
-            r[j] = ((o[j] as f64 - mean[j]) / (var[j] + eps).sqrt()).clamp(-clip, clip) as f32;
-        }
     }
 }

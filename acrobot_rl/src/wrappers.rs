@@ -1,4 +1,5 @@
-//! Wrappers, one concern each, with the course notebook's semantics.
+//! Wrappers, one concern each, with the course notebook's semantics (and [`ObsHistory`], the
+//! stack of the last k observations and actions of issue 14).
 //!
 //! * [`TimeLimit`]: Gymnasium's — `truncated` once `max_episode_steps` steps have elapsed.
 //! * [`ContinuousAction`]: `ContinuousAcrobotActionWrapper` — a Box(−L, L) action, clipped,
@@ -321,6 +322,116 @@ impl<E: Env> Env for SwingUpReward<E> {
             reward += self.cfg.success_bonus as f32;
         }
         t.reward = reward as f64;
+        Ok(t)
+    }
+    fn state(&self) -> State {
+        self.env.state()
+    }
+    fn last_torque(&self) -> f64 {
+        self.env.last_torque()
+    }
+}
+
+/// The stack of the last k observations and actions a history policy sees (issue 14):
+/// `[o_t, o_{t−1}, …, o_{t−k+1}, u_{t−1}, u_{t−2}, …, u_{t−k}]` — k observations newest first,
+/// then the k torques commanded before each of them (u_{t−1} led to o_t). After a reset every
+/// slot holds the first observation and the torques are 0. Size k·(d + 1).
+#[derive(Clone, Debug, PartialEq)]
+pub struct HistoryStack {
+    k: usize,
+    d: usize,
+    obs: std::collections::VecDeque<Vec<f32>>,
+    acts: std::collections::VecDeque<f32>,
+}
+
+impl HistoryStack {
+    pub fn new(k: usize, d: usize) -> Result<Self, RlError> {
+        if k == 0 {
+            return Err(RlError::InvalidConfig("observation_history: the history length must be >= 1".into()));
+        }
+        Ok(Self { k, d, obs: Default::default(), acts: Default::default() })
+    }
+    pub fn dim(&self) -> usize {
+        self.k * (self.d + 1)
+    }
+    /// Start a new episode at observation `o`.
+    pub fn reset(&mut self, o: &[f32]) {
+        self.obs.clear();
+        self.acts.clear();
+        for _ in 0..self.k {
+            self.obs.push_back(o.to_vec());
+            self.acts.push_back(0.0);
+        }
+    }
+    /// Record the torque `u` just commanded and the observation `o` that followed it.
+    pub fn push(&mut self, u: f32, o: &[f32]) {
+        self.obs.pop_back();
+        self.acts.pop_back();
+        self.obs.push_front(o.to_vec());
+        self.acts.push_front(u);
+    }
+    /// Write the stacked observation (`dim()` values).
+    pub fn write(&self, out: &mut [f32]) {
+        for (j, o) in self.obs.iter().enumerate() {
+            out[j * self.d..(j + 1) * self.d].copy_from_slice(o);
+        }
+        for (j, a) in self.acts.iter().enumerate() {
+            out[self.k * self.d + j] = *a;
+        }
+    }
+}
+
+/// Stacks the last k observations and actions ([`HistoryStack`]); the outermost wrapper.
+pub struct ObsHistory<E> {
+    env: E,
+    stack: HistoryStack,
+    inner: Vec<f32>,
+}
+
+impl<E: Env> ObsHistory<E> {
+    pub fn new(env: E, k: usize) -> Result<Self, RlError> {
+        let d = env.obs_dim();
+        Ok(Self { stack: HistoryStack::new(k, d)?, inner: vec![0.0; d], env })
+    }
+}
+
+impl<E: Env> Env for ObsHistory<E> {
+    fn observation_space(&self) -> Space {
+        let (lo, hi) = match self.env.observation_space() {
+            Space::Box { low, high } => (low, high),
+            Space::Discrete { .. } => (vec![f64::NEG_INFINITY; self.stack.d], vec![f64::INFINITY; self.stack.d]),
+        };
+        let k = self.stack.k;
+        let u = match self.env.action_space() {
+            Space::Box { high, .. } => high.first().copied().unwrap_or(f64::INFINITY),
+            Space::Discrete { .. } => f64::INFINITY,
+        };
+        let mut low: Vec<f64> = lo.iter().cycle().take(k * lo.len()).copied().collect();
+        let mut high: Vec<f64> = hi.iter().cycle().take(k * hi.len()).copied().collect();
+        low.extend(std::iter::repeat(-u).take(k));
+        high.extend(std::iter::repeat(u).take(k));
+        Space::Box { low, high }
+    }
+    fn action_space(&self) -> Space {
+        self.env.action_space()
+    }
+    fn obs_dim(&self) -> usize {
+        self.stack.dim()
+    }
+    fn reset_into(&mut self, seed: Option<u64>, options: &ResetOptions, obs: &mut [f32]) -> Result<Info, RlError> {
+        let info = self.env.reset_into(seed, options, &mut self.inner)?;
+        self.stack.reset(&self.inner);
+        self.stack.write(obs);
+        Ok(info)
+    }
+    fn step_into(&mut self, action: Action, obs: &mut [f32]) -> Result<Transition, RlError> {
+        let u = match action {
+            Action::Continuous(u) => u as f32,
+            Action::Discrete(i) => i as f32,
+        };
+        let t = self.env.step_into(action, &mut self.inner)?;
+        self.stack.push(u, &self.inner);
+        self.stack.write(obs);
         Ok(t)
     }
     fn state(&self) -> State {

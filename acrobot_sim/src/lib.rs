@@ -21,6 +21,7 @@ pub mod integrate;
 pub mod metrics;
 pub mod model;
 pub mod params;
+pub mod protocol;
 pub mod simulate;
 pub mod urdf;
 

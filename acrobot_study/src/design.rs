@@ -12,6 +12,9 @@
 //!   balancing policy, through the same switcher (same S); the shipped entry level is the
 //!   course region alone (c_in = 10¹², chosen on validation starts when the policies were
 //!   shipped, see the scenario `hybrid_rl`).
+//! * [`ControllerKind::RlDr`] — the same RL hybrid with the domain-randomized policies of
+//!   issue 14 ([`DR_SWINGUP_POLICY`], [`DR_BALANCE_POLICY`]), so the report shows the effect
+//!   of randomization beside the nominal policies.
 //! * [`ControllerKind::Lqr`] — the saturated upright LQR alone, started from a perturbed
 //!   upright ([`LQR_START`]).
 //! * [`ControllerKind::TvlqrLqr`] and [`ControllerKind::MpcLqrRobust`] — the robust
@@ -71,6 +74,9 @@ pub use acrobot_control::robust::{
 /// The shipped RL hybrid policies.
 pub const DEFAULT_SWINGUP_POLICY: &str = "policies/swingup_course";
 pub const DEFAULT_BALANCE_POLICY: &str = "policies/balance";
+/// The domain-randomized RL hybrid's policies (issue 14; `rl-dr`).
+pub const DR_SWINGUP_POLICY: &str = "policies/swingup_dr";
+pub const DR_BALANCE_POLICY: &str = "policies/balance_dr";
 /// The RL hybrid's shipped entry level: the course region alone.
 pub const RL_GATE_ONLY_LEVEL: f64 = 1e12;
 /// The perturbed upright the LQR is evaluated from (inside its saturated basin).
@@ -95,6 +101,8 @@ pub enum ControllerKind {
     MpcLqr,
     #[serde(rename = "rl")]
     Rl,
+    #[serde(rename = "rl-dr")]
+    RlDr,
     #[serde(rename = "lqr")]
     Lqr,
     #[serde(rename = "tvlqr-lqr")]
@@ -106,9 +114,10 @@ pub enum ControllerKind {
 }
 
 impl ControllerKind {
-    pub const ALL: [ControllerKind; 6] = [
+    pub const ALL: [ControllerKind; 7] = [
         ControllerKind::MpcLqr,
         ControllerKind::Rl,
+        ControllerKind::RlDr,
         ControllerKind::Lqr,
         ControllerKind::TvlqrLqr,
         ControllerKind::MpcLqrRobust,
@@ -119,6 +128,7 @@ impl ControllerKind {
         match self {
             ControllerKind::MpcLqr => "mpc-lqr",
             ControllerKind::Rl => "rl",
+            ControllerKind::RlDr => "rl-dr",
             ControllerKind::Lqr => "lqr",
             ControllerKind::TvlqrLqr => "tvlqr-lqr",
             ControllerKind::MpcLqrRobust => "mpc-lqr-robust",
@@ -126,11 +136,17 @@ impl ControllerKind {
         }
     }
 
+    /// One of the RL hybrids (policies run only at their training period).
+    pub fn is_rl(&self) -> bool {
+        matches!(self, ControllerKind::Rl | ControllerKind::RlDr)
+    }
+
     /// The label used in tables and figures.
     pub fn label(&self) -> &'static str {
         match self {
             ControllerKind::MpcLqr => "model-based: MPC → LQR",
             ControllerKind::Rl => "RL: swing-up → balance policy",
+            ControllerKind::RlDr => "RL, domain-randomized: swing-up → balance policy",
             ControllerKind::Lqr => "saturated LQR (from a perturbed upright)",
             ControllerKind::TvlqrLqr => "robust model-based: TVLQR (4.25 N·m reference) + energy fallback → LQR",
             ControllerKind::MpcLqrRobust => "robust model-based: MPC (4.25 N·m reference) + energy fallback → LQR",
@@ -142,7 +158,7 @@ impl ControllerKind {
 impl FromStr for ControllerKind {
     type Err = StudyError;
     fn from_str(s: &str) -> Result<Self> {
-        let known = "mpc-lqr, rl, lqr, tvlqr-lqr, mpc-lqr-robust or nmpc-lqr";
+        let known = "mpc-lqr, rl, rl-dr, lqr, tvlqr-lqr, mpc-lqr-robust or nmpc-lqr";
         Self::ALL
             .into_iter()
             .find(|k| k.as_str() == s)
@@ -218,6 +234,17 @@ impl Default for RlOptions {
             lqr_r: 1.0,
             enter_level: RL_GATE_ONLY_LEVEL,
             u_max: 5.0,
+        }
+    }
+}
+
+impl RlOptions {
+    /// `rl-dr`: the domain-randomized policies ([`DR_SWINGUP_POLICY`], [`DR_BALANCE_POLICY`]).
+    pub fn domain_randomized() -> Self {
+        Self {
+            swingup_policy: PathBuf::from(DR_SWINGUP_POLICY),
+            balance_policy: PathBuf::from(DR_BALANCE_POLICY),
+            ..Self::default()
         }
     }
 }
@@ -511,6 +538,8 @@ impl RobustDesign {
 
 /// The RL hybrid, designed.
 pub struct RlDesign {
+    /// `rl` or `rl-dr` (the same hybrid, other policies).
+    pub kind: ControllerKind,
     pub options: RlOptions,
     pub policies: RlPolicies,
     pub settings: RlHybridSettings,
@@ -518,6 +547,11 @@ pub struct RlDesign {
 
 impl RlDesign {
     pub fn new(options: RlOptions) -> Result<Self> {
+        Self::of_kind(ControllerKind::Rl, options)
+    }
+
+    /// The RL hybrid reported as `kind`.
+    pub fn of_kind(kind: ControllerKind, options: RlOptions) -> Result<Self> {
         let (sw, ba) = (artifact(&options.swingup_policy), artifact(&options.balance_policy));
         let policies = RlPolicies::load(&sw, &ba)
             .map_err(|e| StudyError::design("rl", format!("{} and {}: {e}", sw.display(), ba.display())))?;
@@ -529,7 +563,7 @@ impl RlDesign {
             ..Default::default()
         };
         settings.validate().map_err(|e| StudyError::design("rl", e))?;
-        Ok(Self { options, policies, settings })
+        Ok(Self { kind, options, policies, settings })
     }
 }
 
@@ -549,6 +583,7 @@ impl Design {
         match kind {
             ControllerKind::MpcLqr => Ok(Design::MpcLqr(Box::new(MpcLqrDesign::new(MpcLqrOptions::default())?))),
             ControllerKind::Rl => Ok(Design::Rl(Box::new(RlDesign::new(RlOptions::default())?))),
+            ControllerKind::RlDr => Ok(Design::Rl(Box::new(RlDesign::of_kind(kind, RlOptions::domain_randomized())?))),
             ControllerKind::Lqr => Self::lqr(LqrOptions::default(), AcrobotParams::default()),
             ControllerKind::TvlqrLqr => Self::robust(RobustOptions::with_tracker(TrackerKind::Tvlqr)),
             ControllerKind::MpcLqrRobust => Self::robust(RobustOptions::with_tracker(TrackerKind::Mpc)),
@@ -571,7 +606,7 @@ impl Design {
     pub fn kind(&self) -> ControllerKind {
         match self {
             Design::MpcLqr(_) => ControllerKind::MpcLqr,
-            Design::Rl(_) => ControllerKind::Rl,
+            Design::Rl(d) => d.kind,
             Design::Lqr { .. } => ControllerKind::Lqr,
             Design::Robust(d) => d.kind(),
         }

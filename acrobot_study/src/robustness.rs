@@ -30,7 +30,7 @@
 use std::collections::BTreeMap;
 use std::str::FromStr;
 
-use acrobot_sim::AcrobotParams;
+use acrobot_sim::{protocol, AcrobotParams};
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -176,6 +176,12 @@ impl Range {
         Self { lo, hi }
     }
 
+    /// From a `(lo, hi)` pair ([`acrobot_sim::protocol`]'s ranges, shared with the RL
+    /// training env's domain randomization).
+    pub const fn of(r: (f64, f64)) -> Self {
+        Self { lo: r.0, hi: r.1 }
+    }
+
     /// Parse `LO:HI`.
     pub fn parse(field: &str, s: &str) -> Result<Self> {
         let (a, b) = s.split_once(':').ok_or_else(|| StudyError::bad(field, format!("`{s}`: expected LO:HI")))?;
@@ -232,13 +238,13 @@ impl Default for Protocol {
             levels: 21,
             repetitions: 10,
             seed: 0,
-            model_factor: Range::new(0.75, 1.25),
-            damping: Range::new(-0.1, 0.1),
-            friction: Range::new(-0.2, 0.2),
-            velocity_noise: Range::new(0.0, 0.5),
-            torque_noise: Range::new(0.0, 1.1),
-            torque_response: Range::new(0.1, 2.0),
-            delay: Range::new(0.0, 0.04),
+            model_factor: Range::of(protocol::MODEL_FACTOR),
+            damping: Range::of(protocol::DAMPING),
+            friction: Range::of(protocol::FRICTION),
+            velocity_noise: Range::of(protocol::VELOCITY_NOISE),
+            torque_noise: Range::of(protocol::TORQUE_NOISE),
+            torque_response: Range::of(protocol::TORQUE_RESPONSE),
+            delay: Range::of(protocol::DELAY),
             scenario: Scenario { starts: Starts::Nominal, ..Default::default() },
         }
     }

@@ -44,7 +44,7 @@ pub struct Batch {
 fn period_of(design: &Design, scenario: &Scenario) -> Result<f64> {
     let own = design.period();
     match scenario.period {
-        Some(p) if design.kind() == crate::design::ControllerKind::Rl && (p - own).abs() > 1e-12 => {
+        Some(p) if design.kind().is_rl() && (p - own).abs() > 1e-12 => {
             Err(StudyError::bad("period", format!("{p} s: the RL policies only run at their training period {own} s")))
         }
         Some(p) => Ok(p),

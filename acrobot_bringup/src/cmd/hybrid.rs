@@ -130,8 +130,8 @@ pub fn design(args: &Args) -> anyhow::Result<Design> {
             };
             Design::MpcLqr(Box::new(MpcLqrDesign::new(o)?))
         }
-        ControllerKind::Rl => {
-            let d = RlOptions::default();
+        ControllerKind::Rl | ControllerKind::RlDr => {
+            let d = if kind == ControllerKind::RlDr { RlOptions::domain_randomized() } else { RlOptions::default() };
             let o = RlOptions {
                 swingup_policy: args.swingup_policy.clone().unwrap_or(d.swingup_policy),
                 balance_policy: args.balance_policy.clone().unwrap_or(d.balance_policy),
@@ -140,7 +140,7 @@ pub fn design(args: &Args) -> anyhow::Result<Design> {
                 enter_level: args.rl_level.unwrap_or(d.enter_level),
                 u_max: args.mpc.u_max,
             };
-            Design::Rl(Box::new(RlDesign::new(o)?))
+            Design::Rl(Box::new(RlDesign::of_kind(kind, o)?))
         }
         ControllerKind::TvlqrLqr | ControllerKind::MpcLqrRobust | ControllerKind::NmpcLqr => {
             let tracker = match kind {
@@ -345,7 +345,7 @@ fn write_balance_task(d: &RlDesign, args: &Args, path: &std::path::Path, common:
     let starts = hybrid_rl::perturbed_starts(200, args.seed.wrapping_add(10_000), 0.2);
     let states = hybrid_rl::arrival_states(&d.policies, &starts, args.duration, 10, 1.5)?;
     anyhow::ensure!(!states.is_empty(), "the swing-up policy never reached 1.5× the course region from 200 starts");
-    let mut task = course_task::preset(course_task::BALANCE).context("balance preset")?;
+    let mut task = acrobot_rl::task::course_preset(course_task::BALANCE).context("balance preset")?;
     if let Some(c) = task.course.as_mut() {
         c.starts.push(StartComponent::States { weight: 1.0, states: states.clone(), noise: [0.02, 0.02, 0.05, 0.05] });
     }
@@ -379,6 +379,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let mut figures = vec![];
     let name = match d.kind() {
         ControllerKind::Rl => "hybrid_rl".to_string(),
+        ControllerKind::RlDr => "hybrid_rl_dr".to_string(),
         ControllerKind::MpcLqr => "hybrid".to_string(),
         k => format!("hybrid_{}", k.as_str().replace('-', "_")),
     };

@@ -6,8 +6,10 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use acrobot_rl::policy_file::{run_episode, Episode, InitPolicy};
-use acrobot_rl::{evaluate, Policy, Ppo, PpoConfig, TaskConfig, TrainingInfo};
+use acrobot_rl::course_task::JudgeFactory;
+use acrobot_rl::hybrid_rl::{build_env, judge_factory};
+use acrobot_rl::policy_file::{evaluate_in, run_episode_in, Episode, InitPolicy};
+use acrobot_rl::{Policy, Ppo, PpoConfig, TaskConfig, TrainingInfo};
 use acrobot_sim::State;
 use acrobot_viz::{animate_acrobot, palette, save_panels, AnimOptions, HLine, Panel, Series};
 use anyhow::Context;
@@ -56,6 +58,9 @@ pub struct TrainArgs {
     /// statistics before training (the network and normalization settings must match).
     #[arg(long)]
     pub init_policy: Option<PathBuf>,
+    /// Stop after the PPO iteration that passes this wall time [s] (the policy so far is saved).
+    #[arg(long)]
+    pub max_wall_s: Option<f64>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -99,6 +104,14 @@ pub fn shipped_policy_dir(task: &str) -> PathBuf {
     }
 }
 
+/// The capture judges a task needs (`swingup-held`: the balancing policy its
+/// `capture_policy` names, relative paths from the working directory, else from the
+/// workspace this binary was built in).
+fn judges_for(task: &TaskConfig) -> anyhow::Result<Option<JudgeFactory>> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent();
+    judge_factory(task, root).with_context(|| format!("loading the capture judge of task `{}`", task.name))
+}
+
 /// Per-task default PPO settings (what the shipped policies were trained with).
 pub fn task_default_config(task: &str) -> PpoConfig {
     match task {
@@ -132,7 +145,8 @@ fn train(a: &TrainArgs, common: &Common) -> anyhow::Result<()> {
     let out = common.out_dir()?.to_path_buf();
     let command = format!("acrobot {}", std::env::args().skip(1).collect::<Vec<_>>().join(" "));
     let t0 = Instant::now();
-    let mut ppo = Ppo::new(cfg.clone(), task.clone())?;
+    let judges = judges_for(&task)?;
+    let mut ppo = Ppo::with_envs(cfg.clone(), task.clone(), |_| build_env(&task, judges.as_ref()))?;
     let init_policy = match &a.init_policy {
         Some(dir) => {
             let (p, training) = Policy::load(dir).with_context(|| format!("loading init policy {}", dir.display()))?;
@@ -172,7 +186,8 @@ fn train(a: &TrainArgs, common: &Common) -> anyhow::Result<()> {
         if task.name == "acrobot-v1" && time_to_solve.is_none() && row.ep_rew_mean >= solve_threshold {
             time_to_solve = Some((t0.elapsed().as_secs_f64(), row.timesteps));
         }
-        !target.is_some_and(|t| row.ep_rew_mean >= t)
+        let out_of_time = a.max_wall_s.is_some_and(|m| t0.elapsed().as_secs_f64() >= m);
+        !target.is_some_and(|t| row.ep_rew_mean >= t) && !out_of_time
     })?;
     pb.finish_and_clear();
     if let Some(e) = io_err {
@@ -186,7 +201,7 @@ fn train(a: &TrainArgs, common: &Common) -> anyhow::Result<()> {
         seed: a.seed,
         timesteps: ppo.num_timesteps,
         wall_s: wall,
-        ppo: Some(cfg.clone()),
+        ppo: Some(serde_json::to_value(&cfg)?),
         final_ep_rew_mean: Some(last.ep_rew_mean),
         init_policy: init_policy.clone(),
     };
@@ -220,7 +235,8 @@ fn train(a: &TrainArgs, common: &Common) -> anyhow::Result<()> {
         ],
         2,
     )?;
-    let ev = if a.eval_episodes > 0 { Some(evaluate(&policy, a.eval_episodes, 1000, true)?) } else { None };
+    let make = || build_env(&policy.task, judges.as_ref());
+    let ev = if a.eval_episodes > 0 { Some(evaluate_in(&policy, &make, a.eval_episodes, 1000, true)?) } else { None };
     common.note(format!(
         "wrote {}, {}, {}",
         out.join("policy.safetensors").display(),
@@ -286,12 +302,14 @@ fn eval(a: &EvalArgs, common: &Common) -> anyhow::Result<()> {
     if policy.task != want {
         common.note(format!("policy task `{}` (evaluating in the policy's own task stack)", policy.task.name));
     }
-    let r = evaluate(&policy, a.episodes, a.seed, a.deterministic)?;
+    let judges = judges_for(&policy.task)?;
+    let make = || build_env(&policy.task, judges.as_ref());
+    let r = evaluate_in(&policy, &make, a.episodes, a.seed, a.deterministic)?;
     let mut figures = vec![];
     if !a.no_plots {
         let out = common.out_dir()?;
         let eps: Vec<Episode> = (0..a.plot_episodes.min(a.episodes) as u64)
-            .map(|i| run_episode(&policy, a.seed + i, None, a.deterministic, true))
+            .map(|i| run_episode_in(&policy, &make, a.seed + i, None, a.deterministic, true))
             .collect::<Result<_, _>>()?;
         if !eps.is_empty() {
             let fig = out.join(format!("rl_eval_{}.svg", policy.task.name));
@@ -352,9 +370,10 @@ fn task52(a: &Task52Args, common: &Common) -> anyhow::Result<()> {
     for (task, h) in [("ocp-1.5", 1.5), ("ocp-1.7", 1.7), ("ocp-1.85", 1.85)] {
         let dir = shipped_policy_dir(task);
         let (policy, _) = Policy::load(&dir).with_context(|| format!("loading {}", dir.display()))?;
-        let r = evaluate(&policy, a.episodes, a.seed, true)?;
+        let make = || policy.task.build();
+        let r = evaluate_in(&policy, &make, a.episodes, a.seed, true)?;
         let eps: Vec<Episode> =
-            (0..5).map(|i| run_episode(&policy, a.seed + i, None, true, true)).collect::<Result<_, _>>()?;
+            (0..5).map(|i| run_episode_in(&policy, &make, a.seed + i, None, true, true)).collect::<Result<_, _>>()?;
         let p = episode_panels(&policy.task, &eps);
         let mut it = p.into_iter();
         let (_, _, mut ht, mut tq) =

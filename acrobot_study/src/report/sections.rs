@@ -369,12 +369,19 @@ pub fn study_sections(
     if o.robustness {
         // The two shipped hybrids first (their facts go to the discussion), then the robust
         // model-based routes and the saturated LQR, each with its row.
+        // The domain-randomized RL hybrid (issue 14) sits beside the nominal one when its
+        // policies are shipped.
+        let dr_shipped = [crate::design::DR_SWINGUP_POLICY, crate::design::DR_BALANCE_POLICY]
+            .iter()
+            .all(|d| artifact(std::path::Path::new(d)).join("policy.json").exists());
+        let rl_dr = if o.rl && dr_shipped { Some(Design::default_for(ControllerKind::RlDr)?) } else { None };
         let others =
             [ControllerKind::TvlqrLqr, ControllerKind::MpcLqrRobust, ControllerKind::NmpcLqr, ControllerKind::Lqr]
                 .into_iter()
                 .map(Design::default_for)
                 .collect::<Result<Vec<_>>>()?;
-        let designs: Vec<&Design> = mb_design.iter().chain(rl_design.iter()).chain(others.iter()).collect();
+        let designs: Vec<&Design> =
+            mb_design.iter().chain(rl_design.iter()).chain(rl_dr.iter()).chain(others.iter()).collect();
         let mut refs: Vec<&mut crate::report::discussion::ControllerFacts> = controllers.iter_mut().collect();
         extra.push(robustness_section(fig_dir, &designs, &mut refs)?);
     }
