@@ -136,11 +136,6 @@ fn history_policy_runs_in_numpy_as_the_sidecar_says() {
     assert!(side["task"]["randomization"].is_object());
     compare_with_numpy(&dir, 21);
     let _ = std::fs::remove_dir_all(&dir);
-    // The shipped domain-randomized policies (plain observation) too, when shipped.
-    for name in ["policies/balance_dr", "policies/swingup_dr"] {
-        let d = workspace_root().join(name);
-        if d.join("policy.json").exists() {
-            compare_with_numpy(&d, 6);
-        }
-    }
+    // A plain-observation policy (the shipped balancer) through the same peer.
+    compare_with_numpy(&workspace_root().join("policies/balance"), 6);
 }
