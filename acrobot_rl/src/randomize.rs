@@ -450,7 +450,8 @@ mod tests {
 
     #[test]
     fn bad_ranges_name_the_field() {
-        let cases: [(fn(&mut Randomization), &str, &str); 5] = [
+        type Case = (fn(&mut Randomization), &'static str, &'static str);
+        let cases: [Case; 5] = [
             (|r| r.m2 = vec![], "randomization.m2", "empty"),
             (|r| r.delay_s = vec![0.04, 0.0], "randomization.delay_s", "inverted"),
             (|r| r.torque_noise = vec![0.0, f64::NAN], "randomization.torque_noise", "not finite"),

@@ -408,8 +408,8 @@ impl<E: Env> Env for ObsHistory<E> {
         };
         let mut low: Vec<f64> = lo.iter().cycle().take(k * lo.len()).copied().collect();
         let mut high: Vec<f64> = hi.iter().cycle().take(k * hi.len()).copied().collect();
-        low.extend(std::iter::repeat(-u).take(k));
-        high.extend(std::iter::repeat(u).take(k));
+        low.extend(std::iter::repeat_n(-u, k));
+        high.extend(std::iter::repeat_n(u, k));
         Space::Box { low, high }
     }
     fn action_space(&self) -> Space {
