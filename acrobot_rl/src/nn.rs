@@ -154,7 +154,7 @@ pub fn forward<T: Real>(params: &[T], layers: &[Layer], batch: usize, acts: &mut
             for r in 0..batch {
                 y[r * l.out_dim..(r + 1) * l.out_dim].copy_from_slice(b);
             }
-            gemm_acc(y, batch, l.out_dim, l.in_dim, |r, i| x[r * l.in_dim + i], &t);
+            gemm_acc(y, batch, l.out_dim, l.in_dim, AMat::Rows(x, l.in_dim), &t);
             if k + 1 < n {
                 tanh_inplace(y);
             }
@@ -218,36 +218,49 @@ fn transpose<T: Real>(w: &[T], rows: usize, cols: usize) -> Vec<T> {
     t
 }
 
-/// `C += A Bᵀ`-style accumulation `C[m][n] += Σ_k a(m, k) · B[k][n]` (C: `rows × cols`,
-/// B: `depth × cols`, both row-major), summed **sequentially in k** with separate multiply and add,
-/// exactly as `for k { axpy(a(m, k), B[k], C[m]) }` does — so the result is bit-identical to the
-/// plain axpy loops — but in MR × NR register tiles, so C is loaded and stored once per tile
-/// instead of once per k, and each B chunk once per MR rows. On x86-64 CPUs with AVX2 (checked at
-/// run time) the tiles are 4 × 16 in 256-bit registers, else 4 × 8; the lane width changes only
-/// how many independent elements are computed at once, never the order of any element's sum.
+/// The left factor of [`gemm_acc`], read in place: `Rows(a, lda)` is `A[m][k] = a[m·lda + k]`
+/// (row-major, e.g. a batch of inputs), `Cols(a, lda)` is `A[m][k] = a[k·lda + m]` (A stored
+/// transposed, e.g. `Gᵀ` for `∂W += Gᵀ X` with G row-major).
+#[derive(Clone, Copy, Debug)]
+pub enum AMat<'a, T> {
+    Rows(&'a [T], usize),
+    Cols(&'a [T], usize),
+}
+
+impl<T: Real> AMat<'_, T> {
+    #[inline(always)]
+    fn at(&self, m: usize, k: usize) -> T {
+        match *self {
+            AMat::Rows(a, lda) => a[m * lda + k],
+            AMat::Cols(a, lda) => a[k * lda + m],
+        }
+    }
+}
+
+/// `C += A B` accumulation `C[m][n] += Σ_k A[m][k] · B[k][n]` (C: `rows × cols`,
+/// B: `depth × cols`, both row-major; A as [`AMat`]), summed **sequentially in k** with separate
+/// multiply and add, exactly as `for k { axpy(A[m][k], B[k], C[m]) }` does — so the result is
+/// bit-identical to the plain axpy loops — but in MR × NR register tiles, so C is loaded and stored
+/// once per tile instead of once per k, and each B chunk once per MR rows. On x86-64 CPUs with AVX2
+/// (checked at run time) the tiles are 4 × 16 in 256-bit registers, else 4 × 8; the lane width
+/// changes only how many independent elements are computed at once, never the order of any
+/// element's sum. No FMA: a fused multiply-add rounds once instead of twice and would change bits.
 #[inline]
-pub fn gemm_acc<T: Real>(c: &mut [T], rows: usize, cols: usize, depth: usize, a: impl Fn(usize, usize) -> T, bm: &[T]) {
+pub fn gemm_acc<T: Real>(c: &mut [T], rows: usize, cols: usize, depth: usize, a: AMat<'_, T>, bm: &[T]) {
     #[cfg(target_arch = "x86_64")]
     {
         if std::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU supports AVX2 (detected just above).
-            unsafe { gemm_acc_avx2(c, rows, cols, depth, &a, bm) };
+            unsafe { gemm_acc_avx2(c, rows, cols, depth, a, bm) };
             return;
         }
     }
-    gemm_tiles::<T, 4, 8>(c, rows, cols, depth, &a, bm);
+    gemm_tiles::<T, 4, 8>(c, rows, cols, depth, a, bm);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn gemm_acc_avx2<T: Real>(
-    c: &mut [T],
-    rows: usize,
-    cols: usize,
-    depth: usize,
-    a: &impl Fn(usize, usize) -> T,
-    bm: &[T],
-) {
+unsafe fn gemm_acc_avx2<T: Real>(c: &mut [T], rows: usize, cols: usize, depth: usize, a: AMat<'_, T>, bm: &[T]) {
     gemm_tiles::<T, 4, 16>(c, rows, cols, depth, a, bm);
 }
 
@@ -257,27 +270,40 @@ fn gemm_tiles<T: Real, const MR: usize, const NR: usize>(
     rows: usize,
     cols: usize,
     depth: usize,
-    a: &impl Fn(usize, usize) -> T,
+    a: AMat<'_, T>,
     bm: &[T],
 ) {
     assert!(c.len() >= rows * cols && bm.len() >= depth * cols, "gemm_acc: buffers too small");
+    match a {
+        AMat::Rows(av, lda) => assert!(rows == 0 || depth == 0 || av.len() >= (rows - 1) * lda + depth),
+        AMat::Cols(av, lda) => assert!(rows == 0 || depth == 0 || av.len() >= (depth - 1) * lda + rows),
+    }
     if cols < NR && rows >= NR {
         // Narrow C (the 3- or 1-wide heads, the 6-wide first-layer dW): accumulate Cᵀ instead,
-        // Cᵀ[n][m] += Σ_k B[k][n] · Aᵀ[k][m], so the long side is the vector side; each element
-        // still gets the same products added in the same k order.
-        let mut at = vec![T::zero(); depth * rows];
-        for kk in 0..depth {
-            for m in 0..rows {
-                at[kk * rows + m] = a(m, kk);
+        // Cᵀ[n][m] += Σ_k Bᵀ[n][k] · Aᵀ[k][m], so the long side is the vector side; each element
+        // still gets the same products added in the same k order. Bᵀ is B read column-wise
+        // (`Cols(bm, cols)`); Aᵀ is A itself when A is stored transposed, else a copy.
+        let copy;
+        let at: &[T] = match a {
+            AMat::Cols(av, lda) if lda == rows => &av[..depth * rows],
+            _ => {
+                let mut t = vec![T::zero(); depth * rows];
+                for (kk, tr) in t.chunks_exact_mut(rows).enumerate() {
+                    for (m, v) in tr.iter_mut().enumerate() {
+                        *v = a.at(m, kk);
+                    }
+                }
+                copy = t;
+                &copy
             }
-        }
+        };
         let mut ct = vec![T::zero(); cols * rows];
         for m in 0..rows {
             for n in 0..cols {
                 ct[n * rows + m] = c[m * cols + n];
             }
         }
-        tiles_core::<T, MR, NR>(&mut ct, cols, rows, depth, &|n: usize, kk: usize| bm[kk * cols + n], &at);
+        tiles_core::<T, MR, NR>(&mut ct, cols, rows, depth, AMat::Cols(bm, cols), at);
         for m in 0..rows {
             for n in 0..cols {
                 c[m * cols + n] = ct[n * rows + m];
@@ -288,39 +314,69 @@ fn gemm_tiles<T: Real, const MR: usize, const NR: usize>(
     tiles_core::<T, MR, NR>(c, rows, cols, depth, a, bm);
 }
 
+/// One MR × NR tile of C at (m0, n0): load, `depth` rank-1 updates in k order, store.
+#[inline(always)]
+fn tile<T: Real, const MR: usize, const NR: usize>(
+    c: &mut [T],
+    cols: usize,
+    (m0, n0): (usize, usize),
+    depth: usize,
+    a: AMat<'_, T>,
+    brows: &[T],
+) {
+    let mut acc = [[T::zero(); NR]; MR];
+    for (ri, row) in acc.iter_mut().enumerate() {
+        row.copy_from_slice(&c[(m0 + ri) * cols + n0..(m0 + ri) * cols + n0 + NR]);
+    }
+    match a {
+        AMat::Cols(av, lda) => {
+            // the MR values of A for one k are contiguous: one bounds check per k for each operand
+            for (arow, brow) in av.chunks(lda).zip(brows.chunks_exact(cols)).take(depth) {
+                let ak: &[T; MR] = arow[m0..m0 + MR].try_into().expect("MR-wide chunk");
+                let bk: &[T; NR] = brow[n0..n0 + NR].try_into().expect("NR-wide chunk");
+                for (row, &x) in acc.iter_mut().zip(ak) {
+                    for j in 0..NR {
+                        row[j] += x * bk[j];
+                    }
+                }
+            }
+        }
+        AMat::Rows(av, lda) => {
+            // MR row streams of A, each exactly `depth` long (so `ar[ri][kk]` needs no check)
+            let ar: [&[T]; MR] = std::array::from_fn(|ri| &av[(m0 + ri) * lda..(m0 + ri) * lda + depth]);
+            for (kk, brow) in brows.chunks_exact(cols).take(depth).enumerate() {
+                let bk: &[T; NR] = brow[n0..n0 + NR].try_into().expect("NR-wide chunk");
+                for (row, r) in acc.iter_mut().zip(&ar) {
+                    let x = r[kk];
+                    for j in 0..NR {
+                        row[j] += x * bk[j];
+                    }
+                }
+            }
+        }
+    }
+    for (ri, row) in acc.iter().enumerate() {
+        c[(m0 + ri) * cols + n0..(m0 + ri) * cols + n0 + NR].copy_from_slice(row);
+    }
+}
+
 #[inline(always)]
 fn tiles_core<T: Real, const MR: usize, const NR: usize>(
     c: &mut [T],
     rows: usize,
     cols: usize,
     depth: usize,
-    a: &impl Fn(usize, usize) -> T,
+    a: AMat<'_, T>,
     bm: &[T],
 ) {
     let (m_full, n_full) = (rows - rows % MR, cols - cols % NR);
-    let mut m0 = 0;
-    while m0 < m_full {
-        let mut n0 = 0;
-        while n0 < n_full {
-            let mut acc = [[T::zero(); NR]; MR];
-            for (ri, row) in acc.iter_mut().enumerate() {
-                row.copy_from_slice(&c[(m0 + ri) * cols + n0..(m0 + ri) * cols + n0 + NR]);
+    if depth > 0 {
+        let brows = &bm[..depth * cols];
+        for n0 in (0..n_full).step_by(NR) {
+            for m0 in (0..m_full).step_by(MR) {
+                tile::<T, MR, NR>(c, cols, (m0, n0), depth, a, brows);
             }
-            for kk in 0..depth {
-                let bk = &bm[kk * cols + n0..kk * cols + n0 + NR];
-                for (ri, row) in acc.iter_mut().enumerate() {
-                    let av = a(m0 + ri, kk);
-                    for j in 0..NR {
-                        row[j] += av * bk[j];
-                    }
-                }
-            }
-            for (ri, row) in acc.iter().enumerate() {
-                c[(m0 + ri) * cols + n0..(m0 + ri) * cols + n0 + NR].copy_from_slice(row);
-            }
-            n0 += NR;
         }
-        m0 += MR;
     }
     // remainders: rows m_full.. (all columns) and columns n_full.. (rows ..m_full), same k order
     for m in 0..rows {
@@ -330,7 +386,7 @@ fn tiles_core<T: Real, const MR: usize, const NR: usize>(
         }
         let cm = &mut c[m * cols + j0..(m + 1) * cols];
         for kk in 0..depth {
-            axpy(a(m, kk), &bm[kk * cols + j0..(kk + 1) * cols], cm);
+            axpy(a.at(m, kk), &bm[kk * cols + j0..(kk + 1) * cols], cm);
         }
     }
 }
@@ -360,7 +416,7 @@ pub fn backward<T: Real>(
                     *gbo += *go;
                 }
             }
-            gemm_acc(gw, l.out_dim, l.in_dim, batch, |o, r| g[r * l.out_dim + o], x);
+            gemm_acc(gw, l.out_dim, l.in_dim, batch, AMat::Cols(g, l.out_dim), x);
         }
         if k == 0 {
             break;
@@ -369,7 +425,7 @@ pub fn backward<T: Real>(
         gx.clear();
         gx.resize(batch * l.in_dim, T::zero());
         // ∂L/∂X = G W, then through the tanh that produced acts[k]
-        gemm_acc(gx, batch, l.in_dim, l.out_dim, |r, o| g[r * l.out_dim + o], w);
+        gemm_acc(gx, batch, l.in_dim, l.out_dim, AMat::Rows(g, l.out_dim), w);
         for (gv, a) in gx.iter_mut().zip(x.iter()) {
             *gv = *gv * (T::one() - *a * *a);
         }
@@ -424,12 +480,14 @@ impl<T: Real> Adam<T> {
         let (b1, b2) = (T::of(self.beta1), T::of(self.beta2));
         let (ob1, ob2) = (T::one() - b1, T::one() - b2);
         let eps = T::of(self.eps);
-        for i in 0..params.len() {
-            let g = grads[i];
-            self.m[i] = b1 * self.m[i] + ob1 * g;
-            self.v[i] = b2 * self.v[i] + ob2 * g * g;
-            let denom = self.v[i].sqrt() / sbc2 + eps;
-            params[i] = params[i] - step * self.m[i] / denom;
+        // zipped iterators (no bounds checks) so the loop vectorizes; per element the same IEEE
+        // operations in the same order as PyTorch's formula above
+        let n = params.len();
+        for (((p, &g), m), v) in params.iter_mut().zip(&grads[..n]).zip(&mut self.m[..n]).zip(&mut self.v[..n]) {
+            *m = b1 * *m + ob1 * g;
+            *v = b2 * *v + ob2 * g * g;
+            let denom = v.sqrt() / sbc2 + eps;
+            *p = *p - step * *m / denom;
         }
     }
 }
@@ -493,14 +551,24 @@ mod tests {
                     axpy(a[m * depth + k], &bm[k * cols..(k + 1) * cols], &mut naive[m * cols..(m + 1) * cols]);
                 }
             }
-            let mut c = c0.clone();
-            gemm_acc(&mut c, rows, cols, depth, |m, k| a[m * depth + k], &bm);
             let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(&c), bits(&naive), "{rows}x{cols}x{depth}");
-            // the portable 4 x 8 tiling too (the dispatcher picks 4 x 16 on AVX2 machines)
-            let mut c8 = c0.clone();
-            gemm_tiles::<f32, 4, 8>(&mut c8, rows, cols, depth, &|m, k| a[m * depth + k], &bm);
-            assert_eq!(bits(&c8), bits(&naive), "4x8 {rows}x{cols}x{depth}");
+            // A row-major, and the same A stored transposed (with a padded leading dimension)
+            let lda = rows + 2;
+            let mut at = vec![f32::NAN; depth * lda];
+            for m in 0..rows {
+                for k in 0..depth {
+                    at[k * lda + m] = a[m * depth + k];
+                }
+            }
+            for am in [AMat::Rows(&a[..], depth), AMat::Cols(&at[..], lda)] {
+                let mut c = c0.clone();
+                gemm_acc(&mut c, rows, cols, depth, am, &bm);
+                assert_eq!(bits(&c), bits(&naive), "{rows}x{cols}x{depth} {am:?}");
+                // the portable 4 x 8 tiling too (the dispatcher picks 4 x 16 on AVX2 machines)
+                let mut c8 = c0.clone();
+                gemm_tiles::<f32, 4, 8>(&mut c8, rows, cols, depth, am, &bm);
+                assert_eq!(bits(&c8), bits(&naive), "4x8 {rows}x{cols}x{depth}");
+            }
         }
     }
 

@@ -199,6 +199,38 @@ impl LogRow {
     }
 }
 
+/// Wall time of each phase of [`Ppo::learn`], summed over iterations (seconds): the profile that
+/// `examples/ppo_phases.rs` prints. Taking the times costs a few `Instant::now` calls per env step
+/// and per minibatch (≈ 25 ns each), nothing next to the work they time.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PhaseTimes {
+    /// Rollout: policy forward over the n_envs observations and action sampling, per step.
+    pub rollout_policy_s: f64,
+    /// Rollout: `VecEnv::step` (env steps, auto-reset, episode bookkeeping).
+    pub rollout_env_s: f64,
+    /// Rollout: the rest (VecNormalize, time-limit bootstrap, buffer writes).
+    pub rollout_other_s: f64,
+    /// Last values and GAE.
+    pub gae_s: f64,
+    /// Update: minibatch gather, advantage statistics, zeroing the gradient buffers.
+    pub update_gather_s: f64,
+    /// Update: forward, loss and backward of both nets (both halves of each minibatch).
+    pub update_grad_s: f64,
+    /// Update: summing the halves, gradient clipping and Adam.
+    pub update_step_s: f64,
+    /// PPO iterations timed.
+    pub iterations: u64,
+}
+
+impl PhaseTimes {
+    pub fn rollout_s(&self) -> f64 {
+        self.rollout_policy_s + self.rollout_env_s + self.rollout_other_s
+    }
+    pub fn update_s(&self) -> f64 {
+        self.update_gather_s + self.update_grad_s + self.update_step_s
+    }
+}
+
 /// A PPO learner on a task.
 pub struct Ppo {
     pub cfg: PpoConfig,
@@ -208,6 +240,8 @@ pub struct Ppo {
     pub num_timesteps: u64,
     pub log: Vec<LogRow>,
     pub ep_buffer: VecDeque<EpisodeStats>,
+    /// Where the wall time of [`Ppo::learn`] went.
+    pub phases: PhaseTimes,
     adam: crate::nn::Adam<f32>,
     venv: VecEnv,
     rng: Pcg64,
@@ -260,6 +294,7 @@ impl Ppo {
             num_timesteps: 0,
             log: vec![],
             ep_buffer: VecDeque::new(),
+            phases: PhaseTimes::default(),
             adam,
             venv,
             rng,
@@ -282,13 +317,18 @@ impl Ppo {
         let mut vs = VecStep::default();
         let mut new_obs = vec![0f32; n * d];
         for t in 0..steps {
+            let t_pol = Instant::now();
             let ws = &mut self.ws[0];
             self.policy.forward(&self.last_obs, n, ws, true);
             self.policy.sample(ws, n, false, &mut self.rng, &mut samples);
             let values = ws.vf_acts.last().expect("forward ran")[..n].to_vec();
             actions.clear();
             actions.extend(samples.iter().map(|(a, _)| self.policy.dist.to_env_action(*a as f64)));
+            let t_env = Instant::now();
             self.venv.step(&actions, &mut vs)?;
+            let t_other = Instant::now();
+            self.phases.rollout_policy_s += (t_env - t_pol).as_secs_f64();
+            self.phases.rollout_env_s += (t_other - t_env).as_secs_f64();
             self.num_timesteps += n as u64;
             let mut rewards = match self.norm.as_mut() {
                 Some(nm) => {
@@ -328,7 +368,9 @@ impl Ppo {
             }
             self.last_obs.copy_from_slice(&new_obs);
             self.last_starts.copy_from_slice(&vs.dones);
+            self.phases.rollout_other_s += t_other.elapsed().as_secs_f64();
         }
+        let t_gae = Instant::now();
         // GAE
         let obs = self.last_obs.clone();
         let last_values = self.values_of(&obs, n);
@@ -350,6 +392,7 @@ impl Ppo {
         for k in 0..steps * n {
             buf.returns[k] = buf.advantages[k] + buf.values[k];
         }
+        self.phases.gae_s += t_gae.elapsed().as_secs_f64();
         Ok(())
     }
 
@@ -375,6 +418,7 @@ impl Ppo {
             idx.shuffle(&mut self.rng);
             let mut epoch_kl = Vec::new();
             for chunk in idx.chunks(self.cfg.batch_size) {
+                let t_gather = Instant::now();
                 let b = chunk.len();
                 mb_obs.clear();
                 mb_a.clear();
@@ -405,6 +449,8 @@ impl Ppo {
                 };
                 g0.iter_mut().for_each(|v| *v = 0.0);
                 g1.iter_mut().for_each(|v| *v = 0.0);
+                let t_grad = Instant::now();
+                let t_step;
                 let policy = &self.policy;
                 let [w0, w1] = &mut self.ws;
                 let s = if b >= 32 {
@@ -413,13 +459,16 @@ impl Ppo {
                         || policy.loss_grad(&mb, 0..h, b, mean, std, &c, w0, &mut g0),
                         || policy.loss_grad(&mb, h..b, b, mean, std, &c, w1, &mut g1),
                     );
+                    t_step = Instant::now();
                     for (a, bb) in g0.iter_mut().zip(&g1) {
                         *a += *bb;
                     }
                     s0.add(&s1);
                     s0
                 } else {
-                    policy.loss_grad(&mb, 0..b, b, mean, std, &c, w0, &mut g0)
+                    let s = policy.loss_grad(&mb, 0..b, b, mean, std, &c, w0, &mut g0);
+                    t_step = Instant::now();
+                    s
                 };
                 let bf = b as f64;
                 last_loss =
@@ -440,6 +489,9 @@ impl Ppo {
                 crate::nn::clip_grad_norm(&mut g0, self.cfg.max_grad_norm);
                 self.adam.step(&mut self.policy.params, &g0);
                 n_mb += 1;
+                self.phases.update_gather_s += (t_grad - t_gather).as_secs_f64();
+                self.phases.update_grad_s += (t_step - t_grad).as_secs_f64();
+                self.phases.update_step_s += t_step.elapsed().as_secs_f64();
             }
         }
         // explained variance over the buffer
@@ -501,6 +553,7 @@ impl Ppo {
         while self.num_timesteps < total_timesteps {
             self.collect(&mut buf)?;
             let (l, ev, _, loss) = self.train(&buf);
+            self.phases.iterations += 1;
             let (r, len, sr) = self.ep_stats();
             let el = first.elapsed().as_secs_f64();
             let row = LogRow {
