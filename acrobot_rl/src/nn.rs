@@ -139,6 +139,18 @@ pub fn axpy<T: Real>(alpha: T, x: &[T], y: &mut [T]) {
 /// Forward through `layers` (tanh on all but the last). `acts[0]` must hold the input
 /// (B × in); `acts[k + 1]` receives layer k's output (post-tanh for hidden layers).
 pub fn forward<T: Real>(params: &[T], layers: &[Layer], batch: usize, acts: &mut [Vec<T>]) {
+    forward_with(params, layers, None, batch, acts);
+}
+
+/// Each layer's `Wᵀ` (`in × out`), what the batched forward multiplies by: computed once and
+/// handed to [`forward_with`] while the parameters do not change (a whole rollout).
+pub fn transposed_weights<T: Real>(params: &[T], layers: &[Layer]) -> Vec<Vec<T>> {
+    layers.iter().map(|l| transpose(&params[l.w_off..l.w_off + l.in_dim * l.out_dim], l.out_dim, l.in_dim)).collect()
+}
+
+/// [`forward`] with the layers' `Wᵀ` precomputed by [`transposed_weights`] from the same `params`
+/// (`None`: transposed here, per call). The same bits either way.
+pub fn forward_with<T: Real>(params: &[T], layers: &[Layer], wt: Option<&[Vec<T>]>, batch: usize, acts: &mut [Vec<T>]) {
     let n = layers.len();
     for (k, l) in layers.iter().enumerate() {
         let (lo, hi) = acts.split_at_mut(k + 1);
@@ -150,11 +162,18 @@ pub fn forward<T: Real>(params: &[T], layers: &[Layer], batch: usize, acts: &mut
         if batch >= 4 {
             // Y = 1 bᵀ + X Wᵀ with Wᵀ (in × out): per output element the same sequence
             // y ← b; y ← y + x_i · w_i (i = 0, 1, …) as row-by-row axpy updates, register-blocked.
-            let t = transpose(w, l.out_dim, l.in_dim);
+            let own;
+            let t: &[T] = match wt {
+                Some(wt) => &wt[k],
+                None => {
+                    own = transpose(w, l.out_dim, l.in_dim);
+                    &own
+                }
+            };
             for r in 0..batch {
                 y[r * l.out_dim..(r + 1) * l.out_dim].copy_from_slice(b);
             }
-            gemm_acc(y, batch, l.out_dim, l.in_dim, AMat::Rows(x, l.in_dim), &t);
+            gemm_acc(y, batch, l.out_dim, l.in_dim, AMat::Rows(x, l.in_dim), t);
             if k + 1 < n {
                 tanh_inplace(y);
             }
@@ -472,23 +491,103 @@ impl<T: Real> Adam<T> {
         Self { lr, beta1: 0.9, beta2: 0.999, eps, t: 0, m: vec![T::zero(); n], v: vec![T::zero(); n] }
     }
     pub fn step(&mut self, params: &mut [T], grads: &[T]) {
+        let k = self.advance();
+        let n = params.len();
+        adam_dispatch(&k, params, &grads[..n], &mut self.m[..n], &mut self.v[..n]);
+    }
+
+    /// [`Adam::step`] with the elementwise update split in two halves joined on rayon's pool:
+    /// every element gets the same operations, so the same bits as `step` for any thread count.
+    pub fn step_par(&mut self, params: &mut [T], grads: &[T]) {
+        let n = params.len();
+        if n < 4096 {
+            return self.step(params, grads);
+        }
+        let k = self.advance();
+        let h = n / 2;
+        let (pl, ph) = params.split_at_mut(h);
+        let (gl, gh) = grads[..n].split_at(h);
+        let (ml, mh) = self.m[..n].split_at_mut(h);
+        let (vl, vh) = self.v[..n].split_at_mut(h);
+        rayon::join(|| adam_dispatch(&k, pl, gl, ml, vl), || adam_dispatch(&k, ph, gh, mh, vh));
+    }
+
+    /// t ← t + 1 and this step's constants.
+    fn advance(&mut self) -> AdamK<T> {
         self.t += 1;
         let bc1 = 1.0 - self.beta1.powi(self.t as i32);
         let bc2 = 1.0 - self.beta2.powi(self.t as i32);
-        let step = T::of(self.lr / bc1);
-        let sbc2 = T::of(bc2.sqrt());
         let (b1, b2) = (T::of(self.beta1), T::of(self.beta2));
-        let (ob1, ob2) = (T::one() - b1, T::one() - b2);
-        let eps = T::of(self.eps);
-        // zipped iterators (no bounds checks) so the loop vectorizes; per element the same IEEE
-        // operations in the same order as PyTorch's formula above
-        let n = params.len();
-        for (((p, &g), m), v) in params.iter_mut().zip(&grads[..n]).zip(&mut self.m[..n]).zip(&mut self.v[..n]) {
-            *m = b1 * *m + ob1 * g;
-            *v = b2 * *v + ob2 * g * g;
-            let denom = v.sqrt() / sbc2 + eps;
-            *p = *p - step * *m / denom;
+        AdamK {
+            b1,
+            b2,
+            ob1: T::one() - b1,
+            ob2: T::one() - b2,
+            sbc2: T::of(bc2.sqrt()),
+            eps: T::of(self.eps),
+            step: T::of(self.lr / bc1),
         }
+    }
+}
+
+fn adam_dispatch<T: Real>(k: &AdamK<T>, params: &mut [T], grads: &[T], m: &mut [T], v: &mut [T]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (detected just above).
+            unsafe { adam_avx2(k, params, grads, m, v) };
+            return;
+        }
+    }
+    adam_kernel(k, params, grads, m, v);
+}
+
+/// Adam's per-step constants (in T).
+struct AdamK<T> {
+    b1: T,
+    b2: T,
+    ob1: T,
+    ob2: T,
+    sbc2: T,
+    eps: T,
+    step: T,
+}
+
+/// The elementwise Adam update on zipped slices (no bounds checks, so it vectorizes); per element
+/// the same IEEE operations in the same order as the formula in the module doc.
+#[inline(always)]
+fn adam_kernel<T: Real>(k: &AdamK<T>, params: &mut [T], grads: &[T], m: &mut [T], v: &mut [T]) {
+    for (((p, &g), m), v) in params.iter_mut().zip(grads).zip(m).zip(v) {
+        *m = k.b1 * *m + k.ob1 * g;
+        *v = k.b2 * *v + k.ob2 * g * g;
+        let denom = v.sqrt() / k.sbc2 + k.eps;
+        *p = *p - k.step * *m / denom;
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn adam_avx2<T: Real>(k: &AdamK<T>, params: &mut [T], grads: &[T], m: &mut [T], v: &mut [T]) {
+    adam_kernel(k, params, grads, m, v);
+}
+
+/// `g ← g + h` elementwise, returning ‖g + h‖₂ with the squares summed in f64 in index order —
+/// the norm [`clip_grad_norm`] computes, fused into the pass that joins two partial gradients.
+pub fn add_assign_norm<T: Real>(g: &mut [T], h: &[T]) -> f64 {
+    let mut s = 0f64;
+    for (a, &b) in g.iter_mut().zip(h) {
+        *a += b;
+        s += a.f64() * a.f64();
+    }
+    s.sqrt()
+}
+
+/// The scaling of [`clip_grad_norm`] for a gradient whose norm is already known.
+pub fn clip_to_norm<T: Real>(grads: &mut [T], norm: f64, max_norm: f64) {
+    let coef = max_norm / (norm + 1e-6);
+    if coef < 1.0 {
+        let c = T::of(coef);
+        grads.iter_mut().for_each(|g| *g = *g * c);
     }
 }
 

@@ -66,6 +66,15 @@ pub struct Workspace<T> {
     dhead: Vec<T>,
     dv: Vec<T>,
     scratch: (Vec<T>, Vec<T>),
+    /// `Wᵀ` of every layer of (π, V) while frozen ([`ActorCritic::freeze`]).
+    frozen: Option<(Vec<Vec<T>>, Vec<Vec<T>>)>,
+}
+
+impl<T> Workspace<T> {
+    /// Forget the weights [`ActorCritic::freeze`] stored (call before the parameters change).
+    pub fn thaw(&mut self) {
+        self.frozen = None;
+    }
 }
 
 /// Sums over a block of minibatch rows (divide by B at the end).
@@ -196,15 +205,27 @@ impl<T: Real> ActorCritic<T> {
         }
     }
 
+    /// Store the transposed weights of the current parameters in `ws`, so that its batched
+    /// forward passes skip the per-call transposes (a rollout: 2 048 forward passes with the same
+    /// weights). Valid until the parameters change: call [`Workspace::thaw`] before that.
+    pub fn freeze(&self, ws: &mut Workspace<T>) {
+        ws.frozen =
+            Some((nn::transposed_weights(&self.params, &self.pi), nn::transposed_weights(&self.params, &self.vf)));
+    }
+
     /// Forward both nets on `b` rows of `obs`; head outputs in `ws.pi_acts.last()`, values in `ws.vf_acts.last()`.
     pub fn forward(&self, obs: &[T], b: usize, ws: &mut Workspace<T>, values: bool) {
+        let (wt_pi, wt_vf) = match &ws.frozen {
+            Some((p, v)) => (Some(&p[..]), Some(&v[..])),
+            None => (None, None),
+        };
         ws.pi_acts[0].clear();
         ws.pi_acts[0].extend_from_slice(&obs[..b * self.obs_dim]);
-        nn::forward(&self.params, &self.pi, b, &mut ws.pi_acts);
+        nn::forward_with(&self.params, &self.pi, wt_pi, b, &mut ws.pi_acts);
         if values {
             ws.vf_acts[0].clear();
             ws.vf_acts[0].extend_from_slice(&obs[..b * self.obs_dim]);
-            nn::forward(&self.params, &self.vf, b, &mut ws.vf_acts);
+            nn::forward_with(&self.params, &self.vf, wt_vf, b, &mut ws.vf_acts);
         }
     }
 
@@ -301,6 +322,7 @@ impl<T: Real> ActorCritic<T> {
         ws.dv.resize(b, T::zero());
         let ls = self.log_std();
         let mut dlog_std = vec![0.0f64; ls.len()];
+        let mut lp_p: Vec<(f64, f64)> = Vec::with_capacity(k);
         let head = ws.pi_acts.last().expect("forward ran");
         let values = ws.vf_acts.last().expect("forward ran");
         for (i, r) in rows.clone().enumerate() {
@@ -312,17 +334,18 @@ impl<T: Real> ActorCritic<T> {
             // log-prob, entropy and their gradients w.r.t. the head
             let (logp, ent) = match &self.dist {
                 ActionDist::Categorical { .. } => {
+                    // log p_j and p_j once per row, reused by the gradient below (same values)
                     let z = &head[i * k..(i + 1) * k];
                     let m = z.iter().fold(f64::NEG_INFINITY, |m, v| m.max(v.f64()));
                     let lse = m + z.iter().map(|v| (v.f64() - m).exp()).sum::<f64>().ln();
                     let a = mb.actions[r] as usize;
-                    let ent: f64 = -(0..k)
-                        .map(|j| {
-                            let lp = z[j].f64() - lse;
-                            lp.exp() * lp
-                        })
-                        .sum::<f64>();
-                    (z[a.min(k - 1)].f64() - lse, ent)
+                    lp_p.clear();
+                    lp_p.extend(z.iter().map(|v| {
+                        let lp = v.f64() - lse;
+                        (lp, lp.exp())
+                    }));
+                    let ent: f64 = -lp_p.iter().map(|&(lp, p)| p * lp).sum::<f64>();
+                    (lp_p[a.min(k - 1)].0, ent)
                 }
                 ActionDist::DiagGaussian { .. } => {
                     let mut lp = 0.0;
@@ -350,13 +373,8 @@ impl<T: Real> ActorCritic<T> {
             let dent = -c.ent_coef * inv_b;
             match &self.dist {
                 ActionDist::Categorical { .. } => {
-                    let z = &head[i * k..(i + 1) * k];
-                    let m = z.iter().fold(f64::NEG_INFINITY, |m, v| m.max(v.f64()));
-                    let lse = m + z.iter().map(|v| (v.f64() - m).exp()).sum::<f64>().ln();
                     let a = mb.actions[r] as usize;
-                    for j in 0..k {
-                        let lpj = z[j].f64() - lse;
-                        let pj = lpj.exp();
+                    for (j, &(lpj, pj)) in lp_p.iter().enumerate() {
                         let g_lp = if j == a { 1.0 - pj } else { -pj };
                         let g_ent = -pj * (lpj + ent);
                         ws.dhead[i * k + j] = T::of(dlogp * g_lp + dent * g_ent);

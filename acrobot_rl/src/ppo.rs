@@ -231,6 +231,15 @@ impl PhaseTimes {
     }
 }
 
+/// Run `f` on a thread of the current rayon pool (directly if already on one).
+fn on_worker<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    if rayon::current_thread_index().is_some() {
+        f()
+    } else {
+        rayon::scope(|_| f())
+    }
+}
+
 /// A PPO learner on a task.
 pub struct Ppo {
     pub cfg: PpoConfig,
@@ -248,6 +257,8 @@ pub struct Ppo {
     last_obs: Vec<f32>,
     last_starts: Vec<bool>,
     ws: [Workspace<f32>; 2],
+    /// The rollout's workspace, frozen (transposed weights cached) during each rollout.
+    ws_roll: Workspace<f32>,
     started: Option<Instant>,
 }
 
@@ -285,6 +296,7 @@ impl Ppo {
             n.normalize_obs(&venv.obs, &mut last_obs);
         }
         let ws = [policy.workspace(), policy.workspace()];
+        let ws_roll = policy.workspace();
         Ok(Self {
             last_starts: vec![true; cfg.n_envs],
             cfg,
@@ -300,12 +312,13 @@ impl Ppo {
             rng,
             last_obs,
             ws,
+            ws_roll,
             started: None,
         })
     }
 
     fn values_of(&mut self, obs: &[f32], b: usize) -> Vec<f32> {
-        let ws = &mut self.ws[0];
+        let ws = &mut self.ws_roll;
         self.policy.forward(obs, b, ws, true);
         ws.vf_acts.last().expect("forward ran")[..b].to_vec()
     }
@@ -316,9 +329,11 @@ impl Ppo {
         let mut actions = Vec::with_capacity(n);
         let mut vs = VecStep::default();
         let mut new_obs = vec![0f32; n * d];
+        // the weights do not change during a rollout: transpose them once, not per step
+        self.policy.freeze(&mut self.ws_roll);
         for t in 0..steps {
             let t_pol = Instant::now();
-            let ws = &mut self.ws[0];
+            let ws = &mut self.ws_roll;
             self.policy.forward(&self.last_obs, n, ws, true);
             self.policy.sample(ws, n, false, &mut self.rng, &mut samples);
             let values = ws.vf_acts.last().expect("forward ran")[..n].to_vec();
@@ -392,6 +407,7 @@ impl Ppo {
         for k in 0..steps * n {
             buf.returns[k] = buf.advantages[k] + buf.values[k];
         }
+        self.ws_roll.thaw();
         self.phases.gae_s += t_gae.elapsed().as_secs_f64();
         Ok(())
     }
@@ -447,28 +463,27 @@ impl Ppo {
                     advantages: &mb_adv,
                     returns: &mb_ret,
                 };
-                g0.iter_mut().for_each(|v| *v = 0.0);
-                g1.iter_mut().for_each(|v| *v = 0.0);
                 let t_grad = Instant::now();
                 let t_step;
                 let policy = &self.policy;
                 let [w0, w1] = &mut self.ws;
-                let s = if b >= 32 {
+                // each half zeroes its own gradient buffer (in parallel), the join sums them in a
+                // fixed order with the norm for clipping in the same pass
+                let grad = |rows, ws, g: &mut Vec<f32>| {
+                    g.iter_mut().for_each(|v| *v = 0.0);
+                    policy.loss_grad(&mb, rows, b, mean, std, &c, ws, g)
+                };
+                let (s, norm) = if b >= 32 {
                     let h = b / 2;
-                    let (mut s0, s1) = rayon::join(
-                        || policy.loss_grad(&mb, 0..h, b, mean, std, &c, w0, &mut g0),
-                        || policy.loss_grad(&mb, h..b, b, mean, std, &c, w1, &mut g1),
-                    );
+                    let (mut s0, s1) = rayon::join(|| grad(0..h, w0, &mut g0), || grad(h..b, w1, &mut g1));
                     t_step = Instant::now();
-                    for (a, bb) in g0.iter_mut().zip(&g1) {
-                        *a += *bb;
-                    }
+                    let norm = crate::nn::add_assign_norm(&mut g0, &g1);
                     s0.add(&s1);
-                    s0
+                    (s0, norm)
                 } else {
-                    let s = policy.loss_grad(&mb, 0..b, b, mean, std, &c, w0, &mut g0);
+                    let s = grad(0..b, w0, &mut g0);
                     t_step = Instant::now();
-                    s
+                    (s, g0.iter().map(|g| (*g as f64) * (*g as f64)).sum::<f64>().sqrt())
                 };
                 let bf = b as f64;
                 last_loss =
@@ -486,8 +501,8 @@ impl Ppo {
                         break 'epochs;
                     }
                 }
-                crate::nn::clip_grad_norm(&mut g0, self.cfg.max_grad_norm);
-                self.adam.step(&mut self.policy.params, &g0);
+                crate::nn::clip_to_norm(&mut g0, norm, self.cfg.max_grad_norm);
+                self.adam.step_par(&mut self.policy.params, &g0);
                 n_mb += 1;
                 self.phases.update_gather_s += (t_grad - t_gather).as_secs_f64();
                 self.phases.update_grad_s += (t_step - t_grad).as_secs_f64();
@@ -551,8 +566,13 @@ impl Ppo {
         let t0 = self.num_timesteps;
         let first = Instant::now();
         while self.num_timesteps < total_timesteps {
-            self.collect(&mut buf)?;
-            let (l, ev, _, loss) = self.train(&buf);
+            // One iteration runs on a rayon worker thread: the per-minibatch `rayon::join` (and the
+            // VecEnv's parallel step) then push work onto that worker's deque instead of injecting it
+            // into the pool from outside and blocking this thread on a latch 2 560 times per iteration.
+            let (l, ev, _, loss) = on_worker(|| {
+                self.collect(&mut buf)?;
+                Ok::<_, RlError>(self.train(&buf))
+            })?;
             self.phases.iterations += 1;
             let (r, len, sr) = self.ep_stats();
             let el = first.elapsed().as_secs_f64();
