@@ -301,10 +301,14 @@ fn gemm_tiles<T: Real, const MR: usize, const NR: usize>(
         // Narrow C (the 3- or 1-wide heads, the 6-wide first-layer dW): accumulate Cᵀ instead,
         // Cᵀ[n][m] += Σ_k Bᵀ[n][k] · Aᵀ[k][m], so the long side is the vector side; each element
         // still gets the same products added in the same k order. Bᵀ is B read column-wise
-        // (`Cols(bm, cols)`); Aᵀ is A itself when A is stored transposed, else a copy.
+        // (`Cols(bm, cols)`); Aᵀ is A itself when A is stored transposed, else a transposed copy.
         let copy;
         let at: &[T] = match a {
             AMat::Cols(av, lda) if lda == rows => &av[..depth * rows],
+            AMat::Rows(av, lda) if lda == depth => {
+                copy = transpose(&av[..rows * depth], rows, depth);
+                &copy
+            }
             _ => {
                 let mut t = vec![T::zero(); depth * rows];
                 for (kk, tr) in t.chunks_exact_mut(rows).enumerate() {
@@ -395,17 +399,28 @@ fn tiles_core<T: Real, const MR: usize, const NR: usize>(
             for m0 in (0..m_full).step_by(MR) {
                 tile::<T, MR, NR>(c, cols, (m0, n0), depth, a, brows);
             }
+            // the last rows % MR rows in shorter tiles (the 3-row dW of a 3-way head, say)
+            let m = m_full;
+            match rows - m {
+                0 => {}
+                1 => tile::<T, 1, NR>(c, cols, (m, n0), depth, a, brows),
+                2 => tile::<T, 2, NR>(c, cols, (m, n0), depth, a, brows),
+                3 => tile::<T, 3, NR>(c, cols, (m, n0), depth, a, brows),
+                r => {
+                    for mm in m..m + r {
+                        tile::<T, 1, NR>(c, cols, (mm, n0), depth, a, brows);
+                    }
+                }
+            }
         }
     }
-    // remainders: rows m_full.. (all columns) and columns n_full.. (rows ..m_full), same k order
-    for m in 0..rows {
-        let j0 = if m < m_full { n_full } else { 0 };
-        if j0 == cols {
-            continue;
-        }
-        let cm = &mut c[m * cols + j0..(m + 1) * cols];
-        for kk in 0..depth {
-            axpy(a.at(m, kk), &bm[kk * cols + j0..(kk + 1) * cols], cm);
+    // remainder columns n_full.. of every row, same k order
+    if n_full < cols {
+        for m in 0..rows {
+            let cm = &mut c[m * cols + n_full..(m + 1) * cols];
+            for kk in 0..depth {
+                axpy(a.at(m, kk), &bm[kk * cols + n_full..(kk + 1) * cols], cm);
+            }
         }
     }
 }
