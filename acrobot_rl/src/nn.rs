@@ -173,10 +173,7 @@ pub fn forward_with<T: Real>(params: &[T], layers: &[Layer], wt: Option<&[Vec<T>
             for r in 0..batch {
                 y[r * l.out_dim..(r + 1) * l.out_dim].copy_from_slice(b);
             }
-            gemm_acc(y, batch, l.out_dim, l.in_dim, AMat::Rows(x, l.in_dim), t);
-            if k + 1 < n {
-                tanh_inplace(y);
-            }
+            gemm_acc_act(y, batch, l.out_dim, l.in_dim, AMat::Rows(x, l.in_dim), t, k + 1 < n);
             continue;
         }
         // Single rows (rollout steps with few envs): per-output dot products.
@@ -193,26 +190,6 @@ pub fn forward_with<T: Real>(params: &[T], layers: &[Layer], wt: Option<&[Vec<T>
             }
         }
     }
-}
-
-/// `v ← act_tanh(v)` elementwise, 256 bits at a time under runtime-detected AVX2 (the same IEEE
-/// operations per element as the scalar loop, so the same bits).
-fn tanh_inplace<T: Real>(y: &mut [T]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2 (detected just above).
-            unsafe { tanh_avx2(y) };
-            return;
-        }
-    }
-    y.iter_mut().for_each(|v| *v = v.act_tanh());
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn tanh_avx2<T: Real>(y: &mut [T]) {
-    y.iter_mut().for_each(|v| *v = v.act_tanh());
 }
 
 /// `rows × cols` row-major `w` → its `cols × rows` transpose, 8 source rows at a time (contiguous
@@ -266,31 +243,46 @@ impl<T: Real> AMat<'_, T> {
 /// element's sum. No FMA: a fused multiply-add rounds once instead of twice and would change bits.
 #[inline]
 pub fn gemm_acc<T: Real>(c: &mut [T], rows: usize, cols: usize, depth: usize, a: AMat<'_, T>, bm: &[T]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2 (detected just above).
-            unsafe { gemm_acc_avx2(c, rows, cols, depth, a, bm) };
-            return;
-        }
-    }
-    gemm_tiles::<T, 4, 8>(c, rows, cols, depth, a, bm);
+    gemm_acc_act(c, rows, cols, depth, a, bm, false);
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn gemm_acc_avx2<T: Real>(c: &mut [T], rows: usize, cols: usize, depth: usize, a: AMat<'_, T>, bm: &[T]) {
-    gemm_tiles::<T, 4, 16>(c, rows, cols, depth, a, bm);
-}
-
-#[inline(always)]
-fn gemm_tiles<T: Real, const MR: usize, const NR: usize>(
+/// [`gemm_acc`], then (`tanh`) `C ← act_tanh(C)`, applied to each register tile before it is
+/// stored (the divisions of the rational tanh overlap the next tile's multiply-adds); the same
+/// bits as `gemm_acc` followed by a separate tanh pass.
+#[inline]
+pub fn gemm_acc_act<T: Real>(
     c: &mut [T],
     rows: usize,
     cols: usize,
     depth: usize,
     a: AMat<'_, T>,
     bm: &[T],
+    tanh: bool,
+) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (detected just above).
+            unsafe { gemm_acc_avx2(c, (rows, cols, depth), a, bm, tanh) };
+            return;
+        }
+    }
+    gemm_tiles::<T, 4, 8>(c, (rows, cols, depth), a, bm, tanh);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn gemm_acc_avx2<T: Real>(c: &mut [T], dims: (usize, usize, usize), a: AMat<'_, T>, bm: &[T], tanh: bool) {
+    gemm_tiles::<T, 4, 16>(c, dims, a, bm, tanh);
+}
+
+#[inline(always)]
+fn gemm_tiles<T: Real, const MR: usize, const NR: usize>(
+    c: &mut [T],
+    (rows, cols, depth): (usize, usize, usize),
+    a: AMat<'_, T>,
+    bm: &[T],
+    tanh: bool,
 ) {
     assert!(c.len() >= rows * cols && bm.len() >= depth * cols, "gemm_acc: buffers too small");
     match a {
@@ -326,7 +318,7 @@ fn gemm_tiles<T: Real, const MR: usize, const NR: usize>(
                 ct[n * rows + m] = c[m * cols + n];
             }
         }
-        tiles_core::<T, MR, NR>(&mut ct, cols, rows, depth, AMat::Cols(bm, cols), at);
+        tiles_core::<T, MR, NR>(&mut ct, (cols, rows, depth), AMat::Cols(bm, cols), at, tanh);
         for m in 0..rows {
             for n in 0..cols {
                 c[m * cols + n] = ct[n * rows + m];
@@ -334,18 +326,18 @@ fn gemm_tiles<T: Real, const MR: usize, const NR: usize>(
         }
         return;
     }
-    tiles_core::<T, MR, NR>(c, rows, cols, depth, a, bm);
+    tiles_core::<T, MR, NR>(c, (rows, cols, depth), a, bm, tanh);
 }
 
 /// One MR × NR tile of C at (m0, n0): load, `depth` rank-1 updates in k order, store.
 #[inline(always)]
 fn tile<T: Real, const MR: usize, const NR: usize>(
     c: &mut [T],
-    cols: usize,
+    (cols, depth): (usize, usize),
     (m0, n0): (usize, usize),
-    depth: usize,
     a: AMat<'_, T>,
     brows: &[T],
+    tanh: bool,
 ) {
     let mut acc = [[T::zero(); NR]; MR];
     for (ri, row) in acc.iter_mut().enumerate() {
@@ -378,6 +370,13 @@ fn tile<T: Real, const MR: usize, const NR: usize>(
             }
         }
     }
+    if tanh {
+        for row in acc.iter_mut() {
+            for v in row.iter_mut() {
+                *v = v.act_tanh();
+            }
+        }
+    }
     for (ri, row) in acc.iter().enumerate() {
         c[(m0 + ri) * cols + n0..(m0 + ri) * cols + n0 + NR].copy_from_slice(row);
     }
@@ -386,29 +385,34 @@ fn tile<T: Real, const MR: usize, const NR: usize>(
 #[inline(always)]
 fn tiles_core<T: Real, const MR: usize, const NR: usize>(
     c: &mut [T],
-    rows: usize,
-    cols: usize,
-    depth: usize,
+    (rows, cols, depth): (usize, usize, usize),
     a: AMat<'_, T>,
     bm: &[T],
+    tanh: bool,
 ) {
+    if depth == 0 {
+        if tanh {
+            c[..rows * cols].iter_mut().for_each(|v| *v = v.act_tanh());
+        }
+        return;
+    }
     let (m_full, n_full) = (rows - rows % MR, cols - cols % NR);
-    if depth > 0 {
+    {
         let brows = &bm[..depth * cols];
         for n0 in (0..n_full).step_by(NR) {
             for m0 in (0..m_full).step_by(MR) {
-                tile::<T, MR, NR>(c, cols, (m0, n0), depth, a, brows);
+                tile::<T, MR, NR>(c, (cols, depth), (m0, n0), a, brows, tanh);
             }
             // the last rows % MR rows in shorter tiles (the 3-row dW of a 3-way head, say)
             let m = m_full;
             match rows - m {
                 0 => {}
-                1 => tile::<T, 1, NR>(c, cols, (m, n0), depth, a, brows),
-                2 => tile::<T, 2, NR>(c, cols, (m, n0), depth, a, brows),
-                3 => tile::<T, 3, NR>(c, cols, (m, n0), depth, a, brows),
+                1 => tile::<T, 1, NR>(c, (cols, depth), (m, n0), a, brows, tanh),
+                2 => tile::<T, 2, NR>(c, (cols, depth), (m, n0), a, brows, tanh),
+                3 => tile::<T, 3, NR>(c, (cols, depth), (m, n0), a, brows, tanh),
                 r => {
                     for mm in m..m + r {
-                        tile::<T, 1, NR>(c, cols, (mm, n0), depth, a, brows);
+                        tile::<T, 1, NR>(c, (cols, depth), (mm, n0), a, brows, tanh);
                     }
                 }
             }
@@ -420,6 +424,9 @@ fn tiles_core<T: Real, const MR: usize, const NR: usize>(
             let cm = &mut c[m * cols + n_full..(m + 1) * cols];
             for kk in 0..depth {
                 axpy(a.at(m, kk), &bm[kk * cols + n_full..(kk + 1) * cols], cm);
+            }
+            if tanh {
+                cm.iter_mut().for_each(|v| *v = v.act_tanh());
             }
         }
     }
@@ -680,20 +687,29 @@ mod tests {
                 assert_eq!(bits(&c), bits(&naive), "{rows}x{cols}x{depth} {am:?}");
                 // the portable 4 x 8 tiling too (the dispatcher picks 4 x 16 on AVX2 machines)
                 let mut c8 = c0.clone();
-                gemm_tiles::<f32, 4, 8>(&mut c8, rows, cols, depth, am, &bm);
+                gemm_tiles::<f32, 4, 8>(&mut c8, (rows, cols, depth), am, &bm, false);
                 assert_eq!(bits(&c8), bits(&naive), "4x8 {rows}x{cols}x{depth}");
             }
         }
     }
 
     #[test]
-    fn tanh_inplace_matches_scalar_bits() {
-        let x: Vec<f32> =
-            (-4000..4000).map(|i| i as f32 * 2.7e-3).chain([0.0, -0.0, 1e-5, 9.0, -9.0, f32::NAN]).collect();
-        let mut y = x.clone();
-        tanh_inplace(&mut y);
-        for (a, b) in x.iter().zip(&y) {
-            assert_eq!(fast_tanh_f32(*a).to_bits(), b.to_bits(), "x = {a}");
+    fn fused_tanh_matches_gemm_then_scalar_tanh_bits() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(13);
+        for (rows, cols, depth) in
+            [(32, 64, 64), (32, 64, 6), (8, 64, 64), (33, 6, 64), (7, 19, 5), (32, 3, 64), (4, 8, 0)]
+        {
+            let a: Vec<f32> = (0..rows * depth).map(|_| rng.sample::<f32, _>(StandardNormal)).collect();
+            let bm: Vec<f32> = (0..depth * cols).map(|_| rng.sample::<f32, _>(StandardNormal)).collect();
+            let mut c0: Vec<f32> = (0..rows * cols).map(|_| rng.sample::<f32, _>(StandardNormal)).collect();
+            c0[0] = 1e-5; // the small-|x| branch of the rational tanh
+            let mut want = c0.clone();
+            gemm_acc(&mut want, rows, cols, depth, AMat::Rows(&a, depth), &bm);
+            want.iter_mut().for_each(|v| *v = fast_tanh_f32(*v));
+            let mut got = c0.clone();
+            gemm_acc_act(&mut got, rows, cols, depth, AMat::Rows(&a, depth), &bm, true);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&got), bits(&want), "{rows}x{cols}x{depth}");
         }
     }
 
