@@ -145,7 +145,19 @@ pub fn forward<T: Real>(params: &[T], layers: &[Layer], batch: usize, acts: &mut
 /// Each layer's `Wᵀ` (`in × out`), what the batched forward multiplies by: computed once and
 /// handed to [`forward_with`] while the parameters do not change (a whole rollout).
 pub fn transposed_weights<T: Real>(params: &[T], layers: &[Layer]) -> Vec<Vec<T>> {
-    layers.iter().map(|l| transpose(&params[l.w_off..l.w_off + l.in_dim * l.out_dim], l.out_dim, l.in_dim)).collect()
+    let mut out = vec![Vec::new(); layers.len()];
+    transpose_layers_into(params, 0, layers, &mut out);
+    out
+}
+
+/// [`transposed_weights`] into reused buffers, from a slice of the parameters that starts at
+/// parameter offset `base` (so half of a parameter vector can be handled on its own).
+pub fn transpose_layers_into<T: Real>(params: &[T], base: usize, layers: &[Layer], out: &mut [Vec<T>]) {
+    for (l, t) in layers.iter().zip(out.iter_mut()) {
+        let w = &params[l.w_off - base..l.w_off - base + l.in_dim * l.out_dim];
+        t.resize(l.in_dim * l.out_dim, T::zero());
+        transpose_into(w, l.out_dim, l.in_dim, t);
+    }
 }
 
 /// [`forward`] with the layers' `Wᵀ` precomputed by [`transposed_weights`] from the same `params`
@@ -196,6 +208,11 @@ pub fn forward_with<T: Real>(params: &[T], layers: &[Layer], wt: Option<&[Vec<T>
 /// 8-wide writes, 8 sequential read streams).
 fn transpose<T: Real>(w: &[T], rows: usize, cols: usize) -> Vec<T> {
     let mut t = vec![T::zero(); rows * cols];
+    transpose_into(w, rows, cols, &mut t);
+    t
+}
+
+fn transpose_into<T: Real>(w: &[T], rows: usize, cols: usize, t: &mut [T]) {
     let r8 = rows - rows % 8;
     for o0 in (0..r8).step_by(8) {
         let src: [&[T]; 8] = std::array::from_fn(|j| &w[(o0 + j) * cols..(o0 + j + 1) * cols]);
@@ -211,7 +228,6 @@ fn transpose<T: Real>(w: &[T], rows: usize, cols: usize) -> Vec<T> {
             t[i * rows + o] = w[o * cols + i];
         }
     }
-    t
 }
 
 /// The left factor of [`gemm_acc`], read in place: `Rows(a, lda)` is `A[m][k] = a[m·lda + k]`
@@ -518,20 +534,34 @@ impl<T: Real> Adam<T> {
         adam_dispatch(&k, params, &grads[..n], &mut self.m[..n], &mut self.v[..n]);
     }
 
-    /// [`Adam::step`] with the elementwise update split in two halves joined on rayon's pool:
-    /// every element gets the same operations, so the same bits as `step` for any thread count.
-    pub fn step_par(&mut self, params: &mut [T], grads: &[T]) {
-        let n = params.len();
-        if n < 4096 {
-            return self.step(params, grads);
-        }
+    /// [`Adam::step`] as two halves split at parameter `split`, joined on rayon's pool, each half
+    /// followed by `lo_then(updated params[..split])` / `hi_then(updated params[split..])` on the
+    /// same thread. Elementwise, so the same bits as `step` for any split and thread count.
+    pub fn step_split(
+        &mut self,
+        params: &mut [T],
+        grads: &[T],
+        split: usize,
+        lo_then: impl FnOnce(&[T]) + Send,
+        hi_then: impl FnOnce(&[T]) + Send,
+    ) {
         let k = self.advance();
-        let h = n / 2;
-        let (pl, ph) = params.split_at_mut(h);
-        let (gl, gh) = grads[..n].split_at(h);
-        let (ml, mh) = self.m[..n].split_at_mut(h);
-        let (vl, vh) = self.v[..n].split_at_mut(h);
-        rayon::join(|| adam_dispatch(&k, pl, gl, ml, vl), || adam_dispatch(&k, ph, gh, mh, vh));
+        let n = params.len();
+        let split = split.min(n);
+        let (pl, ph) = params.split_at_mut(split);
+        let (gl, gh) = grads[..n].split_at(split);
+        let (ml, mh) = self.m[..n].split_at_mut(split);
+        let (vl, vh) = self.v[..n].split_at_mut(split);
+        rayon::join(
+            || {
+                adam_dispatch(&k, pl, gl, ml, vl);
+                lo_then(pl)
+            },
+            || {
+                adam_dispatch(&k, ph, gh, mh, vh);
+                hi_then(ph)
+            },
+        );
     }
 
     /// t ← t + 1 and this step's constants.

@@ -67,7 +67,16 @@ pub struct Workspace<T> {
     dv: Vec<T>,
     scratch: (Vec<T>, Vec<T>),
     /// `Wᵀ` of every layer of (π, V) while frozen ([`ActorCritic::freeze`]).
-    frozen: Option<(Vec<Vec<T>>, Vec<Vec<T>>)>,
+    frozen: Option<WeightsT<T>>,
+}
+
+/// Every layer's `Wᵀ` (`in × out`) of the π and V nets: what the batched forward multiplies by,
+/// kept while the parameters it was made from do not change (a rollout; one minibatch update,
+/// refreshed right after the optimizer step).
+#[derive(Clone, Debug, Default)]
+pub struct WeightsT<T> {
+    pub pi: Vec<Vec<T>>,
+    pub vf: Vec<Vec<T>>,
 }
 
 impl<T> Workspace<T> {
@@ -209,14 +218,27 @@ impl<T: Real> ActorCritic<T> {
     /// forward passes skip the per-call transposes (a rollout: 2 048 forward passes with the same
     /// weights). Valid until the parameters change: call [`Workspace::thaw`] before that.
     pub fn freeze(&self, ws: &mut Workspace<T>) {
-        ws.frozen =
-            Some((nn::transposed_weights(&self.params, &self.pi), nn::transposed_weights(&self.params, &self.vf)));
+        ws.frozen = Some(self.transposed());
+    }
+
+    /// The transposed weights of the current parameters.
+    pub fn transposed(&self) -> WeightsT<T> {
+        WeightsT {
+            pi: nn::transposed_weights(&self.params, &self.pi),
+            vf: nn::transposed_weights(&self.params, &self.vf),
+        }
     }
 
     /// Forward both nets on `b` rows of `obs`; head outputs in `ws.pi_acts.last()`, values in `ws.vf_acts.last()`.
     pub fn forward(&self, obs: &[T], b: usize, ws: &mut Workspace<T>, values: bool) {
-        let (wt_pi, wt_vf) = match &ws.frozen {
-            Some((p, v)) => (Some(&p[..]), Some(&v[..])),
+        self.forward_wt(obs, b, ws, values, None);
+    }
+
+    /// [`ActorCritic::forward`] with the transposed weights of the current parameters given
+    /// (`wt`), else those frozen in `ws`, else transposed per call. The same bits in every case.
+    pub fn forward_wt(&self, obs: &[T], b: usize, ws: &mut Workspace<T>, values: bool, wt: Option<&WeightsT<T>>) {
+        let (wt_pi, wt_vf) = match wt.or(ws.frozen.as_ref()) {
+            Some(w) => (Some(&w.pi[..]), Some(&w.vf[..])),
             None => (None, None),
         };
         ws.pi_acts[0].clear();
@@ -309,11 +331,28 @@ impl<T: Real> ActorCritic<T> {
         ws: &mut Workspace<T>,
         grads: &mut [T],
     ) -> LossSums {
+        self.loss_grad_wt(mb, rows, batch, (adv_mean, adv_std), c, None, ws, grads)
+    }
+
+    /// [`ActorCritic::loss_grad`] with the transposed weights of the current parameters given
+    /// (shared by the two halves of a minibatch instead of transposed in each); the same bits.
+    #[allow(clippy::too_many_arguments)]
+    pub fn loss_grad_wt(
+        &self,
+        mb: &Minibatch<T>,
+        rows: Range<usize>,
+        batch: usize,
+        (adv_mean, adv_std): (f64, f64),
+        c: &LossCoefs,
+        wt: Option<&WeightsT<T>>,
+        ws: &mut Workspace<T>,
+        grads: &mut [T],
+    ) -> LossSums {
         let b = rows.len();
         let d = self.obs_dim;
         let k = self.dist.head_dim();
         let obs = &mb.obs[rows.start * d..rows.end * d];
-        self.forward(obs, b, ws, true);
+        self.forward_wt(obs, b, ws, true, wt);
         let inv_b = 1.0 / batch as f64;
         let mut sums = LossSums::default();
         ws.dhead.clear();

@@ -425,6 +425,8 @@ impl Ppo {
         let mut g0 = vec![0f32; np];
         let mut g1 = vec![0f32; np];
         let mut idx: Vec<usize> = (0..total).collect();
+        // Wᵀ of the current weights, shared by both halves of a minibatch, refreshed after each step
+        let mut wt = self.policy.transposed();
         let (mut mb_obs, mut mb_a, mut mb_lp, mut mb_adv, mut mb_ret) = (vec![], vec![], vec![], vec![], vec![]);
         let mut sums = LossSums::default();
         let mut count = 0usize;
@@ -469,9 +471,10 @@ impl Ppo {
                 let [w0, w1] = &mut self.ws;
                 // each half zeroes its own gradient buffer (in parallel), the join sums them in a
                 // fixed order with the norm for clipping in the same pass
+                let wt_ref = &wt;
                 let grad = |rows, ws, g: &mut Vec<f32>| {
                     g.iter_mut().for_each(|v| *v = 0.0);
-                    policy.loss_grad(&mb, rows, b, mean, std, &c, ws, g)
+                    policy.loss_grad_wt(&mb, rows, b, (mean, std), &c, Some(wt_ref), ws, g)
                 };
                 let (s, norm) = if b >= 32 {
                     let h = b / 2;
@@ -502,7 +505,18 @@ impl Ppo {
                     }
                 }
                 crate::nn::clip_to_norm(&mut g0, norm, self.cfg.max_grad_norm);
-                self.adam.step_par(&mut self.policy.params, &g0);
+                // Adam in two halves on the pool (π's parameters, the rest), each followed by the
+                // transposes of its net's updated weights for the next minibatch's forward passes
+                let (pi_layers, vf_layers) = (&self.policy.pi, &self.policy.vf);
+                let split = vf_layers[0].w_off;
+                let (wt_pi, wt_vf) = (&mut wt.pi, &mut wt.vf);
+                self.adam.step_split(
+                    &mut self.policy.params,
+                    &g0,
+                    split,
+                    |lo| crate::nn::transpose_layers_into(lo, 0, pi_layers, wt_pi),
+                    |hi| crate::nn::transpose_layers_into(hi, split, vf_layers, wt_vf),
+                );
                 n_mb += 1;
                 self.phases.update_gather_s += (t_grad - t_gather).as_secs_f64();
                 self.phases.update_grad_s += (t_step - t_grad).as_secs_f64();
