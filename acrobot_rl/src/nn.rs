@@ -4,9 +4,18 @@
 //! tensors are SB3's as they are) inside one flat parameter vector; hidden layers apply tanh.
 //! For a batch X (B × in) the forward pass is `Y = X Wᵀ + b`; with upstream gradient G = ∂L/∂Y
 //! the backward pass is `∂L/∂W += Gᵀ X`, `∂L/∂b += Σ_rows G`, `∂L/∂X = G W`, and through tanh
-//! `∂L/∂z = ∂L/∂a ⊙ (1 − a²)`. The inner loops are written as 8-lane dot products and axpy
-//! updates so the compiler vectorizes them. Generic over f32 (training) and f64 (gradient
-//! checks against finite differences).
+//! `∂L/∂z = ∂L/∂a ⊙ (1 − a²)`. Generic over f32 (training) and f64 (gradient checks against
+//! finite differences).
+//!
+//! The three products of each layer go through one kernel, [`gemm_acc`]: `C += A B` with the left
+//! factor read in place as row-major or transposed ([`AMat`]: `X` for `X Wᵀ`, `Gᵀ` for `Gᵀ X`, `G`
+//! for `G W`), register tiles of 4 × 16 (AVX2, detected at run time) or 4 × 8, leftover rows in
+//! 1–3-row tiles, narrow outputs (the 3- and 1-wide heads, the 6-wide input layer's `∂W`)
+//! computed transposed; the forward's tanh is applied to each tile before it is stored
+//! ([`gemm_acc_act`]). Every element of C gets its products added one k at a time, in k order,
+//! with a separate multiply and add (no FMA), as the plain `for k { axpy }` loops did: the bits do
+//! not depend on the tiling or the CPU's vector width (tests below compare bit patterns).
+//! Single rows (the rollout with fewer than 4 envs) use per-output 8-lane dot products instead.
 //!
 //! Adam is PyTorch's: m ← β1 m + (1−β1) g, v ← β2 v + (1−β2) g²,
 //! p ← p − (lr / (1 − β1ᵗ)) · m / (√v / √(1 − β2ᵗ) + ε). Gradient clipping is

@@ -12,7 +12,24 @@
 //!
 //! Deterministic for a seed: one PCG64 stream for init, sampling and shuffling; envs are
 //! seeded `seed + i`; the minibatch gradient is split in two fixed halves computed on the
-//! two cores (rayon) and summed in a fixed order.
+//! two cores (rayon) and summed in a fixed order. The result does not depend on the number of
+//! rayon threads: the halves are the same rows whether they run on one thread or two, and the
+//! other parallel work (env steps, the Adam update split at π's last parameter) is elementwise.
+//!
+//! Where the time goes (SB3 defaults, 8 envs: 2 560 minibatch updates per 16 384 env steps) and
+//! what is done about it:
+//! * the update is ≥ 90 % of the work. Per minibatch: gather (serial), both halves' forward, loss
+//!   and backward (`rayon::join`, each half zeroing its own gradient buffer), the halves summed
+//!   together with the clipping norm in one pass (serial: the f64 norm is summed in index order),
+//!   then Adam in two parts on the two threads, each followed by the transposes `Wᵀ` of its net's
+//!   new weights ([`crate::policy::WeightsT`]) that both halves of the next minibatch share;
+//! * the rollout runs the batched forward over the n_envs observations with the weights
+//!   transposed once per rollout ([`ActorCritic::freeze`]), then `VecEnv::step`;
+//! * a whole iteration runs on a rayon worker thread, so the 2 560 joins per iteration are pushes
+//!   onto a worker's deque, not injections from outside the pool that block the caller.
+//!
+//! [`PhaseTimes`] (`Ppo::phases`) has the wall time of each phase; `examples/ppo_phases.rs`
+//! prints it.
 
 use std::collections::VecDeque;
 use std::time::Instant;
