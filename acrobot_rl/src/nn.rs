@@ -4,9 +4,18 @@
 //! tensors are SB3's as they are) inside one flat parameter vector; hidden layers apply tanh.
 //! For a batch X (B × in) the forward pass is `Y = X Wᵀ + b`; with upstream gradient G = ∂L/∂Y
 //! the backward pass is `∂L/∂W += Gᵀ X`, `∂L/∂b += Σ_rows G`, `∂L/∂X = G W`, and through tanh
-//! `∂L/∂z = ∂L/∂a ⊙ (1 − a²)`. The inner loops are written as 8-lane dot products and axpy
-//! updates so the compiler vectorizes them. Generic over f32 (training) and f64 (gradient
-//! checks against finite differences).
+//! `∂L/∂z = ∂L/∂a ⊙ (1 − a²)`. Generic over f32 (training) and f64 (gradient checks against
+//! finite differences).
+//!
+//! The three products of each layer go through one kernel, [`gemm_acc`]: `C += A B` with the left
+//! factor read in place as row-major or transposed ([`AMat`]: `X` for `X Wᵀ`, `Gᵀ` for `Gᵀ X`, `G`
+//! for `G W`), register tiles of 4 × 16 (AVX2, detected at run time) or 4 × 8, leftover rows in
+//! 1–3-row tiles, narrow outputs (the 3- and 1-wide heads, the 6-wide input layer's `∂W`)
+//! computed transposed; the forward's tanh is applied to each tile before it is stored
+//! ([`gemm_acc_act`]). Every element of C gets its products added one k at a time, in k order,
+//! with a separate multiply and add (no FMA), as the plain `for k { axpy }` loops did: the bits do
+//! not depend on the tiling or the CPU's vector width (tests below compare bit patterns).
+//! Single rows (the rollout with fewer than 4 envs) use per-output 8-lane dot products instead.
 //!
 //! Adam is PyTorch's: m ← β1 m + (1−β1) g, v ← β2 v + (1−β2) g²,
 //! p ← p − (lr / (1 − β1ᵗ)) · m / (√v / √(1 − β2ᵗ) + ε). Gradient clipping is
@@ -139,6 +148,30 @@ pub fn axpy<T: Real>(alpha: T, x: &[T], y: &mut [T]) {
 /// Forward through `layers` (tanh on all but the last). `acts[0]` must hold the input
 /// (B × in); `acts[k + 1]` receives layer k's output (post-tanh for hidden layers).
 pub fn forward<T: Real>(params: &[T], layers: &[Layer], batch: usize, acts: &mut [Vec<T>]) {
+    forward_with(params, layers, None, batch, acts);
+}
+
+/// Each layer's `Wᵀ` (`in × out`), what the batched forward multiplies by: computed once and
+/// handed to [`forward_with`] while the parameters do not change (a whole rollout).
+pub fn transposed_weights<T: Real>(params: &[T], layers: &[Layer]) -> Vec<Vec<T>> {
+    let mut out = vec![Vec::new(); layers.len()];
+    transpose_layers_into(params, 0, layers, &mut out);
+    out
+}
+
+/// [`transposed_weights`] into reused buffers, from a slice of the parameters that starts at
+/// parameter offset `base` (so half of a parameter vector can be handled on its own).
+pub fn transpose_layers_into<T: Real>(params: &[T], base: usize, layers: &[Layer], out: &mut [Vec<T>]) {
+    for (l, t) in layers.iter().zip(out.iter_mut()) {
+        let w = &params[l.w_off - base..l.w_off - base + l.in_dim * l.out_dim];
+        t.resize(l.in_dim * l.out_dim, T::zero());
+        transpose_into(w, l.out_dim, l.in_dim, t);
+    }
+}
+
+/// [`forward`] with the layers' `Wᵀ` precomputed by [`transposed_weights`] from the same `params`
+/// (`None`: transposed here, per call). The same bits either way.
+pub fn forward_with<T: Real>(params: &[T], layers: &[Layer], wt: Option<&[Vec<T>]>, batch: usize, acts: &mut [Vec<T>]) {
     let n = layers.len();
     for (k, l) in layers.iter().enumerate() {
         let (lo, hi) = acts.split_at_mut(k + 1);
@@ -150,14 +183,18 @@ pub fn forward<T: Real>(params: &[T], layers: &[Layer], batch: usize, acts: &mut
         if batch >= 4 {
             // Y = 1 bᵀ + X Wᵀ with Wᵀ (in × out): per output element the same sequence
             // y ← b; y ← y + x_i · w_i (i = 0, 1, …) as row-by-row axpy updates, register-blocked.
-            let t = transpose(w, l.out_dim, l.in_dim);
+            let own;
+            let t: &[T] = match wt {
+                Some(wt) => &wt[k],
+                None => {
+                    own = transpose(w, l.out_dim, l.in_dim);
+                    &own
+                }
+            };
             for r in 0..batch {
                 y[r * l.out_dim..(r + 1) * l.out_dim].copy_from_slice(b);
             }
-            gemm_acc(y, batch, l.out_dim, l.in_dim, |r, i| x[r * l.in_dim + i], &t);
-            if k + 1 < n {
-                tanh_inplace(y);
-            }
+            gemm_acc_act(y, batch, l.out_dim, l.in_dim, AMat::Rows(x, l.in_dim), t, k + 1 < n);
             continue;
         }
         // Single rows (rollout steps with few envs): per-output dot products.
@@ -176,30 +213,15 @@ pub fn forward<T: Real>(params: &[T], layers: &[Layer], batch: usize, acts: &mut
     }
 }
 
-/// `v ← act_tanh(v)` elementwise, 256 bits at a time under runtime-detected AVX2 (the same IEEE
-/// operations per element as the scalar loop, so the same bits).
-fn tanh_inplace<T: Real>(y: &mut [T]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2 (detected just above).
-            unsafe { tanh_avx2(y) };
-            return;
-        }
-    }
-    y.iter_mut().for_each(|v| *v = v.act_tanh());
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn tanh_avx2<T: Real>(y: &mut [T]) {
-    y.iter_mut().for_each(|v| *v = v.act_tanh());
-}
-
 /// `rows × cols` row-major `w` → its `cols × rows` transpose, 8 source rows at a time (contiguous
 /// 8-wide writes, 8 sequential read streams).
 fn transpose<T: Real>(w: &[T], rows: usize, cols: usize) -> Vec<T> {
     let mut t = vec![T::zero(); rows * cols];
+    transpose_into(w, rows, cols, &mut t);
+    t
+}
+
+fn transpose_into<T: Real>(w: &[T], rows: usize, cols: usize, t: &mut [T]) {
     let r8 = rows - rows % 8;
     for o0 in (0..r8).step_by(8) {
         let src: [&[T]; 8] = std::array::from_fn(|j| &w[(o0 + j) * cols..(o0 + j + 1) * cols]);
@@ -215,69 +237,113 @@ fn transpose<T: Real>(w: &[T], rows: usize, cols: usize) -> Vec<T> {
             t[i * rows + o] = w[o * cols + i];
         }
     }
-    t
 }
 
-/// `C += A Bᵀ`-style accumulation `C[m][n] += Σ_k a(m, k) · B[k][n]` (C: `rows × cols`,
-/// B: `depth × cols`, both row-major), summed **sequentially in k** with separate multiply and add,
-/// exactly as `for k { axpy(a(m, k), B[k], C[m]) }` does — so the result is bit-identical to the
-/// plain axpy loops — but in MR × NR register tiles, so C is loaded and stored once per tile
-/// instead of once per k, and each B chunk once per MR rows. On x86-64 CPUs with AVX2 (checked at
-/// run time) the tiles are 4 × 16 in 256-bit registers, else 4 × 8; the lane width changes only
-/// how many independent elements are computed at once, never the order of any element's sum.
-#[inline]
-pub fn gemm_acc<T: Real>(c: &mut [T], rows: usize, cols: usize, depth: usize, a: impl Fn(usize, usize) -> T, bm: &[T]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2 (detected just above).
-            unsafe { gemm_acc_avx2(c, rows, cols, depth, &a, bm) };
-            return;
+/// The left factor of [`gemm_acc`], read in place: `Rows(a, lda)` is `A[m][k] = a[m·lda + k]`
+/// (row-major, e.g. a batch of inputs), `Cols(a, lda)` is `A[m][k] = a[k·lda + m]` (A stored
+/// transposed, e.g. `Gᵀ` for `∂W += Gᵀ X` with G row-major).
+#[derive(Clone, Copy, Debug)]
+pub enum AMat<'a, T> {
+    Rows(&'a [T], usize),
+    Cols(&'a [T], usize),
+}
+
+impl<T: Real> AMat<'_, T> {
+    #[inline(always)]
+    fn at(&self, m: usize, k: usize) -> T {
+        match *self {
+            AMat::Rows(a, lda) => a[m * lda + k],
+            AMat::Cols(a, lda) => a[k * lda + m],
         }
     }
-    gemm_tiles::<T, 4, 8>(c, rows, cols, depth, &a, bm);
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn gemm_acc_avx2<T: Real>(
+/// `C += A B` accumulation `C[m][n] += Σ_k A[m][k] · B[k][n]` (C: `rows × cols`,
+/// B: `depth × cols`, both row-major; A as [`AMat`]), summed **sequentially in k** with separate
+/// multiply and add, exactly as `for k { axpy(A[m][k], B[k], C[m]) }` does — so the result is
+/// bit-identical to the plain axpy loops — but in MR × NR register tiles, so C is loaded and stored
+/// once per tile instead of once per k, and each B chunk once per MR rows. On x86-64 CPUs with AVX2
+/// (checked at run time) the tiles are 4 × 16 in 256-bit registers, else 4 × 8; the lane width
+/// changes only how many independent elements are computed at once, never the order of any
+/// element's sum. No FMA: a fused multiply-add rounds once instead of twice and would change bits.
+#[inline]
+pub fn gemm_acc<T: Real>(c: &mut [T], rows: usize, cols: usize, depth: usize, a: AMat<'_, T>, bm: &[T]) {
+    gemm_acc_act(c, rows, cols, depth, a, bm, false);
+}
+
+/// [`gemm_acc`], then (`tanh`) `C ← act_tanh(C)`, applied to each register tile before it is
+/// stored (the divisions of the rational tanh overlap the next tile's multiply-adds); the same
+/// bits as `gemm_acc` followed by a separate tanh pass.
+#[inline]
+pub fn gemm_acc_act<T: Real>(
     c: &mut [T],
     rows: usize,
     cols: usize,
     depth: usize,
-    a: &impl Fn(usize, usize) -> T,
+    a: AMat<'_, T>,
     bm: &[T],
+    tanh: bool,
 ) {
-    gemm_tiles::<T, 4, 16>(c, rows, cols, depth, a, bm);
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (detected just above).
+            unsafe { gemm_acc_avx2(c, (rows, cols, depth), a, bm, tanh) };
+            return;
+        }
+    }
+    gemm_tiles::<T, 4, 8>(c, (rows, cols, depth), a, bm, tanh);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn gemm_acc_avx2<T: Real>(c: &mut [T], dims: (usize, usize, usize), a: AMat<'_, T>, bm: &[T], tanh: bool) {
+    gemm_tiles::<T, 4, 16>(c, dims, a, bm, tanh);
 }
 
 #[inline(always)]
 fn gemm_tiles<T: Real, const MR: usize, const NR: usize>(
     c: &mut [T],
-    rows: usize,
-    cols: usize,
-    depth: usize,
-    a: &impl Fn(usize, usize) -> T,
+    (rows, cols, depth): (usize, usize, usize),
+    a: AMat<'_, T>,
     bm: &[T],
+    tanh: bool,
 ) {
     assert!(c.len() >= rows * cols && bm.len() >= depth * cols, "gemm_acc: buffers too small");
+    match a {
+        AMat::Rows(av, lda) => assert!(rows == 0 || depth == 0 || av.len() >= (rows - 1) * lda + depth),
+        AMat::Cols(av, lda) => assert!(rows == 0 || depth == 0 || av.len() >= (depth - 1) * lda + rows),
+    }
     if cols < NR && rows >= NR {
         // Narrow C (the 3- or 1-wide heads, the 6-wide first-layer dW): accumulate Cᵀ instead,
-        // Cᵀ[n][m] += Σ_k B[k][n] · Aᵀ[k][m], so the long side is the vector side; each element
-        // still gets the same products added in the same k order.
-        let mut at = vec![T::zero(); depth * rows];
-        for kk in 0..depth {
-            for m in 0..rows {
-                at[kk * rows + m] = a(m, kk);
+        // Cᵀ[n][m] += Σ_k Bᵀ[n][k] · Aᵀ[k][m], so the long side is the vector side; each element
+        // still gets the same products added in the same k order. Bᵀ is B read column-wise
+        // (`Cols(bm, cols)`); Aᵀ is A itself when A is stored transposed, else a transposed copy.
+        let copy;
+        let at: &[T] = match a {
+            AMat::Cols(av, lda) if lda == rows => &av[..depth * rows],
+            AMat::Rows(av, lda) if lda == depth => {
+                copy = transpose(&av[..rows * depth], rows, depth);
+                &copy
             }
-        }
+            _ => {
+                let mut t = vec![T::zero(); depth * rows];
+                for (kk, tr) in t.chunks_exact_mut(rows).enumerate() {
+                    for (m, v) in tr.iter_mut().enumerate() {
+                        *v = a.at(m, kk);
+                    }
+                }
+                copy = t;
+                &copy
+            }
+        };
         let mut ct = vec![T::zero(); cols * rows];
         for m in 0..rows {
             for n in 0..cols {
                 ct[n * rows + m] = c[m * cols + n];
             }
         }
-        tiles_core::<T, MR, NR>(&mut ct, cols, rows, depth, &|n: usize, kk: usize| bm[kk * cols + n], &at);
+        tiles_core::<T, MR, NR>(&mut ct, (cols, rows, depth), AMat::Cols(bm, cols), at, tanh);
         for m in 0..rows {
             for n in 0..cols {
                 c[m * cols + n] = ct[n * rows + m];
@@ -285,52 +351,108 @@ fn gemm_tiles<T: Real, const MR: usize, const NR: usize>(
         }
         return;
     }
-    tiles_core::<T, MR, NR>(c, rows, cols, depth, a, bm);
+    tiles_core::<T, MR, NR>(c, (rows, cols, depth), a, bm, tanh);
+}
+
+/// One MR × NR tile of C at (m0, n0): load, `depth` rank-1 updates in k order, store.
+#[inline(always)]
+fn tile<T: Real, const MR: usize, const NR: usize>(
+    c: &mut [T],
+    (cols, depth): (usize, usize),
+    (m0, n0): (usize, usize),
+    a: AMat<'_, T>,
+    brows: &[T],
+    tanh: bool,
+) {
+    let mut acc = [[T::zero(); NR]; MR];
+    for (ri, row) in acc.iter_mut().enumerate() {
+        row.copy_from_slice(&c[(m0 + ri) * cols + n0..(m0 + ri) * cols + n0 + NR]);
+    }
+    match a {
+        AMat::Cols(av, lda) => {
+            // the MR values of A for one k are contiguous: one bounds check per k for each operand
+            for (arow, brow) in av.chunks(lda).zip(brows.chunks_exact(cols)).take(depth) {
+                let ak: &[T; MR] = arow[m0..m0 + MR].try_into().expect("MR-wide chunk");
+                let bk: &[T; NR] = brow[n0..n0 + NR].try_into().expect("NR-wide chunk");
+                for (row, &x) in acc.iter_mut().zip(ak) {
+                    for j in 0..NR {
+                        row[j] += x * bk[j];
+                    }
+                }
+            }
+        }
+        AMat::Rows(av, lda) => {
+            // MR row streams of A, each exactly `depth` long (so `ar[ri][kk]` needs no check)
+            let ar: [&[T]; MR] = std::array::from_fn(|ri| &av[(m0 + ri) * lda..(m0 + ri) * lda + depth]);
+            for (kk, brow) in brows.chunks_exact(cols).take(depth).enumerate() {
+                let bk: &[T; NR] = brow[n0..n0 + NR].try_into().expect("NR-wide chunk");
+                for (row, r) in acc.iter_mut().zip(&ar) {
+                    let x = r[kk];
+                    for j in 0..NR {
+                        row[j] += x * bk[j];
+                    }
+                }
+            }
+        }
+    }
+    if tanh {
+        for row in acc.iter_mut() {
+            for v in row.iter_mut() {
+                *v = v.act_tanh();
+            }
+        }
+    }
+    for (ri, row) in acc.iter().enumerate() {
+        c[(m0 + ri) * cols + n0..(m0 + ri) * cols + n0 + NR].copy_from_slice(row);
+    }
 }
 
 #[inline(always)]
 fn tiles_core<T: Real, const MR: usize, const NR: usize>(
     c: &mut [T],
-    rows: usize,
-    cols: usize,
-    depth: usize,
-    a: &impl Fn(usize, usize) -> T,
+    (rows, cols, depth): (usize, usize, usize),
+    a: AMat<'_, T>,
     bm: &[T],
+    tanh: bool,
 ) {
+    if depth == 0 {
+        if tanh {
+            c[..rows * cols].iter_mut().for_each(|v| *v = v.act_tanh());
+        }
+        return;
+    }
     let (m_full, n_full) = (rows - rows % MR, cols - cols % NR);
-    let mut m0 = 0;
-    while m0 < m_full {
-        let mut n0 = 0;
-        while n0 < n_full {
-            let mut acc = [[T::zero(); NR]; MR];
-            for (ri, row) in acc.iter_mut().enumerate() {
-                row.copy_from_slice(&c[(m0 + ri) * cols + n0..(m0 + ri) * cols + n0 + NR]);
+    {
+        let brows = &bm[..depth * cols];
+        for n0 in (0..n_full).step_by(NR) {
+            for m0 in (0..m_full).step_by(MR) {
+                tile::<T, MR, NR>(c, (cols, depth), (m0, n0), a, brows, tanh);
             }
-            for kk in 0..depth {
-                let bk = &bm[kk * cols + n0..kk * cols + n0 + NR];
-                for (ri, row) in acc.iter_mut().enumerate() {
-                    let av = a(m0 + ri, kk);
-                    for j in 0..NR {
-                        row[j] += av * bk[j];
+            // the last rows % MR rows in shorter tiles (the 3-row dW of a 3-way head, say)
+            let m = m_full;
+            match rows - m {
+                0 => {}
+                1 => tile::<T, 1, NR>(c, (cols, depth), (m, n0), a, brows, tanh),
+                2 => tile::<T, 2, NR>(c, (cols, depth), (m, n0), a, brows, tanh),
+                3 => tile::<T, 3, NR>(c, (cols, depth), (m, n0), a, brows, tanh),
+                r => {
+                    for mm in m..m + r {
+                        tile::<T, 1, NR>(c, (cols, depth), (mm, n0), a, brows, tanh);
                     }
                 }
             }
-            for (ri, row) in acc.iter().enumerate() {
-                c[(m0 + ri) * cols + n0..(m0 + ri) * cols + n0 + NR].copy_from_slice(row);
-            }
-            n0 += NR;
         }
-        m0 += MR;
     }
-    // remainders: rows m_full.. (all columns) and columns n_full.. (rows ..m_full), same k order
-    for m in 0..rows {
-        let j0 = if m < m_full { n_full } else { 0 };
-        if j0 == cols {
-            continue;
-        }
-        let cm = &mut c[m * cols + j0..(m + 1) * cols];
-        for kk in 0..depth {
-            axpy(a(m, kk), &bm[kk * cols + j0..(kk + 1) * cols], cm);
+    // remainder columns n_full.. of every row, same k order
+    if n_full < cols {
+        for m in 0..rows {
+            let cm = &mut c[m * cols + n_full..(m + 1) * cols];
+            for kk in 0..depth {
+                axpy(a.at(m, kk), &bm[kk * cols + n_full..(kk + 1) * cols], cm);
+            }
+            if tanh {
+                cm.iter_mut().for_each(|v| *v = v.act_tanh());
+            }
         }
     }
 }
@@ -360,7 +482,7 @@ pub fn backward<T: Real>(
                     *gbo += *go;
                 }
             }
-            gemm_acc(gw, l.out_dim, l.in_dim, batch, |o, r| g[r * l.out_dim + o], x);
+            gemm_acc(gw, l.out_dim, l.in_dim, batch, AMat::Cols(g, l.out_dim), x);
         }
         if k == 0 {
             break;
@@ -369,7 +491,7 @@ pub fn backward<T: Real>(
         gx.clear();
         gx.resize(batch * l.in_dim, T::zero());
         // ∂L/∂X = G W, then through the tanh that produced acts[k]
-        gemm_acc(gx, batch, l.in_dim, l.out_dim, |r, o| g[r * l.out_dim + o], w);
+        gemm_acc(gx, batch, l.in_dim, l.out_dim, AMat::Rows(g, l.out_dim), w);
         for (gv, a) in gx.iter_mut().zip(x.iter()) {
             *gv = *gv * (T::one() - *a * *a);
         }
@@ -416,21 +538,117 @@ impl<T: Real> Adam<T> {
         Self { lr, beta1: 0.9, beta2: 0.999, eps, t: 0, m: vec![T::zero(); n], v: vec![T::zero(); n] }
     }
     pub fn step(&mut self, params: &mut [T], grads: &[T]) {
+        let k = self.advance();
+        let n = params.len();
+        adam_dispatch(&k, params, &grads[..n], &mut self.m[..n], &mut self.v[..n]);
+    }
+
+    /// [`Adam::step`] as two halves split at parameter `split`, joined on rayon's pool, each half
+    /// followed by `lo_then(updated params[..split])` / `hi_then(updated params[split..])` on the
+    /// same thread. Elementwise, so the same bits as `step` for any split and thread count.
+    pub fn step_split(
+        &mut self,
+        params: &mut [T],
+        grads: &[T],
+        split: usize,
+        lo_then: impl FnOnce(&[T]) + Send,
+        hi_then: impl FnOnce(&[T]) + Send,
+    ) {
+        let k = self.advance();
+        let n = params.len();
+        let split = split.min(n);
+        let (pl, ph) = params.split_at_mut(split);
+        let (gl, gh) = grads[..n].split_at(split);
+        let (ml, mh) = self.m[..n].split_at_mut(split);
+        let (vl, vh) = self.v[..n].split_at_mut(split);
+        rayon::join(
+            || {
+                adam_dispatch(&k, pl, gl, ml, vl);
+                lo_then(pl)
+            },
+            || {
+                adam_dispatch(&k, ph, gh, mh, vh);
+                hi_then(ph)
+            },
+        );
+    }
+
+    /// t ← t + 1 and this step's constants.
+    fn advance(&mut self) -> AdamK<T> {
         self.t += 1;
         let bc1 = 1.0 - self.beta1.powi(self.t as i32);
         let bc2 = 1.0 - self.beta2.powi(self.t as i32);
-        let step = T::of(self.lr / bc1);
-        let sbc2 = T::of(bc2.sqrt());
         let (b1, b2) = (T::of(self.beta1), T::of(self.beta2));
-        let (ob1, ob2) = (T::one() - b1, T::one() - b2);
-        let eps = T::of(self.eps);
-        for i in 0..params.len() {
-            let g = grads[i];
-            self.m[i] = b1 * self.m[i] + ob1 * g;
-            self.v[i] = b2 * self.v[i] + ob2 * g * g;
-            let denom = self.v[i].sqrt() / sbc2 + eps;
-            params[i] = params[i] - step * self.m[i] / denom;
+        AdamK {
+            b1,
+            b2,
+            ob1: T::one() - b1,
+            ob2: T::one() - b2,
+            sbc2: T::of(bc2.sqrt()),
+            eps: T::of(self.eps),
+            step: T::of(self.lr / bc1),
         }
+    }
+}
+
+fn adam_dispatch<T: Real>(k: &AdamK<T>, params: &mut [T], grads: &[T], m: &mut [T], v: &mut [T]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (detected just above).
+            unsafe { adam_avx2(k, params, grads, m, v) };
+            return;
+        }
+    }
+    adam_kernel(k, params, grads, m, v);
+}
+
+/// Adam's per-step constants (in T).
+struct AdamK<T> {
+    b1: T,
+    b2: T,
+    ob1: T,
+    ob2: T,
+    sbc2: T,
+    eps: T,
+    step: T,
+}
+
+/// The elementwise Adam update on zipped slices (no bounds checks, so it vectorizes); per element
+/// the same IEEE operations in the same order as the formula in the module doc.
+#[inline(always)]
+fn adam_kernel<T: Real>(k: &AdamK<T>, params: &mut [T], grads: &[T], m: &mut [T], v: &mut [T]) {
+    for (((p, &g), m), v) in params.iter_mut().zip(grads).zip(m).zip(v) {
+        *m = k.b1 * *m + k.ob1 * g;
+        *v = k.b2 * *v + k.ob2 * g * g;
+        let denom = v.sqrt() / k.sbc2 + k.eps;
+        *p = *p - k.step * *m / denom;
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn adam_avx2<T: Real>(k: &AdamK<T>, params: &mut [T], grads: &[T], m: &mut [T], v: &mut [T]) {
+    adam_kernel(k, params, grads, m, v);
+}
+
+/// `g ← g + h` elementwise, returning ‖g + h‖₂ with the squares summed in f64 in index order —
+/// the norm [`clip_grad_norm`] computes, fused into the pass that joins two partial gradients.
+pub fn add_assign_norm<T: Real>(g: &mut [T], h: &[T]) -> f64 {
+    let mut s = 0f64;
+    for (a, &b) in g.iter_mut().zip(h) {
+        *a += b;
+        s += a.f64() * a.f64();
+    }
+    s.sqrt()
+}
+
+/// The scaling of [`clip_grad_norm`] for a gradient whose norm is already known.
+pub fn clip_to_norm<T: Real>(grads: &mut [T], norm: f64, max_norm: f64) {
+    let coef = max_norm / (norm + 1e-6);
+    if coef < 1.0 {
+        let c = T::of(coef);
+        grads.iter_mut().for_each(|g| *g = *g * c);
     }
 }
 
@@ -493,25 +711,44 @@ mod tests {
                     axpy(a[m * depth + k], &bm[k * cols..(k + 1) * cols], &mut naive[m * cols..(m + 1) * cols]);
                 }
             }
-            let mut c = c0.clone();
-            gemm_acc(&mut c, rows, cols, depth, |m, k| a[m * depth + k], &bm);
             let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(&c), bits(&naive), "{rows}x{cols}x{depth}");
-            // the portable 4 x 8 tiling too (the dispatcher picks 4 x 16 on AVX2 machines)
-            let mut c8 = c0.clone();
-            gemm_tiles::<f32, 4, 8>(&mut c8, rows, cols, depth, &|m, k| a[m * depth + k], &bm);
-            assert_eq!(bits(&c8), bits(&naive), "4x8 {rows}x{cols}x{depth}");
+            // A row-major, and the same A stored transposed (with a padded leading dimension)
+            let lda = rows + 2;
+            let mut at = vec![f32::NAN; depth * lda];
+            for m in 0..rows {
+                for k in 0..depth {
+                    at[k * lda + m] = a[m * depth + k];
+                }
+            }
+            for am in [AMat::Rows(&a[..], depth), AMat::Cols(&at[..], lda)] {
+                let mut c = c0.clone();
+                gemm_acc(&mut c, rows, cols, depth, am, &bm);
+                assert_eq!(bits(&c), bits(&naive), "{rows}x{cols}x{depth} {am:?}");
+                // the portable 4 x 8 tiling too (the dispatcher picks 4 x 16 on AVX2 machines)
+                let mut c8 = c0.clone();
+                gemm_tiles::<f32, 4, 8>(&mut c8, (rows, cols, depth), am, &bm, false);
+                assert_eq!(bits(&c8), bits(&naive), "4x8 {rows}x{cols}x{depth}");
+            }
         }
     }
 
     #[test]
-    fn tanh_inplace_matches_scalar_bits() {
-        let x: Vec<f32> =
-            (-4000..4000).map(|i| i as f32 * 2.7e-3).chain([0.0, -0.0, 1e-5, 9.0, -9.0, f32::NAN]).collect();
-        let mut y = x.clone();
-        tanh_inplace(&mut y);
-        for (a, b) in x.iter().zip(&y) {
-            assert_eq!(fast_tanh_f32(*a).to_bits(), b.to_bits(), "x = {a}");
+    fn fused_tanh_matches_gemm_then_scalar_tanh_bits() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(13);
+        for (rows, cols, depth) in
+            [(32, 64, 64), (32, 64, 6), (8, 64, 64), (33, 6, 64), (7, 19, 5), (32, 3, 64), (4, 8, 0)]
+        {
+            let a: Vec<f32> = (0..rows * depth).map(|_| rng.sample::<f32, _>(StandardNormal)).collect();
+            let bm: Vec<f32> = (0..depth * cols).map(|_| rng.sample::<f32, _>(StandardNormal)).collect();
+            let mut c0: Vec<f32> = (0..rows * cols).map(|_| rng.sample::<f32, _>(StandardNormal)).collect();
+            c0[0] = 1e-5; // the small-|x| branch of the rational tanh
+            let mut want = c0.clone();
+            gemm_acc(&mut want, rows, cols, depth, AMat::Rows(&a, depth), &bm);
+            want.iter_mut().for_each(|v| *v = fast_tanh_f32(*v));
+            let mut got = c0.clone();
+            gemm_acc_act(&mut got, rows, cols, depth, AMat::Rows(&a, depth), &bm, true);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&got), bits(&want), "{rows}x{cols}x{depth}");
         }
     }
 

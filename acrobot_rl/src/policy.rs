@@ -68,6 +68,24 @@ pub struct Workspace<T> {
     dhead: Vec<T>,
     dv: Vec<T>,
     scratch: (Vec<T>, Vec<T>),
+    /// `Wᵀ` of every layer of (π, V) while frozen ([`ActorCritic::freeze`]).
+    frozen: Option<WeightsT<T>>,
+}
+
+/// Every layer's `Wᵀ` (`in × out`) of the π and V nets: what the batched forward multiplies by,
+/// kept while the parameters it was made from do not change (a rollout; one minibatch update,
+/// refreshed right after the optimizer step).
+#[derive(Clone, Debug, Default)]
+pub struct WeightsT<T> {
+    pub pi: Vec<Vec<T>>,
+    pub vf: Vec<Vec<T>>,
+}
+
+impl<T> Workspace<T> {
+    /// Forget the weights [`ActorCritic::freeze`] stored (call before the parameters change).
+    pub fn thaw(&mut self) {
+        self.frozen = None;
+    }
 }
 
 /// Sums over a block of minibatch rows (divide by B at the end).
@@ -198,15 +216,40 @@ impl<T: Real> ActorCritic<T> {
         }
     }
 
+    /// Store the transposed weights of the current parameters in `ws`, so that its batched
+    /// forward passes skip the per-call transposes (a rollout: 2 048 forward passes with the same
+    /// weights). Valid until the parameters change: call [`Workspace::thaw`] before that.
+    pub fn freeze(&self, ws: &mut Workspace<T>) {
+        ws.frozen = Some(self.transposed());
+    }
+
+    /// The transposed weights of the current parameters.
+    pub fn transposed(&self) -> WeightsT<T> {
+        WeightsT {
+            pi: nn::transposed_weights(&self.params, &self.pi),
+            vf: nn::transposed_weights(&self.params, &self.vf),
+        }
+    }
+
     /// Forward both nets on `b` rows of `obs`; head outputs in `ws.pi_acts.last()`, values in `ws.vf_acts.last()`.
     pub fn forward(&self, obs: &[T], b: usize, ws: &mut Workspace<T>, values: bool) {
+        self.forward_wt(obs, b, ws, values, None);
+    }
+
+    /// [`ActorCritic::forward`] with the transposed weights of the current parameters given
+    /// (`wt`), else those frozen in `ws`, else transposed per call. The same bits in every case.
+    pub fn forward_wt(&self, obs: &[T], b: usize, ws: &mut Workspace<T>, values: bool, wt: Option<&WeightsT<T>>) {
+        let (wt_pi, wt_vf) = match wt.or(ws.frozen.as_ref()) {
+            Some(w) => (Some(&w.pi[..]), Some(&w.vf[..])),
+            None => (None, None),
+        };
         ws.pi_acts[0].clear();
         ws.pi_acts[0].extend_from_slice(&obs[..b * self.obs_dim]);
-        nn::forward(&self.params, &self.pi, b, &mut ws.pi_acts);
+        nn::forward_with(&self.params, &self.pi, wt_pi, b, &mut ws.pi_acts);
         if values {
             ws.vf_acts[0].clear();
             ws.vf_acts[0].extend_from_slice(&obs[..b * self.obs_dim]);
-            nn::forward(&self.params, &self.vf, b, &mut ws.vf_acts);
+            nn::forward_with(&self.params, &self.vf, wt_vf, b, &mut ws.vf_acts);
         }
     }
 
@@ -290,11 +333,28 @@ impl<T: Real> ActorCritic<T> {
         ws: &mut Workspace<T>,
         grads: &mut [T],
     ) -> LossSums {
+        self.loss_grad_wt(mb, rows, batch, (adv_mean, adv_std), c, None, ws, grads)
+    }
+
+    /// [`ActorCritic::loss_grad`] with the transposed weights of the current parameters given
+    /// (shared by the two halves of a minibatch instead of transposed in each); the same bits.
+    #[allow(clippy::too_many_arguments)]
+    pub fn loss_grad_wt(
+        &self,
+        mb: &Minibatch<T>,
+        rows: Range<usize>,
+        batch: usize,
+        (adv_mean, adv_std): (f64, f64),
+        c: &LossCoefs,
+        wt: Option<&WeightsT<T>>,
+        ws: &mut Workspace<T>,
+        grads: &mut [T],
+    ) -> LossSums {
         let b = rows.len();
         let d = self.obs_dim;
         let k = self.dist.head_dim();
         let obs = &mb.obs[rows.start * d..rows.end * d];
-        self.forward(obs, b, ws, true);
+        self.forward_wt(obs, b, ws, true, wt);
         let inv_b = 1.0 / batch as f64;
         let mut sums = LossSums::default();
         ws.dhead.clear();
@@ -303,6 +363,7 @@ impl<T: Real> ActorCritic<T> {
         ws.dv.resize(b, T::zero());
         let ls = self.log_std();
         let mut dlog_std = vec![0.0f64; ls.len()];
+        let mut lp_p: Vec<(f64, f64)> = Vec::with_capacity(k);
         let head = ws.pi_acts.last().expect("forward ran");
         let values = ws.vf_acts.last().expect("forward ran");
         for (i, r) in rows.clone().enumerate() {
@@ -314,17 +375,18 @@ impl<T: Real> ActorCritic<T> {
             // log-prob, entropy and their gradients w.r.t. the head
             let (logp, ent) = match &self.dist {
                 ActionDist::Categorical { .. } => {
+                    // log p_j and p_j once per row, reused by the gradient below (same values)
                     let z = &head[i * k..(i + 1) * k];
                     let m = z.iter().fold(f64::NEG_INFINITY, |m, v| m.max(v.f64()));
                     let lse = m + z.iter().map(|v| (v.f64() - m).exp()).sum::<f64>().ln();
                     let a = mb.actions[r] as usize;
-                    let ent: f64 = -(0..k)
-                        .map(|j| {
-                            let lp = z[j].f64() - lse;
-                            lp.exp() * lp
-                        })
-                        .sum::<f64>();
-                    (z[a.min(k - 1)].f64() - lse, ent)
+                    lp_p.clear();
+                    lp_p.extend(z.iter().map(|v| {
+                        let lp = v.f64() - lse;
+                        (lp, lp.exp())
+                    }));
+                    let ent: f64 = -lp_p.iter().map(|&(lp, p)| p * lp).sum::<f64>();
+                    (lp_p[a.min(k - 1)].0, ent)
                 }
                 ActionDist::DiagGaussian { .. } => {
                     let mut lp = 0.0;
@@ -352,13 +414,8 @@ impl<T: Real> ActorCritic<T> {
             let dent = -c.ent_coef * inv_b;
             match &self.dist {
                 ActionDist::Categorical { .. } => {
-                    let z = &head[i * k..(i + 1) * k];
-                    let m = z.iter().fold(f64::NEG_INFINITY, |m, v| m.max(v.f64()));
-                    let lse = m + z.iter().map(|v| (v.f64() - m).exp()).sum::<f64>().ln();
                     let a = mb.actions[r] as usize;
-                    for j in 0..k {
-                        let lpj = z[j].f64() - lse;
-                        let pj = lpj.exp();
+                    for (j, &(lpj, pj)) in lp_p.iter().enumerate() {
                         let g_lp = if j == a { 1.0 - pj } else { -pj };
                         let g_ent = -pj * (lpj + ent);
                         ws.dhead[i * k + j] = T::of(dlogp * g_lp + dent * g_ent);

@@ -12,7 +12,24 @@
 //!
 //! Deterministic for a seed: one PCG64 stream for init, sampling and shuffling; envs are
 //! seeded `seed + i`; the minibatch gradient is split in two fixed halves computed on the
-//! two cores (rayon) and summed in a fixed order.
+//! two cores (rayon) and summed in a fixed order. The result does not depend on the number of
+//! rayon threads: the halves are the same rows whether they run on one thread or two, and the
+//! other parallel work (env steps, the Adam update split at π's last parameter) is elementwise.
+//!
+//! Where the time goes (SB3 defaults, 8 envs: 2 560 minibatch updates per 16 384 env steps) and
+//! what is done about it:
+//! * the update is ≥ 90 % of the work. Per minibatch: gather (serial), both halves' forward, loss
+//!   and backward (`rayon::join`, each half zeroing its own gradient buffer), the halves summed
+//!   together with the clipping norm in one pass (serial: the f64 norm is summed in index order),
+//!   then Adam in two parts on the two threads, each followed by the transposes `Wᵀ` of its net's
+//!   new weights ([`crate::policy::WeightsT`]) that both halves of the next minibatch share;
+//! * the rollout runs the batched forward over the n_envs observations with the weights
+//!   transposed once per rollout ([`ActorCritic::freeze`]), then `VecEnv::step`;
+//! * a whole iteration runs on a rayon worker thread, so the 2 560 joins per iteration are pushes
+//!   onto a worker's deque, not injections from outside the pool that block the caller.
+//!
+//! [`PhaseTimes`] (`Ppo::phases`) has the wall time of each phase; `examples/ppo_phases.rs`
+//! prints it.
 
 use std::collections::VecDeque;
 use std::time::Instant;
@@ -199,6 +216,47 @@ impl LogRow {
     }
 }
 
+/// Wall time of each phase of [`Ppo::learn`], summed over iterations (seconds): the profile that
+/// `examples/ppo_phases.rs` prints. Taking the times costs a few `Instant::now` calls per env step
+/// and per minibatch (≈ 25 ns each), nothing next to the work they time.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PhaseTimes {
+    /// Rollout: policy forward over the n_envs observations and action sampling, per step.
+    pub rollout_policy_s: f64,
+    /// Rollout: `VecEnv::step` (env steps, auto-reset, episode bookkeeping).
+    pub rollout_env_s: f64,
+    /// Rollout: the rest (VecNormalize, time-limit bootstrap, buffer writes).
+    pub rollout_other_s: f64,
+    /// Last values and GAE.
+    pub gae_s: f64,
+    /// Update: minibatch gather, advantage statistics, zeroing the gradient buffers.
+    pub update_gather_s: f64,
+    /// Update: forward, loss and backward of both nets (both halves of each minibatch).
+    pub update_grad_s: f64,
+    /// Update: summing the halves, gradient clipping and Adam.
+    pub update_step_s: f64,
+    /// PPO iterations timed.
+    pub iterations: u64,
+}
+
+impl PhaseTimes {
+    pub fn rollout_s(&self) -> f64 {
+        self.rollout_policy_s + self.rollout_env_s + self.rollout_other_s
+    }
+    pub fn update_s(&self) -> f64 {
+        self.update_gather_s + self.update_grad_s + self.update_step_s
+    }
+}
+
+/// Run `f` on a thread of the current rayon pool (directly if already on one).
+fn on_worker<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    if rayon::current_thread_index().is_some() {
+        f()
+    } else {
+        rayon::scope(|_| f())
+    }
+}
+
 /// A PPO learner on a task.
 pub struct Ppo {
     pub cfg: PpoConfig,
@@ -208,12 +266,16 @@ pub struct Ppo {
     pub num_timesteps: u64,
     pub log: Vec<LogRow>,
     pub ep_buffer: VecDeque<EpisodeStats>,
+    /// Where the wall time of [`Ppo::learn`] went.
+    pub phases: PhaseTimes,
     adam: crate::nn::Adam<f32>,
     venv: VecEnv,
     rng: Pcg64,
     last_obs: Vec<f32>,
     last_starts: Vec<bool>,
     ws: [Workspace<f32>; 2],
+    /// The rollout's workspace, frozen (transposed weights cached) during each rollout.
+    ws_roll: Workspace<f32>,
     started: Option<Instant>,
 }
 
@@ -262,6 +324,7 @@ impl Ppo {
             n.normalize_obs(&venv.obs, &mut last_obs);
         }
         let ws = [policy.workspace(), policy.workspace()];
+        let ws_roll = policy.workspace();
         Ok(Self {
             last_starts: vec![true; cfg.n_envs],
             cfg,
@@ -271,17 +334,19 @@ impl Ppo {
             num_timesteps: 0,
             log: vec![],
             ep_buffer: VecDeque::new(),
+            phases: PhaseTimes::default(),
             adam,
             venv,
             rng,
             last_obs,
             ws,
+            ws_roll,
             started: None,
         })
     }
 
     fn values_of(&mut self, obs: &[f32], b: usize) -> Vec<f32> {
-        let ws = &mut self.ws[0];
+        let ws = &mut self.ws_roll;
         self.policy.forward(obs, b, ws, true);
         ws.vf_acts.last().expect("forward ran")[..b].to_vec()
     }
@@ -292,14 +357,21 @@ impl Ppo {
         let mut actions = Vec::with_capacity(n);
         let mut vs = VecStep::default();
         let mut new_obs = vec![0f32; n * d];
+        // the weights do not change during a rollout: transpose them once, not per step
+        self.policy.freeze(&mut self.ws_roll);
         for t in 0..steps {
-            let ws = &mut self.ws[0];
+            let t_pol = Instant::now();
+            let ws = &mut self.ws_roll;
             self.policy.forward(&self.last_obs, n, ws, true);
             self.policy.sample(ws, n, false, &mut self.rng, &mut samples);
             let values = ws.vf_acts.last().expect("forward ran")[..n].to_vec();
             actions.clear();
             actions.extend(samples.iter().map(|(a, _)| self.policy.dist.to_env_action(*a as f64)));
+            let t_env = Instant::now();
             self.venv.step(&actions, &mut vs)?;
+            let t_other = Instant::now();
+            self.phases.rollout_policy_s += (t_env - t_pol).as_secs_f64();
+            self.phases.rollout_env_s += (t_other - t_env).as_secs_f64();
             self.num_timesteps += n as u64;
             let mut rewards = match self.norm.as_mut() {
                 Some(nm) => {
@@ -339,7 +411,9 @@ impl Ppo {
             }
             self.last_obs.copy_from_slice(&new_obs);
             self.last_starts.copy_from_slice(&vs.dones);
+            self.phases.rollout_other_s += t_other.elapsed().as_secs_f64();
         }
+        let t_gae = Instant::now();
         // GAE
         let obs = self.last_obs.clone();
         let last_values = self.values_of(&obs, n);
@@ -361,6 +435,8 @@ impl Ppo {
         for k in 0..steps * n {
             buf.returns[k] = buf.advantages[k] + buf.values[k];
         }
+        self.ws_roll.thaw();
+        self.phases.gae_s += t_gae.elapsed().as_secs_f64();
         Ok(())
     }
 
@@ -377,6 +453,8 @@ impl Ppo {
         let mut g0 = vec![0f32; np];
         let mut g1 = vec![0f32; np];
         let mut idx: Vec<usize> = (0..total).collect();
+        // Wᵀ of the current weights, shared by both halves of a minibatch, refreshed after each step
+        let mut wt = self.policy.transposed();
         let (mut mb_obs, mut mb_a, mut mb_lp, mut mb_adv, mut mb_ret) = (vec![], vec![], vec![], vec![], vec![]);
         let mut sums = LossSums::default();
         let mut count = 0usize;
@@ -386,6 +464,7 @@ impl Ppo {
             idx.shuffle(&mut self.rng);
             let mut epoch_kl = Vec::new();
             for chunk in idx.chunks(self.cfg.batch_size) {
+                let t_gather = Instant::now();
                 let b = chunk.len();
                 mb_obs.clear();
                 mb_a.clear();
@@ -414,23 +493,28 @@ impl Ppo {
                     advantages: &mb_adv,
                     returns: &mb_ret,
                 };
-                g0.iter_mut().for_each(|v| *v = 0.0);
-                g1.iter_mut().for_each(|v| *v = 0.0);
+                let t_grad = Instant::now();
+                let t_step;
                 let policy = &self.policy;
                 let [w0, w1] = &mut self.ws;
-                let s = if b >= 32 {
+                // each half zeroes its own gradient buffer (in parallel), the join sums them in a
+                // fixed order with the norm for clipping in the same pass
+                let wt_ref = &wt;
+                let grad = |rows, ws, g: &mut Vec<f32>| {
+                    g.iter_mut().for_each(|v| *v = 0.0);
+                    policy.loss_grad_wt(&mb, rows, b, (mean, std), &c, Some(wt_ref), ws, g)
+                };
+                let (s, norm) = if b >= 32 {
                     let h = b / 2;
-                    let (mut s0, s1) = rayon::join(
-                        || policy.loss_grad(&mb, 0..h, b, mean, std, &c, w0, &mut g0),
-                        || policy.loss_grad(&mb, h..b, b, mean, std, &c, w1, &mut g1),
-                    );
-                    for (a, bb) in g0.iter_mut().zip(&g1) {
-                        *a += *bb;
-                    }
+                    let (mut s0, s1) = rayon::join(|| grad(0..h, w0, &mut g0), || grad(h..b, w1, &mut g1));
+                    t_step = Instant::now();
+                    let norm = crate::nn::add_assign_norm(&mut g0, &g1);
                     s0.add(&s1);
-                    s0
+                    (s0, norm)
                 } else {
-                    policy.loss_grad(&mb, 0..b, b, mean, std, &c, w0, &mut g0)
+                    let s = grad(0..b, w0, &mut g0);
+                    t_step = Instant::now();
+                    (s, g0.iter().map(|g| (*g as f64) * (*g as f64)).sum::<f64>().sqrt())
                 };
                 let bf = b as f64;
                 last_loss =
@@ -448,9 +532,23 @@ impl Ppo {
                         break 'epochs;
                     }
                 }
-                crate::nn::clip_grad_norm(&mut g0, self.cfg.max_grad_norm);
-                self.adam.step(&mut self.policy.params, &g0);
+                crate::nn::clip_to_norm(&mut g0, norm, self.cfg.max_grad_norm);
+                // Adam in two halves on the pool (π's parameters, the rest), each followed by the
+                // transposes of its net's updated weights for the next minibatch's forward passes
+                let (pi_layers, vf_layers) = (&self.policy.pi, &self.policy.vf);
+                let split = vf_layers[0].w_off;
+                let (wt_pi, wt_vf) = (&mut wt.pi, &mut wt.vf);
+                self.adam.step_split(
+                    &mut self.policy.params,
+                    &g0,
+                    split,
+                    |lo| crate::nn::transpose_layers_into(lo, 0, pi_layers, wt_pi),
+                    |hi| crate::nn::transpose_layers_into(hi, split, vf_layers, wt_vf),
+                );
                 n_mb += 1;
+                self.phases.update_gather_s += (t_grad - t_gather).as_secs_f64();
+                self.phases.update_grad_s += (t_step - t_grad).as_secs_f64();
+                self.phases.update_step_s += t_step.elapsed().as_secs_f64();
             }
         }
         // explained variance over the buffer
@@ -510,8 +608,14 @@ impl Ppo {
         let t0 = self.num_timesteps;
         let first = Instant::now();
         while self.num_timesteps < total_timesteps {
-            self.collect(&mut buf)?;
-            let (l, ev, _, loss) = self.train(&buf);
+            // One iteration runs on a rayon worker thread: the per-minibatch `rayon::join` (and the
+            // VecEnv's parallel step) then push work onto that worker's deque instead of injecting it
+            // into the pool from outside and blocking this thread on a latch 2 560 times per iteration.
+            let (l, ev, _, loss) = on_worker(|| {
+                self.collect(&mut buf)?;
+                Ok::<_, RlError>(self.train(&buf))
+            })?;
+            self.phases.iterations += 1;
             let (r, len, sr) = self.ep_stats();
             let el = first.elapsed().as_secs_f64();
             let row = LogRow {
