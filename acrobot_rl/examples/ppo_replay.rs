@@ -11,7 +11,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut differ = 0;
     for dir in std::env::args().skip(1) {
         let (saved, info) = Policy::load(Path::new(&dir))?;
-        let cfg = info.ppo.ok_or("sidecar has no training.ppo")?;
+        let cfg: acrobot_rl::ppo::PpoConfig = serde_json::from_value(info.ppo.ok_or("sidecar has no training.ppo")?)?;
         let t0 = Instant::now();
         let mut ppo = Ppo::new(cfg.clone(), saved.task.clone())?;
         ppo.learn(cfg.total_timesteps, |_, _| true)?;
