@@ -267,21 +267,39 @@ impl AcrobotEnv {
     }
 }
 
-impl Env for AcrobotEnv {
-    fn observation_space(&self) -> Space {
-        let high = vec![1.0, 1.0, 1.0, 1.0, self.cfg.max_vel_1 as f32 as f64, self.cfg.max_vel_2 as f32 as f64];
+impl AcrobotConfig {
+    /// The observation space [cos θ1, sin θ1, cos θ2, sin θ2, ω1, ω2] (bounds as float32, as Gymnasium's).
+    pub fn observation_space(&self) -> Space {
+        let high = vec![1.0, 1.0, 1.0, 1.0, self.max_vel_1 as f32 as f64, self.max_vel_2 as f32 as f64];
         Space::Box { low: high.iter().map(|h| -h).collect(), high }
     }
+
+    /// One discrete action per available torque.
+    pub fn action_space(&self) -> Space {
+        Space::Discrete { n: self.avail_torque.len() }
+    }
+}
+
+/// The 6-slot observation buffer check of every acrobot env's `reset_into` / `step_into`.
+pub(crate) fn check_obs_buffer(obs: &[f32]) -> Result<(), RlError> {
+    if obs.len() != 6 {
+        return Err(RlError::InvalidInput(format!("observation buffer has {} slots, need 6", obs.len())));
+    }
+    Ok(())
+}
+
+impl Env for AcrobotEnv {
+    fn observation_space(&self) -> Space {
+        self.cfg.observation_space()
+    }
     fn action_space(&self) -> Space {
-        Space::Discrete { n: self.cfg.avail_torque.len() }
+        self.cfg.action_space()
     }
     fn obs_dim(&self) -> usize {
         6
     }
     fn reset_into(&mut self, seed: Option<u64>, options: &ResetOptions, obs: &mut [f32]) -> Result<Info, RlError> {
-        if obs.len() != 6 {
-            return Err(RlError::InvalidInput(format!("observation buffer has {} slots, need 6", obs.len())));
-        }
+        check_obs_buffer(obs)?;
         if let Some(seed) = seed {
             self.rng = NpRandom::from_seed(seed);
         }
@@ -316,9 +334,7 @@ impl Env for AcrobotEnv {
     }
     fn step_into(&mut self, action: Action, obs: &mut [f32]) -> Result<Transition, RlError> {
         let s = self.state.ok_or(RlError::NotReset)?;
-        if obs.len() != 6 {
-            return Err(RlError::InvalidInput(format!("observation buffer has {} slots, need 6", obs.len())));
-        }
+        check_obs_buffer(obs)?;
         let torque = match action {
             Action::Discrete(a) => *self.cfg.avail_torque.get(a).ok_or_else(|| {
                 RlError::InvalidAction(format!("discrete action {a} not in 0..{}", self.cfg.avail_torque.len()))

@@ -32,7 +32,7 @@ use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
 
-use crate::acrobot::{observation, AcrobotConfig, StartDistribution};
+use crate::acrobot::{check_obs_buffer, observation, AcrobotConfig, StartDistribution};
 use crate::env::{Action, Env, Info, ResetOptions, Space, Transition};
 use crate::error::RlError;
 
@@ -279,19 +279,16 @@ impl RandomizedAcrobot {
 
 impl Env for RandomizedAcrobot {
     fn observation_space(&self) -> Space {
-        let high = vec![1.0, 1.0, 1.0, 1.0, self.cfg.max_vel_1 as f32 as f64, self.cfg.max_vel_2 as f32 as f64];
-        Space::Box { low: high.iter().map(|h| -h).collect(), high }
+        self.cfg.observation_space()
     }
     fn action_space(&self) -> Space {
-        Space::Discrete { n: self.cfg.avail_torque.len() }
+        self.cfg.action_space()
     }
     fn obs_dim(&self) -> usize {
         6
     }
     fn reset_into(&mut self, seed: Option<u64>, options: &ResetOptions, obs: &mut [f32]) -> Result<Info, RlError> {
-        if obs.len() != 6 {
-            return Err(RlError::InvalidInput(format!("observation buffer has {} slots, need 6", obs.len())));
-        }
+        check_obs_buffer(obs)?;
         if let Some(s) = seed {
             self.rng = Pcg64::seed_from_u64(s ^ 0xd0_3a1e);
         }
@@ -339,9 +336,7 @@ impl Env for RandomizedAcrobot {
     }
     fn step_into(&mut self, action: Action, obs: &mut [f32]) -> Result<Transition, RlError> {
         let mut x = self.x.ok_or(RlError::NotReset)?;
-        if obs.len() != 6 {
-            return Err(RlError::InvalidInput(format!("observation buffer has {} slots, need 6", obs.len())));
-        }
+        check_obs_buffer(obs)?;
         let u = match action {
             Action::Continuous(u) if u.is_finite() => u,
             other => {
