@@ -44,26 +44,33 @@ static ONE_GRAPH_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 /// nodes say so in their logs and run at normal priority.
 const RT_PRIORITY: &str = "50";
 
-#[test]
-fn mpc_hybrid_succeeds_in_real_time_and_the_timing_is_in_the_metrics() {
-    require_netns();
-    let _one = ONE_GRAPH_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = scratch("dds_realtime_mpc");
+/// `acrobot --json --out DIR/runs ARGS` on domain `domain` from the repo root (bounded by `timeout`),
+/// asserting success (its log on failure); its JSON.
+fn run_to_json(dir: &Path, args: &[&str], domain: &str, timeout: Duration) -> serde_json::Value {
     let mut child = std::process::Command::new(acrobot_exe())
         .args(["--json", "--out"])
         .arg(dir.join("runs"))
-        .args(["run", "hybrid_mpc_lqr", "--realtime", "--duration", "20", "--rt-priority", RT_PRIORITY])
-        .env("ROS_DOMAIN_ID", "41")
+        .args(args)
+        .env("ROS_DOMAIN_ID", domain)
         .current_dir(root())
         .stdin(std::process::Stdio::null())
         .stdout(std::fs::File::create(dir.join("run.json")).unwrap())
         .stderr(std::fs::File::create(dir.join("run.log")).unwrap())
         .spawn()
         .unwrap();
-    let status = wait_child(&mut child, Duration::from_secs(120), "acrobot run --realtime");
+    let status = wait_child(&mut child, timeout, &format!("acrobot {}", args.join(" ")));
     let log = std::fs::read_to_string(dir.join("run.log")).unwrap_or_default();
     assert!(status.success(), "{log}");
-    let out = read_json(&dir.join("run.json"));
+    read_json(&dir.join("run.json"))
+}
+
+#[test]
+fn mpc_hybrid_succeeds_in_real_time_and_the_timing_is_in_the_metrics() {
+    require_netns();
+    let _one = ONE_GRAPH_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = scratch("dds_realtime_mpc");
+    let args = ["run", "hybrid_mpc_lqr", "--realtime", "--duration", "20", "--rt-priority", RT_PRIORITY];
+    let out = run_to_json(&dir, &args, "41", Duration::from_secs(120));
     let m = &out["metrics"];
     assert_eq!(m["success"], true, "{m}");
     let timing = &m["timing"];
@@ -88,30 +95,9 @@ fn robust_hybrid_in_real_time_with_the_hop_trace() {
     require_netns();
     let _one = ONE_GRAPH_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let dir = scratch("dds_realtime_robust");
-    let mut child = std::process::Command::new(acrobot_exe())
-        .args(["--json", "--out"])
-        .arg(dir.join("runs"))
-        .args([
-            "run",
-            "hybrid_tvlqr_lqr",
-            "--realtime",
-            "--duration",
-            "20",
-            "--hop-trace",
-            "--rt-priority",
-            RT_PRIORITY,
-        ])
-        .env("ROS_DOMAIN_ID", "43")
-        .current_dir(root())
-        .stdin(std::process::Stdio::null())
-        .stdout(std::fs::File::create(dir.join("run.json")).unwrap())
-        .stderr(std::fs::File::create(dir.join("run.log")).unwrap())
-        .spawn()
-        .unwrap();
-    let status = wait_child(&mut child, Duration::from_secs(150), "acrobot run hybrid_tvlqr_lqr --realtime");
-    let log = std::fs::read_to_string(dir.join("run.log")).unwrap_or_default();
-    assert!(status.success(), "{log}");
-    let out = read_json(&dir.join("run.json"));
+    let args =
+        ["run", "hybrid_tvlqr_lqr", "--realtime", "--duration", "20", "--hop-trace", "--rt-priority", RT_PRIORITY];
+    let out = run_to_json(&dir, &args, "43", Duration::from_secs(150));
     let m = &out["metrics"];
     assert_eq!(m["success"], true, "{m}");
     let hops = out["hops_us"].as_array().expect("hops_us");
