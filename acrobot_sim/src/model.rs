@@ -390,6 +390,20 @@ fn shift_residual(a: f64, t: f64) -> f64 {
     (a - (t - bb)) + (b - bb)
 }
 
+/// The (state, input) points (x, u) ± ε e_j for central differences in the stacked variable
+/// w = (x, u): j < 4 moves x[j], j = 4 moves u. Returns ((x₊, u₊), (x₋, u₋)).
+pub fn central_pair(x: &State, u: f64, j: usize, eps: f64) -> ((State, f64), (State, f64)) {
+    let (mut xp, mut xm, mut up, mut um) = (*x, *x, u, u);
+    if j < 4 {
+        xp[j] += eps;
+        xm[j] -= eps;
+    } else {
+        up += eps;
+        um -= eps;
+    }
+    ((xp, up), (xm, um))
+}
+
 /// Torque that holds configuration (θ1, θ2) at rest, if one exists: the second row
 /// of M q̈ + h = [0, u] at q̈ = 0, q̇ = 0 gives u = gravity₂, and the first row requires
 /// gravity₁ = 0. Returns (u, residual of the unactuated row).
@@ -536,14 +550,7 @@ mod tests {
             for j in 0..5 {
                 let w = if j < 4 { x[j] } else { u };
                 let eps = 1e-5 * (1.0 + w.abs());
-                let (mut xp, mut xm, mut up, mut um) = (x, x, u, u);
-                if j < 4 {
-                    xp[j] += eps;
-                    xm[j] -= eps;
-                } else {
-                    up += eps;
-                    um -= eps;
-                }
+                let ((xp, up), (xm, um)) = central_pair(&x, u, j, eps);
                 let (gp, gm) = (grad(&xp, up), grad(&xm, um));
                 for r in 0..5 {
                     fd[(r, j)] = (gp[r] - gm[r]) / (2.0 * eps);

@@ -161,14 +161,7 @@ mod tests {
             for j in 0..5 {
                 let w = if j < 4 { x[j] } else { u };
                 let eps = 1e-6 * (1.0 + w.abs());
-                let (mut xp, mut xm, mut up, mut um) = (x, x, u, u);
-                if j < 4 {
-                    xp[j] += eps;
-                    xm[j] -= eps;
-                } else {
-                    up += eps;
-                    um -= eps;
-                }
+                let ((xp, up), (xm, um)) = acrobot_sim::model::central_pair(&x, u, j, eps);
                 let col = (interval_map_jac(&p, &xp, up, h, m).1.transpose() * lam
                     - interval_map_jac(&p, &xm, um, h, m).1.transpose() * lam)
                     / (2.0 * eps);

@@ -84,14 +84,7 @@ mod tests {
         let (_, g) = interval_map_jac(&p, &x, u, h, m);
         let eps = 1e-6;
         for j in 0..5 {
-            let (mut xp, mut xm, mut up, mut um) = (x, x, u, u);
-            if j < 4 {
-                xp[j] += eps;
-                xm[j] -= eps;
-            } else {
-                up += eps;
-                um -= eps;
-            }
+            let ((xp, up), (xm, um)) = acrobot_sim::model::central_pair(&x, u, j, eps);
             let fd = (interval_map(&p, &xp, up, h, m) - interval_map(&p, &xm, um, h, m)) / (2.0 * eps);
             for i in 0..4 {
                 assert!((fd[i] - g[(i, j)]).abs() < 1e-7, "G[{i},{j}] = {} vs fd {}", g[(i, j)], fd[i]);
