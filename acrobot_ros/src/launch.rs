@@ -974,10 +974,66 @@ fn wait_for_simulator(
         }
         if Instant::now() >= deadline {
             eprintln!("[launch] simulator did not finish within {budget:.1} s; stopping the run");
+            dump_stacks(running, statuses);
             return;
         }
         std::thread::sleep(Duration::from_millis(10));
     }
+}
+
+/// A run that hangs says where: the threads of every node still running, by `gdb` (when it is on
+/// the PATH), in full to `<node>.stacks.txt` beside the node's log and, on stderr, the top frames of
+/// each thread that are in the project's or the DDS stack's code (what CI output can show).
+fn dump_stacks(running: &[Running], statuses: &[Option<std::process::ExitStatus>]) {
+    let gdb_found =
+        std::env::var_os("PATH").is_some_and(|p| std::env::split_paths(&p).any(|d| d.join("gdb").is_file()));
+    if !gdb_found {
+        eprintln!("[launch] no gdb on the PATH: no thread stacks of the stuck nodes");
+        return;
+    }
+    for (r, _) in running.iter().zip(statuses).filter(|(_, s)| s.is_none()) {
+        let pid = r.child.id().to_string();
+        let out = Command::new("timeout")
+            .args(["60", "gdb", "-q", "-batch", "-ex", "thread apply all bt 24", "-p", &pid])
+            .stdin(Stdio::null())
+            .output();
+        let Ok(out) = out else { continue };
+        let text = String::from_utf8_lossy(&out.stdout);
+        let _ = std::fs::write(r.log.with_extension("stacks.txt"), text.as_bytes());
+        eprintln!(
+            "[launch] stacks of {} (pid {pid}), in full in {}:",
+            r.spec.name,
+            r.log.with_extension("stacks.txt").display()
+        );
+        for line in stack_summary(&text) {
+            eprintln!("[launch]   {line}");
+        }
+    }
+}
+
+/// Per thread of a `gdb thread apply all bt` dump: its name and its first four frames in rustdds,
+/// ros2_client or the acrobot crates (function paths without arguments).
+fn stack_summary(gdb: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut frames = 0;
+    for line in gdb.lines() {
+        if line.starts_with("Thread ") {
+            out.push(line.chars().take(100).collect());
+            frames = 0;
+        } else if line.starts_with('#') && frames < 4 {
+            let func = line.split(" in ").nth(1).unwrap_or(line).split(" (").next().unwrap_or("");
+            // Drop the mangling hash (`::h0123456789abcdef`).
+            let func = match func.rfind("::h") {
+                Some(i) if func.len() - i == 19 => &func[..i],
+                _ => func,
+            };
+            if ["rustdds::", "ros2_client::", "acrobot"].iter().any(|k| func.contains(k)) {
+                out.push(format!("  {}", func.chars().take(110).collect::<String>()));
+                frames += 1;
+            }
+        }
+    }
+    out
 }
 
 /// SIGINT to everything still running, SIGKILL after `grace` seconds.
@@ -1034,6 +1090,23 @@ fn outcome(r: &Running, st: Option<std::process::ExitStatus>, grace: f64) -> Nod
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn stack_summary_keeps_thread_names_and_project_frames() {
+        let gdb = "Thread 2 (Thread 0x7f (LWP 12) \"RustDDS Partici\"):\n\
+            #0  0x1 in syscall () from /lib/libc.so.6\n\
+            #1  0x2 in std::sys::sync::mutex::futex::Mutex::lock_contended ()\n\
+            #2  0x3 in rustdds::security::security_plugins::SecurityPluginsHandle::get_plugins (self=0x5)\n\
+            #3  0x4 in rustdds::rtps::writer::Writer::security_encode::h0123456789abcdef ()\n\
+            Thread 1 (Thread 0x7e (LWP 11) \"acrobot\"):\n\
+            #0  0x9 in acrobot_ros::simulator::run_simulator ()\n";
+        let s = stack_summary(gdb);
+        assert_eq!(s.len(), 5, "{s:?}");
+        assert!(s[0].starts_with("Thread 2"));
+        assert_eq!(s[1], "  rustdds::security::security_plugins::SecurityPluginsHandle::get_plugins");
+        assert_eq!(s[2], "  rustdds::rtps::writer::Writer::security_encode");
+        assert_eq!(s[4], "  acrobot_ros::simulator::run_simulator");
+    }
 
     const SC: &str = r#"
 name = "t"
