@@ -38,7 +38,7 @@ pub struct TwoHostReport {
 
 /// A wire configuration from the CLI values, or a `BadField` naming the flag.
 pub fn wire_config(delay_ms: f64, jitter_pct: f64, loss_pct: f64, seed: u64) -> anyhow::Result<WireConfig> {
-    let cfg = WireConfig { delay_ms, jitter_pct, loss_pct, seed };
+    let cfg = WireConfig { delay_ms, jitter_pct, loss_pct, seed, rt_priority: None };
     cfg.validate().map_err(|e| {
         let (field, reason) = match e {
             acrobot_wire::WireError::BadField { field, reason } => (field, reason),

@@ -69,6 +69,9 @@ pub struct SweepSpec {
     pub runs: usize,
     /// Simulated duration of each run [s].
     pub duration_s: f64,
+    /// `SCHED_FIFO` priority of every node (`acrobot run --rt-priority`), if any.
+    #[serde(default)]
+    pub rt_priority: Option<i64>,
 }
 
 /// The sweep's defaults: the shipped hybrids, the delays and losses, 20 s runs.
@@ -89,6 +92,7 @@ impl Default for SweepSpec {
             grid: Grid::Axes,
             runs: 10,
             duration_s: DEFAULT_DURATION_S,
+            rt_priority: None,
         }
     }
 }
@@ -123,6 +127,9 @@ impl SweepSpec {
             return Err(StudyError::bad("runs", "must be >= 1"));
         }
         crate::error::positive("duration", self.duration_s)?;
+        if let Some(p) = self.rt_priority.filter(|p| !(1..=99).contains(p)) {
+            return Err(StudyError::bad("rt_priority", format!("{p} must be in 1..=99")));
+        }
         Ok(())
     }
 

@@ -49,11 +49,15 @@ pub struct WireConfig {
     pub loss_pct: f64,
     /// Seed of the loss and jitter generators.
     pub seed: u64,
+    /// `SCHED_FIFO` priority 1..=99 of the forwarding threads (needs CAP_SYS_NICE); `None`: the
+    /// normal scheduler. Real-time nodes need it: the wire is on their path, and at normal priority
+    /// their own real-time threads would starve it.
+    pub rt_priority: Option<i32>,
 }
 
 impl Default for WireConfig {
     fn default() -> Self {
-        Self { delay_ms: 0.0, jitter_pct: 10.0, loss_pct: 0.0, seed: 0 }
+        Self { delay_ms: 0.0, jitter_pct: 10.0, loss_pct: 0.0, seed: 0, rt_priority: None }
     }
 }
 
@@ -75,6 +79,9 @@ impl WireConfig {
         }
         if !(self.loss_pct.is_finite() && (0.0..=100.0).contains(&self.loss_pct)) {
             return Err(bad("loss_pct", self.loss_pct, "in 0..=100"));
+        }
+        if let Some(p) = self.rt_priority.filter(|p| !(1..=99).contains(p)) {
+            return Err(WireError::BadField { field: "rt_priority".into(), reason: format!("{p} must be in 1..=99") });
         }
         Ok(())
     }
@@ -153,7 +160,10 @@ impl Wire {
             threads.push(
                 std::thread::Builder::new()
                     .name(format!("wire-read-{dir}"))
-                    .spawn(move || reader(from_c.raw(), config, seed, tx, stop_r, st))
+                    .spawn(move || {
+                        fifo(config.rt_priority);
+                        reader(from_c.raw(), config, seed, tx, stop_r, st)
+                    })
                     .map_err(|source| WireError::Os { what: "spawn wire thread".into(), source })?,
             );
             let st = stats[dir].clone();
@@ -161,7 +171,10 @@ impl Wire {
             threads.push(
                 std::thread::Builder::new()
                     .name(format!("wire-write-{dir}"))
-                    .spawn(move || writer(to_c.raw(), rx, st))
+                    .spawn(move || {
+                        fifo(config.rt_priority);
+                        writer(to_c.raw(), rx, st)
+                    })
                     .map_err(|source| WireError::Os { what: "spawn wire thread".into(), source })?,
             );
         }
@@ -205,6 +218,18 @@ struct Frame {
     bytes: Vec<u8>,
     read_at: Instant,
     deliver_at: Instant,
+}
+
+/// `SCHED_FIFO` priority `p` for the calling thread, if asked (a failure, e.g. no CAP_SYS_NICE, leaves
+/// the thread at normal priority: the wire still works, only with more scheduling delay).
+fn fifo(p: Option<i32>) {
+    if let Some(p) = p {
+        let param = libc::sched_param { sched_priority: p };
+        // SAFETY: sched_setscheduler(2) on the calling thread (0) with a valid sched_param.
+        unsafe {
+            libc::sched_setscheduler(0, libc::SCHED_FIFO, &param);
+        }
+    }
 }
 
 fn reader(

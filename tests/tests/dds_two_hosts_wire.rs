@@ -53,7 +53,7 @@ fn one_way(tx: UdpSocket, rx: UdpSocket, n: usize, gap: Duration) -> Vec<Option<
 #[test]
 fn wire_delay_median_and_jitter_bounds() {
     dds_common::require_netns();
-    let cfg = WireConfig { delay_ms: 5.0, jitter_pct: 10.0, loss_pct: 0.0, seed: 7 };
+    let cfg = WireConfig { delay_ms: 5.0, jitter_pct: 10.0, loss_pct: 0.0, seed: 7, ..Default::default() };
     let hosts = TwoHosts::create(cfg).expect("two hosts");
     let (tx, rx) = sockets(&hosts);
     let n = 300;
@@ -87,7 +87,7 @@ fn wire_delay_median_and_jitter_bounds() {
 #[test]
 fn wire_loss_within_binomial_bound() {
     dds_common::require_netns();
-    let cfg = WireConfig { delay_ms: 0.0, jitter_pct: 10.0, loss_pct: 10.0, seed: 11 };
+    let cfg = WireConfig { delay_ms: 0.0, jitter_pct: 10.0, loss_pct: 10.0, seed: 11, ..Default::default() };
     let hosts = TwoHosts::create(cfg).expect("two hosts");
     let (tx, rx) = sockets(&hosts);
     let n = 2000;
@@ -111,6 +111,7 @@ fn bad_wire_config_names_the_field() {
         (WireConfig { delay_ms: f64::NAN, ..Default::default() }, "delay_ms"),
         (WireConfig { loss_pct: 101.0, ..Default::default() }, "loss_pct"),
         (WireConfig { loss_pct: f64::INFINITY, ..Default::default() }, "loss_pct"),
+        (WireConfig { rt_priority: Some(0), ..Default::default() }, "rt_priority"),
         (WireConfig { jitter_pct: -5.0, ..Default::default() }, "jitter_pct"),
     ] {
         let e = cfg.validate().expect_err("must be rejected").to_string();

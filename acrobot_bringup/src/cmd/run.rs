@@ -320,16 +320,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         base.join(format!("hop_trace_{}_{t}", sc.name))
     });
     let mut opts = LaunchOptions { exe, duration: args.duration, out, extra_nodes, ..Default::default() };
-    if let Some(p) = args.realtime.rt_priority {
-        if !(1..=99).contains(&p) {
-            return Err(acrobot_study::StudyError::BadField {
-                field: "--rt-priority".into(),
-                reason: format!("{p} must be in 1..=99"),
-            }
-            .into());
-        }
-        opts.env.push((acrobot_ros::node::RT_PRIORITY_ENV.into(), p.to_string()));
-    }
+    opts.env.extend(rt_priority_env(&args.realtime)?);
     // The file is copied into the run as it is, unless the real-time options changed the scenario.
     let source = (!args.realtime.realtime).then_some(file.as_path());
     let rt = &args.realtime;
@@ -397,6 +388,19 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
 }
 
 /// `--two-hosts`: every input checked before anything starts, then the run on two hosts.
+/// `--rt-priority P` as the nodes' environment (`SCHED_FIFO` priority P in every node), checked.
+fn rt_priority_env(rt: &RealtimeArgs) -> anyhow::Result<Option<(String, String)>> {
+    let Some(p) = rt.rt_priority else { return Ok(None) };
+    if !(1..=99).contains(&p) {
+        return Err(acrobot_study::StudyError::BadField {
+            field: "--rt-priority".into(),
+            reason: format!("{p} must be in 1..=99"),
+        }
+        .into());
+    }
+    Ok(Some((acrobot_ros::node::RT_PRIORITY_ENV.into(), p.to_string())))
+}
+
 fn run_two_hosts(
     args: &Args,
     common: &Common,
@@ -406,7 +410,10 @@ fn run_two_hosts(
     sec: Option<SecureLaunch>,
 ) -> anyhow::Result<()> {
     let w = &args.wire;
-    let cfg = crate::two_hosts::wire_config(w.delay_ms, w.jitter_pct, w.loss_pct, w.wire_seed)?;
+    let mut cfg = crate::two_hosts::wire_config(w.delay_ms, w.jitter_pct, w.loss_pct, w.wire_seed)?;
+    let rt_env = rt_priority_env(&args.realtime)?;
+    // The wire is on every real-time node's path: at the nodes' priority, or they would starve it.
+    cfg.rt_priority = args.realtime.rt_priority.map(|p| p as i32);
     if args.foxglove {
         return Err(acrobot_study::StudyError::BadField {
             field: "--foxglove".into(),
@@ -424,7 +431,8 @@ fn run_two_hosts(
     }
     crate::two_hosts::placement(&sc).with_context(|| format!("scenario {}", file.display()))?;
     crate::netns::ensure_private_netns_always()?;
-    let opts = LaunchOptions { exe, ..Default::default() };
+    let mut opts = LaunchOptions { exe, ..Default::default() };
+    opts.env.extend(rt_env);
     let source = (!args.realtime.realtime).then_some(file);
     let r = crate::two_hosts::run(&sc, source, opts, sec.as_ref(), cfg)?;
     common.emit(&serde_json::to_value(&r)?, || crate::two_hosts::summary(&r));

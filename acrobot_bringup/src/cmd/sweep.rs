@@ -1,5 +1,5 @@
 //! `acrobot sweep [--scenarios A,B] [--delays 0,2,5,10,20] [--losses 0,1,5,10] [--grid axes|cross]
-//! [--runs N] [--jobs J] [--duration S] [--jitter-pct J] [--json] --out DIR`: the two-host sweep of
+//! [--runs N] [--jobs J] [--duration S] [--jitter-pct J] [--rt-priority P] [--json] --out DIR`: the two-host sweep of
 //! issue 16 in real time (see `acrobot_study::sweep` for the grid, the schedule and the outputs).
 //!
 //! Every input is checked before any process starts (the lists, runs, jobs, duration, every
@@ -58,6 +58,10 @@ pub struct Args {
     /// Simulated duration of each run [s].
     #[arg(long, default_value_t = sweep::DEFAULT_DURATION_S, allow_hyphen_values = true)]
     pub duration: f64,
+    /// Every node of every run at SCHED_FIFO priority P (1..=99; needs CAP_SYS_NICE), as `acrobot run
+    /// --rt-priority`.
+    #[arg(long, allow_hyphen_values = true)]
+    pub rt_priority: Option<i64>,
 }
 
 fn bad(field: &str, reason: impl Into<String>) -> anyhow::Error {
@@ -77,6 +81,7 @@ pub fn spec(args: &Args) -> anyhow::Result<SweepSpec> {
         grid: Grid::parse(&args.grid)?,
         runs: args.runs,
         duration_s: args.duration,
+        rt_priority: args.rt_priority,
     };
     s.validate()?;
     if args.jobs == 0 {
@@ -114,7 +119,7 @@ fn wait_or_kill(child: &mut std::process::Child, limit: Duration) -> Option<std:
 }
 
 /// One run of the sweep: `acrobot run … --two-hosts --realtime` as a child process.
-pub fn one_run(exe: &Path, out: &Path, r: &RunSpec) -> RunOutcome {
+pub fn one_run(exe: &Path, out: &Path, r: &RunSpec, rt_priority: Option<i64>) -> RunOutcome {
     let dir = run_dir_of(out, r);
     let fail = |why: String, wall_s: f64| RunOutcome { failure: Some(why), wall_s, ..Default::default() };
     if let Err(e) = std::fs::create_dir_all(&dir) {
@@ -128,6 +133,9 @@ pub fn one_run(exe: &Path, out: &Path, r: &RunSpec) -> RunOutcome {
     cmd.args(["--delay-ms", &r.delay_ms.to_string(), "--jitter-pct", &r.jitter_pct.to_string()]);
     cmd.args(["--loss-pct", &r.loss_pct.to_string(), "--wire-seed", &r.seed.to_string()]);
     cmd.args(["--duration", &r.duration_s.to_string()]);
+    if let Some(p) = rt_priority {
+        cmd.args(["--rt-priority", &p.to_string()]);
+    }
     cmd.env("ROS_DOMAIN_ID", (1 + r.worker % 200).to_string());
     cmd.stdin(Stdio::null()).stdout(o).stderr(e);
     let started = Instant::now();
@@ -207,7 +215,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     if common.json {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
-    let runner = |r: &RunSpec| one_run(&exe, &out, r);
+    let runner = |r: &RunSpec| one_run(&exe, &out, r, spec.rt_priority);
     let progress = |_done: usize, _total: usize, r: &RunSpec, o: &RunOutcome| {
         bar.inc(1);
         bar.set_message(format!(
@@ -225,11 +233,12 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     common.note(format!("wrote {}, {}, {}", json.display(), md.display(), svg.display()));
     common.emit(&serde_json::to_value(&result)?, || {
         format!(
-            "{}two-host sweep: {} cells × {} runs, {} at a time, {:.1} s wall (load {} → {})",
+            "{}two-host sweep: {} cells × {} runs, {} at a time{}, {:.1} s wall (load {} → {})",
             sweep::table_markdown(&result),
             result.cells.len(),
             spec.runs,
             result.jobs,
+            spec.rt_priority.map_or(String::new(), |p| format!(" at SCHED_FIFO {p}")),
             result.wall_s,
             result.load_before.map_or("?".into(), |l| format!("{l:.2}")),
             result.load_after.map_or("?".into(), |l| format!("{l:.2}"))

@@ -82,7 +82,7 @@ pub fn two_hosts_section(
             writeln!(
                 md,
                 "Sweep `{}`: scenarios {}, grid `{:?}`, {} run(s) per cell of {} s, jitter {} % of the delay, \
-                 {} run(s) at a time, {:.0} s of wall time (load average {} → {}). Success is the study's \
+                 {} run(s) at a time{}, {:.0} s of wall time (load average {} → {}). Success is the study's \
                  definition on each run's bag; ∫u² dt is the mean over the successful runs; the latency \
                  (state stamp → the answer's arrival at the simulator) is pooled over the cell's runs.\n",
                 file.display(),
@@ -92,6 +92,7 @@ pub fn two_hosts_section(
                 r.spec.duration_s,
                 r.spec.jitter_pct,
                 r.jobs,
+                r.spec.rt_priority.map_or(String::new(), |p| format!(" (every node at SCHED_FIFO priority {p})")),
                 r.wall_s,
                 r.load_before.map_or("?".into(), |l| format!("{l:.2}")),
                 r.load_after.map_or("?".into(), |l| format!("{l:.2}")),
