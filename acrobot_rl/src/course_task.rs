@@ -36,7 +36,7 @@ use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
 
 use crate::acrobot::{AcrobotConfig, StartDistribution};
-use crate::env::{Action, Env, Info, ResetOptions, Space, Transition};
+use crate::env::{forward_env, Action, Env, Info, ResetOptions, Transition};
 use crate::error::RlError;
 
 /// The balancing task's name.
@@ -384,15 +384,7 @@ impl<E: Env> CourseWrapper<E> {
 }
 
 impl<E: Env> Env for CourseWrapper<E> {
-    fn observation_space(&self) -> Space {
-        self.env.observation_space()
-    }
-    fn action_space(&self) -> Space {
-        self.env.action_space()
-    }
-    fn obs_dim(&self) -> usize {
-        self.env.obs_dim()
-    }
+    forward_env!(env: observation_space, action_space, obs_dim, state, last_torque);
     fn reset_into(&mut self, seed: Option<u64>, options: &ResetOptions, obs: &mut [f32]) -> Result<Info, RlError> {
         if let Some(s) = seed {
             self.rng = Pcg64::seed_from_u64(s ^ 0xc0_55e5);
@@ -432,12 +424,6 @@ impl<E: Env> Env for CourseWrapper<E> {
             t.info.success = !done && t.truncated;
         }
         Ok(t)
-    }
-    fn state(&self) -> State {
-        self.env.state()
-    }
-    fn last_torque(&self) -> f64 {
-        self.env.last_torque()
     }
 }
 

@@ -98,6 +98,52 @@ impl ResetOptions {
     }
 }
 
+/// The [`Env`] methods a wrapper passes to its inner env unchanged, written once: inside an
+/// `impl Env for Wrapper`, `forward_env!(env: observation_space, state, last_torque);` forwards those
+/// methods to the field `env`. A wrapper writes out only what it changes.
+macro_rules! forward_env {
+    ($field:ident: $($method:ident),+ $(,)?) => {
+        $( $crate::env::forward_env!(@one $field $method); )+
+    };
+    (@one $field:ident observation_space) => {
+        fn observation_space(&self) -> $crate::env::Space {
+            self.$field.observation_space()
+        }
+    };
+    (@one $field:ident action_space) => {
+        fn action_space(&self) -> $crate::env::Space {
+            self.$field.action_space()
+        }
+    };
+    (@one $field:ident obs_dim) => {
+        fn obs_dim(&self) -> usize {
+            self.$field.obs_dim()
+        }
+    };
+    (@one $field:ident reset_into) => {
+        fn reset_into(
+            &mut self,
+            seed: Option<u64>,
+            options: &$crate::env::ResetOptions,
+            obs: &mut [f32],
+        ) -> Result<$crate::env::Info, $crate::error::RlError> {
+            self.$field.reset_into(seed, options, obs)
+        }
+    };
+    (@one $field:ident state) => {
+        fn state(&self) -> acrobot_sim::State {
+            self.$field.state()
+        }
+    };
+    (@one $field:ident last_torque) => {
+        fn last_torque(&self) -> f64 {
+            self.$field.last_torque()
+        }
+    };
+}
+
+pub(crate) use forward_env;
+
 /// A Gymnasium-style environment.
 pub trait Env: Send {
     fn observation_space(&self) -> Space;

@@ -21,11 +21,10 @@
 //! well, and the threshold comparisons are float32 — that is what makes rewards equal
 //! Gymnasium's bit for bit.
 
-use acrobot_sim::State;
 use serde::{Deserialize, Serialize};
 
 use crate::acrobot::{py_sq, py_sq_f32};
-use crate::env::{Action, Env, Info, ResetOptions, Space, Transition};
+use crate::env::{forward_env, Action, Env, Info, ResetOptions, Space, Transition};
 use crate::error::RlError;
 
 /// Gymnasium `TimeLimit`.
@@ -45,15 +44,7 @@ impl<E: Env> TimeLimit<E> {
 }
 
 impl<E: Env> Env for TimeLimit<E> {
-    fn observation_space(&self) -> Space {
-        self.env.observation_space()
-    }
-    fn action_space(&self) -> Space {
-        self.env.action_space()
-    }
-    fn obs_dim(&self) -> usize {
-        self.env.obs_dim()
-    }
+    forward_env!(env: observation_space, action_space, obs_dim, state, last_torque);
     fn reset_into(&mut self, seed: Option<u64>, options: &ResetOptions, obs: &mut [f32]) -> Result<Info, RlError> {
         self.elapsed = 0;
         self.env.reset_into(seed, options, obs)
@@ -65,12 +56,6 @@ impl<E: Env> Env for TimeLimit<E> {
             t.truncated = true;
         }
         Ok(t)
-    }
-    fn state(&self) -> State {
-        self.env.state()
-    }
-    fn last_torque(&self) -> f64 {
-        self.env.last_torque()
     }
 }
 
@@ -90,18 +75,10 @@ impl<E: Env> ContinuousAction<E> {
 }
 
 impl<E: Env> Env for ContinuousAction<E> {
-    fn observation_space(&self) -> Space {
-        self.env.observation_space()
-    }
+    forward_env!(env: observation_space, obs_dim, reset_into, state, last_torque);
     fn action_space(&self) -> Space {
         let l = self.torque_limit as f32 as f64;
         Space::Box { low: vec![-l], high: vec![l] }
-    }
-    fn obs_dim(&self) -> usize {
-        self.env.obs_dim()
-    }
-    fn reset_into(&mut self, seed: Option<u64>, options: &ResetOptions, obs: &mut [f32]) -> Result<Info, RlError> {
-        self.env.reset_into(seed, options, obs)
     }
     fn step_into(&mut self, action: Action, obs: &mut [f32]) -> Result<Transition, RlError> {
         let u = match action {
@@ -112,12 +89,6 @@ impl<E: Env> Env for ContinuousAction<E> {
             }
         };
         self.env.step_into(Action::Continuous(u), obs)
-    }
-    fn state(&self) -> State {
-        self.env.state()
-    }
-    fn last_torque(&self) -> f64 {
-        self.env.last_torque()
     }
 }
 
@@ -185,18 +156,7 @@ impl<E: Env> OcpReward<E> {
 }
 
 impl<E: Env> Env for OcpReward<E> {
-    fn observation_space(&self) -> Space {
-        self.env.observation_space()
-    }
-    fn action_space(&self) -> Space {
-        self.env.action_space()
-    }
-    fn obs_dim(&self) -> usize {
-        self.env.obs_dim()
-    }
-    fn reset_into(&mut self, seed: Option<u64>, options: &ResetOptions, obs: &mut [f32]) -> Result<Info, RlError> {
-        self.env.reset_into(seed, options, obs)
-    }
+    forward_env!(env: observation_space, action_space, obs_dim, reset_into, state, last_torque);
     fn step_into(&mut self, action: Action, obs: &mut [f32]) -> Result<Transition, RlError> {
         let mut t = self.env.step_into(action, obs)?;
         let u = self.env.last_torque();
@@ -219,12 +179,6 @@ impl<E: Env> Env for OcpReward<E> {
         }
         t.reward = reward as f64;
         Ok(t)
-    }
-    fn state(&self) -> State {
-        self.env.state()
-    }
-    fn last_torque(&self) -> f64 {
-        self.env.last_torque()
     }
 }
 
@@ -289,18 +243,7 @@ impl<E: Env> SwingUpReward<E> {
 }
 
 impl<E: Env> Env for SwingUpReward<E> {
-    fn observation_space(&self) -> Space {
-        self.env.observation_space()
-    }
-    fn action_space(&self) -> Space {
-        self.env.action_space()
-    }
-    fn obs_dim(&self) -> usize {
-        self.env.obs_dim()
-    }
-    fn reset_into(&mut self, seed: Option<u64>, options: &ResetOptions, obs: &mut [f32]) -> Result<Info, RlError> {
-        self.env.reset_into(seed, options, obs)
-    }
+    forward_env!(env: observation_space, action_space, obs_dim, reset_into, state, last_torque);
     fn step_into(&mut self, action: Action, obs: &mut [f32]) -> Result<Transition, RlError> {
         let mut t = self.env.step_into(action, obs)?;
         let th1 = obs[1].atan2(obs[0]);
@@ -323,12 +266,6 @@ impl<E: Env> Env for SwingUpReward<E> {
         }
         t.reward = reward as f64;
         Ok(t)
-    }
-    fn state(&self) -> State {
-        self.env.state()
-    }
-    fn last_torque(&self) -> f64 {
-        self.env.last_torque()
     }
 }
 
@@ -396,6 +333,7 @@ impl<E: Env> ObsHistory<E> {
 }
 
 impl<E: Env> Env for ObsHistory<E> {
+    forward_env!(env: action_space, state, last_torque);
     fn observation_space(&self) -> Space {
         let (lo, hi) = match self.env.observation_space() {
             Space::Box { low, high } => (low, high),
@@ -411,9 +349,6 @@ impl<E: Env> Env for ObsHistory<E> {
         low.extend(std::iter::repeat_n(-u, k));
         high.extend(std::iter::repeat_n(u, k));
         Space::Box { low, high }
-    }
-    fn action_space(&self) -> Space {
-        self.env.action_space()
     }
     fn obs_dim(&self) -> usize {
         self.stack.dim()
@@ -433,11 +368,5 @@ impl<E: Env> Env for ObsHistory<E> {
         self.stack.push(u, &self.inner);
         self.stack.write(obs);
         Ok(t)
-    }
-    fn state(&self) -> State {
-        self.env.state()
-    }
-    fn last_torque(&self) -> f64 {
-        self.env.last_torque()
     }
 }
