@@ -51,6 +51,16 @@ fn toml_list(x: &[f64]) -> String {
     format!("[{}]", x.iter().map(|v| format!("{v:?}")).collect::<Vec<_>>().join(", "))
 }
 
+/// The plant parameters as `key = value` lines (f64 Debug formatting round-trips exactly).
+fn params_toml(params: &acrobot_sim::AcrobotParams) -> String {
+    match serde_json::to_value(params).expect("params as JSON") {
+        serde_json::Value::Object(m) => {
+            m.iter().map(|(k, v)| format!("{k} = {:?}\n", v.as_f64().expect("numeric parameter"))).collect()
+        }
+        other => panic!("params serialize as {other}"),
+    }
+}
+
 #[test]
 fn lockstep_rl_hybrid_over_dds_equals_in_process() {
     require_netns();
@@ -58,13 +68,7 @@ fn lockstep_rl_hybrid_over_dds_equals_in_process() {
     let pols = RlPolicies::load(&sw, &ba).expect("the shipped policies load and fit together");
     let params = pols.params();
     let period = pols.period();
-    // `key = value` lines of the plant parameters (f64 Debug formatting round-trips exactly).
-    let params_toml: String = match serde_json::to_value(params).expect("params as JSON") {
-        serde_json::Value::Object(m) => {
-            m.iter().map(|(k, v)| format!("{k} = {:?}\n", v.as_f64().expect("numeric parameter"))).collect()
-        }
-        other => panic!("params serialize as {other}"),
-    };
+    let params_toml = params_toml(&params);
     let sc = format!(
         r#"
 name = "lockstep_rl_hybrid_test"
@@ -406,12 +410,7 @@ fn standalone_executor_over_dds_equals_in_process() {
     let period = ctl.policy().task.acrobot.dt;
     let x0 = [std::f64::consts::PI - 0.05, 0.05, 0.0, 0.0];
     let duration = 5.0;
-    let params_toml: String = match serde_json::to_value(params).expect("params as JSON") {
-        serde_json::Value::Object(m) => {
-            m.iter().map(|(k, v)| format!("{k} = {:?}\n", v.as_f64().expect("numeric parameter"))).collect()
-        }
-        other => panic!("params serialize as {other}"),
-    };
+    let params_toml = params_toml(&params);
     let sc = format!(
         r#"
 name = "rl_standalone_test"
