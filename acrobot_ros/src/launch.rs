@@ -364,6 +364,14 @@ pub fn graph_topics(s: &Scenario) -> Vec<TopicSpec> {
                     "command",
                 );
             }
+            NodeKind::Composed => {
+                add(str_param(n, "effort_topic").unwrap_or(names::EFFORT.into()), "std_msgs/msg/Float64", "command");
+                add(
+                    str_param(n, "status_topic").unwrap_or(names::EFFORT_STATUS.into()),
+                    "acrobot_msgs/msg/ControllerStatus",
+                    "command",
+                );
+            }
             NodeKind::Rl => {
                 let label = rl_policy_label(&str_param(n, "policy").unwrap_or(DEFAULT_RL_POLICY.into()));
                 add(
@@ -420,6 +428,7 @@ pub struct NodeEndpoints {
 /// |---|---|---|
 /// | simulator | `joint_states_topic`, `clock_topic`, `/robot_description`, `/tf[_static]` | `effort_topic`, `status_topic` |
 /// | hybrid (switcher) | `effort_topic`, `status_topic`, `hybrid_status_topic` | `state_topic`, each candidate's status topic |
+/// | composed (switcher + candidates) | `effort_topic`, `status_topic` (default `/acrobot/…`) | `state_topic` |
 /// | rl | `effort_topic`, `status_topic` (default `/rl/<policy>/…`) | `state_topic` |
 /// | estimator | `estimate_topic` (default `/estimated/joint_states`) | `state_topic` |
 /// | recorder | nothing | everything |
@@ -469,6 +478,13 @@ pub fn node_endpoints(s: &Scenario) -> Vec<NodeEndpoints> {
                     let mut sub = vec![state(n)];
                     sub.extend(status);
                     (p, sub, false)
+                }
+                NodeKind::Composed => {
+                    let p = vec![
+                        str_param(n, "effort_topic").unwrap_or(names::EFFORT.into()),
+                        str_param(n, "status_topic").unwrap_or(names::EFFORT_STATUS.into()),
+                    ];
+                    (p, vec![state(n)], false)
                 }
                 NodeKind::Rl => {
                     let label = rl_policy_label(&str_param(n, "policy").unwrap_or(DEFAULT_RL_POLICY.into()));
@@ -638,6 +654,7 @@ pub fn group_of(kind: NodeKind) -> Group {
         | NodeKind::Tvlqr
         | NodeKind::Estimator
         | NodeKind::Hybrid
+        | NodeKind::Composed
         | NodeKind::Constant
         | NodeKind::Rl => Group::Brain,
     }

@@ -31,7 +31,7 @@ use std::str::FromStr;
 use acrobot_control::energy::EnergySettings;
 use acrobot_control::estimator::{EstimatorSettings, StateEstimator};
 use acrobot_control::fallback::{FallbackSettings, TrackOrEnergy};
-use acrobot_control::hybrid::{switch_level, Mode, Switcher, SwitcherSettings};
+use acrobot_control::hybrid::{switch_level, HybridController, Mode, Switcher, SwitcherSettings};
 use acrobot_control::lqr::{diag_q, LqrController};
 use acrobot_control::mpc::{MpcSettings, MpcTracker, QpBackend, Terminal};
 use acrobot_control::reference::Reference;
@@ -39,7 +39,7 @@ use acrobot_control::robust;
 use acrobot_control::trajectory::ReferenceTrajectory;
 use acrobot_control::tvlqr::TvlqrController;
 use acrobot_rl::PolicyController;
-use acrobot_sim::{AcrobotParams, State};
+use acrobot_sim::{AcrobotParams, Controller, State};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Result, RosError};
@@ -68,6 +68,9 @@ pub enum NodeKind {
     Estimator,
     /// The hybrid switcher over `[swing-up, stabilize]` candidates ([`HybridNodeParams`]).
     Hybrid,
+    /// The hybrid switcher and its two candidates in one process ([`ComposedNodeParams`]; ROS 2
+    /// composition): one DDS hop from the state to the command instead of two.
+    Composed,
     /// A constant torque, finite or not (fault tests, [`ConstantNodeParams`]).
     Constant,
     /// An RL policy executor ([`RlNodeParams`]).
@@ -79,13 +82,14 @@ pub enum NodeKind {
 }
 
 impl NodeKind {
-    pub const ALL: [NodeKind; 10] = [
+    pub const ALL: [NodeKind; 11] = [
         NodeKind::Simulator,
         NodeKind::Lqr,
         NodeKind::Mpc,
         NodeKind::Tvlqr,
         NodeKind::Estimator,
         NodeKind::Hybrid,
+        NodeKind::Composed,
         NodeKind::Constant,
         NodeKind::Rl,
         NodeKind::Recorder,
@@ -100,6 +104,7 @@ impl NodeKind {
             NodeKind::Tvlqr => "tvlqr",
             NodeKind::Estimator => "estimator",
             NodeKind::Hybrid => "hybrid",
+            NodeKind::Composed => "composed",
             NodeKind::Constant => "constant",
             NodeKind::Rl => "rl",
             NodeKind::Recorder => "recorder",
@@ -107,10 +112,11 @@ impl NodeKind {
         }
     }
 
-    /// The ROS node name when none is given (`hybrid` → `hybrid_switcher`).
+    /// The ROS node name when none is given (`hybrid` → `hybrid_switcher`, `composed` → `hybrid`).
     pub fn default_name(self) -> &'static str {
         match self {
             NodeKind::Hybrid => "hybrid_switcher",
+            NodeKind::Composed => "hybrid",
             k => k.as_str(),
         }
     }
@@ -123,7 +129,10 @@ impl NodeKind {
 
     /// A controller node: publishes an effort and a status for every state.
     pub fn is_controller(self) -> bool {
-        matches!(self, NodeKind::Lqr | NodeKind::Mpc | NodeKind::Tvlqr | NodeKind::Constant | NodeKind::Rl)
+        matches!(
+            self,
+            NodeKind::Lqr | NodeKind::Mpc | NodeKind::Tvlqr | NodeKind::Constant | NodeKind::Rl | NodeKind::Composed
+        )
     }
 }
 
@@ -349,6 +358,112 @@ impl TvlqrNodeParams {
             robust::track_or_energy(&reference, tvlqr, energy, &self.fallback_settings()).map_err(|e| bad(node, e))?;
         Ok(TvlqrCandidate::WithFallback(Box::new(c)))
     }
+}
+
+/// `composed` node: the `hybrid` switcher's rule and its two candidates, `[swing-up, stabilize]`,
+/// in one process. Each candidate is a table with `kind` (`mpc`, `tvlqr`, `lqr` or `rl`) and that
+/// kind's parameters, the same keys as its own node's; the rest is the `hybrid` node's
+/// ([`HybridNodeParams`]) plus `u_max`. In a scenario:
+///
+/// ```toml
+/// [[nodes]]
+/// name = "hybrid"
+/// kind = "composed"
+/// [nodes.params]
+/// enter_level = 0.0
+/// [[nodes.params.candidates]]
+/// kind = "mpc"
+/// trajectory = "trajectories/swingup_T5_N100.json"
+/// [[nodes.params.candidates]]
+/// kind = "lqr"
+/// ```
+///
+/// The node runs the in-process [`HybridController`] in the controller node loop
+/// ([`crate::controller_node`]), publishing `/acrobot/effort` and `/acrobot/status`: the state
+/// reaches the command in one DDS hop each way instead of two (the candidates' answers no longer
+/// cross the network). Only the active candidate is called, as in process; in lockstep the node
+/// equals the graph of three nodes it replaces (`tests/tests/dds_composed.rs`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ComposedNodeParams {
+    pub params: AcrobotParams,
+    pub lqr_q: [f64; 4],
+    pub lqr_r: f64,
+    pub enter_level: f64,
+    pub basin_samples: usize,
+    pub seed: u64,
+    pub basin_grid: usize,
+    /// The command bound (the switcher's `u_max`).
+    pub u_max: f64,
+    /// `[swing-up, stabilize]`: each `kind` plus that kind's parameters.
+    pub candidates: Vec<toml::Table>,
+}
+
+impl Default for ComposedNodeParams {
+    fn default() -> Self {
+        let h = HybridNodeParams::default();
+        Self {
+            params: h.params,
+            lqr_q: h.lqr_q,
+            lqr_r: h.lqr_r,
+            enter_level: h.enter_level,
+            basin_samples: h.basin_samples,
+            seed: h.seed,
+            basin_grid: h.basin_grid,
+            u_max: 5.0,
+            candidates: Vec::new(),
+        }
+    }
+}
+
+/// The in-process hybrid of a `composed` node.
+pub type ComposedHybrid = HybridController<Box<dyn Controller>, Box<dyn Controller>>;
+
+impl ComposedNodeParams {
+    /// The switching rule's part, as a `hybrid` node's parameters.
+    pub fn hybrid(&self) -> HybridNodeParams {
+        HybridNodeParams {
+            params: self.params,
+            lqr_q: self.lqr_q,
+            lqr_r: self.lqr_r,
+            enter_level: self.enter_level,
+            basin_samples: self.basin_samples,
+            seed: self.seed,
+            basin_grid: self.basin_grid,
+        }
+    }
+
+    /// The switcher over the two candidates, each built as its own node kind would build it.
+    pub fn build(&self, node: &str, period: f64) -> Result<ComposedHybrid> {
+        let [swingup, stabilize] = self.candidates.as_slice() else {
+            return Err(bad(
+                node,
+                format!("candidates: {} given, [swing-up, stabilize] expected", self.candidates.len()),
+            ));
+        };
+        let swingup = candidate(node, 0, swingup, period)?;
+        let stabilize = candidate(node, 1, stabilize, period)?;
+        let switcher = Switcher::new(self.hybrid().switcher(node, period, self.u_max)?).map_err(|e| bad(node, e))?;
+        HybridController::new(switcher, swingup, stabilize, self.u_max).map_err(|e| bad(node, e))
+    }
+}
+
+/// Candidate `i` of a `composed` node from its table (`kind` + that kind's parameters).
+fn candidate(node: &str, i: usize, table: &toml::Table, period: f64) -> Result<Box<dyn Controller>> {
+    let mut t = table.clone();
+    let label = format!("{node}.candidates[{i}]");
+    let kind = match t.remove("kind") {
+        Some(toml::Value::String(k)) => k.parse::<NodeKind>().map_err(|e| bad(&label, e))?,
+        _ => return Err(bad(&label, "kind: missing (mpc, tvlqr, lqr or rl)")),
+    };
+    use crate::settings::from_table;
+    Ok(match kind {
+        NodeKind::Mpc => Box::new(from_table::<MpcNodeParams>(&label, t)?.build(&label, period)?),
+        NodeKind::Tvlqr => Box::new(from_table::<TvlqrNodeParams>(&label, t)?.build(&label)?),
+        NodeKind::Lqr => Box::new(from_table::<LqrNodeParams>(&label, t)?.build(&label)?),
+        NodeKind::Rl => Box::new(from_table::<RlNodeParams>(&label, t)?.load(&label, period)?),
+        k => return Err(bad(&label, format!("kind: `{k}` is not a candidate (mpc, tvlqr, lqr or rl)"))),
+    })
 }
 
 fn load_reference(node: &str, trajectory: &str) -> Result<Reference> {

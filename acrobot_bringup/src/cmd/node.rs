@@ -2,7 +2,8 @@
 //! users expect), as a thin wrapper over the libraries.
 //!
 //! Kinds: `simulator`, `lqr`, `mpc`, `tvlqr` (TVLQR + energy fallback), `estimator` (the
-//! estimated joint state), `hybrid` (the switcher), `constant` (a constant-torque controller
+//! estimated joint state), `hybrid` (the switcher), `composed` (the switcher with its two candidates in
+//! one process), `constant` (a constant-torque controller
 //! node, for tests and demos). Parameters come from
 //! `--params FILE.toml` (the table of the node's settings, the same keys as a
 //! scenario's `[nodes.params]`) with `--set key=value` overrides (TOML values,
@@ -18,8 +19,8 @@ use acrobot_ros::controller_node::{controller_spec, run_live_controller_node, Co
 use acrobot_ros::estimator_node::{estimator_spec, run_estimator_node, EstimatorNodeSettings};
 use acrobot_ros::node::parameters_of;
 use acrobot_ros::nodes::{
-    ConstantNodeParams, EstimatorNodeParams, HybridLogic, HybridNodeParams, LqrNodeParams, MpcNodeParams, NodeKind,
-    RawConstant, TvlqrNodeParams,
+    ComposedNodeParams, ConstantNodeParams, EstimatorNodeParams, HybridLogic, HybridNodeParams, LqrNodeParams,
+    MpcNodeParams, NodeKind, RawConstant, TvlqrNodeParams,
 };
 use acrobot_ros::params::{self, NoLive, ParamSpec, Rebuild};
 use acrobot_ros::settings::{from_table, load_table, split_keys};
@@ -31,7 +32,7 @@ use crate::common::Common;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Node kind: simulator | lqr | mpc | tvlqr | estimator | hybrid | constant | rl | recorder | foxglove.
+    /// Node kind: simulator | lqr | mpc | tvlqr | estimator | hybrid | composed | constant | rl | recorder | foxglove.
     pub kind: String,
     /// ROS node name (default: the kind; `hybrid` → `hybrid_switcher`).
     #[arg(long)]
@@ -107,6 +108,24 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             let spec = params::hybrid_rules(ParamSpec::new(parameters_of(&node)).declare(parameters_of(&declared)))?;
             let mut logic = HybridLogic(Switcher::new(sw)?);
             json!({"node": name, "kind": kind, "stats": run_live_switcher_node(&name, &mut logic, &node, spec)?})
+        }
+        NodeKind::Composed => {
+            let mut node = controller_settings(&mut table)?;
+            // The switcher's command topics: it replaces the `hybrid` node in the graph.
+            if node.effort_topic.is_empty() {
+                node.effort_topic = acrobot_ros::names::EFFORT.into();
+            }
+            if node.status_topic.is_empty() {
+                node.status_topic = acrobot_ros::names::EFFORT_STATUS.into();
+            }
+            let p: ComposedNodeParams = from_table(&name, table)?;
+            let mut hybrid = p.build(&name, node.period)?;
+            eprintln!("[{name}] switching level c_in = {}", hybrid.switcher.settings().enter_level);
+            // Declared, read-only: the loop's settings and the switching rule (the candidates'
+            // tables are the scenario's, as their own nodes would declare them).
+            let spec = controller_spec(&node).declare(parameters_of(&p.hybrid()));
+            let st = run_live_controller_node(&name, &mut NoLive(&mut hybrid), &node, spec)?;
+            json!({"node": name, "kind": kind, "stats": st, "switches": hybrid.events().len()})
         }
         NodeKind::Constant => {
             let node = controller_settings(&mut table)?;
