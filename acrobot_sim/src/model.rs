@@ -51,20 +51,88 @@ pub fn wrap_angle(a: f64) -> f64 {
 /// ẋ = f(x, u): the notebook's `acrobot_dynamics`.
 #[inline]
 pub fn dynamics(p: &AcrobotParams, x: &State, u: f64) -> State {
+    dynamics_with(p, x, u, f64::sin_cos)
+}
+
+/// [`dynamics`] with the trigonometry of [`sin_cos_fast`] (for the optimizer's many
+/// evaluations; equal to [`dynamics`] to a few ulp).
+#[inline]
+pub fn dynamics_fast(p: &AcrobotParams, x: &State, u: f64) -> State {
+    dynamics_with(p, x, u, sin_cos_fast)
+}
+
+/// The closed form of [`dynamics`] with `sc` as sin_cos (only cosines of the shifted angles
+/// are used, so with `f64::sin_cos` it is the notebook's expression bit for bit).
+#[inline(always)]
+fn dynamics_with(p: &AcrobotParams, x: &State, u: f64, sc: impl Fn(f64) -> (f64, f64)) -> State {
     let (th1, th2, omega1, omega2) = (x[0], x[1], x[2], x[3]);
     let AcrobotParams { m1, m2, l1, lc1, lc2, i1, i2, g, .. } = *p;
-    let (s2, c2) = th2.sin_cos();
+    let (s2, c2) = sc(th2);
     let d1 = m1 * lc1 * lc1 + m2 * (l1 * l1 + lc2 * lc2 + 2.0 * l1 * lc2 * c2) + i1 + i2;
     let d2 = m2 * (lc2 * lc2 + l1 * lc2 * c2) + i2;
-    let phi2 = m2 * lc2 * g * (th1 + th2 - FRAC_PI_2).cos();
+    let phi2 = m2 * lc2 * g * sc(th1 + th2 - FRAC_PI_2).1;
     let phi1 = -m2 * l1 * lc2 * omega2 * omega2 * s2 - 2.0 * m2 * l1 * lc2 * omega1 * omega2 * s2
-        + (m1 * lc1 + m2 * l1) * g * (th1 - FRAC_PI_2).cos()
+        + (m1 * lc1 + m2 * l1) * g * sc(th1 - FRAC_PI_2).1
         + phi2;
     let (phi1, u) = with_friction(p, phi1, u, omega1, omega2);
     let denominator = m2 * lc2 * lc2 + i2 - d2 * d2 / d1;
     let th2_dd = (u + (d2 / d1) * phi1 - m2 * l1 * lc2 * omega1 * omega1 * s2 - phi2) / denominator;
     let th1_dd = -(d2 * th2_dd + phi1) / d1;
     State::new(omega1, omega2, th1_dd, th2_dd)
+}
+
+/// (sin x, cos x) with one argument reduction and fdlibm's kernels (`__kernel_sin`,
+/// `__kernel_cos`, Sun Microsystems 1993, freely usable), inlined and branch-light where
+/// `f64::sin_cos` makes two libm calls. For |x| < 1024: x = n π/2 + r with n = round(2x/π)
+/// and r = (x − n P₁) − n P₁ₜ (Cody–Waite; P₁ the first 33 bits of π/2, so n P₁ is exact,
+/// P₁ₜ the next 53: the reduction error is ≤ n · 2.1e-21 ≤ 1.4e-18), carried as the pair
+/// (r_hi, r_lo); then sin r, cos r by the kernels' minimax polynomials on |r| ≤ π/4 (< 1 ulp)
+/// and the quadrant n mod 4. Beyond 1024 (or for NaN/∞) it is `f64::sin_cos`. Agrees with
+/// libm to ≤ 1 ulp of 1 in absolute terms (`sin_cos_fast_matches_libm`).
+#[inline(always)]
+pub fn sin_cos_fast(x: f64) -> (f64, f64) {
+    const INV_PIO2: f64 = f64::from_bits(0x3FE4_5F30_6DC9_C883);
+    const PIO2_1: f64 = f64::from_bits(0x3FF9_21FB_5440_0000);
+    const PIO2_1T: f64 = f64::from_bits(0x3DD0_B461_1A62_6331);
+    /// 1.5 · 2^52: adding it rounds to an integer held in the low mantissa bits.
+    const ROUND: f64 = 6_755_399_441_055_744.0;
+    const S1: f64 = -1.666_666_666_666_663_243_48e-1;
+    const S2: f64 = 8.333_333_333_322_489_461_24e-3;
+    const S3: f64 = -1.984_126_982_985_794_931_34e-4;
+    const S4: f64 = 2.755_731_370_707_006_767_89e-6;
+    const S5: f64 = -2.505_076_025_340_686_341_95e-8;
+    const S6: f64 = 1.589_690_995_211_550_102_21e-10;
+    const C1: f64 = 4.166_666_666_666_660_190_37e-2;
+    const C2: f64 = -1.388_888_888_887_410_957_49e-3;
+    const C3: f64 = 2.480_158_728_947_672_941_78e-5;
+    const C4: f64 = -2.755_731_435_139_066_330_35e-7;
+    const C5: f64 = 2.087_572_321_298_174_827_90e-9;
+    const C6: f64 = -1.135_964_755_778_819_482_65e-11;
+    if !(x.abs() < 1024.0) {
+        return x.sin_cos();
+    }
+    let t = x * INV_PIO2 + ROUND;
+    let quadrant = t.to_bits() & 3;
+    let nf = t - ROUND;
+    let r = x - nf * PIO2_1;
+    let w = nf * PIO2_1T;
+    let hi = r - w;
+    let lo = (r - hi) - w;
+    let z = hi * hi;
+    let v = z * hi;
+    let rs = S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)));
+    let sin_r = hi - ((z * (0.5 * lo - v * rs) - lo) - v * S1);
+    let zz = z * z;
+    let rc = z * (C1 + z * (C2 + z * C3)) + zz * zz * (C4 + z * (C5 + z * C6));
+    let hz = 0.5 * z;
+    let one_hz = 1.0 - hz;
+    let cos_r = one_hz + (((1.0 - one_hz) - hz) + (z * rc - hi * lo));
+    match quadrant {
+        0 => (sin_r, cos_r),
+        1 => (cos_r, -sin_r),
+        2 => (-sin_r, -cos_r),
+        _ => (-cos_r, sin_r),
+    }
 }
 
 /// Joint friction in the closed form: M q̈ + h + F(ω) = [0, u] is the frictionless form
@@ -227,12 +295,33 @@ pub fn dynamics_and_jacobians(p: &AcrobotParams, x: &State, u: f64) -> (State, M
 /// [`Curvature`] data that second derivatives of f need, from the same trigonometry.
 #[inline]
 pub fn dynamics_derivatives(p: &AcrobotParams, x: &State, u: f64) -> (State, Matrix4<f64>, Vector4<f64>, Curvature) {
+    derivatives_with(p, x, u, f64::sin_cos)
+}
+
+/// [`dynamics_derivatives`] with the trigonometry of [`sin_cos_fast`]; its f is
+/// [`dynamics_fast`] bit for bit.
+#[inline]
+pub fn dynamics_derivatives_fast(
+    p: &AcrobotParams,
+    x: &State,
+    u: f64,
+) -> (State, Matrix4<f64>, Vector4<f64>, Curvature) {
+    derivatives_with(p, x, u, sin_cos_fast)
+}
+
+#[inline(always)]
+fn derivatives_with(
+    p: &AcrobotParams,
+    x: &State,
+    u: f64,
+    sc: impl Fn(f64) -> (f64, f64),
+) -> (State, Matrix4<f64>, Vector4<f64>, Curvature) {
     let (th1, th2, omega1, omega2) = (x[0], x[1], x[2], x[3]);
     let AcrobotParams { m1, m2, l1, lc1, lc2, i1, i2, g, .. } = *p;
-    let (s2, c2) = th2.sin_cos();
+    let (s2, c2) = sc(th2);
     let (t1, t12) = (th1 - FRAC_PI_2, th1 + th2 - FRAC_PI_2);
-    let (s1_shift, c1_shift) = t1.sin_cos();
-    let (s12_shift, c12_shift) = t12.sin_cos();
+    let (s1_shift, c1_shift) = sc(t1);
+    let (s12_shift, c12_shift) = sc(t12);
 
     // f, exactly as `dynamics` computes it.
     let d1 = m1 * lc1 * lc1 + m2 * (l1 * l1 + lc2 * lc2 + 2.0 * l1 * lc2 * c2) + i1 + i2;
@@ -468,6 +557,69 @@ mod tests {
                 assert_eq!(f[i].to_bits(), fr[i].to_bits(), "f[{i}] at x = {x:?}, u = {u}: {} vs {}", f[i], fr[i]);
             }
         }
+    }
+
+    /// `sin_cos_fast` against libm's sin and cos: within 1 ulp of the libm value plus 2e-18
+    /// absolute (the reduction error near the zeros of large arguments), over dense points in
+    /// ±10, random ones in ±1024, near multiples of π/2 and at special values (beyond 1024, NaN
+    /// and ∞ it is libm's own).
+    #[test]
+    fn sin_cos_fast_matches_libm() {
+        let mut rng = Pcg64::seed_from_u64(0x51_c05);
+        let mut xs: Vec<f64> = (0..200_000).map(|i| -10.0 + 20.0 * i as f64 / 200_000.0).collect();
+        xs.extend((0..200_000).map(|_| rng.gen_range(-1024.0..1024.0)));
+        for k in -650..=650 {
+            let c = f64::from(k) * FRAC_PI_2;
+            xs.extend([c, c + 1e-9, c - 1e-12, c + 0.785, c - 0.786]);
+        }
+        xs.extend([0.0, -0.0, 1e-300, -1e-20, 1e-8, 1023.999, -1023.999, 1024.0, 5e5, -1e300]);
+        let ulp = |v: f64| f64::from_bits(v.abs().to_bits() + 1) - v.abs();
+        let mut worst = 0.0_f64;
+        for &x in &xs {
+            let (s, c) = sin_cos_fast(x);
+            for (got, want) in [(s, x.sin()), (c, x.cos())] {
+                let err = (got - want).abs();
+                assert!(err <= ulp(want) + 2e-18, "x = {x:e}: {got:e} vs libm {want:e} ({err:e})");
+                if want.abs() > 1e-3 {
+                    worst = worst.max(err / ulp(want));
+                }
+            }
+        }
+        for x in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let (s, c) = sin_cos_fast(x);
+            assert!(s.is_nan() && c.is_nan());
+        }
+        eprintln!("sin_cos_fast: worst difference from libm {worst:.3} ulp (|value| > 1e-3) over {} points", xs.len());
+    }
+
+    /// The fast-trigonometry f, A, B and curvature equal the libm ones to rounding (1e-14
+    /// normwise relative; 1e-12 beyond ±100 rad), and the fused f is `dynamics_fast` bit for bit.
+    #[test]
+    fn fast_dynamics_match_dynamics() {
+        let (mut worst, mut worst_far) = (0.0_f64, 0.0_f64);
+        for (p, x, u) in samples() {
+            let (f, a, b, c) = dynamics_derivatives_fast(&p, &x, u);
+            let ff = dynamics_fast(&p, &x, u);
+            assert!(f.iter().zip(ff.iter()).all(|(a, b)| a.to_bits() == b.to_bits()), "x = {x:?}");
+            let (fr, ar, br, cr) = dynamics_derivatives(&p, &x, u);
+            // Relative to max(‖·‖∞, 1): at the equilibria f is ~1e-16 (sin π), all rounding.
+            let rel = |d: f64, r: f64| d / r.max(1.0);
+            let e = rel((f - fr).amax(), fr.amax())
+                .max(rel((a - ar).amax(), ar.amax()))
+                .max(rel((b - br).amax(), br.amax()));
+            let nu = Vector4::new(1.0, -2.0, 3.0, 0.5);
+            let (h, hr) = (c.weighted_hessian(&nu), cr.weighted_hessian(&nu));
+            let e = e.max(rel((h - hr).amax(), hr.amax()));
+            // Many-turn angles: entries that cancel amplify the ulp differences of the sines.
+            let far = x[0].abs().max(x[1].abs()) > 100.0;
+            assert!(e <= if far { 1e-12 } else { 1e-14 }, "x = {x:?}, u = {u}: {e:e}");
+            if far {
+                worst_far = worst_far.max(e);
+            } else {
+                worst = worst.max(e);
+            }
+        }
+        eprintln!("fast dynamics: worst normwise relative difference {worst:e} (|θ| > 100: {worst_far:e})");
     }
 
     /// A and B agree with `jacobians` to 1e-13 relative, normwise (max-abs entry of the

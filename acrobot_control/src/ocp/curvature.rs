@@ -26,7 +26,7 @@
 //! trigonometry as f, A, B). Cost: one Jacobian sweep plus per stage a 5×5 Hessian and two 5×5
 //! products; the forward differences cost five Jacobian sweeps.
 
-use acrobot_sim::model::{dynamics_derivatives, Curvature, State};
+use acrobot_sim::model::{dynamics_derivatives_fast, Curvature, State};
 use acrobot_sim::AcrobotParams;
 use nalgebra::{Matrix4, SMatrix, Vector4};
 
@@ -70,7 +70,7 @@ impl IntervalCurvature {
         }
         let stages = &mut self.stages[4 * substeps * k..4 * substeps * (k + 1)];
         let mut stage = |idx: usize, y: &State, s: &IntervalJacobian| -> (State, IntervalJacobian) {
-            let (kv, a, b, curv) = dynamics_derivatives(p, y, u);
+            let (kv, a, b, curv) = dynamics_derivatives_fast(p, y, u);
             let mut dk = a * s;
             for i in 0..4 {
                 dk[(i, 4)] += b[i];

@@ -19,7 +19,7 @@
 //!
 //! With the hold exact, the running cost ∫₀ᵀ R u² dt = R h Σ_k u_k² is exact too.
 
-use acrobot_sim::model::{dynamics, dynamics_and_jacobians, State};
+use acrobot_sim::model::{dynamics_derivatives_fast, dynamics_fast, State};
 use acrobot_sim::AcrobotParams;
 use nalgebra::{Matrix4, SMatrix, Vector4};
 
@@ -28,7 +28,7 @@ pub type IntervalJacobian = SMatrix<f64, 4, 5>;
 
 #[inline]
 fn stage_sens(p: &AcrobotParams, y: &State, u: f64, s: &IntervalJacobian) -> (State, IntervalJacobian) {
-    let (k, a, b): (State, Matrix4<f64>, Vector4<f64>) = dynamics_and_jacobians(p, y, u);
+    let (k, a, b, _): (State, Matrix4<f64>, Vector4<f64>, _) = dynamics_derivatives_fast(p, y, u);
     let mut dk = a * s;
     for i in 0..4 {
         dk[(i, 4)] += b[i];
@@ -42,10 +42,10 @@ pub fn interval_map(p: &AcrobotParams, x: &State, u: f64, h: f64, substeps: usiz
     let hs = h / substeps as f64;
     let mut y = *x;
     for _ in 0..substeps {
-        let k1 = dynamics(p, &y, u);
-        let k2 = dynamics(p, &(y + k1 * (0.5 * hs)), u);
-        let k3 = dynamics(p, &(y + k2 * (0.5 * hs)), u);
-        let k4 = dynamics(p, &(y + k3 * hs), u);
+        let k1 = dynamics_fast(p, &y, u);
+        let k2 = dynamics_fast(p, &(y + k1 * (0.5 * hs)), u);
+        let k3 = dynamics_fast(p, &(y + k2 * (0.5 * hs)), u);
+        let k4 = dynamics_fast(p, &(y + k3 * hs), u);
         y += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (hs / 6.0);
     }
     y
