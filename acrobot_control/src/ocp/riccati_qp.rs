@@ -427,27 +427,37 @@ impl Dir {
     }
 }
 
-/// Largest α ≤ `alpha` with v + α dv ≥ 0 (v > 0). Branch-free so that it vectorizes: for
-/// dv < 0 the bound is −v/dv, else +∞ (the division by a non-negative dv is never used).
+/// Largest α ≤ `alpha` with v + α dv ≥ 0 (v > 0): the min of −v_i/dv_i over dv_i < 0, capped.
+/// Divisions only where an entry can lower the running step: a chunk of four is tested first
+/// by v + a dv < 1e-9 v (multiplies only; vectorizes). If −v_i/dv_i < a then v_i + a dv_i < 0
+/// exactly and its computed value is below 2ε max(v_i, |a dv_i|) ≤ 1e-9 v_i when a ≈ t, and
+/// clearly negative when a ≫ t, so every entry that lowers the step is divided: the result is
+/// the same min as dividing everywhere, bit for bit.
 fn max_step(v: &[f64], dv: &[f64], alpha: f64) -> f64 {
     let n = v.len().min(dv.len());
     let (v, dv) = (&v[..n], &dv[..n]);
-    let mut lanes = [alpha; 4];
+    let mut a = alpha;
     let (vc, dc) = (v.chunks_exact(4), dv.chunks_exact(4));
     let (vr, dr) = (vc.remainder(), dc.remainder());
-    for (a, b) in vc.zip(dc) {
+    for (x, d) in vc.zip(dc) {
+        let mut hit = false;
         for j in 0..4 {
-            let t = if b[j] < 0.0 { -a[j] / b[j] } else { f64::INFINITY };
-            lanes[j] = if t < lanes[j] { t } else { lanes[j] };
+            hit |= x[j] + a * d[j] < 1e-9 * x[j];
+        }
+        if hit {
+            for j in 0..4 {
+                if d[j] < 0.0 {
+                    a = a.min(-x[j] / d[j]);
+                }
+            }
         }
     }
-    let mut out = lanes.iter().fold(alpha, |m, &l| if l < m { l } else { m });
-    for (a, b) in vr.iter().zip(dr) {
-        if *b < 0.0 {
-            out = out.min(-a / b);
+    for (x, d) in vr.iter().zip(dr) {
+        if *d < 0.0 {
+            a = a.min(-x / d);
         }
     }
-    out
+    a
 }
 
 fn inf_norm(v: &[f64]) -> f64 {
@@ -1239,6 +1249,23 @@ mod tests {
     fn lcg(seed: &mut u64) -> f64 {
         *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         ((*seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+
+    /// `max_step` equals the min over every dv < 0 of −v/dv (capped) bit for bit, on random
+    /// data with ratios close to one another and to the cap.
+    #[test]
+    fn max_step_equals_the_plain_minimum() {
+        let mut seed = 11u64;
+        for case in 0..2000 {
+            let n = 1 + case % 37;
+            let v: Vec<f64> = (0..n).map(|_| 1e-3 + lcg(&mut seed).abs() * 10f64.powi((case % 7) as i32 - 3)).collect();
+            let dv: Vec<f64> = (0..n)
+                .map(|i| if case % 5 == 0 { -v[i] * (1.0 + 1e-15 * lcg(&mut seed)) } else { lcg(&mut seed) * 3.0 })
+                .collect();
+            let cap = if case % 3 == 0 { 1.0 } else { 0.5 + lcg(&mut seed).abs() };
+            let want = v.iter().zip(&dv).filter(|(_, d)| **d < 0.0).fold(cap, |a, (x, d)| a.min(-x / d));
+            assert_eq!(max_step(&v, &dv, cap).to_bits(), want.to_bits(), "case {case}");
+        }
     }
 
     /// The Riccati solve of the Newton system equals a dense LU solve of the same KKT matrix.
