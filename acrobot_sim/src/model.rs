@@ -414,6 +414,12 @@ pub struct Curvature {
 }
 
 impl Curvature {
+    /// The rows ∂θ̈1/∂(θ1, θ2, ω1, ω2, u) and ∂θ̈2/∂(…): rows 2 and 3 of [A B] (rows 0 and 1
+    /// are [0 0 1 0 0] and [0 0 0 1 0]), so callers can apply [A B] without the zeros.
+    pub fn acceleration_rows(&self) -> &[[f64; 5]; 2] {
+        &self.dqdd
+    }
+
     /// The Hessian ∇²_{(x,u)} (νᵀ f(x, u)) (5×5, symmetric; variables θ1, θ2, ω1, ω2, u).
     ///
     /// Only q̈ = M(θ2)⁻¹ r, r = [0, u] − h(q, q̇) − F(q̇), is nonlinear. Differentiating

@@ -28,18 +28,72 @@
 
 use acrobot_sim::model::{dynamics_derivatives_fast, Curvature, State};
 use acrobot_sim::AcrobotParams;
-use nalgebra::{Matrix4, SMatrix, Vector4};
+use nalgebra::{SMatrix, Vector4};
 
 use super::transcription::IntervalJacobian;
 
 type Mat5 = SMatrix<f64, 5, 5>;
 
-/// What the backward sweep needs of one stage: its input sensitivity, A and the curvature data.
+/// What the backward sweep needs of one stage: its input sensitivity and the curvature data
+/// (which holds A's informative rows, [`Curvature::acceleration_rows`]).
 #[derive(Clone, Copy, Default)]
 struct StageRecord {
     s: IntervalJacobian,
-    a: Matrix4<f64>,
     curv: Curvature,
+}
+
+/// [A B] S̃ for S̃ = [S; e₅ᵀ] with A = [[0 0 1 0], [0 0 0 1], r₀[..4], r₁[..4]], B = [0, 0, r₀[4],
+/// r₁[4]] (r the acceleration rows): rows 0, 1 are S's rows 2, 3; rows 2, 3 are r S̃.
+#[inline(always)]
+fn apply_ab(rows: &[[f64; 5]; 2], s: &IntervalJacobian) -> IntervalJacobian {
+    let mut dk = IntervalJacobian::zeros();
+    for c in 0..5 {
+        dk[(0, c)] = s[(2, c)];
+        dk[(1, c)] = s[(3, c)];
+        for (i, r) in rows.iter().enumerate() {
+            dk[(2 + i, c)] = r[0] * s[(0, c)] + r[1] * s[(1, c)] + r[2] * s[(2, c)] + r[3] * s[(3, c)];
+        }
+    }
+    dk[(2, 4)] += rows[0][4];
+    dk[(3, 4)] += rows[1][4];
+    dk
+}
+
+/// Aᵀν for the A of [`apply_ab`]: ν₂ r₀ + ν₃ r₁ (first four entries) + [0, 0, ν₀, ν₁].
+#[inline(always)]
+fn a_transpose(rows: &[[f64; 5]; 2], nu: &Vector4<f64>) -> Vector4<f64> {
+    let (r0, r1) = (&rows[0], &rows[1]);
+    Vector4::new(
+        nu[2] * r0[0] + nu[3] * r1[0],
+        nu[2] * r0[1] + nu[3] * r1[1],
+        nu[2] * r0[2] + nu[3] * r1[2] + nu[0],
+        nu[2] * r0[3] + nu[3] * r1[3] + nu[1],
+    )
+}
+
+/// hess += S̃ᵀ Q S̃ for S̃ = [S; e₅ᵀ] and symmetric Q, upper triangle only: with T = Q S̃
+/// (T[:, j] = Q[:, ..4] S[:, j] + Q[:, 4] [j = 4]), (S̃ᵀT)[i, j] = Σ_r S[r, i] T[r, j] + [i = 4] T[4, j].
+#[inline(always)]
+fn add_congruence_upper(hess: &mut Mat5, q: &Mat5, s: &IntervalJacobian) {
+    let mut t = Mat5::zeros();
+    for j in 0..5 {
+        for r in 0..5 {
+            let mut v = q[(r, 0)] * s[(0, j)] + q[(r, 1)] * s[(1, j)] + q[(r, 2)] * s[(2, j)] + q[(r, 3)] * s[(3, j)];
+            if j == 4 {
+                v += q[(r, 4)];
+            }
+            t[(r, j)] = v;
+        }
+    }
+    for j in 0..5 {
+        for i in 0..=j {
+            let mut v = s[(0, i)] * t[(0, j)] + s[(1, i)] * t[(1, j)] + s[(2, i)] * t[(2, j)] + s[(3, i)] * t[(3, j)];
+            if i == 4 {
+                v += t[(4, j)];
+            }
+            hess[(i, j)] += v;
+        }
+    }
 }
 
 /// The stage records of every interval of one linearization point (no allocation per call):
@@ -58,8 +112,9 @@ impl IntervalCurvature {
         Self { substeps, stages: vec![StageRecord::default(); 4 * substeps * intervals.max(1)] }
     }
 
-    /// F(x, u) and its Jacobian G = [∂F/∂x, ∂F/∂u] (bit-identical to
-    /// [`super::transcription::interval_map_jac`]) of interval `k`, recording its stages.
+    /// F(x, u) and its Jacobian G = [∂F/∂x, ∂F/∂u] (equal to
+    /// [`super::transcription::interval_map_jac`] to rounding: the same products without A's
+    /// zero entries) of interval `k`, recording its stages.
     pub fn forward(&mut self, k: usize, p: &AcrobotParams, x: &State, u: f64, h: f64) -> (State, IntervalJacobian) {
         let substeps = self.substeps;
         let hs = h / substeps as f64;
@@ -70,12 +125,9 @@ impl IntervalCurvature {
         }
         let stages = &mut self.stages[4 * substeps * k..4 * substeps * (k + 1)];
         let mut stage = |idx: usize, y: &State, s: &IntervalJacobian| -> (State, IntervalJacobian) {
-            let (kv, a, b, curv) = dynamics_derivatives_fast(p, y, u);
-            let mut dk = a * s;
-            for i in 0..4 {
-                dk[(i, 4)] += b[i];
-            }
-            stages[idx] = StageRecord { s: *s, a, curv };
+            let (kv, _, _, curv) = dynamics_derivatives_fast(p, y, u);
+            let dk = apply_ab(curv.acceleration_rows(), s);
+            stages[idx] = StageRecord { s: *s, curv };
             (kv, dk)
         };
         for m in 0..substeps {
@@ -99,30 +151,31 @@ impl IntervalCurvature {
         let mut hess = Mat5::zeros();
         let mut ybar = *lam;
         let add = |hess: &mut Mat5, rec: &StageRecord, nu: &Vector4<f64>| {
-            let q = rec.curv.weighted_hessian(nu);
-            let mut st = Mat5::zeros();
-            st.fixed_view_mut::<4, 5>(0, 0).copy_from(&rec.s);
-            st[(4, 4)] = 1.0;
-            *hess += st.transpose() * (q * st);
+            add_congruence_upper(hess, &rec.curv.weighted_hessian(nu), &rec.s);
         };
         for m in (0..substeps).rev() {
             let r = &stages[4 * m..4 * m + 4];
             let out = ybar;
             let nu4 = out * (hs / 6.0);
-            let t4 = r[3].a.transpose() * nu4;
+            let t4 = a_transpose(r[3].curv.acceleration_rows(), &nu4);
             let nu3 = out * (hs / 3.0) + t4 * hs;
-            let t3 = r[2].a.transpose() * nu3;
+            let t3 = a_transpose(r[2].curv.acceleration_rows(), &nu3);
             let nu2 = out * (hs / 3.0) + t3 * (0.5 * hs);
-            let t2 = r[1].a.transpose() * nu2;
+            let t2 = a_transpose(r[1].curv.acceleration_rows(), &nu2);
             let nu1 = out * (hs / 6.0) + t2 * (0.5 * hs);
-            let t1 = r[0].a.transpose() * nu1;
+            let t1 = a_transpose(r[0].curv.acceleration_rows(), &nu1);
             ybar = out + t1 + t2 + t3 + t4;
             for (rec, nu) in r.iter().zip([nu1, nu2, nu3, nu4]) {
                 add(&mut hess, rec, &nu);
             }
         }
-        // Exactly symmetric (the sum of symmetric products is, up to rounding).
-        (hess + hess.transpose()) * 0.5
+        // The upper triangle was accumulated: mirror it (exactly symmetric).
+        for j in 0..5 {
+            for i in 0..j {
+                hess[(j, i)] = hess[(i, j)];
+            }
+        }
+        hess
     }
 }
 
@@ -156,7 +209,9 @@ mod tests {
             let hess = ws.hessian(0, h, &lam);
             let (fr, gr) = interval_map_jac(&p, &x, u, h, m);
             assert_eq!(f, fr, "F differs from interval_map_jac");
-            assert_eq!(g, gr, "G differs from interval_map_jac");
+            // G: the same sums without A's structural zeros (and in another order): rounding.
+            let eg = (g - gr).amax() / gr.amax();
+            assert!(eg <= 1e-14, "G differs from interval_map_jac by {eg:e}");
             let mut fd = Mat5::zeros();
             for j in 0..5 {
                 let w = if j < 4 { x[j] } else { u };
