@@ -468,6 +468,43 @@ fn v4(v: &[f64], i: usize) -> Vector4<f64> {
     Vector4::new(v[i], v[i + 1], v[i + 2], v[i + 3])
 }
 
+/// Gᵀ P G for symmetric P: T = P G, then the upper triangle of Gᵀ T, mirrored (exactly
+/// symmetric; 140 multiplies instead of the 180 of (Gᵀ P) G).
+#[inline(always)]
+fn congruence(g: &IntervalJacobian, p: &Matrix4<f64>) -> Mat5 {
+    let mut t = [[0.0; 5]; 4];
+    for (c, col) in (0..5).map(|c| (c, g.column(c))) {
+        for (i, row) in t.iter_mut().enumerate() {
+            row[c] = p[(i, 0)] * col[0] + p[(i, 1)] * col[1] + p[(i, 2)] * col[2] + p[(i, 3)] * col[3];
+        }
+    }
+    let mut h = Mat5::zeros();
+    for c in 0..5 {
+        for a in 0..=c {
+            let v = g[(0, a)] * t[0][c] + g[(1, a)] * t[1][c] + g[(2, a)] * t[2][c] + g[(3, a)] * t[3][c];
+            h[(a, c)] = v;
+            h[(c, a)] = v;
+        }
+    }
+    h
+}
+
+/// G [X; uᵀ] for the 4×4 X and the row u (the stage map of a 4-column sensitivity).
+#[inline(always)]
+fn stage_map(g: &IntervalJacobian, x: &Matrix4<f64>, u: &nalgebra::RowVector4<f64>) -> Matrix4<f64> {
+    let mut out = Matrix4::zeros();
+    for c in 0..4 {
+        for i in 0..4 {
+            out[(i, c)] = g[(i, 0)] * x[(0, c)]
+                + g[(i, 1)] * x[(1, c)]
+                + g[(i, 2)] * x[(2, c)]
+                + g[(i, 3)] * x[(3, c)]
+                + g[(i, 4)] * u[c];
+        }
+    }
+    out
+}
+
 impl RiccatiQp {
     /// Buffers for N intervals.
     pub fn new(intervals: usize) -> Self {
@@ -755,8 +792,11 @@ impl RiccatiQp {
         for k in (0..n).rev() {
             let gk = &qp.jac[k];
             if elastic {
-                let dk = Matrix4::from_diagonal(&v4(&self.dd, 4 + 4 * k));
-                let Some(minv) = (eye + pm * dk).try_inverse() else {
+                let dk = v4(&self.dd, 4 + 4 * k);
+                // I + P D: P's columns scaled by D.
+                let Some(minv) =
+                    Matrix4::from_fn(|i, j| f64::from(u8::from(i == j)) + pm[(i, j)] * dk[j]).try_inverse()
+                else {
                     return false;
                 };
                 let pt = minv * pm;
@@ -764,11 +804,11 @@ impl RiccatiQp {
                 f.ptil[k] = (pt + pt.transpose()) * 0.5;
                 f.mtil[k] = minv * mm;
             } else {
-                f.minv[k] = eye;
+                // (I + P D)⁻¹ = I: `minv` is not read by the plain substitution.
                 f.ptil[k] = pm;
                 f.mtil[k] = mm;
             }
-            let mut hh = qp.hess[k] + gk.transpose() * f.ptil[k] * gk;
+            let mut hh = qp.hess[k] + congruence(gk, &f.ptil[k]);
             for i in 0..5 {
                 hh[(i, i)] += self.phi[5 * k + i];
             }
@@ -776,7 +816,10 @@ impl RiccatiQp {
             if !(huu.is_finite() && huu > 0.0) {
                 return false;
             }
-            let mh = -(gk.transpose() * f.mtil[k]);
+            let mt = &f.mtil[k];
+            let mh = Mat54::from_fn(|a, c| {
+                -(gk[(0, a)] * mt[(0, c)] + gk[(1, a)] * mt[(1, c)] + gk[(2, a)] * mt[(2, c)] + gk[(3, a)] * mt[(3, c)])
+            });
             let hxu = hh.fixed_view::<4, 1>(0, 4).into_owned();
             let kt = mh.fixed_view::<1, 4>(4, 0) / huu;
             let pk = hh.fixed_view::<4, 4>(0, 0) - hxu * hxu.transpose() / huu;
@@ -797,10 +840,7 @@ impl RiccatiQp {
         for k in 0..n {
             let hh = &f.hhat[k];
             let fu = (f.mhat[k].fixed_view::<1, 4>(4, 0) - hh.fixed_view::<1, 4>(4, 0) * fx) / hh[(4, 4)];
-            let mut fw = Mat54::zeros();
-            fw.fixed_view_mut::<4, 4>(0, 0).copy_from(&fx);
-            fw.fixed_view_mut::<1, 4>(4, 0).copy_from(&fu);
-            let gf = qp.jac[k] * fw;
+            let gf = stage_map(&qp.jac[k], &fx, &fu);
             if elastic {
                 let fy = f.ptil[k] * gf + f.mtil[k];
                 let dk = Matrix4::from_diagonal(&v4(&self.dd, 4 + 4 * k));
@@ -1004,7 +1044,22 @@ impl RiccatiQp {
             }
             x
         };
-        let a_n = forward(&Vector4::zeros(), dvec, yvec, false);
+        // x_N at Δy_T = 0; the plain QP needs only the states for it (no duals).
+        let a_n = if elastic {
+            forward(&Vector4::zeros(), dvec, yvec, false)
+        } else {
+            let mut x = f.x0inv * x0_base;
+            for k in 0..n {
+                let (hh, gh, gk) = (&f.hhat[k], &f.ghat[k], &qp.jac[k]);
+                let u = (gh[4] - (hh[(4, 0)] * x[0] + hh[(4, 1)] * x[1] + hh[(4, 2)] * x[2] + hh[(4, 3)] * x[3]))
+                    / hh[(4, 4)];
+                x = Vector4::from_fn(|i, _| {
+                    gk[(i, 0)] * x[0] + gk[(i, 1)] * x[1] + gk[(i, 2)] * x[2] + gk[(i, 3)] * x[3] + gk[(i, 4)] * u
+                        - rho[4 + 4 * k + i]
+                });
+            }
+            x
+        };
         let yt = f.tinv * (v4(rho, 4 + 4 * n) - a_n);
         let xn = forward(&yt, dvec, yvec, true);
         dvec[5 * n..5 * n + 4].copy_from_slice(xn.as_slice());
