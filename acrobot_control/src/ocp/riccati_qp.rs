@@ -599,9 +599,8 @@ impl RiccatiQp {
         self.iterations = 0;
         let (mut best_pres, mut best_it) = (f64::INFINITY, 0u32);
         loop {
-            self.residuals(qp);
+            let obj = self.residuals(qp);
             let comp = self.complementarity(elastic);
-            let obj = qp.objective(&self.d, &self.p, &self.nn);
             let pres = (inf_norm(&self.re) / scale_b).max(inf_norm(&self.ru).max(inf_norm(&self.rl)) / scale_box);
             let mut dres = inf_norm(&self.rd);
             if elastic {
@@ -723,13 +722,17 @@ impl RiccatiQp {
     #[allow(clippy::needless_range_loop)] // several arrays indexed alike
     /// r_d = Hd + q + Cᵀy + z_h − z_l, r_e = Cd [− p + n] − b, r_h = d + s_h − h,
     /// r_l = d − s_l − l, r_p = μ − y − z_p, r_n = μ + y − z_n.
-    fn residuals(&mut self, qp: &OcpQp) {
+    /// Returns the objective ½dᵀHd + qᵀd [+ μ Σ(p + n)] from the same products.
+    fn residuals(&mut self, qp: &OcpQp) -> f64 {
         let n = self.n;
         let (d, y) = (&self.d, &self.y);
+        let mut obj = 0.0;
         for k in 0..n {
             let w = Vec5::from_column_slice(&d[5 * k..5 * k + 5]);
             let yk = v4(y, 4 + 4 * k);
-            let hw = qp.hess[k] * w + qp.jac[k].transpose() * yk;
+            let hwk = qp.hess[k] * w;
+            obj += w.dot(&(hwk * 0.5 + Vec5::from_column_slice(&qp.grad[5 * k..5 * k + 5])));
+            let hw = hwk + qp.jac[k].transpose() * yk;
             let yprev = if k == 0 { v4(y, 0) } else { -v4(y, 4 * k) };
             for i in 0..5 {
                 let xi = if i < 4 { yprev[i] } else { 0.0 };
@@ -742,6 +745,7 @@ impl RiccatiQp {
         }
         let xn = v4(d, 5 * n);
         let hx = qp.hess_terminal * xn;
+        obj += xn.dot(&(hx * 0.5 + v4(&qp.grad, 5 * n)));
         for i in 0..4 {
             self.rd[5 * n + i] = hx[i] + qp.grad[5 * n + i] - y[4 * n + i] + y[4 * n + 4 + i];
             self.re[i] = d[i] - qp.rhs[i];
@@ -753,12 +757,16 @@ impl RiccatiQp {
             self.rl[i] = d[i] - self.sl[i] - qp.lower[i];
         }
         if let Some(mu) = qp.penalty {
+            let mut elastic = 0.0;
             for i in 0..self.y.len() {
                 self.re[i] += -self.p[i] + self.nn[i];
                 self.rp[i] = mu - y[i] - self.zp[i];
                 self.rn[i] = mu + y[i] - self.zn[i];
+                elastic += self.p[i] + self.nn[i];
             }
+            obj += mu * elastic;
         }
+        obj
     }
 
     /// The Riccati factorization of the Newton matrix at the current iterate (Φ and D from
@@ -884,18 +892,23 @@ impl RiccatiQp {
                 dsl[i] = rcl;
             }
         }
-        for i in 0..self.y.len() {
-            self.rho[i] = -self.re[i];
-            if elastic {
-                let (mut rcp, mut rcn) = (self.p[i] * self.zp[i] - target, self.nn[i] * self.zn[i] - target);
+        let m = self.y.len();
+        let (rho, re) = (&mut self.rho[..m], &self.re[..m]);
+        rho.iter_mut().zip(re).for_each(|(r, e)| *r = -e);
+        if elastic {
+            let (p, zp, nn, zn) = (&self.p[..m], &self.zp[..m], &self.nn[..m], &self.zn[..m]);
+            let (rp, rn, izp, izn) = (&self.rp[..m], &self.rn[..m], &self.izp[..m], &self.izn[..m]);
+            let (ap, azp, ann, azn) = (&aff.p[..m], &aff.zp[..m], &aff.nn[..m], &aff.zn[..m]);
+            let (dp, dn) = (&mut self.dx.p[..m], &mut self.dx.nn[..m]);
+            for i in 0..m {
+                let (mut rcp, mut rcn) = (p[i] * zp[i] - target, nn[i] * zn[i] - target);
                 if corrector {
-                    rcp += aff.p[i] * aff.zp[i];
-                    rcn += aff.nn[i] * aff.zn[i];
+                    rcp += ap[i] * azp[i];
+                    rcn += ann[i] * azn[i];
                 }
-                self.rho[i] +=
-                    (-rcp - self.p[i] * self.rp[i]) * self.izp[i] - (-rcn - self.nn[i] * self.rn[i]) * self.izn[i];
-                self.dx.p[i] = rcp;
-                self.dx.nn[i] = rcn;
+                rho[i] += (-rcp - p[i] * rp[i]) * izp[i] - (-rcn - nn[i] * rn[i]) * izn[i];
+                dp[i] = rcp;
+                dn[i] = rcn;
             }
         }
         // Iterative refinement of the corrector: always on elastic QPs (without it they stall),
@@ -917,15 +930,22 @@ impl RiccatiQp {
             }
         }
         if elastic {
-            for i in 0..self.y.len() {
-                let (rcp, rcn) = (dir.p[i], dir.nn[i]);
-                dir.zp[i] = self.rp[i] - dir.y[i];
-                dir.p[i] = (-rcp - self.p[i] * dir.zp[i]) * self.izp[i];
-                dir.zn[i] = self.rn[i] + dir.y[i];
-                dir.nn[i] = (-rcn - self.nn[i] * dir.zn[i]) * self.izn[i];
+            let m = self.y.len();
+            let (p, nn, rp, rn, izp, izn) =
+                (&self.p[..m], &self.nn[..m], &self.rp[..m], &self.rn[..m], &self.izp[..m], &self.izn[..m]);
+            let (dy, dp, dzp, dn, dzn) =
+                (&dir.y[..m], &mut dir.p[..m], &mut dir.zp[..m], &mut dir.nn[..m], &mut dir.zn[..m]);
+            for i in 0..m {
+                let (rcp, rcn) = (dp[i], dn[i]);
+                dzp[i] = rp[i] - dy[i];
+                dp[i] = (-rcp - p[i] * dzp[i]) * izp[i];
+                dzn[i] = rn[i] + dy[i];
+                dn[i] = (-rcn - nn[i] * dzn[i]) * izn[i];
             }
         }
-        dir.d.iter().chain(dir.y.iter()).all(|v| v.is_finite())
+        // All finite iff Σ (v − v) is 0 (∞ − ∞ and NaN give NaN); one vectorizable pass.
+        let zero: f64 = dir.d.iter().chain(dir.y.iter()).map(|v| v - v).sum();
+        zero == 0.0
     }
 
     /// [H+Φ, Cᵀ; C, −D] [Δd; Δy] = [g; ρ] by the factorization (backward s̃, ĝ; two forward
