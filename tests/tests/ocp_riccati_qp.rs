@@ -321,3 +321,47 @@ fn captured_swingup_qps_match_clarabel() {
         worst.1
     );
 }
+
+/// The SQP solves its elastic QPs to its `qp_tolerance` (1e-6) **without** the polish
+/// (`RiccatiQpSettings::polish = false`), as the Clarabel path solves them to 1e-6: on every
+/// elastic QP of the T = 5 swing-up, our unpolished point at 1e-6 must be as close to the exact
+/// solution (Clarabel at 1e-12) as Clarabel's own 1e-6 solution is — within 10× in the stage
+/// steps (the near-flat directions of these QPs, see the module docs, make both move), multipliers
+/// and optimal value, or within 1e-6 outright. The same QPs polished are held to 1e-8 by
+/// `captured_swingup_qps_match_clarabel`.
+#[test]
+fn captured_elastic_qps_at_the_sqp_tolerance_match_clarabel_at_it() {
+    use acrobot_control::ocp::sqp::capture_qps;
+    use acrobot_control::ocp::{self, InitialGuess, OcpStatus, QpSolver, SqpSettings, SwingUpProblem};
+    let problem = SwingUpProblem::default();
+    let settings = SqpSettings { qp_solver: QpSolver::Riccati, validate: false, ..SqpSettings::default() };
+    let (sol, qps) = capture_qps(|| ocp::solve(&problem, &settings, &InitialGuess::LinearInterpolation));
+    assert_eq!(sol.expect("valid").status, OcpStatus::Solved);
+    let sqp_qp = RiccatiQpSettings { tolerance: settings.qp_tolerance, polish: false, ..RiccatiQpSettings::default() };
+    let mut checked = 0;
+    for (i, qp) in qps.iter().enumerate().filter(|(_, qp)| qp.penalty.is_some()) {
+        let (Some((d, y, p, n)), Some((d6, y6, p6, n6))) =
+            (clarabel_solution(qp), clarabel_at(qp, settings.qp_tolerance))
+        else {
+            panic!("Clarabel did not solve elastic QP {i}");
+        };
+        let mut ours = RiccatiQp::new(qp.intervals);
+        assert_eq!(ours.solve(qp, &sqp_qp), RiccatiQpStatus::Solved, "elastic QP {i}");
+        assert!(!ours.polished);
+        let nw = 5 * qp.intervals;
+        let obj = |dd: &[f64], pp: &[f64], nn: &[f64]| qp.objective(dd, pp, nn);
+        let ref_obj = obj(&d, &p, &n);
+        let gap = |o: f64| (o - ref_obj).abs() / (1.0 + ref_obj.abs());
+        let ours_err = [rel_diff(&ours.d[..nw], &d[..nw]), rel_diff(&ours.y, &y), gap(obj(&ours.d, &ours.p, &ours.nn))];
+        let theirs_err = [rel_diff(&d6[..nw], &d[..nw]), rel_diff(&y6, &y), gap(obj(&d6, &p6, &n6))];
+        eprintln!(
+            "elastic QP {i} at 1e-6: ours (d, y, objective) {:.2e} {:.2e} {:.2e}, Clarabel {:.2e} {:.2e} {:.2e}",
+            ours_err[0], ours_err[1], ours_err[2], theirs_err[0], theirs_err[1], theirs_err[2]
+        );
+        for (what, (o, t)) in ["d", "y", "objective"].iter().zip(ours_err.iter().zip(&theirs_err)) {
+            assert!(*o <= (10.0 * t).max(1e-6), "elastic QP {i}: {what} {o:.2e} from the reference, Clarabel {t:.2e}");
+        }
+        checked += 1;
+    }
+    assert!(checked >= 5, "only {checked} elastic QPs");
+}

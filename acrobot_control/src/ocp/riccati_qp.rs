@@ -93,11 +93,18 @@ pub struct RiccatiQpSettings {
     /// solved to 1e-9 was 1.7e-6 from Clarabel's solution (refined: within the 1e-8 of
     /// `tests/tests/ocp_riccati_qp.rs`), so the refinement is what makes tight solves accurate.
     pub refine_plain_below: f64,
+    /// Polish elastic solutions to their exact active-set solution ([`RiccatiQp::polish`]).
+    /// Default true: that is what holds our elastic solutions to Clarabel's 1e-12 ones within
+    /// 1e-8 (`tests/tests/ocp_riccati_qp.rs`). The SQP turns it off for its elastic QPs, which
+    /// it solves to 1e-6 like the Clarabel path: there the interior-point point is as close to
+    /// the exact solution as Clarabel's at the same tolerance (same test), and the polish was
+    /// ≈ 20 % of the elastic QP time (its refinement takes 6–25 passes).
+    pub polish: bool,
 }
 
 impl Default for RiccatiQpSettings {
     fn default() -> Self {
-        Self { max_iterations: 100, tolerance: 1e-8, step_fraction: 0.99, refine_plain_below: 1e-7 }
+        Self { max_iterations: 100, tolerance: 1e-8, step_fraction: 0.99, refine_plain_below: 1e-7, polish: true }
     }
 }
 
@@ -580,7 +587,7 @@ impl RiccatiQp {
         debug_assert_eq!(qp.intervals, self.n);
         self.status = self.run(qp, settings);
         self.polished = false;
-        if self.status == RiccatiQpStatus::Solved && qp.penalty.is_some() {
+        if self.status == RiccatiQpStatus::Solved && qp.penalty.is_some() && settings.polish {
             self.polished = self.polish(qp);
         }
         self.status

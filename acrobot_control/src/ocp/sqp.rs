@@ -595,9 +595,12 @@ impl<'a> Sqp<'a> {
         };
         let m_eq = ws.m_eq;
         let nq = ws.nq;
+        // The elastic QPs are solved to `qp_tolerance` without the polish, as Clarabel solves them
+        // on the Clarabel path ([`RiccatiQpSettings::polish`]); the tight QPs are plain.
         let riccati_settings = RiccatiQpSettings {
             max_iterations: settings.qp_max_iterations,
             tolerance: settings.qp_tolerance,
+            polish: false,
             ..RiccatiQpSettings::default()
         };
         let riccati_tight = RiccatiQpSettings { tolerance: settings.qp_tolerance_tight, ..riccati_settings };
