@@ -198,3 +198,36 @@ fn failing_qp_solves_give_a_typed_status_not_a_panic() {
     let e = ocp::solve(&problem, &bad, &InitialGuess::LinearInterpolation).unwrap_err();
     assert!(matches!(&e, OcpError::InvalidSettings(m) if m.contains("qp_tolerance")), "{e}");
 }
+
+/// A cold solve reuses the memory of earlier solves on the same thread (the SQP's workspace
+/// pool, `acrobot_control::ocp::sqp`), never their data: the T = 5 solve run first in a fresh
+/// thread (fresh buffers), then again after solves of other sizes (recycled buffers, the pool
+/// holding several sizes), gives bit-identical iterates, cost and trajectory.
+#[test]
+fn repeated_cold_solves_are_bit_identical() {
+    /// Cost, iteration counts and every state and input, as bits.
+    fn fingerprint(sol: &ocp::OcpSolution) -> (u64, usize, usize, Vec<u64>) {
+        let tr = &sol.trajectory;
+        let bits = tr.x.iter().flatten().chain(tr.u.iter()).map(|v| v.to_bits()).collect();
+        (sol.cost.to_bits(), sol.iterations, sol.qp_iterations, bits)
+    }
+    let settings = SqpSettings { validate: false, ..SqpSettings::default() };
+    let t5 = SwingUpProblem::default();
+    let fresh = std::thread::spawn({
+        let (t5, settings) = (t5.clone(), settings.clone());
+        move || fingerprint(&ocp::solve(&t5, &settings, &InitialGuess::LinearInterpolation).expect("valid"))
+    })
+    .join()
+    .expect("fresh-thread solve");
+    for (horizon, intervals) in [(5.0, 100), (6.0, 60), (5.5, 80), (6.0, 100)] {
+        let other = SwingUpProblem { horizon, intervals, ..SwingUpProblem::default() };
+        let sol = ocp::solve(&other, &settings, &InitialGuess::LinearInterpolation).expect("valid");
+        assert_eq!(sol.status, OcpStatus::Solved, "T = {horizon}, N = {intervals}: {}", sol.message);
+        let again = ocp::solve(&t5, &settings, &InitialGuess::LinearInterpolation).expect("valid");
+        assert_eq!(again.status, OcpStatus::Solved);
+        assert!(
+            fingerprint(&again) == fresh,
+            "T = 5 after T = {horizon}, N = {intervals} differs from the fresh solve"
+        );
+    }
+}

@@ -112,6 +112,21 @@ impl IntervalCurvature {
         Self { substeps, stages: vec![StageRecord::default(); 4 * substeps * intervals.max(1)] }
     }
 
+    /// Whether these records are the size [`IntervalCurvature::new`] gives for the arguments.
+    pub fn fits(&self, intervals: usize, substeps: usize) -> bool {
+        self.substeps == substeps && self.stages.len() == 4 * substeps * intervals.max(1)
+    }
+
+    /// No records (a placeholder that allocates nothing).
+    pub fn empty() -> Self {
+        Self { substeps: 0, stages: Vec::new() }
+    }
+
+    /// Whether this is [`IntervalCurvature::empty`].
+    pub fn is_empty(&self) -> bool {
+        self.stages.is_empty()
+    }
+
     /// F(x, u) and its Jacobian G = [∂F/∂x, ∂F/∂u] (equal to
     /// [`super::transcription::interval_map_jac`] to rounding: the same products without A's
     /// zero entries) of interval `k`, recording its stages.

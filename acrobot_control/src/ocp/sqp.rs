@@ -627,7 +627,7 @@ impl<'a> Sqp<'a> {
             tight_settings,
             try_plain: false,
             rqp: OcpQp::zeros(if use_riccati { n } else { 1 }),
-            riccati: use_riccati.then(|| RiccatiQp::new(n)),
+            riccati: use_riccati.then(|| spare::riccati(n)),
             riccati_settings,
             riccati_tight,
             qp_fallbacks: 0,
@@ -645,7 +645,7 @@ impl<'a> Sqp<'a> {
             lam: vec![0.0; m_eq],
             hist: Vec::with_capacity(settings.nonmonotone_memory),
             blocks: vec![Mat5::from_diagonal(&Vec5::new(reg, reg, reg, reg, 0.0)); n],
-            curv: IntervalCurvature::new(n, settings.substeps),
+            curv: spare::curvature(n, settings.substeps),
             hk_used: vec![Mat5::zeros(); n],
             w_exact: vec![Mat5::zeros(); n],
             m_blk: vec![Mat5::zeros(); n],
@@ -1315,6 +1315,70 @@ impl<'a> Sqp<'a> {
     }
 }
 
+/// A per-thread memory pool for the two largest workspaces of an [`Sqp`]: the curvature
+/// records (4 · substeps · N stage records, ≈ 0.6 MB at N = 100) and the Riccati solver's
+/// buffers. Freed at the end of each stage, ≈ 1.5 MB went back to the OS (glibc trims the heap
+/// top) and the next solve paid a page fault on every page again — ≈ 1 ms per cold T = 5 solve
+/// (measured in `Sqp::new`, 0.5–0.7 ms for the records and 0.2–0.6 ms for the Riccati buffers
+/// at N = 100). Only memory is reused, never data: every record is written by the Jacobian sweep
+/// before a Hessian reads it, every solver buffer is set by `RiccatiQp::solve` before it is read,
+/// so a solve on recycled buffers is bit-identical to one on fresh buffers
+/// (`tests/tests/ocp_reference.rs`, `repeated_cold_solves_are_bit_identical`). At most
+/// [`spare::KEEP`] of each are kept (the most recent), so solves of many sizes do not hoard memory.
+mod spare {
+    use std::cell::RefCell;
+
+    use super::{IntervalCurvature, RiccatiQp};
+
+    /// Buffers kept per kind.
+    pub(super) const KEEP: usize = 3;
+
+    struct Spare {
+        curv: Vec<IntervalCurvature>,
+        riccati: Vec<RiccatiQp>,
+    }
+
+    thread_local! {
+        static SPARE: RefCell<Spare> = const { RefCell::new(Spare { curv: Vec::new(), riccati: Vec::new() }) };
+    }
+
+    /// Records for `n` intervals: a kept one of that size, else new.
+    pub(super) fn curvature(n: usize, substeps: usize) -> IntervalCurvature {
+        let kept = SPARE.with_borrow_mut(|s| {
+            let i = s.curv.iter().position(|c| c.fits(n, substeps))?;
+            Some(s.curv.remove(i))
+        });
+        kept.unwrap_or_else(|| IntervalCurvature::new(n, substeps))
+    }
+
+    /// A Riccati workspace for `n` intervals: a kept one of that size, else new.
+    pub(super) fn riccati(n: usize) -> RiccatiQp {
+        let kept = SPARE.with_borrow_mut(|s| {
+            let i = s.riccati.iter().position(|r| r.intervals() == n)?;
+            Some(s.riccati.remove(i))
+        });
+        kept.unwrap_or_else(|| RiccatiQp::new(n))
+    }
+
+    /// Keep the buffers of a finished stage (dropping the oldest beyond [`KEEP`]).
+    pub(super) fn give_back(curv: IntervalCurvature, riccati: Option<RiccatiQp>) {
+        SPARE.with_borrow_mut(|s| {
+            if !curv.is_empty() {
+                if s.curv.len() >= KEEP {
+                    s.curv.remove(0);
+                }
+                s.curv.push(curv);
+            }
+            if let Some(r) = riccati {
+                if s.riccati.len() >= KEEP {
+                    s.riccati.remove(0);
+                }
+                s.riccati.push(r);
+            }
+        });
+    }
+}
+
 /// One SQP run from z; `cost_only_phase` as [`SqpSettings::cost_only_phase`]; the time cap
 /// counts from `start`. Returns the solution and the final multipliers and penalty.
 fn solve_from(
@@ -1344,6 +1408,7 @@ fn solve_from(
             break stop;
         }
     };
+    spare::give_back(std::mem::replace(&mut sqp.curv, IntervalCurvature::empty()), sqp.riccati.take());
     sqp.finish(status, message, start)
 }
 /// at least 2 fine intervals per coarse one, for the default guess only.
