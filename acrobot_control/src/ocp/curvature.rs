@@ -140,10 +140,11 @@ impl IntervalCurvature {
         }
         let stages = &mut self.stages[4 * substeps * k..4 * substeps * (k + 1)];
         let mut stage = |idx: usize, y: &State, s: &IntervalJacobian| -> (State, IntervalJacobian) {
-            let (kv, _, _, curv) = dynamics_derivatives_fast(p, y, u);
-            let dk = apply_ab(curv.acceleration_rows(), s);
-            stages[idx] = StageRecord { s: *s, curv };
-            (kv, dk)
+            let rec = &mut stages[idx];
+            let kv;
+            (kv, _, _, rec.curv) = dynamics_derivatives_fast(p, y, u);
+            rec.s = *s;
+            (kv, apply_ab(rec.curv.acceleration_rows(), s))
         };
         for m in 0..substeps {
             let base = 4 * m;
