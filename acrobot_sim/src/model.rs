@@ -51,34 +51,82 @@ pub fn wrap_angle(a: f64) -> f64 {
 /// ẋ = f(x, u): the notebook's `acrobot_dynamics`.
 #[inline]
 pub fn dynamics(p: &AcrobotParams, x: &State, u: f64) -> State {
-    dynamics_with(p, x, u, f64::sin_cos)
+    let (th1, th2) = (x[0], x[1]);
+    let (s2, c2) = th2.sin_cos();
+    let trig = Trig { s2, c2, sin1: (th1 - FRAC_PI_2).cos(), sin12: (th1 + th2 - FRAC_PI_2).cos() };
+    let (th1_dd, th2_dd, ..) = accelerations::<false>(p, &trig, x[2], x[3], u);
+    State::new(x[2], x[3], th1_dd, th2_dd)
 }
 
-/// [`dynamics`] with the trigonometry of [`sin_cos_fast`] (for the optimizer's many
-/// evaluations; equal to [`dynamics`] to a few ulp).
+/// [`dynamics`] for the optimizer's many evaluations: the trigonometry of [`sin_cos_fast`] with
+/// sin(θ1 + θ2) from the angle sum (two argument reductions instead of three libm calls) and
+/// 1/d1 taken once ([`accelerations`]); equal to [`dynamics`] to rounding
+/// (`fast_dynamics_match_dynamics`).
 #[inline]
 pub fn dynamics_fast(p: &AcrobotParams, x: &State, u: f64) -> State {
-    dynamics_with(p, x, u, sin_cos_fast)
+    let (trig, ..) = fast_trig(x[0], x[1]);
+    let (th1_dd, th2_dd, ..) = accelerations::<true>(p, &trig, x[2], x[3], u);
+    State::new(x[2], x[3], th1_dd, th2_dd)
 }
 
-/// The closed form of [`dynamics`] with `sc` as sin_cos (only cosines of the shifted angles
-/// are used, so with `f64::sin_cos` it is the notebook's expression bit for bit).
+/// sin θ2, cos θ2, sin θ1 and sin(θ1 + θ2), the latter two as the cosines of the shifted
+/// angles t1 = θ1 − π/2 and t12 = θ1 + θ2 − π/2 the notebook writes.
+#[derive(Clone, Copy)]
+struct Trig {
+    s2: f64,
+    c2: f64,
+    sin1: f64,
+    sin12: f64,
+}
+
+/// The fast trigonometry: (s2, c2) = sin_cos θ2, (σ1, γ1) = sin_cos t1 (t1 = fl(θ1 − π/2)), and
+/// t12 = t1 + θ2 by the angle sum: sin t12 = σ1 c2 + γ1 s2, cos t12 = γ1 c2 − σ1 s2. Returns the
+/// [`Trig`], t1, sin t1 and sin t12 (for the cosines of [`dynamics_derivatives_fast`]).
 #[inline(always)]
-fn dynamics_with(p: &AcrobotParams, x: &State, u: f64, sc: impl Fn(f64) -> (f64, f64)) -> State {
-    let (th1, th2, omega1, omega2) = (x[0], x[1], x[2], x[3]);
+fn fast_trig(th1: f64, th2: f64) -> (Trig, f64, f64, f64) {
+    let (s2, c2) = sin_cos_fast(th2);
+    let t1 = th1 - FRAC_PI_2;
+    let (s1, c1) = sin_cos_fast(t1);
+    let (s12, c12) = (s1 * c2 + c1 * s2, c1 * c2 - s1 * s2);
+    (Trig { s2, c2, sin1: c1, sin12: c12 }, t1, s1, s12)
+}
+
+/// q̈ = [θ̈1, θ̈2] (and d1, d2, the friction-adjusted φ1's inputs) of the notebook's closed form:
+///
+/// ```text
+/// θ̈2 = (u + (d2/d1) φ1 − k ω1² s2 − φ2) / (d22 − d2²/d1),   θ̈1 = −(d2 θ̈2 + φ1) / d1
+/// ```
+///
+/// `FAST = false`: the notebook's operation order (bit-identical to the course model);
+/// `FAST = true`: r = d2 · (1/d1) once, d22 − d2 r and ·(1/d1): two divisions instead of four.
+#[inline(always)]
+fn accelerations<const FAST: bool>(
+    p: &AcrobotParams,
+    t: &Trig,
+    omega1: f64,
+    omega2: f64,
+    u: f64,
+) -> (f64, f64, f64, f64) {
     let AcrobotParams { m1, m2, l1, lc1, lc2, i1, i2, g, .. } = *p;
-    let (s2, c2) = sc(th2);
+    let Trig { s2, c2, sin1, sin12 } = *t;
     let d1 = m1 * lc1 * lc1 + m2 * (l1 * l1 + lc2 * lc2 + 2.0 * l1 * lc2 * c2) + i1 + i2;
     let d2 = m2 * (lc2 * lc2 + l1 * lc2 * c2) + i2;
-    let phi2 = m2 * lc2 * g * sc(th1 + th2 - FRAC_PI_2).1;
+    let phi2 = m2 * lc2 * g * sin12;
     let phi1 = -m2 * l1 * lc2 * omega2 * omega2 * s2 - 2.0 * m2 * l1 * lc2 * omega1 * omega2 * s2
-        + (m1 * lc1 + m2 * l1) * g * sc(th1 - FRAC_PI_2).1
+        + (m1 * lc1 + m2 * l1) * g * sin1
         + phi2;
     let (phi1, u) = with_friction(p, phi1, u, omega1, omega2);
-    let denominator = m2 * lc2 * lc2 + i2 - d2 * d2 / d1;
-    let th2_dd = (u + (d2 / d1) * phi1 - m2 * l1 * lc2 * omega1 * omega1 * s2 - phi2) / denominator;
-    let th1_dd = -(d2 * th2_dd + phi1) / d1;
-    State::new(omega1, omega2, th1_dd, th2_dd)
+    let (th1_dd, th2_dd) = if FAST {
+        let inv_d1 = 1.0 / d1;
+        let r = d2 * inv_d1;
+        let th2_dd = (u + r * phi1 - m2 * l1 * lc2 * omega1 * omega1 * s2 - phi2) / (m2 * lc2 * lc2 + i2 - d2 * r);
+        (-(d2 * th2_dd + phi1) * inv_d1, th2_dd)
+    } else {
+        let denominator = m2 * lc2 * lc2 + i2 - d2 * d2 / d1;
+        let th2_dd = (u + (d2 / d1) * phi1 - m2 * l1 * lc2 * omega1 * omega1 * s2 - phi2) / denominator;
+        (-(d2 * th2_dd + phi1) / d1, th2_dd)
+    };
+    (th1_dd, th2_dd, d1, d2)
 }
 
 /// (sin x, cos x) with one argument reduction and fdlibm's kernels (`__kernel_sin`,
@@ -295,56 +343,59 @@ pub fn dynamics_and_jacobians(p: &AcrobotParams, x: &State, u: f64) -> (State, M
 /// [`Curvature`] data that second derivatives of f need, from the same trigonometry.
 #[inline]
 pub fn dynamics_derivatives(p: &AcrobotParams, x: &State, u: f64) -> (State, Matrix4<f64>, Vector4<f64>, Curvature) {
-    derivatives_with(p, x, u, f64::sin_cos)
+    derivatives_with::<false>(p, x, u)
 }
 
-/// [`dynamics_derivatives`] with the trigonometry of [`sin_cos_fast`]; its f is
-/// [`dynamics_fast`] bit for bit.
+/// [`dynamics_derivatives`] with the trigonometry and divisions of [`dynamics_fast`] (its f is
+/// [`dynamics_fast`] bit for bit, M⁻¹ from one division by det).
 #[inline]
 pub fn dynamics_derivatives_fast(
     p: &AcrobotParams,
     x: &State,
     u: f64,
 ) -> (State, Matrix4<f64>, Vector4<f64>, Curvature) {
-    derivatives_with(p, x, u, sin_cos_fast)
+    derivatives_with::<true>(p, x, u)
 }
 
 #[inline(always)]
-fn derivatives_with(
+fn derivatives_with<const FAST: bool>(
     p: &AcrobotParams,
     x: &State,
     u: f64,
-    sc: impl Fn(f64) -> (f64, f64),
 ) -> (State, Matrix4<f64>, Vector4<f64>, Curvature) {
     let (th1, th2, omega1, omega2) = (x[0], x[1], x[2], x[3]);
-    let AcrobotParams { m1, m2, l1, lc1, lc2, i1, i2, g, .. } = *p;
-    let (s2, c2) = sc(th2);
-    let (t1, t12) = (th1 - FRAC_PI_2, th1 + th2 - FRAC_PI_2);
-    let (s1_shift, c1_shift) = sc(t1);
-    let (s12_shift, c12_shift) = sc(t12);
+    let AcrobotParams { m1, m2, l1, lc1, lc2, i2, g, .. } = *p;
+    let (trig, t1, t12, s1_shift, s12_shift) = if FAST {
+        let (trig, t1, s1, s12) = fast_trig(th1, th2);
+        (trig, t1, f64::NAN, s1, s12) // t12 is not formed (see the residual below)
+    } else {
+        let (s2, c2) = th2.sin_cos();
+        let (t1, t12) = (th1 - FRAC_PI_2, th1 + th2 - FRAC_PI_2);
+        let ((s1, c1), (s12, c12)) = (t1.sin_cos(), t12.sin_cos());
+        (Trig { s2, c2, sin1: c1, sin12: c12 }, t1, t12, s1, s12)
+    };
+    let Trig { s2, c2, sin1: c1_shift, sin12: c12_shift } = trig;
 
-    // f, exactly as `dynamics` computes it.
-    let d1 = m1 * lc1 * lc1 + m2 * (l1 * l1 + lc2 * lc2 + 2.0 * l1 * lc2 * c2) + i1 + i2;
-    let d2 = m2 * (lc2 * lc2 + l1 * lc2 * c2) + i2;
-    let phi2 = m2 * lc2 * g * c12_shift;
-    let phi1 = -m2 * l1 * lc2 * omega2 * omega2 * s2 - 2.0 * m2 * l1 * lc2 * omega1 * omega2 * s2
-        + (m1 * lc1 + m2 * l1) * g * c1_shift
-        + phi2;
-    let (phi1, u) = with_friction(p, phi1, u, omega1, omega2);
-    let denominator = m2 * lc2 * lc2 + i2 - d2 * d2 / d1;
-    let th2_dd = (u + (d2 / d1) * phi1 - m2 * l1 * lc2 * omega1 * omega1 * s2 - phi2) / denominator;
-    let th1_dd = -(d2 * th2_dd + phi1) / d1;
+    // f, exactly as `dynamics` (or `dynamics_fast`) computes it.
+    let (th1_dd, th2_dd, d1, d2) = accelerations::<FAST>(p, &trig, omega1, omega2, u);
     let f = State::new(omega1, omega2, th1_dd, th2_dd);
 
     // M⁻¹ as `jacobians` forms it (M symmetric positive definite for valid parameters).
     let d22 = m2 * lc2 * lc2 + i2;
     let det = d1 * d22 - d2 * d2;
-    let (n00, n01, n11) = (d22 / det, -d2 / det, d1 / det);
+    let (n00, n01, n11) = if FAST {
+        let inv = 1.0 / det;
+        (d22 * inv, -d2 * inv, d1 * inv)
+    } else {
+        (d22 / det, -d2 / det, d1 / det)
+    };
 
     let k = m2 * l1 * lc2;
     // cos θ1 = −sin(t1 + r1) ≈ −(sin t1 + r1 cos t1), r1 the rounding error of the shift.
     let cos1 = -(s1_shift + shift_residual(th1, t1) * c1_shift);
-    let cos12 = -(s12_shift + shift_residual(th1 + th2, t12) * c12_shift);
+    // The fast path's t12 is the exact sum t1 + θ2 = θ1 + θ2 − π/2 − r1: its residual is r1's.
+    let r12 = if FAST { shift_residual(th1, t1) } else { shift_residual(th1 + th2, t12) };
+    let cos12 = -(s12_shift + r12 * c12_shift);
     let g12 = m2 * lc2 * g * cos12;
     let g1 = (m1 * lc1 + m2 * l1) * g * cos1;
     let (w1, w2) = (omega1, omega2);
@@ -599,7 +650,7 @@ mod tests {
     }
 
     /// The fast-trigonometry f, A, B and curvature equal the libm ones to rounding (1e-14
-    /// normwise relative; 1e-12 beyond ±100 rad), and the fused f is `dynamics_fast` bit for bit.
+    /// normwise relative; 1e-12 beyond two turns), and the fused f is `dynamics_fast` bit for bit.
     #[test]
     fn fast_dynamics_match_dynamics() {
         let (mut worst, mut worst_far) = (0.0_f64, 0.0_f64);
@@ -616,8 +667,9 @@ mod tests {
             let nu = Vector4::new(1.0, -2.0, 3.0, 0.5);
             let (h, hr) = (c.weighted_hessian(&nu), cr.weighted_hessian(&nu));
             let e = e.max(rel((h - hr).amax(), hr.amax()));
-            // Many-turn angles: entries that cancel amplify the ulp differences of the sines.
-            let far = x[0].abs().max(x[1].abs()) > 100.0;
+            // Beyond two turns the libm path's rounded argument sums (θ1 + θ2 − π/2: ½ ulp, 7e-15 at
+            // 66 rad) and entries that cancel make the two differ by more than a few ulp.
+            let far = x[0].abs().max(x[1].abs()) > 4.0 * PI;
             assert!(e <= if far { 1e-12 } else { 1e-14 }, "x = {x:?}, u = {u}: {e:e}");
             if far {
                 worst_far = worst_far.max(e);
@@ -625,7 +677,7 @@ mod tests {
                 worst = worst.max(e);
             }
         }
-        eprintln!("fast dynamics: worst normwise relative difference {worst:e} (|θ| > 100: {worst_far:e})");
+        eprintln!("fast dynamics: worst normwise relative difference {worst:e} (|θ| > 4π: {worst_far:e})");
     }
 
     /// A and B agree with `jacobians` to 1e-13 relative, normwise (max-abs entry of the
