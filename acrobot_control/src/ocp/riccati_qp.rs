@@ -330,6 +330,8 @@ struct Factor {
     ptil: Vec<Matrix4<f64>>,
     mtil: Vec<Matrix4<f64>>,
     hhat: Vec<Mat5>,
+    /// 1 / Ĥ_uu,k (the pivots' reciprocals: multiplies in the substitutions).
+    ihuu: Vec<f64>,
     mhat: Vec<Mat54>,
     /// P_k, k = 0..=N.
     pmat: Vec<Matrix4<f64>>,
@@ -563,6 +565,7 @@ impl RiccatiQp {
                 ptil: vec![z4; n],
                 mtil: vec![z4; n],
                 hhat: vec![Mat5::zeros(); n],
+                ihuu: vec![0.0; n],
                 mhat: vec![Mat54::zeros(); n],
                 pmat: vec![z4; n + 1],
                 m0: z4,
@@ -780,9 +783,15 @@ impl RiccatiQp {
     /// the slacks and duals). False on a non-positive pivot or a singular 4×4 system.
     fn factor(&mut self, qp: &OcpQp) -> bool {
         let elastic = qp.penalty.is_some();
-        for i in 0..self.phi.len() {
-            (self.isu[i], self.isl[i]) = (1.0 / self.su[i], 1.0 / self.sl[i]);
-            self.phi[i] = self.zu[i] * self.isu[i] + self.zl[i] * self.isl[i];
+        let nv = self.phi.len();
+        let (su, sl, zu, zl) = (&self.su[..nv], &self.sl[..nv], &self.zu[..nv], &self.zl[..nv]);
+        let (isu, isl, phi) = (&mut self.isu[..nv], &mut self.isl[..nv], &mut self.phi[..nv]);
+        for i in 0..nv {
+            // One division for both reciprocals (s_h + s_l is the box width, so the product of
+            // the two positive slacks cannot underflow).
+            let inv = 1.0 / (su[i] * sl[i]);
+            (isu[i], isl[i]) = (sl[i] * inv, su[i] * inv);
+            phi[i] = zu[i] * isu[i] + zl[i] * isl[i];
         }
         if elastic {
             for i in 0..self.dd.len() {
@@ -836,8 +845,10 @@ impl RiccatiQp {
                 -(gk[(0, a)] * mt[(0, c)] + gk[(1, a)] * mt[(1, c)] + gk[(2, a)] * mt[(2, c)] + gk[(3, a)] * mt[(3, c)])
             });
             let hxu = hh.fixed_view::<4, 1>(0, 4).into_owned();
-            let kt = mh.fixed_view::<1, 4>(4, 0) / huu;
-            let pk = hh.fixed_view::<4, 4>(0, 0) - hxu * hxu.transpose() / huu;
+            let ihuu = 1.0 / huu;
+            f.ihuu[k] = ihuu;
+            let kt = mh.fixed_view::<1, 4>(4, 0) * ihuu;
+            let pk = hh.fixed_view::<4, 4>(0, 0) - hxu * hxu.transpose() * ihuu;
             pm = (pk + pk.transpose()) * 0.5;
             mm = hxu * kt - mh.fixed_view::<4, 4>(0, 0);
             f.hhat[k] = hh;
@@ -854,7 +865,7 @@ impl RiccatiQp {
         let mut fx = -(x0inv * di * f.m0);
         for k in 0..n {
             let hh = &f.hhat[k];
-            let fu = (f.mhat[k].fixed_view::<1, 4>(4, 0) - hh.fixed_view::<1, 4>(4, 0) * fx) / hh[(4, 4)];
+            let fu = (f.mhat[k].fixed_view::<1, 4>(4, 0) - hh.fixed_view::<1, 4>(4, 0) * fx) * f.ihuu[k];
             let gf = stage_map(&qp.jac[k], &fx, &fu);
             if elastic {
                 let fy = f.ptil[k] * gf + f.mtil[k];
@@ -950,9 +961,9 @@ impl RiccatiQp {
                 dn[i] = (-rcn - nn[i] * dzn[i]) * izn[i];
             }
         }
-        // All finite iff Σ (v − v) is 0 (∞ − ∞ and NaN give NaN); one vectorizable pass.
-        let zero: f64 = dir.d.iter().chain(dir.y.iter()).map(|v| v - v).sum();
-        zero == 0.0
+        // All finite iff Σ (v − v) is 0 (∞ − ∞ and NaN give NaN): vectorizable passes.
+        let zero = |v: &[f64]| v.iter().map(|a| a - a).sum::<f64>() == 0.0;
+        zero(&dir.d) && zero(&dir.y)
     }
 
     /// [H+Φ, Cᵀ; C, −D] [Δd; Δy] = [g; ρ] by the factorization (backward s̃, ĝ; two forward
@@ -1039,7 +1050,7 @@ impl RiccatiQp {
             let gh = Vec5::from_column_slice(&g[5 * k..5 * k + 5]) + gk.transpose() * st;
             let hh = &f.hhat[k];
             let hxu = hh.fixed_view::<4, 1>(0, 4);
-            s = gh.fixed_rows::<4>(0) - hxu * (gh[4] / hh[(4, 4)]);
+            s = gh.fixed_rows::<4>(0) - hxu * (gh[4] * f.ihuu[k]);
             f.stil[k] = st;
             f.ghat[k] = gh;
         }
@@ -1056,7 +1067,7 @@ impl RiccatiQp {
                 for j in 0..4 {
                     num += mh[(4, j)] * yt[j] - hh[(4, j)] * x[j];
                 }
-                let u = num / hh[(4, 4)];
+                let u = num * f.ihuu[k];
                 let w = Vec5::new(x[0], x[1], x[2], x[3], u);
                 let gw = qp.jac[k] * w;
                 let yk = f.ptil[k] * gw - f.stil[k] + f.mtil[k] * yt;
@@ -1079,7 +1090,7 @@ impl RiccatiQp {
             for k in 0..n {
                 let (hh, gh, gk) = (&f.hhat[k], &f.ghat[k], &qp.jac[k]);
                 let u = (gh[4] - (hh[(4, 0)] * x[0] + hh[(4, 1)] * x[1] + hh[(4, 2)] * x[2] + hh[(4, 3)] * x[3]))
-                    / hh[(4, 4)];
+                    * f.ihuu[k];
                 x = Vector4::from_fn(|i, _| {
                     gk[(i, 0)] * x[0] + gk[(i, 1)] * x[1] + gk[(i, 2)] * x[2] + gk[(i, 3)] * x[3] + gk[(i, 4)] * u
                         - rho[4 + 4 * k + i]
