@@ -477,27 +477,6 @@ fn v4(v: &[f64], i: usize) -> Vector4<f64> {
     Vector4::new(v[i], v[i + 1], v[i + 2], v[i + 3])
 }
 
-/// Gᵀ P G for symmetric P: T = P G, then the upper triangle of Gᵀ T, mirrored (exactly
-/// symmetric; 140 multiplies instead of the 180 of (Gᵀ P) G).
-#[inline(always)]
-fn congruence(g: &IntervalJacobian, p: &Matrix4<f64>) -> Mat5 {
-    let mut t = [[0.0; 5]; 4];
-    for (c, col) in (0..5).map(|c| (c, g.column(c))) {
-        for (i, row) in t.iter_mut().enumerate() {
-            row[c] = p[(i, 0)] * col[0] + p[(i, 1)] * col[1] + p[(i, 2)] * col[2] + p[(i, 3)] * col[3];
-        }
-    }
-    let mut h = Mat5::zeros();
-    for c in 0..5 {
-        for a in 0..=c {
-            let v = g[(0, a)] * t[0][c] + g[(1, a)] * t[1][c] + g[(2, a)] * t[2][c] + g[(3, a)] * t[3][c];
-            h[(a, c)] = v;
-            h[(c, a)] = v;
-        }
-    }
-    h
-}
-
 /// G [X; uᵀ] for the 4×4 X and the row u (the stage map of a 4-column sensitivity).
 #[inline(always)]
 fn stage_map(g: &IntervalJacobian, x: &Matrix4<f64>, u: &nalgebra::RowVector4<f64>) -> Matrix4<f64> {
@@ -832,7 +811,10 @@ impl RiccatiQp {
                 f.ptil[k] = pm;
                 f.mtil[k] = mm;
             }
-            let mut hh = qp.hess[k] + congruence(gk, &f.ptil[k]);
+            // (Gᵀ P̃) G as nalgebra forms it. An exactly symmetric congruence (upper triangle of
+            // Gᵀ (P̃ G), mirrored) was ~2 % faster but its rounding cost the polish of one random
+            // elastic QP of `tests/tests/ocp_riccati_qp.rs` (the polish is near its limits there).
+            let mut hh = qp.hess[k] + gk.transpose() * f.ptil[k] * gk;
             for i in 0..5 {
                 hh[(i, i)] += self.phi[5 * k + i];
             }
