@@ -25,8 +25,9 @@
 //! with the Riccati interior point of [`riccati_qp`] (the QP's stage structure — 5×5 Hessian
 //! blocks, 4×5 dynamics Jacobians, box bounds, elastic pairs as a diagonal on the equality
 //! rows — makes each interior-point iteration O(N); by default ([`QpSolver::Riccati`]) it
-//! solves every QP, the elastic ones finished by an active-set polish, an elastic QP it does
-//! not solve being handed to Clarabel and counted in the stats as `qp_fallbacks`) or with
+//! solves every QP — the elastic ones to the SQP's `qp_tolerance` without the active-set
+//! polish, as Clarabel solves them — an elastic QP it does not solve being handed to
+//! Clarabel and counted in the stats as `qp_fallbacks`) or with
 //! Clarabel (sparse upper-triangular P in CSC, one solver object reused through
 //! `update_data`); tests compare the two on the SQP's own QPs (steps and multipliers to 1e-8).
 //! c stacks the initial condition, the N shooting defects and the terminal condition; its Jacobian is exact (analytic RK4 sensitivities). The elastic variables p, n
@@ -259,7 +260,10 @@ pub enum QpSolver {
     /// QPs with many active elastic pairs; its polish (exact solve of the identified active
     /// set, accepted only if it passes a KKT test to 1e-10) brings the multipliers and steps to
     /// Clarabel's to 1e-8 (tests/tests/ocp_riccati_qp.rs, which also documents the one
-    /// near-flat captured QP where only the unique quantities are held to 1e-8).
+    /// near-flat captured QP where only the unique quantities are held to 1e-8). Inside the
+    /// SQP the elastic QPs are solved to `qp_tolerance` (1e-6) without the polish, like the
+    /// Clarabel path's; there our point is as close to the exact solution as Clarabel's at
+    /// 1e-6 (`captured_elastic_qps_at_the_sqp_tolerance_match_clarabel_at_it`).
     Riccati,
     /// The Riccati interior point for the plain QPs and their second-order corrections (tested
     /// against Clarabel to 1e-8 on the SQP's own QPs), Clarabel for the elastic Sℓ1QPs.

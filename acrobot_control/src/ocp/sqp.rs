@@ -18,8 +18,9 @@
 //! allocation by this module inside the loop after that).
 //!
 //! By default ([`crate::ocp::QpSolver::Riccati`]) the same QPs, plain and elastic, go to the
-//! structured interior point of [`super::riccati_qp`] instead (elastic solutions polished to the
-//! exact active-set solution); the assembled Clarabel form is kept for the fallback (an elastic
+//! structured interior point of [`super::riccati_qp`] instead (the elastic ones to
+//! `qp_tolerance` without its polish, as Clarabel solves them); the assembled Clarabel form is
+//! kept for the fallback (an elastic
 //! QP the Riccati solver does not solve) and for `QpSolver::Clarabel`. A plain QP it does not
 //! solve (e.g. `Stalled`: infeasible) sends the iteration to the elastic QP as with Clarabel.
 //!
