@@ -943,8 +943,8 @@ impl RiccatiQp {
                 dn[i] = (-rcn - nn[i] * dzn[i]) * izn[i];
             }
         }
-        // All finite iff Σ (v − v) is 0 (∞ − ∞ and NaN give NaN): vectorizable passes.
-        let zero = |v: &[f64]| v.iter().map(|a| a - a).sum::<f64>() == 0.0;
+        // All finite iff Σ 0·v is 0 (0·∞ and NaN give NaN): vectorizable passes.
+        let zero = |v: &[f64]| v.iter().map(|a| a * 0.0).sum::<f64>() == 0.0;
         zero(&dir.d) && zero(&dir.y)
     }
 
