@@ -51,20 +51,136 @@ pub fn wrap_angle(a: f64) -> f64 {
 /// ẋ = f(x, u): the notebook's `acrobot_dynamics`.
 #[inline]
 pub fn dynamics(p: &AcrobotParams, x: &State, u: f64) -> State {
-    let (th1, th2, omega1, omega2) = (x[0], x[1], x[2], x[3]);
-    let AcrobotParams { m1, m2, l1, lc1, lc2, i1, i2, g, .. } = *p;
+    let (th1, th2) = (x[0], x[1]);
     let (s2, c2) = th2.sin_cos();
+    let trig = Trig { s2, c2, sin1: (th1 - FRAC_PI_2).cos(), sin12: (th1 + th2 - FRAC_PI_2).cos() };
+    let (th1_dd, th2_dd, ..) = accelerations::<false>(p, &trig, x[2], x[3], u);
+    State::new(x[2], x[3], th1_dd, th2_dd)
+}
+
+/// [`dynamics`] for the optimizer's many evaluations: the trigonometry of [`sin_cos_fast`] with
+/// sin(θ1 + θ2) from the angle sum (two argument reductions instead of three libm calls) and
+/// 1/d1 taken once ([`accelerations`]); equal to [`dynamics`] to rounding
+/// (`fast_dynamics_match_dynamics`).
+#[inline]
+pub fn dynamics_fast(p: &AcrobotParams, x: &State, u: f64) -> State {
+    let (trig, ..) = fast_trig(x[0], x[1]);
+    let (th1_dd, th2_dd, ..) = accelerations::<true>(p, &trig, x[2], x[3], u);
+    State::new(x[2], x[3], th1_dd, th2_dd)
+}
+
+/// sin θ2, cos θ2, sin θ1 and sin(θ1 + θ2), the latter two as the cosines of the shifted
+/// angles t1 = θ1 − π/2 and t12 = θ1 + θ2 − π/2 the notebook writes.
+#[derive(Clone, Copy)]
+struct Trig {
+    s2: f64,
+    c2: f64,
+    sin1: f64,
+    sin12: f64,
+}
+
+/// The fast trigonometry: (s2, c2) = sin_cos θ2, (σ1, γ1) = sin_cos t1 (t1 = fl(θ1 − π/2)), and
+/// t12 = t1 + θ2 by the angle sum: sin t12 = σ1 c2 + γ1 s2, cos t12 = γ1 c2 − σ1 s2. Returns the
+/// [`Trig`], t1, sin t1 and sin t12 (for the cosines of [`dynamics_derivatives_fast`]).
+#[inline(always)]
+fn fast_trig(th1: f64, th2: f64) -> (Trig, f64, f64, f64) {
+    let (s2, c2) = sin_cos_fast(th2);
+    let t1 = th1 - FRAC_PI_2;
+    let (s1, c1) = sin_cos_fast(t1);
+    let (s12, c12) = (s1 * c2 + c1 * s2, c1 * c2 - s1 * s2);
+    (Trig { s2, c2, sin1: c1, sin12: c12 }, t1, s1, s12)
+}
+
+/// q̈ = [θ̈1, θ̈2] (and d1, d2, the friction-adjusted φ1's inputs) of the notebook's closed form:
+///
+/// ```text
+/// θ̈2 = (u + (d2/d1) φ1 − k ω1² s2 − φ2) / (d22 − d2²/d1),   θ̈1 = −(d2 θ̈2 + φ1) / d1
+/// ```
+///
+/// `FAST = false`: the notebook's operation order (bit-identical to the course model);
+/// `FAST = true`: r = d2 · (1/d1) once, d22 − d2 r and ·(1/d1): two divisions instead of four.
+#[inline(always)]
+fn accelerations<const FAST: bool>(
+    p: &AcrobotParams,
+    t: &Trig,
+    omega1: f64,
+    omega2: f64,
+    u: f64,
+) -> (f64, f64, f64, f64) {
+    let AcrobotParams { m1, m2, l1, lc1, lc2, i1, i2, g, .. } = *p;
+    let Trig { s2, c2, sin1, sin12 } = *t;
     let d1 = m1 * lc1 * lc1 + m2 * (l1 * l1 + lc2 * lc2 + 2.0 * l1 * lc2 * c2) + i1 + i2;
     let d2 = m2 * (lc2 * lc2 + l1 * lc2 * c2) + i2;
-    let phi2 = m2 * lc2 * g * (th1 + th2 - FRAC_PI_2).cos();
+    let phi2 = m2 * lc2 * g * sin12;
     let phi1 = -m2 * l1 * lc2 * omega2 * omega2 * s2 - 2.0 * m2 * l1 * lc2 * omega1 * omega2 * s2
-        + (m1 * lc1 + m2 * l1) * g * (th1 - FRAC_PI_2).cos()
+        + (m1 * lc1 + m2 * l1) * g * sin1
         + phi2;
     let (phi1, u) = with_friction(p, phi1, u, omega1, omega2);
-    let denominator = m2 * lc2 * lc2 + i2 - d2 * d2 / d1;
-    let th2_dd = (u + (d2 / d1) * phi1 - m2 * l1 * lc2 * omega1 * omega1 * s2 - phi2) / denominator;
-    let th1_dd = -(d2 * th2_dd + phi1) / d1;
-    State::new(omega1, omega2, th1_dd, th2_dd)
+    let (th1_dd, th2_dd) = if FAST {
+        let inv_d1 = 1.0 / d1;
+        let r = d2 * inv_d1;
+        let th2_dd = (u + r * phi1 - m2 * l1 * lc2 * omega1 * omega1 * s2 - phi2) / (m2 * lc2 * lc2 + i2 - d2 * r);
+        (-(d2 * th2_dd + phi1) * inv_d1, th2_dd)
+    } else {
+        let denominator = m2 * lc2 * lc2 + i2 - d2 * d2 / d1;
+        let th2_dd = (u + (d2 / d1) * phi1 - m2 * l1 * lc2 * omega1 * omega1 * s2 - phi2) / denominator;
+        (-(d2 * th2_dd + phi1) / d1, th2_dd)
+    };
+    (th1_dd, th2_dd, d1, d2)
+}
+
+/// (sin x, cos x) with one argument reduction and fdlibm's kernels (`__kernel_sin`,
+/// `__kernel_cos`, Sun Microsystems 1993, freely usable), inlined and branch-light where
+/// `f64::sin_cos` makes two libm calls. For |x| < 1024: x = n π/2 + r with n = round(2x/π)
+/// and r = (x − n P₁) − n P₁ₜ (Cody–Waite; P₁ the first 33 bits of π/2, so n P₁ is exact,
+/// P₁ₜ the next 53: the reduction error is ≤ n · 2.1e-21 ≤ 1.4e-18), carried as the pair
+/// (r_hi, r_lo); then sin r, cos r by the kernels' minimax polynomials on |r| ≤ π/4 (< 1 ulp)
+/// and the quadrant n mod 4. Beyond 1024 (or for NaN/∞) it is `f64::sin_cos`. Agrees with
+/// libm to ≤ 1 ulp of 1 in absolute terms (`sin_cos_fast_matches_libm`).
+#[inline(always)]
+pub fn sin_cos_fast(x: f64) -> (f64, f64) {
+    const INV_PIO2: f64 = f64::from_bits(0x3FE4_5F30_6DC9_C883);
+    const PIO2_1: f64 = f64::from_bits(0x3FF9_21FB_5440_0000);
+    const PIO2_1T: f64 = f64::from_bits(0x3DD0_B461_1A62_6331);
+    /// 1.5 · 2^52: adding it rounds to an integer held in the low mantissa bits.
+    const ROUND: f64 = 6_755_399_441_055_744.0;
+    const S1: f64 = f64::from_bits(0xBFC5_5555_5555_5549); // -1.66666666666666324348e-1
+    const S2: f64 = f64::from_bits(0x3F81_1111_1110_F8A6); // 8.33333333332248946124e-3
+    const S3: f64 = f64::from_bits(0xBF2A_01A0_19C1_61D5); // -1.98412698298579493134e-4
+    const S4: f64 = f64::from_bits(0x3EC7_1DE3_57B1_FE7D); // 2.75573137070700676789e-6
+    const S5: f64 = f64::from_bits(0xBE5A_E5E6_8A2B_9CEB); // -2.50507602534068634195e-8
+    const S6: f64 = f64::from_bits(0x3DE5_D93A_5ACF_D57C); // 1.58969099521155010221e-10
+    const C1: f64 = f64::from_bits(0x3FA5_5555_5555_554C); // 4.16666666666666019037e-2
+    const C2: f64 = f64::from_bits(0xBF56_C16C_16C1_5177); // -1.38888888888741095749e-3
+    const C3: f64 = f64::from_bits(0x3EFA_01A0_19CB_1590); // 2.48015872894767294178e-5
+    const C4: f64 = f64::from_bits(0xBE92_7E4F_809C_52AD); // -2.75573143513906633035e-7
+    const C5: f64 = f64::from_bits(0x3E21_EE9E_BDB4_B1C4); // 2.08757232129817482790e-9
+    const C6: f64 = f64::from_bits(0xBDA8_FAE9_BE88_38D4); // -1.13596475577881948265e-11
+    if x.is_nan() || x.abs() >= 1024.0 {
+        return x.sin_cos();
+    }
+    let t = x * INV_PIO2 + ROUND;
+    let quadrant = t.to_bits() & 3;
+    let nf = t - ROUND;
+    let r = x - nf * PIO2_1;
+    let w = nf * PIO2_1T;
+    let hi = r - w;
+    let lo = (r - hi) - w;
+    let z = hi * hi;
+    let v = z * hi;
+    let rs = S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)));
+    let sin_r = hi - ((z * (0.5 * lo - v * rs) - lo) - v * S1);
+    let zz = z * z;
+    let rc = z * (C1 + z * (C2 + z * C3)) + zz * zz * (C4 + z * (C5 + z * C6));
+    let hz = 0.5 * z;
+    let one_hz = 1.0 - hz;
+    let cos_r = one_hz + (((1.0 - one_hz) - hz) + (z * rc - hi * lo));
+    match quadrant {
+        0 => (sin_r, cos_r),
+        1 => (cos_r, -sin_r),
+        2 => (-sin_r, -cos_r),
+        _ => (-cos_r, sin_r),
+    }
 }
 
 /// Joint friction in the closed form: M q̈ + h + F(ω) = [0, u] is the frictionless form
@@ -227,35 +343,59 @@ pub fn dynamics_and_jacobians(p: &AcrobotParams, x: &State, u: f64) -> (State, M
 /// [`Curvature`] data that second derivatives of f need, from the same trigonometry.
 #[inline]
 pub fn dynamics_derivatives(p: &AcrobotParams, x: &State, u: f64) -> (State, Matrix4<f64>, Vector4<f64>, Curvature) {
-    let (th1, th2, omega1, omega2) = (x[0], x[1], x[2], x[3]);
-    let AcrobotParams { m1, m2, l1, lc1, lc2, i1, i2, g, .. } = *p;
-    let (s2, c2) = th2.sin_cos();
-    let (t1, t12) = (th1 - FRAC_PI_2, th1 + th2 - FRAC_PI_2);
-    let (s1_shift, c1_shift) = t1.sin_cos();
-    let (s12_shift, c12_shift) = t12.sin_cos();
+    derivatives_with::<false>(p, x, u)
+}
 
-    // f, exactly as `dynamics` computes it.
-    let d1 = m1 * lc1 * lc1 + m2 * (l1 * l1 + lc2 * lc2 + 2.0 * l1 * lc2 * c2) + i1 + i2;
-    let d2 = m2 * (lc2 * lc2 + l1 * lc2 * c2) + i2;
-    let phi2 = m2 * lc2 * g * c12_shift;
-    let phi1 = -m2 * l1 * lc2 * omega2 * omega2 * s2 - 2.0 * m2 * l1 * lc2 * omega1 * omega2 * s2
-        + (m1 * lc1 + m2 * l1) * g * c1_shift
-        + phi2;
-    let (phi1, u) = with_friction(p, phi1, u, omega1, omega2);
-    let denominator = m2 * lc2 * lc2 + i2 - d2 * d2 / d1;
-    let th2_dd = (u + (d2 / d1) * phi1 - m2 * l1 * lc2 * omega1 * omega1 * s2 - phi2) / denominator;
-    let th1_dd = -(d2 * th2_dd + phi1) / d1;
+/// [`dynamics_derivatives`] with the trigonometry and divisions of [`dynamics_fast`] (its f is
+/// [`dynamics_fast`] bit for bit, M⁻¹ from one division by det).
+#[inline]
+pub fn dynamics_derivatives_fast(
+    p: &AcrobotParams,
+    x: &State,
+    u: f64,
+) -> (State, Matrix4<f64>, Vector4<f64>, Curvature) {
+    derivatives_with::<true>(p, x, u)
+}
+
+#[inline(always)]
+fn derivatives_with<const FAST: bool>(
+    p: &AcrobotParams,
+    x: &State,
+    u: f64,
+) -> (State, Matrix4<f64>, Vector4<f64>, Curvature) {
+    let (th1, th2, omega1, omega2) = (x[0], x[1], x[2], x[3]);
+    let AcrobotParams { m1, m2, l1, lc1, lc2, i2, g, .. } = *p;
+    let (trig, t1, t12, s1_shift, s12_shift) = if FAST {
+        let (trig, t1, s1, s12) = fast_trig(th1, th2);
+        (trig, t1, f64::NAN, s1, s12) // t12 is not formed (see the residual below)
+    } else {
+        let (s2, c2) = th2.sin_cos();
+        let (t1, t12) = (th1 - FRAC_PI_2, th1 + th2 - FRAC_PI_2);
+        let ((s1, c1), (s12, c12)) = (t1.sin_cos(), t12.sin_cos());
+        (Trig { s2, c2, sin1: c1, sin12: c12 }, t1, t12, s1, s12)
+    };
+    let Trig { s2, c2, sin1: c1_shift, sin12: c12_shift } = trig;
+
+    // f, exactly as `dynamics` (or `dynamics_fast`) computes it.
+    let (th1_dd, th2_dd, d1, d2) = accelerations::<FAST>(p, &trig, omega1, omega2, u);
     let f = State::new(omega1, omega2, th1_dd, th2_dd);
 
     // M⁻¹ as `jacobians` forms it (M symmetric positive definite for valid parameters).
     let d22 = m2 * lc2 * lc2 + i2;
     let det = d1 * d22 - d2 * d2;
-    let (n00, n01, n11) = (d22 / det, -d2 / det, d1 / det);
+    let (n00, n01, n11) = if FAST {
+        let inv = 1.0 / det;
+        (d22 * inv, -d2 * inv, d1 * inv)
+    } else {
+        (d22 / det, -d2 / det, d1 / det)
+    };
 
     let k = m2 * l1 * lc2;
     // cos θ1 = −sin(t1 + r1) ≈ −(sin t1 + r1 cos t1), r1 the rounding error of the shift.
     let cos1 = -(s1_shift + shift_residual(th1, t1) * c1_shift);
-    let cos12 = -(s12_shift + shift_residual(th1 + th2, t12) * c12_shift);
+    // The fast path's t12 is the exact sum t1 + θ2 = θ1 + θ2 − π/2 − r1: its residual is r1's.
+    let r12 = if FAST { shift_residual(th1, t1) } else { shift_residual(th1 + th2, t12) };
+    let cos12 = -(s12_shift + r12 * c12_shift);
     let g12 = m2 * lc2 * g * cos12;
     let g1 = (m1 * lc1 + m2 * l1) * g * cos1;
     let (w1, w2) = (omega1, omega2);
@@ -325,6 +465,12 @@ pub struct Curvature {
 }
 
 impl Curvature {
+    /// The rows ∂θ̈1/∂(θ1, θ2, ω1, ω2, u) and ∂θ̈2/∂(…): rows 2 and 3 of [A B] (rows 0 and 1
+    /// are [0 0 1 0 0] and [0 0 0 1 0]), so callers can apply [A B] without the zeros.
+    pub fn acceleration_rows(&self) -> &[[f64; 5]; 2] {
+        &self.dqdd
+    }
+
     /// The Hessian ∇²_{(x,u)} (νᵀ f(x, u)) (5×5, symmetric; variables θ1, θ2, ω1, ω2, u).
     ///
     /// Only q̈ = M(θ2)⁻¹ r, r = [0, u] − h(q, q̇) − F(q̇), is nonlinear. Differentiating
@@ -468,6 +614,70 @@ mod tests {
                 assert_eq!(f[i].to_bits(), fr[i].to_bits(), "f[{i}] at x = {x:?}, u = {u}: {} vs {}", f[i], fr[i]);
             }
         }
+    }
+
+    /// `sin_cos_fast` against libm's sin and cos: within 1 ulp of the libm value plus 2e-18
+    /// absolute (the reduction error near the zeros of large arguments), over dense points in
+    /// ±10, random ones in ±1024, near multiples of π/2 and at special values (beyond 1024, NaN
+    /// and ∞ it is libm's own).
+    #[test]
+    fn sin_cos_fast_matches_libm() {
+        let mut rng = Pcg64::seed_from_u64(0x51_c05);
+        let mut xs: Vec<f64> = (0..200_000).map(|i| -10.0 + 20.0 * i as f64 / 200_000.0).collect();
+        xs.extend((0..200_000).map(|_| rng.gen_range(-1024.0..1024.0)));
+        for k in -650..=650 {
+            let c = f64::from(k) * FRAC_PI_2;
+            xs.extend([c, c + 1e-9, c - 1e-12, c + 0.785, c - 0.786]);
+        }
+        xs.extend([0.0, -0.0, 1e-300, -1e-20, 1e-8, 1023.999, -1023.999, 1024.0, 5e5, -1e300]);
+        let ulp = |v: f64| f64::from_bits(v.abs().to_bits() + 1) - v.abs();
+        let mut worst = 0.0_f64;
+        for &x in &xs {
+            let (s, c) = sin_cos_fast(x);
+            for (got, want) in [(s, x.sin()), (c, x.cos())] {
+                let err = (got - want).abs();
+                assert!(err <= ulp(want) + 2e-18, "x = {x:e}: {got:e} vs libm {want:e} ({err:e})");
+                if want.abs() > 1e-3 {
+                    worst = worst.max(err / ulp(want));
+                }
+            }
+        }
+        for x in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let (s, c) = sin_cos_fast(x);
+            assert!(s.is_nan() && c.is_nan());
+        }
+        eprintln!("sin_cos_fast: worst difference from libm {worst:.3} ulp (|value| > 1e-3) over {} points", xs.len());
+    }
+
+    /// The fast-trigonometry f, A, B and curvature equal the libm ones to rounding (1e-14
+    /// normwise relative; 1e-12 beyond two turns), and the fused f is `dynamics_fast` bit for bit.
+    #[test]
+    fn fast_dynamics_match_dynamics() {
+        let (mut worst, mut worst_far) = (0.0_f64, 0.0_f64);
+        for (p, x, u) in samples() {
+            let (f, a, b, c) = dynamics_derivatives_fast(&p, &x, u);
+            let ff = dynamics_fast(&p, &x, u);
+            assert!(f.iter().zip(ff.iter()).all(|(a, b)| a.to_bits() == b.to_bits()), "x = {x:?}");
+            let (fr, ar, br, cr) = dynamics_derivatives(&p, &x, u);
+            // Relative to max(‖·‖∞, 1): at the equilibria f is ~1e-16 (sin π), all rounding.
+            let rel = |d: f64, r: f64| d / r.max(1.0);
+            let e = rel((f - fr).amax(), fr.amax())
+                .max(rel((a - ar).amax(), ar.amax()))
+                .max(rel((b - br).amax(), br.amax()));
+            let nu = Vector4::new(1.0, -2.0, 3.0, 0.5);
+            let (h, hr) = (c.weighted_hessian(&nu), cr.weighted_hessian(&nu));
+            let e = e.max(rel((h - hr).amax(), hr.amax()));
+            // Beyond two turns the libm path's rounded argument sums (θ1 + θ2 − π/2: ½ ulp, 7e-15 at
+            // 66 rad) and entries that cancel make the two differ by more than a few ulp.
+            let far = x[0].abs().max(x[1].abs()) > 4.0 * PI;
+            assert!(e <= if far { 1e-12 } else { 1e-14 }, "x = {x:?}, u = {u}: {e:e}");
+            if far {
+                worst_far = worst_far.max(e);
+            } else {
+                worst = worst.max(e);
+            }
+        }
+        eprintln!("fast dynamics: worst normwise relative difference {worst:e} (|θ| > 4π: {worst_far:e})");
     }
 
     /// A and B agree with `jacobians` to 1e-13 relative, normwise (max-abs entry of the

@@ -93,11 +93,18 @@ pub struct RiccatiQpSettings {
     /// solved to 1e-9 was 1.7e-6 from Clarabel's solution (refined: within the 1e-8 of
     /// `tests/tests/ocp_riccati_qp.rs`), so the refinement is what makes tight solves accurate.
     pub refine_plain_below: f64,
+    /// Polish elastic solutions to their exact active-set solution ([`RiccatiQp::polish`]).
+    /// Default true: that is what holds our elastic solutions to Clarabel's 1e-12 ones within
+    /// 1e-8 (`tests/tests/ocp_riccati_qp.rs`). The SQP turns it off for its elastic QPs, which
+    /// it solves to 1e-6 like the Clarabel path: there the interior-point point is as close to
+    /// the exact solution as Clarabel's at the same tolerance (same test), and the polish was
+    /// ≈ 20 % of the elastic QP time (its refinement takes 6–25 passes).
+    pub polish: bool,
 }
 
 impl Default for RiccatiQpSettings {
     fn default() -> Self {
-        Self { max_iterations: 100, tolerance: 1e-8, step_fraction: 0.99, refine_plain_below: 1e-7 }
+        Self { max_iterations: 100, tolerance: 1e-8, step_fraction: 0.99, refine_plain_below: 1e-7, polish: true }
     }
 }
 
@@ -323,6 +330,8 @@ struct Factor {
     ptil: Vec<Matrix4<f64>>,
     mtil: Vec<Matrix4<f64>>,
     hhat: Vec<Mat5>,
+    /// 1 / Ĥ_uu,k (the pivots' reciprocals: multiplies in the substitutions).
+    ihuu: Vec<f64>,
     mhat: Vec<Mat54>,
     /// P_k, k = 0..=N.
     pmat: Vec<Matrix4<f64>>,
@@ -427,27 +436,37 @@ impl Dir {
     }
 }
 
-/// Largest α ≤ `alpha` with v + α dv ≥ 0 (v > 0). Branch-free so that it vectorizes: for
-/// dv < 0 the bound is −v/dv, else +∞ (the division by a non-negative dv is never used).
+/// Largest α ≤ `alpha` with v + α dv ≥ 0 (v > 0): the min of −v_i/dv_i over dv_i < 0, capped.
+/// Divisions only where an entry can lower the running step: a chunk of four is tested first
+/// by v + a dv < 1e-9 v (multiplies only; vectorizes). If −v_i/dv_i < a then v_i + a dv_i < 0
+/// exactly and its computed value is below 2ε max(v_i, |a dv_i|) ≤ 1e-9 v_i when a ≈ t, and
+/// clearly negative when a ≫ t, so every entry that lowers the step is divided: the result is
+/// the same min as dividing everywhere, bit for bit.
 fn max_step(v: &[f64], dv: &[f64], alpha: f64) -> f64 {
     let n = v.len().min(dv.len());
     let (v, dv) = (&v[..n], &dv[..n]);
-    let mut lanes = [alpha; 4];
+    let mut a = alpha;
     let (vc, dc) = (v.chunks_exact(4), dv.chunks_exact(4));
     let (vr, dr) = (vc.remainder(), dc.remainder());
-    for (a, b) in vc.zip(dc) {
+    for (x, d) in vc.zip(dc) {
+        let mut hit = false;
         for j in 0..4 {
-            let t = if b[j] < 0.0 { -a[j] / b[j] } else { f64::INFINITY };
-            lanes[j] = if t < lanes[j] { t } else { lanes[j] };
+            hit |= x[j] + a * d[j] < 1e-9 * x[j];
+        }
+        if hit {
+            for j in 0..4 {
+                if d[j] < 0.0 {
+                    a = a.min(-x[j] / d[j]);
+                }
+            }
         }
     }
-    let mut out = lanes.iter().fold(alpha, |m, &l| if l < m { l } else { m });
-    for (a, b) in vr.iter().zip(dr) {
-        if *b < 0.0 {
-            out = out.min(-a / b);
+    for (x, d) in vr.iter().zip(dr) {
+        if *d < 0.0 {
+            a = a.min(-x / d);
         }
     }
-    out
+    a
 }
 
 fn inf_norm(v: &[f64]) -> f64 {
@@ -456,6 +475,22 @@ fn inf_norm(v: &[f64]) -> f64 {
 
 fn v4(v: &[f64], i: usize) -> Vector4<f64> {
     Vector4::new(v[i], v[i + 1], v[i + 2], v[i + 3])
+}
+
+/// G [X; uᵀ] for the 4×4 X and the row u (the stage map of a 4-column sensitivity).
+#[inline(always)]
+fn stage_map(g: &IntervalJacobian, x: &Matrix4<f64>, u: &nalgebra::RowVector4<f64>) -> Matrix4<f64> {
+    let mut out = Matrix4::zeros();
+    for c in 0..4 {
+        for i in 0..4 {
+            out[(i, c)] = g[(i, 0)] * x[(0, c)]
+                + g[(i, 1)] * x[(1, c)]
+                + g[(i, 2)] * x[(2, c)]
+                + g[(i, 3)] * x[(3, c)]
+                + g[(i, 4)] * u[c];
+        }
+    }
+    out
 }
 
 impl RiccatiQp {
@@ -509,6 +544,7 @@ impl RiccatiQp {
                 ptil: vec![z4; n],
                 mtil: vec![z4; n],
                 hhat: vec![Mat5::zeros(); n],
+                ihuu: vec![0.0; n],
                 mhat: vec![Mat54::zeros(); n],
                 pmat: vec![z4; n + 1],
                 m0: z4,
@@ -533,7 +569,7 @@ impl RiccatiQp {
         debug_assert_eq!(qp.intervals, self.n);
         self.status = self.run(qp, settings);
         self.polished = false;
-        if self.status == RiccatiQpStatus::Solved && qp.penalty.is_some() {
+        if self.status == RiccatiQpStatus::Solved && qp.penalty.is_some() && settings.polish {
             self.polished = self.polish(qp);
         }
         self.status
@@ -552,9 +588,8 @@ impl RiccatiQp {
         self.iterations = 0;
         let (mut best_pres, mut best_it) = (f64::INFINITY, 0u32);
         loop {
-            self.residuals(qp);
+            let obj = self.residuals(qp);
             let comp = self.complementarity(elastic);
-            let obj = qp.objective(&self.d, &self.p, &self.nn);
             let pres = (inf_norm(&self.re) / scale_b).max(inf_norm(&self.ru).max(inf_norm(&self.rl)) / scale_box);
             let mut dres = inf_norm(&self.rd);
             if elastic {
@@ -676,13 +711,17 @@ impl RiccatiQp {
     #[allow(clippy::needless_range_loop)] // several arrays indexed alike
     /// r_d = Hd + q + Cᵀy + z_h − z_l, r_e = Cd [− p + n] − b, r_h = d + s_h − h,
     /// r_l = d − s_l − l, r_p = μ − y − z_p, r_n = μ + y − z_n.
-    fn residuals(&mut self, qp: &OcpQp) {
+    /// Returns the objective ½dᵀHd + qᵀd [+ μ Σ(p + n)] from the same products.
+    fn residuals(&mut self, qp: &OcpQp) -> f64 {
         let n = self.n;
         let (d, y) = (&self.d, &self.y);
+        let mut obj = 0.0;
         for k in 0..n {
             let w = Vec5::from_column_slice(&d[5 * k..5 * k + 5]);
             let yk = v4(y, 4 + 4 * k);
-            let hw = qp.hess[k] * w + qp.jac[k].transpose() * yk;
+            let hwk = qp.hess[k] * w;
+            obj += w.dot(&(hwk * 0.5 + Vec5::from_column_slice(&qp.grad[5 * k..5 * k + 5])));
+            let hw = hwk + qp.jac[k].transpose() * yk;
             let yprev = if k == 0 { v4(y, 0) } else { -v4(y, 4 * k) };
             for i in 0..5 {
                 let xi = if i < 4 { yprev[i] } else { 0.0 };
@@ -695,6 +734,7 @@ impl RiccatiQp {
         }
         let xn = v4(d, 5 * n);
         let hx = qp.hess_terminal * xn;
+        obj += xn.dot(&(hx * 0.5 + v4(&qp.grad, 5 * n)));
         for i in 0..4 {
             self.rd[5 * n + i] = hx[i] + qp.grad[5 * n + i] - y[4 * n + i] + y[4 * n + 4 + i];
             self.re[i] = d[i] - qp.rhs[i];
@@ -706,21 +746,31 @@ impl RiccatiQp {
             self.rl[i] = d[i] - self.sl[i] - qp.lower[i];
         }
         if let Some(mu) = qp.penalty {
+            let mut elastic = 0.0;
             for i in 0..self.y.len() {
                 self.re[i] += -self.p[i] + self.nn[i];
                 self.rp[i] = mu - y[i] - self.zp[i];
                 self.rn[i] = mu + y[i] - self.zn[i];
+                elastic += self.p[i] + self.nn[i];
             }
+            obj += mu * elastic;
         }
+        obj
     }
 
     /// The Riccati factorization of the Newton matrix at the current iterate (Φ and D from
     /// the slacks and duals). False on a non-positive pivot or a singular 4×4 system.
     fn factor(&mut self, qp: &OcpQp) -> bool {
         let elastic = qp.penalty.is_some();
-        for i in 0..self.phi.len() {
-            (self.isu[i], self.isl[i]) = (1.0 / self.su[i], 1.0 / self.sl[i]);
-            self.phi[i] = self.zu[i] * self.isu[i] + self.zl[i] * self.isl[i];
+        let nv = self.phi.len();
+        let (su, sl, zu, zl) = (&self.su[..nv], &self.sl[..nv], &self.zu[..nv], &self.zl[..nv]);
+        let (isu, isl, phi) = (&mut self.isu[..nv], &mut self.isl[..nv], &mut self.phi[..nv]);
+        for i in 0..nv {
+            // One division for both reciprocals (s_h + s_l is the box width, so the product of
+            // the two positive slacks cannot underflow).
+            let inv = 1.0 / (su[i] * sl[i]);
+            (isu[i], isl[i]) = (sl[i] * inv, su[i] * inv);
+            phi[i] = zu[i] * isu[i] + zl[i] * isl[i];
         }
         if elastic {
             for i in 0..self.dd.len() {
@@ -745,8 +795,11 @@ impl RiccatiQp {
         for k in (0..n).rev() {
             let gk = &qp.jac[k];
             if elastic {
-                let dk = Matrix4::from_diagonal(&v4(&self.dd, 4 + 4 * k));
-                let Some(minv) = (eye + pm * dk).try_inverse() else {
+                let dk = v4(&self.dd, 4 + 4 * k);
+                // I + P D: P's columns scaled by D.
+                let Some(minv) =
+                    Matrix4::from_fn(|i, j| f64::from(u8::from(i == j)) + pm[(i, j)] * dk[j]).try_inverse()
+                else {
                     return false;
                 };
                 let pt = minv * pm;
@@ -754,10 +807,13 @@ impl RiccatiQp {
                 f.ptil[k] = (pt + pt.transpose()) * 0.5;
                 f.mtil[k] = minv * mm;
             } else {
-                f.minv[k] = eye;
+                // (I + P D)⁻¹ = I: `minv` is not read by the plain substitution.
                 f.ptil[k] = pm;
                 f.mtil[k] = mm;
             }
+            // (Gᵀ P̃) G as nalgebra forms it. An exactly symmetric congruence (upper triangle of
+            // Gᵀ (P̃ G), mirrored) was ~2 % faster but its rounding cost the polish of one random
+            // elastic QP of `tests/tests/ocp_riccati_qp.rs` (the polish is near its limits there).
             let mut hh = qp.hess[k] + gk.transpose() * f.ptil[k] * gk;
             for i in 0..5 {
                 hh[(i, i)] += self.phi[5 * k + i];
@@ -766,10 +822,15 @@ impl RiccatiQp {
             if !(huu.is_finite() && huu > 0.0) {
                 return false;
             }
-            let mh = -(gk.transpose() * f.mtil[k]);
+            let mt = &f.mtil[k];
+            let mh = Mat54::from_fn(|a, c| {
+                -(gk[(0, a)] * mt[(0, c)] + gk[(1, a)] * mt[(1, c)] + gk[(2, a)] * mt[(2, c)] + gk[(3, a)] * mt[(3, c)])
+            });
             let hxu = hh.fixed_view::<4, 1>(0, 4).into_owned();
-            let kt = mh.fixed_view::<1, 4>(4, 0) / huu;
-            let pk = hh.fixed_view::<4, 4>(0, 0) - hxu * hxu.transpose() / huu;
+            let ihuu = 1.0 / huu;
+            f.ihuu[k] = ihuu;
+            let kt = mh.fixed_view::<1, 4>(4, 0) * ihuu;
+            let pk = hh.fixed_view::<4, 4>(0, 0) - hxu * hxu.transpose() * ihuu;
             pm = (pk + pk.transpose()) * 0.5;
             mm = hxu * kt - mh.fixed_view::<4, 4>(0, 0);
             f.hhat[k] = hh;
@@ -786,11 +847,8 @@ impl RiccatiQp {
         let mut fx = -(x0inv * di * f.m0);
         for k in 0..n {
             let hh = &f.hhat[k];
-            let fu = (f.mhat[k].fixed_view::<1, 4>(4, 0) - hh.fixed_view::<1, 4>(4, 0) * fx) / hh[(4, 4)];
-            let mut fw = Mat54::zeros();
-            fw.fixed_view_mut::<4, 4>(0, 0).copy_from(&fx);
-            fw.fixed_view_mut::<1, 4>(4, 0).copy_from(&fu);
-            let gf = qp.jac[k] * fw;
+            let fu = (f.mhat[k].fixed_view::<1, 4>(4, 0) - hh.fixed_view::<1, 4>(4, 0) * fx) * f.ihuu[k];
+            let gf = stage_map(&qp.jac[k], &fx, &fu);
             if elastic {
                 let fy = f.ptil[k] * gf + f.mtil[k];
                 let dk = Matrix4::from_diagonal(&v4(&self.dd, 4 + 4 * k));
@@ -834,18 +892,23 @@ impl RiccatiQp {
                 dsl[i] = rcl;
             }
         }
-        for i in 0..self.y.len() {
-            self.rho[i] = -self.re[i];
-            if elastic {
-                let (mut rcp, mut rcn) = (self.p[i] * self.zp[i] - target, self.nn[i] * self.zn[i] - target);
+        let m = self.y.len();
+        let (rho, re) = (&mut self.rho[..m], &self.re[..m]);
+        rho.iter_mut().zip(re).for_each(|(r, e)| *r = -e);
+        if elastic {
+            let (p, zp, nn, zn) = (&self.p[..m], &self.zp[..m], &self.nn[..m], &self.zn[..m]);
+            let (rp, rn, izp, izn) = (&self.rp[..m], &self.rn[..m], &self.izp[..m], &self.izn[..m]);
+            let (ap, azp, ann, azn) = (&aff.p[..m], &aff.zp[..m], &aff.nn[..m], &aff.zn[..m]);
+            let (dp, dn) = (&mut self.dx.p[..m], &mut self.dx.nn[..m]);
+            for i in 0..m {
+                let (mut rcp, mut rcn) = (p[i] * zp[i] - target, nn[i] * zn[i] - target);
                 if corrector {
-                    rcp += aff.p[i] * aff.zp[i];
-                    rcn += aff.nn[i] * aff.zn[i];
+                    rcp += ap[i] * azp[i];
+                    rcn += ann[i] * azn[i];
                 }
-                self.rho[i] +=
-                    (-rcp - self.p[i] * self.rp[i]) * self.izp[i] - (-rcn - self.nn[i] * self.rn[i]) * self.izn[i];
-                self.dx.p[i] = rcp;
-                self.dx.nn[i] = rcn;
+                rho[i] += (-rcp - p[i] * rp[i]) * izp[i] - (-rcn - nn[i] * rn[i]) * izn[i];
+                dp[i] = rcp;
+                dn[i] = rcn;
             }
         }
         // Iterative refinement of the corrector: always on elastic QPs (without it they stall),
@@ -867,15 +930,22 @@ impl RiccatiQp {
             }
         }
         if elastic {
-            for i in 0..self.y.len() {
-                let (rcp, rcn) = (dir.p[i], dir.nn[i]);
-                dir.zp[i] = self.rp[i] - dir.y[i];
-                dir.p[i] = (-rcp - self.p[i] * dir.zp[i]) * self.izp[i];
-                dir.zn[i] = self.rn[i] + dir.y[i];
-                dir.nn[i] = (-rcn - self.nn[i] * dir.zn[i]) * self.izn[i];
+            let m = self.y.len();
+            let (p, nn, rp, rn, izp, izn) =
+                (&self.p[..m], &self.nn[..m], &self.rp[..m], &self.rn[..m], &self.izp[..m], &self.izn[..m]);
+            let (dy, dp, dzp, dn, dzn) =
+                (&dir.y[..m], &mut dir.p[..m], &mut dir.zp[..m], &mut dir.nn[..m], &mut dir.zn[..m]);
+            for i in 0..m {
+                let (rcp, rcn) = (dp[i], dn[i]);
+                dzp[i] = rp[i] - dy[i];
+                dp[i] = (-rcp - p[i] * dzp[i]) * izp[i];
+                dzn[i] = rn[i] + dy[i];
+                dn[i] = (-rcn - nn[i] * dzn[i]) * izn[i];
             }
         }
-        dir.d.iter().chain(dir.y.iter()).all(|v| v.is_finite())
+        // All finite iff Σ 0·v is 0 (0·∞ and NaN give NaN): vectorizable passes.
+        let zero = |v: &[f64]| v.iter().map(|a| a * 0.0).sum::<f64>() == 0.0;
+        zero(&dir.d) && zero(&dir.y)
     }
 
     /// [H+Φ, Cᵀ; C, −D] [Δd; Δy] = [g; ρ] by the factorization (backward s̃, ĝ; two forward
@@ -962,7 +1032,7 @@ impl RiccatiQp {
             let gh = Vec5::from_column_slice(&g[5 * k..5 * k + 5]) + gk.transpose() * st;
             let hh = &f.hhat[k];
             let hxu = hh.fixed_view::<4, 1>(0, 4);
-            s = gh.fixed_rows::<4>(0) - hxu * (gh[4] / hh[(4, 4)]);
+            s = gh.fixed_rows::<4>(0) - hxu * (gh[4] * f.ihuu[k]);
             f.stil[k] = st;
             f.ghat[k] = gh;
         }
@@ -979,7 +1049,7 @@ impl RiccatiQp {
                 for j in 0..4 {
                     num += mh[(4, j)] * yt[j] - hh[(4, j)] * x[j];
                 }
-                let u = num / hh[(4, 4)];
+                let u = num * f.ihuu[k];
                 let w = Vec5::new(x[0], x[1], x[2], x[3], u);
                 let gw = qp.jac[k] * w;
                 let yk = f.ptil[k] * gw - f.stil[k] + f.mtil[k] * yt;
@@ -994,7 +1064,22 @@ impl RiccatiQp {
             }
             x
         };
-        let a_n = forward(&Vector4::zeros(), dvec, yvec, false);
+        // x_N at Δy_T = 0; the plain QP needs only the states for it (no duals).
+        let a_n = if elastic {
+            forward(&Vector4::zeros(), dvec, yvec, false)
+        } else {
+            let mut x = f.x0inv * x0_base;
+            for k in 0..n {
+                let (hh, gh, gk) = (&f.hhat[k], &f.ghat[k], &qp.jac[k]);
+                let u = (gh[4] - (hh[(4, 0)] * x[0] + hh[(4, 1)] * x[1] + hh[(4, 2)] * x[2] + hh[(4, 3)] * x[3]))
+                    * f.ihuu[k];
+                x = Vector4::from_fn(|i, _| {
+                    gk[(i, 0)] * x[0] + gk[(i, 1)] * x[1] + gk[(i, 2)] * x[2] + gk[(i, 3)] * x[3] + gk[(i, 4)] * u
+                        - rho[4 + 4 * k + i]
+                });
+            }
+            x
+        };
         let yt = f.tinv * (v4(rho, 4 + 4 * n) - a_n);
         let xn = forward(&yt, dvec, yvec, true);
         dvec[5 * n..5 * n + 4].copy_from_slice(xn.as_slice());
@@ -1239,6 +1324,23 @@ mod tests {
     fn lcg(seed: &mut u64) -> f64 {
         *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         ((*seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+
+    /// `max_step` equals the min over every dv < 0 of −v/dv (capped) bit for bit, on random
+    /// data with ratios close to one another and to the cap.
+    #[test]
+    fn max_step_equals_the_plain_minimum() {
+        let mut seed = 11u64;
+        for case in 0..2000 {
+            let n = 1 + case % 37;
+            let v: Vec<f64> = (0..n).map(|_| 1e-3 + lcg(&mut seed).abs() * 10f64.powi((case % 7) as i32 - 3)).collect();
+            let dv: Vec<f64> = (0..n)
+                .map(|i| if case % 5 == 0 { -v[i] * (1.0 + 1e-15 * lcg(&mut seed)) } else { lcg(&mut seed) * 3.0 })
+                .collect();
+            let cap = if case % 3 == 0 { 1.0 } else { 0.5 + lcg(&mut seed).abs() };
+            let want = v.iter().zip(&dv).filter(|(_, d)| **d < 0.0).fold(cap, |a, (x, d)| a.min(-x / d));
+            assert_eq!(max_step(&v, &dv, cap).to_bits(), want.to_bits(), "case {case}");
+        }
     }
 
     /// The Riccati solve of the Newton system equals a dense LU solve of the same KKT matrix.
