@@ -280,7 +280,7 @@ impl<A: Controller, B: Controller> Controller for HybridController<A, B> {
             _ => self.swingup.control(t, x),
         };
         let (u, status) = if c.u.is_finite() { (c.u, c.status) } else { (0.0, SolverStatus::Fallback) };
-        Control { u: u.clamp(-self.u_max, self.u_max), mode, status, solve_time_s: c.solve_time_s }
+        Control { u: u.clamp(-self.u_max, self.u_max), mode, status, ..c }
     }
     fn reset(&mut self) {
         self.switcher.reset();

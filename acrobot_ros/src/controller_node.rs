@@ -112,7 +112,9 @@ pub struct ControllerNodeStats {
     pub undecodable: u64,
 }
 
-/// Build the status message of one answer.
+/// Build the status message of one answer. Its `mode` is the answer's swing-up phase when it has
+/// one (`tracking`, `braking`, `retimed`, `energy`: the `tvlqr` candidate with its recovery path,
+/// [`acrobot_sim::Phase`]), else the controller's mode (`swingup`, `stabilize`, …).
 pub fn status_message(
     controller: &str,
     c: &Control,
@@ -124,7 +126,7 @@ pub fn status_message(
     ControllerStatus {
         header: Header { stamp: header_stamp, frame_id: String::new() },
         controller: controller.to_string(),
-        mode: c.mode.to_string(),
+        mode: c.phase.map_or_else(|| c.mode.to_string(), |p| p.as_str().to_string()),
         effort: c.u,
         state_stamp,
         seq: sequence,

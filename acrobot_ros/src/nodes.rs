@@ -333,7 +333,13 @@ impl TvlqrNodeParams {
 
     /// When the tracker counts as lost.
     pub fn fallback_settings(&self) -> FallbackSettings {
-        FallbackSettings { error_weights: self.error_weights, threshold: self.threshold, grace_s: self.grace_s }
+        // The recovery after a loss (brake, re-time) is the robust hybrids' (`robust::fallback_settings`).
+        FallbackSettings {
+            error_weights: self.error_weights,
+            threshold: self.threshold,
+            grace_s: self.grace_s,
+            ..robust::fallback_settings()
+        }
     }
 
     /// The candidate these parameters describe (the energy law on the reference's model).

@@ -102,6 +102,39 @@ impl std::fmt::Display for Mode {
     }
 }
 
+/// What the swing-up half of a robust hybrid is doing (`acrobot_control::fallback::TrackOrEnergy`):
+/// following its reference on the reference's own clock, braking toward rest after it has lost
+/// the reference, following the reference again on a clock restarted at rest, or the energy
+/// swing-up. Every other controller answers with no phase.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Phase {
+    Tracking,
+    Braking,
+    Retimed,
+    Energy,
+}
+
+impl Phase {
+    /// Snake-case name, as it appears in JSON and in status messages.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Phase::Tracking => "tracking",
+            Phase::Braking => "braking",
+            Phase::Retimed => "retimed",
+            Phase::Energy => "energy",
+        }
+    }
+
+    /// Parse a phase name (as written by [`Phase::as_str`]); `None` for an unknown name.
+    pub fn parse(s: &str) -> Option<Phase> {
+        Phase::ALL.into_iter().find(|p| p.as_str() == s)
+    }
+
+    /// Every phase, in declaration order.
+    pub const ALL: [Phase; 4] = [Phase::Tracking, Phase::Braking, Phase::Retimed, Phase::Energy];
+}
+
 /// One controller answer.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Control {
@@ -112,12 +145,21 @@ pub struct Control {
     pub status: SolverStatus,
     /// Wall time spent in the solver for this call [s] (0 for static laws).
     pub solve_time_s: f64,
+    /// The swing-up phase of a controller that has one ([`Phase`]); `None` otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub phase: Option<Phase>,
 }
 
 impl Control {
     /// A torque from a static law (no solver).
     pub fn new(u: f64, mode: Mode) -> Self {
-        Self { u, mode, status: SolverStatus::NotApplicable, solve_time_s: 0.0 }
+        Self { u, mode, status: SolverStatus::NotApplicable, solve_time_s: 0.0, phase: None }
+    }
+
+    /// The same answer, said to come from `phase`.
+    pub fn with_phase(mut self, phase: Phase) -> Self {
+        self.phase = Some(phase);
+        self
     }
 
     pub fn with_status(mut self, status: SolverStatus, solve_time_s: f64) -> Self {

@@ -25,7 +25,7 @@ pub mod protocol;
 pub mod simulate;
 pub mod urdf;
 
-pub use controller::{Control, Controller, FnController, Mode, SolverStatus, ZeroTorque};
+pub use controller::{Control, Controller, FnController, Mode, Phase, SolverStatus, ZeroTorque};
 pub use error::SimError;
 pub use model::State;
 pub use params::AcrobotParams;

@@ -76,10 +76,24 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let starts: usize = args.get(3).map_or(Ok(0), |s| s.parse())?;
     if starts > 0 {
-        let b = run_batch(&design, &Scenario::default(), starts, 1)?;
-        println!("nominal perturbed starts: {} of {} succeed", b.summary.successes, b.summary.runs);
+        // ROBUST_SCAN_PERTURBATION / ROBUST_SCAN_DURATION: the starts' half-width and the run length
+        // (`acrobot hybrid --starts N --perturbation P --duration D`); ROBUST_SCAN_SEED (default 1).
+        let mut sc = Scenario::default();
+        if let Ok(p) = std::env::var("ROBUST_SCAN_PERTURBATION") {
+            sc.starts = acrobot_study::scenario::Starts::Perturbed { amplitude: p.parse()? };
+        }
+        if let Ok(d) = std::env::var("ROBUST_SCAN_DURATION") {
+            sc.duration = d.parse()?;
+        }
+        let seed = std::env::var("ROBUST_SCAN_SEED").map_or(Ok(1), |s| s.parse())?;
+        let b = run_batch(&design, &sc, starts, seed)?;
+        println!("perturbed starts: {} of {} succeed", b.summary.successes, b.summary.runs);
+        for r in b.runs.iter().filter(|r| r.metrics.success) {
+            let stayed = r.metrics.verdict.stayed_from_s;
+            println!("  ok run {}: stayed from {stayed:?} phases {:?}", r.run, r.metrics.phase_steps);
+        }
         for r in b.runs.iter().filter(|r| !r.metrics.success) {
-            println!("  failed run {}: {:?}", r.run, r.metrics.verdict.failure);
+            println!("  failed run {}: {:?} phases {:?}", r.run, r.metrics.verdict.failure, r.metrics.phase_steps);
         }
     }
     let crit = args.get(2).map_or("all", |s| s.as_str());

@@ -15,7 +15,7 @@
 use acrobot_control::hybrid::SwitchEvent;
 use acrobot_sim::metrics::settling_times;
 use acrobot_sim::model::{tip_height, upright, State};
-use acrobot_sim::{AcrobotParams, Mode, SolverStatus, Trajectory};
+use acrobot_sim::{AcrobotParams, Control, Mode, Phase, SolverStatus, Trajectory};
 use serde::Serialize;
 
 use crate::success::{judge, SuccessCriterion, Verdict};
@@ -40,6 +40,41 @@ pub struct RunRecord {
     pub solve_times: Vec<f64>,
     /// Answers that were not what the controller meant (fallbacks, invalid input).
     pub non_ok_steps: usize,
+    /// Answers per swing-up phase and the reference's clock restarts (in process; zero for a bag).
+    pub phase_steps: PhaseSteps,
+}
+
+/// How many answers came from each swing-up phase ([`Phase`]; the answers of a controller with
+/// a recovery path, `acrobot_control::fallback::TrackOrEnergy`), and how many times the
+/// reference clock was restarted (changes into `retimed` from another phase).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct PhaseSteps {
+    pub tracking: usize,
+    pub braking: usize,
+    pub retimed: usize,
+    pub energy: usize,
+    pub retimes: usize,
+}
+
+impl PhaseSteps {
+    /// Count the phases of a run's answers.
+    pub fn of(controls: &[Control]) -> Self {
+        let mut s = Self::default();
+        let mut last = None;
+        for p in controls.iter().filter_map(|c| c.phase) {
+            match p {
+                Phase::Tracking => s.tracking += 1,
+                Phase::Braking => s.braking += 1,
+                Phase::Retimed => s.retimed += 1,
+                Phase::Energy => s.energy += 1,
+            }
+            if p == Phase::Retimed && last.is_some_and(|l| l != Phase::Retimed) {
+                s.retimes += 1;
+            }
+            last = Some(p);
+        }
+        s
+    }
 }
 
 impl RunRecord {
@@ -63,6 +98,7 @@ impl RunRecord {
             hybrid,
             solve_times,
             non_ok_steps: traj.controls.iter().filter(|c| !c.status.is_ok()).count(),
+            phase_steps: PhaseSteps::of(&traj.controls),
         }
     }
 
@@ -121,6 +157,8 @@ pub struct RunMetrics {
     pub events: Vec<SwitchEvent>,
     pub solve_time_s: TimeStats,
     pub non_ok_steps: usize,
+    /// Answers per swing-up phase (tracking / braking / retimed / energy) and clock restarts.
+    pub phase_steps: PhaseSteps,
     pub tip_height: TipStats,
     pub duration_s: f64,
     pub final_state: Option<[f64; 4]>,
@@ -169,6 +207,7 @@ impl RunMetrics {
             events,
             solve_time_s: TimeStats::of(&rec.solve_times),
             non_ok_steps: rec.non_ok_steps,
+            phase_steps: rec.phase_steps,
             tip_height,
             duration_s: if n > 0 { rec.t[n - 1] - rec.t[0] } else { 0.0 },
             final_state: rec.x.last().map(|x| [x[0], x[1], x[2], x[3]]),

@@ -15,10 +15,14 @@
 //!   from the bag: the simulator kept publishing every state, applied zero torque within the
 //!   staleness limit of the last answered state and said so (`stale`); the brain is restarted with
 //!   no other step and the run ends in success (the study's definition). The acrobot is started near
-//!   upright and the outage is short, so it does not fall: recovery after a fall is measured by hand in
-//!   BENCHMARKS.md ("Real-time runs over DDS"), it is not reliable yet. The bag is read by the
-//!   independent readers (Python `mcap` + `mcap_ros2`, `rosbags`): same counts on every topic as ours,
-//!   the stale flags and applied torques they decode agree with the bag-side analysis.
+//!   upright and the outage is short, so it does not fall. The bag is read by the independent
+//!   readers (Python `mcap` + `mcap_ros2`, `rosbags`): same counts on every topic as ours, the stale
+//!   flags and applied torques they decode agree with the bag-side analysis.
+//! * `lost_brain_with_a_fall_then_brake_retime_and_swing_up_again`: the same checks on the robust
+//!   hybrid `hybrid_tvlqr_lqr` from hanging down, its brain (estimator, TVLQR, LQR, switcher) killed
+//!   1 s into the balance and restarted 3 s later: it falls (leaves the capture region), the new
+//!   `tvlqr` node brakes it to rest, re-times its reference and swings up again (the phases of its
+//!   `/tvlqr/status` in the bag), and the run ends in success with the final hold after the restart.
 
 mod dds_common;
 
@@ -134,57 +138,72 @@ fn wait_for_text(file: &Path, needle: &str, timeout: Duration) {
     }
 }
 
-#[test]
-fn lost_brain_zero_torque_then_recovery() {
-    require_netns();
-    let _one = ONE_GRAPH_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = scratch("dds_realtime_brain");
-    // One DDS domain for this test's children (the other test passes its own to its child).
-    let mut sc = Scenario::load(&root().join("acrobot_bringup/scenarios/hybrid_mpc_lqr.toml")).unwrap();
+/// One lost-brain run: the shipped `scenario` in real time (from `x0`, or the scenario's start),
+/// every brain process SIGKILLed `kill_at` s after the simulator runs and restarted `outage` s later.
+struct LostBrain {
+    scenario: &'static str,
+    domain: &'static str,
+    x0: Option<[f64; 4]>,
+    kill_at: f64,
+    outage: f64,
+    duration: f64,
+    /// Brain processes (controllers, estimator, switcher).
+    brain: usize,
+}
+
+/// What a lost-brain run left: the bag's series and metrics, and the outage as the bag shows it.
+struct LostBrainRun {
+    series: bags::reader::RunSeries,
+    metrics: bags::metrics::RunMetrics,
+    stale_from: f64,
+    fresh_again: f64,
+    /// Outside the capture region at some state between `stale_from` and the end of the run.
+    fell: bool,
+}
+
+/// Run `case` and check what every lost-brain run must show: every state published, zero torque within
+/// the staleness limit until the new brain answers, success by the study's definition (from the bag),
+/// and the bag read alike by the independent readers.
+fn lost_brain(dir: &Path, case: &LostBrain) -> LostBrainRun {
+    let mut sc = Scenario::load(&root().join(format!("acrobot_bringup/scenarios/{}.toml", case.scenario))).unwrap();
     sc.timing = Timing::Realtime;
-    // Started near upright (the swing-up in real time is the other test's and the measurement's), balanced
-    // by the LQR; the brain is lost at 4 s and restarted at once: with the staleness limit (3 periods,
-    // 0.06 s) and the new processes' start and discovery (~1 s here) the plant runs about 1 s at zero
-    // torque, drifting from upright, and the new switcher hands it to the new LQR. (A fall is not recovered by the shipped hybrids:
-    // the MPC node tracks a time-indexed reference, and after a 3 s outage the RL hybrid did not catch the
-    // acrobot again within 21 s — measured, see BENCHMARKS.md "Real-time runs over DDS".)
-    let (kill_at, outage, duration) = (4.0, 0.0, 20.0);
-    sc.duration = duration;
+    sc.duration = case.duration;
     sc.out = dir.join("runs").display().to_string();
     for n in sc.nodes.iter_mut() {
         // Node processes run in this test's working directory: shipped files by absolute path.
         if let Some(toml::Value::String(t)) = n.params.get("trajectory").cloned() {
             n.params.insert("trajectory".into(), toml::Value::String(root().join(t).display().to_string()));
         }
-        if n.kind == acrobot_ros::nodes::NodeKind::Simulator {
-            // Near upright; every other setting at the scenario's / the default (stale_periods = 3).
-            let x0 = [std::f64::consts::PI - 0.02, 0.02, 0.0, 0.0].map(toml::Value::Float);
-            n.params.insert("x0".into(), toml::Value::Array(x0.to_vec()));
+        if let (Some(x0), acrobot_ros::nodes::NodeKind::Simulator) = (case.x0, n.kind) {
+            // Every other setting at the scenario's / the default (stale_periods = 3).
+            n.params.insert("x0".into(), toml::Value::Array(x0.map(toml::Value::Float).to_vec()));
         }
     }
-    std::env::set_var("ROS_DOMAIN_ID", "42");
+    // One DDS domain for this test's children (the other tests pass their own to their child).
+    std::env::set_var("ROS_DOMAIN_ID", case.domain);
     let env = vec![(acrobot_ros::node::RT_PRIORITY_ENV.to_string(), RT_PRIORITY.to_string())];
     let opts = LaunchOptions { exe: acrobot_exe(), env, ..Default::default() };
     let mut run = RunningScenario::start(&sc, None, &opts, None).unwrap();
     let sim_log = run.run_dir().join("logs/simulator.log");
     wait_for_text(&sim_log, "running", Duration::from_secs(120));
     let t0 = Instant::now();
-    std::thread::sleep(Duration::from_secs_f64(kill_at));
+    std::thread::sleep(Duration::from_secs_f64(case.kill_at));
     let brain = run.pids(Group::Brain);
-    assert_eq!(brain.len(), 3, "{brain:?}");
+    assert_eq!(brain.len(), case.brain, "{brain:?}");
     let killed = run.stop_group(Group::Brain, Stop::Kill);
     let killed_at = t0.elapsed().as_secs_f64();
     assert!(killed.iter().all(|o| o.signal == Some(9)), "{killed:?}");
-    std::thread::sleep(Duration::from_secs_f64(outage));
+    std::thread::sleep(Duration::from_secs_f64(case.outage));
     run.start_group(Group::Brain).unwrap();
     let restarted_at = t0.elapsed().as_secs_f64();
     assert!(!run.simulator_done(), "the simulator ran on without its brain");
     let report = run.finish();
     let names = |v: &[acrobot_ros::launch::NodeOutcome]| v.iter().map(|o| o.name.clone()).collect::<Vec<_>>();
     assert!(report.ok, "{:#?}", report.nodes);
-    assert_eq!(report.stopped.len(), 3, "{:?}", names(&report.stopped));
+    assert_eq!(report.stopped.len(), case.brain, "{:?}", names(&report.stopped));
     eprintln!(
-        "brain killed at ~{killed_at:.2} s, restarted at ~{restarted_at:.2} s (wall, from the simulator's start)"
+        "{}: brain killed at ~{killed_at:.2} s, restarted at ~{restarted_at:.2} s (wall, from the simulator's start)",
+        case.scenario
     );
 
     // The bag, by our reader and the study's metrics.
@@ -192,7 +211,7 @@ fn lost_brain_zero_torque_then_recovery() {
     let series = bags::reader::RunSeries::read(&bag).unwrap();
     let metrics = bags::metrics::compute(&series, &Default::default()).unwrap();
     let h = sc.period;
-    let steps = (duration / h).round() as usize;
+    let steps = (case.duration / h).round() as usize;
     assert_eq!(series.t.len(), steps + 1, "a state for every period, none lost: {}", series.t.len());
     for (k, t) in series.t.iter().enumerate() {
         assert!((t - k as f64 * h).abs() < 1e-6, "state {k} at {t}: the simulator kept publishing");
@@ -224,14 +243,17 @@ fn lost_brain_zero_torque_then_recovery() {
         }
     }
     let outage_s = fresh_again - stale_from;
-    assert!(outage_s >= outage && outage_s < 10.0, "stale for {outage_s} s");
-    // Whether it left the capture region (fell) during the outage: it must be upright again at the end.
+    assert!(outage_s >= case.outage && outage_s < case.outage + 10.0, "stale for {outage_s} s");
     let region = acrobot_study::success::SuccessCriterion::default().region;
-    let fell = series.t.iter().zip(&series.x).any(|(t, x)| *t > stale_from && *t < fresh_again && !region.contains(x));
+    let fell = series.t.iter().zip(&series.x).any(|(t, x)| *t > stale_from && !region.contains(x));
     assert!(metrics.success, "{metrics:#?}");
-    let timing = metrics.timing.expect("timing in a real-time bag");
+    let timing = metrics.timing.clone().expect("timing in a real-time bag");
     assert!(timing.stale_periods >= 1 && timing.stale_time_s >= outage_s - 2.0 * h, "{timing:?}");
-    eprintln!("lost brain: stale from {stale_from:.2} s to {fresh_again:.2} s (left the region: {fell}); {timing:?}");
+    eprintln!(
+        "lost brain: stale from {stale_from:.2} s to {fresh_again:.2} s (left the region: {fell}), stayed from {:?}; \
+         {timing:?}",
+        metrics.stayed_from_s
+    );
 
     // The independent readers: the same counts as ours on every topic, and the stale flags and
     // torques they decode.
@@ -253,4 +275,70 @@ fn lost_brain_zero_torque_then_recovery() {
     for (m, u) in js.iter().zip(&series.u_applied) {
         assert_eq!(m["effort"][1].as_f64(), Some(*u));
     }
+    LostBrainRun { series, metrics, stale_from, fresh_again, fell }
+}
+
+#[test]
+fn lost_brain_zero_torque_then_recovery() {
+    require_netns();
+    let _one = ONE_GRAPH_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = scratch("dds_realtime_brain");
+    // Started near upright (the swing-up in real time is the other tests'), balanced by the LQR; the brain
+    // is lost at 4 s and restarted at once: with the staleness limit (3 periods, 0.06 s) and the new
+    // processes' start and discovery (~1 s here) the plant runs about 1 s at zero torque, drifting from
+    // upright, and the new switcher hands it to the new LQR. (The MPC node tracks a time-indexed
+    // reference with no recovery path; the fall is the next test's, on the robust hybrid.)
+    let case = LostBrain {
+        scenario: "hybrid_mpc_lqr",
+        domain: "42",
+        x0: Some([std::f64::consts::PI - 0.02, 0.02, 0.0, 0.0]),
+        kill_at: 4.0,
+        outage: 0.0,
+        duration: 20.0,
+        brain: 3,
+    };
+    lost_brain(&dir, &case);
+}
+
+/// The bag's `/tvlqr/status` phases (the candidate's `mode` field) from `t0` on, consecutive
+/// repeats merged.
+fn phases_from(series: &bags::reader::RunSeries, topic: &str, t0: f64) -> Vec<String> {
+    let mut v: Vec<String> = Vec::new();
+    for s in series.status.iter().filter(|s| s.topic == topic && s.t >= t0) {
+        if v.last() != Some(&s.mode) {
+            v.push(s.mode.clone());
+        }
+    }
+    v
+}
+
+#[test]
+fn lost_brain_with_a_fall_then_brake_retime_and_swing_up_again() {
+    require_netns();
+    let _one = ONE_GRAPH_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = scratch("dds_realtime_brain_fall");
+    // The robust hybrid from hanging down: it is balancing from ~5.4 s; every brain process (estimator,
+    // tvlqr, lqr, switcher) is killed 1 s into the balance and restarted 3 s later. At zero torque the
+    // acrobot falls; the new `tvlqr` node is past its reference's end (T + grace = 9 s), so it brakes the
+    // arm to rest hanging down, restarts the reference's clock there and swings up again; the new LQR
+    // catches it and the run ends in success (10 s hold). Braking took 2–11 s from 12 starts ±1.5 in
+    // process (BENCHMARKS.md), so 45 s leave the 10 s hold after the worst of them.
+    let case = LostBrain {
+        scenario: "hybrid_tvlqr_lqr",
+        domain: "44",
+        x0: None,
+        kill_at: 6.5,
+        outage: 3.0,
+        duration: 45.0,
+        brain: 4,
+    };
+    let r = lost_brain(&dir, &case);
+    assert!(r.fell, "the acrobot did not leave the capture region: the test would not exercise a fall");
+    let stayed = r.metrics.stayed_from_s.expect("success has a hold");
+    assert!(stayed > r.fresh_again, "the final hold began at {stayed} s, after the restart at {} s", r.fresh_again);
+    // The new candidate braked, re-timed its reference and tracked it (its status' phases, from the bag).
+    let phases = phases_from(&r.series, "/tvlqr/status", r.fresh_again);
+    let braking = phases.iter().position(|p| p == "braking").unwrap_or_else(|| panic!("no braking: {phases:?}"));
+    assert!(phases[braking..].iter().any(|p| p == "retimed"), "no re-time after braking: {phases:?}");
+    eprintln!("lost brain with a fall: stale from {:.2} s, phases after the restart {phases:?}", r.stale_from);
 }
