@@ -18,8 +18,9 @@
 //!        ▲                                                          │
 //!        └──── retime: c := t − t_0 (x at rest hanging down) ◀─────┘
 //!
-//! t_E = t_lost + energy_window   if lost by the tracking error at τ ≥ energy_from (on the way up)
-//! t_E = t_lost                   otherwise (lost at the start, or the reference ran out)
+//! t_E = t_lost + energy_window   if lost by the tracking error at energy_from ≤ τ ≤ T (on the way up)
+//! t_E = t_lost                   otherwise (lost at the start, after T: a fall from the goal, or
+//!                                the reference ran out)
 //! ```
 //!
 //! * **energy**: the energy swing-up ([`crate::energy::EnergySwingUp`]) until t_E (t_lost: the
@@ -28,8 +29,9 @@
 //!   where the state already carries much of the upright energy: on the robustness protocol's
 //!   model-error runs the energy law catches up to 16 s after the loss and any shorter window
 //!   loses runs (measured, BENCHMARKS.md "Recovery after a fall"). A loss at the start (the
-//!   state was never near the reference, e.g. a start far from rest) or a reference that ran
-//!   out (the arm fell after the capture, or a brain restarted late) brakes at once;
+//!   state was never near the reference, e.g. a start far from rest), after T (a fall from the
+//!   goal before the stabilizer took it) or a reference that ran out (the arm fell after the
+//!   capture, or a brain restarted late) brakes at once;
 //! * **braking**: outside the capture region (`UprightRegion`, the switcher's gate) the elbow
 //!   brakes with the saturated damper
 //!
@@ -88,8 +90,8 @@ pub struct RecoverySettings {
     /// Brake to rest and re-time the reference (false: the energy law for good once lost).
     pub enabled: bool,
     /// How long the energy swing-up answers after a loss before the brake may take over [s] (≥ 0),
-    /// when the loss was a tracking error at reference time τ ≥ `energy_from_s` (the final
-    /// approach); other losses (earlier, or the reference ran out) brake at once.
+    /// when the loss was a tracking error at reference time `energy_from_s` ≤ τ ≤ T (on the way
+    /// up); other losses (at the start, after T, or the reference ran out) brake at once.
     pub energy_window_s: f64,
     /// The reference time from which a loss is followed by the energy swing-up first [s] (≥ 0).
     pub energy_from_s: f64,
@@ -301,7 +303,9 @@ impl<T: Controller> TrackOrEnergy<T> {
         if t > end {
             Some((end, end))
         } else if self.tracking_error(t, x) > self.settings.threshold {
-            let late = t - self.clock0 >= r.energy_from_s;
+            // On the way up: not at the start, and not after the reference's end (a fall from the goal).
+            let tau = t - self.clock0;
+            let late = tau >= r.energy_from_s && tau <= self.reference.t_end();
             Some((t, if late { t + r.energy_window_s } else { t }))
         } else {
             None
