@@ -106,18 +106,19 @@ pub struct RecoverySettings {
 }
 
 impl Default for RecoverySettings {
-    /// Recovery on; after a loss on the way up (τ ≥ 0.5 s) 15 s of energy swing-up first; brake
+    /// Recovery on; after a loss on the way up (3 s ≤ τ ≤ T) 15 s of energy swing-up first; brake
     /// k_b = 1, |u| ≤ 5; at rest within 0.2 rad and 0.4 rad/s. Chosen by measurement
     /// (`robust_scan`, BENCHMARKS.md "Recovery after a fall"): k_b = 1 brakes every one of 12
     /// starts ±1.5 to rest (k_b ≥ 5 locks the elbow, the energy then leaves slowly: 3 of 12);
     /// an energy window below 15 s loses model-criterion runs of the robustness protocol
     /// (4 s: 0.688, 8 s: 0.730, 12 s: 0.746, 15 s: 0.751 = without recovery), whose energy
-    /// catches come up to 16 s after the loss.
+    /// catches come up to 16 s after the loss; energy_from = 3 s is the latest that keeps them
+    /// (4 s: 0.741, 5 s: 0.714), and the later, the more perturbed starts the brake recovers.
     fn default() -> Self {
         Self {
             enabled: true,
             energy_window_s: 15.0,
-            energy_from_s: 0.5,
+            energy_from_s: 3.0,
             brake_gain: 1.0,
             brake_u_max: 5.0,
             rest_angle: 0.2,
@@ -430,9 +431,12 @@ mod tests {
 
     #[test]
     fn lost_then_energy_then_brake_then_retimed() {
-        let r = RecoverySettings { energy_window_s: 1.0, ..RecoverySettings::default() };
-        let mut c = controller_with(r);
         let swinging = State::new(1.2, 0.3, 0.5, 2.0);
+        // Lost before energy_from (3 s): the brake at once.
+        let mut c = controller_with(RecoverySettings::default());
+        assert_eq!(c.control(0.5, &swinging).phase, Some(Phase::Braking));
+        let r = RecoverySettings { energy_window_s: 1.0, energy_from_s: 0.0, ..RecoverySettings::default() };
+        let mut c = controller_with(r);
         let out = c.control(0.5, &swinging);
         assert_eq!((out.phase, out.status, c.lost_at()), (Some(Phase::Energy), SolverStatus::Fallback, Some(0.5)));
         // Still inside the energy window.
@@ -449,9 +453,10 @@ mod tests {
         let out = c.control(2.0, &rest);
         assert_eq!((out.phase, out.u, out.status), (Some(Phase::Retimed), 0.25, SolverStatus::NotApplicable));
         assert_eq!((c.clock_origin(), c.retimes(), c.lost_at()), (2.0, 1, None));
-        // The re-timed reference runs out at c + T + grace = 5 s.
+        // The re-timed reference runs out at c + T + grace = 5 s: lost then, and (outside the region)
+        // the brake at once.
         assert_eq!(c.control(4.9, &rest).phase, Some(Phase::Retimed));
-        assert_eq!(c.control(5.1, &swinging).phase, Some(Phase::Energy));
+        assert_eq!(c.control(5.1, &swinging).phase, Some(Phase::Braking));
         assert_eq!(c.lost_at(), Some(5.0));
         c.reset();
         assert_eq!((c.phase(), c.clock_origin(), c.retimes()), (Phase::Tracking, 0.0, 0));
