@@ -10,8 +10,10 @@
 //!   cost from the upright LQR's S ([`crate::tvlqr`]);
 //! * [`energy`]: the energy swing-up on the reference's model, limited to u_max, with the robust
 //!   gains [`ENERGY_GAINS`] by default ([`energy_settings`]);
-//! * [`track_or_energy`]: the tracker with the energy law as its fallback once it has lost the
-//!   reference (max_i w_i |e_i| > [`FALLBACK_THRESHOLD`] by default, [`fallback_settings`]);
+//! * [`track_or_energy`]: the tracker with its recovery path once it has lost the reference
+//!   (max_i w_i |e_i| > [`FALLBACK_THRESHOLD`] by default, [`fallback_settings`]): the energy law
+//!   after a loss on the way up, else a brake to rest hanging down and the reference re-timed
+//!   there ([`crate::fallback::RecoverySettings`]);
 //! * [`estimator`]: the velocity observer / delay predictor at the control period and u_max.
 //!
 //! In process the estimator wraps the whole hybrid ([`crate::estimator::Estimated`]); over DDS it
