@@ -359,7 +359,7 @@ impl<T: Controller> Controller for TrackOrEnergy<T> {
             Phase::Retimed => self.tracker.control(t - self.clock0, x),
             Phase::Energy => fallback(self.energy.control(t, x)),
             Phase::Braking => {
-                if x[3].is_finite() {
+                if x.iter().all(|v| v.is_finite()) {
                     fallback(Control::new(self.settings.recovery.brake(x, self.energy.u_max()), Mode::Swingup))
                 } else {
                     Control::new(0.0, Mode::Swingup).with_status(SolverStatus::InvalidInput, 0.0)
@@ -489,6 +489,9 @@ mod tests {
             for x in [State::new(f64::NAN, 0.0, 0.0, 0.0), State::new(0.0, 0.0, 0.0, f64::INFINITY)] {
                 let out = c.control(0.2, &x);
                 assert!(out.u.is_finite() && !out.status.is_ok(), "{out:?}");
+                if phase == Phase::Braking {
+                    assert_eq!((out.u, out.status), (0.0, SolverStatus::InvalidInput), "the brake rejects it");
+                }
                 assert_eq!(c.phase(), phase, "a bad state changes no phase");
             }
             assert!(c.control(f64::NAN, &State::zeros()).u.is_finite());
