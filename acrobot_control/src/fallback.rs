@@ -18,8 +18,10 @@
 //!        ▲                                                          │
 //!        └──── retime: c := t − t_0 (x at rest hanging down) ◀─────┘
 //!
-//! t_E = t_lost + energy_window   if lost by the tracking error at energy_from ≤ τ ≤ T (on the way up)
-//! t_E = t_lost                   otherwise (lost at the start, after T: a fall from the goal, or
+//! t_E = t_lost + energy_window   if lost by the tracking error at τ ≤ T and t − t_a ≥ energy_from
+//!                                (on the way up; t_a: the first call or the last re-time)
+//! t_E = t_lost                   otherwise (lost at the start of the attempt — also the first call
+//!                                of a brain restarted late —, after T: a fall from the goal, or
 //!                                the reference ran out)
 //! ```
 //!
@@ -90,10 +92,11 @@ pub struct RecoverySettings {
     /// Brake to rest and re-time the reference (false: the energy law for good once lost).
     pub enabled: bool,
     /// How long the energy swing-up answers after a loss before the brake may take over [s] (≥ 0),
-    /// when the loss was a tracking error at reference time `energy_from_s` ≤ τ ≤ T (on the way
-    /// up); other losses (at the start, after T, or the reference ran out) brake at once.
+    /// when the loss was a tracking error at least `energy_from_s` into the attempt (since the
+    /// first call or the last re-time) and at reference time τ ≤ T (on the way up); other losses
+    /// (at the start, after T, or the reference ran out) brake at once.
     pub energy_window_s: f64,
-    /// The reference time from which a loss is followed by the energy swing-up first [s] (≥ 0).
+    /// The time into the attempt from which a loss is followed by the energy swing-up first [s] (≥ 0).
     pub energy_from_s: f64,
     /// Brake gain k_b of u = sat(−k_b ω2, ±u_b) [N·m·s/rad] (> 0).
     pub brake_gain: f64,
@@ -237,6 +240,8 @@ pub struct TrackOrEnergy<T: Controller> {
     lost_at: Option<f64>,
     /// Until when the energy law answers after the last loss.
     energy_until: f64,
+    /// When the current attempt began: the first call, or the last re-time.
+    started: Option<f64>,
     retimes: usize,
 }
 
@@ -260,6 +265,7 @@ impl<T: Controller> TrackOrEnergy<T> {
             clock0: 0.0,
             lost_at: None,
             energy_until: 0.0,
+            started: None,
             retimes: 0,
         })
     }
@@ -304,9 +310,11 @@ impl<T: Controller> TrackOrEnergy<T> {
         if t > end {
             Some((end, end))
         } else if self.tracking_error(t, x) > self.settings.threshold {
-            // On the way up: not at the start, and not after the reference's end (a fall from the goal).
+            // On the way up: not at the start of the attempt (which is also the first call of a controller
+            // started late, e.g. a restarted brain), and not after the reference's end (a fall from the goal).
             let tau = t - self.clock0;
-            let late = tau >= r.energy_from_s && tau <= self.reference.t_end();
+            let into = self.started.map_or(0.0, |s| t - s);
+            let late = into >= r.energy_from_s && tau <= self.reference.t_end();
             Some((t, if late { t + r.energy_window_s } else { t }))
         } else {
             None
@@ -316,6 +324,7 @@ impl<T: Controller> TrackOrEnergy<T> {
     /// The phase change at (t, x), if any (finite input only).
     fn advance(&mut self, t: f64, x: &State) {
         let r = self.settings.recovery;
+        self.started.get_or_insert(t);
         match self.phase {
             Phase::Tracking | Phase::Retimed => {
                 if let Some((at, until)) = self.loss(t, x) {
@@ -332,6 +341,7 @@ impl<T: Controller> TrackOrEnergy<T> {
         if r.at_rest(x) {
             self.clock0 = t - self.reference.t_start();
             self.lost_at = None;
+            self.started = Some(t);
             self.phase = Phase::Retimed;
             self.retimes += 1;
             self.tracker.reset();
@@ -373,6 +383,7 @@ impl<T: Controller> Controller for TrackOrEnergy<T> {
         self.clock0 = 0.0;
         self.lost_at = None;
         self.energy_until = 0.0;
+        self.started = None;
         self.retimes = 0;
         self.tracker.reset();
         self.energy.reset();
@@ -470,6 +481,22 @@ mod tests {
         assert_eq!(c.control(0.0, &near_upright).phase, Some(Phase::Energy), "lost, but in the region");
         assert_eq!(c.control(0.1, &near_upright).phase, Some(Phase::Energy));
         assert_eq!(c.control(0.2, &State::new(2.0, 0.0, 1.0, 1.0)).phase, Some(Phase::Braking));
+        // A brain restarted while the reference is still running (t = 0.6 s of a 1 s reference, the
+        // default energy_from 3 s) and the arm away from it: the start of its attempt, the brake at once.
+        let mut c = controller_with(RecoverySettings::default());
+        assert_eq!(c.control(0.6, &State::new(2.0, 0.0, 1.0, 1.0)).phase, Some(Phase::Braking));
+        // Asked from the start, a loss 3 s in and before T gets the energy window.
+        let long = {
+            let t: Vec<f64> = (0..=50).map(|k| k as f64 * 0.1).collect();
+            let (x, u, hold) = (vec![[0.0; 4]; 51], vec![0.0; 50], Hold::Zoh);
+            let (params, solver) = (AcrobotParams::default(), serde_json::Value::Null);
+            Reference::new(&ReferenceTrajectory { t, x, u, hold, params, solver }).unwrap()
+        };
+        let energy = EnergySwingUp::new(AcrobotParams::default(), EnergySettings::default()).unwrap();
+        let tracker = FnController::new("const", |_t: f64, _x: &State| 0.25);
+        let mut c = TrackOrEnergy::new(long, tracker, energy, FallbackSettings::default()).unwrap();
+        assert_eq!(c.control(0.0, &State::zeros()).phase, Some(Phase::Tracking));
+        assert_eq!(c.control(3.5, &State::new(2.0, 0.0, 1.0, 1.0)).phase, Some(Phase::Energy));
         // A brain restarted past the reference's end with the arm hanging at rest re-times at once.
         let mut c = controller_with(RecoverySettings::default());
         let out = c.control(12.0, &State::zeros());
