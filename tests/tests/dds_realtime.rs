@@ -247,7 +247,7 @@ fn lost_brain(dir: &Path, case: &LostBrain) -> LostBrainRun {
     let region = acrobot_study::success::SuccessCriterion::default().region;
     let fell = series.t.iter().zip(&series.x).any(|(t, x)| *t > stale_from && !region.contains(x));
     assert!(metrics.success, "{metrics:#?}");
-    let timing = metrics.timing.clone().expect("timing in a real-time bag");
+    let timing = metrics.timing.expect("timing in a real-time bag");
     assert!(timing.stale_periods >= 1 && timing.stale_time_s >= outage_s - 2.0 * h, "{timing:?}");
     eprintln!(
         "lost brain: stale from {stale_from:.2} s to {fresh_again:.2} s (left the region: {fell}), stayed from {:?}; \
