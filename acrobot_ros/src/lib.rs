@@ -32,8 +32,12 @@
 //! | controller `<c>` (lqr, mpc, tvlqr, rl/…) | `/joint_states` | `/<c>/effort` (Float64), `/<c>/status` (ControllerStatus) |
 //! | hybrid switcher | `/joint_states`, `/<c>/status` of each candidate | `/acrobot/effort`, `/acrobot/status`, `/hybrid/status` |
 //! | estimator | `/joint_states` | `/estimated/joint_states` (JointState, same stamp, the estimate x̃) |
+//! | composed (switcher + its two candidates in one process) | `/joint_states` | `/acrobot/effort`, `/acrobot/status` |
 //!
 //! A controller that drives the plant alone publishes on `/acrobot/effort` and `/acrobot/status`.
+//! The `composed` kind ([`nodes::ComposedNodeParams`], scenario `hybrid_mpc_lqr_composed`) is ROS 2
+//! composition for the hybrid: the switcher calls its candidates in process, so a state reaches its
+//! command in one DDS hop each way instead of two; in lockstep it equals the three-node graph.
 //!
 //! **The robust hybrid** (scenario `hybrid_tvlqr_lqr`, the study's `tvlqr-lqr`): the
 //! [`estimator_node`] reads `/joint_states` and publishes `/estimated/joint_states`; the `tvlqr`
