@@ -1010,12 +1010,7 @@ fn dump_stacks(running: &[Running], statuses: &[Option<std::process::ExitStatus>
     }
     for (r, _) in running.iter().zip(statuses).filter(|(_, s)| s.is_none()) {
         let pid = r.child.id().to_string();
-        let out = Command::new("timeout")
-            .args(["60", "gdb", "-q", "-batch", "-ex", "thread apply all bt 24", "-p", &pid])
-            .stdin(Stdio::null())
-            .output();
-        let Ok(out) = out else { continue };
-        let text = String::from_utf8_lossy(&out.stdout);
+        let Some(text) = thread_stacks(r.child.id()) else { continue };
         let _ = std::fs::write(r.log.with_extension("stacks.txt"), text.as_bytes());
         eprintln!(
             "[launch] stacks of {} (pid {pid}), in full in {}:",
@@ -1028,9 +1023,19 @@ fn dump_stacks(running: &[Running], statuses: &[Option<std::process::ExitStatus>
     }
 }
 
+/// Every thread's stack of process `pid` (`gdb -batch`, at most 60 s; None without gdb or on failure).
+pub fn thread_stacks(pid: u32) -> Option<String> {
+    let out = Command::new("timeout")
+        .args(["60", "gdb", "-q", "-batch", "-ex", "thread apply all bt 24", "-p", &pid.to_string()])
+        .stdin(Stdio::null())
+        .output()
+        .ok()?;
+    out.status.success().then(|| String::from_utf8_lossy(&out.stdout).into_owned())
+}
+
 /// Per thread of a `gdb thread apply all bt` dump: its name and its first four frames in rustdds,
 /// ros2_client or the acrobot crates (function paths without arguments).
-fn stack_summary(gdb: &str) -> Vec<String> {
+pub fn stack_summary(gdb: &str) -> Vec<String> {
     let mut out = Vec::new();
     let mut frames = 0;
     for line in gdb.lines() {

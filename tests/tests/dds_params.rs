@@ -20,6 +20,12 @@ use dds_common::*;
 use serde_json::{json, Value};
 
 fn peer(domain: u16, plan: &Value) -> Value {
+    peer_watching(domain, plan, &mut [])
+}
+
+/// [`peer`]; when an operation fails, the thread stacks of `nodes` still running are printed first
+/// (a node that never served its parameters shows where it stopped).
+fn peer_watching(domain: u16, plan: &Value, nodes: &mut [std::process::Child]) -> Value {
     let d = domain.to_string();
     let out = tests::peer::run_peer_with_env(
         "dds_params_cyclone.py",
@@ -29,6 +35,15 @@ fn peer(domain: u16, plan: &Value) -> Value {
     );
     assert_eq!(out["msg_fields_match"], true, "rcl_interfaces field orders differ from rosbags: {}", out["mismatch"]);
     for op in out["ops"].as_array().expect("ops") {
+        if op.get("error").is_some() {
+            for c in nodes.iter_mut() {
+                if !matches!(c.try_wait(), Ok(None)) {
+                    continue;
+                }
+                let stacks = acrobot_ros::launch::thread_stacks(c.id()).unwrap_or_default();
+                eprintln!("stacks of pid {}:\n{}", c.id(), acrobot_ros::launch::stack_summary(&stacks).join("\n"));
+            }
+        }
         assert!(op.get("error").is_none(), "peer op failed: {op}");
     }
     out
@@ -186,7 +201,7 @@ fn every_node_kind_lists_gets_describes_and_sets() {
         }
         ops.push(json!({"op": "get", "node": k.name, "names": after}));
     }
-    let out = peer(domain, &json!({"ops": ops, "linger": 1.0}));
+    let out = peer_watching(domain, &json!({"ops": ops, "linger": 1.0}), &mut children);
     for c in &mut children {
         stop_child(c);
     }
