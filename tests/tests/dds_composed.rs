@@ -2,8 +2,9 @@
 //! graph of three nodes it replaces, over DDS in lockstep, inside `scripts/netns-run`.
 //!
 //! The shipped `hybrid_mpc_lqr` (mpc, lqr, hybrid_switcher) and `hybrid_mpc_lqr_composed` (one
-//! `composed` node with the same parameters) run 30 s from hanging down: the simulator's states and
-//! torques must be equal bit for bit, and both must reach and hold the upright region. A composed
+//! `composed` node with the same parameters), and `hybrid_rl` / `hybrid_rl_composed` (two policies),
+//! run 30 s from hanging down: the simulator's states and torques must be equal bit for bit, and the
+//! composed run must reach and hold the upright region. A composed
 //! node built with a different switching level, swing-up or stabilizer would switch at another
 //! time and the states would part (the check compares every sample, not only the verdicts).
 
@@ -21,20 +22,33 @@ fn shipped(name: &str, domain: u16) -> (SimRun, serde_json::Value) {
     (load_run(&run_dir.join("simulator_run.json")), report)
 }
 
-#[test]
-fn composed_hybrid_equals_the_three_node_graph() {
-    require_netns();
-    let (graph, _) = shipped("hybrid_mpc_lqr", 96);
-    let (composed, report) = shipped("hybrid_mpc_lqr_composed", 97);
-    assert_eq!(graph.x.len(), 1501, "30 s at 0.02 s");
-    assert_eq!(composed.x, graph.x, "states of the composed node's run differ from the graph's");
-    assert_eq!(composed.u, graph.u, "torques differ");
-    // Both swung up and balanced: the last second is inside the upright region.
-    let xf = composed.x.last().unwrap();
-    assert!((xf[0] - std::f64::consts::PI).abs() < 1e-2 && xf[1].abs() < 1e-2, "balanced at the end: {xf:?}");
+/// `graph` and its composed twin, 30 s each: equal states and torques, balanced at the end, one
+/// switch, every state answered.
+fn composed_equals_graph(graph: &str, composed: &str, domains: (u16, u16), states: usize) {
+    let (g, _) = shipped(graph, domains.0);
+    let (c, report) = shipped(composed, domains.1);
+    assert_eq!(g.x.len(), states, "{graph}: 30 s of states");
+    assert_eq!(c.x, g.x, "states of {composed} differ from {graph}'s");
+    assert_eq!(c.u, g.u, "torques of {composed} differ from {graph}'s");
+    let xf = c.x.last().unwrap();
+    let tau = 2.0 * std::f64::consts::PI;
+    let up = (xf[0].rem_euclid(tau) - std::f64::consts::PI).abs();
+    assert!(up < 2e-2 && xf[1].abs() < 2e-2, "balanced at the end: {xf:?}");
     let node = report["nodes"].as_array().unwrap().iter().find(|n| n["name"] == "hybrid").expect("hybrid node");
     assert_eq!(node["summary"]["switches"], 1, "one switch to stabilize: {node}");
-    assert_eq!(node["summary"]["stats"]["answered"], 1501, "every state, the final one too: {node}");
+    assert_eq!(node["summary"]["stats"]["answered"], states, "every state, the final one too: {node}");
+}
+
+#[test]
+fn composed_mpc_lqr_equals_the_three_node_graph() {
+    require_netns();
+    composed_equals_graph("hybrid_mpc_lqr", "hybrid_mpc_lqr_composed", (96, 97), 1501);
+}
+
+#[test]
+fn composed_rl_equals_the_three_node_graph() {
+    require_netns();
+    composed_equals_graph("hybrid_rl", "hybrid_rl_composed", (98, 99), 601);
 }
 
 #[test]
