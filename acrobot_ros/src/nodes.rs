@@ -389,54 +389,43 @@ impl TvlqrNodeParams {
 /// reaches the command in one DDS hop each way instead of two (the candidates' answers no longer
 /// cross the network). Only the active candidate is called, as in process; in lockstep the node
 /// equals the graph of three nodes it replaces (`tests/tests/dds_composed.rs`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
+#[derive(Clone, Debug, PartialEq, Default)]
 pub struct ComposedNodeParams {
-    pub params: AcrobotParams,
-    pub lqr_q: [f64; 4],
-    pub lqr_r: f64,
-    pub enter_level: f64,
-    pub basin_samples: usize,
-    pub seed: u64,
-    pub basin_grid: usize,
-    /// The command bound (the switcher's `u_max`).
+    /// The switching rule, the `hybrid` node's parameters.
+    pub hybrid: HybridNodeParams,
+    /// The command bound (the switcher's `u_max`); 5 N·m when absent.
     pub u_max: f64,
     /// `[swing-up, stabilize]`: each `kind` plus that kind's parameters.
     pub candidates: Vec<toml::Table>,
-}
-
-impl Default for ComposedNodeParams {
-    fn default() -> Self {
-        let h = HybridNodeParams::default();
-        Self {
-            params: h.params,
-            lqr_q: h.lqr_q,
-            lqr_r: h.lqr_r,
-            enter_level: h.enter_level,
-            basin_samples: h.basin_samples,
-            seed: h.seed,
-            basin_grid: h.basin_grid,
-            u_max: 5.0,
-            candidates: Vec::new(),
-        }
-    }
 }
 
 /// The in-process hybrid of a `composed` node.
 pub type ComposedHybrid = HybridController<Box<dyn Controller>, Box<dyn Controller>>;
 
 impl ComposedNodeParams {
-    /// The switching rule's part, as a `hybrid` node's parameters.
-    pub fn hybrid(&self) -> HybridNodeParams {
-        HybridNodeParams {
-            params: self.params,
-            lqr_q: self.lqr_q,
-            lqr_r: self.lqr_r,
-            enter_level: self.enter_level,
-            basin_samples: self.basin_samples,
-            seed: self.seed,
-            basin_grid: self.basin_grid,
-        }
+    /// From a node's parameter table: `candidates` (an array of tables), `u_max`, and the rest the
+    /// `hybrid` node's keys (unknown keys are refused, naming them).
+    pub fn from_table(node: &str, mut table: toml::Table) -> Result<Self> {
+        let candidates = match table.remove("candidates") {
+            None => Vec::new(),
+            Some(toml::Value::Array(a)) => a
+                .into_iter()
+                .enumerate()
+                .map(|(i, v)| match v {
+                    toml::Value::Table(t) => Ok(t),
+                    other => Err(bad(node, format!("candidates[{i}]: a table expected, got {}", other.type_str()))),
+                })
+                .collect::<Result<_>>()?,
+            Some(other) => {
+                return Err(bad(node, format!("candidates: an array of tables expected, got {}", other.type_str())))
+            }
+        };
+        let u_max = match table.remove("u_max") {
+            None => 5.0,
+            Some(v) => v.as_float().ok_or_else(|| bad(node, format!("u_max: a float expected, got {v}")))?,
+        };
+        let hybrid = crate::settings::from_table(node, table)?;
+        Ok(Self { hybrid, u_max, candidates })
     }
 
     /// The switcher over the two candidates, each built as its own node kind would build it.
@@ -449,7 +438,7 @@ impl ComposedNodeParams {
         };
         let swingup = candidate(node, 0, swingup, period)?;
         let stabilize = candidate(node, 1, stabilize, period)?;
-        let switcher = Switcher::new(self.hybrid().switcher(node, period, self.u_max)?).map_err(|e| bad(node, e))?;
+        let switcher = Switcher::new(self.hybrid.switcher(node, period, self.u_max)?).map_err(|e| bad(node, e))?;
         HybridController::new(switcher, swingup, stabilize, self.u_max).map_err(|e| bad(node, e))
     }
 }

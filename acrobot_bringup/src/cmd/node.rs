@@ -118,12 +118,12 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             if node.status_topic.is_empty() {
                 node.status_topic = acrobot_ros::names::EFFORT_STATUS.into();
             }
-            let p: ComposedNodeParams = from_table(&name, table)?;
+            let p = ComposedNodeParams::from_table(&name, table)?;
             let mut hybrid = p.build(&name, node.period)?;
             eprintln!("[{name}] switching level c_in = {}", hybrid.switcher.settings().enter_level);
             // Declared, read-only: the loop's settings and the switching rule (the candidates'
             // tables are the scenario's, as their own nodes would declare them).
-            let spec = controller_spec(&node).declare(parameters_of(&p.hybrid()));
+            let spec = controller_spec(&node).declare(parameters_of(&p.hybrid));
             let st = run_live_controller_node(&name, &mut NoLive(&mut hybrid), &node, spec)?;
             json!({"node": name, "kind": kind, "stats": st, "switches": hybrid.events().len()})
         }
