@@ -74,12 +74,13 @@ pub struct SweepSpec {
     pub rt_priority: Option<i64>,
 }
 
-/// The sweep's defaults: the shipped hybrids, the delays and losses, 20 s runs.
-pub const DEFAULT_SCENARIOS: [&str; 2] = ["hybrid_mpc_lqr", "hybrid_rl"];
+/// The sweep's defaults: both hybrids in their real-time layout (the switcher and its candidates
+/// composed in one node, `hybrid_*_composed`), the delays and losses, 20 s runs.
+pub const DEFAULT_SCENARIOS: [&str; 2] = ["hybrid_mpc_lqr_composed", "hybrid_rl_composed"];
 pub const DEFAULT_DELAYS_MS: [f64; 5] = [0.0, 2.0, 5.0, 10.0, 20.0];
 pub const DEFAULT_LOSSES_PCT: [f64; 4] = [0.0, 1.0, 5.0, 10.0];
-/// Run length [s]: the latest final-stay start measured in the sweep's (0, 0) cell was 5.6 s
-/// (BENCHMARKS.md "Two hosts"), the hold is 10 s, so 20 s leaves 4.4 s for a later arrival.
+/// Run length [s]: the 10 s hold after the latest final-stay start a successful sweep run has shown,
+/// with room for a later arrival (each cell reports its latest stay start; BENCHMARKS.md "Two hosts").
 pub const DEFAULT_DURATION_S: f64 = 20.0;
 
 impl Default for SweepSpec {

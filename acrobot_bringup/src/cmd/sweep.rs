@@ -29,13 +29,14 @@ use crate::common::{parse_list, Common};
 /// A run still going this long after its simulated duration is killed [s].
 pub const OVERRUN_S: f64 = 90.0;
 
-/// Parallel runs by default: measured on this 2-core machine (BENCHMARKS.md "Two hosts").
-pub const DEFAULT_JOBS: usize = 2;
+/// Parallel runs by default: four graphs at a time on this 2-core machine held the one-host result in the
+/// (0 ms, 0 %) cell and fit the 15-minute budget (BENCHMARKS.md "Two hosts").
+pub const DEFAULT_JOBS: usize = 4;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// Scenarios (names from acrobot_bringup/scenarios/ or TOML files), comma-separated.
-    #[arg(long, default_value = "hybrid_mpc_lqr,hybrid_rl")]
+    #[arg(long, default_value = "hybrid_mpc_lqr_composed,hybrid_rl_composed")]
     pub scenarios: String,
     /// One-way delays of the wire [ms], comma-separated.
     #[arg(long, default_value = "0,2,5,10,20", allow_hyphen_values = true)]
@@ -108,7 +109,7 @@ fn wait_or_kill(child: &mut std::process::Child, limit: Duration) -> Option<std:
     loop {
         match child.try_wait() {
             Ok(Some(s)) => return Some(s),
-            Ok(None) if start.elapsed() < limit => std::thread::sleep(Duration::from_millis(200)),
+            Ok(None) if start.elapsed() < limit => std::thread::sleep(Duration::from_millis(20)),
             _ => {
                 let _ = child.kill();
                 let _ = child.wait();
