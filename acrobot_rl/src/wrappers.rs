@@ -319,16 +319,25 @@ impl HistoryStack {
 }
 
 /// Stacks the last k observations and actions ([`HistoryStack`]); the outermost wrapper.
+///
+/// The torques stacked are the ones the env applies: a continuous action clipped to the action
+/// space (as a deployed [`crate::PolicyController`] records its clipped deterministic torque),
+/// not the raw Gaussian sample PPO drew.
 pub struct ObsHistory<E> {
     env: E,
     stack: HistoryStack,
     inner: Vec<f32>,
+    u_limit: f64,
 }
 
 impl<E: Env> ObsHistory<E> {
     pub fn new(env: E, k: usize) -> Result<Self, RlError> {
         let d = env.obs_dim();
-        Ok(Self { stack: HistoryStack::new(k, d)?, inner: vec![0.0; d], env })
+        let u_limit = match env.action_space() {
+            Space::Box { high, .. } => high.first().copied().unwrap_or(f64::INFINITY),
+            Space::Discrete { .. } => f64::INFINITY,
+        };
+        Ok(Self { stack: HistoryStack::new(k, d)?, inner: vec![0.0; d], env, u_limit })
     }
 }
 
@@ -361,7 +370,7 @@ impl<E: Env> Env for ObsHistory<E> {
     }
     fn step_into(&mut self, action: Action, obs: &mut [f32]) -> Result<Transition, RlError> {
         let u = match action {
-            Action::Continuous(u) => u as f32,
+            Action::Continuous(u) => u.clamp(-self.u_limit, self.u_limit) as f32,
             Action::Discrete(i) => i as f32,
         };
         let t = self.env.step_into(action, &mut self.inner)?;
