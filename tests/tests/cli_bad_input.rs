@@ -43,6 +43,12 @@ fn bad_input_is_named_exits_2_and_writes_nothing() {
     refused(&["robustness", "--controller", "lqr", "--range", "delay=0.04:0"], "delay");
     refused(&["robustness", "--controller", "lqr", "--range", "torque_noise=0:inf"], "torque_noise");
     refused(&["robustness", "--controller", "lqr", "--levels", "0"], "levels");
+    // A policy evaluated in a task whose observation or action space it does not take.
+    refused(&["rl", "eval", "--policy", "policies/balance", "--task", "acrobot-v1", "--no-plots"], "task");
+    refused(
+        &["rl", "eval", "--policy", "policies/balance", "--task", "acrobot_rl/tasks/balance_dr.json", "--no-plots"],
+        "task",
+    );
     let dir = std::env::temp_dir().join(format!("acrobot_bad_scenario_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("bad.toml");

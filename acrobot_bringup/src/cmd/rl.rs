@@ -68,8 +68,12 @@ pub struct EvalArgs {
     /// Policy directory (default: the shipped policies/<task>/).
     #[arg(long)]
     pub policy: Option<PathBuf>,
-    #[arg(long, default_value = "acrobot-v1")]
-    pub task: String,
+    /// Task (a preset or a task JSON file). Without --policy: the shipped policy of this task
+    /// (default acrobot-v1). With --policy: the policy runs in this task's env stack (e.g. a
+    /// randomized variant of its own), which must have the policy's observation size and action
+    /// space; without --task, in the policy's own task.
+    #[arg(long)]
+    pub task: Option<String>,
     #[arg(long, default_value_t = 100)]
     pub episodes: usize,
     /// Deterministic actions (argmax / mean). Without it actions are sampled.
@@ -295,15 +299,36 @@ fn episode_panels(task: &TaskConfig, eps: &[Episode]) -> Vec<Panel> {
     vec![th1, th2, ht, tq, rw]
 }
 
-fn eval(a: &EvalArgs, common: &Common) -> anyhow::Result<()> {
-    let dir = a.policy.clone().unwrap_or_else(|| shipped_policy_dir(&a.task));
-    let (policy, training) = Policy::load(&dir).with_context(|| format!("loading policy {}", dir.display()))?;
-    let want = TaskConfig::preset(&a.task)?;
-    if policy.task != want {
-        common.note(format!("policy task `{}` (evaluating in the policy's own task stack)", policy.task.name));
+/// The task `rl eval` runs the policy in: `--task` when a `--policy` is given with it (checked
+/// against the policy's observation size and action space), else the policy's own task.
+fn eval_task(a: &EvalArgs, policy: &Policy) -> anyhow::Result<TaskConfig> {
+    let (Some(_), Some(name)) = (&a.policy, &a.task) else { return Ok(policy.task.clone()) };
+    let task = TaskConfig::preset(name)?;
+    let env = task.build_for_shapes()?;
+    let own = policy.task.build_for_shapes()?;
+    if env.obs_dim() != policy.net.obs_dim || env.action_space() != own.action_space() {
+        let reason = format!(
+            "`{}` has observation size {} and action space {:?}; the policy needs {} and {:?}",
+            task.name,
+            env.obs_dim(),
+            env.action_space(),
+            policy.net.obs_dim,
+            own.action_space()
+        );
+        return Err(acrobot_study::StudyError::bad("task", reason).into());
     }
-    let judges = judges_for(&policy.task)?;
-    let make = || build_env(&policy.task, judges.as_ref());
+    Ok(task)
+}
+
+fn eval(a: &EvalArgs, common: &Common) -> anyhow::Result<()> {
+    let dir = a.policy.clone().unwrap_or_else(|| shipped_policy_dir(a.task.as_deref().unwrap_or("acrobot-v1")));
+    let (policy, training) = Policy::load(&dir).with_context(|| format!("loading policy {}", dir.display()))?;
+    let task = eval_task(a, &policy)?;
+    if task != policy.task {
+        common.note(format!("policy trained on task `{}`, evaluated in task `{}`", policy.task.name, task.name));
+    }
+    let judges = judges_for(&task)?;
+    let make = || build_env(&task, judges.as_ref());
     let r = evaluate_in(&policy, &make, a.episodes, a.seed, a.deterministic)?;
     let mut figures = vec![];
     if !a.no_plots {
@@ -312,23 +337,23 @@ fn eval(a: &EvalArgs, common: &Common) -> anyhow::Result<()> {
             .map(|i| run_episode_in(&policy, &make, a.seed + i, None, a.deterministic, true))
             .collect::<Result<_, _>>()?;
         if !eps.is_empty() {
-            let fig = out.join(format!("rl_eval_{}.svg", policy.task.name));
+            let fig = out.join(format!("rl_eval_{}.svg", task.name));
             save_panels(
                 &fig,
-                &format!("{} policy, {} episodes (Tasks 5.1–5.3)", policy.task.name, eps.len()),
-                &episode_panels(&policy.task, &eps),
+                &format!("{} policy, {} episodes (Tasks 5.1–5.3)", task.name, eps.len()),
+                &episode_panels(&task, &eps),
                 2,
             )?;
             figures.push(fig.display().to_string());
             if !a.no_gif {
-                let gif = out.join(format!("rl_{}.gif", policy.task.name));
+                let gif = out.join(format!("rl_{}.gif", task.name));
                 let e = &eps[0];
                 let xs: Vec<State> = e.states.iter().map(|s| State::from(*s)).collect();
                 let opts = AnimOptions {
-                    title: format!("{} policy, episode 0 ({} steps)", policy.task.name, e.length),
+                    title: format!("{} policy, episode 0 ({} steps)", task.name, e.length),
                     ..Default::default()
                 };
-                animate_acrobot(&gif, &policy.task.acrobot.params, &e.t, &xs, &opts)?;
+                animate_acrobot(&gif, &task.acrobot.params, &e.t, &xs, &opts)?;
                 figures.push(gif.display().to_string());
             }
         }
@@ -342,7 +367,7 @@ fn eval(a: &EvalArgs, common: &Common) -> anyhow::Result<()> {
         "success_rate": r.success_rate,
         "mean_length": r.mean_length,
         "episodes": r.episodes,
-        "task": policy.task.name,
+        "task": task.name,
         "policy": dir.display().to_string(),
         "deterministic": a.deterministic,
         "seed": a.seed,
@@ -352,7 +377,7 @@ fn eval(a: &EvalArgs, common: &Common) -> anyhow::Result<()> {
     common.emit(&v, || {
         format!(
             "{}: mean reward {:.2} ± {:.2}, success {:.0} %, mean length {:.1} over {} episodes",
-            policy.task.name,
+            task.name,
             r.mean_reward,
             r.std_reward,
             100.0 * r.success_rate,
