@@ -342,6 +342,10 @@ pub struct LevelResult {
     pub success: bool,
     pub successes: usize,
     pub runs: usize,
+    /// The failed runs by the first condition of the success definition they missed (the
+    /// [`crate::success::Failure`] names, e.g. `never_reached`).
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub failures: BTreeMap<String, usize>,
 }
 
 /// Scores of the five criteria (absent criteria are not run).
@@ -402,7 +406,7 @@ pub fn evaluate(
     let done = std::sync::atomic::AtomicUsize::new(0);
     let model = protocol.scenario.plant.unwrap_or_else(|| design.model());
     let x0 = design.nominal_start();
-    let outcomes: Vec<bool> = jobs
+    let outcomes: Vec<Outcome> = jobs
         .par_iter()
         .enumerate()
         .map(|(i, job)| {
@@ -419,7 +423,8 @@ pub fn evaluate(
                 Criterion::Delay => d.delay_s = job.level,
             }
             sc.disturbances = d;
-            let r = run_verdict(design, &sc, &x0, protocol.seed, i).map(|r| r.metrics.success);
+            let r =
+                run_verdict(design, &sc, &x0, protocol.seed, i).map(|r| (r.metrics.success, r.metrics.verdict.failure));
             progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1, total);
             r
         })
@@ -427,23 +432,34 @@ pub fn evaluate(
     Ok(score(design.kind().as_str(), protocol, &jobs, &outcomes))
 }
 
+/// One run's success and, for a failure, why.
+type Outcome = (bool, Option<crate::success::Failure>);
+
 /// Group the runs by level and compute the scores.
-fn score(controller: &'static str, protocol: &Protocol, jobs: &[Job], outcomes: &[bool]) -> RobustnessResult {
+fn score(controller: &'static str, protocol: &Protocol, jobs: &[Job], outcomes: &[Outcome]) -> RobustnessResult {
     let mut levels: BTreeMap<&'static str, Vec<LevelResult>> = BTreeMap::new();
-    for (job, ok) in jobs.iter().zip(outcomes) {
+    for (job, (ok, why)) in jobs.iter().zip(outcomes) {
         let list = levels.entry(job.criterion.as_str()).or_default();
-        match list.last_mut() {
-            Some(l) if l.param == job.param && l.level == job.level && job.rep > 0 => {
-                l.successes += *ok as usize;
-                l.runs += 1;
+        let l = match list.last_mut() {
+            Some(l) if l.param == job.param && l.level == job.level && job.rep > 0 => l,
+            _ => {
+                let (param, level) = (job.param, job.level);
+                list.push(LevelResult {
+                    param,
+                    level,
+                    success: false,
+                    successes: 0,
+                    runs: 0,
+                    failures: BTreeMap::new(),
+                });
+                list.last_mut().expect("just pushed")
             }
-            _ => list.push(LevelResult {
-                param: job.param,
-                level: job.level,
-                success: false,
-                successes: *ok as usize,
-                runs: 1,
-            }),
+        };
+        l.runs += 1;
+        l.successes += *ok as usize;
+        if let (false, Some(f)) = (ok, why) {
+            let name = serde_json::to_value(f).ok().and_then(|v| v.as_str().map(String::from));
+            *l.failures.entry(name.unwrap_or_else(|| f.as_str().into())).or_default() += 1;
         }
     }
     for list in levels.values_mut() {
@@ -580,8 +596,10 @@ mod tests {
         let jobs = p.jobs();
         assert_eq!(jobs.len(), 2 * 3 + 2);
         // Noise level 0: 2 of 3 succeed → success; level 1: 1 of 3 → failure. Delay: ok, fail.
-        let outcomes = [true, true, false, true, false, false, true, false];
+        let f = Some(crate::success::Failure::NeverReached);
+        let outcomes = [true, true, false, true, false, false, true, false].map(|ok| (ok, if ok { None } else { f }));
         let r = score("x", &p, &jobs, &outcomes);
+        assert_eq!(r.levels["torque_noise"][1].failures["never_reached"], 2);
         assert_eq!(r.criteria.torque_noise, Some(0.5));
         assert_eq!(r.criteria.delay, Some(0.5));
         assert_eq!(r.criteria.model, None);
