@@ -223,6 +223,9 @@ pub struct RlOptions {
     pub lqr_r: f64,
     pub enter_level: f64,
     pub u_max: f64,
+    /// The state estimator in front of the hybrid, as the robust model-based hybrids have it
+    /// (velocities from the exact positions and the nominal model; None: the raw measurement).
+    pub estimator: Option<EstimatorSettings>,
 }
 
 impl Default for RlOptions {
@@ -234,16 +237,19 @@ impl Default for RlOptions {
             lqr_r: 1.0,
             enter_level: RL_GATE_ONLY_LEVEL,
             u_max: 5.0,
+            estimator: None,
         }
     }
 }
 
 impl RlOptions {
-    /// `rl-dr`: the domain-randomized policies ([`DR_SWINGUP_POLICY`], [`DR_BALANCE_POLICY`]).
+    /// `rl-dr`: the domain-randomized policies ([`DR_SWINGUP_POLICY`], [`DR_BALANCE_POLICY`]) on the
+    /// state estimate of the robust model-based hybrids.
     pub fn domain_randomized() -> Self {
         Self {
             swingup_policy: PathBuf::from(DR_SWINGUP_POLICY),
             balance_policy: PathBuf::from(DR_BALANCE_POLICY),
+            estimator: Some(EstimatorSettings::default()),
             ..Self::default()
         }
     }
@@ -563,7 +569,23 @@ impl RlDesign {
             ..Default::default()
         };
         settings.validate().map_err(|e| StudyError::design("rl", e))?;
+        if let Some(e) = &options.estimator {
+            e.validate().map_err(|e| StudyError::design(kind.as_str(), e))?;
+        }
         Ok(Self { kind, options, policies, settings })
+    }
+
+    /// A fresh controller: [estimator →] switcher(swing-up policy, balance policy).
+    pub fn build(&self) -> Result<Box<dyn Controller>> {
+        let err = |e: &dyn std::fmt::Display| StudyError::design(self.kind.as_str(), e);
+        let hybrid = self.policies.hybrid(&self.settings).map_err(|e| err(&e))?;
+        Ok(match &self.options.estimator {
+            Some(s) => {
+                let (p, h, u) = (self.policies.params(), self.policies.period(), self.options.u_max);
+                Box::new(Estimated::new(robust::estimator(&p, s, h, u).map_err(|e| err(&e))?, hybrid))
+            }
+            None => Box::new(hybrid),
+        })
     }
 }
 
@@ -621,7 +643,7 @@ impl Design {
                 let switcher = Switcher::new(d.switcher.clone()).map_err(|e| err(&e))?;
                 Ok(Box::new(HybridController::new(switcher, mpc, d.switch.lqr, d.options.u_max).map_err(|e| err(&e))?))
             }
-            Design::Rl(d) => Ok(Box::new(d.policies.hybrid(&d.settings).map_err(|e| StudyError::design("rl", e))?)),
+            Design::Rl(d) => d.build(),
             Design::Lqr { lqr, .. } => Ok(Box::new(*lqr)),
             Design::Robust(d) => d.build(),
         }

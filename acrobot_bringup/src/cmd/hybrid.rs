@@ -80,7 +80,7 @@ pub struct Args {
     /// `--trajectory` is the `mpc-lqr` reference).
     #[arg(long)]
     pub robust_trajectory: Option<PathBuf>,
-    /// `tvlqr-lqr` / `mpc-lqr-robust`: act on the raw measurement (no state estimator).
+    /// `tvlqr-lqr` / `mpc-lqr-robust` / `rl-dr`: act on the raw measurement (no state estimator).
     #[arg(long)]
     pub no_estimator: bool,
     /// `tvlqr-lqr` / `mpc-lqr-robust`: the delay the estimator's predictor compensates [s].
@@ -139,6 +139,7 @@ pub fn design(args: &Args) -> anyhow::Result<Design> {
                 lqr_r,
                 enter_level: args.rl_level.unwrap_or(d.enter_level),
                 u_max: args.mpc.u_max,
+                estimator: if args.no_estimator { None } else { d.estimator },
             };
             Design::Rl(Box::new(RlDesign::of_kind(kind, o)?))
         }
