@@ -348,11 +348,7 @@ impl<E: Env> Env for ObsHistory<E> {
             Space::Box { low, high } => (low, high),
             Space::Discrete { .. } => (vec![f64::NEG_INFINITY; self.stack.d], vec![f64::INFINITY; self.stack.d]),
         };
-        let k = self.stack.k;
-        let u = match self.env.action_space() {
-            Space::Box { high, .. } => high.first().copied().unwrap_or(f64::INFINITY),
-            Space::Discrete { .. } => f64::INFINITY,
-        };
+        let (k, u) = (self.stack.k, self.u_limit);
         let mut low: Vec<f64> = lo.iter().cycle().take(k * lo.len()).copied().collect();
         let mut high: Vec<f64> = hi.iter().cycle().take(k * hi.len()).copied().collect();
         low.extend(std::iter::repeat_n(-u, k));

@@ -351,26 +351,20 @@ pub fn graph_topics(s: &Scenario) -> Vec<TopicSpec> {
                     );
                 }
             }
-            NodeKind::Hybrid => {
+            NodeKind::Hybrid | NodeKind::Composed => {
                 add(str_param(n, "effort_topic").unwrap_or(names::EFFORT.into()), "std_msgs/msg/Float64", "command");
                 add(
                     str_param(n, "status_topic").unwrap_or(names::EFFORT_STATUS.into()),
                     "acrobot_msgs/msg/ControllerStatus",
                     "command",
                 );
-                add(
-                    str_param(n, "hybrid_status_topic").unwrap_or(names::HYBRID_STATUS.into()),
-                    "acrobot_msgs/msg/HybridStatus",
-                    "command",
-                );
-            }
-            NodeKind::Composed => {
-                add(str_param(n, "effort_topic").unwrap_or(names::EFFORT.into()), "std_msgs/msg/Float64", "command");
-                add(
-                    str_param(n, "status_topic").unwrap_or(names::EFFORT_STATUS.into()),
-                    "acrobot_msgs/msg/ControllerStatus",
-                    "command",
-                );
+                if n.kind == NodeKind::Hybrid {
+                    add(
+                        str_param(n, "hybrid_status_topic").unwrap_or(names::HYBRID_STATUS.into()),
+                        "acrobot_msgs/msg/HybridStatus",
+                        "command",
+                    );
+                }
             }
             NodeKind::Rl => {
                 let label = rl_policy_label(&str_param(n, "policy").unwrap_or(DEFAULT_RL_POLICY.into()));
