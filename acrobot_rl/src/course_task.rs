@@ -36,7 +36,7 @@ use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
 
 use crate::acrobot::{AcrobotConfig, StartDistribution};
-use crate::env::{forward_env, Action, Env, Info, ResetOptions, Transition};
+use crate::env::{forward_env, Action, Env, EpisodeDraw, Info, ResetOptions, Transition};
 use crate::error::RlError;
 
 /// The balancing task's name.
@@ -176,6 +176,14 @@ pub struct CourseSwingUpReward {
     pub capture_policy: Option<String>,
     #[serde(default)]
     pub uncaught_bonus: f64,
+    /// Judge every capture on **this episode's** plant and disturbances (a randomized task's
+    /// draw, [`Env::episode`]) instead of the nominal plant: the balancer then runs as `rl-dr`
+    /// deploys it, behind the study's state estimator, with the episode's delay, noise and
+    /// actuator response, and must keep the state in the course region for 5 s and end inside
+    /// the study's final tolerance. The swing-up is trained to deliver states that the
+    /// balancer holds on the plant it is actually swinging. Needs `capture_policy`.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub judge_on_episode: bool,
 }
 
 impl Default for CourseSwingUpReward {
@@ -193,6 +201,7 @@ impl Default for CourseSwingUpReward {
             v_level: 0.0,
             capture_policy: None,
             uncaught_bonus: 0.0,
+            judge_on_episode: false,
         }
     }
 }
@@ -263,6 +272,11 @@ impl CourseTask {
                     return Err(RlError::InvalidConfig(format!(
                         "swing-up reward: finite, control_cost >= 0, capture box > 0: {s:?}"
                     )));
+                }
+                if s.judge_on_episode && s.capture_policy.is_none() {
+                    return Err(RlError::InvalidConfig(
+                        "course.objective.judge_on_episode needs course.objective.capture_policy (the judge)".into(),
+                    ));
                 }
             }
         }
@@ -339,7 +353,9 @@ pub fn swingup_reward(cfg: &CourseSwingUpReward, params: &AcrobotParams, x: &Sta
 /// the env stack hands it a judge (`acrobot_rl::hybrid_rl::PolicyJudge` runs a balancing
 /// policy on the plant), so this layer depends on neither policy files nor the hybrid.
 pub trait CaptureJudge: Send {
-    fn holds(&mut self, x: &State) -> bool;
+    /// `episode`: the episode's randomized plant and disturbances when the task judges on
+    /// them ([`CourseSwingUpReward::judge_on_episode`]), else None (the nominal plant).
+    fn holds(&mut self, x: &State, episode: Option<&EpisodeDraw>) -> bool;
 }
 
 /// Makes one [`CaptureJudge`] per env (a vectorized env needs one each: judges are stateful).
@@ -384,7 +400,7 @@ impl<E: Env> CourseWrapper<E> {
 }
 
 impl<E: Env> Env for CourseWrapper<E> {
-    forward_env!(env: observation_space, action_space, obs_dim, state, last_torque);
+    forward_env!(env: observation_space, action_space, obs_dim, state, last_torque, episode);
     fn reset_into(&mut self, seed: Option<u64>, options: &ResetOptions, obs: &mut [f32]) -> Result<Info, RlError> {
         if let Some(s) = seed {
             self.rng = Pcg64::seed_from_u64(s ^ 0xc0_55e5);
@@ -408,7 +424,8 @@ impl<E: Env> Env for CourseWrapper<E> {
                 let (mut r, captured) = swingup_reward(c, &self.params, &x, u);
                 let mut held = captured;
                 if let (true, Some(j)) = (captured, self.judge.as_mut()) {
-                    held = j.holds(&x);
+                    let episode = if c.judge_on_episode { self.env.episode() } else { None };
+                    held = j.holds(&x, episode.as_ref());
                     if !held {
                         r += c.uncaught_bonus - c.capture_bonus;
                     }
@@ -488,7 +505,7 @@ mod tests {
     /// A judge with a fixed verdict.
     struct Verdict(bool);
     impl CaptureJudge for Verdict {
-        fn holds(&mut self, _: &State) -> bool {
+        fn holds(&mut self, _: &State, _: Option<&EpisodeDraw>) -> bool {
             self.0
         }
     }

@@ -11,10 +11,26 @@
 //! Acrobot accepts `Continuous(u)` as "apply exactly u" — the course's AVAIL_TORQUE hack
 //! made explicit, so the continuous-action wrapper can pass its clipped torque down.
 
-use acrobot_sim::State;
+use acrobot_sim::{AcrobotParams, State};
 use serde::{Deserialize, Serialize};
 
 use crate::error::RlError;
+
+/// The plant and sensor/actuator disturbances of one episode of a domain-randomized base env
+/// (`crate::randomize`), which the layers above can ask for ([`Env::episode`]): a capture judge
+/// replays its balancer on exactly this episode's plant.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EpisodeDraw {
+    pub params: AcrobotParams,
+    /// σ of the velocity measurement noise [rad/s].
+    pub velocity_noise: f64,
+    /// σ of the torque noise [N·m].
+    pub torque_noise: f64,
+    /// Actuator response factor k_r (1 = ideal).
+    pub torque_response: f64,
+    /// Measurement delay [s].
+    pub delay_s: f64,
+}
 
 /// A Gymnasium space (only the two kinds the Acrobot needs).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -140,6 +156,11 @@ macro_rules! forward_env {
             self.$field.last_torque()
         }
     };
+    (@one $field:ident episode) => {
+        fn episode(&self) -> Option<$crate::env::EpisodeDraw> {
+            self.$field.episode()
+        }
+    };
 }
 
 pub(crate) use forward_env;
@@ -161,6 +182,10 @@ pub trait Env: Send {
     fn state(&self) -> State;
     /// `env.unwrapped.last_u`: the torque set by the continuous-action wrapper (0 otherwise).
     fn last_torque(&self) -> f64;
+    /// This episode's randomized plant and disturbances (None: the env's fixed nominal plant).
+    fn episode(&self) -> Option<EpisodeDraw> {
+        None
+    }
 
     /// Gymnasium's `reset` → `(obs, info)`.
     fn reset(&mut self, seed: Option<u64>, options: &ResetOptions) -> Result<(Vec<f32>, Info), RlError> {
@@ -197,5 +222,8 @@ impl<E: Env + ?Sized> Env for Box<E> {
     }
     fn last_torque(&self) -> f64 {
         (**self).last_torque()
+    }
+    fn episode(&self) -> Option<EpisodeDraw> {
+        (**self).episode()
     }
 }

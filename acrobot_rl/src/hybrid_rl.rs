@@ -15,11 +15,13 @@
 use std::f64::consts::PI;
 use std::path::Path;
 
+use acrobot_control::estimator::{Estimated, EstimatorSettings};
 use acrobot_control::hybrid::{
     basin_slice, estimate_basin, BasinEstimate, BasinSettings, HybridController, HybridError, Mode, Switcher,
     SwitcherSettings,
 };
 use acrobot_control::lqr::{diag_q, LqrController};
+use acrobot_control::robust;
 use acrobot_sim::metrics::UprightRegion;
 use acrobot_sim::simulate::{simulate_sampled, Integrator, Plant, SampledOptions};
 use acrobot_sim::{AcrobotParams, State};
@@ -30,6 +32,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::course_task::{CaptureJudge, JudgeFactory, COURSE_U_MAX};
+use crate::env::EpisodeDraw;
 use crate::error::RlError;
 use crate::policy_file::{Policy, PolicyController};
 use crate::task::TaskConfig;
@@ -180,6 +183,16 @@ impl RlPolicies {
         &self,
         settings: &RlHybridSettings,
     ) -> Result<HybridController<PolicyController, PolicyController>, RlHybridError> {
+        self.hybrid_with(settings, self.balancer())
+    }
+
+    /// [`Self::hybrid`] with another stabilizing controller in place of the balance policy (a
+    /// diagnosis: the swing-up policy handing over to, e.g., the saturated LQR).
+    pub fn hybrid_with<B: acrobot_sim::Controller>(
+        &self,
+        settings: &RlHybridSettings,
+        stabilize: B,
+    ) -> Result<HybridController<PolicyController, B>, RlHybridError> {
         settings.validate()?;
         let s = lqr_s(&self.params(), &settings.lqr_q, settings.lqr_r)?;
         let mut sw = SwitcherSettings::new(s, settings.enter_level);
@@ -187,7 +200,7 @@ impl RlPolicies {
         sw.exit_region_scale = settings.exit_region_scale;
         sw.min_dwell_s = settings.min_dwell_s;
         let switcher = Switcher::new(sw)?;
-        Ok(HybridController::new(switcher, self.swinger(), self.balancer(), settings.u_max)?)
+        Ok(HybridController::new(switcher, self.swinger(), stabilize, settings.u_max)?)
     }
 }
 
@@ -352,23 +365,59 @@ pub fn arrival_level(
 /// The capture judge of the `swingup-held` tasks: the balancing policy, started at the
 /// captured state, keeps it inside the course region for 5 s and ends within 0.05 of upright
 /// ([`holds_in_region`], ±5 N·m, the plant with 10 RK4 substeps).
+///
+/// Handed an episode's draw ([`CaptureJudge::holds`] with `Some`), it judges on that episode
+/// instead: the draw's plant, the balancer behind the study's state estimator (the default
+/// [`EstimatorSettings`] on the nominal model, as `rl-dr` deploys it), the draw's delay,
+/// velocity and torque noise (seeded streams from a per-judge counter, so a seeded training
+/// run stays deterministic) and actuator response, for the same 5 s inside the course region,
+/// ending inside the study's final tolerance ε = (0.1, 0.1, 0.5, 0.5).
 pub struct PolicyJudge {
     controller: PolicyController,
+    params: AcrobotParams,
     plant: Plant,
     settings: BasinSettings,
+    calls: u64,
 }
 
 impl PolicyJudge {
     pub fn new(balancer: Policy, params: AcrobotParams) -> Result<Self, RlError> {
         let settings = basin_settings(balancer.task.acrobot.dt, COURSE_U_MAX);
         let plant = Plant::new(params, Integrator::Rk4 { substeps: 10 })?;
-        Ok(Self { controller: PolicyController::new(balancer, Mode::Stabilize), plant, settings })
+        Ok(Self { controller: PolicyController::new(balancer, Mode::Stabilize), params, plant, settings, calls: 0 })
+    }
+
+    /// The episode judgement (see the type's docs).
+    fn holds_on(&mut self, x: &State, d: &EpisodeDraw) -> bool {
+        const FINAL_TOLERANCE: [f64; 4] = [0.1, 0.1, 0.5, 0.5];
+        let (h, u_max) = (self.settings.period, self.settings.u_max);
+        let Ok(plant) = Plant::new(d.params, Integrator::Rk4 { substeps: 10 }) else { return false };
+        let Ok(estimator) = robust::estimator(&self.params, &EstimatorSettings::default(), h, u_max) else {
+            return false;
+        };
+        self.calls += 1;
+        let seed = self.calls.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        let mut o = SampledOptions::new(h, self.settings.duration).with_u_max(u_max);
+        o.torque_noise = (d.torque_noise > 0.0).then_some((d.torque_noise, seed));
+        o.velocity_noise = (d.velocity_noise > 0.0).then_some((d.velocity_noise, seed.wrapping_add(1)));
+        o.torque_response = (d.torque_response != 1.0).then_some(d.torque_response);
+        o.delay_s = d.delay_s;
+        acrobot_sim::Controller::reset(&mut self.controller);
+        let mut c = Estimated::new(estimator, &mut self.controller);
+        let Ok(tr) = simulate_sampled(&plant, &mut c, x, &o) else { return false };
+        let region = UprightRegion::default();
+        let last = tr.x.last().copied().unwrap_or(*x);
+        let e = acrobot_sim::metrics::state_error(&last, &upright_state());
+        tr.x.iter().all(|s| region.contains(s)) && e.iter().zip(FINAL_TOLERANCE).all(|(e, tol)| e.abs() < tol)
     }
 }
 
 impl CaptureJudge for PolicyJudge {
-    fn holds(&mut self, x: &State) -> bool {
-        holds_in_region(&self.plant, &mut self.controller, x, &self.settings)
+    fn holds(&mut self, x: &State, episode: Option<&EpisodeDraw>) -> bool {
+        match episode {
+            Some(d) => self.holds_on(x, d),
+            None => holds_in_region(&self.plant, &mut self.controller, x, &self.settings),
+        }
     }
 }
 

@@ -104,15 +104,8 @@ impl Default for Randomization {
     }
 }
 
-/// The per-episode draw.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct EpisodeDraw {
-    pub params: AcrobotParams,
-    pub velocity_noise: f64,
-    pub torque_noise: f64,
-    pub torque_response: f64,
-    pub delay_s: f64,
-}
+/// The per-episode draw (defined with the env interface, which hands it up the stack).
+pub use crate::env::EpisodeDraw;
 
 impl Randomization {
     /// The ranges with their field names, nominal values and lower bounds (`lo` must be
@@ -375,6 +368,9 @@ impl Env for RandomizedAcrobot {
     }
     fn state(&self) -> State {
         self.x.unwrap_or_else(State::zeros)
+    }
+    fn episode(&self) -> Option<EpisodeDraw> {
+        Some(self.draw)
     }
     fn last_torque(&self) -> f64 {
         self.last_u

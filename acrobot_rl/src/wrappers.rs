@@ -44,7 +44,7 @@ impl<E: Env> TimeLimit<E> {
 }
 
 impl<E: Env> Env for TimeLimit<E> {
-    forward_env!(env: observation_space, action_space, obs_dim, state, last_torque);
+    forward_env!(env: observation_space, action_space, obs_dim, state, last_torque, episode);
     fn reset_into(&mut self, seed: Option<u64>, options: &ResetOptions, obs: &mut [f32]) -> Result<Info, RlError> {
         self.elapsed = 0;
         self.env.reset_into(seed, options, obs)
@@ -75,7 +75,7 @@ impl<E: Env> ContinuousAction<E> {
 }
 
 impl<E: Env> Env for ContinuousAction<E> {
-    forward_env!(env: observation_space, obs_dim, reset_into, state, last_torque);
+    forward_env!(env: observation_space, obs_dim, reset_into, state, last_torque, episode);
     fn action_space(&self) -> Space {
         let l = self.torque_limit as f32 as f64;
         Space::Box { low: vec![-l], high: vec![l] }
@@ -156,7 +156,7 @@ impl<E: Env> OcpReward<E> {
 }
 
 impl<E: Env> Env for OcpReward<E> {
-    forward_env!(env: observation_space, action_space, obs_dim, reset_into, state, last_torque);
+    forward_env!(env: observation_space, action_space, obs_dim, reset_into, state, last_torque, episode);
     fn step_into(&mut self, action: Action, obs: &mut [f32]) -> Result<Transition, RlError> {
         let mut t = self.env.step_into(action, obs)?;
         let u = self.env.last_torque();
@@ -243,7 +243,7 @@ impl<E: Env> SwingUpReward<E> {
 }
 
 impl<E: Env> Env for SwingUpReward<E> {
-    forward_env!(env: observation_space, action_space, obs_dim, reset_into, state, last_torque);
+    forward_env!(env: observation_space, action_space, obs_dim, reset_into, state, last_torque, episode);
     fn step_into(&mut self, action: Action, obs: &mut [f32]) -> Result<Transition, RlError> {
         let mut t = self.env.step_into(action, obs)?;
         let th1 = obs[1].atan2(obs[0]);
@@ -342,7 +342,7 @@ impl<E: Env> ObsHistory<E> {
 }
 
 impl<E: Env> Env for ObsHistory<E> {
-    forward_env!(env: action_space, state, last_torque);
+    forward_env!(env: action_space, state, last_torque, episode);
     fn observation_space(&self) -> Space {
         let (lo, hi) = match self.env.observation_space() {
             Space::Box { low, high } => (low, high),

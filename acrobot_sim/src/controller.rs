@@ -204,6 +204,19 @@ impl<C: Controller + ?Sized> Controller for Box<C> {
     }
 }
 
+/// A borrowed controller (e.g. a judge wrapping its own balancer in an estimator for one run).
+impl<C: Controller + ?Sized> Controller for &mut C {
+    fn control(&mut self, t: f64, x: &State) -> Control {
+        (**self).control(t, x)
+    }
+    fn reset(&mut self) {
+        (**self).reset()
+    }
+    fn name(&self) -> &str {
+        (**self).name()
+    }
+}
+
 /// A closure `u(t, x)` as a controller (mode [`Mode::Other`]).
 pub struct FnController<F> {
     f: F,

@@ -12,9 +12,10 @@
 //!   balancing policy, through the same switcher (same S); the shipped entry level is the
 //!   course region alone (c_in = 10¹², chosen on validation starts when the policies were
 //!   shipped, see the scenario `hybrid_rl`).
-//! * [`ControllerKind::RlDr`] — the same RL hybrid with the domain-randomized policies of
-//!   issue 14 ([`DR_SWINGUP_POLICY`], [`DR_BALANCE_POLICY`]), so the report shows the effect
-//!   of randomization beside the nominal policies.
+//! * [`ControllerKind::RlDr`] — the same RL hybrid behind the robust hybrids' state estimator,
+//!   with the swing-up trained on the randomized plant of issue 14 ([`DR_SWINGUP_POLICY`]) and
+//!   the balancer [`DR_BALANCE_POLICY`], so the report shows the effect of randomization beside
+//!   the nominal policies.
 //! * [`ControllerKind::Lqr`] — the saturated upright LQR alone, started from a perturbed
 //!   upright ([`LQR_START`]).
 //! * [`ControllerKind::TvlqrLqr`] and [`ControllerKind::MpcLqrRobust`] — the robust
@@ -74,9 +75,13 @@ pub use acrobot_control::robust::{
 /// The shipped RL hybrid policies.
 pub const DEFAULT_SWINGUP_POLICY: &str = "policies/swingup_course";
 pub const DEFAULT_BALANCE_POLICY: &str = "policies/balance";
-/// The domain-randomized RL hybrid's policies (issue 14; `rl-dr`).
+/// The domain-randomized RL hybrid's policies (issue 14; `rl-dr`). The balancer is the shipped
+/// nominal one: behind the state estimator it holds the protocol's perturbations from near
+/// upright as well as the balancers trained on the randomized plant and the saturated LQR do
+/// (`cargo run --release -p acrobot_study --example rl_halves`, BENCHMARKS.md), so what the
+/// randomization has to fix is the swing-up's delivery.
 pub const DR_SWINGUP_POLICY: &str = "policies/swingup_dr";
-pub const DR_BALANCE_POLICY: &str = "policies/balance_dr";
+pub const DR_BALANCE_POLICY: &str = "policies/balance";
 /// The RL hybrid's shipped entry level: the course region alone.
 pub const RL_GATE_ONLY_LEVEL: f64 = 1e12;
 /// The perturbed upright the LQR is evaluated from (inside its saturated basin).

@@ -2,8 +2,10 @@
 //! field before any training starts; a seeded short run on a randomized task with an
 //! observation history gives bit-identical weights (and a different seed different ones);
 //! a history policy written by us loads in numpy (`peers/policy_actions.py`, the sidecar's
-//! recipe) and acts exactly like `PolicyController`; a capture-judged task cannot be built
-//! without a judge, and builds with the one `hybrid_rl::judge_factory` makes.
+//! recipe) and acts exactly like `PolicyController`, and so does the shipped `rl-dr` swing-up;
+//! a capture-judged task cannot be built without a judge, and builds with the one
+//! `hybrid_rl::judge_factory` makes; a task that judges on the episode hands the judge the
+//! episode's drawn plant and disturbances.
 
 use acrobot_rl::hybrid_rl::{build_env, judge_factory};
 use acrobot_rl::policy_file::TrainingInfo;
@@ -138,4 +140,81 @@ fn history_policy_runs_in_numpy_as_the_sidecar_says() {
     let _ = std::fs::remove_dir_all(&dir);
     // A plain-observation policy (the shipped balancer) through the same peer.
     compare_with_numpy(&workspace_root().join("policies/balance"), 6);
+}
+
+/// The shipped swing-up trained on the randomized plant (`rl-dr`) loads in numpy as the sidecar
+/// says and acts like `PolicyController`; its sidecar records the randomization, the
+/// episode-judged captures and the command (a repository task file, a seed).
+#[test]
+fn shipped_randomized_swingup_runs_in_numpy() {
+    let dir = workspace_root().join("policies/swingup_dr");
+    compare_with_numpy(&dir, 6);
+    let side: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("policy.json")).expect("sidecar")).expect("json");
+    assert!(side["task"]["randomization"].is_object());
+    assert_eq!(side["task"]["course"]["objective"]["judge_on_episode"], true);
+    let cmd = side["training"]["command"].as_str().expect("command");
+    assert!(cmd.contains("--task acrobot_rl/tasks/swingup_dr_episode.json") && cmd.contains("--seed 13"), "{cmd}");
+}
+
+/// A judge that records what it was handed.
+struct Recorder(std::sync::Arc<std::sync::Mutex<Vec<Option<acrobot_rl::env::EpisodeDraw>>>>);
+impl acrobot_rl::course_task::CaptureJudge for Recorder {
+    fn holds(&mut self, _: &State, episode: Option<&acrobot_rl::env::EpisodeDraw>) -> bool {
+        self.0.lock().expect("lock").push(episode.copied());
+        true
+    }
+}
+
+/// With `judge_on_episode` the judge is handed the episode's drawn plant and disturbances (the
+/// base env's draw), without it nothing; the flag needs a capture policy; the policy judge
+/// holds a near-upright state on a calm episode and drops it when the episode's torque noise
+/// is far beyond the actuator.
+#[test]
+fn episode_judging_hands_the_judge_the_episodes_plant() {
+    use acrobot_rl::course_task::{CaptureJudge, Objective};
+    let capture_at = |on_episode: bool| {
+        let mut t = TaskConfig::preset("swingup-dr").expect("preset");
+        if let Some(Objective::SwingUp(s)) = t.course.as_mut().map(|c| &mut c.objective) {
+            s.judge_on_episode = on_episode;
+        }
+        let r = t.randomization.as_mut().expect("randomized");
+        (r.p_active, r.curriculum) = (1.0, None);
+        let seen = std::sync::Arc::new(std::sync::Mutex::new(vec![]));
+        let mut env = t.build_judged(Box::new(Recorder(seen.clone()))).expect("env");
+        env.reset(Some(3), &ResetOptions::at([std::f64::consts::PI, 0.0, 0.0, 0.0])).expect("reset");
+        let (_, _, term, _, _) = env.step(acrobot_rl::Action::Continuous(0.0)).expect("step");
+        assert!(term, "a start in the capture box is captured at the first step");
+        let drawn = env.episode().expect("a randomized base env reports its draw");
+        let got = seen.lock().expect("lock").clone();
+        (got, drawn)
+    };
+    let (got, drawn) = capture_at(true);
+    assert_eq!(got.len(), 1);
+    assert_eq!(got[0], Some(drawn));
+    assert_ne!(drawn.params, acrobot_sim::AcrobotParams::course(), "every dimension was drawn");
+    let (got, _) = capture_at(false);
+    assert_eq!(got, vec![None]);
+
+    let mut t = TaskConfig::preset("swingup-dr").expect("preset");
+    if let Some(Objective::SwingUp(s)) = t.course.as_mut().map(|c| &mut c.objective) {
+        (s.judge_on_episode, s.capture_policy) = (true, None);
+    }
+    let e = t.validate().expect_err("no judge to judge with").to_string();
+    assert!(e.contains("course.objective.judge_on_episode"), "{e}");
+
+    let (balancer, _) = Policy::load(&workspace_root().join("policies/balance")).expect("shipped balancer");
+    let mut judge = acrobot_rl::hybrid_rl::PolicyJudge::new(balancer, acrobot_sim::AcrobotParams::course()).expect("j");
+    let calm = acrobot_rl::env::EpisodeDraw {
+        params: acrobot_sim::AcrobotParams::course(),
+        velocity_noise: 0.0,
+        torque_noise: 0.0,
+        torque_response: 1.0,
+        delay_s: 0.0,
+    };
+    let x = State::new(std::f64::consts::PI + 0.02, -0.02, 0.0, 0.0);
+    assert!(judge.holds(&x, Some(&calm)), "a calm episode near upright");
+    assert!(judge.holds(&x, None), "the nominal judgement");
+    let wild = acrobot_rl::env::EpisodeDraw { torque_noise: 20.0, ..calm };
+    assert!(!judge.holds(&x, Some(&wild)), "σ = 20 N·m of torque noise on a 5 N·m actuator");
 }
