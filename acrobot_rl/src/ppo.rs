@@ -65,6 +65,12 @@ pub struct PpoConfig {
     pub net_arch_pi: Vec<usize>,
     pub net_arch_vf: Vec<usize>,
     pub log_std_init: f64,
+    /// On a warm start (`acrobot rl train --init-policy`), set the Gaussian head's `log_std` to
+    /// this value instead of copying the init policy's: a policy fine-tuned to near-determinism
+    /// (σ = e^log_std ≈ 0.03 N·m) explores too little to learn a new task distribution. `None`
+    /// (the default) keeps the init policy's `log_std`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub warm_start_log_std: Option<f64>,
     /// rl-zoo3 `normalize: true` → VecNormalize(norm_obs, norm_reward).
     pub normalize: bool,
     pub norm_reward: bool,
@@ -92,6 +98,7 @@ impl Default for PpoConfig {
             net_arch_pi: vec![64, 64],
             net_arch_vf: vec![64, 64],
             log_std_init: 0.0,
+            warm_start_log_std: None,
             normalize: false,
             norm_reward: true,
             total_timesteps: 1_000_000,
@@ -145,6 +152,11 @@ impl PpoConfig {
         ];
         if f.iter().any(|v| !v.is_finite()) {
             return bad("hyperparameters must be finite");
+        }
+        if let Some(v) = self.warm_start_log_std {
+            if !(v.is_finite() && (-20.0..=2.0).contains(&v)) {
+                return bad(&format!("warm_start_log_std = {v} must be finite and in [-20, 2]"));
+            }
         }
         if !(self.learning_rate > 0.0
             && (0.0..=1.0).contains(&self.gamma)
@@ -690,6 +702,10 @@ impl Ppo {
             }
         }
         self.policy.params.clone_from(&p.net.params);
+        if let (Some(v), Some(o)) = (self.cfg.warm_start_log_std, self.policy.log_std_off) {
+            let n = self.policy.log_std().len();
+            self.policy.params[o..o + n].iter_mut().for_each(|x| *x = v as f32);
+        }
         Ok(())
     }
 
@@ -748,6 +764,24 @@ mod tests {
         // and keeps training from there
         b.learn(256, |_, _| true).expect("learn after warm start");
         assert_ne!(b.policy.params, saved.net.params);
+    }
+
+    #[test]
+    fn warm_start_log_std_reopens_exploration_and_keeps_the_rest() {
+        let task = TaskConfig::preset("continuous").expect("preset");
+        let mut a = Ppo::new(PpoConfig { log_std_init: -3.5, ..small(1, true) }, task.clone()).expect("learner");
+        a.learn(256, |_, _| true).expect("learn");
+        let saved = a.to_policy();
+        let cfg = PpoConfig { warm_start_log_std: Some(-1.0), ..small(7, true) };
+        let mut b = Ppo::new(cfg, task).expect("learner");
+        b.warm_start(&saved).expect("warm start");
+        assert_eq!(b.policy.log_std(), vec![-1.0]);
+        assert_ne!(saved.net.log_std(), vec![-1.0]);
+        let o = b.policy.log_std_off.expect("gaussian");
+        let (mine, theirs) = (&b.policy.params, &saved.net.params);
+        assert_eq!((&mine[..o], &mine[o + 1..]), (&theirs[..o], &theirs[o + 1..]), "only log_std changes");
+        let bad = PpoConfig { warm_start_log_std: Some(f64::NAN), ..small(7, true) };
+        assert!(bad.validate().unwrap_err().to_string().contains("warm_start_log_std"));
     }
 
     #[test]
