@@ -79,8 +79,11 @@ pub const DEFAULT_BALANCE_POLICY: &str = "policies/balance";
 /// nominal one: behind the state estimator it holds the protocol's perturbations from near
 /// upright as well as the balancers trained on the randomized plant and the saturated LQR do
 /// (`cargo run --release -p acrobot_study --example rl_halves`, BENCHMARKS.md), so what the
-/// randomization has to fix is the swing-up's delivery.
-pub const DR_SWINGUP_POLICY: &str = "policies/swingup_dr";
+/// randomization has to fix is the swing-up's delivery. The swing-up is the third of three
+/// fine-tunes of `policies/swingup_course` on the randomized, episode-judged task
+/// (`policies/swingup_dr` → `swingup_dr_s2` → `swingup_dr_s3`, the later two with the
+/// exploration noise re-opened at the warm start; each sidecar has its command and seed).
+pub const DR_SWINGUP_POLICY: &str = "policies/swingup_dr_s3";
 pub const DR_BALANCE_POLICY: &str = "policies/balance";
 /// The RL hybrid's shipped entry level: the course region alone.
 pub const RL_GATE_ONLY_LEVEL: f64 = 1e12;
@@ -565,7 +568,7 @@ impl RlDesign {
     pub fn of_kind(kind: ControllerKind, options: RlOptions) -> Result<Self> {
         let (sw, ba) = (artifact(&options.swingup_policy), artifact(&options.balance_policy));
         let policies = RlPolicies::load(&sw, &ba)
-            .map_err(|e| StudyError::design("rl", format!("{} and {}: {e}", sw.display(), ba.display())))?;
+            .map_err(|e| StudyError::design(kind.as_str(), format!("{} and {}: {e}", sw.display(), ba.display())))?;
         let settings = RlHybridSettings {
             lqr_q: options.lqr_q,
             lqr_r: options.lqr_r,
@@ -573,7 +576,7 @@ impl RlDesign {
             u_max: options.u_max,
             ..Default::default()
         };
-        settings.validate().map_err(|e| StudyError::design("rl", e))?;
+        settings.validate().map_err(|e| StudyError::design(kind.as_str(), e))?;
         if let Some(e) = &options.estimator {
             e.validate().map_err(|e| StudyError::design(kind.as_str(), e))?;
         }

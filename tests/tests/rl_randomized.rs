@@ -218,3 +218,37 @@ fn episode_judging_hands_the_judge_the_episodes_plant() {
     let wild = acrobot_rl::env::EpisodeDraw { torque_noise: 20.0, ..calm };
     assert!(!judge.holds(&x, Some(&wild)), "σ = 20 N·m of torque noise on a 5 N·m actuator");
 }
+
+/// The `rl-dr` swing-up (`acrobot_study::design::DR_SWINGUP_POLICY`) is the last of a chain of
+/// fine-tunes: it runs in numpy as the sidecar says, and its sidecar's lineage can be re-run from
+/// the repository alone — every stage's command writes the folder it is in, warm-starts from the
+/// stage before (a shipped folder whose own sidecar is that stage's), uses a repository task and
+/// config file, and the chain goes back to the nominal `policies/swingup_course`.
+#[test]
+fn shipped_dr_swingup_lineage_is_rerunnable_from_the_repository() {
+    let root = workspace_root();
+    let last = acrobot_study::design::DR_SWINGUP_POLICY;
+    compare_with_numpy(&root.join(last), 6);
+    let read = |dir: &str| -> Value {
+        serde_json::from_str(&std::fs::read_to_string(root.join(dir).join("policy.json")).expect("sidecar"))
+            .expect("json")
+    };
+    let (mut dir, mut training) = (last.to_string(), read(last)["training"].clone());
+    let mut stages = 0;
+    while dir != "policies/swingup_course" {
+        let init = training.get("init_policy").filter(|v| !v.is_null()).unwrap_or_else(|| panic!("{dir}: no init"));
+        let cmd = training["command"].as_str().expect("command").to_string();
+        let parent = init["dir"].as_str().expect("init dir").to_string();
+        assert!(cmd.contains(&format!("--out {dir} ")), "stage {dir}: {cmd}");
+        assert!(cmd.contains(&format!("--init-policy {parent} ")), "stage {dir}: {cmd}");
+        for flag in ["--task ", "--config "] {
+            let file = cmd.split(flag).nth(1).and_then(|s| s.split(' ').next()).expect(flag);
+            assert!(root.join(file).is_file(), "stage {dir}: {file} is not in the repository");
+        }
+        // The recorded parent is the shipped folder's own training.
+        assert_eq!(read(&parent)["training"], init["training"], "stage {dir}: {parent} was retrained since");
+        (dir, training, stages) = (parent, init["training"].clone(), stages + 1);
+        assert!(stages <= 10, "a bounded chain");
+    }
+    assert!(stages >= 2, "{last} is a fine-tune of a fine-tune");
+}

@@ -34,7 +34,7 @@ use crate::common::{parse_list, Common};
 pub struct Args {
     #[command(flatten)]
     pub mpc: MpcArgs,
-    /// Swing-up/stabilize pair: `mpc-lqr`, `rl`, `tvlqr-lqr`, `mpc-lqr-robust` or `nmpc-lqr`.
+    /// Swing-up/stabilize pair: `mpc-lqr`, `rl`, `rl-dr`, `tvlqr-lqr`, `mpc-lqr-robust` or `nmpc-lqr`.
     #[arg(long, default_value = "mpc-lqr")]
     pub controller: String,
     /// Number of runs: 1 = from hanging down; N > 1 adds uniform perturbations of every component.

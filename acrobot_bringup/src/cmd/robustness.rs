@@ -11,7 +11,7 @@ use crate::common::Common;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Controllers, comma-separated: mpc-lqr, rl, lqr, tvlqr-lqr, mpc-lqr-robust, nmpc-lqr.
+    /// Controllers, comma-separated: mpc-lqr, rl, rl-dr, lqr, tvlqr-lqr, mpc-lqr-robust, nmpc-lqr.
     #[arg(long, default_value = "mpc-lqr")]
     pub controller: String,
     /// Criteria, comma-separated (default all): model, velocity_noise, torque_noise, torque_response, delay.
