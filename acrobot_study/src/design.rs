@@ -79,11 +79,11 @@ pub const DEFAULT_BALANCE_POLICY: &str = "policies/balance";
 /// nominal one: behind the state estimator it holds the protocol's perturbations from near
 /// upright as well as the balancers trained on the randomized plant and the saturated LQR do
 /// (`cargo run --release -p acrobot_study --example rl_halves`, BENCHMARKS.md), so what the
-/// randomization has to fix is the swing-up's delivery. The swing-up is the last of five
+/// randomization has to fix is the swing-up's delivery. The swing-up is the last of six
 /// fine-tunes of `policies/swingup_course` on the randomized, episode-judged task
-/// (`policies/swingup_dr` → `swingup_dr_s2` → … → `swingup_dr_s5`, stages 2–5 with the
+/// (`policies/swingup_dr` → `swingup_dr_s2` → … → `swingup_dr_s6`, stages 2–6 with the
 /// exploration noise re-opened at the warm start; each sidecar has its command and seed).
-pub const DR_SWINGUP_POLICY: &str = "policies/swingup_dr_s5";
+pub const DR_SWINGUP_POLICY: &str = "policies/swingup_dr_s6";
 pub const DR_BALANCE_POLICY: &str = "policies/balance";
 /// The RL hybrid's shipped entry level: the course region alone.
 pub const RL_GATE_ONLY_LEVEL: f64 = 1e12;
