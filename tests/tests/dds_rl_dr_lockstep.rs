@@ -10,7 +10,7 @@ mod dds_common;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
-use std::process::Command;
+use std::time::Duration;
 
 use acrobot_ros::controller_node::ControllerNodeSettings;
 use acrobot_ros::estimator_node::EstimatorNodeSettings;
@@ -91,18 +91,8 @@ fn shipped_rl_dr_scenario_equals_the_in_process_design() {
     assert!(reference.metrics.success, "in process: {:?}", reference.metrics.verdict);
 
     let dir = scratch("dds_rl_dr_shipped");
-    let out = Command::new(acrobot_exe())
-        .current_dir(root())
-        .env("ROS_DOMAIN_ID", "88")
-        .args(["--json", "--out"])
-        .arg(dir.join("runs"))
-        .arg("run")
-        .arg(&file)
-        .output()
-        .expect("acrobot run");
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "acrobot run failed: {}\n{text}", String::from_utf8_lossy(&out.stderr));
-    let report: serde_json::Value = serde_json::from_str(text.lines().last().unwrap_or("null")).expect("run report");
+    let (status, report, log) = run_shipped(&dir, 88, SCENARIO, sc.duration, Duration::from_secs(120));
+    assert!(status.success(), "acrobot run {SCENARIO} failed: {log}\n{report}");
     let run_dir = PathBuf::from(report["run_dir"].as_str().expect("run_dir"));
     let dds = load_run(&run_dir.join("simulator_run.json"));
     let traj = &reference.traj;
