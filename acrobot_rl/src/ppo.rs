@@ -703,7 +703,7 @@ impl Ppo {
         }
         self.policy.params.clone_from(&p.net.params);
         if let (Some(v), Some(o)) = (self.cfg.warm_start_log_std, self.policy.log_std_off) {
-            let n = self.policy.log_std().len();
+            let n = self.policy.dist.head_dim();
             self.policy.params[o..o + n].iter_mut().for_each(|x| *x = v as f32);
         }
         Ok(())
