@@ -46,7 +46,7 @@ enum Command {
     /// Task 3.2: track the swing-up reference with the LTV-MPC on the nonlinear plant.
     Track(cmd::track::Args),
     /// Task 4: hybrid MPC swing-up → saturated LQR, basin estimate, robustness runs.
-    Hybrid(cmd::hybrid::Args),
+    Hybrid(Box<cmd::hybrid::Args>),
     /// The RealAIGym robustness protocol: scores per criterion and overall, success-vs-level plots.
     Robustness(cmd::robustness::Args),
     /// Run one ROS 2 node: `node simulator|lqr|mpc|hybrid|constant --params FILE --set k=v`.

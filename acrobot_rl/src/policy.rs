@@ -510,6 +510,52 @@ impl Policy {
         Ok(self.net.dist.to_env_action(s.samples[0].0 as f64))
     }
 
+    /// This plain-observation policy as a k-step history policy that acts exactly as it does:
+    /// the stacked observation is `[o_t, o_{t−1}, …, o_{t−k+1}, u_{t−1}, …, u_{t−k}]`
+    /// ([`crate::wrappers::HistoryStack`]), and the first layer of both networks keeps its
+    /// weights on o_t and gets zero weights on the older observations and the torques, so the
+    /// output depends on o_t alone until training moves them. The observation statistics of o_t
+    /// are copied to every older slot; the torque slots start at mean 0 and the variance of a
+    /// uniform torque on ±`u_limit`, with the policy's count. A warm start of a history task from
+    /// a plain policy goes through this (`Ppo::warm_start`).
+    pub fn widened_to_history(&self, k: usize, u_limit: f64) -> Result<Self, RlError> {
+        let d = self.net.obs_dim;
+        if k == 0 || !(u_limit.is_finite() && u_limit > 0.0) {
+            return Err(RlError::InvalidConfig(format!("widen to history: k = {k} >= 1, u_limit = {u_limit} > 0")));
+        }
+        if self.task.observation_history.is_some() {
+            return Err(RlError::InvalidConfig("widen to history: the policy already has a history".into()));
+        }
+        let wide_dim = k * (d + 1);
+        let mut net =
+            ActorCritic::<f32>::layout(wide_dim, &self.net.pi_arch, &self.net.vf_arch, self.net.dist.clone())?;
+        let pairs = net.pi.iter().zip(&self.net.pi).chain(net.vf.iter().zip(&self.net.vf));
+        for (j, (new, old)) in pairs.enumerate() {
+            let first = j == 0 || j == self.net.pi.len();
+            for r in 0..old.out_dim {
+                let (src, dst) = (old.w_off + r * old.in_dim, new.w_off + r * new.in_dim);
+                net.params[dst..dst + old.in_dim].copy_from_slice(&self.net.params[src..src + old.in_dim]);
+                if first {
+                    net.params[dst + old.in_dim..dst + new.in_dim].iter_mut().for_each(|w| *w = 0.0);
+                }
+            }
+            net.params[new.b_off..new.b_off + new.out_dim]
+                .copy_from_slice(&self.net.params[old.b_off..old.b_off + old.out_dim]);
+        }
+        if let (Some(a), Some(b)) = (net.log_std_off, self.net.log_std_off) {
+            let n = net.dist.head_dim();
+            net.params[a..a + n].copy_from_slice(&self.net.params[b..b + n]);
+        }
+        let obs_norm = self.obs_norm.as_ref().map(|o| {
+            let (mut mean, mut var) = (o.mean.repeat(k), o.var.repeat(k));
+            mean.extend(std::iter::repeat_n(0.0, k));
+            var.extend(std::iter::repeat_n(u_limit * u_limit / 3.0, k));
+            ObsNorm { mean, var, ..o.clone() }
+        });
+        let task = TaskConfig { observation_history: Some(k), ..self.task.clone() };
+        Ok(Self { net, obs_norm, task })
+    }
+
     /// Torque an action means in this task.
     pub fn torque(&self, a: Action) -> f64 {
         match a {

@@ -658,10 +658,23 @@ impl Ppo {
     /// re-normalizes the current observations with them. The Adam moments and the reward
     /// normalizer's return statistics start fresh (they are not stored in a policy file).
     ///
+    /// A plain-observation policy warm-starts a k-step history task through
+    /// [`crate::policy::Policy::widened_to_history`]: the learner starts acting exactly as the
+    /// policy does on the newest observation, with zero weights on the history.
+    ///
     /// Errors (typed, nothing is changed) when the policy's network layout (observation size,
     /// hidden sizes, action distribution) differs from this learner's, or when exactly one of the
     /// two uses observation normalization.
     pub fn warm_start(&mut self, p: &crate::policy::Policy) -> Result<(), RlError> {
+        let widened;
+        let p = match (self.task.observation_history, p.task.observation_history) {
+            (Some(k), None) if p.net.obs_dim * k + k == self.policy.obs_dim => {
+                let u_limit = self.task.torque_limit.unwrap_or(1.0);
+                widened = p.widened_to_history(k, u_limit)?;
+                &widened
+            }
+            _ => p,
+        };
         let (a, b) = (&self.policy, &p.net);
         if a.obs_dim != b.obs_dim
             || a.pi_arch != b.pi_arch
@@ -782,6 +795,41 @@ mod tests {
         assert_eq!((&mine[..o], &mine[o + 1..]), (&theirs[..o], &theirs[o + 1..]), "only log_std changes");
         let bad = PpoConfig { warm_start_log_std: Some(f64::NAN), ..small(7, true) };
         assert!(bad.validate().unwrap_err().to_string().contains("warm_start_log_std"));
+    }
+
+    #[test]
+    fn plain_policy_warm_starts_a_history_task_acting_on_the_newest_observation() {
+        let task = TaskConfig::preset("continuous").expect("preset");
+        let mut a = Ppo::new(small(1, true), task.clone()).expect("learner");
+        a.learn(256, |_, _| true).expect("learn");
+        let saved = a.to_policy();
+        let history = TaskConfig { observation_history: Some(3), ..task };
+        let mut b = Ppo::new(small(7, true), history).expect("learner");
+        assert_eq!(b.policy.obs_dim, 21);
+        b.warm_start(&saved).expect("warm start widens the plain policy");
+        let newest = [0.9f32, 0.1, 0.8, -0.2, 0.3, -0.5];
+        let mut rng = Pcg64::seed_from_u64(0);
+        let want = saved.act(&newest, true, &mut rng).expect("act");
+        let wide = b.to_policy();
+        for older in [[0.0f32; 15], [0.7; 15], [-3.0; 15]] {
+            let stacked: Vec<f32> = newest.iter().chain(&older).copied().collect();
+            assert_eq!(wide.act(&stacked, true, &mut rng).expect("act"), want, "history {older:?}");
+        }
+        let n = b.obs_norm().expect("norm");
+        let o = saved.obs_norm.clone().expect("norm");
+        assert_eq!((&n.mean[..6], &n.mean[6..12], n.mean[18]), (&o.mean[..], &o.mean[..], 0.0));
+        assert_eq!(n.count, o.count);
+        b.learn(256, |_, _| true).expect("learn after warm start");
+        let first = &b.policy.pi[0];
+        let on_history = (0..first.out_dim).any(|r| {
+            let w = &b.policy.params[first.w_off + r * first.in_dim..first.w_off + (r + 1) * first.in_dim];
+            w[6..].iter().any(|v| *v != 0.0)
+        });
+        assert!(on_history, "training moves the weights on the history");
+        let again = Ppo::new(small(7, true), TaskConfig { observation_history: Some(3), ..saved.task.clone() });
+        let e = saved.widened_to_history(0, 5.0).unwrap_err().to_string();
+        assert!(e.contains("k = 0"), "{e}");
+        assert!(again.expect("learner").to_policy().widened_to_history(2, 5.0).is_err(), "already a history policy");
     }
 
     #[test]

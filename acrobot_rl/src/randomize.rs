@@ -24,7 +24,16 @@
 //!
 //! Reward and success are computed by the wrappers above from `info.state`, the *true* state;
 //! only the observation is delayed and noisy.
+//!
+//! **Estimator** ([`RandomizedAcrobot::with_estimator`], the task's `estimator`): the policy sees
+//! the study's state estimate instead of the raw measurement, exactly as the `rl-dr` design
+//! deploys it (`acrobot_control::estimator::Estimated` in front of the policies): at t_k the
+//! estimator, on the nominal model, takes the measurement y_k (delayed, noisy, in f64) and the
+//! torques commanded so far and gives x̃_k, whose observation the policy gets; the commanded
+//! torque u_k is recorded at t_k. The estimator's period and torque limit are the env's
+//! (`dt`, `u_max`), whatever the settings say.
 
+use acrobot_control::estimator::{EstimatorSettings, StateEstimator};
 use acrobot_sim::protocol;
 use acrobot_sim::{AcrobotParams, Integrator, Plant, State};
 use rand::{Rng, SeedableRng};
@@ -210,6 +219,7 @@ pub struct RandomizedAcrobot {
     last_u: f64,
     hist_t: Vec<f64>,
     hist_x: Vec<State>,
+    estimator: Option<StateEstimator>,
 }
 
 impl RandomizedAcrobot {
@@ -237,7 +247,18 @@ impl RandomizedAcrobot {
             last_u: 0.0,
             hist_t: vec![],
             hist_x: vec![],
+            estimator: None,
         })
+    }
+
+    /// The policy observes the state estimate (see the module docs); the error names the bad
+    /// setting.
+    pub fn with_estimator(mut self, settings: EstimatorSettings) -> Result<Self, RlError> {
+        let s = EstimatorSettings { period: self.cfg.dt, u_max: self.rand.u_max, ..settings };
+        let e =
+            StateEstimator::new(self.cfg.params, s).map_err(|e| RlError::InvalidConfig(format!("estimator: {e}")))?;
+        self.estimator = Some(e);
+        Ok(self)
     }
 
     /// This episode's plant and disturbances.
@@ -265,6 +286,9 @@ impl RandomizedAcrobot {
             let n = Normal::new(0.0, self.draw.velocity_noise).expect("sigma validated >= 0");
             m[2] += n.sample(&mut self.rng);
             m[3] += n.sample(&mut self.rng);
+        }
+        if let Some(x) = self.estimator.as_mut().and_then(|e| e.update(self.t, &m)) {
+            m = x;
         }
         observation(&[m[0], m[1], m[2], m[3]], obs);
     }
@@ -324,6 +348,9 @@ impl Env for RandomizedAcrobot {
         self.hist_x.clear();
         self.hist_t.push(0.0);
         self.hist_x.push(x);
+        if let Some(e) = self.estimator.as_mut() {
+            e.reset();
+        }
         self.measure(obs);
         Ok(Info::new(&x, 0.0))
     }
@@ -337,6 +364,9 @@ impl Env for RandomizedAcrobot {
             }
         };
         self.last_u = u;
+        if let Some(e) = self.estimator.as_mut() {
+            e.record(self.t, u);
+        }
         let m = self.rand.u_max;
         self.u_filtered = (self.u_filtered + self.draw.torque_response * (u - self.u_filtered)).clamp(-m, m);
         let mut applied = self.u_filtered;

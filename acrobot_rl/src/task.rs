@@ -55,6 +55,11 @@ pub struct TaskConfig {
     /// before them ([`crate::wrappers::HistoryStack`]); `None`: the plain observation.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub observation_history: Option<usize>,
+    /// The policy observes the study's state estimate (on the nominal model) instead of the raw
+    /// measurement, as the `rl-dr` design deploys it ([`RandomizedAcrobot::with_estimator`]; the
+    /// estimator's period and torque limit are the env's). Needs `randomization`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub estimator: Option<acrobot_control::estimator::EstimatorSettings>,
 }
 
 impl Default for TaskConfig {
@@ -68,6 +73,7 @@ impl Default for TaskConfig {
             course: None,
             randomization: None,
             observation_history: None,
+            estimator: None,
         }
     }
 }
@@ -146,6 +152,11 @@ impl TaskConfig {
                 ));
             }
         }
+        if self.estimator.is_some() && self.randomization.is_none() {
+            return Err(RlError::InvalidConfig(
+                "estimator needs randomization (the nominal env has no measurement to estimate from)".into(),
+            ));
+        }
         if self.max_episode_steps == Some(0) {
             return Err(RlError::InvalidConfig("max_episode_steps must be > 0".into()));
         }
@@ -192,7 +203,13 @@ impl TaskConfig {
     pub fn build_with(&self, judging: Judging) -> Result<Box<dyn Env>, RlError> {
         self.validate()?;
         let base: Box<dyn Env> = match &self.randomization {
-            Some(r) => Box::new(RandomizedAcrobot::new(self.acrobot.clone(), r.clone())?),
+            Some(r) => {
+                let env = RandomizedAcrobot::new(self.acrobot.clone(), r.clone())?;
+                Box::new(match &self.estimator {
+                    Some(e) => env.with_estimator(*e)?,
+                    None => env,
+                })
+            }
             None => Box::new(AcrobotEnv::new(self.acrobot.clone())?),
         };
         let limited: Box<dyn Env> = match self.max_episode_steps {
@@ -238,6 +255,7 @@ pub fn course_preset(name: &str) -> Option<TaskConfig> {
         course: Some(course),
         randomization: None,
         observation_history: None,
+        estimator: None,
     };
     match name {
         BALANCE => Some(base(

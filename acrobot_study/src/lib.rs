@@ -22,6 +22,7 @@
 
 pub mod design;
 pub mod error;
+pub mod handover;
 pub mod metrics;
 pub mod recorded;
 pub mod report;

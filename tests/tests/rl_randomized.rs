@@ -252,3 +252,69 @@ fn shipped_dr_swingup_lineage_is_rerunnable_from_the_repository() {
     }
     assert!(stages >= 2, "{last} is a fine-tune of a fine-tune");
 }
+
+/// A task with `estimator` shows the policy what `rl-dr` deploys in front of it: the shipped
+/// balancer stepping the env (every range collapsed onto one perturbed plant with delay and a slow
+/// actuator, no noise) takes the same torques and visits the same states as the study's sampled
+/// loop with `Estimated<PolicyController>` on that plant. Without the estimator the torques differ
+/// (the raw delayed measurement), so the comparison can see a mismatch; an estimator without
+/// randomization, or with a bad gain, is an error naming the field.
+#[test]
+fn estimator_observation_is_the_deployed_estimate() {
+    use acrobot_control::estimator::{Estimated, EstimatorSettings};
+    use acrobot_sim::{simulate_sampled, SampledOptions};
+    let (policy, _) = Policy::load(&workspace_root().join("policies/balance")).expect("shipped balancer");
+    let fixed = |v: f64| vec![v, v];
+    let mut task = TaskConfig::preset("balance-dr").expect("preset");
+    let r = task.randomization.as_mut().expect("randomized");
+    (r.p_active, r.curriculum) = (1.0, None);
+    (r.m1_lc1, r.i1, r.m2_lc2, r.m2, r.i2) = (fixed(1.0), fixed(0.9), fixed(1.0), fixed(1.15), fixed(1.0));
+    (r.b1, r.b2, r.cf1, r.cf2) = (fixed(0.02), fixed(0.0), fixed(0.0), fixed(0.05));
+    (r.velocity_noise, r.torque_noise, r.torque_response, r.delay_s) =
+        (fixed(0.0), fixed(0.0), fixed(0.6), fixed(0.03));
+    let x0 = [std::f64::consts::PI + 0.1, -0.15, 0.3, -0.2];
+    let n = 120;
+    let run_env = |estimator: Option<EstimatorSettings>| {
+        let mut env =
+            TaskConfig { estimator, max_episode_steps: None, course: None, ..task.clone() }.build().expect("env");
+        let (mut obs, _) = env.reset(Some(5), &ResetOptions::at(x0)).expect("reset");
+        let drawn = env.episode().expect("draw");
+        let (mut us, mut xs) = (vec![], vec![]);
+        for _ in 0..n {
+            let u = policy.torque(policy.act(&obs, true, &mut rand::SeedableRng::seed_from_u64(0)).expect("act"));
+            let (o, _, _, _, info) = env.step(acrobot_rl::Action::Continuous(u)).expect("step");
+            (obs, _) = (o, us.push(u));
+            xs.push(info.state);
+        }
+        (us, xs, drawn)
+    };
+    let (us, xs, drawn) = run_env(Some(EstimatorSettings::default()));
+    let h = task.acrobot.dt;
+    let est = acrobot_control::robust::estimator(&task.acrobot.params, &EstimatorSettings::default(), h, 5.0).unwrap();
+    let mut deployed = Estimated::new(est, PolicyController::new(policy.clone(), acrobot_sim::Mode::Stabilize));
+    let plant = Plant::new(drawn.params, Integrator::Rk4 { substeps: 10 }).expect("plant");
+    let mut o = SampledOptions::new(h, n as f64 * h).with_u_max(5.0);
+    (o.torque_response, o.delay_s) = (Some(drawn.torque_response), drawn.delay_s);
+    let tr = simulate_sampled(&plant, &mut deployed, &State::from(x0), &o).expect("sampled loop");
+    // The env integrates 10 RK4 steps of h/10, the plant one step of h in 10 substeps: the same
+    // arithmetic up to rounding, which the closed loop carries along (1e-12 per step).
+    let (mut max_du, mut max_dx): (f64, f64) = (0.0, 0.0);
+    for k in 0..n {
+        max_du = max_du.max((tr.controls[k].u - us[k]).abs());
+        max_dx = max_dx.max((tr.x[k + 1] - State::from(xs[k])).norm());
+    }
+    eprintln!("env with estimator vs Estimated<PolicyController>: max |du| = {max_du:e}, max |dx| = {max_dx:e}");
+    assert!(max_dx < 1e-6 && max_du < 1e-5, "max |dx| = {max_dx}, max |du| = {max_du}");
+    let (raw, _, _) = run_env(None);
+    let differ = raw.iter().zip(&us).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(differ > 1e-3, "the raw delayed measurement gives other torques: {differ}");
+
+    let e = TaskConfig { estimator: Some(EstimatorSettings::default()), ..TaskConfig::preset("balance").unwrap() }
+        .validate()
+        .expect_err("no randomization")
+        .to_string();
+    assert!(e.contains("estimator"), "{e}");
+    let bad = EstimatorSettings { position_gain: 2.0, ..Default::default() };
+    let e = TaskConfig { estimator: Some(bad), ..task.clone() }.build().err().expect("bad gain").to_string();
+    assert!(e.contains("position_gain"), "{e}");
+}

@@ -7,7 +7,9 @@
 //!
 //! `--write-balance-task FILE` (with `--controller rl`) writes the balance task with the
 //! states the swing-up policy arrives in added to its start mixture (the balancer's second
-//! training round).
+//! training round). With `--balance-base TASK` (and `rl` or `rl-dr`) the states are instead
+//! where the whole hybrid hands over on the base task's randomized plants
+//! ([`acrobot_study::handover`]), written into that task.
 
 use std::f64::consts::PI;
 use std::path::PathBuf;
@@ -76,6 +78,13 @@ pub struct Args {
     /// Write the balance task with the swing-up arrival states to this JSON file and exit.
     #[arg(long)]
     pub write_balance_task: Option<PathBuf>,
+    /// With `--write-balance-task`: start from this task file instead of the `balance` preset, and
+    /// record where the whole hybrid hands over (every entry into stabilize) in `--starts` runs
+    /// from hanging down (±`--perturbation`, `--seed`), each on a plant and disturbances drawn
+    /// from the file's `randomization` (none: the nominal plant). The states replace the file's
+    /// recorded start states; its boxes, randomization and observation stay.
+    #[arg(long)]
+    pub balance_base: Option<PathBuf>,
     /// Reference of `tvlqr-lqr` / `mpc-lqr-robust` (default: the shipped 4.25 N·m swing-up;
     /// `--trajectory` is the `mpc-lqr` reference).
     #[arg(long)]
@@ -341,6 +350,36 @@ fn design_json(d: &Design) -> serde_json::Value {
     }
 }
 
+/// The base task with its recorded start states replaced by the hybrid's handover states on
+/// plants drawn from its randomization ([`acrobot_study::handover`]).
+fn write_handover_task(
+    d: &Design,
+    base: &std::path::Path,
+    args: &Args,
+    path: &std::path::Path,
+    common: &Common,
+) -> anyhow::Result<()> {
+    let mut task = acrobot_rl::task::load_task_file(base)?;
+    let states = acrobot_study::handover::handover_states(
+        d,
+        task.randomization.as_ref(),
+        args.starts,
+        args.seed,
+        args.perturbation,
+    )?;
+    anyhow::ensure!(!states.is_empty(), "the hybrid never handed over in {} runs", args.starts);
+    let course = task.course.as_mut().context("balance-base: the task has no `course` layer (a balance task)")?;
+    course.starts.retain(|c| !matches!(c, StartComponent::States { .. }));
+    course.starts.push(StartComponent::States { weight: 1.0, states: states.clone(), noise: [0.02, 0.02, 0.05, 0.05] });
+    task.validate()?;
+    std::fs::write(path, serde_json::to_string_pretty(&task)?).with_context(|| format!("write {}", path.display()))?;
+    common.emit(
+        &json!({"task_file": path.display().to_string(), "handover_states": states.len(), "runs": args.starts}),
+        || format!("wrote {} with {} handover states of {} runs", path.display(), states.len(), args.starts),
+    );
+    Ok(())
+}
+
 /// Write the balance task with the swing-up policy's arrival states (the balancer's second training round).
 fn write_balance_task(d: &RlDesign, args: &Args, path: &std::path::Path, common: &Common) -> anyhow::Result<()> {
     let starts = hybrid_rl::perturbed_starts(200, args.seed.wrapping_add(10_000), 0.2);
@@ -361,6 +400,12 @@ fn write_balance_task(d: &RlDesign, args: &Args, path: &std::path::Path, common:
 pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let sc = scenario(args)?;
     let d = design(args)?;
+    if args.balance_base.is_some() && args.write_balance_task.is_none() {
+        anyhow::bail!(acrobot_study::StudyError::bad("balance-base", "only with --write-balance-task"))
+    }
+    if let (Some(path), Some(base)) = (&args.write_balance_task, &args.balance_base) {
+        return write_handover_task(&d, base, args, path, common);
+    }
     if let Some(path) = &args.write_balance_task {
         let Design::Rl(r) = &d else {
             anyhow::bail!(acrobot_study::StudyError::bad("write-balance-task", "needs --controller rl"))
