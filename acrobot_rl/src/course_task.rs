@@ -67,7 +67,8 @@ pub enum StartComponent {
 }
 
 impl StartComponent {
-    fn weight(&self) -> f64 {
+    /// The mixture weight.
+    pub fn weight(&self) -> f64 {
         match self {
             StartComponent::Box { weight, .. } | StartComponent::States { weight, .. } => *weight,
         }

@@ -82,6 +82,12 @@ pub struct Randomization {
     pub delay_s: Vec<f64>,
     /// Probability that a dimension is drawn in an episode (else it stays nominal).
     pub p_active: f64,
+    /// Move at most one dimension per episode, as the robustness protocol does: with probability
+    /// `p_active` the episode draws one dimension, chosen uniformly among the 13, over its range and
+    /// keeps the others nominal; otherwise the whole episode is nominal. (false: every dimension
+    /// is drawn independently with probability `p_active`.)
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub one_at_a_time: bool,
     /// Actuator limit of the randomized actuator [N·m].
     pub u_max: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -107,6 +113,7 @@ impl Default for Randomization {
             torque_response: r(protocol::TORQUE_RESPONSE),
             delay_s: r(protocol::DELAY),
             p_active: 1.0,
+            one_at_a_time: false,
             u_max: 5.0,
             curriculum: None,
         }
@@ -184,11 +191,16 @@ impl Randomization {
     /// Draw one episode's plant and disturbances around `nominal` at range scale `s`.
     pub fn draw(&self, nominal: &AcrobotParams, s: f64, rng: &mut Pcg64) -> EpisodeDraw {
         let mut v = [0.0; 13];
+        let single = self.one_at_a_time.then(|| (rng.gen_bool(self.p_active), rng.gen_range(0..v.len())));
         for (k, (_, r, nom, _, _)) in self.ranges().into_iter().enumerate() {
             let (lo, hi) = (nom + s * (r[0] - nom), nom + s * (r[1] - nom));
             // Both draws happen every episode so that the stream does not depend on p_active.
             let active = rng.gen_bool(self.p_active);
             let x = if hi > lo { rng.gen_range(lo..=hi) } else { lo };
+            let active = match single {
+                Some((moved, j)) => moved && j == k,
+                None => active,
+            };
             v[k] = if active { x } else { nom };
         }
         let mut p = *nominal;
@@ -448,6 +460,46 @@ mod tests {
             let d = (State::from(t.info.state) - x).norm();
             assert!(d < 1e-9, "step {k}: {d}");
         }
+    }
+
+    #[test]
+    fn one_at_a_time_moves_a_single_dimension_like_the_protocol() {
+        let r = Randomization { p_active: 0.8, one_at_a_time: true, ..Randomization::default() };
+        let p = AcrobotParams::course();
+        let mut rng = Pcg64::seed_from_u64(9);
+        let nominal = Randomization { p_active: 0.0, ..r.clone() }.draw(&p, 1.0, &mut Pcg64::seed_from_u64(0));
+        let moved = |d: &EpisodeDraw| {
+            let q = d.params;
+            [
+                q.lc1 != p.lc1,
+                q.i1 != p.i1,
+                q.lc2 != p.lc2,
+                q.m2 != p.m2,
+                q.i2 != p.i2,
+                q.b1 != p.b1,
+                q.b2 != p.b2,
+                q.cf1 != p.cf1,
+                q.cf2 != p.cf2,
+                d.velocity_noise != nominal.velocity_noise,
+                d.torque_noise != nominal.torque_noise,
+                d.torque_response != nominal.torque_response,
+                d.delay_s != nominal.delay_s,
+            ]
+        };
+        let (mut per_dim, mut untouched) = ([0usize; 13], 0);
+        for _ in 0..2000 {
+            let m = moved(&r.draw(&p, 1.0, &mut rng));
+            let n = m.iter().filter(|b| **b).count();
+            assert!(n <= 1, "{m:?}");
+            untouched += (n == 0) as usize;
+            m.iter().enumerate().for_each(|(k, b)| per_dim[k] += *b as usize);
+        }
+        assert!((300..500).contains(&untouched), "≈ 20 % nominal episodes: {untouched}");
+        assert!(per_dim.iter().all(|c| (80..170).contains(c)), "every dimension ≈ 1/13 of 80 %: {per_dim:?}");
+        let json = serde_json::to_string(&r).expect("json");
+        assert!(json.contains("one_at_a_time"));
+        let plain = serde_json::to_string(&Randomization::default()).expect("json");
+        assert!(!plain.contains("one_at_a_time"), "the default stays out of older task files");
     }
 
     #[test]

@@ -1,15 +1,18 @@
 //! Where a hybrid hands over: the true states at which the switcher enters its stabilizing
 //! mode, on plants and disturbances drawn from a training task's domain randomization
 //! (issue 14). A balancing policy fine-tuned from these states starts its episodes where the
-//! deployed swing-up really delivers the arm, on the kind of plant it will meet.
+//! deployed swing-up really delivers the arm, on the kind of plant it will meet. The states at
+//! which it falls back to the swing-up after a failed catch ([`Handover::Retry`]) are where a
+//! swing-up policy has to try again, quickly.
 //!
 //! Run i starts from the i-th hanging-down start of [`perturbed`] (seed, ±`amplitude`) and
 //! runs the design on the i-th draw of the randomization ([`Randomization::draw`] at full range
 //! scale, one PCG64 stream of the seed): its plant parameters become the scenario's plant, its
 //! velocity noise, torque noise, torque response and delay the scenario's disturbances. Every
 //! entry into [`Mode::Stabilize`] of the run contributes the state of that sample, so a run
-//! whose first handover fails and that swings up again gives its later handovers too. Runs
-//! are independent (their noise streams are (seed, i)) and run in parallel.
+//! whose first handover fails and that swings up again gives its later handovers too (and every
+//! entry into [`Mode::Swingup`] after the first sample, for [`Handover::Retry`]). Runs are
+//! independent (their noise streams are (seed, i)) and run in parallel.
 
 use acrobot_rl::randomize::Randomization;
 use acrobot_sim::model::State;
@@ -23,6 +26,15 @@ use crate::error::{non_negative, Result, StudyError};
 use crate::runner::run_one;
 use crate::scenario::{perturbed, Disturbances, Scenario};
 
+/// Which switches [`handover_states`] records.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Handover {
+    /// Swing-up → stabilize: where the balancer takes over.
+    Catch,
+    /// Stabilize → swing-up: where a failed catch gives the arm back to the swing-up.
+    Retry,
+}
+
 /// The handover states of `n` runs of `design` (see the module docs); `randomization` None:
 /// every run on the design's own model without disturbances.
 pub fn handover_states(
@@ -31,6 +43,18 @@ pub fn handover_states(
     n: usize,
     seed: u64,
     amplitude: f64,
+) -> Result<Vec<[f64; 4]>> {
+    switch_states(design, randomization, n, seed, amplitude, Handover::Catch)
+}
+
+/// The states of `n` runs of `design` at its switches of kind `which` (see the module docs).
+pub fn switch_states(
+    design: &Design,
+    randomization: Option<&Randomization>,
+    n: usize,
+    seed: u64,
+    amplitude: f64,
+    which: Handover,
 ) -> Result<Vec<[f64; 4]>> {
     non_negative("amplitude", amplitude)?;
     if !design.is_hybrid() {
@@ -42,7 +66,7 @@ pub fn handover_states(
         .par_iter()
         .zip(&scenarios)
         .enumerate()
-        .map(|(i, (x0, s))| Ok(entries(&run_one(design, s, x0, seed, i)?.traj)))
+        .map(|(i, (x0, s))| Ok(entries(&run_one(design, s, x0, seed, i)?.traj, which)))
         .collect::<Result<_>>()?;
     Ok(per_run.into_iter().flatten().collect())
 }
@@ -70,12 +94,17 @@ fn scenarios(design: &Design, randomization: Option<&Randomization>, n: usize, s
         .collect())
 }
 
-/// The states of the samples at which the run enters the stabilizing mode.
-fn entries(traj: &acrobot_sim::Trajectory) -> Vec<[f64; 4]> {
+/// The states of the samples at which the run enters the mode `which` switches to (the first
+/// sample is no switch).
+fn entries(traj: &acrobot_sim::Trajectory, which: Handover) -> Vec<[f64; 4]> {
+    let target = match which {
+        Handover::Catch => Mode::Stabilize,
+        Handover::Retry => Mode::Swingup,
+    };
     let mut previous = None;
     let mut out = vec![];
     for (c, x) in traj.controls.iter().zip(&traj.x) {
-        if c.mode == Mode::Stabilize && previous != Some(Mode::Stabilize) {
+        if c.mode == target && previous.is_some_and(|p| p != target) {
             out.push(to_array(x));
         }
         previous = Some(c.mode);
@@ -105,6 +134,10 @@ mod tests {
         let a = handover_states(&d, Some(&r), 4, 3, 0.05).unwrap();
         assert_eq!(a, handover_states(&d, Some(&r), 4, 3, 0.05).unwrap());
         assert_ne!(a, nominal);
+        // Retries: where a failed catch falls back, outside the region; as many as the catches
+        // that were not the last switch of their run.
+        let retries = switch_states(&d, Some(&r), 4, 3, 0.05, Handover::Retry).unwrap();
+        assert!(retries.len() < a.len() + 1 && retries.iter().all(|x| !region.contains(&State::from(*x))));
     }
 
     #[test]

@@ -38,6 +38,12 @@ fn bad_input_is_named_exits_2_and_writes_nothing() {
     refused(&["hybrid", "--controller", "pid"], "controller");
     refused(&["hybrid", "--duration", "5"], "duration");
     refused(&["hybrid", "--starts", "0"], "starts");
+    refused(&["hybrid", "--task-base", "acrobot_rl/tasks/balance_handover_base.json"], "task-base");
+    refused(&["hybrid", "--controller", "rl-dr", "--write-retry-task", "retry.json"], "write-retry-task");
+    refused(
+        &["hybrid", "--controller", "rl-dr", "--write-balance-task", "b.json", "--task-base", "missing.json"],
+        "missing.json",
+    );
     refused(&["robustness", "--controller", "mpc-lqr,pid"], "controller");
     refused(&["robustness", "--controller", "lqr", "--criteria", "model,speed"], "criterion");
     refused(&["robustness", "--controller", "lqr", "--range", "delay=0.04:0"], "delay");

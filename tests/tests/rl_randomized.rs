@@ -318,3 +318,57 @@ fn estimator_observation_is_the_deployed_estimate() {
     let e = TaskConfig { estimator: Some(bad), ..task.clone() }.build().err().expect("bad gain").to_string();
     assert!(e.contains("position_gain"), "{e}");
 }
+
+/// `acrobot hybrid --write-balance-task F --task-base B` writes B with its recorded states replaced by
+/// where the `rl-dr` hybrid hands over on plants drawn from B's randomization (all inside the
+/// course region), the same file for the same seed; `--write-retry-task` adds the states where a
+/// failed catch falls back to the swing-up (outside the region) to a swing-up task, as many
+/// episodes as its other starts.
+#[test]
+fn switch_tasks_are_written_from_the_hybrid_on_randomized_plants() {
+    use acrobot_rl::course_task::StartComponent;
+    let root = workspace_root();
+    let exe = std::env::var("CARGO_TARGET_DIR")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|_| root.join("target"))
+        .join("release/acrobot");
+    let dir = std::env::temp_dir().join(format!("acrobot_switch_tasks_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let write = |flag: &str, base: &str, file: &str, seed: &str| {
+        let out = std::process::Command::new(&exe)
+            .current_dir(&root)
+            .args(["--json", "hybrid", "--controller", "rl-dr", "--starts", "60", "--perturbation", "0.2"])
+            .args(["--seed", seed, flag, dir.join(file).to_str().expect("utf-8"), "--task-base", base])
+            .output()
+            .expect("run acrobot");
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let task = acrobot_rl::task::load_task_file(&dir.join(file)).expect("the written task loads");
+        let c = task.course.clone().expect("course");
+        let states: Vec<(f64, Vec<[f64; 4]>)> = c
+            .starts
+            .iter()
+            .filter_map(|s| match s {
+                StartComponent::States { weight, states, .. } => Some((*weight, states.clone())),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(states.len(), 1, "the base's recorded states are replaced by one component");
+        (task, states[0].clone(), std::fs::read(dir.join(file)).expect("read"))
+    };
+    let base = "acrobot_rl/tasks/balance_handover_base.json";
+    let (task, (w, catches), bytes) = write("--write-balance-task", base, "catch.json", "4");
+    let b = acrobot_rl::task::load_task_file(&root.join(base)).expect("base");
+    assert_eq!((task.randomization, task.observation_history), (b.randomization, b.observation_history));
+    let region = acrobot_sim::metrics::UprightRegion::default();
+    assert!(w == 1.0 && catches.len() >= 60, "{} catches", catches.len());
+    assert!(catches.iter().all(|x| region.contains(&State::from(*x))));
+    assert_eq!(write("--write-balance-task", base, "catch2.json", "4").2, bytes, "same seed, same file");
+    assert_ne!(write("--write-balance-task", base, "catch3.json", "5").2, bytes, "another seed, other plants");
+    let sw = "acrobot_rl/tasks/swingup_dr_handover.json";
+    let (task, (w, retries), _) = write("--write-retry-task", sw, "retry.json", "4");
+    let others: f64 = task.course.expect("course").starts.iter().map(|s| s.weight()).sum::<f64>() - w;
+    assert!(!retries.is_empty() && retries.len() < catches.len(), "{} retries", retries.len());
+    assert!(retries.iter().all(|x| !region.contains(&State::from(*x))));
+    assert_eq!(w, others.max(1.0));
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -7,9 +7,10 @@
 //!
 //! `--write-balance-task FILE` (with `--controller rl`) writes the balance task with the
 //! states the swing-up policy arrives in added to its start mixture (the balancer's second
-//! training round). With `--balance-base TASK` (and `rl` or `rl-dr`) the states are instead
+//! training round). With `--task-base TASK` (and `rl` or `rl-dr`) the states are instead
 //! where the whole hybrid hands over on the base task's randomized plants
-//! ([`acrobot_study::handover`]), written into that task.
+//! ([`acrobot_study::handover`]), written into that task; `--write-retry-task FILE` writes the
+//! base swing-up task with the states where a failed catch falls back to the swing-up.
 
 use std::f64::consts::PI;
 use std::path::PathBuf;
@@ -23,6 +24,7 @@ use acrobot_sim::{Mode, Trajectory};
 use acrobot_study::design::{
     v_slice, Design, MpcLqrDesign, MpcLqrOptions, RlDesign, RlOptions, RobustOptions, TrackerKind,
 };
+use acrobot_study::handover::Handover;
 use acrobot_study::{run_batch, run_one, ControllerKind, Scenario, Starts};
 use acrobot_viz::{save_panels, HLine, Panel, Series, Shade};
 use anyhow::Context;
@@ -78,13 +80,19 @@ pub struct Args {
     /// Write the balance task with the swing-up arrival states to this JSON file and exit.
     #[arg(long)]
     pub write_balance_task: Option<PathBuf>,
-    /// With `--write-balance-task`: start from this task file instead of the `balance` preset, and
-    /// record where the whole hybrid hands over (every entry into stabilize) in `--starts` runs
-    /// from hanging down (±`--perturbation`, `--seed`), each on a plant and disturbances drawn
-    /// from the file's `randomization` (none: the nominal plant). The states replace the file's
-    /// recorded start states; its boxes, randomization and observation stay.
+    /// With `--write-balance-task` / `--write-retry-task`: start from this task file instead of the
+    /// `balance` preset, and record where the whole hybrid switches (into stabilize for a balance
+    /// task; back to the swing-up after a failed catch for a retry task) in `--starts` runs from
+    /// hanging down (±`--perturbation`, `--seed`), each on a plant and disturbances drawn from the
+    /// file's `randomization` (none: the nominal plant). The states replace the file's recorded
+    /// start states; its boxes, randomization and observation stay.
     #[arg(long)]
-    pub balance_base: Option<PathBuf>,
+    pub task_base: Option<PathBuf>,
+    /// Write the `--task-base` swing-up task with the hybrid's retry states (where a failed catch
+    /// falls back to the swing-up) added to its start mixture, as many episodes as its other
+    /// starts, and exit.
+    #[arg(long)]
+    pub write_retry_task: Option<PathBuf>,
     /// Reference of `tvlqr-lqr` / `mpc-lqr-robust` (default: the shipped 4.25 N·m swing-up;
     /// `--trajectory` is the `mpc-lqr` reference).
     #[arg(long)]
@@ -350,32 +358,35 @@ fn design_json(d: &Design) -> serde_json::Value {
     }
 }
 
-/// The base task with its recorded start states replaced by the hybrid's handover states on
-/// plants drawn from its randomization ([`acrobot_study::handover`]).
-fn write_handover_task(
+/// The base task with its recorded start states replaced by the hybrid's switch states of kind
+/// `which` on plants drawn from its randomization ([`acrobot_study::handover`]): a catch task gives
+/// them weight 1, a retry task the weight of all its other starts (half of the episodes).
+fn write_switch_task(
     d: &Design,
     base: &std::path::Path,
+    which: Handover,
     args: &Args,
     path: &std::path::Path,
     common: &Common,
 ) -> anyhow::Result<()> {
-    let mut task = acrobot_rl::task::load_task_file(base)?;
-    let states = acrobot_study::handover::handover_states(
-        d,
-        task.randomization.as_ref(),
-        args.starts,
-        args.seed,
-        args.perturbation,
-    )?;
-    anyhow::ensure!(!states.is_empty(), "the hybrid never handed over in {} runs", args.starts);
-    let course = task.course.as_mut().context("balance-base: the task has no `course` layer (a balance task)")?;
+    let mut task = acrobot_rl::task::load_task_file(base)
+        .map_err(|e| acrobot_study::StudyError::bad("task-base", format!("{}: {e}", base.display())))?;
+    let (n, seed, amp) = (args.starts, args.seed, args.perturbation);
+    let states = acrobot_study::handover::switch_states(d, task.randomization.as_ref(), n, seed, amp, which)?;
+    anyhow::ensure!(!states.is_empty(), "the hybrid never switched that way in {n} runs");
+    let course = task.course.as_mut().context("task-base: the task has no `course` layer")?;
     course.starts.retain(|c| !matches!(c, StartComponent::States { .. }));
-    course.starts.push(StartComponent::States { weight: 1.0, states: states.clone(), noise: [0.02, 0.02, 0.05, 0.05] });
+    let weight = match which {
+        Handover::Catch => 1.0,
+        Handover::Retry => course.starts.iter().map(StartComponent::weight).sum::<f64>().max(1.0),
+    };
+    course.starts.push(StartComponent::States { weight, states: states.clone(), noise: [0.02, 0.02, 0.05, 0.05] });
     task.validate()?;
     std::fs::write(path, serde_json::to_string_pretty(&task)?).with_context(|| format!("write {}", path.display()))?;
+    let kind = if which == Handover::Catch { "handover" } else { "retry" };
     common.emit(
-        &json!({"task_file": path.display().to_string(), "handover_states": states.len(), "runs": args.starts}),
-        || format!("wrote {} with {} handover states of {} runs", path.display(), states.len(), args.starts),
+        &json!({"task_file": path.display().to_string(), "states": states.len(), "kind": kind, "runs": n}),
+        || format!("wrote {} with {} {kind} states of {n} runs", path.display(), states.len()),
     );
     Ok(())
 }
@@ -400,11 +411,19 @@ fn write_balance_task(d: &RlDesign, args: &Args, path: &std::path::Path, common:
 pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let sc = scenario(args)?;
     let d = design(args)?;
-    if args.balance_base.is_some() && args.write_balance_task.is_none() {
-        anyhow::bail!(acrobot_study::StudyError::bad("balance-base", "only with --write-balance-task"))
-    }
-    if let (Some(path), Some(base)) = (&args.write_balance_task, &args.balance_base) {
-        return write_handover_task(&d, base, args, path, common);
+    let base = args.task_base.as_deref();
+    match (&args.write_balance_task, &args.write_retry_task, base) {
+        (Some(_), Some(_), _) => {
+            anyhow::bail!(acrobot_study::StudyError::bad("write-retry-task", "not with --write-balance-task"))
+        }
+        (None, None, Some(_)) => anyhow::bail!(acrobot_study::StudyError::bad(
+            "task-base",
+            "only with --write-balance-task or --write-retry-task"
+        )),
+        (None, Some(_), None) => anyhow::bail!(acrobot_study::StudyError::bad("write-retry-task", "needs --task-base")),
+        (Some(path), None, Some(b)) => return write_switch_task(&d, b, Handover::Catch, args, path, common),
+        (None, Some(path), Some(b)) => return write_switch_task(&d, b, Handover::Retry, args, path, common),
+        _ => {}
     }
     if let Some(path) = &args.write_balance_task {
         let Design::Rl(r) = &d else {
