@@ -7,7 +7,9 @@
 //! estimator compensating a delay of `D_C` seconds (default 0) and a switch set V ≤ `C_IN`
 //! instead of the course region alone (default [`RL_GATE_ONLY_LEVEL`]), and runs
 //! [`Protocol::default`] with `LEVELS` levels per criterion (environment variable, default 21: a
-//! policy picked on the protocol's own grid should be checked on 17 and 25 too). Prints the scores
+//! policy picked on the protocol's own grid should be checked on 17 and 25 too); `EXIT_SCALE=s`
+//! lets the balancer keep control until the state leaves s × the course region (default 1.5, the
+//! switcher's own `exit_region_scale`). Prints the scores
 //! and, per criterion, one character per level (`#` success, `.` failure; the model criterion's
 //! nine parameters one after another in [`acrobot_study::robustness::ModelParam::ALL`]'s order).
 
@@ -50,8 +52,19 @@ fn main() {
         enter_level: c_in,
         ..RlOptions::domain_randomized()
     };
+    let exit_scale = std::env::var("EXIT_SCALE").ok().map(|v| {
+        v.parse::<f64>().unwrap_or_else(|_| {
+            eprintln!("EXIT_SCALE: `{v}` is not a number");
+            exit(2)
+        })
+    });
     let result = RlDesign::of_kind(ControllerKind::RlDr, options)
-        .map(|d| Design::Rl(Box::new(d)))
+        .map(|mut d| {
+            if let Some(s) = exit_scale {
+                d.settings.exit_region_scale = s;
+            }
+            Design::Rl(Box::new(d))
+        })
         .and_then(|d| evaluate(&d, &Protocol { levels, ..Protocol::default() }, &|_, _| {}));
     let r = result.unwrap_or_else(|e| {
         eprintln!("{e}");

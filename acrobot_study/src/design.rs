@@ -75,16 +75,17 @@ pub use acrobot_control::robust::{
 /// The shipped RL hybrid policies.
 pub const DEFAULT_SWINGUP_POLICY: &str = "policies/swingup_course";
 pub const DEFAULT_BALANCE_POLICY: &str = "policies/balance";
-/// The domain-randomized RL hybrid's policies (issue 14; `rl-dr`). The balancer is the shipped
-/// nominal one: behind the state estimator it holds the protocol's perturbations from near
-/// upright as well as the balancers trained on the randomized plant and the saturated LQR do
-/// (`cargo run --release -p acrobot_study --example rl_halves`, BENCHMARKS.md), so what the
-/// randomization has to fix is the swing-up's delivery. The swing-up is the last of six
+/// The domain-randomized RL hybrid's policies (issue 14; `rl-dr`). The swing-up is the last of six
 /// fine-tunes of `policies/swingup_course` on the randomized, episode-judged task
 /// (`policies/swingup_dr` → `swingup_dr_s2` → … → `swingup_dr_s6`, stages 2–6 with the
-/// exploration noise re-opened at the warm start; each sidecar has its command and seed).
+/// exploration noise re-opened at the warm start; each sidecar has its command and seed). The
+/// balancer is `policies/balance` fine-tuned on the randomized plant from the states where this
+/// hybrid (with `policies/balance`) hands over on randomized plants ([`crate::handover`],
+/// `acrobot_rl/tasks/balance_handover.json`). Behind the state estimator it holds the protocol's
+/// perturbations from near upright better than the nominal balancer and the saturated LQR
+/// (`cargo run --release -p acrobot_study --example rl_halves`, BENCHMARKS.md).
 pub const DR_SWINGUP_POLICY: &str = "policies/swingup_dr_s6";
-pub const DR_BALANCE_POLICY: &str = "policies/balance";
+pub const DR_BALANCE_POLICY: &str = "policies/balance_handover";
 /// The RL hybrid's shipped entry level: the course region alone.
 pub const RL_GATE_ONLY_LEVEL: f64 = 1e12;
 /// The perturbed upright the LQR is evaluated from (inside its saturated basin).

@@ -372,3 +372,58 @@ fn switch_tasks_are_written_from_the_hybrid_on_randomized_plants() {
     assert_eq!(w, others.max(1.0));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The `rl-dr` balancer (`acrobot_study::design::DR_BALANCE_POLICY`) runs in numpy as its sidecar
+/// says; its sidecar's command re-runs from the repository (a repository task and config, the
+/// shipped `policies/balance` as the warm start, a seed); and its task file is exactly what the
+/// command in `acrobot_rl/tasks/README.md` writes: the handover states of `swingup_dr_s6` →
+/// `balance` on plants drawn from the base task's randomization.
+#[test]
+fn shipped_dr_balancer_is_rerunnable_from_the_repository() {
+    let root = workspace_root();
+    let dir = acrobot_study::design::DR_BALANCE_POLICY;
+    compare_with_numpy(&root.join(dir), 6);
+    let side: Value =
+        serde_json::from_str(&std::fs::read_to_string(root.join(dir).join("policy.json")).expect("sidecar"))
+            .expect("json");
+    let training = &side["training"];
+    let cmd = training["command"].as_str().expect("command");
+    let task = "acrobot_rl/tasks/balance_handover.json";
+    for part in [
+        format!("--out {dir} "),
+        "--init-policy policies/balance ".into(),
+        format!("--task {task} "),
+        "--config acrobot_rl/tasks/balance_handover.toml ".into(),
+        "--seed ".into(),
+    ] {
+        assert!(cmd.contains(&part), "{cmd} has no `{part}`");
+    }
+    assert!(side["task"]["randomization"].is_object());
+    let parent: Value =
+        serde_json::from_str(&std::fs::read_to_string(root.join("policies/balance/policy.json")).expect("sidecar"))
+            .expect("json");
+    assert_eq!(training["init_policy"]["training"], parent["training"], "policies/balance was retrained since");
+
+    let exe = std::env::var("CARGO_TARGET_DIR")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|_| root.join("target"))
+        .join("release/acrobot");
+    let out_file = std::env::temp_dir().join(format!("balance_handover_{}.json", std::process::id()));
+    let documented = "--json hybrid --controller rl-dr --swingup-policy policies/swingup_dr_s6 --balance-policy \
+                      policies/balance --task-base acrobot_rl/tasks/balance_handover_base.json --starts 1000 --seed 41 \
+                      --perturbation 0.2 --write-balance-task";
+    let readme = std::fs::read_to_string(root.join("acrobot_rl/tasks/README.md")).expect("tasks README");
+    let one_line: String = readme.split_whitespace().collect::<Vec<_>>().join(" ");
+    assert!(one_line.contains(&format!("acrobot {documented} {task}")), "the README documents the command");
+    let run = std::process::Command::new(exe)
+        .current_dir(&root)
+        .args(documented.split_whitespace())
+        .arg(&out_file)
+        .output()
+        .expect("run acrobot");
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let (written, shipped) =
+        (std::fs::read(&out_file).expect("written"), std::fs::read(root.join(task)).expect("task"));
+    assert!(written == shipped, "{task} is not what the documented command writes");
+    let _ = std::fs::remove_file(&out_file);
+}
