@@ -128,10 +128,17 @@ impl Policy {
                 "reset": "at the first step every observation slot holds o_0 and every torque slot 0",
                 "numpy": "obs = np.concatenate([o for o in reversed(last_k_obs)] + [np.array(list(reversed(last_k_u)), np.float32)]) then the recipe below"
             })),
-            "disturbances": self.task.randomization.as_ref().map(|_| json!({
-                "delay": "trained with the measurement delay drawn per episode from task.randomization.delay_s (the observation is the delayed, noisy measurement); nothing to do at run time but feed the measured state",
-                "randomization": "task.randomization: per-episode plant factors and disturbances (see acrobot_rl::randomize)"
-            })),
+            "disturbances": self.task.randomization.as_ref().map(|_| match self.task.estimator {
+                None => json!({
+                    "delay": "trained with the measurement delay drawn per episode from task.randomization.delay_s (the observation is the delayed, noisy measurement); nothing to do at run time but feed the measured state",
+                    "randomization": "task.randomization: per-episode plant factors and disturbances (see acrobot_rl::randomize)"
+                }),
+                Some(_) => json!({
+                    "delay": "trained with the measurement delay drawn per episode from task.randomization.delay_s",
+                    "estimator": "the observation is the state estimate of acrobot_control::estimator (settings task.estimator, on the nominal task.acrobot.params, period task.acrobot.dt) from the delayed, noisy measurement and the torques commanded: run the policy behind that estimator",
+                    "randomization": "task.randomization: per-episode plant factors and disturbances (see acrobot_rl::randomize)"
+                }),
+            }),
             "architecture": {"policy": "ActorCriticPolicy (MlpPolicy)", "pi": self.net.pi_arch, "vf": self.net.vf_arch, "activation": "tanh", "layer": "y = W x + b, W [out, in]"},
             "activation": "tanh",
             "distribution": self.net.dist,

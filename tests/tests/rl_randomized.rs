@@ -314,6 +314,15 @@ fn estimator_observation_is_the_deployed_estimate() {
         .expect_err("no randomization")
         .to_string();
     assert!(e.contains("estimator"), "{e}");
+    // A policy of an estimator task says so in its sidecar, so an outside user runs it behind one.
+    let with = TaskConfig { estimator: Some(EstimatorSettings::default()), ..task.clone() };
+    let dir = std::env::temp_dir().join(format!("rl_randomized_est_{}", std::process::id()));
+    Ppo::new(small(4), with).expect("learner").to_policy().save(&dir, &TrainingInfo::default()).expect("save");
+    let side: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("policy.json")).expect("sidecar")).expect("json");
+    assert!(side["disturbances"]["estimator"].as_str().is_some_and(|t| t.contains("behind that estimator")), "{side}");
+    assert!(side["task"]["estimator"].is_object());
+    let _ = std::fs::remove_dir_all(&dir);
     let bad = EstimatorSettings { position_gain: 2.0, ..Default::default() };
     let e = TaskConfig { estimator: Some(bad), ..task.clone() }.build().err().expect("bad gain").to_string();
     assert!(e.contains("position_gain"), "{e}");
