@@ -75,16 +75,19 @@ pub use acrobot_control::robust::{
 /// The shipped RL hybrid policies.
 pub const DEFAULT_SWINGUP_POLICY: &str = "policies/swingup_course";
 pub const DEFAULT_BALANCE_POLICY: &str = "policies/balance";
-/// The domain-randomized RL hybrid's policies (issue 14; `rl-dr`). The swing-up is the last of six
-/// fine-tunes of `policies/swingup_course` on the randomized, episode-judged task
-/// (`policies/swingup_dr` → `swingup_dr_s2` → … → `swingup_dr_s6`, stages 2–6 with the
-/// exploration noise re-opened at the warm start; each sidecar has its command and seed). The
-/// balancer is `policies/balance` fine-tuned on the randomized plant from the states where this
-/// hybrid (with `policies/balance`) hands over on randomized plants ([`crate::handover`],
+/// The domain-randomized RL hybrid's policies (issue 14; `rl-dr`). The swing-up `policies/swingup_dr_h1`
+/// sees a 3-step observation history (the last three observations and torques, so that it can tell
+/// the plant it swings from the nominal one): it is `policies/swingup_dr_s6` (six fine-tunes of
+/// `policies/swingup_course` on the randomized, episode-judged task) widened to the history
+/// (`acrobot_rl::Policy::widened_to_history`: it starts acting exactly as s6) and fine-tuned on the
+/// full randomization ranges from the first episode, captures judged by the balancer below
+/// (`acrobot_rl/tasks/swingup_dr_history.json`). Each sidecar has its command and seed. The
+/// balancer is `policies/balance` fine-tuned on the randomized plant from the states where the
+/// hybrid (`swingup_dr_s6` → `balance`) hands over on randomized plants ([`crate::handover`],
 /// `acrobot_rl/tasks/balance_handover.json`). Behind the state estimator it holds the protocol's
 /// perturbations from near upright better than the nominal balancer and the saturated LQR
 /// (`cargo run --release -p acrobot_study --example rl_halves`, BENCHMARKS.md).
-pub const DR_SWINGUP_POLICY: &str = "policies/swingup_dr_s6";
+pub const DR_SWINGUP_POLICY: &str = "policies/swingup_dr_h1";
 pub const DR_BALANCE_POLICY: &str = "policies/balance_handover";
 /// The RL hybrid's shipped entry level: the course region alone.
 pub const RL_GATE_ONLY_LEVEL: f64 = 1e12;

@@ -228,7 +228,9 @@ fn episode_judging_hands_the_judge_the_episodes_plant() {
 fn shipped_dr_swingup_lineage_is_rerunnable_from_the_repository() {
     let root = workspace_root();
     let last = acrobot_study::design::DR_SWINGUP_POLICY;
-    compare_with_numpy(&root.join(last), 6);
+    let (shipped, _) = Policy::load(&root.join(last)).expect("shipped swing-up");
+    let k = shipped.task.observation_history.unwrap_or(0);
+    compare_with_numpy(&root.join(last), if k > 0 { 7 * k } else { 6 });
     let read = |dir: &str| -> Value {
         serde_json::from_str(&std::fs::read_to_string(root.join(dir).join("policy.json")).expect("sidecar"))
             .expect("json")
