@@ -37,12 +37,7 @@ fn main() {
     });
     let (p, pr) = (d.model(), Protocol::default());
     for mp in ModelParam::ALL {
-        let range = match mp {
-            ModelParam::B1 | ModelParam::B2 => pr.damping,
-            ModelParam::Cf1 | ModelParam::Cf2 => pr.friction,
-            _ => pr.model_factor,
-        };
-        for level in range.levels(pr.levels) {
+        for level in pr.model_range(mp).levels(pr.levels) {
             let plant = mp.apply(&p, level);
             let s = Scenario { plant: Some(plant), ..Scenario::default() };
             let r = run_one(&d, &s, &d.nominal_start(), 0, 0).expect("run");

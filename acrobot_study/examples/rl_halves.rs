@@ -40,12 +40,7 @@ fn cases(p: &AcrobotParams) -> Vec<(&'static str, Scenario)> {
     let pr = Protocol::default();
     let mut out = vec![];
     for mp in ModelParam::ALL {
-        let range = match mp {
-            ModelParam::B1 | ModelParam::B2 => pr.damping,
-            ModelParam::Cf1 | ModelParam::Cf2 => pr.friction,
-            _ => pr.model_factor,
-        };
-        for l in range.levels(pr.levels) {
+        for l in pr.model_range(mp).levels(pr.levels) {
             out.push(("model", Scenario { plant: Some(mp.apply(p, l)), ..Scenario::default() }));
         }
     }

@@ -15,7 +15,6 @@
 //! independent (their noise streams are (seed, i)) and run in parallel.
 
 use acrobot_rl::randomize::Randomization;
-use acrobot_sim::model::State;
 use acrobot_sim::Mode;
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
@@ -105,15 +104,11 @@ fn entries(traj: &acrobot_sim::Trajectory, which: Handover) -> Vec<[f64; 4]> {
     let mut out = vec![];
     for (c, x) in traj.controls.iter().zip(&traj.x) {
         if c.mode == target && previous.is_some_and(|p| p != target) {
-            out.push(to_array(x));
+            out.push((*x).into());
         }
         previous = Some(c.mode);
     }
     out
-}
-
-fn to_array(x: &State) -> [f64; 4] {
-    [x[0], x[1], x[2], x[3]]
 }
 
 #[cfg(test)]
@@ -121,6 +116,7 @@ mod tests {
     use super::*;
     use crate::design::{LqrOptions, RlDesign, RlOptions};
     use crate::ControllerKind;
+    use acrobot_sim::State;
 
     #[test]
     fn handovers_are_where_the_switcher_enters_stabilize_and_move_with_the_plant() {

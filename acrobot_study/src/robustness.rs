@@ -286,6 +286,16 @@ impl Protocol {
         self.scenario.validate()
     }
 
+    /// The range a model parameter is moved over: damping and friction as values, the rest as
+    /// factors of the nominal value.
+    pub fn model_range(&self, p: ModelParam) -> Range {
+        match p {
+            ModelParam::B1 | ModelParam::B2 => self.damping,
+            ModelParam::Cf1 | ModelParam::Cf2 => self.friction,
+            _ => self.model_factor,
+        }
+    }
+
     /// Every (criterion, parameter, level, repetition) run of the protocol, in order.
     fn jobs(&self) -> Vec<Job> {
         let mut out = vec![];
@@ -293,12 +303,7 @@ impl Protocol {
             match c {
                 Criterion::Model => {
                     for p in ModelParam::ALL {
-                        let r = match p {
-                            ModelParam::B1 | ModelParam::B2 => self.damping,
-                            ModelParam::Cf1 | ModelParam::Cf2 => self.friction,
-                            _ => self.model_factor,
-                        };
-                        out.extend(r.levels(self.levels).into_iter().map(|level| Job {
+                        out.extend(self.model_range(p).levels(self.levels).into_iter().map(|level| Job {
                             criterion: c,
                             param: Some(p),
                             level,

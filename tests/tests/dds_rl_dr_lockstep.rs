@@ -16,7 +16,6 @@ use acrobot_ros::controller_node::ControllerNodeSettings;
 use acrobot_ros::estimator_node::EstimatorNodeSettings;
 use acrobot_ros::launch::{NodeSpec, Scenario};
 use acrobot_ros::nodes::{EstimatorNodeParams, HybridNodeParams, NodeKind, RlNodeParams};
-use acrobot_ros::settings::{from_table, split_keys};
 use acrobot_ros::switcher_node::SwitcherNodeSettings;
 use acrobot_sim::State;
 use acrobot_study::design::{ControllerKind, Design, RlOptions};
@@ -30,16 +29,6 @@ const EST_TOPIC: &str = "/estimated/joint_states";
 
 fn root() -> PathBuf {
     tests::peer::workspace_root()
-}
-
-fn typed<S, P>(n: &NodeSpec) -> (S, P)
-where
-    S: serde::Serialize + serde::de::DeserializeOwned + Default,
-    P: serde::de::DeserializeOwned,
-{
-    let mut t = n.params.clone();
-    let s = from_table::<S>(&n.name, split_keys::<S>(&mut t)).expect("node settings");
-    (s, from_table::<P>(&n.name, t).expect("kind parameters"))
 }
 
 fn nodes(sc: &Scenario, kind: NodeKind) -> Vec<&NodeSpec> {

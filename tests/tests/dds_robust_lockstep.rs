@@ -25,7 +25,6 @@ use acrobot_ros::controller_node::ControllerNodeSettings;
 use acrobot_ros::estimator_node::EstimatorNodeSettings;
 use acrobot_ros::launch::{NodeSpec, Scenario};
 use acrobot_ros::nodes::{EstimatorNodeParams, HybridNodeParams, NodeKind, TvlqrNodeParams};
-use acrobot_ros::settings::{from_table, split_keys};
 use acrobot_ros::simulator::SimulatorSettings;
 use acrobot_ros::switcher_node::SwitcherNodeSettings;
 use acrobot_sim::{AcrobotParams, SolverStatus, State};
@@ -43,17 +42,6 @@ fn root() -> PathBuf {
 
 fn node(sc: &Scenario, kind: NodeKind) -> &NodeSpec {
     sc.nodes.iter().find(|n| n.kind == kind).unwrap_or_else(|| panic!("{SCENARIO}.toml has no {kind} node"))
-}
-
-/// The typed parameters of a controller-like node: (node settings, kind parameters).
-fn typed<S, P>(n: &NodeSpec) -> (S, P)
-where
-    S: serde::Serialize + serde::de::DeserializeOwned + Default,
-    P: serde::de::DeserializeOwned,
-{
-    let mut t = n.params.clone();
-    let s = from_table::<S>(&n.name, split_keys::<S>(&mut t)).expect("node settings");
-    (s, from_table::<P>(&n.name, t).expect("kind parameters"))
 }
 
 /// The scenario's nodes hold the design `o` (the graph is the design, not a look-alike).

@@ -190,3 +190,15 @@ pub fn max_state_diff(a: &[[f64; 4]], b: &[acrobot_sim::State]) -> f64 {
     assert_eq!(a.len(), b.len(), "trajectory lengths differ");
     a.iter().zip(b).map(|(p, q)| (0..4).map(|i| (p[i] - q[i]).abs()).fold(0.0, f64::max)).fold(0.0, f64::max)
 }
+
+/// The typed parameters of a scenario node: (node settings, kind parameters).
+pub fn typed<S, P>(n: &acrobot_ros::launch::NodeSpec) -> (S, P)
+where
+    S: serde::Serialize + serde::de::DeserializeOwned + Default,
+    P: serde::de::DeserializeOwned,
+{
+    use acrobot_ros::settings::{from_table, split_keys};
+    let mut t = n.params.clone();
+    let s = from_table::<S>(&n.name, split_keys::<S>(&mut t)).expect("node settings");
+    (s, from_table::<P>(&n.name, t).expect("kind parameters"))
+}
